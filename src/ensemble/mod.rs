@@ -1,0 +1,394 @@
+//! The ensemble runner: realizations, random streams, and fixed-order reductions.
+//!
+//! One point's Monte Carlo estimate is an ensemble of independent realizations, each started
+//! from rest, integrated to `t_end` with a fixed step, and observed at every step after
+//! `burn_in`. Each realization contributes the time average of every observation channel, so
+//! the ensemble mean of those averages estimates the stationary mean and their spread gives an
+//! honest standard error (realizations are independent; steps within one are not).
+//!
+//! Nothing but those per-realization averages and an integer histogram is kept, so memory is
+//! independent of `t_end`. Realizations run in parallel chunks (rayon); chunk results are
+//! collected in index order and reduced sequentially, and the histogram is an integer sum, so
+//! every number is bit-identical for any thread count and chunk size.
+
+pub mod pdf;
+pub mod stream;
+
+use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
+
+use crate::integrate::{self, Scheme};
+use crate::model::Sde;
+use pdf::CurvatureKernel;
+
+/// How one point's ensemble is run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnsembleSettings {
+    pub realizations: u64,
+    /// End of each realization, dimensionless time τ (burn-in included).
+    pub t_end: f64,
+    /// Time discarded before observing, τ.
+    pub burn_in: f64,
+    pub dt: f64,
+    pub scheme: Scheme,
+    /// Bins of the wrapped pendulum-angle histogram over [−π, π).
+    pub histogram_bins: usize,
+    /// Half-width w of the window |φ| < w in which the PDF's curvature at φ = 0 is fitted.
+    pub curvature_window: f64,
+    /// Realizations per parallel work unit. Changes speed only, never results.
+    pub chunk: usize,
+}
+
+impl Default for EnsembleSettings {
+    fn default() -> Self {
+        EnsembleSettings {
+            realizations: 2000,
+            t_end: 600.0,
+            burn_in: 100.0,
+            dt: 0.02,
+            scheme: Scheme::Heun,
+            histogram_bins: 180,
+            curvature_window: 0.4,
+            chunk: 16,
+        }
+    }
+}
+
+/// Why an ensemble cannot run. Messages name the setting and what is allowed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EnsembleError {
+    #[error("`{key}` = {value}: {allowed}")]
+    Setting {
+        key: &'static str,
+        value: String,
+        allowed: String,
+    },
+}
+
+fn setting(key: &'static str, value: impl ToString, allowed: impl Into<String>) -> EnsembleError {
+    EnsembleError::Setting {
+        key,
+        value: value.to_string(),
+        allowed: allowed.into(),
+    }
+}
+
+impl EnsembleSettings {
+    /// Steps per realization, and the first observed step.
+    pub fn steps(&self) -> (u64, u64) {
+        (
+            (self.t_end / self.dt).round() as u64,
+            (self.burn_in / self.dt).round() as u64,
+        )
+    }
+
+    /// Check the settings on their own and against the model's fastest linear mode.
+    pub fn validate<const N: usize, M: Sde<N>>(&self, model: &M) -> Result<(), EnsembleError> {
+        if self.realizations < 2 {
+            return Err(setting(
+                "realizations",
+                self.realizations,
+                "at least 2 (a standard error needs two)",
+            ));
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(setting("dt", self.dt, "a step > 0"));
+        }
+        if !(self.burn_in.is_finite() && self.burn_in >= 0.0) {
+            return Err(setting("burn_in", self.burn_in, "a time >= 0"));
+        }
+        if !(self.t_end.is_finite() && self.t_end > self.burn_in) {
+            return Err(setting(
+                "t_end",
+                self.t_end,
+                format!("a time > burn_in = {}", self.burn_in),
+            ));
+        }
+        let (steps, burn) = self.steps();
+        if steps <= burn {
+            return Err(setting(
+                "t_end",
+                self.t_end,
+                "at least one step after burn_in",
+            ));
+        }
+        if self.histogram_bins < 8 || self.histogram_bins > 100_000 {
+            return Err(setting(
+                "histogram_bins",
+                self.histogram_bins,
+                "8 to 100000",
+            ));
+        }
+        if !(self.curvature_window > 0.0 && self.curvature_window < std::f64::consts::PI) {
+            return Err(setting(
+                "curvature_window",
+                self.curvature_window,
+                "(0, pi) rad",
+            ));
+        }
+        if self.chunk == 0 {
+            return Err(setting("chunk", self.chunk, "at least 1"));
+        }
+        let modes = integrate::linear_modes(model, &model.initial_state());
+        if !self.scheme.is_stable(&modes, self.dt) {
+            let fastest = modes
+                .iter()
+                .map(|(re, im)| re.hypot(*im))
+                .fold(0.0, f64::max);
+            let largest = self.scheme.largest_stable_step(&modes);
+            return Err(setting(
+                "dt",
+                self.dt,
+                format!(
+                    "too large for the fastest mode (|lambda| = {fastest:.4}): {} is unstable above dt = {largest:.4}; use dt <= {:.4}",
+                    self.scheme,
+                    0.5 * largest
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Receives progress reports; the default does nothing, so a plain run pays nothing.
+pub trait Progress: Sync {
+    fn realizations_done(&self, _count: u64) {}
+}
+
+/// No progress reporting.
+pub struct Silent;
+impl Progress for Silent {}
+
+/// What one realization leaves behind.
+#[derive(Debug, Clone, PartialEq)]
+struct Realization {
+    /// Time average of every channel over the observed steps.
+    means: Vec<f64>,
+    /// Whether the unwrapped angle spanned at least one full turn while observed.
+    full_turn: bool,
+    /// Net turns per unit τ while observed.
+    turn_rate: f64,
+}
+
+/// The reduced statistics of one ensemble.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnsembleStats {
+    /// Channel names: the model's, then the curvature kernels where the model has an angle.
+    pub channels: Vec<&'static str>,
+    /// Ensemble mean and standard error of every channel's time average.
+    pub mean: Vec<f64>,
+    pub se: Vec<f64>,
+    pub realizations: u64,
+    /// Realizations that finished with finite values and entered the statistics.
+    pub valid: u64,
+    /// Realizations that went non-finite: counted, excluded, reported.
+    pub non_finite: u64,
+    /// Observed steps per realization.
+    pub samples_per_realization: u64,
+    /// Counts of the wrapped angle over [−π, π) (empty without an angle).
+    pub histogram: Vec<u64>,
+    /// Fraction of valid realizations whose angle made at least one full turn.
+    pub full_turn_fraction: f64,
+    /// Mean and SE of |net turns| per unit τ.
+    pub turn_rate: (f64, f64),
+}
+
+impl EnsembleStats {
+    /// Mean and SE of a channel by name.
+    pub fn channel(&self, name: &str) -> (f64, f64) {
+        match self.channels.iter().position(|c| *c == name) {
+            Some(i) => (self.mean[i], self.se[i]),
+            None => (f64::NAN, f64::NAN),
+        }
+    }
+}
+
+/// Run the ensemble of one point. `seed` is the spec's seed and `point_key` the point's key:
+/// together with the realization index they fix every random number.
+pub fn run<const N: usize, M: Sde<N>>(
+    model: &M,
+    settings: &EnsembleSettings,
+    seed: u64,
+    point_key: u64,
+    progress: &dyn Progress,
+) -> Result<EnsembleStats, EnsembleError> {
+    settings.validate(model)?;
+    let mut channels = model.channels();
+    let kernel = model
+        .angle()
+        .map(|_| CurvatureKernel::new(settings.curvature_window));
+    if kernel.is_some() {
+        channels.extend(CurvatureKernel::CHANNELS);
+    }
+    let chunk = settings.chunk as u64;
+    let chunks = settings.realizations.div_ceil(chunk);
+    let results: Vec<(Vec<Option<Realization>>, Vec<u64>)> = (0..chunks)
+        .into_par_iter()
+        .map(|c| {
+            let range = c * chunk..((c + 1) * chunk).min(settings.realizations);
+            let bins = if kernel.is_some() {
+                settings.histogram_bins
+            } else {
+                0
+            };
+            let mut histogram = vec![0u64; bins];
+            let mut scratch = vec![0u64; bins];
+            let mut out = Vec::with_capacity(range.clone().count());
+            for index in range {
+                scratch.iter_mut().for_each(|b| *b = 0);
+                let r = realize(
+                    model,
+                    settings,
+                    kernel.as_ref(),
+                    channels.len(),
+                    seed,
+                    point_key,
+                    index,
+                    &mut scratch,
+                );
+                if r.is_some() {
+                    histogram
+                        .iter_mut()
+                        .zip(&scratch)
+                        .for_each(|(h, s)| *h += s);
+                }
+                out.push(r);
+            }
+            progress.realizations_done(out.len() as u64);
+            (out, histogram)
+        })
+        .collect();
+    Ok(reduce(channels, settings, results))
+}
+
+/// One realization from rest; `None` if it went non-finite.
+#[allow(clippy::too_many_arguments)]
+fn realize<const N: usize, M: Sde<N>>(
+    model: &M,
+    settings: &EnsembleSettings,
+    kernel: Option<&CurvatureKernel>,
+    n_channels: usize,
+    seed: u64,
+    point_key: u64,
+    index: u64,
+    histogram: &mut [u64],
+) -> Option<Realization> {
+    let mut rng = stream::realization_rng(seed, point_key, index);
+    let (steps, burn) = settings.steps();
+    let h = settings.dt;
+    let noise_scale = (model.noise_intensity() * h).sqrt();
+    let angle = model.angle();
+    let n_model = n_channels
+        - if kernel.is_some() {
+            CurvatureKernel::CHANNELS.len()
+        } else {
+            0
+        };
+    let mut sums = vec![0.0; n_channels];
+    let mut sample = vec![0.0; n_channels];
+    let mut y = model.initial_state();
+    let mut turns: i64 = 0;
+    let unwrapped = |y: &[f64; N], turns: i64| {
+        angle.map_or(0.0, |a| y[a] + 2.0 * std::f64::consts::PI * turns as f64)
+    };
+    let (mut start, mut lowest, mut highest) = (0.0, f64::INFINITY, f64::NEG_INFINITY);
+    let bins = histogram.len();
+    let bin_scale = bins as f64 / (2.0 * std::f64::consts::PI);
+    for n in 0..steps {
+        let d0 = model.deriv(&y);
+        if n >= burn {
+            model.observe(&y, &d0, &mut sample[..n_model]);
+            if let (Some(a), Some(k)) = (angle, kernel) {
+                k.observe(y[a], &mut sample[n_model..]);
+                let bin = ((y[a] + std::f64::consts::PI) * bin_scale) as usize;
+                histogram[bin.min(bins - 1)] += 1;
+                let u = unwrapped(&y, turns);
+                if n == burn {
+                    start = u;
+                }
+                lowest = lowest.min(u);
+                highest = highest.max(u);
+            }
+            sums.iter_mut().zip(&sample).for_each(|(s, x)| *s += x);
+        }
+        let z: f64 = StandardNormal.sample(&mut rng);
+        integrate::step(settings.scheme, model, &mut y, &d0, h, noise_scale * z);
+        if let Some(a) = angle
+            && !integrate::wrap_angle(&mut y[a], &mut turns)
+        {
+            return None;
+        }
+    }
+    let count = (steps - burn) as f64;
+    let means: Vec<f64> = sums.iter().map(|s| s / count).collect();
+    if means.iter().any(|m| !m.is_finite()) || y.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let observed_time = count * h;
+    let net = (unwrapped(&y, turns) - start) / (2.0 * std::f64::consts::PI);
+    Some(Realization {
+        means,
+        full_turn: highest - lowest >= 2.0 * std::f64::consts::PI,
+        turn_rate: net.abs() / observed_time,
+    })
+}
+
+/// Mean and standard error of the mean, two-pass, in slice order.
+pub fn mean_se(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
+    let n = values.clone().count() as f64;
+    let mean = values.clone().sum::<f64>() / n;
+    let var = values.map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+fn reduce(
+    channels: Vec<&'static str>,
+    settings: &EnsembleSettings,
+    results: Vec<(Vec<Option<Realization>>, Vec<u64>)>,
+) -> EnsembleStats {
+    let mut histogram = vec![0u64; results.first().map_or(0, |r| r.1.len())];
+    let mut realizations = Vec::new();
+    let mut non_finite = 0;
+    for (chunk, h) in results {
+        histogram.iter_mut().zip(&h).for_each(|(a, b)| *a += b);
+        for r in chunk {
+            match r {
+                Some(r) => realizations.push(r),
+                None => non_finite += 1,
+            }
+        }
+    }
+    let valid = realizations.len();
+    let (mut mean, mut se) = (Vec::new(), Vec::new());
+    for i in 0..channels.len() {
+        let (m, s) = if valid >= 2 {
+            mean_se(realizations.iter().map(|r| r.means[i]))
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        mean.push(m);
+        se.push(s);
+    }
+    let full_turns = realizations.iter().filter(|r| r.full_turn).count();
+    let (steps, burn) = settings.steps();
+    EnsembleStats {
+        channels,
+        mean,
+        se,
+        realizations: settings.realizations,
+        valid: valid as u64,
+        non_finite,
+        samples_per_realization: steps - burn,
+        histogram,
+        full_turn_fraction: if valid > 0 {
+            full_turns as f64 / valid as f64
+        } else {
+            f64::NAN
+        },
+        turn_rate: if valid >= 2 {
+            mean_se(realizations.iter().map(|r| r.turn_rate))
+        } else {
+            (f64::NAN, f64::NAN)
+        },
+    }
+}

@@ -1,0 +1,181 @@
+//! The marginal PDF of the wrapped pendulum angle and its shape class.
+//!
+//! The seed reads P-bifurcation from the sign of ∂²p/∂φ² at φ = 0 (ch. 3.2.3): negative is
+//! monomodal, positive bimodal, and near zero with rotation the flat PDF of region I (fig. 3.7a).
+//! Here the curvature is the least-squares fit p(φ) ≈ b₀ + c (φ² − w²/3) on |φ| < w. Because
+//! 1 and φ² − w²/3 are orthogonal on [−w, w], the fit is a linear functional of the density,
+//!
+//! ```text
+//! c = 45/(8 w⁵) · E[(φ² − w²/3) 1{|φ|<w}],    b₀ = E[1{|φ|<w}] / (2w),
+//! ```
+//!
+//! i.e. a stationary mean like any other. Its standard error therefore comes from the spread
+//! of the per-realization time averages, which are independent — unlike histogram bins, whose
+//! counts are correlated in time and would give a far too small error.
+
+/// The two observation channels whose means give the curvature fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurvatureKernel {
+    window: f64,
+}
+
+impl CurvatureKernel {
+    pub const CHANNELS: [&'static str; 2] = ["curvature_k0", "curvature_k2"];
+
+    pub fn new(window: f64) -> CurvatureKernel {
+        CurvatureKernel { window }
+    }
+
+    #[inline(always)]
+    pub fn observe(&self, phi: f64, out: &mut [f64]) {
+        let w = self.window;
+        let inside = if phi.abs() < w { 1.0 } else { 0.0 };
+        out[0] = inside;
+        out[1] = inside * (phi * phi - w * w / 3.0);
+    }
+}
+
+/// The shape of the marginal PDF of φ around φ = 0.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PdfClass {
+    /// Curvature at 0 significantly negative: one peak at φ = 0.
+    Monomodal,
+    /// Curvature at 0 significantly positive: a dip at 0 between two peaks.
+    Bimodal,
+    /// Most realizations rotate and the PDF is flat around 0 (region I of fig. 3.7a).
+    RotationFlat,
+    /// The curvature is not distinguishable from zero with this many samples.
+    Undetermined,
+}
+
+impl PdfClass {
+    pub fn name(self) -> &'static str {
+        match self {
+            PdfClass::Monomodal => "monomodal",
+            PdfClass::Bimodal => "bimodal",
+            PdfClass::RotationFlat => "rotation-flat",
+            PdfClass::Undetermined => "undetermined",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<PdfClass> {
+        [
+            PdfClass::Monomodal,
+            PdfClass::Bimodal,
+            PdfClass::RotationFlat,
+            PdfClass::Undetermined,
+        ]
+        .into_iter()
+        .find(|c| c.name() == name)
+    }
+}
+
+/// How the class is decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClassRule {
+    /// A curvature counts as nonzero beyond this many standard errors.
+    pub significance: f64,
+    /// "Flat": the fitted density varies by less than this fraction across the window.
+    pub flat_tolerance: f64,
+    /// "Rotating": at least this fraction of realizations made a full turn.
+    pub rotating_fraction: f64,
+}
+
+impl Default for ClassRule {
+    fn default() -> Self {
+        ClassRule {
+            significance: 3.0,
+            flat_tolerance: 0.05,
+            rotating_fraction: 0.5,
+        }
+    }
+}
+
+/// The curvature estimate at φ = 0 and the class it implies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Curvature {
+    /// ∂²p/∂φ² at 0 (twice the fitted c), with its standard error.
+    pub second_derivative: f64,
+    pub second_derivative_se: f64,
+    /// The fitted density at φ = 0.
+    pub density_at_zero: f64,
+    pub class: PdfClass,
+}
+
+/// Curvature and class from the kernel means (k0, k2) with their SEs.
+pub fn classify(
+    window: f64,
+    k0: (f64, f64),
+    k2: (f64, f64),
+    full_turn_fraction: f64,
+    rule: &ClassRule,
+) -> Curvature {
+    let w = window;
+    let scale = 45.0 / (8.0 * w.powi(5));
+    let (c, c_se) = (k2.0 * scale, k2.1 * scale);
+    let density_at_zero = k0.0 / (2.0 * w) - c * w * w / 3.0;
+    let variation = (c * w * w / density_at_zero).abs();
+    let class = if !(c.is_finite() && c_se.is_finite()) {
+        PdfClass::Undetermined
+    } else if full_turn_fraction >= rule.rotating_fraction && variation < rule.flat_tolerance {
+        PdfClass::RotationFlat
+    } else if c > rule.significance * c_se {
+        PdfClass::Bimodal
+    } else if c < -rule.significance * c_se {
+        PdfClass::Monomodal
+    } else {
+        PdfClass::Undetermined
+    };
+    Curvature {
+        second_derivative: 2.0 * c,
+        second_derivative_se: 2.0 * c_se,
+        density_at_zero,
+        class,
+    }
+}
+
+/// The density of each histogram bin (counts / (total · bin width)), integrating to one.
+pub fn density(histogram: &[u64]) -> Vec<f64> {
+    let total: u64 = histogram.iter().sum();
+    let width = 2.0 * std::f64::consts::PI / histogram.len() as f64;
+    histogram
+        .iter()
+        .map(|&c| c as f64 / (total as f64 * width))
+        .collect()
+}
+
+/// Bin centres over [−π, π).
+pub fn bin_centres(bins: usize) -> Vec<f64> {
+    let width = 2.0 * std::f64::consts::PI / bins as f64;
+    (0..bins)
+        .map(|i| -std::f64::consts::PI + (i as f64 + 0.5) * width)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Exact kernel means for p(φ) = a + c φ² recover c and p(0) = a.
+    #[test]
+    fn fit_recovers_a_quadratic_density() {
+        let (w, a, c) = (0.4f64, 0.3, -0.25);
+        // E[1{|φ|<w}] = 2aw + 2cw³/3; E[(φ² − w²/3) 1] = c · 8w⁵/45.
+        let k0 = 2.0 * a * w + 2.0 * c * w.powi(3) / 3.0;
+        let k2 = c * 8.0 * w.powi(5) / 45.0;
+        let r = classify(w, (k0, 1e-6), (k2, 1e-6), 0.0, &ClassRule::default());
+        assert!((r.second_derivative - 2.0 * c).abs() < 1e-12);
+        assert!((r.density_at_zero - a).abs() < 1e-12);
+        assert_eq!(r.class, PdfClass::Monomodal);
+        let flat = classify(
+            w,
+            (2.0 * w / (2.0 * std::f64::consts::PI), 1e-6),
+            (1e-9, 1e-9),
+            0.9,
+            &ClassRule::default(),
+        );
+        assert_eq!(flat.class, PdfClass::RotationFlat);
+        let noisy = classify(w, (k0, 1e-3), (k2, 1.0), 0.0, &ClassRule::default());
+        assert_eq!(noisy.class, PdfClass::Undetermined);
+    }
+}

@@ -1,0 +1,53 @@
+//! Random streams: one per realization, a pure function of (spec seed, point key, index).
+//!
+//! Each realization gets its own Xoshiro256++ generator whose 256-bit state is four outputs of
+//! SplitMix64 started at `splitmix64(splitmix64(splitmix64(seed) ^ key) ^ index)`. No stream
+//! depends on the thread that runs it, on the chunk it sits in, or on the other points of the
+//! grid, which is what makes every statistic bit-identical for any thread count, chunking,
+//! sharding or restart (DESIGN.md invariant 1).
+
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rand_xoshiro::rand_core::SeedableRng;
+
+const GOLDEN_GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
+
+/// The SplitMix64 finalizer of Steele, Lea and Flood (2014), applied to `x + γ`.
+pub fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(GOLDEN_GAMMA);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The 64-bit origin of one realization's stream.
+pub fn stream_origin(seed: u64, point_key: u64, realization: u64) -> u64 {
+    splitmix64(splitmix64(splitmix64(seed) ^ point_key) ^ realization)
+}
+
+/// The generator of one realization.
+pub fn realization_rng(seed: u64, point_key: u64, realization: u64) -> Xoshiro256PlusPlus {
+    let mut state = stream_origin(seed, point_key, realization);
+    let mut bytes = [0u8; 32];
+    for word in bytes.chunks_exact_mut(8) {
+        state = state.wrapping_add(GOLDEN_GAMMA);
+        word.copy_from_slice(&splitmix64(state).to_le_bytes());
+    }
+    Xoshiro256PlusPlus::from_seed(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    #[test]
+    fn streams_are_distinct_and_repeatable() {
+        let a = realization_rng(1, 2, 3).next_u64();
+        assert_eq!(a, realization_rng(1, 2, 3).next_u64());
+        assert_ne!(a, realization_rng(1, 2, 4).next_u64());
+        assert_ne!(a, realization_rng(1, 3, 3).next_u64());
+        assert_ne!(a, realization_rng(2, 2, 3).next_u64());
+        // SplitMix64 reference value (seed 0 -> first output), from the published algorithm.
+        assert_eq!(splitmix64(0), 0xE220_A839_7B1D_CDAF);
+    }
+}

@@ -1,0 +1,187 @@
+//! Fixed-step integrators for the single-noise SDEs of `model`.
+//!
+//! An integrator knows how to advance one state by one step given the Wiener increment; it
+//! knows nothing of realizations or statistics.
+//!
+//! - **Euler–Maruyama** (`em`): y ← y + a(y) h + b(y) ΔW. The seed's scheme (MATLAB's SDE
+//!   solver, ch. 5.3); weak order 1, so its stationary statistics carry an O(h) bias.
+//! - **Stochastic Heun** (`heun`): predictor y* = y + a(y) h + b(y) ΔW, corrector
+//!   y ← y + ½(a(y) + a(y*)) h + ½(b(y) + b(y*)) ΔW with the same ΔW. It converges to the
+//!   Stratonovich solution, which here equals the Itô one (see `model`). It is weak order 2
+//!   for additive noise (the quarter car) and also for the SDOF models: their gain b depends on
+//!   the angle only and has a zero angle row, so b·∇b = 0 and tr(b bᵀ ∇²b) = 0, and the
+//!   remaining order-2 Taylor terms L¹a ΔZ and L⁰b (h ΔW − ΔZ) are matched in their first two
+//!   moments by the ½ h ∇a·b ΔW and ½ h ∇b·a ΔW that the corrector produces.
+
+use std::f64::consts::PI;
+
+use crate::model::{Deriv, Sde};
+
+/// A fixed-step scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Scheme {
+    EulerMaruyama,
+    Heun,
+}
+
+impl Scheme {
+    pub const ALL: [Scheme; 2] = [Scheme::EulerMaruyama, Scheme::Heun];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Scheme::EulerMaruyama => "em",
+            Scheme::Heun => "heun",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Scheme> {
+        match name {
+            "em" | "euler-maruyama" => Some(Scheme::EulerMaruyama),
+            "heun" => Some(Scheme::Heun),
+            _ => None,
+        }
+    }
+
+    /// Drift evaluations per step.
+    pub fn stages(self) -> u32 {
+        match self {
+            Scheme::EulerMaruyama => 1,
+            Scheme::Heun => 2,
+        }
+    }
+
+    /// |R(z)|² of the scheme's amplification factor on the test equation y' = λ y, z = λh:
+    /// R = 1 + z (EM), 1 + z + z²/2 (Heun).
+    fn amplification_sq(self, re: f64, im: f64) -> f64 {
+        let (r, i) = match self {
+            Scheme::EulerMaruyama => (1.0 + re, im),
+            Scheme::Heun => (1.0 + re + 0.5 * (re * re - im * im), im + re * im),
+        };
+        r * r + i * i
+    }
+
+    /// Whether every mode λ of the linearization is damped by one step of size h.
+    pub fn is_stable(self, eigenvalues: &[(f64, f64)], h: f64) -> bool {
+        eigenvalues.iter().all(|&(re, im)| {
+            // Neutral modes (the pendulum angle has no stiffness) stay neutral.
+            (re.abs() < 1e-12 && im.abs() < 1e-12) || self.amplification_sq(re * h, im * h) <= 1.0
+        })
+    }
+
+    /// The largest stable step for these modes (bisection on the stability boundary).
+    pub fn largest_stable_step(self, eigenvalues: &[(f64, f64)]) -> f64 {
+        let (mut lo, mut hi) = (0.0, 1.0);
+        while self.is_stable(eigenvalues, hi) && hi < 1e6 {
+            lo = hi;
+            hi *= 2.0;
+        }
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if self.is_stable(eigenvalues, mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    }
+}
+
+impl std::fmt::Display for Scheme {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Advance `y` by one step of size `h` with Wiener increment `dw`; `d0 = model.deriv(y)` is
+/// passed in because the ensemble runner has already used it to observe the state.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // three arrays indexed together read clearest as one index
+pub fn step<const N: usize, M: Sde<N>>(
+    scheme: Scheme,
+    model: &M,
+    y: &mut [f64; N],
+    d0: &Deriv<N>,
+    h: f64,
+    dw: f64,
+) {
+    match scheme {
+        Scheme::EulerMaruyama => {
+            for i in 0..N {
+                y[i] += d0.drift[i] * h + d0.gain[i] * dw;
+            }
+        }
+        Scheme::Heun => {
+            let predictor: [f64; N] =
+                std::array::from_fn(|i| y[i] + d0.drift[i] * h + d0.gain[i] * dw);
+            let d1 = model.deriv(&predictor);
+            for i in 0..N {
+                y[i] += 0.5 * ((d0.drift[i] + d1.drift[i]) * h + (d0.gain[i] + d1.gain[i]) * dw);
+            }
+        }
+    }
+}
+
+/// Keep an angle in [−π, π), counting the turns it made. Returns false for a non-finite angle.
+#[inline(always)]
+pub fn wrap_angle(angle: &mut f64, turns: &mut i64) -> bool {
+    if !angle.is_finite() {
+        return false;
+    }
+    while *angle >= PI {
+        *angle -= 2.0 * PI;
+        *turns += 1;
+    }
+    while *angle < -PI {
+        *angle += 2.0 * PI;
+        *turns -= 1;
+    }
+    true
+}
+
+/// Eigenvalues (re, im) of the drift's Jacobian at `y`, by central differences. At rest this
+/// is the linearization whose fastest mode bounds the step.
+pub fn linear_modes<const N: usize, M: Sde<N>>(model: &M, y: &[f64; N]) -> Vec<(f64, f64)> {
+    let eps = 1e-6;
+    let mut jac = nalgebra::DMatrix::<f64>::zeros(N, N);
+    for j in 0..N {
+        let (mut plus, mut minus) = (*y, *y);
+        plus[j] += eps;
+        minus[j] -= eps;
+        let (dp, dm) = (model.deriv(&plus).drift, model.deriv(&minus).drift);
+        for i in 0..N {
+            jac[(i, j)] = (dp[i] - dm[i]) / (2.0 * eps);
+        }
+    }
+    jac.complex_eigenvalues()
+        .iter()
+        .map(|l| (l.re, l.im))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stability_boundaries_are_the_textbook_ones() {
+        // y' = -y: EM is stable for h <= 2, Heun (RK2) for h <= 2.
+        let modes = [(-1.0, 0.0)];
+        assert!((Scheme::EulerMaruyama.largest_stable_step(&modes) - 2.0).abs() < 1e-9);
+        assert!((Scheme::Heun.largest_stable_step(&modes) - 2.0).abs() < 1e-9);
+        // Lightly damped oscillator, zeta = 0.02, omega = 1: EM needs h <= 2 zeta = 0.04.
+        let z = 0.02f64;
+        let osc = [(-z, (1.0 - z * z).sqrt()), (-z, -(1.0 - z * z).sqrt())];
+        assert!((Scheme::EulerMaruyama.largest_stable_step(&osc) - 2.0 * z).abs() < 1e-6);
+        assert!(Scheme::Heun.largest_stable_step(&osc) > 0.5);
+    }
+
+    #[test]
+    fn wrapping_counts_turns() {
+        let (mut a, mut t) = (3.5, 0);
+        assert!(wrap_angle(&mut a, &mut t));
+        assert!((a - (3.5 - 2.0 * PI)).abs() < 1e-15 && t == 1);
+        let mut b = f64::NAN;
+        assert!(!wrap_angle(&mut b, &mut t));
+    }
+}

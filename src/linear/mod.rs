@@ -1,0 +1,166 @@
+//! Linear SDEs and their exact stationary statistics.
+//!
+//! A linear SDE dx = A x dτ + b dW, E[dW²] = q dτ, with A stable, has a Gaussian stationary
+//! law whose covariance P solves the Lyapunov equation
+//!
+//! ```text
+//! A P + P Aᵀ + q b bᵀ = 0.
+//! ```
+//!
+//! Every mean square of a linear output cᵀx is then cᵀ P c exactly. The linear benchmarks of
+//! the seed (pendulum locked, `benchmark`) are such systems, so their Monte Carlo statistics
+//! have closed forms to test against, and the nonlinear results are normalized by them.
+
+pub mod benchmark;
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::model::{Deriv, Sde};
+
+/// A linear SDE with named linear outputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinearSystem {
+    pub a: DMatrix<f64>,
+    pub b: DVector<f64>,
+    pub q: f64,
+    /// (name, c): the output cᵀ x. Its mean square is the statistic.
+    pub outputs: Vec<(&'static str, DVector<f64>)>,
+}
+
+/// Why a Lyapunov equation has no stationary solution.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LyapunovError {
+    #[error("the linear system is not asymptotically stable (eigenvalue with real part {0} >= 0)")]
+    Unstable(f64),
+}
+
+impl LinearSystem {
+    pub fn dim(&self) -> usize {
+        self.b.len()
+    }
+
+    /// The stationary covariance P, from the Kronecker form (I ⊗ A + A ⊗ I) vec P = −q vec(b bᵀ).
+    pub fn stationary_covariance(&self) -> Result<DMatrix<f64>, LyapunovError> {
+        let n = self.dim();
+        let max_real = self
+            .a
+            .complex_eigenvalues()
+            .iter()
+            .map(|l| l.re)
+            .fold(f64::NEG_INFINITY, f64::max);
+        if max_real >= 0.0 {
+            return Err(LyapunovError::Unstable(max_real));
+        }
+        let eye = DMatrix::<f64>::identity(n, n);
+        let kron = eye.kronecker(&self.a) + self.a.kronecker(&eye);
+        let rhs = -(&self.b * self.b.transpose()) * self.q;
+        let rhs = DVector::from_column_slice(rhs.as_slice());
+        let solution = kron
+            .lu()
+            .solve(&rhs)
+            .ok_or(LyapunovError::Unstable(max_real))?;
+        let p = DMatrix::from_column_slice(n, n, solution.as_slice());
+        // Symmetrize away the rounding of the solve.
+        Ok((&p + p.transpose()) * 0.5)
+    }
+
+    /// The exact stationary mean square of every output, in output order.
+    pub fn mean_squares(&self) -> Result<Vec<(&'static str, f64)>, LyapunovError> {
+        let p = self.stationary_covariance()?;
+        Ok(self
+            .outputs
+            .iter()
+            .map(|(name, c)| (*name, (c.transpose() * &p * c)[(0, 0)]))
+            .collect())
+    }
+
+    /// The exact mean square of one named output.
+    pub fn mean_square(&self, name: &str) -> Result<f64, LyapunovError> {
+        Ok(self
+            .mean_squares()?
+            .into_iter()
+            .find(|(n, _)| *n == name)
+            .map_or(f64::NAN, |(_, v)| v))
+    }
+
+    /// A fixed-size view of this system that the ensemble runner can integrate, for Monte
+    /// Carlo checks of the Lyapunov solution. `None` when N is not the system's dimension.
+    pub fn as_sde<const N: usize>(&self) -> Option<LinearSde<N>> {
+        (self.dim() == N).then(|| LinearSde {
+            a: std::array::from_fn(|i| std::array::from_fn(|j| self.a[(i, j)])),
+            b: std::array::from_fn(|i| self.b[i]),
+            q: self.q,
+            outputs: self
+                .outputs
+                .iter()
+                .map(|(n, c)| (*n, std::array::from_fn(|i| c[i])))
+                .collect(),
+        })
+    }
+}
+
+/// A linear SDE of fixed dimension, integrated like any model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinearSde<const N: usize> {
+    a: [[f64; N]; N],
+    b: [f64; N],
+    q: f64,
+    outputs: Vec<(&'static str, [f64; N])>,
+}
+
+impl<const N: usize> Sde<N> for LinearSde<N> {
+    fn noise_intensity(&self) -> f64 {
+        self.q
+    }
+
+    fn deriv(&self, y: &[f64; N]) -> Deriv<N> {
+        let drift = std::array::from_fn(|i| (0..N).map(|j| self.a[i][j] * y[j]).sum());
+        Deriv {
+            drift,
+            gain: self.b,
+        }
+    }
+
+    fn angle(&self) -> Option<usize> {
+        None
+    }
+
+    fn channels(&self) -> Vec<&'static str> {
+        self.outputs.iter().map(|(n, _)| *n).collect()
+    }
+
+    fn observe(&self, y: &[f64; N], _d: &Deriv<N>, out: &mut [f64]) {
+        for (o, (_, c)) in out.iter_mut().zip(&self.outputs) {
+            let v: f64 = c.iter().zip(y).map(|(c, y)| c * y).sum();
+            *o = v * v;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The unit oscillator x'' + 2ζ x' + x = W, E[WW] = q: <x²> = q/(4ζ), <x'²> = q/(4ζ).
+    #[test]
+    fn oscillator_covariance_is_exact() {
+        let zeta = 0.07;
+        let sys = LinearSystem {
+            a: DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1.0, -2.0 * zeta]),
+            b: DVector::from_column_slice(&[0.0, 1.0]),
+            q: 0.3,
+            outputs: vec![
+                ("x", DVector::from_column_slice(&[1.0, 0.0])),
+                ("v", DVector::from_column_slice(&[0.0, 1.0])),
+            ],
+        };
+        let ms = sys.mean_squares().unwrap();
+        assert!((ms[0].1 - 0.3 / (4.0 * zeta)).abs() < 1e-12);
+        assert!((ms[1].1 - 0.3 / (4.0 * zeta)).abs() < 1e-12);
+        let unstable = LinearSystem {
+            a: DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1.0, 0.0]),
+            ..sys
+        };
+        assert!(unstable.stationary_covariance().is_err());
+    }
+}

@@ -1,0 +1,329 @@
+//! One point end to end: build the model, run its ensemble, turn channel means into the seed's
+//! metrics, and normalize them by the optimal linear benchmark.
+//!
+//! Metrics (all stationary means, each with the standard error of the ensemble):
+//! - mean squares of the velocities and of the generator velocity θ' − φ';
+//! - P̂ = E[ξ_e (θ' − φ')²] (eq. 3.27), the harvested P̂_H (eq. 3.29; zero, with a warning,
+//!   where ξ_e > ξ_e,max), both also in watts (eq. 3.41);
+//! - RMS sprung-mass acceleration and the road-handling index (eq. 3.35), quarter car only;
+//! - the energy flows of eq. 3.36–3.40 in the seed's power unit 2 M_s R² ω0³;
+//! - normalized forms: divided by the linear benchmark with the pendulum locked at the ξ_e that
+//!   maximizes its harvested power (eq. 3.33); for `sdof`, by the structure without the IPVA
+//!   at ξ̂ = ξ + ξ_p (app. C), as fig. 2.5 does.
+
+use crate::ensemble::pdf::{self, ClassRule, Curvature};
+use crate::ensemble::{self, EnsembleError, EnsembleSettings, EnsembleStats, Progress};
+use crate::linear::{LyapunovError, benchmark};
+use crate::model::quarter_car::QuarterCar;
+use crate::model::sdof::Sdof;
+use crate::model::{ModelKind, ParamSet, PointConfig};
+
+/// One named statistic of a point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Metric {
+    pub name: &'static str,
+    pub unit: &'static str,
+    pub value: f64,
+    pub se: f64,
+    /// Value and SE divided by the benchmark's exact value, where a benchmark exists.
+    pub normalized: Option<(f64, f64)>,
+}
+
+/// Everything computed for one point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointResult {
+    pub key: u64,
+    pub metrics: Vec<Metric>,
+    pub curvature: Curvature,
+    pub stats: EnsembleStats,
+    /// Exact benchmark values used for normalization (name, value).
+    pub benchmark: Vec<(&'static str, f64)>,
+    pub warnings: Vec<String>,
+}
+
+impl PointResult {
+    pub fn metric(&self, name: &str) -> Option<&Metric> {
+        self.metrics.iter().find(|m| m.name == name)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EvaluateError {
+    #[error(transparent)]
+    Ensemble(#[from] EnsembleError),
+    #[error("linear benchmark: {0}")]
+    Benchmark(#[from] LyapunovError),
+}
+
+/// Run one point: `seed` is the sweep's seed; the point's key is derived from its values.
+pub fn evaluate(
+    point: &PointConfig,
+    settings: &EnsembleSettings,
+    seed: u64,
+    progress: &dyn Progress,
+) -> Result<PointResult, EvaluateError> {
+    let key = point.key();
+    let params = &point.params;
+    let stats = match point.kind() {
+        ModelKind::Sdof | ModelKind::SdofHarvester => {
+            ensemble::run(&Sdof::new(params), settings, seed, key, progress)?
+        }
+        ModelKind::QuarterCar => {
+            ensemble::run(&QuarterCar::new(params), settings, seed, key, progress)?
+        }
+    };
+    let curvature = pdf::classify(
+        settings.curvature_window,
+        stats.channel("curvature_k0"),
+        stats.channel("curvature_k2"),
+        stats.full_turn_fraction,
+        &ClassRule::default(),
+    );
+    let mut out = Builder {
+        stats: &stats,
+        metrics: Vec::new(),
+        benchmark: Vec::new(),
+        warnings: Vec::new(),
+    };
+    match point.kind() {
+        ModelKind::Sdof => sdof_metrics(&mut out, params)?,
+        ModelKind::SdofHarvester | ModelKind::QuarterCar => harvester_metrics(&mut out, point)?,
+    }
+    if stats.non_finite > 0 {
+        out.warnings.push(format!(
+            "{} of {} realizations went non-finite and were excluded",
+            stats.non_finite, stats.realizations
+        ));
+    }
+    let Builder {
+        metrics,
+        benchmark,
+        warnings,
+        ..
+    } = out;
+    Ok(PointResult {
+        key,
+        metrics,
+        curvature,
+        stats,
+        benchmark,
+        warnings,
+    })
+}
+
+struct Builder<'a> {
+    stats: &'a EnsembleStats,
+    metrics: Vec<Metric>,
+    benchmark: Vec<(&'static str, f64)>,
+    warnings: Vec<String>,
+}
+
+impl Builder<'_> {
+    /// A metric that is `scale` times a channel mean.
+    fn scaled(
+        &mut self,
+        name: &'static str,
+        unit: &'static str,
+        channel: &str,
+        scale: f64,
+        bench: Option<f64>,
+    ) {
+        let (m, s) = self.stats.channel(channel);
+        self.push(name, unit, m * scale, s * scale.abs(), bench);
+    }
+
+    /// The RMS of a channel holding a square: sqrt(mean), SE by the delta method.
+    fn rms(
+        &mut self,
+        name: &'static str,
+        unit: &'static str,
+        channel: &str,
+        scale: f64,
+        bench: Option<f64>,
+    ) {
+        let (m, s) = self.stats.channel(channel);
+        let rms = m.sqrt();
+        self.push(name, unit, rms * scale, s / (2.0 * rms) * scale, bench);
+    }
+
+    fn push(
+        &mut self,
+        name: &'static str,
+        unit: &'static str,
+        value: f64,
+        se: f64,
+        bench: Option<f64>,
+    ) {
+        let normalized = bench.map(|b| (value / b, se / b));
+        self.metrics.push(Metric {
+            name,
+            unit,
+            value,
+            se,
+            normalized,
+        });
+    }
+}
+
+fn sdof_metrics(out: &mut Builder, params: &ParamSet) -> Result<(), EvaluateError> {
+    // Fig. 2.5 compares with the structure without the IPVA at xi_hat = xi + xi_p (eq. C.4).
+    let linear = benchmark::sdof_without_ipva(params).mean_square("theta_dot")?;
+    out.benchmark.push(("theta_dot_ms", linear));
+    out.scaled("theta_dot_ms", "1", "theta_dot_sq", 1.0, Some(linear));
+    out.scaled("psi_dot_ms", "1", "psi_dot_sq", 1.0, None);
+    out.scaled("theta_ms", "1", "theta_sq", 1.0, None);
+    Ok(())
+}
+
+/// Metrics shared by the two models with a generator (ch. 3–5 and ch. 4).
+fn harvester_metrics(out: &mut Builder, point: &PointConfig) -> Result<(), EvaluateError> {
+    let params = &point.params;
+    let quarter_car = point.kind() == ModelKind::QuarterCar;
+    let xi_e = params.get("xi_e");
+    let xi_m = params.get("xi") + params.get("xi_f");
+    let xi_e_max = point.xi_e_max().unwrap_or(f64::INFINITY);
+    // The optimal linear benchmark: pendulum locked, xi_e maximizing its harvested power.
+    let xi_opt = benchmark::optimal_xi_e(xi_m, xi_e_max);
+    let mut optimal = params.clone();
+    optimal
+        .set("xi_e", xi_opt)
+        .map_err(|_| LyapunovError::Unstable(f64::NAN))?;
+    let system = if quarter_car {
+        benchmark::quarter_car_locked(&optimal)
+    } else {
+        benchmark::sdof_harvester_locked(&optimal)
+    };
+    let lin = system.mean_squares()?;
+    let lin = |name: &str| {
+        lin.iter()
+            .find(|(n, _)| *n == name)
+            .map_or(f64::NAN, |(_, v)| *v)
+    };
+    let lin_theta = lin("theta_dot");
+    let lin_power = xi_opt * lin_theta;
+    let lin_harvested = benchmark::efficiency(xi_opt, xi_e_max) * lin_power;
+    out.benchmark.extend([
+        ("xi_e_opt", xi_opt),
+        ("xi_e_max", xi_e_max),
+        ("theta_dot_ms", lin_theta),
+        ("power_electrical", lin_power),
+        ("power_harvested", lin_harvested),
+    ]);
+
+    out.scaled("theta_dot_ms", "1", "theta_dot_sq", 1.0, Some(lin_theta));
+    let phi_channel = if quarter_car {
+        "phi_dot_sq"
+    } else {
+        "psi_dot_sq"
+    };
+    out.scaled("phi_dot_ms", "1", phi_channel, 1.0, None);
+    out.scaled(
+        "generator_velocity_ms",
+        "1",
+        "generator_velocity_sq",
+        1.0,
+        Some(lin_theta),
+    );
+    out.scaled(
+        "power_electrical",
+        "2 M_s R^2 omega_0^3",
+        "generator_velocity_sq",
+        xi_e,
+        Some(lin_power),
+    );
+    let efficiency = benchmark::efficiency(xi_e, xi_e_max);
+    if xi_e > xi_e_max {
+        out.warnings.push(format!(
+            "xi_e = {xi_e} exceeds xi_e,max = {xi_e_max:.4} of the generator: no load resistance reaches it, harvested power set to 0 (eq. 3.29)"
+        ));
+    }
+    out.scaled(
+        "power_harvested",
+        "2 M_s R^2 omega_0^3",
+        "generator_velocity_sq",
+        xi_e * efficiency,
+        Some(lin_harvested),
+    );
+    let watts = point.table.map_or(f64::NAN, |t| t.watts(1.0));
+    out.scaled(
+        "power_electrical_watts",
+        "W",
+        "generator_velocity_sq",
+        xi_e * watts,
+        Some(lin_power * watts),
+    );
+    out.scaled(
+        "power_harvested_watts",
+        "W",
+        "generator_velocity_sq",
+        xi_e * efficiency * watts,
+        Some(lin_harvested * watts),
+    );
+    out.push("efficiency", "1", efficiency, 0.0, None);
+    if !quarter_car {
+        out.scaled("theta_ms", "1", "theta_sq", 1.0, None);
+        return Ok(());
+    }
+
+    let (lin_acc, lin_tire, lin_us) = (
+        lin("sprung_acceleration"),
+        lin("tire_deflection"),
+        lin("psi_us_dot"),
+    );
+    out.benchmark.extend([
+        ("sprung_acceleration_ms", lin_acc),
+        ("tire_deflection_ms", lin_tire),
+        ("psi_us_dot_ms", lin_us),
+    ]);
+    out.scaled("psi_us_dot_ms", "1", "psi_us_dot_sq", 1.0, Some(lin_us));
+    out.rms(
+        "sprung_acceleration_rms",
+        "R omega_0^2",
+        "sprung_acceleration_sq",
+        1.0,
+        Some(lin_acc.sqrt()),
+    );
+    let accel = point.table.map_or(f64::NAN, |t| t.acceleration(1.0));
+    out.rms(
+        "sprung_acceleration_rms_si",
+        "m/s^2",
+        "sprung_acceleration_sq",
+        accel,
+        Some(lin_acc.sqrt() * accel),
+    );
+    out.rms(
+        "tire_deflection_rms",
+        "R",
+        "tire_deflection_sq",
+        1.0,
+        Some(lin_tire.sqrt()),
+    );
+    let rhi = point
+        .table
+        .and_then(|t| t.road_handling_index(1.0))
+        .unwrap_or(f64::NAN);
+    out.rms(
+        "road_handling_index",
+        "1",
+        "tire_deflection_sq",
+        rhi,
+        Some(lin_tire.sqrt() * rhi),
+    );
+    // Energy flows (eq. 3.36-3.40); the electrical one is power_electrical above.
+    out.scaled("power_ipva", "2 M_s R^2 omega_0^3", "power_ipva", 1.0, None);
+    out.scaled(
+        "power_pendulum",
+        "2 M_s R^2 omega_0^3",
+        "power_pendulum",
+        1.0,
+        None,
+    );
+    out.scaled(
+        "power_rotor",
+        "2 M_s R^2 omega_0^3",
+        "power_rotor",
+        1.0,
+        None,
+    );
+    Ok(())
+}

@@ -1,0 +1,107 @@
+//! The seed's models: their equations of motion as SDEs, their parameters and their units.
+//!
+//! A model knows its equations and nothing about how they are stepped (`integrate`) or how
+//! realizations are combined (`ensemble`). Every model is written as an SDE with one scalar
+//! noise source,
+//!
+//! ```text
+//! dy = a(y) dτ + b(y) dW,    E[dW dW] = q dτ,
+//! ```
+//!
+//! and reports `a`, `b` and `q` through [`Sde`]. The three seed systems:
+//!
+//! | model            | seed                    | states                                  | q      |
+//! |------------------|-------------------------|-----------------------------------------|--------|
+//! | `sdof`           | ch. 2, eq. 2.6–2.9      | θ, ψ, θ', ψ'                            | 2 D    |
+//! | `sdof-harvester` | ch. 4, eq. 4.9–4.10     | θ, ψ, θ', ψ'                            | D      |
+//! | `quarter-car`    | ch. 3 eq. 3.2–3.6, ch. 5 eq. 5.16–5.18 | θ, φ, ψ_us − Ψ_r, θ', φ', ψ_us', Ψ_r | d |
+//!
+//! **Itô or Stratonovich?** The SDOF models have a state-dependent noise gain
+//! b(y) = M(ψ)⁻¹ e₁ σ in the velocity rows (eq. 2.9, A.3). The Itô–Stratonovich correction
+//! ½ Σ_j b_j ∂b_i/∂y_j vanishes because b depends only on the angle ψ and the angle row of b
+//! is zero (noise enters accelerations, never positions). So the two readings of eq. 2.8 are
+//! the same SDE, and a Stratonovich scheme such as stochastic Heun converges to the Itô
+//! solution the seed writes. The quarter car's noise is additive (constant b), so the question
+//! does not arise there.
+
+pub mod params;
+pub mod physical;
+pub mod point;
+pub mod quarter_car;
+pub mod sdof;
+
+pub use params::{ParamError, ParamSet};
+pub use point::{PointConfig, Value};
+
+/// Which of the seed's systems a point runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ModelKind {
+    /// IPVA on a linear oscillator, ch. 2.
+    Sdof,
+    /// The ch. 4 prototype with generator.
+    SdofHarvester,
+    /// IPVA energy-harvesting shock absorber in a quarter car, ch. 3 and 5.
+    QuarterCar,
+}
+
+impl ModelKind {
+    pub const ALL: [ModelKind; 3] = [
+        ModelKind::Sdof,
+        ModelKind::SdofHarvester,
+        ModelKind::QuarterCar,
+    ];
+
+    /// The name used on the command line and in sweep specs.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::Sdof => "sdof",
+            ModelKind::SdofHarvester => "sdof-harvester",
+            ModelKind::QuarterCar => "quarter-car",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<ModelKind> {
+        ModelKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// All model names, for error messages.
+    pub fn names() -> String {
+        ModelKind::ALL.map(|k| k.name()).join(", ")
+    }
+}
+
+impl std::fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Drift and noise gain of an SDE at one state: the increment over a step h with Wiener
+/// increment ΔW is `drift * h + gain * ΔW`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Deriv<const N: usize> {
+    pub drift: [f64; N],
+    pub gain: [f64; N],
+}
+
+/// An SDE with one scalar noise source, dy = a(y) dτ + b(y) dW with E[dW²] = q dτ.
+///
+/// `observe` writes the per-step quantities whose stationary means the ensemble estimates
+/// (squared velocities, powers, ...); it receives the `Deriv` already computed for the step so
+/// accelerations cost nothing extra.
+pub trait Sde<const N: usize>: Sync {
+    /// Noise intensity q.
+    fn noise_intensity(&self) -> f64;
+    /// a(y) and b(y).
+    fn deriv(&self, y: &[f64; N]) -> Deriv<N>;
+    /// The state realizations start from (rest, by default).
+    fn initial_state(&self) -> [f64; N] {
+        [0.0; N]
+    }
+    /// The index of the pendulum angle, which the runner keeps wrapped to [−π, π).
+    fn angle(&self) -> Option<usize>;
+    /// Names of the observation channels, in the order `observe` writes them.
+    fn channels(&self) -> Vec<&'static str>;
+    /// Write one sample of every channel at state `y` (with `d = deriv(y)`).
+    fn observe(&self, y: &[f64; N], d: &Deriv<N>, out: &mut [f64]);
+}
