@@ -311,6 +311,10 @@ fn realize<const N: usize, M: Sde<N>>(
             }
             sums.iter_mut().zip(&sample).for_each(|(s, x)| *s += x);
         }
+        // A blown-up realization is abandoned early instead of stepping NaNs to t_end.
+        if n % 4096 == 0 && y.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
         let z: f64 = StandardNormal.sample(&mut rng);
         integrate::step(settings.scheme, model, &mut y, &d0, h, noise_scale * z);
         if let Some(a) = angle
@@ -390,5 +394,139 @@ fn reduce(
         } else {
             (f64::NAN, f64::NAN)
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::quarter_car::QuarterCar;
+    use crate::model::sdof::Sdof;
+    use crate::model::{ModelKind, ParamSet};
+
+    fn bits(stats: &EnsembleStats) -> Vec<u64> {
+        let mut v: Vec<u64> = stats
+            .mean
+            .iter()
+            .chain(&stats.se)
+            .map(|x| x.to_bits())
+            .collect();
+        v.extend(&stats.histogram);
+        v.extend([
+            stats.valid,
+            stats.full_turn_fraction.to_bits(),
+            stats.turn_rate.0.to_bits(),
+            stats.turn_rate.1.to_bits(),
+        ]);
+        v
+    }
+
+    fn run_with<const N: usize, M: Sde<N>>(model: &M, threads: usize, chunk: usize) -> Vec<u64> {
+        let settings = EnsembleSettings {
+            realizations: 37,
+            t_end: 60.0,
+            burn_in: 10.0,
+            chunk,
+            ..Default::default()
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        bits(&pool.install(|| run(model, &settings, 42, 0xabc, &Silent).unwrap()))
+    }
+
+    /// Invariant 1: the same statistics to the bit for 1 or 2 threads and any chunk size.
+    #[test]
+    fn bit_identical_across_threads_and_chunks() {
+        let qc = QuarterCar::new(&ParamSet::defaults(ModelKind::QuarterCar));
+        let reference = run_with(&qc, 1, 16);
+        for (threads, chunk) in [(2, 16), (2, 1), (1, 5), (2, 64)] {
+            assert_eq!(
+                run_with(&qc, threads, chunk),
+                reference,
+                "threads {threads}, chunk {chunk}"
+            );
+        }
+        let sdof = Sdof::new(&ParamSet::defaults(ModelKind::Sdof));
+        assert_eq!(run_with(&sdof, 2, 3), run_with(&sdof, 1, 37));
+    }
+
+    #[test]
+    fn bad_settings_name_the_key_and_range() {
+        let qc = QuarterCar::new(&ParamSet::defaults(ModelKind::QuarterCar));
+        let cases: [(EnsembleSettings, &str); 4] = [
+            (
+                EnsembleSettings {
+                    realizations: 0,
+                    ..Default::default()
+                },
+                "`realizations`",
+            ),
+            (
+                EnsembleSettings {
+                    dt: 2.0,
+                    ..Default::default()
+                },
+                "too large for the fastest mode",
+            ),
+            (
+                EnsembleSettings {
+                    t_end: 50.0,
+                    burn_in: 100.0,
+                    ..Default::default()
+                },
+                "`t_end`",
+            ),
+            (
+                EnsembleSettings {
+                    histogram_bins: 2,
+                    ..Default::default()
+                },
+                "`histogram_bins`",
+            ),
+        ];
+        for (settings, expected) in cases {
+            let err = settings.validate(&qc).unwrap_err().to_string();
+            assert!(err.contains(expected), "{err}");
+        }
+    }
+
+    /// A realization that blows up is counted and excluded, not averaged in.
+    #[test]
+    fn non_finite_realizations_are_counted_and_excluded() {
+        struct Exploding;
+        impl Sde<2> for Exploding {
+            fn noise_intensity(&self) -> f64 {
+                1.0
+            }
+            fn deriv(&self, y: &[f64; 2]) -> crate::model::Deriv<2> {
+                // Stable at rest (so validation passes) but y0 grows like y0^3: blows up.
+                crate::model::Deriv {
+                    drift: [-y[0] + y[0].powi(3), 0.0],
+                    gain: [1.0, 0.0],
+                }
+            }
+            fn angle(&self) -> Option<usize> {
+                Some(1)
+            }
+            fn channels(&self) -> Vec<&'static str> {
+                vec!["y_sq"]
+            }
+            fn observe(&self, y: &[f64; 2], _d: &crate::model::Deriv<2>, out: &mut [f64]) {
+                out[0] = y[0] * y[0];
+            }
+        }
+        let settings = EnsembleSettings {
+            realizations: 20,
+            t_end: 200.0,
+            burn_in: 1.0,
+            dt: 0.01,
+            ..Default::default()
+        };
+        let stats = run(&Exploding, &settings, 1, 2, &Silent).unwrap();
+        assert!(stats.non_finite > 0, "some realizations should blow up");
+        assert_eq!(stats.valid + stats.non_finite, 20);
+        assert!(stats.mean.iter().all(|m| m.is_finite() || stats.valid < 2));
     }
 }

@@ -12,6 +12,7 @@
 //! have closed forms to test against, and the nonlinear results are normalized by them.
 
 pub mod benchmark;
+pub mod monte_carlo;
 
 use nalgebra::{DMatrix, DVector};
 
@@ -62,6 +63,42 @@ impl LinearSystem {
         let p = DMatrix::from_column_slice(n, n, solution.as_slice());
         // Symmetrize away the rounding of the solve.
         Ok((&p + p.transpose()) * 0.5)
+    }
+
+    /// The exact stationary covariance of the *discretized* process that `scheme` produces at
+    /// step h: x_{n+1} = F x_n + g ΔW with F = I + hA (EM) or I + hA + h²A²/2 (Heun) and
+    /// g = b (EM) or (I + hA/2) b (Heun), so P = F P Fᵀ + q h g gᵀ. The difference from
+    /// [`Self::stationary_covariance`] is the scheme's step bias, exactly.
+    pub fn discrete_stationary_covariance(
+        &self,
+        scheme: crate::integrate::Scheme,
+        h: f64,
+    ) -> DMatrix<f64> {
+        let n = self.dim();
+        let eye = DMatrix::<f64>::identity(n, n);
+        let (f, g) = match scheme {
+            crate::integrate::Scheme::EulerMaruyama => (&eye + &self.a * h, self.b.clone()),
+            crate::integrate::Scheme::Heun => (
+                &eye + &self.a * h + &self.a * &self.a * (0.5 * h * h),
+                (&eye + &self.a * (0.5 * h)) * &self.b,
+            ),
+        };
+        let lhs = DMatrix::<f64>::identity(n * n, n * n) - f.kronecker(&f);
+        let rhs = &g * g.transpose() * (self.q * h);
+        let solution = lhs
+            .lu()
+            .solve(&DVector::from_column_slice(rhs.as_slice()))
+            .unwrap_or_else(|| DVector::from_element(n * n, f64::NAN));
+        let p = DMatrix::from_column_slice(n, n, solution.as_slice());
+        (&p + p.transpose()) * 0.5
+    }
+
+    /// The mean square of every output under covariance `p`.
+    pub fn output_mean_squares(&self, p: &DMatrix<f64>) -> Vec<(&'static str, f64)> {
+        self.outputs
+            .iter()
+            .map(|(name, c)| (*name, (c.transpose() * p * c)[(0, 0)]))
+            .collect()
     }
 
     /// The exact stationary mean square of every output, in output order.
