@@ -46,6 +46,15 @@ pub struct EnsembleArgs {
     /// Seed of the random streams.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Wiener increments: three-point (default; weak order 2 needs no more) or gaussian.
+    #[arg(long)]
+    pub noise: Option<String>,
+    /// Realizations stepped together in SIMD lanes: 1, 2, 4, 8 or 16 (speed only).
+    #[arg(long)]
+    pub lanes: Option<usize>,
+    /// Instruction set for the lanes: auto, portable, avx2, avx512 (speed only).
+    #[arg(long)]
+    pub simd: Option<String>,
 }
 
 #[derive(Debug, Args)]

@@ -65,12 +65,8 @@ pub fn evaluate(
     let key = point.key();
     let params = &point.params;
     let stats = match point.kind() {
-        ModelKind::Sdof | ModelKind::SdofHarvester => {
-            ensemble::run(&Sdof::new(params), settings, seed, key, progress)?
-        }
-        ModelKind::QuarterCar => {
-            ensemble::run(&QuarterCar::new(params), settings, seed, key, progress)?
-        }
+        ModelKind::Sdof | ModelKind::SdofHarvester => ensemble::run(&Sdof::new(params), settings, seed, key, progress)?,
+        ModelKind::QuarterCar => ensemble::run(&QuarterCar::new(params), settings, seed, key, progress)?,
     };
     let curvature = pdf::classify(
         settings.curvature_window,
@@ -79,12 +75,7 @@ pub fn evaluate(
         stats.full_turn_fraction,
         &ClassRule::default(),
     );
-    let mut out = Builder {
-        stats: &stats,
-        metrics: Vec::new(),
-        benchmark: Vec::new(),
-        warnings: Vec::new(),
-    };
+    let mut out = Builder { stats: &stats, metrics: Vec::new(), benchmark: Vec::new(), warnings: Vec::new() };
     match point.kind() {
         ModelKind::Sdof => sdof_metrics(&mut out, params)?,
         ModelKind::SdofHarvester | ModelKind::QuarterCar => harvester_metrics(&mut out, point)?,
@@ -95,20 +86,8 @@ pub fn evaluate(
             stats.non_finite, stats.realizations
         ));
     }
-    let Builder {
-        metrics,
-        benchmark,
-        warnings,
-        ..
-    } = out;
-    Ok(PointResult {
-        key,
-        metrics,
-        curvature,
-        stats,
-        benchmark,
-        warnings,
-    })
+    let Builder { metrics, benchmark, warnings, .. } = out;
+    Ok(PointResult { key, metrics, curvature, stats, benchmark, warnings })
 }
 
 struct Builder<'a> {
@@ -120,48 +99,21 @@ struct Builder<'a> {
 
 impl Builder<'_> {
     /// A metric that is `scale` times a channel mean.
-    fn scaled(
-        &mut self,
-        name: &'static str,
-        unit: &'static str,
-        channel: &str,
-        scale: f64,
-        bench: Option<f64>,
-    ) {
+    fn scaled(&mut self, name: &'static str, unit: &'static str, channel: &str, scale: f64, bench: Option<f64>) {
         let (m, s) = self.stats.channel(channel);
         self.push(name, unit, m * scale, s * scale.abs(), bench);
     }
 
     /// The RMS of a channel holding a square: sqrt(mean), SE by the delta method.
-    fn rms(
-        &mut self,
-        name: &'static str,
-        unit: &'static str,
-        channel: &str,
-        scale: f64,
-        bench: Option<f64>,
-    ) {
+    fn rms(&mut self, name: &'static str, unit: &'static str, channel: &str, scale: f64, bench: Option<f64>) {
         let (m, s) = self.stats.channel(channel);
         let rms = m.sqrt();
         self.push(name, unit, rms * scale, s / (2.0 * rms) * scale, bench);
     }
 
-    fn push(
-        &mut self,
-        name: &'static str,
-        unit: &'static str,
-        value: f64,
-        se: f64,
-        bench: Option<f64>,
-    ) {
+    fn push(&mut self, name: &'static str, unit: &'static str, value: f64, se: f64, bench: Option<f64>) {
         let normalized = bench.map(|b| (value / b, se / b));
-        self.metrics.push(Metric {
-            name,
-            unit,
-            value,
-            se,
-            normalized,
-        });
+        self.metrics.push(Metric { name, unit, value, se, normalized });
     }
 }
 
@@ -185,20 +137,11 @@ fn harvester_metrics(out: &mut Builder, point: &PointConfig) -> Result<(), Evalu
     // The optimal linear benchmark: pendulum locked, xi_e maximizing its harvested power.
     let xi_opt = benchmark::optimal_xi_e(xi_m, xi_e_max);
     let mut optimal = params.clone();
-    optimal
-        .set("xi_e", xi_opt)
-        .map_err(|_| LyapunovError::Unstable(f64::NAN))?;
-    let system = if quarter_car {
-        benchmark::quarter_car_locked(&optimal)
-    } else {
-        benchmark::sdof_harvester_locked(&optimal)
-    };
+    optimal.set("xi_e", xi_opt).map_err(|_| LyapunovError::Unstable(f64::NAN))?;
+    let system =
+        if quarter_car { benchmark::quarter_car_locked(&optimal) } else { benchmark::sdof_harvester_locked(&optimal) };
     let lin = system.mean_squares()?;
-    let lin = |name: &str| {
-        lin.iter()
-            .find(|(n, _)| *n == name)
-            .map_or(f64::NAN, |(_, v)| *v)
-    };
+    let lin = |name: &str| lin.iter().find(|(n, _)| *n == name).map_or(f64::NAN, |(_, v)| *v);
     let lin_theta = lin("theta_dot");
     let lin_power = xi_opt * lin_theta;
     let lin_harvested = benchmark::efficiency(xi_opt, xi_e_max) * lin_power;
@@ -211,26 +154,10 @@ fn harvester_metrics(out: &mut Builder, point: &PointConfig) -> Result<(), Evalu
     ]);
 
     out.scaled("theta_dot_ms", "1", "theta_dot_sq", 1.0, Some(lin_theta));
-    let phi_channel = if quarter_car {
-        "phi_dot_sq"
-    } else {
-        "psi_dot_sq"
-    };
+    let phi_channel = if quarter_car { "phi_dot_sq" } else { "psi_dot_sq" };
     out.scaled("phi_dot_ms", "1", phi_channel, 1.0, None);
-    out.scaled(
-        "generator_velocity_ms",
-        "1",
-        "generator_velocity_sq",
-        1.0,
-        Some(lin_theta),
-    );
-    out.scaled(
-        "power_electrical",
-        "2 M_s R^2 omega_0^3",
-        "generator_velocity_sq",
-        xi_e,
-        Some(lin_power),
-    );
+    out.scaled("generator_velocity_ms", "1", "generator_velocity_sq", 1.0, Some(lin_theta));
+    out.scaled("power_electrical", "2 M_s R^2 omega_0^3", "generator_velocity_sq", xi_e, Some(lin_power));
     let efficiency = benchmark::efficiency(xi_e, xi_e_max);
     if xi_e > xi_e_max {
         out.warnings.push(format!(
@@ -245,13 +172,7 @@ fn harvester_metrics(out: &mut Builder, point: &PointConfig) -> Result<(), Evalu
         Some(lin_harvested),
     );
     let watts = point.table.map_or(f64::NAN, |t| t.watts(1.0));
-    out.scaled(
-        "power_electrical_watts",
-        "W",
-        "generator_velocity_sq",
-        xi_e * watts,
-        Some(lin_power * watts),
-    );
+    out.scaled("power_electrical_watts", "W", "generator_velocity_sq", xi_e * watts, Some(lin_power * watts));
     out.scaled(
         "power_harvested_watts",
         "W",
@@ -265,65 +186,22 @@ fn harvester_metrics(out: &mut Builder, point: &PointConfig) -> Result<(), Evalu
         return Ok(());
     }
 
-    let (lin_acc, lin_tire, lin_us) = (
-        lin("sprung_acceleration"),
-        lin("tire_deflection"),
-        lin("psi_us_dot"),
-    );
+    let (lin_acc, lin_tire, lin_us) = (lin("sprung_acceleration"), lin("tire_deflection"), lin("psi_us_dot"));
     out.benchmark.extend([
         ("sprung_acceleration_ms", lin_acc),
         ("tire_deflection_ms", lin_tire),
         ("psi_us_dot_ms", lin_us),
     ]);
     out.scaled("psi_us_dot_ms", "1", "psi_us_dot_sq", 1.0, Some(lin_us));
-    out.rms(
-        "sprung_acceleration_rms",
-        "R omega_0^2",
-        "sprung_acceleration_sq",
-        1.0,
-        Some(lin_acc.sqrt()),
-    );
+    out.rms("sprung_acceleration_rms", "R omega_0^2", "sprung_acceleration_sq", 1.0, Some(lin_acc.sqrt()));
     let accel = point.table.map_or(f64::NAN, |t| t.acceleration(1.0));
-    out.rms(
-        "sprung_acceleration_rms_si",
-        "m/s^2",
-        "sprung_acceleration_sq",
-        accel,
-        Some(lin_acc.sqrt() * accel),
-    );
-    out.rms(
-        "tire_deflection_rms",
-        "R",
-        "tire_deflection_sq",
-        1.0,
-        Some(lin_tire.sqrt()),
-    );
-    let rhi = point
-        .table
-        .and_then(|t| t.road_handling_index(1.0))
-        .unwrap_or(f64::NAN);
-    out.rms(
-        "road_handling_index",
-        "1",
-        "tire_deflection_sq",
-        rhi,
-        Some(lin_tire.sqrt() * rhi),
-    );
+    out.rms("sprung_acceleration_rms_si", "m/s^2", "sprung_acceleration_sq", accel, Some(lin_acc.sqrt() * accel));
+    out.rms("tire_deflection_rms", "R", "tire_deflection_sq", 1.0, Some(lin_tire.sqrt()));
+    let rhi = point.table.and_then(|t| t.road_handling_index(1.0)).unwrap_or(f64::NAN);
+    out.rms("road_handling_index", "1", "tire_deflection_sq", rhi, Some(lin_tire.sqrt() * rhi));
     // Energy flows (eq. 3.36-3.40); the electrical one is power_electrical above.
     out.scaled("power_ipva", "2 M_s R^2 omega_0^3", "power_ipva", 1.0, None);
-    out.scaled(
-        "power_pendulum",
-        "2 M_s R^2 omega_0^3",
-        "power_pendulum",
-        1.0,
-        None,
-    );
-    out.scaled(
-        "power_rotor",
-        "2 M_s R^2 omega_0^3",
-        "power_rotor",
-        1.0,
-        None,
-    );
+    out.scaled("power_pendulum", "2 M_s R^2 omega_0^3", "power_pendulum", 1.0, None);
+    out.scaled("power_rotor", "2 M_s R^2 omega_0^3", "power_rotor", 1.0, None);
     Ok(())
 }

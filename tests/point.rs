@@ -5,28 +5,19 @@ use std::process::Command;
 use serde_json::Value;
 
 fn ipva(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_ipva"))
-        .args(args)
-        .output()
-        .expect("run ipva")
+    Command::new(env!("CARGO_BIN_EXE_ipva")).args(args).output().expect("run ipva")
 }
 
 fn point(args: &[&str]) -> Value {
     let mut all = vec!["point", "--json"];
     all.extend_from_slice(args);
     let out = ipva(&all);
-    assert!(
-        out.status.success(),
-        "ipva {all:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "ipva {all:?} failed: {}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).expect("JSON output")
 }
 
 fn normalized(v: &Value, metric: &str) -> f64 {
-    v["metrics"][metric]["normalized"]
-        .as_f64()
-        .unwrap_or_else(|| panic!("{metric} has no normalized value"))
+    v["metrics"][metric]["normalized"].as_f64().unwrap_or_else(|| panic!("{metric} has no normalized value"))
 }
 
 fn class(v: &Value) -> String {
@@ -40,27 +31,15 @@ fn class(v: &Value) -> String {
 fn chapter_3_base_case() {
     let v = point(&["--set", "eta=0.9"]);
     let power = normalized(&v, "power_harvested");
-    assert!(
-        (1.36..=1.44).contains(&power),
-        "harvested power ratio {power}"
-    );
+    assert!((1.36..=1.44).contains(&power), "harvested power ratio {power}");
     let accel = normalized(&v, "sprung_acceleration_rms");
-    assert!(
-        (0.33..=0.45).contains(&accel),
-        "RMS acceleration ratio {accel}"
-    );
+    assert!((0.33..=0.45).contains(&accel), "RMS acceleration ratio {accel}");
     let rhi = normalized(&v, "road_handling_index");
     assert!((0.33..=0.45).contains(&rhi), "road-handling ratio {rhi}");
     assert_eq!(class(&v), "bimodal");
     // The optimal linear benchmark is the seed's 21.09 W (table 3.1/3.2, eq. 3.33, 3.41).
-    let watts = v["metrics"]["power_harvested_watts"]["value"]
-        .as_f64()
-        .unwrap()
-        / power;
-    assert!(
-        (watts - 21.09).abs() < 0.05,
-        "optimal linear harvested power {watts} W"
-    );
+    let watts = v["metrics"]["power_harvested_watts"]["value"].as_f64().unwrap() / power;
+    assert!((watts - 21.09).abs() < 0.05, "optimal linear harvested power {watts} W");
     assert_eq!(class(&point(&["--set", "eta=0.5"])), "monomodal");
 }
 
@@ -68,38 +47,23 @@ fn chapter_3_base_case() {
 /// eta = 0.55, bimodal at 0.75, and <theta'^2> at eta = 0.65 below half the linear D/(2(xi+xi_p)).
 #[test]
 fn chapter_2_bifurcation_and_suppression() {
-    assert_eq!(
-        class(&point(&["--model", "sdof", "--set", "eta=0.55"])),
-        "monomodal"
-    );
-    assert_eq!(
-        class(&point(&["--model", "sdof", "--set", "eta=0.75"])),
-        "bimodal"
-    );
+    assert_eq!(class(&point(&["--model", "sdof", "--set", "eta=0.55"])), "monomodal");
+    assert_eq!(class(&point(&["--model", "sdof", "--set", "eta=0.75"])), "bimodal");
     let v = point(&["--model", "sdof", "--set", "eta=0.65"]);
     let ms = &v["metrics"]["theta_dot_ms"];
     let linear = 0.02 / (2.0 * (0.02 + 0.07));
     let (value, se) = (ms["value"].as_f64().unwrap(), ms["se"].as_f64().unwrap());
-    assert!(
-        value + 3.0 * se < 0.5 * linear,
-        "<theta'^2> = {value} +- {se} vs half of {linear}"
-    );
+    assert!(value + 3.0 * se < 0.5 * linear, "<theta'^2> = {value} +- {se} vs half of {linear}");
 }
 
 /// Bad input: one line on stderr naming the key and the allowed range, exit code 1.
 #[test]
 fn bad_input_is_refused_with_the_key_and_range() {
     let cases: [(&[&str], &[&str]); 7] = [
-        (
-            &["--set", "zeta=0.1"],
-            &["unknown parameter `zeta`", "xi_e"],
-        ),
+        (&["--set", "zeta=0.1"], &["unknown parameter `zeta`", "xi_e"]),
         (&["--set", "eta=1.0"], &["`eta`", "(0, 1)"]),
         (&["--set", "xi_e=-0.01"], &["`xi_e`", "[0, inf)"]),
-        (
-            &["--dt", "1.5"],
-            &["`dt`", "too large for the fastest mode", "use dt <="],
-        ),
+        (&["--dt", "1.5"], &["`dt`", "too large for the fastest mode", "use dt <="]),
         (&["--realizations", "0"], &["`realizations`", "at least 2"]),
         (&["--model", "car"], &["--model car", "quarter-car"]),
         (&["--set", "V=5"], &["`V`", "physical table"]),
@@ -110,11 +74,7 @@ fn bad_input_is_refused_with_the_key_and_range() {
         let out = ipva(&all);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
-        assert_eq!(
-            stderr.trim().lines().count(),
-            1,
-            "{args:?}: one line expected, got {stderr}"
-        );
+        assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: one line expected, got {stderr}");
         for e in expected {
             assert!(stderr.contains(e), "{args:?}: {stderr:?} lacks {e:?}");
         }

@@ -5,8 +5,9 @@ pub mod point;
 use anyhow::{Context, Result, bail};
 
 use crate::cli::{Cli, Command, EnsembleArgs};
-use crate::ensemble::EnsembleSettings;
+use crate::ensemble::{EnsembleSettings, Simd};
 use crate::integrate::Scheme;
+use crate::integrate::noise::Noise;
 use crate::model::Value;
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -47,14 +48,30 @@ pub fn ensemble_settings(args: &EnsembleArgs) -> Result<EnsembleSettings> {
         s.dt = v;
     }
     if let Some(name) = &args.scheme {
-        s.scheme = Scheme::from_name(name)
-            .with_context(|| format!("--scheme {name}: unknown scheme; allowed: heun, em"))?;
+        s.scheme =
+            Scheme::from_name(name).with_context(|| format!("--scheme {name}: unknown scheme; allowed: heun, em"))?;
     }
     if let Some(v) = args.bins {
         s.histogram_bins = v;
     }
     if let Some(v) = args.curvature_window {
         s.curvature_window = v;
+    }
+    // Euler-Maruyama reproduces the seed, so it keeps the seed's Gaussian increments unless told.
+    if s.scheme == Scheme::EulerMaruyama {
+        s.noise = Noise::Gaussian;
+    }
+    if let Some(name) = &args.noise {
+        s.noise = Noise::from_name(name)
+            .with_context(|| format!("--noise {name}: unknown noise; allowed: three-point, gaussian"))?;
+    }
+    if let Some(v) = args.lanes {
+        s.lanes = v;
+    }
+    if let Some(name) = &args.simd {
+        s.simd = Simd::from_name(name).with_context(|| {
+            format!("--simd {name}: unknown instruction set; allowed: auto, portable, avx2, avx512")
+        })?;
     }
     Ok(s)
 }
@@ -65,10 +82,7 @@ pub fn set_threads(threads: Option<usize>) -> Result<()> {
         if n == 0 {
             bail!("--threads 0: expected at least 1");
         }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .context("setting up the worker threads")?;
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("setting up the worker threads")?;
     }
     Ok(())
 }

@@ -8,34 +8,20 @@ use crate::model::{ModelKind, PointConfig};
 use crate::progress::Reporter;
 
 pub fn run(args: PointArgs) -> Result<()> {
-    let kind = ModelKind::from_name(&args.model).with_context(|| {
-        format!(
-            "--model {}: unknown model; allowed: {}",
-            args.model,
-            ModelKind::names()
-        )
-    })?;
-    let assignments = args
-        .set
-        .iter()
-        .map(|s| super::parse_assignment(s))
-        .collect::<Result<Vec<_>>>()?;
-    let point =
-        PointConfig::resolve(kind, &assignments).map_err(|e| anyhow::anyhow!("--set: {e}"))?;
+    let kind = ModelKind::from_name(&args.model)
+        .with_context(|| format!("--model {}: unknown model; allowed: {}", args.model, ModelKind::names()))?;
+    let assignments = args.set.iter().map(|s| super::parse_assignment(s)).collect::<Result<Vec<_>>>()?;
+    let point = PointConfig::resolve(kind, &assignments).map_err(|e| anyhow::anyhow!("--set: {e}"))?;
     let settings = super::ensemble_settings(&args.ensemble)?;
     let seed = args.ensemble.seed.unwrap_or(1);
     super::set_threads(args.threads)?;
     let progress = Reporter::new(kind.name(), settings.realizations);
     let started = std::time::Instant::now();
-    let result = metrics::evaluate(&point, &settings, seed, &progress)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let result = metrics::evaluate(&point, &settings, seed, &progress).map_err(|e| anyhow::anyhow!("{e}"))?;
     progress.finish();
     let elapsed = started.elapsed().as_secs_f64();
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&to_json(&point, &settings, seed, &result, elapsed))?
-        );
+        println!("{}", serde_json::to_string_pretty(&to_json(&point, &settings, seed, &result, elapsed))?);
     } else {
         print_table(&point, &settings, seed, &result, elapsed);
     }
@@ -45,57 +31,23 @@ pub fn run(args: PointArgs) -> Result<()> {
     Ok(())
 }
 
-fn print_table(
-    point: &PointConfig,
-    s: &crate::ensemble::EnsembleSettings,
-    seed: u64,
-    r: &PointResult,
-    elapsed: f64,
-) {
+fn print_table(point: &PointConfig, s: &crate::ensemble::EnsembleSettings, seed: u64, r: &PointResult, elapsed: f64) {
     println!("model {}  key {:016x}  seed {seed}", point.kind(), r.key);
-    let params: Vec<String> = point
-        .params
-        .iter()
-        .map(|(k, v)| format!("{k}={v}"))
-        .collect();
+    let params: Vec<String> = point.params.iter().map(|(k, v)| format!("{k}={v}")).collect();
     println!("parameters: {}", params.join(" "));
     if let Some(t) = point.table {
-        println!(
-            "physical table: {}{}",
-            t.name,
-            if point.table_explicit {
-                ""
-            } else {
-                " (units only)"
-            }
-        );
+        println!("physical table: {}{}", t.name, if point.table_explicit { "" } else { " (units only)" });
     }
     println!(
         "ensemble: {} realizations ({} valid, {} non-finite), t_end {} burn_in {} dt {} scheme {}, {:.1} s",
-        s.realizations,
-        r.stats.valid,
-        r.stats.non_finite,
-        s.t_end,
-        s.burn_in,
-        s.dt,
-        s.scheme,
-        elapsed
+        s.realizations, r.stats.valid, r.stats.non_finite, s.t_end, s.burn_in, s.dt, s.scheme, elapsed
     );
     println!();
-    println!(
-        "{:<28} {:>14} {:>11} {:>12} {:>10}  unit",
-        "metric", "value", "se", "/benchmark", "se"
-    );
+    println!("{:<28} {:>14} {:>11} {:>12} {:>10}  unit", "metric", "value", "se", "/benchmark", "se");
     for m in &r.metrics {
-        let (n, ns) = m
-            .normalized
-            .map_or((String::new(), String::new()), |(v, e)| {
-                (format!("{v:.5}"), format!("{e:.5}"))
-            });
-        println!(
-            "{:<28} {:>14.6e} {:>11.3e} {:>12} {:>10}  {}",
-            m.name, m.value, m.se, n, ns, m.unit
-        );
+        let (n, ns) =
+            m.normalized.map_or((String::new(), String::new()), |(v, e)| (format!("{v:.5}"), format!("{e:.5}")));
+        println!("{:<28} {:>14.6e} {:>11.3e} {:>12} {:>10}  {}", m.name, m.value, m.se, n, ns, m.unit);
     }
     let c = &r.curvature;
     println!();
@@ -110,11 +62,7 @@ fn print_table(
         "rotation: {:.3} of realizations made a full turn; {:.4e} +- {:.2e} turns per unit time",
         r.stats.full_turn_fraction, r.stats.turn_rate.0, r.stats.turn_rate.1
     );
-    let bench: Vec<String> = r
-        .benchmark
-        .iter()
-        .map(|(k, v)| format!("{k}={v:.6}"))
-        .collect();
+    let bench: Vec<String> = r.benchmark.iter().map(|(k, v)| format!("{k}={v:.6}")).collect();
     println!("linear benchmark (exact): {}", bench.join(" "));
 }
 

@@ -11,12 +11,13 @@
 //! collected in index order and reduced sequentially, and the histogram is an integer sum, so
 //! every number is bit-identical for any thread count and chunk size.
 
+mod block;
 pub mod pdf;
 pub mod stream;
 
-use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
+use crate::integrate::noise::Noise;
 use crate::integrate::{self, Scheme};
 use crate::model::Sde;
 use pdf::CurvatureKernel;
@@ -37,6 +38,60 @@ pub struct EnsembleSettings {
     pub curvature_window: f64,
     /// Realizations per parallel work unit. Changes speed only, never results.
     pub chunk: usize,
+    /// Wiener increments: Gaussian, or three-point variables (weak order 2 suffices).
+    pub noise: Noise,
+    /// Realizations stepped together in SIMD lanes (1, 2, 4, 8 or 16). Speed only.
+    pub lanes: usize,
+    /// Instruction set for the lanes. Speed only: every choice gives the same bits.
+    pub simd: Simd,
+}
+
+/// Which instructions step the lanes. All give bit-identical results: the kernels use no
+/// fused multiply-add and no platform libm, only IEEE-exact elementwise arithmetic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Simd {
+    /// The best this CPU has (AVX-512, else AVX2, else portable).
+    Auto,
+    /// Baseline x86-64 (SSE2) or whatever the target's default is.
+    Portable,
+    Avx2,
+    Avx512,
+}
+
+impl Simd {
+    pub fn name(self) -> &'static str {
+        match self {
+            Simd::Auto => "auto",
+            Simd::Portable => "portable",
+            Simd::Avx2 => "avx2",
+            Simd::Avx512 => "avx512",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Simd> {
+        [Simd::Auto, Simd::Portable, Simd::Avx2, Simd::Avx512].into_iter().find(|s| s.name() == name)
+    }
+
+    /// What `self` means on this CPU.
+    pub fn resolve(self) -> Simd {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let avx512 = std::arch::is_x86_feature_detected!("avx512f");
+            let avx2 = std::arch::is_x86_feature_detected!("avx2");
+            match self {
+                Simd::Auto if avx512 => Simd::Avx512,
+                Simd::Auto if avx2 => Simd::Avx2,
+                Simd::Auto => Simd::Portable,
+                Simd::Avx512 if !avx512 => Simd::Portable,
+                Simd::Avx2 if !avx2 => Simd::Portable,
+                other => other,
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            Simd::Portable
+        }
+    }
 }
 
 impl Default for EnsembleSettings {
@@ -49,7 +104,10 @@ impl Default for EnsembleSettings {
             scheme: Scheme::Heun,
             histogram_bins: 180,
             curvature_window: 0.4,
-            chunk: 16,
+            chunk: 64,
+            noise: Noise::ThreePoint,
+            lanes: 8,
+            simd: Simd::Auto,
         }
     }
 }
@@ -58,38 +116,23 @@ impl Default for EnsembleSettings {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EnsembleError {
     #[error("`{key}` = {value}: {allowed}")]
-    Setting {
-        key: &'static str,
-        value: String,
-        allowed: String,
-    },
+    Setting { key: &'static str, value: String, allowed: String },
 }
 
 fn setting(key: &'static str, value: impl ToString, allowed: impl Into<String>) -> EnsembleError {
-    EnsembleError::Setting {
-        key,
-        value: value.to_string(),
-        allowed: allowed.into(),
-    }
+    EnsembleError::Setting { key, value: value.to_string(), allowed: allowed.into() }
 }
 
 impl EnsembleSettings {
     /// Steps per realization, and the first observed step.
     pub fn steps(&self) -> (u64, u64) {
-        (
-            (self.t_end / self.dt).round() as u64,
-            (self.burn_in / self.dt).round() as u64,
-        )
+        ((self.t_end / self.dt).round() as u64, (self.burn_in / self.dt).round() as u64)
     }
 
     /// Check the settings on their own and against the model's fastest linear mode.
     pub fn validate<const N: usize, M: Sde<N>>(&self, model: &M) -> Result<(), EnsembleError> {
         if self.realizations < 2 {
-            return Err(setting(
-                "realizations",
-                self.realizations,
-                "at least 2 (a standard error needs two)",
-            ));
+            return Err(setting("realizations", self.realizations, "at least 2 (a standard error needs two)"));
         }
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return Err(setting("dt", self.dt, "a step > 0"));
@@ -98,43 +141,27 @@ impl EnsembleSettings {
             return Err(setting("burn_in", self.burn_in, "a time >= 0"));
         }
         if !(self.t_end.is_finite() && self.t_end > self.burn_in) {
-            return Err(setting(
-                "t_end",
-                self.t_end,
-                format!("a time > burn_in = {}", self.burn_in),
-            ));
+            return Err(setting("t_end", self.t_end, format!("a time > burn_in = {}", self.burn_in)));
         }
         let (steps, burn) = self.steps();
         if steps <= burn {
-            return Err(setting(
-                "t_end",
-                self.t_end,
-                "at least one step after burn_in",
-            ));
+            return Err(setting("t_end", self.t_end, "at least one step after burn_in"));
         }
         if self.histogram_bins < 8 || self.histogram_bins > 100_000 {
-            return Err(setting(
-                "histogram_bins",
-                self.histogram_bins,
-                "8 to 100000",
-            ));
+            return Err(setting("histogram_bins", self.histogram_bins, "8 to 100000"));
         }
         if !(self.curvature_window > 0.0 && self.curvature_window < std::f64::consts::PI) {
-            return Err(setting(
-                "curvature_window",
-                self.curvature_window,
-                "(0, pi) rad",
-            ));
+            return Err(setting("curvature_window", self.curvature_window, "(0, pi) rad"));
         }
         if self.chunk == 0 {
             return Err(setting("chunk", self.chunk, "at least 1"));
         }
+        if ![1, 2, 4, 8, 16].contains(&self.lanes) {
+            return Err(setting("lanes", self.lanes, "1, 2, 4, 8 or 16"));
+        }
         let modes = integrate::linear_modes(model, &model.initial_state());
         if !self.scheme.is_stable(&modes, self.dt) {
-            let fastest = modes
-                .iter()
-                .map(|(re, im)| re.hypot(*im))
-                .fold(0.0, f64::max);
+            let fastest = modes.iter().map(|(re, im)| re.hypot(*im)).fold(0.0, f64::max);
             let largest = self.scheme.largest_stable_step(&modes);
             return Err(setting(
                 "dt",
@@ -161,13 +188,13 @@ impl Progress for Silent {}
 
 /// What one realization leaves behind.
 #[derive(Debug, Clone, PartialEq)]
-struct Realization {
+pub(crate) struct Realization {
     /// Time average of every channel over the observed steps.
-    means: Vec<f64>,
+    pub(crate) means: Vec<f64>,
     /// Whether the unwrapped angle spanned at least one full turn while observed.
-    full_turn: bool,
+    pub(crate) full_turn: bool,
     /// Net turns per unit τ while observed.
-    turn_rate: f64,
+    pub(crate) turn_rate: f64,
 }
 
 /// The reduced statistics of one ensemble.
@@ -214,127 +241,97 @@ pub fn run<const N: usize, M: Sde<N>>(
 ) -> Result<EnsembleStats, EnsembleError> {
     settings.validate(model)?;
     let mut channels = model.channels();
-    let kernel = model
-        .angle()
-        .map(|_| CurvatureKernel::new(settings.curvature_window));
+    let kernel = model.angle().map(|_| CurvatureKernel::new(settings.curvature_window));
+    let mut slots: Vec<usize> = (0..channels.len()).collect();
+    assert!(
+        slots.len() <= CurvatureKernel::SLOTS[0],
+        "a model may observe at most {} channels",
+        CurvatureKernel::SLOTS[0]
+    );
     if kernel.is_some() {
         channels.extend(CurvatureKernel::CHANNELS);
+        slots.extend(CurvatureKernel::SLOTS);
     }
+    let job = block::BlockJob { settings, kernel: kernel.as_ref(), slots, seed, point_key };
     let chunk = settings.chunk as u64;
     let chunks = settings.realizations.div_ceil(chunk);
+    let simd = settings.simd.resolve();
     let results: Vec<(Vec<Option<Realization>>, Vec<u64>)> = (0..chunks)
         .into_par_iter()
         .map(|c| {
             let range = c * chunk..((c + 1) * chunk).min(settings.realizations);
-            let bins = if kernel.is_some() {
-                settings.histogram_bins
-            } else {
-                0
+            let r = match settings.lanes {
+                1 => run_chunk::<N, 1, M>(model, &job, range, simd),
+                2 => run_chunk::<N, 2, M>(model, &job, range, simd),
+                4 => run_chunk::<N, 4, M>(model, &job, range, simd),
+                16 => run_chunk::<N, 16, M>(model, &job, range, simd),
+                _ => run_chunk::<N, 8, M>(model, &job, range, simd),
             };
-            let mut histogram = vec![0u64; bins];
-            let mut scratch = vec![0u64; bins];
-            let mut out = Vec::with_capacity(range.clone().count());
-            for index in range {
-                scratch.iter_mut().for_each(|b| *b = 0);
-                let r = realize(
-                    model,
-                    settings,
-                    kernel.as_ref(),
-                    channels.len(),
-                    seed,
-                    point_key,
-                    index,
-                    &mut scratch,
-                );
-                if r.is_some() {
-                    histogram
-                        .iter_mut()
-                        .zip(&scratch)
-                        .for_each(|(h, s)| *h += s);
-                }
-                out.push(r);
-            }
-            progress.realizations_done(out.len() as u64);
-            (out, histogram)
+            progress.realizations_done(r.0.len() as u64);
+            r
         })
         .collect();
     Ok(reduce(channels, settings, results))
 }
 
-/// One realization from rest; `None` if it went non-finite.
-#[allow(clippy::too_many_arguments)]
-fn realize<const N: usize, M: Sde<N>>(
+type ChunkResult = (Vec<Option<Realization>>, Vec<u64>);
+
+/// One chunk of realizations in blocks of L lanes, on the chosen instruction set.
+fn run_chunk<const N: usize, const L: usize, M: Sde<N>>(
     model: &M,
-    settings: &EnsembleSettings,
-    kernel: Option<&CurvatureKernel>,
-    n_channels: usize,
-    seed: u64,
-    point_key: u64,
-    index: u64,
-    histogram: &mut [u64],
-) -> Option<Realization> {
-    let mut rng = stream::realization_rng(seed, point_key, index);
-    let (steps, burn) = settings.steps();
-    let h = settings.dt;
-    let noise_scale = (model.noise_intensity() * h).sqrt();
-    let angle = model.angle();
-    let n_model = n_channels
-        - if kernel.is_some() {
-            CurvatureKernel::CHANNELS.len()
-        } else {
-            0
-        };
-    let mut sums = vec![0.0; n_channels];
-    let mut sample = vec![0.0; n_channels];
-    let mut y = model.initial_state();
-    let mut turns: i64 = 0;
-    let unwrapped = |y: &[f64; N], turns: i64| {
-        angle.map_or(0.0, |a| y[a] + 2.0 * std::f64::consts::PI * turns as f64)
-    };
-    let (mut start, mut lowest, mut highest) = (0.0, f64::INFINITY, f64::NEG_INFINITY);
-    let bins = histogram.len();
-    let bin_scale = bins as f64 / (2.0 * std::f64::consts::PI);
-    for n in 0..steps {
-        let d0 = model.deriv(&y);
-        if n >= burn {
-            model.observe(&y, &d0, &mut sample[..n_model]);
-            if let (Some(a), Some(k)) = (angle, kernel) {
-                k.observe(y[a], &mut sample[n_model..]);
-                let bin = ((y[a] + std::f64::consts::PI) * bin_scale) as usize;
-                histogram[bin.min(bins - 1)] += 1;
-                let u = unwrapped(&y, turns);
-                if n == burn {
-                    start = u;
-                }
-                lowest = lowest.min(u);
-                highest = highest.max(u);
-            }
-            sums.iter_mut().zip(&sample).for_each(|(s, x)| *s += x);
-        }
-        // A blown-up realization is abandoned early instead of stepping NaNs to t_end.
-        if n % 4096 == 0 && y.iter().any(|v| !v.is_finite()) {
-            return None;
-        }
-        let z: f64 = StandardNormal.sample(&mut rng);
-        integrate::step(settings.scheme, model, &mut y, &d0, h, noise_scale * z);
-        if let Some(a) = angle
-            && !integrate::wrap_angle(&mut y[a], &mut turns)
-        {
-            return None;
+    job: &block::BlockJob,
+    range: std::ops::Range<u64>,
+    simd: Simd,
+) -> ChunkResult {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: `Simd::resolve` only returns these variants where the CPU has the feature.
+        match simd {
+            Simd::Avx512 => return unsafe { chunk_avx512::<N, L, M>(model, job, range) },
+            Simd::Avx2 => return unsafe { chunk_avx2::<N, L, M>(model, job, range) },
+            _ => {}
         }
     }
-    let count = (steps - burn) as f64;
-    let means: Vec<f64> = sums.iter().map(|s| s / count).collect();
-    if means.iter().any(|m| !m.is_finite()) || y.iter().any(|v| !v.is_finite()) {
-        return None;
+    let _ = simd;
+    chunk_portable::<N, L, M>(model, job, range)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn chunk_avx2<const N: usize, const L: usize, M: Sde<N>>(
+    model: &M,
+    job: &block::BlockJob,
+    range: std::ops::Range<u64>,
+) -> ChunkResult {
+    chunk_portable::<N, L, M>(model, job, range)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn chunk_avx512<const N: usize, const L: usize, M: Sde<N>>(
+    model: &M,
+    job: &block::BlockJob,
+    range: std::ops::Range<u64>,
+) -> ChunkResult {
+    chunk_portable::<N, L, M>(model, job, range)
+}
+
+#[inline(always)]
+fn chunk_portable<const N: usize, const L: usize, M: Sde<N>>(
+    model: &M,
+    job: &block::BlockJob,
+    range: std::ops::Range<u64>,
+) -> ChunkResult {
+    let bins = if job.kernel.is_some() { job.settings.histogram_bins } else { 0 };
+    let mut histogram = vec![0u64; bins];
+    let mut out = Vec::with_capacity((range.end - range.start) as usize);
+    let mut first = range.start;
+    while first < range.end {
+        let count = ((range.end - first) as usize).min(L);
+        block::realize_block::<N, L, M>(model, job, first, count, &mut histogram, &mut out);
+        first += count as u64;
     }
-    let observed_time = count * h;
-    let net = (unwrapped(&y, turns) - start) / (2.0 * std::f64::consts::PI);
-    Some(Realization {
-        means,
-        full_turn: highest - lowest >= 2.0 * std::f64::consts::PI,
-        turn_rate: net.abs() / observed_time,
-    })
+    (out, histogram)
 }
 
 /// Mean and standard error of the mean, two-pass, in slice order.
@@ -345,11 +342,7 @@ pub fn mean_se(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
     (mean, (var / n).sqrt())
 }
 
-fn reduce(
-    channels: Vec<&'static str>,
-    settings: &EnsembleSettings,
-    results: Vec<(Vec<Option<Realization>>, Vec<u64>)>,
-) -> EnsembleStats {
+fn reduce(channels: Vec<&'static str>, settings: &EnsembleSettings, results: Vec<ChunkResult>) -> EnsembleStats {
     let mut histogram = vec![0u64; results.first().map_or(0, |r| r.1.len())];
     let mut realizations = Vec::new();
     let mut non_finite = 0;
@@ -365,11 +358,7 @@ fn reduce(
     let valid = realizations.len();
     let (mut mean, mut se) = (Vec::new(), Vec::new());
     for i in 0..channels.len() {
-        let (m, s) = if valid >= 2 {
-            mean_se(realizations.iter().map(|r| r.means[i]))
-        } else {
-            (f64::NAN, f64::NAN)
-        };
+        let (m, s) = if valid >= 2 { mean_se(realizations.iter().map(|r| r.means[i])) } else { (f64::NAN, f64::NAN) };
         mean.push(m);
         se.push(s);
     }
@@ -384,16 +373,8 @@ fn reduce(
         non_finite,
         samples_per_realization: steps - burn,
         histogram,
-        full_turn_fraction: if valid > 0 {
-            full_turns as f64 / valid as f64
-        } else {
-            f64::NAN
-        },
-        turn_rate: if valid >= 2 {
-            mean_se(realizations.iter().map(|r| r.turn_rate))
-        } else {
-            (f64::NAN, f64::NAN)
-        },
+        full_turn_fraction: if valid > 0 { full_turns as f64 / valid as f64 } else { f64::NAN },
+        turn_rate: if valid >= 2 { mean_se(realizations.iter().map(|r| r.turn_rate)) } else { (f64::NAN, f64::NAN) },
     }
 }
 
@@ -405,12 +386,7 @@ mod tests {
     use crate::model::{ModelKind, ParamSet};
 
     fn bits(stats: &EnsembleStats) -> Vec<u64> {
-        let mut v: Vec<u64> = stats
-            .mean
-            .iter()
-            .chain(&stats.se)
-            .map(|x| x.to_bits())
-            .collect();
+        let mut v: Vec<u64> = stats.mean.iter().chain(&stats.se).map(|x| x.to_bits()).collect();
         v.extend(&stats.histogram);
         v.extend([
             stats.valid,
@@ -422,17 +398,28 @@ mod tests {
     }
 
     fn run_with<const N: usize, M: Sde<N>>(model: &M, threads: usize, chunk: usize) -> Vec<u64> {
+        run_full(model, threads, chunk, 8, Simd::Auto, Noise::ThreePoint)
+    }
+
+    fn run_full<const N: usize, M: Sde<N>>(
+        model: &M,
+        threads: usize,
+        chunk: usize,
+        lanes: usize,
+        simd: Simd,
+        noise: Noise,
+    ) -> Vec<u64> {
         let settings = EnsembleSettings {
             realizations: 37,
             t_end: 60.0,
             burn_in: 10.0,
             chunk,
+            lanes,
+            simd,
+            noise,
             ..Default::default()
         };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         bits(&pool.install(|| run(model, &settings, 42, 0xabc, &Silent).unwrap()))
     }
 
@@ -442,49 +429,37 @@ mod tests {
         let qc = QuarterCar::new(&ParamSet::defaults(ModelKind::QuarterCar));
         let reference = run_with(&qc, 1, 16);
         for (threads, chunk) in [(2, 16), (2, 1), (1, 5), (2, 64)] {
-            assert_eq!(
-                run_with(&qc, threads, chunk),
-                reference,
-                "threads {threads}, chunk {chunk}"
-            );
+            assert_eq!(run_with(&qc, threads, chunk), reference, "threads {threads}, chunk {chunk}");
         }
         let sdof = Sdof::new(&ParamSet::defaults(ModelKind::Sdof));
         assert_eq!(run_with(&sdof, 2, 3), run_with(&sdof, 1, 37));
+    }
+
+    /// ... and for every lane width and instruction set, with both noises.
+    #[test]
+    fn bit_identical_across_lanes_and_instruction_sets() {
+        let qc = QuarterCar::new(&ParamSet::defaults(ModelKind::QuarterCar));
+        let sdof = Sdof::new(&ParamSet::defaults(ModelKind::Sdof));
+        for noise in [Noise::ThreePoint, Noise::Gaussian] {
+            let reference = run_full(&qc, 1, 16, 1, Simd::Portable, noise);
+            let sdof_reference = run_full(&sdof, 1, 16, 1, Simd::Portable, noise);
+            for lanes in [2, 4, 8, 16] {
+                for simd in [Simd::Portable, Simd::Avx2, Simd::Avx512] {
+                    assert_eq!(run_full(&qc, 2, 16, lanes, simd, noise), reference, "{lanes} lanes, {simd:?}, {noise}");
+                    assert_eq!(run_full(&sdof, 1, 5, lanes, simd, noise), sdof_reference, "sdof {lanes} {simd:?}");
+                }
+            }
+        }
     }
 
     #[test]
     fn bad_settings_name_the_key_and_range() {
         let qc = QuarterCar::new(&ParamSet::defaults(ModelKind::QuarterCar));
         let cases: [(EnsembleSettings, &str); 4] = [
-            (
-                EnsembleSettings {
-                    realizations: 0,
-                    ..Default::default()
-                },
-                "`realizations`",
-            ),
-            (
-                EnsembleSettings {
-                    dt: 2.0,
-                    ..Default::default()
-                },
-                "too large for the fastest mode",
-            ),
-            (
-                EnsembleSettings {
-                    t_end: 50.0,
-                    burn_in: 100.0,
-                    ..Default::default()
-                },
-                "`t_end`",
-            ),
-            (
-                EnsembleSettings {
-                    histogram_bins: 2,
-                    ..Default::default()
-                },
-                "`histogram_bins`",
-            ),
+            (EnsembleSettings { realizations: 0, ..Default::default() }, "`realizations`"),
+            (EnsembleSettings { dt: 2.0, ..Default::default() }, "too large for the fastest mode"),
+            (EnsembleSettings { t_end: 50.0, burn_in: 100.0, ..Default::default() }, "`t_end`"),
+            (EnsembleSettings { histogram_bins: 2, ..Default::default() }, "`histogram_bins`"),
         ];
         for (settings, expected) in cases {
             let err = settings.validate(&qc).unwrap_err().to_string();
@@ -502,10 +477,7 @@ mod tests {
             }
             fn deriv(&self, y: &[f64; 2]) -> crate::model::Deriv<2> {
                 // Stable at rest (so validation passes) but y0 grows like y0^3: blows up.
-                crate::model::Deriv {
-                    drift: [-y[0] + y[0].powi(3), 0.0],
-                    gain: [1.0, 0.0],
-                }
+                crate::model::Deriv { drift: [-y[0] + y[0].powi(3), 0.0], gain: [1.0, 0.0] }
             }
             fn angle(&self) -> Option<usize> {
                 Some(1)
@@ -513,17 +485,12 @@ mod tests {
             fn channels(&self) -> Vec<&'static str> {
                 vec!["y_sq"]
             }
-            fn observe(&self, y: &[f64; 2], _d: &crate::model::Deriv<2>, out: &mut [f64]) {
+            fn observe(&self, y: &[f64; 2], _d: &crate::model::Deriv<2>, out: &mut crate::model::Channels) {
                 out[0] = y[0] * y[0];
             }
         }
-        let settings = EnsembleSettings {
-            realizations: 20,
-            t_end: 200.0,
-            burn_in: 1.0,
-            dt: 0.01,
-            ..Default::default()
-        };
+        let settings =
+            EnsembleSettings { realizations: 20, t_end: 200.0, burn_in: 1.0, dt: 0.01, ..Default::default() };
         let stats = run(&Exploding, &settings, 1, 2, &Silent).unwrap();
         assert!(stats.non_finite > 0, "some realizations should blow up");
         assert_eq!(stats.valid + stats.non_finite, 20);

@@ -26,12 +26,15 @@ impl CurvatureKernel {
         CurvatureKernel { window }
     }
 
+    /// The slots of the channel buffer the kernels use: the last two.
+    pub const SLOTS: [usize; 2] = [crate::model::MAX_CHANNELS - 2, crate::model::MAX_CHANNELS - 1];
+
     #[inline(always)]
-    pub fn observe(&self, phi: f64, out: &mut [f64]) {
+    pub fn observe(&self, phi: f64, out: &mut crate::model::Channels) {
         let w = self.window;
         let inside = if phi.abs() < w { 1.0 } else { 0.0 };
-        out[0] = inside;
-        out[1] = inside * (phi * phi - w * w / 3.0);
+        out[Self::SLOTS[0]] = inside;
+        out[Self::SLOTS[1]] = inside * (phi * phi - w * w / 3.0);
     }
 }
 
@@ -59,14 +62,9 @@ impl PdfClass {
     }
 
     pub fn from_name(name: &str) -> Option<PdfClass> {
-        [
-            PdfClass::Monomodal,
-            PdfClass::Bimodal,
-            PdfClass::RotationFlat,
-            PdfClass::Undetermined,
-        ]
-        .into_iter()
-        .find(|c| c.name() == name)
+        [PdfClass::Monomodal, PdfClass::Bimodal, PdfClass::RotationFlat, PdfClass::Undetermined]
+            .into_iter()
+            .find(|c| c.name() == name)
     }
 }
 
@@ -83,11 +81,7 @@ pub struct ClassRule {
 
 impl Default for ClassRule {
     fn default() -> Self {
-        ClassRule {
-            significance: 3.0,
-            flat_tolerance: 0.05,
-            rotating_fraction: 0.5,
-        }
+        ClassRule { significance: 3.0, flat_tolerance: 0.05, rotating_fraction: 0.5 }
     }
 }
 
@@ -103,13 +97,7 @@ pub struct Curvature {
 }
 
 /// Curvature and class from the kernel means (k0, k2) with their SEs.
-pub fn classify(
-    window: f64,
-    k0: (f64, f64),
-    k2: (f64, f64),
-    full_turn_fraction: f64,
-    rule: &ClassRule,
-) -> Curvature {
+pub fn classify(window: f64, k0: (f64, f64), k2: (f64, f64), full_turn_fraction: f64, rule: &ClassRule) -> Curvature {
     let w = window;
     let scale = 45.0 / (8.0 * w.powi(5));
     let (c, c_se) = (k2.0 * scale, k2.1 * scale);
@@ -126,30 +114,20 @@ pub fn classify(
     } else {
         PdfClass::Undetermined
     };
-    Curvature {
-        second_derivative: 2.0 * c,
-        second_derivative_se: 2.0 * c_se,
-        density_at_zero,
-        class,
-    }
+    Curvature { second_derivative: 2.0 * c, second_derivative_se: 2.0 * c_se, density_at_zero, class }
 }
 
 /// The density of each histogram bin (counts / (total · bin width)), integrating to one.
 pub fn density(histogram: &[u64]) -> Vec<f64> {
     let total: u64 = histogram.iter().sum();
     let width = 2.0 * std::f64::consts::PI / histogram.len() as f64;
-    histogram
-        .iter()
-        .map(|&c| c as f64 / (total as f64 * width))
-        .collect()
+    histogram.iter().map(|&c| c as f64 / (total as f64 * width)).collect()
 }
 
 /// Bin centres over [−π, π).
 pub fn bin_centres(bins: usize) -> Vec<f64> {
     let width = 2.0 * std::f64::consts::PI / bins as f64;
-    (0..bins)
-        .map(|i| -std::f64::consts::PI + (i as f64 + 0.5) * width)
-        .collect()
+    (0..bins).map(|i| -std::f64::consts::PI + (i as f64 + 0.5) * width).collect()
 }
 
 #[cfg(test)]
@@ -167,13 +145,8 @@ mod tests {
         assert!((r.second_derivative - 2.0 * c).abs() < 1e-12);
         assert!((r.density_at_zero - a).abs() < 1e-12);
         assert_eq!(r.class, PdfClass::Monomodal);
-        let flat = classify(
-            w,
-            (2.0 * w / (2.0 * std::f64::consts::PI), 1e-6),
-            (1e-9, 1e-9),
-            0.9,
-            &ClassRule::default(),
-        );
+        let flat =
+            classify(w, (2.0 * w / (2.0 * std::f64::consts::PI), 1e-6), (1e-9, 1e-9), 0.9, &ClassRule::default());
         assert_eq!(flat.class, PdfClass::RotationFlat);
         let noisy = classify(w, (k0, 1e-3), (k2, 1.0), 0.0, &ClassRule::default());
         assert_eq!(noisy.class, PdfClass::Undetermined);

@@ -13,9 +13,12 @@
 //!   remaining order-2 Taylor terms L¹a ΔZ and L⁰b (h ΔW − ΔZ) are matched in their first two
 //!   moments by the ½ h ∇a·b ΔW and ½ h ∇b·a ΔW that the corrector produces.
 
+pub mod noise;
+pub mod trig;
+
 use std::f64::consts::PI;
 
-use crate::model::{Deriv, Sde};
+use crate::model::Sde;
 
 /// A fixed-step scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -93,50 +96,94 @@ impl std::fmt::Display for Scheme {
     }
 }
 
-/// Advance `y` by one step of size `h` with Wiener increment `dw`; `d0 = model.deriv(y)` is
-/// passed in because the ensemble runner has already used it to observe the state.
+/// Drift and noise gain of L lanes (structure of arrays: `drift[i][l]` is state i of lane l).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LaneDeriv<const N: usize, const L: usize> {
+    pub drift: [[f64; L]; N],
+    pub gain: [[f64; L]; N],
+}
+
+/// The state of lane `l`.
 #[inline(always)]
-#[allow(clippy::needless_range_loop)] // three arrays indexed together read clearest as one index
-pub fn step<const N: usize, M: Sde<N>>(
+#[allow(clippy::needless_range_loop)]
+pub fn gather<const N: usize, const L: usize>(y: &[[f64; L]; N], l: usize) -> [f64; N] {
+    // A plain loop: `array::from_fn` is not always inlined, and this sits in the hot loop.
+    let mut out = [0.0; N];
+    for i in 0..N {
+        out[i] = y[i][l];
+    }
+    out
+}
+
+#[allow(clippy::needless_range_loop)]
+/// `model.deriv` on every lane. With the model inlined and branch-free, the compiler turns this
+/// loop over lanes into SIMD; each lane computes exactly what the scalar call would.
+#[inline(always)]
+pub fn deriv_lanes<const N: usize, const L: usize, M: Sde<N>>(model: &M, y: &[[f64; L]; N]) -> LaneDeriv<N, L> {
+    let mut out = LaneDeriv { drift: [[0.0; L]; N], gain: [[0.0; L]; N] };
+    for l in 0..L {
+        let d = model.deriv(&gather(y, l));
+        for i in 0..N {
+            out.drift[i][l] = d.drift[i];
+            out.gain[i][l] = d.gain[i];
+        }
+    }
+    out
+}
+
+#[allow(clippy::needless_range_loop)] // arrays of states and lanes indexed together read clearest as indices
+/// Advance every lane of `y` by one step of size `h` with Wiener increments `dw`;
+/// `d0 = deriv_lanes(model, y)` is passed in because the runner has already used it to observe.
+#[inline(always)]
+pub fn step<const N: usize, const L: usize, M: Sde<N>>(
     scheme: Scheme,
     model: &M,
-    y: &mut [f64; N],
-    d0: &Deriv<N>,
+    y: &mut [[f64; L]; N],
+    d0: &LaneDeriv<N, L>,
     h: f64,
-    dw: f64,
+    dw: &[f64; L],
 ) {
     match scheme {
         Scheme::EulerMaruyama => {
             for i in 0..N {
-                y[i] += d0.drift[i] * h + d0.gain[i] * dw;
+                for l in 0..L {
+                    y[i][l] += d0.drift[i][l] * h + d0.gain[i][l] * dw[l];
+                }
             }
         }
         Scheme::Heun => {
-            let predictor: [f64; N] =
-                std::array::from_fn(|i| y[i] + d0.drift[i] * h + d0.gain[i] * dw);
-            let d1 = model.deriv(&predictor);
+            let mut predictor = *y;
             for i in 0..N {
-                y[i] += 0.5 * ((d0.drift[i] + d1.drift[i]) * h + (d0.gain[i] + d1.gain[i]) * dw);
+                for l in 0..L {
+                    predictor[i][l] += d0.drift[i][l] * h + d0.gain[i][l] * dw[l];
+                }
+            }
+            let d1 = deriv_lanes(model, &predictor);
+            for i in 0..N {
+                for l in 0..L {
+                    y[i][l] += 0.5 * ((d0.drift[i][l] + d1.drift[i][l]) * h + (d0.gain[i][l] + d1.gain[i][l]) * dw[l]);
+                }
             }
         }
     }
 }
 
-/// Keep an angle in [−π, π), counting the turns it made. Returns false for a non-finite angle.
+/// Keep an angle in [−π, π), counting the turns it made. One step never moves the angle by
+/// more than a turn, so one branch-free correction suffices. Returns false for a non-finite
+/// angle (which it leaves alone).
 #[inline(always)]
 pub fn wrap_angle(angle: &mut f64, turns: &mut i64) -> bool {
-    if !angle.is_finite() {
-        return false;
-    }
-    while *angle >= PI {
-        *angle -= 2.0 * PI;
-        *turns += 1;
-    }
-    while *angle < -PI {
-        *angle += 2.0 * PI;
-        *turns -= 1;
-    }
-    true
+    let up = *angle >= PI;
+    let down = *angle < -PI;
+    *angle -= if up {
+        2.0 * PI
+    } else if down {
+        -2.0 * PI
+    } else {
+        0.0
+    };
+    *turns += i64::from(up) - i64::from(down);
+    angle.is_finite()
 }
 
 /// Eigenvalues (re, im) of the drift's Jacobian at `y`, by central differences. At rest this
@@ -153,10 +200,7 @@ pub fn linear_modes<const N: usize, M: Sde<N>>(model: &M, y: &[f64; N]) -> Vec<(
             jac[(i, j)] = (dp[i] - dm[i]) / (2.0 * eps);
         }
     }
-    jac.complex_eigenvalues()
-        .iter()
-        .map(|l| (l.re, l.im))
-        .collect()
+    jac.complex_eigenvalues().iter().map(|l| (l.re, l.im)).collect()
 }
 
 #[cfg(test)]

@@ -37,11 +37,7 @@ pub fn oscillator(inertia: f64, damping: f64, q: f64) -> LinearSystem {
 
 /// Ch. 2, app. C: the structure without the IPVA, damping ratio ξ̂ = ξ + ξ_p, σ² = 2D (eq. C.1).
 pub fn sdof_without_ipva(params: &ParamSet) -> LinearSystem {
-    oscillator(
-        1.0,
-        2.0 * (params.get("xi") + params.get("xi_p")),
-        2.0 * params.get("D"),
-    )
+    oscillator(1.0, 2.0 * (params.get("xi") + params.get("xi_p")), 2.0 * params.get("D"))
 }
 
 /// Ch. 4: the prototype with the pendulum locked, M11(0) θ'' + 2(ξ + ξ_e + ξ_f) θ' + θ = W,
@@ -56,12 +52,7 @@ pub fn sdof_harvester_locked(params: &ParamSet) -> LinearSystem {
 /// plus Ψ_r when v_c > 0, with s = ψ_us − Ψ_r the tire deflection.
 pub fn quarter_car_locked(params: &ParamSet) -> LinearSystem {
     let g = |k: &str| params.get(k);
-    let inertia = 1.0
-        + g("alpha")
-        + g("mu_gear")
-        + g("mu_p")
-        + g("mu_g")
-        + g("mu_r") * (1.0 + g("eta")).powi(2);
+    let inertia = 1.0 + g("alpha") + g("mu_gear") + g("mu_p") + g("mu_g") + g("mu_r") * (1.0 + g("eta")).powi(2);
     let damping = 2.0 * (g("xi") + g("xi_e") + g("xi_f"));
     let (u, tire, v_c) = (g("u"), g("u") * g("v").powi(2), g("v_c"));
     let n = if v_c > 0.0 { 5 } else { 4 };
@@ -117,17 +108,10 @@ pub fn eq_3_31(xi_e: f64, xi_m: f64, d: f64, u: f64, v: f64, efficiency: f64) ->
 /// Eq. 3.33–3.34: the optimal linear harvested power, as printed.
 pub fn eq_3_33(table: &PhysicalTable, xi_m: f64, d: f64, u: f64, v: f64) -> f64 {
     let kn2 = (table.torque_constant * table.gear_ratio).powi(2);
-    let (r, w0, ri, ms) = (
-        table.screw_radius,
-        table.omega_0(),
-        table.internal_resistance,
-        table.sprung_mass,
-    );
+    let (r, w0, ri, ms) = (table.screw_radius, table.omega_0(), table.internal_resistance, table.sprung_mass);
     let s2 = std::f64::consts::SQRT_2;
-    let a = 2.0
-        * s2
-        * ((2.0 * kn2 + 4.0 * xi_m * r * r * w0 * ri * ms).sqrt()
-            + 2.0 * r * (xi_m * w0 * ri * ms).sqrt());
+    let a =
+        2.0 * s2 * ((2.0 * kn2 + 4.0 * xi_m * r * r * w0 * ri * ms).sqrt() + 2.0 * r * (xi_m * w0 * ri * ms).sqrt());
     let b = kn2
         + s2 * r * (xi_m * w0 * ri * ms * (kn2 + 2.0 * xi_m * r * r * w0 * ri * ms)).sqrt()
         + 2.0 * xi_m * r * r * w0 * ri * ms;
@@ -198,11 +182,7 @@ mod tests {
             let xi_max = table.xi_e_max();
             let x = optimal_xi_e(xi_m, xi_max);
             let best = eq_3_31(x, xi_m, d, u, v, efficiency(x, xi_max));
-            assert!(
-                close(eq_3_33(&table, xi_m, d, u, v), best, 1e-9),
-                "{}",
-                table.name
-            );
+            assert!(close(eq_3_33(&table, xi_m, d, u, v), best, 1e-9), "{}", table.name);
             for dx in [-1e-3, 1e-3] {
                 let y = x + dx;
                 assert!(eq_3_31(y, xi_m, d, u, v, efficiency(y, xi_max)) < best);
@@ -211,14 +191,7 @@ mod tests {
         // Table 3.1/3.2 at d = 0.0806: the seed's optimal linear harvested power, 21.0932 W.
         let xi_m = 0.02;
         let x = optimal_xi_e(xi_m, TABLE_3_2.xi_e_max());
-        let watts = TABLE_3_2.watts(eq_3_31(
-            x,
-            xi_m,
-            d,
-            u,
-            v,
-            efficiency(x, TABLE_3_2.xi_e_max()),
-        ));
+        let watts = TABLE_3_2.watts(eq_3_31(x, xi_m, d, u, v, efficiency(x, TABLE_3_2.xi_e_max())));
         assert!((watts - 21.09).abs() < 0.05, "P_opt = {watts} W");
     }
 
@@ -228,26 +201,17 @@ mod tests {
             let mut params = ParamSet::defaults(ModelKind::QuarterCar);
             params.set("eta", eta).unwrap();
             params.set("xi_e", xi_e).unwrap();
-            let ms = quarter_car_locked(&params)
-                .mean_square("tire_deflection")
-                .unwrap();
+            let ms = quarter_car_locked(&params).mean_square("tire_deflection").unwrap();
             let mu = 0.0194511 + (1.0 + eta).powi(2) * 0.1521;
             let bracket = eq_d3_bracket(0.02 + xi_e, mu, 0.14, 4.4137);
-            assert!(
-                close(ms / 0.0806, bracket, 1e-9),
-                "E[s^2]/d = {} vs D.3 {}",
-                ms / 0.0806,
-                bracket
-            );
+            assert!(close(ms / 0.0806, bracket, 1e-9), "E[s^2]/d = {} vs D.3 {}", ms / 0.0806, bracket);
         }
     }
 
     #[test]
     fn eq_4_18_ignores_the_locked_inertia() {
         let params = ParamSet::defaults(ModelKind::SdofHarvester);
-        let ms = sdof_harvester_locked(&params)
-            .mean_square("theta_dot")
-            .unwrap();
+        let ms = sdof_harvester_locked(&params).mean_square("theta_dot").unwrap();
         let m11 = 1.0 + 5.93 + 0.38 + 0.28 + 2.43 * 1.45f64.powi(2);
         assert!(close(ms, 0.2687 / (4.0 * m11 * (0.1093 + 0.037)), 1e-12));
         let eq_4_18 = 0.2687 / (4.0 * (0.1093 + 0.037));
@@ -259,10 +223,7 @@ mod tests {
         let xi = 0.1093;
         let r_opt = eq_4_20(&TABLE_4_3, xi);
         let xi_e = TABLE_4_3.xi_e_from_load(r_opt);
-        assert!(
-            close(xi_e, optimal_xi_e(xi, TABLE_4_3.xi_e_max()), 1e-9),
-            "R_opt = {r_opt}"
-        );
+        assert!(close(xi_e, optimal_xi_e(xi, TABLE_4_3.xi_e_max()), 1e-9), "R_opt = {r_opt}");
     }
 
     #[test]

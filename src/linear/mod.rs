@@ -16,7 +16,7 @@ pub mod monte_carlo;
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::model::{Deriv, Sde};
+use crate::model::{Channels, Deriv, Sde};
 
 /// A linear SDE with named linear outputs.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,12 +43,7 @@ impl LinearSystem {
     /// The stationary covariance P, from the Kronecker form (I ⊗ A + A ⊗ I) vec P = −q vec(b bᵀ).
     pub fn stationary_covariance(&self) -> Result<DMatrix<f64>, LyapunovError> {
         let n = self.dim();
-        let max_real = self
-            .a
-            .complex_eigenvalues()
-            .iter()
-            .map(|l| l.re)
-            .fold(f64::NEG_INFINITY, f64::max);
+        let max_real = self.a.complex_eigenvalues().iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max);
         if max_real >= 0.0 {
             return Err(LyapunovError::Unstable(max_real));
         }
@@ -56,10 +51,7 @@ impl LinearSystem {
         let kron = eye.kronecker(&self.a) + self.a.kronecker(&eye);
         let rhs = -(&self.b * self.b.transpose()) * self.q;
         let rhs = DVector::from_column_slice(rhs.as_slice());
-        let solution = kron
-            .lu()
-            .solve(&rhs)
-            .ok_or(LyapunovError::Unstable(max_real))?;
+        let solution = kron.lu().solve(&rhs).ok_or(LyapunovError::Unstable(max_real))?;
         let p = DMatrix::from_column_slice(n, n, solution.as_slice());
         // Symmetrize away the rounding of the solve.
         Ok((&p + p.transpose()) * 0.5)
@@ -69,19 +61,14 @@ impl LinearSystem {
     /// step h: x_{n+1} = F x_n + g ΔW with F = I + hA (EM) or I + hA + h²A²/2 (Heun) and
     /// g = b (EM) or (I + hA/2) b (Heun), so P = F P Fᵀ + q h g gᵀ. The difference from
     /// [`Self::stationary_covariance`] is the scheme's step bias, exactly.
-    pub fn discrete_stationary_covariance(
-        &self,
-        scheme: crate::integrate::Scheme,
-        h: f64,
-    ) -> DMatrix<f64> {
+    pub fn discrete_stationary_covariance(&self, scheme: crate::integrate::Scheme, h: f64) -> DMatrix<f64> {
         let n = self.dim();
         let eye = DMatrix::<f64>::identity(n, n);
         let (f, g) = match scheme {
             crate::integrate::Scheme::EulerMaruyama => (&eye + &self.a * h, self.b.clone()),
-            crate::integrate::Scheme::Heun => (
-                &eye + &self.a * h + &self.a * &self.a * (0.5 * h * h),
-                (&eye + &self.a * (0.5 * h)) * &self.b,
-            ),
+            crate::integrate::Scheme::Heun => {
+                (&eye + &self.a * h + &self.a * &self.a * (0.5 * h * h), (&eye + &self.a * (0.5 * h)) * &self.b)
+            }
         };
         let lhs = DMatrix::<f64>::identity(n * n, n * n) - f.kronecker(&f);
         let rhs = &g * g.transpose() * (self.q * h);
@@ -95,29 +82,18 @@ impl LinearSystem {
 
     /// The mean square of every output under covariance `p`.
     pub fn output_mean_squares(&self, p: &DMatrix<f64>) -> Vec<(&'static str, f64)> {
-        self.outputs
-            .iter()
-            .map(|(name, c)| (*name, (c.transpose() * p * c)[(0, 0)]))
-            .collect()
+        self.outputs.iter().map(|(name, c)| (*name, (c.transpose() * p * c)[(0, 0)])).collect()
     }
 
     /// The exact stationary mean square of every output, in output order.
     pub fn mean_squares(&self) -> Result<Vec<(&'static str, f64)>, LyapunovError> {
         let p = self.stationary_covariance()?;
-        Ok(self
-            .outputs
-            .iter()
-            .map(|(name, c)| (*name, (c.transpose() * &p * c)[(0, 0)]))
-            .collect())
+        Ok(self.outputs.iter().map(|(name, c)| (*name, (c.transpose() * &p * c)[(0, 0)])).collect())
     }
 
     /// The exact mean square of one named output.
     pub fn mean_square(&self, name: &str) -> Result<f64, LyapunovError> {
-        Ok(self
-            .mean_squares()?
-            .into_iter()
-            .find(|(n, _)| *n == name)
-            .map_or(f64::NAN, |(_, v)| v))
+        Ok(self.mean_squares()?.into_iter().find(|(n, _)| *n == name).map_or(f64::NAN, |(_, v)| v))
     }
 
     /// A fixed-size view of this system that the ensemble runner can integrate, for Monte
@@ -127,11 +103,7 @@ impl LinearSystem {
             a: std::array::from_fn(|i| std::array::from_fn(|j| self.a[(i, j)])),
             b: std::array::from_fn(|i| self.b[i]),
             q: self.q,
-            outputs: self
-                .outputs
-                .iter()
-                .map(|(n, c)| (*n, std::array::from_fn(|i| c[i])))
-                .collect(),
+            outputs: self.outputs.iter().map(|(n, c)| (*n, std::array::from_fn(|i| c[i]))).collect(),
         })
     }
 }
@@ -150,12 +122,10 @@ impl<const N: usize> Sde<N> for LinearSde<N> {
         self.q
     }
 
+    #[inline(always)]
     fn deriv(&self, y: &[f64; N]) -> Deriv<N> {
         let drift = std::array::from_fn(|i| (0..N).map(|j| self.a[i][j] * y[j]).sum());
-        Deriv {
-            drift,
-            gain: self.b,
-        }
+        Deriv { drift, gain: self.b }
     }
 
     fn angle(&self) -> Option<usize> {
@@ -166,7 +136,8 @@ impl<const N: usize> Sde<N> for LinearSde<N> {
         self.outputs.iter().map(|(n, _)| *n).collect()
     }
 
-    fn observe(&self, y: &[f64; N], _d: &Deriv<N>, out: &mut [f64]) {
+    #[inline(always)]
+    fn observe(&self, y: &[f64; N], _d: &Deriv<N>, out: &mut Channels) {
         for (o, (_, c)) in out.iter_mut().zip(&self.outputs) {
             let v: f64 = c.iter().zip(y).map(|(c, y)| c * y).sum();
             *o = v * v;
@@ -194,10 +165,7 @@ mod tests {
         let ms = sys.mean_squares().unwrap();
         assert!((ms[0].1 - 0.3 / (4.0 * zeta)).abs() < 1e-12);
         assert!((ms[1].1 - 0.3 / (4.0 * zeta)).abs() < 1e-12);
-        let unstable = LinearSystem {
-            a: DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1.0, 0.0]),
-            ..sys
-        };
+        let unstable = LinearSystem { a: DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1.0, 0.0]), ..sys };
         assert!(unstable.stationary_covariance().is_err());
     }
 }

@@ -10,20 +10,10 @@ use crate::integrate::Scheme;
 
 /// Run `system` as an SDE of dimension N and compare every output's mean square.
 /// Returns (name, exact, mc, se) for the caller's derived checks.
-pub fn check<const N: usize>(
-    system: &LinearSystem,
-    scheme: Scheme,
-    dt: f64,
-) -> Vec<(&'static str, f64, f64, f64)> {
+pub fn check<const N: usize>(system: &LinearSystem, scheme: Scheme, dt: f64) -> Vec<(&'static str, f64, f64, f64)> {
     let sde = system.as_sde::<N>().expect("dimension");
-    let settings = EnsembleSettings {
-        realizations: 1200,
-        t_end: 800.0,
-        burn_in: 100.0,
-        dt,
-        scheme,
-        ..Default::default()
-    };
+    let settings =
+        EnsembleSettings { realizations: 1600, t_end: 800.0, burn_in: 100.0, dt, scheme, ..Default::default() };
     let stats = ensemble::run(&sde, &settings, 7, 0x11ea, &Silent).unwrap();
     assert_eq!(stats.non_finite, 0);
     let exact = system.mean_squares().unwrap();
@@ -31,14 +21,8 @@ pub fn check<const N: usize>(
         .into_iter()
         .map(|(name, exact)| {
             let (mc, se) = stats.channel(name);
-            assert!(
-                se / exact < 0.01,
-                "{name}: SE {se} is not below 1 % of {exact}"
-            );
-            assert!(
-                (mc - exact).abs() < 3.0 * se,
-                "{name}: MC {mc} +- {se} vs exact {exact}"
-            );
+            assert!(se / exact < 0.01, "{name}: SE {se} is not below 1 % of {exact}");
+            assert!((mc - exact).abs() < 3.0 * se, "{name}: MC {mc} +- {se} vs exact {exact}");
             (name, exact, mc, se)
         })
         .collect()
@@ -47,6 +31,7 @@ pub fn check<const N: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::integrate::noise::Noise;
     use crate::linear::benchmark;
     use crate::model::physical::TABLE_3_2;
     use crate::model::{ModelKind, ParamSet};
@@ -54,9 +39,7 @@ mod tests {
     #[test]
     fn quarter_car_benchmark_monte_carlo_matches_lyapunov() {
         let mut params = ParamSet::defaults(ModelKind::QuarterCar);
-        params
-            .set("xi_e", benchmark::optimal_xi_e(0.02, TABLE_3_2.xi_e_max()))
-            .unwrap();
+        params.set("xi_e", benchmark::optimal_xi_e(0.02, TABLE_3_2.xi_e_max())).unwrap();
         let rows = check::<4>(&benchmark::quarter_car_locked(&params), Scheme::Heun, 0.02);
         // Derived statistics: P_hat = xi_e <theta'^2> scales the SE with the mean; an RMS has
         // half the relative SE (delta method); the RHI is a constant times the RMS deflection.
@@ -79,11 +62,7 @@ mod tests {
 
     #[test]
     fn sdof_benchmarks_monte_carlo_match_lyapunov() {
-        check::<2>(
-            &benchmark::sdof_without_ipva(&ParamSet::defaults(ModelKind::Sdof)),
-            Scheme::Heun,
-            0.02,
-        );
+        check::<2>(&benchmark::sdof_without_ipva(&ParamSet::defaults(ModelKind::Sdof)), Scheme::Heun, 0.02);
         check::<2>(
             &benchmark::sdof_harvester_locked(&ParamSet::defaults(ModelKind::SdofHarvester)),
             Scheme::Heun,
@@ -98,7 +77,11 @@ mod tests {
     fn schemes_match_their_exact_discrete_stationary_law() {
         let system = benchmark::sdof_without_ipva(&ParamSet::defaults(ModelKind::Sdof));
         let exact = system.mean_square("theta_dot").unwrap();
-        for (scheme, h) in [(Scheme::EulerMaruyama, 0.01), (Scheme::Heun, 0.05)] {
+        for (scheme, h, noise) in [
+            (Scheme::EulerMaruyama, 0.01, Noise::Gaussian),
+            (Scheme::Heun, 0.05, Noise::Gaussian),
+            (Scheme::Heun, 0.05, Noise::ThreePoint),
+        ] {
             let sde = system.as_sde::<2>().unwrap();
             let settings = EnsembleSettings {
                 realizations: 1200,
@@ -106,25 +89,19 @@ mod tests {
                 burn_in: 100.0,
                 dt: h,
                 scheme,
+                noise,
                 ..Default::default()
             };
             let stats = ensemble::run(&sde, &settings, 3, 0x5eed, &Silent).unwrap();
             let (mc, se) = stats.channel("theta_dot");
-            let discrete =
-                system.output_mean_squares(&system.discrete_stationary_covariance(scheme, h))[0].1;
-            assert!(
-                (mc - discrete).abs() < 3.0 * se,
-                "{scheme}: MC {mc} +- {se} vs discrete exact {discrete}"
-            );
+            let discrete = system.output_mean_squares(&system.discrete_stationary_covariance(scheme, h))[0].1;
+            assert!((mc - discrete).abs() < 3.0 * se, "{scheme} {noise}: MC {mc} +- {se} vs discrete exact {discrete}");
             let bias = discrete / exact - 1.0;
             match scheme {
                 Scheme::EulerMaruyama => {
                     assert!(bias > 10.0 * se / exact, "EM bias {bias} should be visible")
                 }
-                Scheme::Heun => assert!(
-                    bias.abs() < se / exact,
-                    "Heun bias {bias} should be below the SE"
-                ),
+                Scheme::Heun => assert!(bias.abs() < se / exact, "Heun bias {bias} should be below the SE"),
             }
         }
     }

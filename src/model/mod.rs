@@ -45,11 +45,7 @@ pub enum ModelKind {
 }
 
 impl ModelKind {
-    pub const ALL: [ModelKind; 3] = [
-        ModelKind::Sdof,
-        ModelKind::SdofHarvester,
-        ModelKind::QuarterCar,
-    ];
+    pub const ALL: [ModelKind; 3] = [ModelKind::Sdof, ModelKind::SdofHarvester, ModelKind::QuarterCar];
 
     /// The name used on the command line and in sweep specs.
     pub fn name(self) -> &'static str {
@@ -75,6 +71,13 @@ impl std::fmt::Display for ModelKind {
         f.write_str(self.name())
     }
 }
+
+/// The most observation channels a model may have; the last two slots hold the curvature
+/// kernels of the pendulum-angle PDF (`ensemble::pdf`).
+pub const MAX_CHANNELS: usize = 16;
+
+/// One sample of every observation channel.
+pub type Channels = [f64; MAX_CHANNELS];
 
 /// Drift and noise gain of an SDE at one state: the increment over a step h with Wiener
 /// increment ΔW is `drift * h + gain * ΔW`.
@@ -102,6 +105,7 @@ pub trait Sde<const N: usize>: Sync {
     fn angle(&self) -> Option<usize>;
     /// Names of the observation channels, in the order `observe` writes them.
     fn channels(&self) -> Vec<&'static str>;
-    /// Write one sample of every channel at state `y` (with `d = deriv(y)`).
-    fn observe(&self, y: &[f64; N], d: &Deriv<N>, out: &mut [f64]);
+    /// Write one sample of every channel at state `y` (with `d = deriv(y)`) into
+    /// `out[..channels().len()]`. A fixed-size buffer keeps the hot loop free of bounds checks.
+    fn observe(&self, y: &[f64; N], d: &Deriv<N>, out: &mut Channels);
 }

@@ -25,32 +25,14 @@ impl Range {
     pub const ETA: Range = Range::open(0.0, 1.0);
 
     pub const fn open(min: f64, max: f64) -> Range {
-        Range {
-            min,
-            min_inclusive: false,
-            max,
-            max_inclusive: false,
-        }
+        Range { min, min_inclusive: false, max, max_inclusive: false }
     }
     pub const fn closed_open(min: f64, max: f64) -> Range {
-        Range {
-            min,
-            min_inclusive: true,
-            max,
-            max_inclusive: false,
-        }
+        Range { min, min_inclusive: true, max, max_inclusive: false }
     }
     pub fn contains(&self, x: f64) -> bool {
-        let lo = if self.min_inclusive {
-            x >= self.min
-        } else {
-            x > self.min
-        };
-        let hi = if self.max_inclusive {
-            x <= self.max
-        } else {
-            x < self.max
-        };
+        let lo = if self.min_inclusive { x >= self.min } else { x > self.min };
+        let hi = if self.max_inclusive { x <= self.max } else { x < self.max };
         x.is_finite() && lo && hi
     }
 }
@@ -59,11 +41,7 @@ impl std::fmt::Display for Range {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let lo = if self.min_inclusive { "[" } else { "(" };
         let hi = if self.max_inclusive { "]" } else { ")" };
-        let max = if self.max.is_infinite() {
-            "inf".to_string()
-        } else {
-            format!("{}", self.max)
-        };
+        let max = if self.max.is_infinite() { "inf".to_string() } else { format!("{}", self.max) };
         write!(f, "{lo}{}, {max}{hi}", self.min)
     }
 }
@@ -78,198 +56,48 @@ pub struct ParameterSpec {
 }
 
 const fn p(name: &'static str, default: f64, range: Range, doc: &'static str) -> ParameterSpec {
-    ParameterSpec {
-        name,
-        default,
-        range,
-        doc,
-    }
+    ParameterSpec { name, default, range, doc }
 }
 
 /// Ch. 2 (eq. 2.5): the base case of fig. 2.2a–2.5 (mu_r = 0.3, xi = 0.02, xi_p = 0.07, D = 0.02).
 pub const SDOF: &[ParameterSpec] = &[
-    p(
-        "eta",
-        0.65,
-        Range::ETA,
-        "pendulum length over carrier radius, r/R_p (eq. 2.5)",
-    ),
-    p(
-        "mu_r",
-        0.3,
-        Range::POSITIVE,
-        "pendulum mass ratio m R_p^2 / (M R^2) (eq. 2.5)",
-    ),
-    p(
-        "xi",
-        0.02,
-        Range::NON_NEGATIVE,
-        "structural damping ratio (eq. 2.5)",
-    ),
-    p(
-        "xi_p",
-        0.07,
-        Range::NON_NEGATIVE,
-        "pendulum pivot damping ratio (eq. 2.5)",
-    ),
-    p(
-        "D",
-        0.02,
-        Range::POSITIVE,
-        "noise intensity, E[W W] = 2D delta (eq. 2.8)",
-    ),
+    p("eta", 0.65, Range::ETA, "pendulum length over carrier radius, r/R_p (eq. 2.5)"),
+    p("mu_r", 0.3, Range::POSITIVE, "pendulum mass ratio m R_p^2 / (M R^2) (eq. 2.5)"),
+    p("xi", 0.02, Range::NON_NEGATIVE, "structural damping ratio (eq. 2.5)"),
+    p("xi_p", 0.07, Range::NON_NEGATIVE, "pendulum pivot damping ratio (eq. 2.5)"),
+    p("D", 0.02, Range::POSITIVE, "noise intensity, E[W W] = 2D delta (eq. 2.8)"),
 ];
 
 /// Ch. 4 (eq. 4.8, tables 4.2, 4.4): the prototype with the 3.9 ohm load, 0.8 g RMS excitation.
 pub const SDOF_HARVESTER: &[ParameterSpec] = &[
-    p(
-        "eta",
-        0.45,
-        Range::ETA,
-        "pendulum length over carrier radius (table 4.2)",
-    ),
-    p(
-        "mu_r",
-        2.43,
-        Range::POSITIVE,
-        "pendulum mass ratio 2 m_p R_p^2/(M_s R^2) (table 4.2)",
-    ),
-    p(
-        "mu_p",
-        0.38,
-        Range::NON_NEGATIVE,
-        "pendulum and planet-gear inertia ratio (table 4.2)",
-    ),
-    p(
-        "mu_g",
-        0.28,
-        Range::NON_NEGATIVE,
-        "generator and sun-gear inertia ratio (table 4.2)",
-    ),
-    p(
-        "alpha",
-        5.93,
-        Range::NON_NEGATIVE,
-        "added inertance ratio (table 4.2)",
-    ),
-    p(
-        "xi",
-        0.1093,
-        Range::NON_NEGATIVE,
-        "mechanical damping ratio (table 4.4, 3.9 ohm)",
-    ),
-    p(
-        "xi_e",
-        0.037,
-        Range::NON_NEGATIVE,
-        "electrical damping ratio (table 4.1, 3.9 ohm)",
-    ),
-    p(
-        "xi_f",
-        0.0,
-        Range::NON_NEGATIVE,
-        "generator friction damping ratio (table 4.4)",
-    ),
-    p(
-        "xi_p",
-        0.0,
-        Range::NON_NEGATIVE,
-        "pendulum pivot damping ratio (table 4.4)",
-    ),
-    p(
-        "D",
-        0.2687,
-        Range::POSITIVE,
-        "noise intensity, E[W W] = D delta (eq. 4.15, 4.17)",
-    ),
+    p("eta", 0.45, Range::ETA, "pendulum length over carrier radius (table 4.2)"),
+    p("mu_r", 2.43, Range::POSITIVE, "pendulum mass ratio 2 m_p R_p^2/(M_s R^2) (table 4.2)"),
+    p("mu_p", 0.38, Range::NON_NEGATIVE, "pendulum and planet-gear inertia ratio (table 4.2)"),
+    p("mu_g", 0.28, Range::NON_NEGATIVE, "generator and sun-gear inertia ratio (table 4.2)"),
+    p("alpha", 5.93, Range::NON_NEGATIVE, "added inertance ratio (table 4.2)"),
+    p("xi", 0.1093, Range::NON_NEGATIVE, "mechanical damping ratio (table 4.4, 3.9 ohm)"),
+    p("xi_e", 0.037, Range::NON_NEGATIVE, "electrical damping ratio (table 4.1, 3.9 ohm)"),
+    p("xi_f", 0.0, Range::NON_NEGATIVE, "generator friction damping ratio (table 4.4)"),
+    p("xi_p", 0.0, Range::NON_NEGATIVE, "pendulum pivot damping ratio (table 4.4)"),
+    p("D", 0.2687, Range::POSITIVE, "noise intensity, E[W W] = D delta (eq. 4.15, 4.17)"),
 ];
 
 /// Ch. 3 (eq. 3.1, table 3.1) with the ch. 5 inertia terms (eq. 5.17): the base case at eta = 0.9.
 pub const QUARTER_CAR: &[ParameterSpec] = &[
-    p(
-        "eta",
-        0.9,
-        Range::ETA,
-        "pendulum length over carrier radius (eq. 3.1)",
-    ),
-    p(
-        "mu_r",
-        0.1521,
-        Range::POSITIVE,
-        "pendulum mass ratio m R_p^2/(M_s R^2) (table 3.1)",
-    ),
-    p(
-        "mu_g",
-        0.0194511,
-        Range::NON_NEGATIVE,
-        "generator inertia ratio J_g n_g^2/(M_s R^2) (table 3.1)",
-    ),
-    p(
-        "alpha",
-        0.0,
-        Range::NON_NEGATIVE,
-        "rotating inertance ratio (eq. 5.17, table 5.3)",
-    ),
-    p(
-        "mu_gear",
-        0.0,
-        Range::NON_NEGATIVE,
-        "planet-gear inertia ratio (eq. 5.17, table 5.3)",
-    ),
-    p(
-        "mu_p",
-        0.0,
-        Range::NON_NEGATIVE,
-        "pendulum principal inertia ratio (eq. 5.17, table 5.3)",
-    ),
-    p(
-        "xi",
-        0.02,
-        Range::NON_NEGATIVE,
-        "mechanical damping ratio c_m/(2 M_s omega_0) (table 3.1)",
-    ),
-    p(
-        "xi_e",
-        0.0337,
-        Range::NON_NEGATIVE,
-        "electrical damping ratio c_e/(2 M_s R^2 omega_0) (table 3.1)",
-    ),
-    p(
-        "xi_f",
-        0.0,
-        Range::NON_NEGATIVE,
-        "generator friction damping ratio (as in eq. 4.10)",
-    ),
-    p(
-        "xi_p",
-        0.0,
-        Range::NON_NEGATIVE,
-        "pendulum pivot damping ratio (as in eq. 4.10)",
-    ),
-    p(
-        "u",
-        0.14,
-        Range::POSITIVE,
-        "unsprung over sprung mass M_us/M_s (table 3.1)",
-    ),
-    p(
-        "v",
-        4.4137,
-        Range::POSITIVE,
-        "tire over suspension frequency omega_t/omega_0 (table 3.1)",
-    ),
-    p(
-        "d",
-        0.0806,
-        Range::POSITIVE,
-        "road noise intensity 2 pi G_r V/(omega_0 R^2) (eq. 3.5)",
-    ),
-    p(
-        "v_c",
-        0.0,
-        Range::NON_NEGATIVE,
-        "road cutoff frequency omega_c/omega_0 (eq. 3.5, 3.6)",
-    ),
+    p("eta", 0.9, Range::ETA, "pendulum length over carrier radius (eq. 3.1)"),
+    p("mu_r", 0.1521, Range::POSITIVE, "pendulum mass ratio m R_p^2/(M_s R^2) (table 3.1)"),
+    p("mu_g", 0.0194511, Range::NON_NEGATIVE, "generator inertia ratio J_g n_g^2/(M_s R^2) (table 3.1)"),
+    p("alpha", 0.0, Range::NON_NEGATIVE, "rotating inertance ratio (eq. 5.17, table 5.3)"),
+    p("mu_gear", 0.0, Range::NON_NEGATIVE, "planet-gear inertia ratio (eq. 5.17, table 5.3)"),
+    p("mu_p", 0.0, Range::NON_NEGATIVE, "pendulum principal inertia ratio (eq. 5.17, table 5.3)"),
+    p("xi", 0.02, Range::NON_NEGATIVE, "mechanical damping ratio c_m/(2 M_s omega_0) (table 3.1)"),
+    p("xi_e", 0.0337, Range::NON_NEGATIVE, "electrical damping ratio c_e/(2 M_s R^2 omega_0) (table 3.1)"),
+    p("xi_f", 0.0, Range::NON_NEGATIVE, "generator friction damping ratio (as in eq. 4.10)"),
+    p("xi_p", 0.0, Range::NON_NEGATIVE, "pendulum pivot damping ratio (as in eq. 4.10)"),
+    p("u", 0.14, Range::POSITIVE, "unsprung over sprung mass M_us/M_s (table 3.1)"),
+    p("v", 4.4137, Range::POSITIVE, "tire over suspension frequency omega_t/omega_0 (table 3.1)"),
+    p("d", 0.0806, Range::POSITIVE, "road noise intensity 2 pi G_r V/(omega_0 R^2) (eq. 3.5)"),
+    p("v_c", 0.0, Range::NON_NEGATIVE, "road cutoff frequency omega_c/omega_0 (eq. 3.5, 3.6)"),
 ];
 
 /// The parameter table of a model.
@@ -285,18 +113,9 @@ pub fn specs(kind: ModelKind) -> &'static [ParameterSpec] {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ParamError {
     #[error("unknown parameter `{key}` for model `{model}`; allowed: {allowed}")]
-    Unknown {
-        key: String,
-        model: &'static str,
-        allowed: String,
-    },
+    Unknown { key: String, model: &'static str, allowed: String },
     #[error("`{key}` = {value} is out of range: allowed {range} ({doc})")]
-    OutOfRange {
-        key: String,
-        value: f64,
-        range: Range,
-        doc: &'static str,
-    },
+    OutOfRange { key: String, value: f64, range: Range, doc: &'static str },
     #[error("`{key}`: {message}")]
     Invalid { key: String, message: String },
 }
@@ -323,12 +142,7 @@ impl ParamSet {
     pub fn set(&mut self, key: &str, value: f64) -> Result<(), ParamError> {
         let spec = self.spec(key)?;
         if !spec.range.contains(value) {
-            return Err(ParamError::OutOfRange {
-                key: key.to_string(),
-                value,
-                range: spec.range,
-                doc: spec.doc,
-            });
+            return Err(ParamError::OutOfRange { key: key.to_string(), value, range: spec.range, doc: spec.doc });
         }
         self.values.insert(spec.name, value);
         Ok(())
@@ -336,18 +150,11 @@ impl ParamSet {
 
     /// The spec of a parameter of this model, or an error listing the allowed names.
     pub fn spec(&self, key: &str) -> Result<&'static ParameterSpec, ParamError> {
-        specs(self.kind)
-            .iter()
-            .find(|s| s.name == key)
-            .ok_or_else(|| ParamError::Unknown {
-                key: key.to_string(),
-                model: self.kind.name(),
-                allowed: specs(self.kind)
-                    .iter()
-                    .map(|s| s.name)
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })
+        specs(self.kind).iter().find(|s| s.name == key).ok_or_else(|| ParamError::Unknown {
+            key: key.to_string(),
+            model: self.kind.name(),
+            allowed: specs(self.kind).iter().map(|s| s.name).collect::<Vec<_>>().join(", "),
+        })
     }
 
     /// The value of a parameter; panics only on a name that is not in the model's table,
@@ -361,9 +168,7 @@ impl ParamSet {
 
     /// All (name, value) pairs in the model's table order.
     pub fn iter(&self) -> impl Iterator<Item = (&'static str, f64)> + '_ {
-        specs(self.kind)
-            .iter()
-            .map(|s| (s.name, self.values[s.name]))
+        specs(self.kind).iter().map(|s| (s.name, self.values[s.name]))
     }
 }
 
@@ -378,16 +183,9 @@ mod tests {
             let mut names: Vec<_> = specs(kind).iter().map(|s| s.name).collect();
             names.sort();
             names.dedup();
-            assert_eq!(
-                names.len(),
-                specs(kind).len(),
-                "{kind:?} has duplicate names"
-            );
+            assert_eq!(names.len(), specs(kind).len(), "{kind:?} has duplicate names");
             for (name, value) in set.iter() {
-                assert!(
-                    set.spec(name).unwrap().range.contains(value),
-                    "{kind:?} {name}"
-                );
+                assert!(set.spec(name).unwrap().range.contains(value), "{kind:?} {name}");
             }
         }
     }
@@ -400,9 +198,6 @@ mod tests {
         let err = set.set("xi_e", -0.1).unwrap_err().to_string();
         assert!(err.contains("`xi_e`") && err.contains("[0, inf)"), "{err}");
         let err = set.set("zeta", 0.1).unwrap_err().to_string();
-        assert!(
-            err.contains("unknown parameter `zeta`") && err.contains("xi_e"),
-            "{err}"
-        );
+        assert!(err.contains("unknown parameter `zeta`") && err.contains("xi_e"), "{err}");
     }
 }

@@ -177,8 +177,7 @@ impl PhysicalTable {
 
     /// Electrical damping coefficient c_e = kappa^2 n_g^2 / (R_int + R_l) (eq. 4.4), N m s.
     fn electrical_coefficient(&self, load_resistance: f64) -> f64 {
-        (self.torque_constant * self.gear_ratio).powi(2)
-            / (self.internal_resistance + load_resistance)
+        (self.torque_constant * self.gear_ratio).powi(2) / (self.internal_resistance + load_resistance)
     }
 
     /// xi_e = c_e / (2 M_s R^2 omega_0) for a load resistance R_l in ohm (eq. 3.1, 4.4).

@@ -57,38 +57,26 @@ pub fn default_table(kind: ModelKind) -> Option<PhysicalTable> {
 }
 
 fn invalid(key: &str, message: impl Into<String>) -> ParamError {
-    ParamError::Invalid {
-        key: key.to_string(),
-        message: message.into(),
-    }
+    ParamError::Invalid { key: key.to_string(), message: message.into() }
 }
 
 fn number(key: &str, value: &Value) -> Result<f64, ParamError> {
     match value {
         Value::Number(x) => Ok(*x),
-        Value::Text(s) => Err(invalid(
-            key,
-            format!("expected a number, found the text {s:?}"),
-        )),
+        Value::Text(s) => Err(invalid(key, format!("expected a number, found the text {s:?}"))),
     }
 }
 
 fn text<'a>(key: &str, value: &'a Value) -> Result<&'a str, ParamError> {
     match value {
         Value::Text(s) => Ok(s),
-        Value::Number(x) => Err(invalid(
-            key,
-            format!("expected a name, found the number {x}"),
-        )),
+        Value::Number(x) => Err(invalid(key, format!("expected a name, found the number {x}"))),
     }
 }
 
 impl PointConfig {
     /// Resolve a point from the model's defaults and the given assignments.
-    pub fn resolve(
-        kind: ModelKind,
-        assignments: &[(String, Value)],
-    ) -> Result<PointConfig, ParamError> {
+    pub fn resolve(kind: ModelKind, assignments: &[(String, Value)]) -> Result<PointConfig, ParamError> {
         let mut params = ParamSet::defaults(kind);
         let mut table: Option<PhysicalTable> = None;
         let (mut road_class, mut speed, mut load_resistance) = (None, None, None);
@@ -99,10 +87,7 @@ impl PointConfig {
                     let name = text(key, value)?;
                     table = Some(physical::table(name).ok_or_else(|| {
                         let names: Vec<_> = physical::TABLES.iter().map(|t| t.name).collect();
-                        invalid(
-                            key,
-                            format!("unknown table {name:?}; allowed: {}", names.join(", ")),
-                        )
+                        invalid(key, format!("unknown table {name:?}; allowed: {}", names.join(", ")))
                     })?);
                 }
                 "road_class" => {
@@ -115,9 +100,7 @@ impl PointConfig {
                         _ => {
                             return Err(invalid(
                                 key,
-                                format!(
-                                    "unknown road class {name:?}; allowed: one letter of {ROAD_CLASSES}"
-                                ),
+                                format!("unknown road class {name:?}; allowed: one letter of {ROAD_CLASSES}"),
                             ));
                         }
                     }
@@ -125,20 +108,14 @@ impl PointConfig {
                 "V" => {
                     let v = number(key, value)?;
                     if !(v.is_finite() && v > 0.0) {
-                        return Err(invalid(
-                            key,
-                            format!("driving speed {v} m/s: allowed (0, inf)"),
-                        ));
+                        return Err(invalid(key, format!("driving speed {v} m/s: allowed (0, inf)")));
                     }
                     speed = Some(v);
                 }
                 "R_l" => {
                     let r = number(key, value)?;
                     if !(r.is_finite() && r >= 0.0) {
-                        return Err(invalid(
-                            key,
-                            format!("load resistance {r} ohm: allowed [0, inf)"),
-                        ));
+                        return Err(invalid(key, format!("load resistance {r} ohm: allowed [0, inf)")));
                     }
                     load_resistance = Some(r);
                 }
@@ -174,10 +151,7 @@ impl PointConfig {
                 if params.spec("d").is_err() {
                     return Err(invalid("V", format!("model `{kind}` has no road input")));
                 }
-                params.set(
-                    "d",
-                    t.road_intensity(physical::road_roughness(class).unwrap(), v),
-                )?;
+                params.set("d", t.road_intensity(physical::road_roughness(class).unwrap(), v))?;
                 derived.push("d");
             }
             (Some(_), _, None) => {
@@ -187,24 +161,15 @@ impl PointConfig {
                 ));
             }
             (Some(_), None, Some(_)) => {
-                return Err(invalid(
-                    "V",
-                    "a driving speed needs a road class: add road_class = \"C\" (A–H)",
-                ));
+                return Err(invalid("V", "a driving speed needs a road class: add road_class = \"C\" (A–H)"));
             }
             (None, Some(_), _) => {
-                return Err(invalid(
-                    "road_class",
-                    "a road class needs a driving speed V (m/s) and a table",
-                ));
+                return Err(invalid("road_class", "a road class needs a driving speed V (m/s) and a table"));
             }
             (None, None, _) => {}
         }
         if load_resistance.is_some() && table.is_none() {
-            return Err(invalid(
-                "R_l",
-                "a load resistance needs the physical table (table = \"...\")",
-            ));
+            return Err(invalid("R_l", "a load resistance needs the physical table (table = \"...\")"));
         }
         for (key, value) in explicit {
             params.set(key, value)?;
@@ -283,10 +248,7 @@ mod tests {
     use super::*;
 
     fn set(pairs: &[(&str, Value)]) -> Vec<(String, Value)> {
-        pairs
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.clone()))
-            .collect()
+        pairs.iter().map(|(k, v)| (k.to_string(), v.clone())).collect()
     }
 
     #[test]
@@ -304,43 +266,21 @@ mod tests {
     #[test]
     fn speed_without_table_is_refused() {
         let a = set(&[("V", Value::Number(5.0))]);
-        let err = PointConfig::resolve(ModelKind::QuarterCar, &a)
-            .unwrap_err()
-            .to_string();
-        assert!(
-            err.contains("`V`") && err.contains("physical table"),
-            "{err}"
-        );
-        let a = set(&[
-            ("table", Value::Text("table-3.3".into())),
-            ("road_class", Value::Text("Q".into())),
-        ]);
-        let err = PointConfig::resolve(ModelKind::QuarterCar, &a)
-            .unwrap_err()
-            .to_string();
-        assert!(
-            err.contains("road_class") && err.contains("ABCDEFGH"),
-            "{err}"
-        );
+        let err = PointConfig::resolve(ModelKind::QuarterCar, &a).unwrap_err().to_string();
+        assert!(err.contains("`V`") && err.contains("physical table"), "{err}");
+        let a = set(&[("table", Value::Text("table-3.3".into())), ("road_class", Value::Text("Q".into()))]);
+        let err = PointConfig::resolve(ModelKind::QuarterCar, &a).unwrap_err().to_string();
+        assert!(err.contains("road_class") && err.contains("ABCDEFGH"), "{err}");
     }
 
     #[test]
     fn key_depends_on_values_only() {
         let a = set(&[("eta", Value::Number(0.8)), ("xi_e", Value::Number(0.05))]);
         let b = set(&[("xi_e", Value::Number(0.05)), ("eta", Value::Number(0.8))]);
-        let ka = PointConfig::resolve(ModelKind::QuarterCar, &a)
-            .unwrap()
-            .key();
-        let kb = PointConfig::resolve(ModelKind::QuarterCar, &b)
-            .unwrap()
-            .key();
+        let ka = PointConfig::resolve(ModelKind::QuarterCar, &a).unwrap().key();
+        let kb = PointConfig::resolve(ModelKind::QuarterCar, &b).unwrap().key();
         assert_eq!(ka, kb);
         let c = set(&[("eta", Value::Number(0.8))]);
-        assert_ne!(
-            ka,
-            PointConfig::resolve(ModelKind::QuarterCar, &c)
-                .unwrap()
-                .key()
-        );
+        assert_ne!(ka, PointConfig::resolve(ModelKind::QuarterCar, &c).unwrap().key());
     }
 }

@@ -21,7 +21,7 @@
 //! The 3×3 mass matrix is solved in closed form: the third row gives
 //! ψ_us'' = (f₃ − θ'')/(1 + u), which leaves a 2×2 system in (θ'', φ'').
 
-use super::{Deriv, ParamSet, Sde};
+use super::{Channels, Deriv, ParamSet, Sde};
 
 /// State indices.
 pub const THETA: usize = 0;
@@ -104,18 +104,17 @@ impl QuarterCar {
     }
 
     /// (θ'', φ'', ψ_us'') at a state.
+    #[inline(always)]
     fn accelerations(&self, y: &[f64; 7]) -> [f64; 3] {
         let (theta, theta_dot, phi_dot) = (y[THETA], y[THETA_DOT], y[PHI_DOT]);
-        let (sin, cos) = y[PHI].sin_cos();
+        let (sin, cos) = crate::integrate::trig::sin_cos(y[PHI]);
         let m11 = self.m11_const + 2.0 * self.coupling * cos;
         let m12 = self.m12_const + self.coupling * cos;
         let f1 = self.coupling * (2.0 * phi_dot * theta_dot + phi_dot * phi_dot) * sin
             - self.c11 * theta_dot
             - self.c12 * phi_dot
             - theta;
-        let f2 = -self.coupling * theta_dot * theta_dot * sin
-            - self.c12 * theta_dot
-            - self.c22 * phi_dot;
+        let f2 = -self.coupling * theta_dot * theta_dot * sin - self.c12 * theta_dot - self.c22 * phi_dot;
         let f3 = -self.tire * y[TIRE_DEFLECTION];
         // Eliminate psi_us'' with the third row, then solve the 2x2 system.
         let a11 = m11 - self.inv_1pu;
@@ -145,19 +144,12 @@ impl Sde<7> for QuarterCar {
         self.d
     }
 
+    #[inline(always)]
     fn deriv(&self, y: &[f64; 7]) -> Deriv<7> {
         let [theta_acc, phi_acc, psi_us_acc] = self.accelerations(y);
         let road_drift = -self.v_c * y[ROAD];
         Deriv {
-            drift: [
-                y[THETA_DOT],
-                y[PHI_DOT],
-                y[PSI_US_DOT] - road_drift,
-                theta_acc,
-                phi_acc,
-                psi_us_acc,
-                road_drift,
-            ],
+            drift: [y[THETA_DOT], y[PHI_DOT], y[PSI_US_DOT] - road_drift, theta_acc, phi_acc, psi_us_acc, road_drift],
             gain: [0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0],
         }
     }
@@ -173,13 +165,14 @@ impl Sde<7> for QuarterCar {
     /// Squared velocities, generator velocity θ' − φ' (eq. 3.27), sprung-mass acceleration
     /// x_s'' / (R ω0²) = θ'' + ψ_us'', tire deflection, and the energy flows of eq. 3.36–3.40 in
     /// the seed's power unit 2 M_s R² ω0³ (eq. 3.41), so that P_e = ξ_e (θ' − φ')².
-    fn observe(&self, y: &[f64; 7], d: &Deriv<7>, out: &mut [f64]) {
+    #[inline(always)]
+    fn observe(&self, y: &[f64; 7], d: &Deriv<7>, out: &mut Channels) {
         let (theta, phi) = (y[THETA], y[PHI]);
         let (td, pd, ud) = (y[THETA_DOT], y[PHI_DOT], y[PSI_US_DOT]);
         let (ta, pa, ua) = (d.drift[THETA_DOT], d.drift[PHI_DOT], d.drift[PSI_US_DOT]);
         let generator_velocity = td - pd;
         let sprung_acceleration = ta + ua;
-        let (sin, cos) = phi.sin_cos();
+        let (sin, cos) = crate::integrate::trig::sin_cos(phi);
         let (abs_vel, abs_acc) = (td + pd, ta + pa);
         let eta = self.eta;
         out[0] = td * td;
@@ -211,13 +204,7 @@ mod tests {
     #[test]
     fn accelerations_solve_the_mass_matrix() {
         let mut params = ParamSet::defaults(ModelKind::QuarterCar);
-        for (k, v) in [
-            ("alpha", 0.7),
-            ("mu_gear", 0.015),
-            ("mu_p", 0.05),
-            ("xi_f", 0.01),
-            ("xi_p", 0.02),
-        ] {
+        for (k, v) in [("alpha", 0.7), ("mu_gear", 0.015), ("mu_p", 0.05), ("xi_f", 0.01), ("xi_p", 0.02)] {
             params.set(k, v).unwrap();
         }
         let m = QuarterCar::new(&params);
@@ -230,12 +217,9 @@ mod tests {
         let m22 = 0.015 + 0.05 + eta * eta * mu_r + mu_g;
         let (xi, xe, xf, xp) = (0.02, 0.0337, 0.01, 0.02);
         let (td, pd) = (y[THETA_DOT], y[PHI_DOT]);
-        let row1 = m11 * ta + m12 * pa + ua + 2.0 * (xi + xe + xf) * td - 2.0 * (xe + xf) * pd
-            + y[THETA]
+        let row1 = m11 * ta + m12 * pa + ua + 2.0 * (xi + xe + xf) * td - 2.0 * (xe + xf) * pd + y[THETA]
             - mu_r * eta * (2.0 * pd * td + pd * pd) * s;
-        let row2 = m12 * ta + m22 * pa - 2.0 * (xe + xf) * td
-            + 2.0 * (xe + xf + xp) * pd
-            + mu_r * eta * td * td * s;
+        let row2 = m12 * ta + m22 * pa - 2.0 * (xe + xf) * td + 2.0 * (xe + xf + xp) * pd + mu_r * eta * td * td * s;
         let uv2 = 0.14 * 4.4137f64.powi(2);
         let row3 = ta + 1.14 * ua + uv2 * y[TIRE_DEFLECTION];
         for r in [row1, row2, row3] {
@@ -252,12 +236,9 @@ mod tests {
         params.set("xi_f", 0.01).unwrap();
         params.set("xi_p", 0.03).unwrap();
         let m = QuarterCar::new(&params);
-        for y in [
-            [0.3, 2.2, -0.05, 0.8, -1.7, 0.4, 0.0],
-            [-1.0, -0.4, 0.2, -0.3, 2.5, -0.9, 1.0],
-        ] {
+        for y in [[0.3, 2.2, -0.05, 0.8, -1.7, 0.4, 0.0], [-1.0, -0.4, 0.2, -0.3, 2.5, -0.9, 1.0]] {
             let d = m.deriv(&y);
-            let mut out = [0.0; 9];
+            let mut out = [0.0; crate::model::MAX_CHANNELS];
             m.observe(&y, &d, &mut out);
             let g2 = out[3];
             let dissipated = (m.xi_e + m.xi_f) * g2 + m.xi_p * out[1];

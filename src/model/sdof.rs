@@ -16,7 +16,7 @@
 //! (eq. 4.15). The 2×2 mass matrix is inverted in closed form; its determinant is
 //! μ_r η² (1 + μ_r sin² ψ) in ch. 2 (the denominator of eq. A.1, A.3), always positive.
 
-use super::{Deriv, ModelKind, ParamSet, Sde};
+use super::{Channels, Deriv, ModelKind, ParamSet, Sde};
 
 /// The SDOF IPVA system with all of eq. 4.10's terms; see the module docs.
 #[derive(Debug, Clone, PartialEq)]
@@ -80,25 +80,19 @@ impl Sde<4> for Sdof {
         self.noise_intensity
     }
 
+    #[inline(always)]
     fn deriv(&self, y: &[f64; 4]) -> Deriv<4> {
         let [theta, psi, theta_dot, psi_dot] = *y;
-        let (sin, cos) = psi.sin_cos();
+        let (sin, cos) = crate::integrate::trig::sin_cos(psi);
         let m11 = self.m11_const + 2.0 * self.coupling * cos;
         let m12 = self.m12_const + self.coupling * cos;
         let det = m11 * self.m22 - m12 * m12;
         let f1 = -self.c11 * theta_dot - self.c12 * psi_dot - theta
             + self.coupling * (2.0 * psi_dot * theta_dot + psi_dot * psi_dot) * sin;
-        let f2 = -self.c12 * theta_dot
-            - self.c22 * psi_dot
-            - self.coupling * theta_dot * theta_dot * sin;
+        let f2 = -self.c12 * theta_dot - self.c22 * psi_dot - self.coupling * theta_dot * theta_dot * sin;
         let inv = 1.0 / det;
         Deriv {
-            drift: [
-                theta_dot,
-                psi_dot,
-                (self.m22 * f1 - m12 * f2) * inv,
-                (m11 * f2 - m12 * f1) * inv,
-            ],
+            drift: [theta_dot, psi_dot, (self.m22 * f1 - m12 * f2) * inv, (m11 * f2 - m12 * f1) * inv],
             // M^-1 (1, 0)^T: the force W acts on the theta row only (eq. 2.9, A.3).
             gain: [0.0, 0.0, self.m22 * inv, -m12 * inv],
         }
@@ -109,15 +103,11 @@ impl Sde<4> for Sdof {
     }
 
     fn channels(&self) -> Vec<&'static str> {
-        vec![
-            "theta_dot_sq",
-            "psi_dot_sq",
-            "generator_velocity_sq",
-            "theta_sq",
-        ]
+        vec!["theta_dot_sq", "psi_dot_sq", "generator_velocity_sq", "theta_sq"]
     }
 
-    fn observe(&self, y: &[f64; 4], _d: &Deriv<4>, out: &mut [f64]) {
+    #[inline(always)]
+    fn observe(&self, y: &[f64; 4], _d: &Deriv<4>, out: &mut Channels) {
         let generator_velocity = y[THETA_DOT] - y[PSI_DOT];
         out[0] = y[THETA_DOT] * y[THETA_DOT];
         out[1] = y[PSI_DOT] * y[PSI_DOT];
@@ -138,17 +128,12 @@ mod tests {
         params.set("eta", 0.7).unwrap();
         let model = Sdof::new(&params);
         let (eta, mu_r, xi, xi_p, d) = (0.7, 0.3, 0.02, 0.07, 0.02);
-        for &(theta, psi, td, pd) in &[
-            (0.3, 1.1, -0.4, 0.9),
-            (-1.2, -2.5, 1.3, -0.2),
-            (0.05, 3.0, 0.7, 2.1),
-        ] {
+        for &(theta, psi, td, pd) in &[(0.3, 1.1, -0.4, 0.9), (-1.2, -2.5, 1.3, -0.2), (0.05, 3.0, 0.7, 2.1)] {
             let der = model.deriv(&[theta, psi, td, pd]);
             let (s, c) = f64::sin_cos(psi);
             let a = -eta * (mu_r * c * c - mu_r - 1.0);
             let a3 = (eta + c) * (2.0 * pd * xi_p + eta * td * td * mu_r * s) / a
-                - eta * (theta + 2.0 * td * (xi - eta * pd * mu_r * s) - eta * pd * pd * mu_r * s)
-                    / a;
+                - eta * (theta + 2.0 * td * (xi - eta * pd * mu_r * s) - eta * pd * pd * mu_r * s) / a;
             let a4 = (-mu_r * eta * a).recip()
                 * (2.0 * pd * xi_p
                     + 2.0 * eta * eta * pd * xi_p * mu_r
@@ -164,28 +149,16 @@ mod tests {
                     + eta * eta * pd * pd * mu_r * mu_r * s * c
                     + eta * td * td * mu_r * mu_r * s
                     - eta * theta * mu_r * (eta + c));
-            assert!(
-                (der.drift[2] - a3).abs() < 1e-12,
-                "a3 {} vs {}",
-                der.drift[2],
-                a3
-            );
+            assert!((der.drift[2] - a3).abs() < 1e-12, "a3 {} vs {}", der.drift[2], a3);
             // A.1 as printed drops the term 1 * (-mu_r eta theta'^2 sin psi) of M11 f2 (the "1"
             // of M11 in eq. 2.7); eq. 2.6-2.7 are the definition, so we keep it.
             let missing = td * td * s / (eta * (1.0 + mu_r * s * s));
-            assert!(
-                (der.drift[3] - (a4 - missing)).abs() < 1e-12,
-                "a4 {} vs {}",
-                der.drift[3],
-                a4 - missing
-            );
+            assert!((der.drift[3] - (a4 - missing)).abs() < 1e-12, "a4 {} vs {}", der.drift[3], a4 - missing);
             // A.3 with sigma = sqrt(2D): our gain times sqrt(q) is Sigma.
             let sigma = (2.0f64 * d).sqrt();
             let q = model.noise_intensity().sqrt();
             assert!((der.gain[2] * q - sigma / (mu_r * s * s + 1.0)).abs() < 1e-12);
-            assert!(
-                (der.gain[3] * q + sigma * (eta + c) / (eta + eta * mu_r * s * s)).abs() < 1e-12
-            );
+            assert!((der.gain[3] * q + sigma * (eta + c) / (eta + eta * mu_r * s * s)).abs() < 1e-12);
         }
     }
 }

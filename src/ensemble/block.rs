@@ -1,0 +1,141 @@
+//! One block of L realizations stepped together in structure-of-arrays lanes.
+//!
+//! Lane l of a block is realization `first + l`: its random stream, its arithmetic and so its
+//! result are the same whatever L is, so the lane width (like the thread count and the chunk
+//! size) changes only the speed.
+
+use std::f64::consts::PI;
+
+use super::pdf::CurvatureKernel;
+use super::stream::LaneRng;
+use super::{EnsembleSettings, Realization};
+use crate::integrate::noise::{self, Noise};
+use crate::integrate::{self, gather};
+use crate::model::{Deriv, MAX_CHANNELS, Sde};
+
+/// What a block needs to know besides the model.
+pub(super) struct BlockJob<'a> {
+    pub settings: &'a EnsembleSettings,
+    pub kernel: Option<&'a CurvatureKernel>,
+    /// The buffer slot of every channel, in channel order.
+    pub slots: Vec<usize>,
+    pub seed: u64,
+    pub point_key: u64,
+}
+
+/// Run realizations `first .. first + count` (count <= L). Valid lanes' angle counts are added
+/// to `histogram`; one entry per realization is pushed to `out` (None: went non-finite).
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lanes and states are indexed together throughout
+pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
+    model: &M,
+    job: &BlockJob,
+    first: u64,
+    count: usize,
+    histogram: &mut [u64],
+    out: &mut Vec<Option<Realization>>,
+) {
+    let settings = job.settings;
+    let mut rng = LaneRng::<L>::new(job.seed, job.point_key, first);
+    let (steps, burn) = settings.steps();
+    let h = settings.dt;
+    let noise_scale = (model.noise_intensity() * h).sqrt();
+    let angle = model.angle();
+    let bins = histogram.len();
+    let bin_scale = bins as f64 / (2.0 * PI);
+
+    let initial = model.initial_state();
+    let mut y: [[f64; L]; N] = std::array::from_fn(|i| [initial[i]; L]);
+    let mut sums = [[0.0f64; L]; MAX_CHANNELS];
+    let mut lane_histogram = vec![[0u64; L]; bins];
+    let mut turns = [0i64; L];
+    let mut finite = [true; L];
+    let (mut start, mut lowest, mut highest) = ([0.0; L], [f64::INFINITY; L], [f64::NEG_INFINITY; L]);
+    let mut spare = [0.0f64; L];
+    let unwrapped = |y: f64, turns: i64| y + 2.0 * PI * turns as f64;
+
+    for n in 0..steps {
+        let d0 = integrate::deriv_lanes(model, &y);
+        if n >= burn {
+            // Channel sums first, in a loop the compiler can vectorize across lanes ...
+            for l in 0..L {
+                let yl = gather(&y, l);
+                let dl = Deriv { drift: gather(&d0.drift, l), gain: gather(&d0.gain, l) };
+                let mut sample = [0.0f64; MAX_CHANNELS];
+                model.observe(&yl, &dl, &mut sample);
+                if let (Some(a), Some(k)) = (angle, job.kernel) {
+                    k.observe(yl[a], &mut sample);
+                }
+                // All slots, used or not: a fixed trip count the compiler vectorizes.
+                for c in 0..MAX_CHANNELS {
+                    sums[c][l] += sample[c];
+                }
+            }
+            // ... then the scattered histogram and the rotation extremes, lane by lane.
+            if let Some(a) = angle {
+                for l in 0..L {
+                    let phi = y[a][l];
+                    let bin = ((phi + PI) * bin_scale) as usize;
+                    lane_histogram[bin.min(bins - 1)][l] += 1;
+                    let u = unwrapped(phi, turns[l]);
+                    if n == burn {
+                        start[l] = u;
+                    }
+                    lowest[l] = lowest[l].min(u);
+                    highest[l] = highest[l].max(u);
+                }
+            }
+        }
+        let mut dw = [0.0f64; L];
+        match settings.noise {
+            Noise::ThreePoint => {
+                let bits = rng.next_u64s();
+                for l in 0..L {
+                    dw[l] = noise_scale * noise::three_point(bits[l]);
+                }
+            }
+            Noise::Gaussian if n % 2 == 0 => {
+                let (a, b) = (rng.next_u64s(), rng.next_u64s());
+                for l in 0..L {
+                    let (z1, z2) = noise::box_muller(a[l], b[l]);
+                    spare[l] = z2;
+                    dw[l] = noise_scale * z1;
+                }
+            }
+            Noise::Gaussian => {
+                for l in 0..L {
+                    dw[l] = noise_scale * spare[l];
+                }
+            }
+        }
+        integrate::step(settings.scheme, model, &mut y, &d0, h, &dw);
+        if let Some(a) = angle {
+            for l in 0..L {
+                finite[l] &= integrate::wrap_angle(&mut y[a][l], &mut turns[l]);
+            }
+        }
+        // Abandon a block early once every lane has blown up.
+        if n % 4096 == 0 && (0..count).all(|l| !finite[l] || (0..N).any(|i| !y[i][l].is_finite())) {
+            break;
+        }
+    }
+
+    let observed = (steps - burn) as f64;
+    for l in 0..count {
+        let means: Vec<f64> = job.slots.iter().map(|&c| sums[c][l] / observed).collect();
+        let ok = finite[l] && means.iter().all(|m| m.is_finite()) && (0..N).all(|i| y[i][l].is_finite());
+        if !ok {
+            out.push(None);
+            continue;
+        }
+        for (h, lane) in histogram.iter_mut().zip(&lane_histogram) {
+            *h += lane[l];
+        }
+        let net = angle.map_or(0.0, |a| (unwrapped(y[a][l], turns[l]) - start[l]) / (2.0 * PI));
+        out.push(Some(Realization {
+            means,
+            full_turn: angle.is_some() && highest[l] - lowest[l] >= 2.0 * PI,
+            turn_rate: net.abs() / (observed * h),
+        }));
+    }
+}
