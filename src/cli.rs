@@ -17,6 +17,10 @@ pub struct Cli {
 pub enum Command {
     /// Run the Monte Carlo ensemble of one parameter point and print its statistics.
     Point(PointArgs),
+    /// Measure the ensemble kernel: realization-steps per second, per lane width and SIMD.
+    Bench(BenchArgs),
+    /// Run one point at dt, dt/2, dt/4, ... per scheme; extrapolate; recommend (scheme, dt).
+    Converge(ConvergeArgs),
 }
 
 /// Ensemble settings shared by every command that runs Monte Carlo.
@@ -74,4 +78,49 @@ pub struct PointArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Model: sdof, sdof-harvester or quarter-car.
+    #[arg(long, default_value = "quarter-car")]
+    pub model: String,
+    #[command(flatten)]
+    pub ensemble: EnsembleArgs,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Seconds of measurement per configuration.
+    #[arg(long, default_value_t = 3.0)]
+    pub seconds: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct ConvergeArgs {
+    /// Model: sdof, sdof-harvester or quarter-car.
+    #[arg(long, default_value = "quarter-car")]
+    pub model: String,
+    /// A parameter, KEY=VALUE (repeatable), as for `ipva point`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// The statistic to converge (a metric name of `ipva point`).
+    #[arg(long, default_value = "power_electrical")]
+    pub statistic: String,
+    /// Coarsest step; each level halves it.
+    #[arg(long = "from-dt", default_value_t = 0.04)]
+    pub from_dt: f64,
+    /// Number of step sizes per scheme.
+    #[arg(long, default_value_t = 4)]
+    pub levels: u32,
+    /// Schemes to compare, comma separated.
+    #[arg(long, default_value = "heun,em")]
+    pub schemes: String,
+    /// Acceptable |bias| as a fraction of the standard error of a run with these settings.
+    #[arg(long, default_value_t = 0.5)]
+    pub target: f64,
+    #[command(flatten)]
+    pub ensemble: EnsembleArgs,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
 }

@@ -81,3 +81,19 @@ fn bad_input_is_refused_with_the_key_and_range() {
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
 }
+
+/// Invariant 2 (streaming): memory does not grow with t_end. A run 50 times longer may use
+/// at most 2 MiB more peak memory (nothing per step is stored).
+#[test]
+fn memory_is_independent_of_t_end() {
+    if !std::path::Path::new("/proc/self/status").exists() {
+        eprintln!("SKIPPED: memory_is_independent_of_t_end needs Linux /proc");
+        return;
+    }
+    let rss = |t_end: &str| {
+        let v = point(&["--realizations", "64", "--burn-in", "10", "--t-end", t_end, "--threads", "2"]);
+        v["peak_rss_kib"].as_u64().expect("peak_rss_kib")
+    };
+    let (short, long) = (rss("200"), rss("10000"));
+    assert!(long <= short + 2048, "peak RSS {short} KiB at t_end 200 but {long} KiB at t_end 10000");
+}

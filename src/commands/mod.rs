@@ -1,5 +1,7 @@
 //! The commands behind the CLI. Each takes typed options, never clap matches.
 
+pub mod bench;
+pub mod converge;
 pub mod point;
 
 use anyhow::{Context, Result, bail};
@@ -13,6 +15,8 @@ use crate::model::Value;
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Point(args) => point::run(args),
+        Command::Bench(args) => bench::run(args),
+        Command::Converge(args) => converge::run(args),
     }
 }
 

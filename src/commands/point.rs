@@ -102,5 +102,13 @@ fn to_json(
         "benchmark": r.benchmark.iter().map(|(k, v)| (k.to_string(), json!(v))).collect::<serde_json::Map<_, _>>(),
         "warnings": r.warnings,
         "elapsed_seconds": elapsed,
+        "peak_rss_kib": peak_rss_kib(),
     })
+}
+
+/// Peak resident memory of this process (Linux `VmHWM`), for the streaming-memory check.
+fn peak_rss_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }

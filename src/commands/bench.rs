@@ -1,0 +1,57 @@
+//! `ipva bench`: realization-steps per second of the ensemble kernel on this machine.
+
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+
+use crate::cli::BenchArgs;
+use crate::ensemble::{EnsembleSettings, Silent, Simd};
+use crate::metrics;
+use crate::model::{ModelKind, PointConfig};
+
+pub fn run(args: BenchArgs) -> Result<()> {
+    let kind = ModelKind::from_name(&args.model)
+        .with_context(|| format!("--model {}: unknown model; allowed: {}", args.model, ModelKind::names()))?;
+    let point = PointConfig::resolve(kind, &[]).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let base = super::ensemble_settings(&args.ensemble)?;
+    super::set_threads(args.threads)?;
+    let threads = rayon::current_num_threads();
+    let configs: Vec<(usize, Simd)> = match (args.ensemble.lanes, &args.ensemble.simd) {
+        (Some(l), Some(_)) => vec![(l, base.simd)],
+        (Some(l), None) => vec![(1, Simd::Portable), (l, Simd::Auto)],
+        (None, _) => {
+            vec![(1, Simd::Portable), (8, Simd::Portable), (4, Simd::Avx2), (8, Simd::Avx2), (8, Simd::Avx512)]
+        }
+    };
+    println!(
+        "model {kind}, scheme {}, noise {}, dt {}, {threads} threads; {:.0} s per configuration",
+        base.scheme, base.noise, base.dt, args.seconds
+    );
+    println!(
+        "{:>6} {:>9} {:>16} {:>16} {:>14} {:>8}",
+        "lanes", "simd", "steps/s", "steps/s/core", "ns/step/core", "ratio"
+    );
+    let mut baseline = None;
+    for (lanes, simd) in configs {
+        let resolved = simd.resolve();
+        let mut settings = EnsembleSettings { lanes, simd, burn_in: 0.0, t_end: 200.0, ..base.clone() };
+        let (steps, _) = settings.steps();
+        // Calibrate the ensemble size to the time budget with a short run.
+        settings.realizations = (threads as u64 * 16).max(64);
+        let t = Instant::now();
+        metrics::evaluate(&point, &settings, 1, &Silent).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let rate = (settings.realizations * steps) as f64 / t.elapsed().as_secs_f64();
+        settings.realizations = ((rate * args.seconds) / steps as f64).max(64.0) as u64;
+        let t = Instant::now();
+        metrics::evaluate(&point, &settings, 1, &Silent).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let rate = (settings.realizations * steps) as f64 / t.elapsed().as_secs_f64();
+        let per_core = rate / threads as f64;
+        let ratio = rate / *baseline.get_or_insert(rate);
+        println!(
+            "{lanes:>6} {:>9} {rate:>16.4e} {per_core:>16.4e} {:>14.2} {ratio:>8.2}",
+            resolved.name(),
+            1e9 / per_core
+        );
+    }
+    Ok(())
+}
