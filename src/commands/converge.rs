@@ -1,9 +1,10 @@
 //! `ipva converge`: how the step biases a statistic, per scheme, and which (scheme, dt) to use.
 //!
 //! Each scheme runs at dt, dt/2, dt/4, ...; its weak order p (1 for Euler–Maruyama, 2 for
-//! Heun) gives the bias model X(dt) ≈ X₀ + C dtᵖ. The two finest levels give C and the
-//! Richardson value X₀ with their standard errors; the recommendation is the cheapest tested
-//! (scheme, dt) whose modelled bias |C| dtᵖ is below `target` standard errors of its own run.
+//! Heun) gives the bias model X(dt) ≈ X₀ + C dtᵖ, fitted to all levels by weighted least
+//! squares (weights 1/SE²), which gives X₀ (the extrapolated value) and C with standard errors.
+//! The recommendation is the cheapest tested (scheme, dt) whose modelled bias |C| dtᵖ — or, where
+//! C is not resolved from zero, its bound (|C| + 2 se) dtᵖ — is below `target` SEs of its run.
 
 use anyhow::{Context, Result, bail};
 
@@ -64,21 +65,19 @@ pub fn run(args: ConvergeArgs) -> Result<()> {
             Scheme::EulerMaruyama => 1,
             Scheme::Heun => 2,
         };
-        let (fine, coarse) = (&levels[levels.len() - 1], &levels[levels.len() - 2]);
-        let span = coarse.dt.powi(p) - fine.dt.powi(p);
-        let c = (coarse.value - fine.value) / span;
-        let c_se = (coarse.se.powi(2) + fine.se.powi(2)).sqrt() / span;
-        let x0 = fine.value - c * fine.dt.powi(p);
-        let x0_se = (fine.se.powi(2) + (c_se * fine.dt.powi(p)).powi(2)).sqrt();
+        let fit = fit_bias(levels, p);
+        let (c, c_se, x0, x0_se) = (fit.c, fit.c_se, fit.x0, fit.x0_se);
         let resolved = c.abs() > 2.0 * c_se;
+        // Where C is not resolved from zero, judge by its upper bound |C| + 2 se(C).
+        let bound = if resolved { c.abs() } else { c.abs() + 2.0 * c_se };
         println!(
             "{} ({noise}): weak order {p}, bias ~ C dt^{p} with C = {c:.4e} +- {c_se:.2e}{}; extrapolated dt -> 0: {x0:.6e} +- {x0_se:.2e}",
             scheme.name(),
-            if resolved { "" } else { " (not resolved from zero at this sample size)" }
+            if resolved { "" } else { " (not resolved from zero: using |C| + 2 se as the bound)" }
         );
         for l in levels {
             let bias = c * l.dt.powi(p);
-            let ok = bias.abs() < args.target * l.se;
+            let ok = bound * l.dt.powi(p) < args.target * l.se;
             println!(
                 "    dt {:<9} bias {:+.3e} ({:+.2} SE, {:+.3} %){}",
                 l.dt,
@@ -97,4 +96,48 @@ pub fn run(args: ConvergeArgs) -> Result<()> {
         None => println!("\nno tested (scheme, dt) has |bias| < {} SE: try a smaller --from-dt", args.target),
     }
     Ok(())
+}
+
+struct BiasFit {
+    x0: f64,
+    x0_se: f64,
+    c: f64,
+    c_se: f64,
+}
+
+/// Weighted least squares of X = X₀ + C dtᵖ with weights 1/SE², and the parameter SEs from
+/// the inverse normal matrix.
+fn fit_bias(levels: &[Level], p: i32) -> BiasFit {
+    let (mut s0, mut s1, mut s2, mut sy, mut sty) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for l in levels {
+        let (w, t) = (1.0 / (l.se * l.se), l.dt.powi(p));
+        s0 += w;
+        s1 += w * t;
+        s2 += w * t * t;
+        sy += w * l.value;
+        sty += w * t * l.value;
+    }
+    let det = s0 * s2 - s1 * s1;
+    BiasFit {
+        x0: (s2 * sy - s1 * sty) / det,
+        c: (s0 * sty - s1 * sy) / det,
+        x0_se: (s2 / det).sqrt(),
+        c_se: (s0 / det).sqrt(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bias_fit_recovers_an_exact_line() {
+        let levels: Vec<Level> = [0.04, 0.02, 0.01]
+            .iter()
+            .map(|&dt| Level { dt, value: 2.0 + 3.0 * dt * dt, se: 0.01, cost: 1.0 })
+            .collect();
+        let fit = fit_bias(&levels, 2);
+        assert!((fit.x0 - 2.0).abs() < 1e-12 && (fit.c - 3.0).abs() < 1e-9);
+        assert!(fit.x0_se > 0.0 && fit.c_se > 0.0);
+    }
 }

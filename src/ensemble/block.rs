@@ -38,6 +38,7 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
     let settings = job.settings;
     let mut rng = LaneRng::<L>::new(job.seed, job.point_key, first);
     let (steps, burn) = settings.steps();
+    let every = settings.observe_every();
     let h = settings.dt;
     let noise_scale = (model.noise_intensity() * h).sqrt();
     let angle = model.angle();
@@ -56,7 +57,7 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
 
     for n in 0..steps {
         let d0 = integrate::deriv_lanes(model, &y);
-        if n >= burn {
+        if n >= burn && (n - burn) % every == 0 {
             // Channel sums first, in a loop the compiler can vectorize across lanes ...
             for l in 0..L {
                 let yl = gather(&y, l);
@@ -120,7 +121,8 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
         }
     }
 
-    let observed = (steps - burn) as f64;
+    let observed = settings.samples() as f64;
+    let observed_time = (steps - burn) as f64 * h;
     for l in 0..count {
         let means: Vec<f64> = job.slots.iter().map(|&c| sums[c][l] / observed).collect();
         let ok = finite[l] && means.iter().all(|m| m.is_finite()) && (0..N).all(|i| y[i][l].is_finite());
@@ -135,7 +137,7 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
         out.push(Some(Realization {
             means,
             full_turn: angle.is_some() && highest[l] - lowest[l] >= 2.0 * PI,
-            turn_rate: net.abs() / (observed * h),
+            turn_rate: net.abs() / observed_time,
         }));
     }
 }

@@ -1,7 +1,7 @@
 //! The ensemble runner: realizations, random streams, and fixed-order reductions.
 //!
 //! One point's Monte Carlo estimate is an ensemble of independent realizations, each started
-//! from rest, integrated to `t_end` with a fixed step, and observed at every step after
+//! from rest, integrated to `t_end` with a fixed step, and observed every `sample_interval` after
 //! `burn_in`. Each realization contributes the time average of every observation channel, so
 //! the ensemble mean of those averages estimates the stationary mean and their spread gives an
 //! honest standard error (realizations are independent; steps within one are not).
@@ -44,13 +44,17 @@ pub struct EnsembleSettings {
     pub lanes: usize,
     /// Instruction set for the lanes. Speed only: every choice gives the same bits.
     pub simd: Simd,
+    /// Time between observations, τ (rounded to a whole number of steps, at least one). The
+    /// response decorrelates over τ ~ 1–50, so sampling every 0.02 τ loses nothing measurable,
+    /// while observing each of the 20 steps per 0.02 τ at dt = 1e-3 would double the cost.
+    pub sample_interval: f64,
 }
 
 /// Which instructions step the lanes. All give bit-identical results: the kernels use no
 /// fused multiply-add and no platform libm, only IEEE-exact elementwise arithmetic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Simd {
-    /// The best this CPU has (AVX-512, else AVX2, else portable).
+    /// AVX2 where the CPU has it, else portable.
     Auto,
     /// Baseline x86-64 (SSE2) or whatever the target's default is.
     Portable,
@@ -79,7 +83,8 @@ impl Simd {
             let avx512 = std::arch::is_x86_feature_detected!("avx512f");
             let avx2 = std::arch::is_x86_feature_detected!("avx2");
             match self {
-                Simd::Auto if avx512 => Simd::Avx512,
+                // AVX-512 is taken only when asked for: measured here it is no faster than
+                // AVX2 for these kernels (narrower integer paths, lower clock) — see `ipva bench`.
                 Simd::Auto if avx2 => Simd::Avx2,
                 Simd::Auto => Simd::Portable,
                 Simd::Avx512 if !avx512 => Simd::Portable,
@@ -106,8 +111,9 @@ impl Default for EnsembleSettings {
             curvature_window: 0.4,
             chunk: 64,
             noise: Noise::ThreePoint,
-            lanes: 8,
+            lanes: 16,
             simd: Simd::Auto,
+            sample_interval: 0.02,
         }
     }
 }
@@ -127,6 +133,17 @@ impl EnsembleSettings {
     /// Steps per realization, and the first observed step.
     pub fn steps(&self) -> (u64, u64) {
         ((self.t_end / self.dt).round() as u64, (self.burn_in / self.dt).round() as u64)
+    }
+
+    /// Observe every this many steps.
+    pub fn observe_every(&self) -> u64 {
+        ((self.sample_interval / self.dt).round() as u64).max(1)
+    }
+
+    /// Observations per realization.
+    pub fn samples(&self) -> u64 {
+        let (steps, burn) = self.steps();
+        (steps - burn).div_ceil(self.observe_every())
     }
 
     /// Check the settings on their own and against the model's fastest linear mode.
@@ -152,6 +169,9 @@ impl EnsembleSettings {
         }
         if !(self.curvature_window > 0.0 && self.curvature_window < std::f64::consts::PI) {
             return Err(setting("curvature_window", self.curvature_window, "(0, pi) rad"));
+        }
+        if !(self.sample_interval.is_finite() && self.sample_interval >= 0.0) {
+            return Err(setting("sample_interval", self.sample_interval, "a time >= 0 (0: every step)"));
         }
         if self.chunk == 0 {
             return Err(setting("chunk", self.chunk, "at least 1"));
@@ -363,7 +383,6 @@ fn reduce(channels: Vec<&'static str>, settings: &EnsembleSettings, results: Vec
         se.push(s);
     }
     let full_turns = realizations.iter().filter(|r| r.full_turn).count();
-    let (steps, burn) = settings.steps();
     EnsembleStats {
         channels,
         mean,
@@ -371,7 +390,7 @@ fn reduce(channels: Vec<&'static str>, settings: &EnsembleSettings, results: Vec
         realizations: settings.realizations,
         valid: valid as u64,
         non_finite,
-        samples_per_realization: steps - burn,
+        samples_per_realization: settings.samples(),
         histogram,
         full_turn_fraction: if valid > 0 { full_turns as f64 / valid as f64 } else { f64::NAN },
         turn_rate: if valid >= 2 { mean_se(realizations.iter().map(|r| r.turn_rate)) } else { (f64::NAN, f64::NAN) },

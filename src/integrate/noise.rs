@@ -45,12 +45,13 @@ impl std::fmt::Display for Noise {
     }
 }
 
-const TWO_POW_M53: f64 = 1.0 / 9_007_199_254_740_992.0;
 
-/// A uniform in [0, 1) from the top 53 bits.
+/// A uniform in [0, 1) from the top 52 bits: they become the mantissa of a number in
+/// [1, 2), and 1 is subtracted. Pure bit operations, where an integer-to-float conversion
+/// would not vectorize on AVX2.
 #[inline(always)]
 pub fn uniform(bits: u64) -> f64 {
-    (bits >> 11) as f64 * TWO_POW_M53
+    f64::from_bits(0x3ff0_0000_0000_0000 | (bits >> 12)) - 1.0
 }
 
 /// ±√3 with probability 1/6 each, else 0.
@@ -71,7 +72,7 @@ pub fn three_point(bits: u64) -> f64 {
 #[inline(always)]
 pub fn box_muller(a: u64, b: u64) -> (f64, f64) {
     // u1 in (0, 1] so the logarithm is finite.
-    let u1 = ((a >> 11) + 1) as f64 * TWO_POW_M53;
+    let u1 = 1.0 - uniform(a);
     let r = (-2.0 * ln(u1)).sqrt();
     let (s, c) = sin_cos(2.0 * std::f64::consts::PI * uniform(b));
     (r * c, r * s)
@@ -116,7 +117,8 @@ mod tests {
             let x = i as f64 / 100_000.0;
             assert!((ln(x) - x.ln()).abs() <= 4.0 * f64::EPSILON * x.ln().abs().max(1.0), "{x}");
         }
-        assert!((ln(TWO_POW_M53) - TWO_POW_M53.ln()).abs() < 1e-14);
+        let tiny = 2f64.powi(-52);
+        assert!((ln(tiny) - tiny.ln()).abs() < 1e-14);
     }
 
     #[test]
