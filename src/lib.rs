@@ -21,8 +21,11 @@
 pub mod cli;
 pub mod commands;
 pub mod ensemble;
+pub mod grid;
 pub mod integrate;
 pub mod linear;
 pub mod metrics;
 pub mod model;
 pub mod progress;
+pub mod shard;
+pub mod spec;

@@ -55,6 +55,15 @@ pub enum EvaluateError {
     Benchmark(#[from] LyapunovError),
 }
 
+/// Check the ensemble settings against a point's model (step stability included) without
+/// running anything, so a sweep can refuse bad settings before any work starts.
+pub fn validate(point: &PointConfig, settings: &EnsembleSettings) -> Result<(), EnsembleError> {
+    match point.kind() {
+        ModelKind::Sdof | ModelKind::SdofHarvester => settings.validate(&Sdof::new(&point.params)),
+        ModelKind::QuarterCar => settings.validate(&QuarterCar::new(&point.params)),
+    }
+}
+
 /// Run one point: `seed` is the sweep's seed; the point's key is derived from its values.
 pub fn evaluate(
     point: &PointConfig,

@@ -1,0 +1,274 @@
+//! Sweep specs: the TOML file a researcher writes ([`SweepSpec`], which mirrors the file and
+//! only checks its shape) and the resolved [`Plan`] the runner uses (grid points with keys,
+//! shards, seeds, paths).
+//!
+//! Every error names the file, the line and column, the key, and what is allowed, and is
+//! raised before any Monte Carlo work starts. `sweeps/README.md` documents every key.
+
+mod plan;
+
+pub use plan::{Plan, PlannedPoint};
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+
+use serde::Deserialize;
+use toml::Spanned;
+
+/// The TOML file, as written. Unknown keys are refused.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    /// Sweep name: the default output directory is `results/<name>/`.
+    pub name: Spanned<String>,
+    /// Model: sdof, sdof-harvester or quarter-car.
+    pub model: Spanned<String>,
+    /// Seed of every random stream in the sweep.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Free text, kept with the results.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Values shared by every point: model parameters and the physical keys.
+    #[serde(default)]
+    pub fixed: BTreeMap<String, Spanned<ValueSpec>>,
+    /// Swept keys, in order: the first axis varies slowest.
+    #[serde(default)]
+    pub axis: Vec<Spanned<AxisSpec>>,
+    /// Per-point reference values that a derived axis can be a fraction of.
+    #[serde(default)]
+    pub reference: BTreeMap<String, Spanned<ReferenceSpec>>,
+    #[serde(default)]
+    pub ensemble: EnsembleSpec,
+    /// Number of shards (contiguous runs of points); exclusive with `points_per_shard`.
+    #[serde(default)]
+    pub shards: Option<Spanned<u64>>,
+    #[serde(default)]
+    pub points_per_shard: Option<Spanned<u64>>,
+    /// Output directory; default `results/<name>` relative to the current directory.
+    #[serde(default)]
+    pub output: Option<String>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// A fixed value or an axis value: a number, or a name (`table`, `road_class`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum ValueSpec {
+    Number(f64),
+    Text(String),
+}
+
+impl ValueSpec {
+    pub fn to_value(&self) -> crate::model::Value {
+        match self {
+            ValueSpec::Number(x) => crate::model::Value::Number(*x),
+            ValueSpec::Text(s) => crate::model::Value::Text(s.clone()),
+        }
+    }
+}
+
+/// One `[[axis]]` table: a key and exactly one of `values`, `linear`, `log`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisSpec {
+    pub key: Spanned<String>,
+    #[serde(default)]
+    pub values: Option<Spanned<Vec<ValueSpec>>>,
+    #[serde(default)]
+    pub linear: Option<Spanned<RangeSpec>>,
+    #[serde(default)]
+    pub log: Option<Spanned<RangeSpec>>,
+    /// Sweep `key` as a fraction of a per-point value: `xi_e_max` (the generator's, from the
+    /// physical table) or the name of a `[reference.NAME]` table.
+    #[serde(default)]
+    pub fraction_of: Option<Spanned<String>>,
+}
+
+/// `num` values from `start` to `stop`, both included.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RangeSpec {
+    pub start: f64,
+    pub stop: f64,
+    pub num: u64,
+}
+
+/// A per-point reference value, piecewise linear in one resolved parameter `by`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceSpec {
+    pub by: String,
+    pub at: Vec<f64>,
+    pub values: Vec<f64>,
+}
+
+/// `[ensemble]`: how each point's Monte Carlo ensemble runs. Missing keys take the engine's
+/// defaults (`ensemble::EnsembleSettings::default()`).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnsembleSpec {
+    pub realizations: Option<Spanned<u64>>,
+    pub t_end: Option<Spanned<f64>>,
+    pub burn_in: Option<Spanned<f64>>,
+    pub dt: Option<Spanned<f64>>,
+    pub scheme: Option<Spanned<String>>,
+    pub histogram_bins: Option<Spanned<u64>>,
+    pub curvature_window: Option<Spanned<f64>>,
+    pub chunk: Option<Spanned<u64>>,
+}
+
+/// A refused spec: where, which key, and what is wrong or allowed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}:{line}:{column}: {message}{}", source_line(.snippet))]
+pub struct SpecError {
+    pub file: String,
+    pub line: usize,
+    pub column: usize,
+    pub key: String,
+    pub message: String,
+    snippet: String,
+}
+
+fn source_line(snippet: &str) -> String {
+    if snippet.is_empty() {
+        String::new()
+    } else {
+        format!("\n    | {snippet}")
+    }
+}
+
+/// The text of a spec file with its name, for turning byte spans into `file:line:column`.
+#[derive(Debug, Clone)]
+pub struct Source {
+    pub file: String,
+    pub text: String,
+}
+
+impl Source {
+    /// 1-based line and column of a byte offset.
+    fn line_column(&self, offset: usize) -> (usize, usize) {
+        let offset = offset.min(self.text.len());
+        let before = &self.text[..offset];
+        let line = before.matches('\n').count() + 1;
+        let column = before.rfind('\n').map_or(offset, |i| offset - i - 1) + 1;
+        (line, column)
+    }
+
+    fn line_text(&self, line: usize) -> &str {
+        self.text.lines().nth(line - 1).unwrap_or("").trim_end()
+    }
+
+    /// An error at a byte span.
+    pub fn error(&self, span: Range<usize>, key: &str, message: impl Into<String>) -> SpecError {
+        let (line, column) = self.line_column(span.start);
+        let mut message = message.into();
+        // Every message names its key; ParamError's already do.
+        if !message.contains(&format!("`{key}`")) {
+            message = format!("`{key}`: {message}");
+        }
+        SpecError {
+            file: self.file.clone(),
+            line,
+            column,
+            key: key.to_string(),
+            message,
+            snippet: self.line_text(line).to_string(),
+        }
+    }
+
+    /// An error about a key that is missing or has no span: points at the file's start.
+    pub fn error_at_top(&self, key: &str, message: impl Into<String>) -> SpecError {
+        self.error(0..0, key, message)
+    }
+
+    /// Parse the TOML into a [`SweepSpec`]; syntax, unknown-key and type errors are located.
+    pub fn parse(&self) -> Result<SweepSpec, SpecError> {
+        toml::from_str::<SweepSpec>(&self.text).map_err(|e| {
+            let span = e.span().unwrap_or(0..0);
+            let (line, _) = self.line_column(span.start);
+            let key = key_on_line(self.line_text(line));
+            self.error(span, &key, hint(e.message().trim()))
+        })
+    }
+}
+
+/// The key assigned on a line (`key = ...`), or the table header, for error messages.
+fn key_on_line(line: &str) -> String {
+    let line = line.trim();
+    if let Some((key, _)) = line.split_once('=') {
+        return key.trim().trim_matches('"').to_string();
+    }
+    line.trim_matches(|c| c == '[' || c == ']').trim().to_string()
+}
+
+/// Add what is allowed where serde's message does not say.
+fn hint(message: &str) -> String {
+    if message.starts_with("invalid type") || message.starts_with("data did not match") {
+        format!(
+            "{message}; allowed: numbers for model parameters, V and R_l; text for model, name, table, road_class, scheme; see sweeps/README.md"
+        )
+    } else {
+        message.to_string()
+    }
+}
+
+impl SweepSpec {
+    /// Read and parse a spec file.
+    pub fn read(path: &std::path::Path) -> anyhow::Result<(Source, SweepSpec)> {
+        use anyhow::Context;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading the sweep spec {}", path.display()))?;
+        let source = Source {
+            file: path.display().to_string(),
+            text,
+        };
+        let spec = source.parse()?;
+        Ok((source, spec))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn source(text: &str) -> Source {
+        Source {
+            file: "s.toml".into(),
+            text: text.into(),
+        }
+    }
+
+    #[test]
+    fn unknown_key_names_file_line_and_allowed_keys() {
+        let err = source("name = \"a\"\nmodel = \"sdof\"\nsede = 3\n")
+            .parse()
+            .unwrap_err()
+            .to_string();
+        assert!(err.starts_with("s.toml:3:1: ") && err.contains("`sede`"), "{err}");
+        assert!(err.contains("expected one of") && err.contains("seed"), "{err}");
+    }
+
+    #[test]
+    fn axis_values_and_ranges_parse() {
+        let spec = source(
+            "name = \"a\"\nmodel = \"quarter-car\"\n[fixed]\ntable = \"table-3.3\"\neta = 0.97\n\
+             [[axis]]\nkey = \"d\"\nlog = { start = 0.02, stop = 0.2, num = 4 }\n\
+             [[axis]]\nkey = \"xi_e\"\nvalues = [0.02, 1]\n",
+        )
+        .parse()
+        .unwrap();
+        assert_eq!(spec.axis.len(), 2);
+        assert_eq!(
+            spec.axis[1].get_ref().values.as_ref().unwrap().get_ref()[1],
+            ValueSpec::Number(1.0)
+        );
+        assert_eq!(
+            *spec.fixed["table"].get_ref(),
+            ValueSpec::Text("table-3.3".into())
+        );
+    }
+}

@@ -1,0 +1,440 @@
+//! The resolved plan of a sweep: every grid point with its key, the shards, the seed, the
+//! ensemble settings and the output paths. Building it checks the whole spec — every point
+//! is resolved and its step checked against its fastest mode — so a bad spec fails before
+//! any Monte Carlo work starts.
+
+use std::collections::HashMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use super::{AxisSpec, EnsembleSpec, Source, SpecError, SweepSpec};
+use crate::ensemble::{EnsembleError, EnsembleSettings};
+use crate::grid::{self, Axis, Reference};
+use crate::integrate::Scheme;
+use crate::model::point::Fnv;
+use crate::model::{ModelKind, PointConfig, Value};
+use crate::shard::{self, ShardId};
+
+/// One grid point of the plan.
+#[derive(Debug, Clone)]
+pub struct PlannedPoint {
+    /// Position in the grid (row-major, first axis slowest).
+    pub index: usize,
+    /// The stable point key (hash of the resolved values).
+    pub key: u64,
+    pub coords: Vec<usize>,
+    /// Swept values by axis column.
+    pub swept: Vec<(String, Value)>,
+    pub config: PointConfig,
+}
+
+/// A sweep ready to run.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub source: Source,
+    pub name: String,
+    pub kind: ModelKind,
+    pub seed: u64,
+    pub settings: EnsembleSettings,
+    pub fixed: Vec<(String, Value)>,
+    pub axes: Vec<Axis>,
+    pub points: Vec<PlannedPoint>,
+    /// Point index ranges of the shards, in order.
+    pub shards: Vec<Range<usize>>,
+    /// Hash of everything that determines the results and their layout (not comments, not
+    /// the output directory, not the chunk size).
+    pub hash: u64,
+    pub out_dir: PathBuf,
+}
+
+impl Plan {
+    /// Read, parse and resolve a spec file.
+    pub fn from_file(path: &Path) -> anyhow::Result<Plan> {
+        let (source, spec) = SweepSpec::read(path)?;
+        Ok(Plan::resolve(source, spec)?)
+    }
+
+    /// Resolve a spec from its text (as stored in a results directory).
+    pub fn from_text(file: &str, text: &str) -> Result<Plan, SpecError> {
+        let source = Source {
+            file: file.to_string(),
+            text: text.to_string(),
+        };
+        let spec = source.parse()?;
+        Plan::resolve(source, spec)
+    }
+
+    pub fn resolve(source: Source, spec: SweepSpec) -> Result<Plan, SpecError> {
+        let src = &source;
+        let name = spec.name.get_ref().clone();
+        if name.is_empty()
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+            || name.starts_with('.')
+        {
+            return Err(src.error(
+                spec.name.span(),
+                "name",
+                format!("{name:?}: allowed: letters, digits, '-', '_', '.' (it names the output directory)"),
+            ));
+        }
+        let kind = ModelKind::from_name(spec.model.get_ref()).ok_or_else(|| {
+            src.error(
+                spec.model.span(),
+                "model",
+                format!(
+                    "unknown model {:?}; allowed: {}",
+                    spec.model.get_ref(),
+                    ModelKind::names()
+                ),
+            )
+        })?;
+        let settings = settings(src, &spec.ensemble)?;
+        let fixed: Vec<(String, Value)> = spec
+            .fixed
+            .iter()
+            .map(|(k, v)| (k.clone(), v.get_ref().to_value()))
+            .collect();
+        let axes = axes(src, &spec)?;
+
+        let locate = |key: &str| -> Range<usize> {
+            if let Some(a) = spec.axis.iter().find(|a| a.get_ref().key.get_ref() == key) {
+                return a.span();
+            }
+            if let Some(v) = spec.fixed.get(key) {
+                return v.span();
+            }
+            // A parameter derived from the physical table (or a speed) fails: point there.
+            ["V", "table"]
+                .iter()
+                .find_map(|k| spec.fixed.get(*k).map(|v| v.span()))
+                .unwrap_or(0..0)
+        };
+        let lengths: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
+        let mut points: Vec<PlannedPoint> = Vec::new();
+        let mut seen: HashMap<u64, usize> = HashMap::new();
+        for (index, coords) in grid::product(&lengths).into_iter().enumerate() {
+            let at = |coords: &[usize]| describe(&axes, coords);
+            let point = grid::resolve(kind, &fixed, &axes, &coords).map_err(|e| {
+                src.error(locate(&e.key), &e.key, format!("{}{}", e.message, at(&coords)))
+            })?;
+            crate::metrics::validate(&point.config, &settings).map_err(|e| {
+                let EnsembleError::Setting { key, .. } = &e;
+                src.error(
+                    ensemble_span(&spec.ensemble, key),
+                    key,
+                    format!("{e}{}", at(&coords)),
+                )
+            })?;
+            let key = point.config.key();
+            if let Some(other) = seen.insert(key, index) {
+                return Err(src.error(
+                    spec.axis.first().map_or(0..0, |a| a.span()),
+                    &axes.first().map_or(String::new(), |a| a.key.clone()),
+                    format!(
+                        "grid points {other}{} and {index}{} are the same point (key {key:016x}); allowed: distinct axis values",
+                        at(&points[other].coords),
+                        at(&coords)
+                    ),
+                ));
+            }
+            points.push(PlannedPoint {
+                index,
+                key,
+                coords,
+                swept: point.swept,
+                config: point.config,
+            });
+        }
+        let shards = shard_ranges(src, &spec, &settings, points.len())?;
+        let out_dir = spec
+            .output
+            .as_ref()
+            .map_or_else(|| Path::new("results").join(&name), PathBuf::from);
+        let mut plan = Plan {
+            source,
+            name,
+            kind,
+            seed: spec.seed,
+            settings,
+            fixed,
+            axes,
+            points,
+            shards,
+            hash: 0,
+            out_dir,
+        };
+        plan.hash = plan.compute_hash();
+        Ok(plan)
+    }
+
+    fn compute_hash(&self) -> u64 {
+        let mut h = Fnv::new();
+        h.write(b"ipva-plan-1");
+        h.write(self.name.as_bytes());
+        h.write(self.kind.name().as_bytes());
+        h.write(&self.seed.to_le_bytes());
+        // The chunk size changes speed only, never results.
+        let settings = EnsembleSettings {
+            chunk: 0,
+            ..self.settings.clone()
+        };
+        h.write(format!("{settings:?}").as_bytes());
+        for axis in &self.axes {
+            h.write(axis.column().as_bytes());
+        }
+        for p in &self.points {
+            h.write(&p.key.to_le_bytes());
+        }
+        for s in &self.shards {
+            h.write(&(s.start as u64).to_le_bytes());
+        }
+        h.write(&(self.shards.len() as u64).to_le_bytes());
+        h.finish()
+    }
+
+    pub fn hash_hex(&self) -> String {
+        format!("{:016x}", self.hash)
+    }
+
+    pub fn shard_ids(&self) -> Vec<ShardId> {
+        let count = self.shards.len();
+        (0..count).map(|index| ShardId { index, count }).collect()
+    }
+
+    /// The points of one shard.
+    pub fn shard_points(&self, id: ShardId) -> &[PlannedPoint] {
+        &self.points[self.shards[id.index].clone()]
+    }
+
+    pub fn shards_dir(&self) -> PathBuf {
+        self.out_dir.join("shards")
+    }
+
+    /// The swept values of a point, e.g. ` (d = 0.1, xi_e = 0.05)`.
+    pub fn describe(&self, point: &PlannedPoint) -> String {
+        describe(&self.axes, &point.coords)
+    }
+
+    /// Estimated cost of each point (see [`shard::point_cost`]).
+    pub fn costs(&self) -> Vec<f64> {
+        vec![shard::point_cost(&self.settings); self.points.len()]
+    }
+}
+
+fn describe(axes: &[Axis], coords: &[usize]) -> String {
+    if axes.is_empty() {
+        return String::new();
+    }
+    let parts: Vec<String> = axes
+        .iter()
+        .zip(coords)
+        .map(|(a, &c)| format!("{} = {}", a.column(), a.values[c]))
+        .collect();
+    format!(" (at grid point {})", parts.join(", "))
+}
+
+fn ensemble_span(e: &EnsembleSpec, key: &str) -> Range<usize> {
+    let span = match key {
+        "realizations" => e.realizations.as_ref().map(|s| s.span()),
+        "t_end" => e.t_end.as_ref().map(|s| s.span()),
+        "burn_in" => e.burn_in.as_ref().map(|s| s.span()),
+        "dt" => e.dt.as_ref().map(|s| s.span()),
+        "histogram_bins" => e.histogram_bins.as_ref().map(|s| s.span()),
+        "curvature_window" => e.curvature_window.as_ref().map(|s| s.span()),
+        "chunk" => e.chunk.as_ref().map(|s| s.span()),
+        _ => None,
+    };
+    span.unwrap_or(0..0)
+}
+
+fn settings(src: &Source, e: &EnsembleSpec) -> Result<EnsembleSettings, SpecError> {
+    let mut s = EnsembleSettings::default();
+    if let Some(v) = &e.realizations {
+        s.realizations = *v.get_ref();
+    }
+    if let Some(v) = &e.t_end {
+        s.t_end = *v.get_ref();
+    }
+    if let Some(v) = &e.burn_in {
+        s.burn_in = *v.get_ref();
+    }
+    if let Some(v) = &e.dt {
+        s.dt = *v.get_ref();
+    }
+    if let Some(v) = &e.scheme {
+        s.scheme = Scheme::from_name(v.get_ref()).ok_or_else(|| {
+            let names: Vec<_> = Scheme::ALL.iter().map(|s| s.name()).collect();
+            src.error(
+                v.span(),
+                "scheme",
+                format!(
+                    "unknown scheme {:?}; allowed: {}",
+                    v.get_ref(),
+                    names.join(", ")
+                ),
+            )
+        })?;
+    }
+    if let Some(v) = &e.histogram_bins {
+        s.histogram_bins = *v.get_ref() as usize;
+    }
+    if let Some(v) = &e.curvature_window {
+        s.curvature_window = *v.get_ref();
+    }
+    if let Some(v) = &e.chunk {
+        s.chunk = *v.get_ref() as usize;
+    }
+    Ok(s)
+}
+
+fn axes(src: &Source, spec: &SweepSpec) -> Result<Vec<Axis>, SpecError> {
+    let mut out: Vec<Axis> = Vec::new();
+    for spanned in &spec.axis {
+        let a: &AxisSpec = spanned.get_ref();
+        let key = a.key.get_ref().clone();
+        let err = |message: String| src.error(spanned.span(), &key, message);
+        if out.iter().any(|b| b.key == key) {
+            return Err(src.error(
+                a.key.span(),
+                &key,
+                "swept by two axes; allowed: one axis per key",
+            ));
+        }
+        if spec.fixed.contains_key(&key) {
+            return Err(src.error(
+                a.key.span(),
+                &key,
+                "both fixed and swept; allowed: one of [fixed] or [[axis]]",
+            ));
+        }
+        let values: Vec<Value> = match (&a.values, &a.linear, &a.log) {
+            (Some(v), None, None) => v.get_ref().iter().map(|v| v.to_value()).collect(),
+            (None, Some(r), None) => {
+                let r = r.get_ref();
+                grid::linear(r.start, r.stop, r.num as usize)
+                    .into_iter()
+                    .map(Value::Number)
+                    .collect()
+            }
+            (None, None, Some(r)) => {
+                let r = r.get_ref();
+                if !(r.start > 0.0 && r.stop > 0.0) {
+                    return Err(err(format!(
+                        "log range from {} to {}: allowed: start > 0 and stop > 0",
+                        r.start, r.stop
+                    )));
+                }
+                grid::log(r.start, r.stop, r.num as usize)
+                    .into_iter()
+                    .map(Value::Number)
+                    .collect()
+            }
+            _ => {
+                return Err(err(
+                    "give exactly one of values = [...], linear = { start, stop, num }, log = { start, stop, num }".into(),
+                ));
+            }
+        };
+        if values.is_empty() {
+            return Err(err(
+                "empty axis; allowed: at least one value (values = [..] non-empty, num >= 1)"
+                    .into(),
+            ));
+        }
+        if let Some(bad) = values.iter().find_map(|v| match v {
+            Value::Number(x) if !x.is_finite() => Some(*x),
+            _ => None,
+        }) {
+            return Err(err(format!("value {bad}: allowed: finite numbers")));
+        }
+        let fraction_of = match &a.fraction_of {
+            None => None,
+            Some(name) => Some(reference(src, spec, name)?),
+        };
+        out.push(Axis {
+            key,
+            values,
+            fraction_of,
+        });
+    }
+    Ok(out)
+}
+
+fn reference(
+    src: &Source,
+    spec: &SweepSpec,
+    name: &toml::Spanned<String>,
+) -> Result<Reference, SpecError> {
+    let n = name.get_ref();
+    if n == "xi_e_max" {
+        return Ok(Reference::XiEMax);
+    }
+    let Some(table) = spec.reference.get(n) else {
+        let mut allowed = vec!["xi_e_max".to_string()];
+        allowed.extend(spec.reference.keys().map(|k| format!("{k} (from [reference.{k}])")));
+        return Err(src.error(
+            name.span(),
+            "fraction_of",
+            format!("unknown reference {n:?}; allowed: {}", allowed.join(", ")),
+        ));
+    };
+    let r = table.get_ref();
+    let increasing = r.at.windows(2).all(|w| w[0] < w[1]);
+    if r.at.is_empty() || r.at.len() != r.values.len() || !increasing {
+        return Err(src.error(
+            table.span(),
+            &format!("reference.{n}"),
+            "`at` and `values` must have the same non-zero length, with `at` strictly increasing",
+        ));
+    }
+    Ok(Reference::Table {
+        name: n.clone(),
+        by: r.by.clone(),
+        at: r.at.clone(),
+        values: r.values.clone(),
+    })
+}
+
+fn shard_ranges(
+    src: &Source,
+    spec: &SweepSpec,
+    settings: &EnsembleSettings,
+    points: usize,
+) -> Result<Vec<Range<usize>>, SpecError> {
+    let count = match (&spec.shards, &spec.points_per_shard) {
+        (Some(a), Some(_)) => {
+            return Err(src.error(
+                a.span(),
+                "shards",
+                "give one of `shards` and `points_per_shard`, not both",
+            ));
+        }
+        (Some(n), None) => {
+            let c = *n.get_ref() as usize;
+            if c == 0 || c > points {
+                return Err(src.error(
+                    n.span(),
+                    "shards",
+                    format!("{c}: allowed: 1 to {points} (the number of grid points)"),
+                ));
+            }
+            c
+        }
+        (None, Some(k)) => {
+            let k = *k.get_ref() as usize;
+            if k == 0 {
+                return Err(src.error(
+                    spec.points_per_shard.as_ref().map_or(0..0, |s| s.span()),
+                    "points_per_shard",
+                    "0: allowed: at least 1",
+                ));
+            }
+            points.div_ceil(k)
+        }
+        (None, None) => 1,
+    };
+    let costs = vec![shard::point_cost(settings); points];
+    Ok(shard::partition(&costs, count))
+}
