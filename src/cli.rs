@@ -1,5 +1,7 @@
 //! Command-line definitions (clap only; the commands never see clap).
 
+use std::path::PathBuf;
+
 use clap::{Args, Parser, Subcommand};
 
 #[derive(Debug, Parser)]
@@ -17,6 +19,44 @@ pub struct Cli {
 pub enum Command {
     /// Run the Monte Carlo ensemble of one parameter point and print its statistics.
     Point(PointArgs),
+    /// Show a sweep's grid, shards, and estimated realization-steps and wall time.
+    Plan(PlanArgs),
+    /// Run a sweep: every shard then merge, or exactly one shard with --shard I/N.
+    Run(RunArgs),
+    /// Merge the shards of a results directory into points.parquet (and maps for 2-D sweeps).
+    Merge(DirArgs),
+    /// List the done, partial, failed and missing shards of a results directory.
+    Status(DirArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    /// The sweep spec (TOML).
+    pub spec: PathBuf,
+    /// Worker threads assumed for the wall-time estimate (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The sweep spec (TOML).
+    pub spec: PathBuf,
+    /// Run only shard I of N (I counted from 0, as SLURM's array task id), without merging.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Results directory (default: the spec's `output`, else results/<name>).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct DirArgs {
+    /// A results directory (holding spec.toml and shards/).
+    pub dir: PathBuf,
 }
 
 /// Ensemble settings shared by every command that runs Monte Carlo.

@@ -77,3 +77,111 @@ impl Progress for Reporter {
         }
     }
 }
+
+/// Progress of a run of many points: a bar over all realizations with the current point in
+/// its message on a terminal, plain log lines otherwise (one per finished point, and one
+/// every 10 s in between).
+pub struct SweepReporter {
+    bar: Option<ProgressBar>,
+    label: String,
+    points: u64,
+    realizations_per_point: u64,
+    state: Mutex<SweepState>,
+    started: Instant,
+}
+
+struct SweepState {
+    points_done: u64,
+    realizations_done: u64,
+    last_log: Instant,
+}
+
+impl SweepReporter {
+    /// `points` to compute, each with `realizations_per_point` realizations.
+    pub fn new(label: &str, points: u64, realizations_per_point: u64) -> SweepReporter {
+        let total = points * realizations_per_point;
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = ProgressBar::new(total);
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{msg} [{bar:30}] {pos}/{len} realizations, {per_sec}, eta {eta}",
+                )
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            bar
+        });
+        let reporter = SweepReporter {
+            bar,
+            label: label.to_string(),
+            points,
+            realizations_per_point,
+            state: Mutex::new(SweepState {
+                points_done: 0,
+                realizations_done: 0,
+                last_log: Instant::now(),
+            }),
+            started: Instant::now(),
+        };
+        reporter.set_message(0);
+        reporter
+    }
+
+    fn set_message(&self, done: u64) {
+        if let Some(bar) = &self.bar {
+            bar.set_message(format!("{}: point {}/{}", self.label, done, self.points));
+        }
+    }
+
+    /// A point finished; `line` says which and how it came out.
+    pub fn point_done(&self, line: &str) {
+        let Ok(mut state) = self.state.lock() else {
+            return;
+        };
+        state.points_done += 1;
+        self.set_message(state.points_done);
+        if self.bar.is_none() {
+            eprintln!(
+                "[ipva] {}: point {}/{} {line}",
+                self.label, state.points_done, self.points
+            );
+        }
+    }
+
+    /// A line that should appear above the bar (or in the log).
+    pub fn note(&self, line: &str) {
+        match &self.bar {
+            Some(bar) => bar.println(format!("[ipva] {}: {line}", self.label)),
+            None => eprintln!("[ipva] {}: {line}", self.label),
+        }
+    }
+
+    pub fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+impl Progress for SweepReporter {
+    fn realizations_done(&self, count: u64) {
+        if let Some(bar) = &self.bar {
+            bar.inc(count);
+            return;
+        }
+        let Ok(mut state) = self.state.lock() else {
+            return;
+        };
+        state.realizations_done += count;
+        if state.last_log.elapsed() >= Duration::from_secs(10) {
+            state.last_log = Instant::now();
+            let secs = self.started.elapsed().as_secs_f64();
+            let total = self.points * self.realizations_per_point;
+            let rate = state.realizations_done as f64 / secs.max(1e-9);
+            let left = total.saturating_sub(state.realizations_done) as f64 / rate.max(1e-9);
+            eprintln!(
+                "[ipva] {}: {} of {} points done, {}/{} realizations, {rate:.0}/s, eta {left:.0} s",
+                self.label, state.points_done, self.points, state.realizations_done, total
+            );
+        }
+    }
+}

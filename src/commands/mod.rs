@@ -1,6 +1,10 @@
 //! The commands behind the CLI. Each takes typed options, never clap matches.
 
+pub mod merge;
+pub mod plan;
 pub mod point;
+pub mod run;
+pub mod status;
 
 use anyhow::{Context, Result, bail};
 
@@ -12,6 +16,10 @@ use crate::model::Value;
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Point(args) => point::run(args),
+        Command::Plan(args) => plan::run(args),
+        Command::Run(args) => run::run(args),
+        Command::Merge(args) => merge::run(args),
+        Command::Status(args) => status::run(args),
     }
 }
 

@@ -1,0 +1,15 @@
+//! `ipva merge DIR`: all shards of a results directory into points.parquet and, for 2-D
+//! sweeps, the bifurcation map and the surfaces.
+
+use anyhow::Result;
+
+use crate::cli::DirArgs;
+
+pub fn run(args: DirArgs) -> Result<()> {
+    let merged = crate::merge::merge(&args.dir)?;
+    println!("{} rows -> {}", merged.rows, merged.points.display());
+    for path in &merged.maps {
+        println!("{}", path.display());
+    }
+    Ok(())
+}

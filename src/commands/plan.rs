@@ -1,0 +1,105 @@
+//! `ipva plan SPEC`: the grid, the shards, the estimated realization-steps and the wall
+//! time on this machine, measured by a short calibration run of the first point.
+
+use std::time::Instant;
+
+use anyhow::Result;
+
+use crate::cli::PlanArgs;
+use crate::ensemble::{EnsembleSettings, Silent};
+use crate::metrics;
+use crate::spec::Plan;
+
+pub fn run(args: PlanArgs) -> Result<()> {
+    let plan = Plan::from_file(&args.spec)?;
+    super::set_threads(args.threads)?;
+    let s = &plan.settings;
+    let (steps, burn) = s.steps();
+    println!(
+        "sweep {}: model {}, seed {}, spec hash {}",
+        plan.name,
+        plan.kind,
+        plan.seed,
+        plan.hash_hex()
+    );
+    println!("output: {}", plan.out_dir.display());
+    for (key, value) in &plan.fixed {
+        println!("fixed: {key} = {value}");
+    }
+    for axis in &plan.axes {
+        let values: Vec<String> = axis.values.iter().map(|v| v.to_string()).collect();
+        let derived = match &axis.fraction_of {
+            Some(crate::grid::Reference::XiEMax) => " (fractions of xi_e_max)".to_string(),
+            Some(crate::grid::Reference::Table { name, by, .. }) => {
+                format!(" (fractions of reference {name}({by}))")
+            }
+            None => String::new(),
+        };
+        println!(
+            "axis {}{derived}: {} values: {}",
+            axis.key,
+            values.len(),
+            values.join(", ")
+        );
+    }
+    println!(
+        "ensemble: {} realizations x {} steps ({} after burn-in), t_end {}, burn_in {}, dt {}, scheme {}",
+        s.realizations, steps, steps - burn, s.t_end, s.burn_in, s.dt, s.scheme
+    );
+    let per_point = s.realizations as f64 * steps as f64;
+    let total = per_point * plan.points.len() as f64;
+    let rate = calibrate(&plan)?;
+    println!(
+        "points: {}, shards: {}, total {total:.3e} realization-steps",
+        plan.points.len(),
+        plan.shards.len()
+    );
+    for (id, range) in plan.shard_ids().into_iter().zip(&plan.shards) {
+        let work = per_point * range.len() as f64;
+        println!(
+            "  shard {id}: points {}..={} ({} points), {work:.3e} realization-steps, est. {}",
+            range.start,
+            range.end - 1,
+            range.len(),
+            duration(work / rate)
+        );
+    }
+    println!(
+        "calibrated on this machine: {rate:.3e} realization-steps/s with {} threads (a short run of point 0)",
+        rayon::current_num_threads()
+    );
+    println!(
+        "estimated wall time: {} for all shards on this machine",
+        duration(total / rate)
+    );
+    Ok(())
+}
+
+/// Realization-steps per second of the first point, from a short run with the sweep's
+/// scheme and step (results discarded).
+fn calibrate(plan: &Plan) -> Result<f64> {
+    let s = &plan.settings;
+    let steps = ((s.t_end / s.dt).round() as u64).min(4000);
+    let realizations = (4 * rayon::current_num_threads() * s.chunk).max(32) as u64;
+    let settings = EnsembleSettings {
+        realizations,
+        burn_in: 0.0,
+        t_end: steps as f64 * s.dt,
+        ..s.clone()
+    };
+    let started = Instant::now();
+    metrics::evaluate(&plan.points[0].config, &settings, plan.seed, &Silent)
+        .map_err(|e| anyhow::anyhow!("calibration run: {e}"))?;
+    let secs = started.elapsed().as_secs_f64().max(1e-6);
+    Ok(realizations as f64 * steps as f64 / secs)
+}
+
+fn duration(secs: f64) -> String {
+    if secs < 120.0 {
+        format!("{secs:.1} s")
+    } else if secs < 7200.0 {
+        format!("{:.1} min", secs / 60.0)
+    } else {
+        format!("{:.1} h", secs / 3600.0)
+    }
+}

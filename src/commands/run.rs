@@ -1,0 +1,62 @@
+//! `ipva run SPEC [--shard I/N] [--threads K] [--out DIR]`: one shard (the SLURM task's
+//! job), or every shard locally followed by the merge.
+
+use anyhow::{Result, bail};
+
+use crate::cli::RunArgs;
+use crate::shard::ShardId;
+use crate::spec::Plan;
+use crate::{merge, sweep};
+
+pub fn run(args: RunArgs) -> Result<()> {
+    let mut plan = Plan::from_file(&args.spec)?;
+    if let Some(out) = args.out {
+        plan.out_dir = out;
+    }
+    let shard = args.shard.as_deref().map(ShardId::parse).transpose().map_err(anyhow::Error::msg)?;
+    if let Some(id) = shard
+        && id.count != plan.shards.len()
+    {
+        bail!(
+            "--shard {id}: the spec {} has {} shards; allowed: --shard 0/{n} .. {}/{n}",
+            args.spec.display(),
+            plan.shards.len(),
+            plan.shards.len() - 1,
+            n = plan.shards.len()
+        );
+    }
+    super::set_threads(args.threads)?;
+    sweep::prepare_out_dir(&plan)?;
+    if let Some(id) = shard {
+        sweep::run_shard(&plan, id)?;
+        eprintln!(
+            "[ipva] {} shard {id}: done; merge when all shards are: ipva merge {}",
+            plan.name,
+            plan.out_dir.display()
+        );
+        return Ok(());
+    }
+    let mut failed = Vec::new();
+    for id in plan.shard_ids() {
+        // Keep going: a failed shard should not cost the others their results.
+        if let Err(e) = sweep::run_shard(&plan, id) {
+            eprintln!("Error: {e:#}");
+            failed.push(id);
+        }
+    }
+    if !failed.is_empty() {
+        let list: Vec<String> = failed.iter().map(|id| id.to_string()).collect();
+        bail!(
+            "{} of {} shards failed ({}); fix the cause, then rerun the same command (finished points are kept)",
+            failed.len(),
+            plan.shards.len(),
+            list.join(", ")
+        );
+    }
+    let merged = merge::merge(&plan.out_dir)?;
+    println!("{} rows -> {}", merged.rows, merged.points.display());
+    for path in &merged.maps {
+        println!("{}", path.display());
+    }
+    Ok(())
+}

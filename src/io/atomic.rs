@@ -1,0 +1,49 @@
+//! Atomic file writes: write under a temporary name in the same directory, flush to disk,
+//! rename into place. A reader (or a merge after a crash) sees the old file or the whole new
+//! one, never a prefix.
+
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use anyhow::{Context, Result};
+
+static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// A temporary name next to `path`, unique to this process and call: `.tmp-<name>-<pid>-<n>`.
+/// Names starting with `.tmp` are ignored by every reader and by git.
+pub fn temp_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map_or_else(|| "file".into(), |n| n.to_string_lossy().into_owned());
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    path.with_file_name(format!(".tmp-{name}-{}-{n}", std::process::id()))
+}
+
+/// Write a file atomically with `fill`, creating its directory if needed.
+pub fn write_with(path: &Path, fill: impl FnOnce(&mut File) -> Result<()>) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let tmp = temp_path(path);
+    let result = (|| {
+        let mut file =
+            File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        fill(&mut file)?;
+        file.flush()?;
+        file.sync_all()
+            .with_context(|| format!("flushing {}", tmp.display()))?;
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Write bytes atomically.
+pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_with(path, |f| Ok(f.write_all(bytes)?))
+}

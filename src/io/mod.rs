@@ -1,0 +1,21 @@
+//! Files: atomic writes, Parquet tables with ipva's metadata, and the row layout of a point.
+//!
+//! - [`atomic`] writes every file under a temporary name in the target directory and renames
+//!   it into place, so no partial file ever carries a final name;
+//! - [`table`] writes and reads Parquet (ZSTD, key-value metadata) with the Apache `arrow` and
+//!   `parquet` crates;
+//! - [`rows`] turns a point's result into one row: parameters, metrics, PDF, provenance.
+
+pub mod atomic;
+pub mod rows;
+pub mod table;
+
+pub use table::{Meta, Table};
+
+/// The git commit the engine was built from (`unknown` outside a git checkout).
+pub fn git_commit() -> &'static str {
+    option_env!("IPVA_GIT_COMMIT").unwrap_or("unknown")
+}
+
+/// The engine version recorded in every row.
+pub const ENGINE_VERSION: &str = env!("CARGO_PKG_VERSION");

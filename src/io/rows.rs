@@ -1,0 +1,186 @@
+//! The row of one point: identity, parameters, metrics, PDF, rotation, provenance.
+//!
+//! Columns, in order (units in `ipva.units` and in each field's metadata):
+//!
+//! - `point_index` (grid position), `key` (16 hex digits), `key_u64`, `model`;
+//! - for each derived axis `<key>_fraction` and `<key>_reference` (the per-point value it is
+//!   a fraction of);
+//! - every model parameter, swept or fixed, under its own name (dimensionless);
+//! - `physical_table` (the table used for watts etc.), `table_explicit` (whether the spec
+//!   named it, so that it derived parameters), `road_class`, `speed_m_s`,
+//!   `load_resistance_ohm`, `xi_e_max`, `derived_from_table` (comma-separated names);
+//! - every metric `<m>`, `<m>_se`, and where a benchmark exists `<m>_norm`, `<m>_norm_se`;
+//! - `bench_<name>`: the exact linear-benchmark values used to normalize;
+//! - `realizations`, `valid`, `non_finite`, `samples_per_realization`;
+//! - `pdf_class`, `curvature` (∂²p/∂φ² at 0), `curvature_se`, `density_at_zero`,
+//!   `full_turn_fraction`, `turn_rate`, `turn_rate_se`, `phi_histogram` (counts over
+//!   [−π, π), edges in `ipva.histogram`);
+//! - `engine_version`, `scheme`, `dt`, `t_end`, `burn_in`, `histogram_bins`,
+//!   `curvature_window`, `seed`, `warnings` (joined with " | ").
+//!
+//! Nothing here depends on timing or thread count, so rows compare bit for bit.
+
+use anyhow::{Result, bail};
+
+use super::table::{Meta, Table};
+use crate::metrics::PointResult;
+use crate::model::{Value, params};
+use crate::shard::ShardId;
+use crate::spec::{Plan, PlannedPoint};
+
+/// Rows for finished points of a plan, in the order given.
+pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result<Table> {
+    let Some((_, first)) = rows.first() else {
+        bail!("no rows to write");
+    };
+    for (_, r) in rows {
+        let names = |r: &PointResult| r.metrics.iter().map(|m| m.name).collect::<Vec<_>>();
+        if names(r) != names(first) {
+            bail!("metric lists differ between points of one sweep");
+        }
+    }
+    let mut t = Table::default();
+    let points = || rows.iter().map(|(p, _)| *p);
+    let results = || rows.iter().map(|(_, r)| *r);
+    t.u64("point_index", "", points().map(|p| p.index as u64));
+    t.text("key", points().map(|p| format!("{:016x}", p.key)));
+    t.u64("key_u64", "", points().map(|p| p.key));
+    t.text("model", points().map(|_| plan.kind.name()));
+    for (a, axis) in plan.axes.iter().enumerate() {
+        let Some(reference) = &axis.fraction_of else {
+            continue;
+        };
+        let fraction = |p: &PlannedPoint| match p.swept[a].1 {
+            Value::Number(x) => x,
+            Value::Text(_) => f64::NAN,
+        };
+        t.f64(&axis.column(), "1", points().map(fraction));
+        t.f64(
+            &format!("{}_reference", axis.key),
+            "1",
+            points().map(|p| reference.value(&p.config).unwrap_or(f64::NAN)),
+        );
+    }
+    for spec in params::specs(plan.kind) {
+        t.f64(spec.name, "1", points().map(|p| p.config.params.get(spec.name)));
+    }
+    t.opt_text(
+        "physical_table",
+        points().map(|p| p.config.table.map(|t| t.name)),
+    );
+    t.bool("table_explicit", points().map(|p| p.config.table_explicit));
+    t.opt_text(
+        "road_class",
+        points().map(|p| p.config.road_class.map(String::from)),
+    );
+    t.opt_f64("speed_m_s", "m/s", points().map(|p| p.config.speed));
+    t.opt_f64(
+        "load_resistance_ohm",
+        "ohm",
+        points().map(|p| p.config.load_resistance),
+    );
+    t.opt_f64("xi_e_max", "1", points().map(|p| p.config.xi_e_max()));
+    t.text(
+        "derived_from_table",
+        points().map(|p| p.config.derived.join(",")),
+    );
+    for (i, m) in first.metrics.iter().enumerate() {
+        let metric = |r: &PointResult| r.metrics[i].clone();
+        t.f64(m.name, m.unit, results().map(|r| metric(r).value));
+        t.f64(&format!("{}_se", m.name), m.unit, results().map(|r| metric(r).se));
+        if m.normalized.is_some() {
+            let norm = |r: &PointResult| metric(r).normalized.unwrap_or((f64::NAN, f64::NAN));
+            t.f64(&format!("{}_norm", m.name), "1", results().map(|r| norm(r).0));
+            t.f64(&format!("{}_norm_se", m.name), "1", results().map(|r| norm(r).1));
+        }
+    }
+    for (i, (name, _)) in first.benchmark.iter().enumerate() {
+        t.f64(
+            &format!("bench_{name}"),
+            "",
+            results().map(|r| r.benchmark.get(i).map_or(f64::NAN, |b| b.1)),
+        );
+    }
+    t.u64("realizations", "", results().map(|r| r.stats.realizations));
+    t.u64("valid", "", results().map(|r| r.stats.valid));
+    t.u64("non_finite", "", results().map(|r| r.stats.non_finite));
+    t.u64(
+        "samples_per_realization",
+        "",
+        results().map(|r| r.stats.samples_per_realization),
+    );
+    t.text("pdf_class", results().map(|r| r.curvature.class.name()));
+    t.f64(
+        "curvature",
+        "1/rad^3",
+        results().map(|r| r.curvature.second_derivative),
+    );
+    t.f64(
+        "curvature_se",
+        "1/rad^3",
+        results().map(|r| r.curvature.second_derivative_se),
+    );
+    t.f64(
+        "density_at_zero",
+        "1/rad",
+        results().map(|r| r.curvature.density_at_zero),
+    );
+    t.f64(
+        "full_turn_fraction",
+        "1",
+        results().map(|r| r.stats.full_turn_fraction),
+    );
+    t.f64("turn_rate", "turns per unit tau", results().map(|r| r.stats.turn_rate.0));
+    t.f64("turn_rate_se", "turns per unit tau", results().map(|r| r.stats.turn_rate.1));
+    let histograms: Vec<&[u64]> = results().map(|r| r.stats.histogram.as_slice()).collect();
+    t.u64_lists("phi_histogram", "samples per bin", &histograms);
+    let s = &plan.settings;
+    let n = rows.len();
+    t.text("engine_version", std::iter::repeat_n(super::ENGINE_VERSION, n));
+    t.text("scheme", std::iter::repeat_n(s.scheme.name(), n));
+    t.f64("dt", "tau", std::iter::repeat_n(s.dt, n));
+    t.f64("t_end", "tau", std::iter::repeat_n(s.t_end, n));
+    t.f64("burn_in", "tau", std::iter::repeat_n(s.burn_in, n));
+    t.u64("histogram_bins", "", std::iter::repeat_n(s.histogram_bins as u64, n));
+    t.f64(
+        "curvature_window",
+        "rad",
+        std::iter::repeat_n(s.curvature_window, n),
+    );
+    t.u64("seed", "", std::iter::repeat_n(plan.seed, n));
+    t.text("warnings", results().map(|r| r.warnings.join(" | ")));
+    Ok(t)
+}
+
+/// The metadata every file of a sweep carries.
+pub fn meta(plan: &Plan, content: &str, shard: Option<ShardId>, units_json: String) -> Meta {
+    let bins = plan.settings.histogram_bins;
+    let width = 2.0 * std::f64::consts::PI / bins as f64;
+    let edges: Vec<f64> = (0..=bins)
+        .map(|i| -std::f64::consts::PI + i as f64 * width)
+        .collect();
+    let histogram = serde_json::json!({
+        "variable": "pendulum angle phi wrapped to [-pi, pi), rad",
+        "bins": bins,
+        "edges": edges,
+        "counts": "samples over all valid realizations and observed steps",
+    });
+    let axes: Vec<String> = plan.axes.iter().map(|a| a.column()).collect();
+    let mut m = Meta::new();
+    m.insert("ipva.content".into(), content.into());
+    m.insert("ipva.sweep".into(), plan.name.clone());
+    m.insert("ipva.model".into(), plan.kind.name().into());
+    m.insert("ipva.spec".into(), plan.source.text.clone());
+    m.insert("ipva.spec_file".into(), plan.source.file.clone());
+    m.insert("ipva.spec_hash".into(), plan.hash_hex());
+    m.insert("ipva.git_commit".into(), super::git_commit().into());
+    m.insert("ipva.engine_version".into(), super::ENGINE_VERSION.into());
+    m.insert("ipva.units".into(), units_json);
+    m.insert("ipva.histogram".into(), histogram.to_string());
+    m.insert("ipva.axes".into(), serde_json::json!(axes).to_string());
+    m.insert("ipva.points".into(), plan.points.len().to_string());
+    if let Some(id) = shard {
+        m.insert("ipva.shard".into(), id.to_string());
+    }
+    m
+}

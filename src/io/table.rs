@@ -1,0 +1,189 @@
+//! Parquet tables with ipva's key-value metadata, and a small column builder.
+//!
+//! Every file ipva writes carries, in its key-value metadata: `ipva.content` (what the file
+//! is), `ipva.sweep`, `ipva.spec` (the spec text), `ipva.spec_hash`, `ipva.git_commit`,
+//! `ipva.engine_version`, `ipva.units` (a JSON object column → unit) and, where it applies,
+//! `ipva.shard` (`I/N`), `ipva.axes` (JSON list of axis columns) and `ipva.histogram` (JSON:
+//! the φ histogram's bin edges). Units are also in each field's own metadata under `unit`.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::path::Path;
+use std::sync::Arc;
+
+use anyhow::{Context, Result, bail};
+use arrow::array::{
+    Array, ArrayRef, BooleanArray, Float64Array, Int8Array, ListArray, StringArray, UInt64Array,
+};
+use arrow::buffer::OffsetBuffer;
+use arrow::datatypes::{DataType, Field, Schema};
+use arrow::record_batch::RecordBatch;
+use parquet::arrow::ArrowWriter;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+
+/// Key-value metadata of a file, sorted by key.
+pub type Meta = BTreeMap<String, String>;
+
+/// Columns under construction: fields, arrays and units, in order.
+#[derive(Default)]
+pub struct Table {
+    fields: Vec<Field>,
+    arrays: Vec<ArrayRef>,
+    units: Vec<(String, String)>,
+}
+
+impl Table {
+    /// Add a ready-made array as a column.
+    pub fn push(&mut self, name: &str, unit: &str, array: ArrayRef, nullable: bool) {
+        let mut field = Field::new(name, array.data_type().clone(), nullable);
+        if !unit.is_empty() {
+            field = field.with_metadata(HashMap::from([("unit".to_string(), unit.to_string())]));
+            self.units.push((name.to_string(), unit.to_string()));
+        }
+        self.fields.push(field);
+        self.arrays.push(array);
+    }
+
+    pub fn f64(&mut self, name: &str, unit: &str, values: impl IntoIterator<Item = f64>) {
+        let a = Float64Array::from_iter_values(values);
+        self.push(name, unit, Arc::new(a), false);
+    }
+
+    pub fn opt_f64(&mut self, name: &str, unit: &str, values: impl IntoIterator<Item = Option<f64>>) {
+        let a: Float64Array = values.into_iter().collect();
+        self.push(name, unit, Arc::new(a), true);
+    }
+
+    pub fn u64(&mut self, name: &str, unit: &str, values: impl IntoIterator<Item = u64>) {
+        let a = UInt64Array::from_iter_values(values);
+        self.push(name, unit, Arc::new(a), false);
+    }
+
+    pub fn i8(&mut self, name: &str, values: impl IntoIterator<Item = i8>) {
+        let a = Int8Array::from_iter_values(values);
+        self.push(name, "", Arc::new(a), false);
+    }
+
+    pub fn bool(&mut self, name: &str, values: impl IntoIterator<Item = bool>) {
+        let a: BooleanArray = values.into_iter().map(Some).collect();
+        self.push(name, "", Arc::new(a), false);
+    }
+
+    pub fn text<S: AsRef<str>>(&mut self, name: &str, values: impl IntoIterator<Item = S>) {
+        let a = StringArray::from_iter_values(values);
+        self.push(name, "", Arc::new(a), false);
+    }
+
+    pub fn opt_text<S: AsRef<str>>(
+        &mut self,
+        name: &str,
+        values: impl IntoIterator<Item = Option<S>>,
+    ) {
+        let a: StringArray = values.into_iter().collect();
+        self.push(name, "", Arc::new(a), true);
+    }
+
+    /// A list column of unsigned counts, one list per row.
+    pub fn u64_lists(&mut self, name: &str, unit: &str, rows: &[&[u64]]) {
+        let values = UInt64Array::from_iter_values(rows.iter().flat_map(|r| r.iter().copied()));
+        let offsets = OffsetBuffer::from_lengths(rows.iter().map(|r| r.len()));
+        let item = Arc::new(Field::new("item", DataType::UInt64, false));
+        let a = ListArray::new(item, offsets, Arc::new(values), None);
+        self.push(name, unit, Arc::new(a), false);
+    }
+
+    /// Copy a column of another batch unchanged.
+    pub fn copy(&mut self, batch: &RecordBatch, name: &str) -> Result<()> {
+        let (i, field) = batch
+            .schema()
+            .column_with_name(name)
+            .map(|(i, f)| (i, f.clone()))
+            .with_context(|| format!("column `{name}` missing"))?;
+        let unit = field.metadata().get("unit").cloned().unwrap_or_default();
+        self.push(name, &unit, batch.column(i).clone(), field.is_nullable());
+        Ok(())
+    }
+
+    /// The units as a JSON object, for `ipva.units`.
+    pub fn units_json(&self) -> String {
+        let map: serde_json::Map<String, serde_json::Value> = self
+            .units
+            .iter()
+            .map(|(k, v)| (k.clone(), serde_json::Value::String(v.clone())))
+            .collect();
+        serde_json::Value::Object(map).to_string()
+    }
+
+    pub fn finish(self) -> Result<RecordBatch> {
+        let schema = Arc::new(Schema::new(self.fields));
+        Ok(RecordBatch::try_new(schema, self.arrays)?)
+    }
+}
+
+/// Write one batch as a ZSTD-compressed Parquet file, atomically, with metadata.
+pub fn write(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
+    let kv = meta
+        .iter()
+        .map(|(k, v)| KeyValue::new(k.clone(), v.clone()))
+        .collect();
+    let props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3)?))
+        .set_key_value_metadata(Some(kv))
+        .build();
+    super::atomic::write_with(path, |file| {
+        let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props))?;
+        writer.write(batch)?;
+        writer.close()?;
+        Ok(())
+    })
+    .with_context(|| format!("writing {}", path.display()))
+}
+
+/// Read a whole Parquet file: its rows as one batch and its key-value metadata.
+pub fn read(path: &Path) -> Result<(RecordBatch, Meta)> {
+    let inner = || -> Result<(RecordBatch, Meta)> {
+        let file = File::open(path)?;
+        let builder = ParquetRecordBatchReaderBuilder::try_new(file)?;
+        let meta: Meta = builder
+            .metadata()
+            .file_metadata()
+            .key_value_metadata()
+            .map(|kv| {
+                kv.iter()
+                    .filter(|e| e.key.starts_with("ipva."))
+                    .map(|e| (e.key.clone(), e.value.clone().unwrap_or_default()))
+                    .collect()
+            })
+            .unwrap_or_default();
+        // The reader copies the file's key-value metadata into the schema; keep it only in
+        // `Meta` so that schemas of files from different shards compare equal.
+        let schema = Arc::new(Schema::new(builder.schema().fields().clone()));
+        let batches = builder.build()?.collect::<Result<Vec<_>, _>>()?;
+        Ok((arrow::compute::concat_batches(&schema, &batches)?, meta))
+    };
+    inner().with_context(|| format!("reading {}", path.display()))
+}
+
+/// A metadata value that must be present.
+pub fn require<'a>(meta: &'a Meta, key: &str, path: &Path) -> Result<&'a str> {
+    match meta.get(key) {
+        Some(v) => Ok(v),
+        None => bail!(
+            "{}: not an ipva file (metadata `{key}` missing)",
+            path.display()
+        ),
+    }
+}
+
+/// A column by name, downcast to its array type.
+pub fn column<'a, T: Array + 'static>(batch: &'a RecordBatch, name: &str) -> Result<&'a T> {
+    batch
+        .column_by_name(name)
+        .with_context(|| format!("column `{name}` missing"))?
+        .as_any()
+        .downcast_ref::<T>()
+        .with_context(|| format!("column `{name}` has an unexpected type"))
+}

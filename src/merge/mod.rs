@@ -1,0 +1,146 @@
+//! Merge: every shard of a results directory into `points.parquet`, and for 2-D sweeps the
+//! bifurcation map and the performance surfaces (see [`maps`]).
+//!
+//! Merge trusts nothing it has not checked: every expected shard file must be there, all
+//! must come from the directory's spec (same hash), and every grid point must appear exactly
+//! once, in the shard the plan puts it in. Otherwise it refuses and names the shards to rerun
+//! with the exact commands.
+
+pub mod maps;
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+use arrow::array::UInt64Array;
+use arrow::record_batch::RecordBatch;
+
+use crate::io::table::{self, Meta};
+use crate::shard::ShardId;
+use crate::spec::Plan;
+use crate::sweep::{self, rerun_command};
+
+/// The files a merge wrote.
+#[derive(Debug, Clone)]
+pub struct Merged {
+    pub points: PathBuf,
+    pub rows: usize,
+    /// `bifurcation_map.parquet` and `surfaces.parquet`, for 2-D sweeps.
+    pub maps: Vec<PathBuf>,
+}
+
+pub const POINTS_FILE: &str = "points.parquet";
+
+/// Merge the shards of the results directory `dir`.
+pub fn merge(dir: &Path) -> Result<Merged> {
+    let plan = sweep::stored_plan(dir)?;
+    let shards_dir = plan.shards_dir();
+    let expected = plan.shard_ids();
+    let mut found: HashMap<ShardId, (RecordBatch, Meta)> = HashMap::new();
+    let mut foreign = Vec::new();
+    let entries = std::fs::read_dir(&shards_dir).map_or_else(|_| Vec::new(), |d| {
+        d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect()
+    });
+    let mut names: Vec<String> = entries
+        .into_iter()
+        .filter(|n| n.ends_with(".parquet") && !n.starts_with(".tmp"))
+        .collect();
+    names.sort();
+    for name in names {
+        let path = shards_dir.join(&name);
+        let Some(id) = ShardId::from_file_name(&name) else {
+            continue;
+        };
+        let (batch, meta) = table::read(&path)?;
+        let hash = meta.get("ipva.spec_hash").map_or("none", |h| h.as_str());
+        if hash != plan.hash_hex() || !expected.contains(&id) {
+            let from = meta.get("ipva.spec_file").map_or("?", |f| f.as_str());
+            foreign.push(format!(
+                "{} (spec hash {hash}, from spec file {from})",
+                path.display()
+            ));
+            continue;
+        }
+        found.insert(id, (batch, meta));
+    }
+    if !foreign.is_empty() {
+        bail!(
+            "refusing to merge {}: these shard files come from a different spec than {} (hash {}):\n  {}\nmove them away, then rerun the shards this spec is missing",
+            dir.display(),
+            dir.join(sweep::SPEC_COPY).display(),
+            plan.hash_hex(),
+            foreign.join("\n  ")
+        );
+    }
+    let missing: Vec<ShardId> = expected
+        .iter()
+        .copied()
+        .filter(|id| !found.contains_key(id))
+        .collect();
+    if !missing.is_empty() {
+        let list: Vec<String> = missing.iter().map(|id| id.to_string()).collect();
+        let commands: Vec<String> = missing.iter().map(|id| rerun_command(dir, *id)).collect();
+        bail!(
+            "refusing to merge {}: {} of {} shards missing ({}); run:\n  {}",
+            dir.display(),
+            missing.len(),
+            expected.len(),
+            list.join(", "),
+            commands.join("\n  ")
+        );
+    }
+    let mut batches = Vec::new();
+    let mut units = String::new();
+    for id in &expected {
+        let (batch, meta) = &found[id];
+        check_points(&plan, *id, batch, dir)?;
+        units = meta.get("ipva.units").cloned().unwrap_or_default();
+        batches.push(batch.clone());
+    }
+    let schema = batches[0].schema();
+    if let Some(i) = batches.iter().position(|b| b.schema() != schema) {
+        bail!(
+            "shard {} has a different column layout from shard {}; rerun: {}",
+            expected[i],
+            expected[0],
+            rerun_command(dir, expected[i])
+        );
+    }
+    let all = arrow::compute::concat_batches(&schema, &batches)?;
+    let points = dir.join(POINTS_FILE);
+    let meta = crate::io::rows::meta(&plan, "points", None, units);
+    table::write(&points, &all, &meta)?;
+    let maps = if plan.axes.len() == 2 {
+        maps::write(&plan, &all, dir)?
+    } else {
+        Vec::new()
+    };
+    Ok(Merged {
+        points,
+        rows: all.num_rows(),
+        maps,
+    })
+}
+
+/// A shard holds exactly its planned points, each once, in order.
+fn check_points(plan: &Plan, id: ShardId, batch: &RecordBatch, dir: &Path) -> Result<()> {
+    let keys = table::column::<UInt64Array>(batch, "key_u64")?;
+    let planned = plan.shard_points(id);
+    let got: Vec<u64> = keys.values().to_vec();
+    let want: Vec<u64> = planned.iter().map(|p| p.key).collect();
+    if got != want {
+        let missing = want.iter().filter(|k| !got.contains(k)).count();
+        let mut sorted = got.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        let duplicated = got.len() - sorted.len();
+        bail!(
+            "shard {id} holds {} rows for its {} planned points ({missing} missing, {duplicated} duplicated, or out of order); move {} away and rerun: {}",
+            got.len(),
+            want.len(),
+            plan.shards_dir().join(id.file_name()).display(),
+            rerun_command(dir, id)
+        );
+    }
+    Ok(())
+}

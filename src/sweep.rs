@@ -1,0 +1,228 @@
+//! Running shards: each point of a shard is evaluated and checkpointed atomically as a
+//! one-row Parquet file; when every point is done the checkpoints are joined into the shard
+//! file (atomic rename) and removed. A killed shard, rerun with the same command, finds its
+//! checkpoints and computes only the points that have none. Because a point's random streams
+//! depend only on (seed, point key, realization), resumed results are bit-identical.
+//!
+//! The results directory holds a copy of the spec (`spec.toml`), so that `merge` and
+//! `status` need nothing but the directory, and so that a second spec cannot silently write
+//! into another's results.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+
+use crate::io::{self, rows, table};
+use crate::metrics;
+use crate::progress::SweepReporter;
+use crate::shard::{self, ShardId};
+use crate::spec::Plan;
+
+/// The copy of the spec inside a results directory.
+pub const SPEC_COPY: &str = "spec.toml";
+
+/// The command that (re)runs one shard of the sweep whose results are in `out_dir`.
+pub fn rerun_command(out_dir: &Path, id: ShardId) -> String {
+    format!(
+        "ipva run {} --out {} --shard {id}",
+        out_dir.join(SPEC_COPY).display(),
+        out_dir.display()
+    )
+}
+
+/// Create the results directory and store the spec in it, or check that the one stored
+/// there is the same sweep (same hash).
+pub fn prepare_out_dir(plan: &Plan) -> Result<()> {
+    let dir = &plan.out_dir;
+    std::fs::create_dir_all(plan.shards_dir())
+        .with_context(|| format!("creating the results directory {}", dir.display()))?;
+    let copy = dir.join(SPEC_COPY);
+    if copy.exists() {
+        let stored = stored_plan(dir)?;
+        if stored.hash != plan.hash {
+            bail!(
+                "{} holds results of a different sweep (spec hash {}, from {}); this spec ({}) has hash {}. Use another --out DIR, or move {} away",
+                dir.display(),
+                stored.hash_hex(),
+                copy.display(),
+                plan.source.file,
+                plan.hash_hex(),
+                dir.display()
+            );
+        }
+        return Ok(());
+    }
+    io::atomic::write(&copy, plan.source.text.as_bytes())
+}
+
+/// The plan stored in a results directory, with its output directory set to it.
+pub fn stored_plan(dir: &Path) -> Result<Plan> {
+    let copy = dir.join(SPEC_COPY);
+    let text = std::fs::read_to_string(&copy).with_context(|| {
+        format!(
+            "{} is not an ipva results directory: {} is missing",
+            dir.display(),
+            copy.display()
+        )
+    })?;
+    let mut plan = Plan::from_text(&copy.display().to_string(), &text)?;
+    plan.out_dir = dir.to_path_buf();
+    Ok(plan)
+}
+
+/// What running a shard did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShardRun {
+    pub id: ShardId,
+    /// The shard file was already complete.
+    pub already_done: bool,
+    pub resumed: usize,
+    pub computed: usize,
+}
+
+fn paths(plan: &Plan, id: ShardId) -> (PathBuf, PathBuf, PathBuf) {
+    let dir = plan.shards_dir();
+    (
+        dir.join(id.file_name()),
+        dir.join(id.checkpoint_dir()),
+        dir.join(id.failed_marker()),
+    )
+}
+
+/// Whether a Parquet file was written for this plan (same spec hash).
+fn written_for(plan: &Plan, path: &Path) -> bool {
+    table::read(path).is_ok_and(|(_, meta)| {
+        meta.get("ipva.spec_hash")
+            .is_some_and(|h| *h == plan.hash_hex())
+    })
+}
+
+/// Run one shard, resuming from its checkpoints.
+pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
+    let (file, ckpt, failed) = paths(plan, id);
+    let label = format!("{} shard {id}", plan.name);
+    if file.exists() {
+        if written_for(plan, &file) {
+            eprintln!("[ipva] {label}: already complete ({})", file.display());
+            return Ok(ShardRun {
+                id,
+                already_done: true,
+                resumed: 0,
+                computed: 0,
+            });
+        }
+        bail!(
+            "{} exists but was not written for this spec (hash {}); move it away and rerun",
+            file.display(),
+            plan.hash_hex()
+        );
+    }
+    std::fs::create_dir_all(&ckpt).with_context(|| format!("creating {}", ckpt.display()))?;
+    let points = plan.shard_points(id);
+    let checkpoint = |p: &crate::spec::PlannedPoint| ckpt.join(shard::checkpoint_file(p.index, p.key));
+    let todo: Vec<_> = points
+        .iter()
+        .filter(|p| !written_for(plan, &checkpoint(p)))
+        .collect();
+    let resumed = points.len() - todo.len();
+    let reporter = SweepReporter::new(&label, todo.len() as u64, plan.settings.realizations);
+    if resumed > 0 {
+        reporter.note(&format!(
+            "resuming: {resumed} of {} points already checkpointed, computing {}",
+            points.len(),
+            todo.len()
+        ));
+    }
+    for p in &todo {
+        let started = Instant::now();
+        let result = match metrics::evaluate(&p.config, &plan.settings, plan.seed, &reporter) {
+            Ok(r) => r,
+            Err(e) => {
+                let message = format!(
+                    "point {} (key {:016x}){}: {e}",
+                    p.index,
+                    p.key,
+                    plan.describe(p)
+                );
+                io::atomic::write(&failed, message.as_bytes())?;
+                reporter.finish();
+                bail!("{label}: {message}");
+            }
+        };
+        let t = rows::point_rows(plan, &[(p, &result)])?;
+        let meta = rows::meta(plan, "checkpoint", Some(id), t.units_json());
+        table::write(&checkpoint(p), &t.finish()?, &meta)?;
+        reporter.point_done(&format!(
+            "index {} key {:016x} computed in {:.2} s: {}",
+            p.index,
+            p.key,
+            started.elapsed().as_secs_f64(),
+            result.curvature.class.name()
+        ));
+    }
+    reporter.finish();
+    join_checkpoints(plan, id)?;
+    let _ = std::fs::remove_file(&failed);
+    Ok(ShardRun {
+        id,
+        already_done: false,
+        resumed,
+        computed: todo.len(),
+    })
+}
+
+/// Join a shard's checkpoints into its shard file, then remove them.
+fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
+    let (file, ckpt, _) = paths(plan, id);
+    let mut batches = Vec::new();
+    let mut units = String::new();
+    for p in plan.shard_points(id) {
+        let (batch, meta) = table::read(&ckpt.join(shard::checkpoint_file(p.index, p.key)))?;
+        units = meta.get("ipva.units").cloned().unwrap_or_default();
+        batches.push(batch);
+    }
+    let schema = batches[0].schema();
+    if let Some(bad) = batches.iter().position(|b| b.schema() != schema) {
+        bail!(
+            "checkpoint of point {} has a different column layout; remove {} and rerun",
+            plan.shard_points(id)[bad].index,
+            ckpt.display()
+        );
+    }
+    let joined = arrow::compute::concat_batches(&schema, &batches)?;
+    table::write(&file, &joined, &rows::meta(plan, "shard", Some(id), units))?;
+    std::fs::remove_dir_all(&ckpt).with_context(|| format!("removing {}", ckpt.display()))?;
+    Ok(())
+}
+
+/// How far one shard has got, from the files in the results directory.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ShardState {
+    Done,
+    /// A point failed; the message says which and why.
+    Failed(String),
+    /// Running or interrupted, with this many points checkpointed.
+    Partial(usize),
+    Missing,
+}
+
+pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {
+    let (file, ckpt, failed) = paths(plan, id);
+    if file.exists() && written_for(plan, &file) {
+        return ShardState::Done;
+    }
+    if let Ok(message) = std::fs::read_to_string(&failed) {
+        return ShardState::Failed(message);
+    }
+    let done = plan
+        .shard_points(id)
+        .iter()
+        .filter(|p| ckpt.join(shard::checkpoint_file(p.index, p.key)).exists())
+        .count();
+    if ckpt.exists() {
+        ShardState::Partial(done)
+    } else {
+        ShardState::Missing
+    }
+}
