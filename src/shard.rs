@@ -93,7 +93,10 @@ pub fn point_cost(settings: &EnsembleSettings) -> f64 {
 /// equal total cost. `count` must be between 1 and `costs.len()`.
 pub fn partition(costs: &[f64], count: usize) -> Vec<Range<usize>> {
     let n = costs.len();
-    assert!(count >= 1 && count <= n, "partition of {n} points into {count}");
+    assert!(
+        count >= 1 && count <= n,
+        "partition of {n} points into {count}"
+    );
     let mut prefix = vec![0.0; n + 1];
     for (i, c) in costs.iter().enumerate() {
         prefix[i + 1] = prefix[i] + c;
@@ -137,6 +140,9 @@ mod tests {
         assert_eq!(partition(&[1.0; 10], 3), vec![0..3, 3..7, 7..10]);
         assert_eq!(partition(&[1.0; 3], 3), vec![0..1, 1..2, 2..3]);
         // One expensive point gets a shard of its own.
-        assert_eq!(partition(&[1.0, 1.0, 6.0, 1.0, 1.0], 3), vec![0..2, 2..3, 3..5]);
+        assert_eq!(
+            partition(&[1.0, 1.0, 6.0, 1.0, 1.0], 3),
+            vec![0..2, 2..3, 3..5]
+        );
     }
 }

@@ -120,7 +120,8 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
     }
     std::fs::create_dir_all(&ckpt).with_context(|| format!("creating {}", ckpt.display()))?;
     let points = plan.shard_points(id);
-    let checkpoint = |p: &crate::spec::PlannedPoint| ckpt.join(shard::checkpoint_file(p.index, p.key));
+    let checkpoint =
+        |p: &crate::spec::PlannedPoint| ckpt.join(shard::checkpoint_file(p.index, p.key));
     let todo: Vec<_> = points
         .iter()
         .filter(|p| !written_for(plan, &checkpoint(p)))

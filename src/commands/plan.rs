@@ -44,7 +44,13 @@ pub fn run(args: PlanArgs) -> Result<()> {
     }
     println!(
         "ensemble: {} realizations x {} steps ({} after burn-in), t_end {}, burn_in {}, dt {}, scheme {}",
-        s.realizations, steps, steps - burn, s.t_end, s.burn_in, s.dt, s.scheme
+        s.realizations,
+        steps,
+        steps - burn,
+        s.t_end,
+        s.burn_in,
+        s.dt,
+        s.scheme
     );
     let per_point = s.realizations as f64 * steps as f64;
     let total = per_point * plan.points.len() as f64;

@@ -13,7 +13,12 @@ pub fn run(args: RunArgs) -> Result<()> {
     if let Some(out) = args.out {
         plan.out_dir = out;
     }
-    let shard = args.shard.as_deref().map(ShardId::parse).transpose().map_err(anyhow::Error::msg)?;
+    let shard = args
+        .shard
+        .as_deref()
+        .map(ShardId::parse)
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
     if let Some(id) = shard
         && id.count != plan.shards.len()
     {

@@ -27,7 +27,9 @@ pub fn run(args: DirArgs) -> Result<()> {
                 "done".to_string()
             }
             ShardState::Failed(message) => format!("failed: {}", message.trim()),
-            ShardState::Partial(k) => format!("partial: {k} of {points} points checkpointed (running, or interrupted)"),
+            ShardState::Partial(k) => {
+                format!("partial: {k} of {points} points checkpointed (running, or interrupted)")
+            }
             ShardState::Missing => "missing".to_string(),
         };
         println!("  shard {id}: {text}");
@@ -41,7 +43,10 @@ pub fn run(args: DirArgs) -> Result<()> {
         if merged.exists() {
             println!("merged: {}", merged.display());
         } else {
-            println!("all shards done; merge with: ipva merge {}", args.dir.display());
+            println!(
+                "all shards done; merge with: ipva merge {}",
+                args.dir.display()
+            );
         }
     } else {
         println!("to finish, run (finished points are kept):");

@@ -28,8 +28,7 @@ pub fn write_with(path: &Path, fill: impl FnOnce(&mut File) -> Result<()>) -> Re
     }
     let tmp = temp_path(path);
     let result = (|| {
-        let mut file =
-            File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let mut file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
         fill(&mut file)?;
         file.flush()?;
         file.sync_all()

@@ -62,7 +62,11 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
         );
     }
     for spec in params::specs(plan.kind) {
-        t.f64(spec.name, "1", points().map(|p| p.config.params.get(spec.name)));
+        t.f64(
+            spec.name,
+            "1",
+            points().map(|p| p.config.params.get(spec.name)),
+        );
     }
     t.opt_text(
         "physical_table",
@@ -87,11 +91,23 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
     for (i, m) in first.metrics.iter().enumerate() {
         let metric = |r: &PointResult| r.metrics[i].clone();
         t.f64(m.name, m.unit, results().map(|r| metric(r).value));
-        t.f64(&format!("{}_se", m.name), m.unit, results().map(|r| metric(r).se));
+        t.f64(
+            &format!("{}_se", m.name),
+            m.unit,
+            results().map(|r| metric(r).se),
+        );
         if m.normalized.is_some() {
             let norm = |r: &PointResult| metric(r).normalized.unwrap_or((f64::NAN, f64::NAN));
-            t.f64(&format!("{}_norm", m.name), "1", results().map(|r| norm(r).0));
-            t.f64(&format!("{}_norm_se", m.name), "1", results().map(|r| norm(r).1));
+            t.f64(
+                &format!("{}_norm", m.name),
+                "1",
+                results().map(|r| norm(r).0),
+            );
+            t.f64(
+                &format!("{}_norm_se", m.name),
+                "1",
+                results().map(|r| norm(r).1),
+            );
         }
     }
     for (i, (name, _)) in first.benchmark.iter().enumerate() {
@@ -130,18 +146,33 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
         "1",
         results().map(|r| r.stats.full_turn_fraction),
     );
-    t.f64("turn_rate", "turns per unit tau", results().map(|r| r.stats.turn_rate.0));
-    t.f64("turn_rate_se", "turns per unit tau", results().map(|r| r.stats.turn_rate.1));
+    t.f64(
+        "turn_rate",
+        "turns per unit tau",
+        results().map(|r| r.stats.turn_rate.0),
+    );
+    t.f64(
+        "turn_rate_se",
+        "turns per unit tau",
+        results().map(|r| r.stats.turn_rate.1),
+    );
     let histograms: Vec<&[u64]> = results().map(|r| r.stats.histogram.as_slice()).collect();
     t.u64_lists("phi_histogram", "samples per bin", &histograms);
     let s = &plan.settings;
     let n = rows.len();
-    t.text("engine_version", std::iter::repeat_n(super::ENGINE_VERSION, n));
+    t.text(
+        "engine_version",
+        std::iter::repeat_n(super::ENGINE_VERSION, n),
+    );
     t.text("scheme", std::iter::repeat_n(s.scheme.name(), n));
     t.f64("dt", "tau", std::iter::repeat_n(s.dt, n));
     t.f64("t_end", "tau", std::iter::repeat_n(s.t_end, n));
     t.f64("burn_in", "tau", std::iter::repeat_n(s.burn_in, n));
-    t.u64("histogram_bins", "", std::iter::repeat_n(s.histogram_bins as u64, n));
+    t.u64(
+        "histogram_bins",
+        "",
+        std::iter::repeat_n(s.histogram_bins as u64, n),
+    );
     t.f64(
         "curvature_window",
         "rad",

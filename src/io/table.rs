@@ -52,7 +52,12 @@ impl Table {
         self.push(name, unit, Arc::new(a), false);
     }
 
-    pub fn opt_f64(&mut self, name: &str, unit: &str, values: impl IntoIterator<Item = Option<f64>>) {
+    pub fn opt_f64(
+        &mut self,
+        name: &str,
+        unit: &str,
+        values: impl IntoIterator<Item = Option<f64>>,
+    ) {
         let a: Float64Array = values.into_iter().collect();
         self.push(name, unit, Arc::new(a), true);
     }
@@ -133,9 +138,17 @@ pub fn write(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
         .set_compression(Compression::ZSTD(ZstdLevel::try_new(3)?))
         .set_key_value_metadata(Some(kv))
         .build();
+    // Also in the Arrow schema, where pyarrow's `schema.metadata` looks for it.
+    let schema = Arc::new(Schema::new_with_metadata(
+        batch.schema().fields().clone(),
+        meta.iter()
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect::<HashMap<_, _>>(),
+    ));
+    let batch = batch.clone().with_schema(schema.clone())?;
     super::atomic::write_with(path, |file| {
-        let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props))?;
-        writer.write(batch)?;
+        let mut writer = ArrowWriter::try_new(file, schema, Some(props))?;
+        writer.write(&batch)?;
         writer.close()?;
         Ok(())
     })

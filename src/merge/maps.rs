@@ -64,7 +64,9 @@ fn cell_columns(plan: &Plan, points: &RecordBatch, rows: &[u32]) -> Result<Table
         t.push(name, &unit, taken, field.is_nullable());
     }
     for (a, axis) in plan.axes.iter().enumerate() {
-        let index = rows.iter().map(|&r| plan.points[r as usize].coords[a] as u64);
+        let index = rows
+            .iter()
+            .map(|&r| plan.points[r as usize].coords[a] as u64);
         t.u64(&format!("{}_index", axis.column()), "", index);
     }
     Ok(t)
@@ -131,11 +133,16 @@ pub fn write(plan: &Plan, points: &RecordBatch, dir: &Path) -> Result<Vec<PathBu
             .filter_map(|f| f.name().strip_suffix("_norm").map(String::from))
             .collect();
     }
-    let rows_taken: Vec<u32> = quantities.iter().flat_map(|_| all.iter().copied()).collect();
+    let rows_taken: Vec<u32> = quantities
+        .iter()
+        .flat_map(|_| all.iter().copied())
+        .collect();
     let mut s = cell_columns(plan, points, &rows_taken)?;
     s.text(
         "quantity",
-        quantities.iter().flat_map(|q| std::iter::repeat_n(q.as_str(), n)),
+        quantities
+            .iter()
+            .flat_map(|q| std::iter::repeat_n(q.as_str(), n)),
     );
     let gather = |suffix: &str| -> Result<Vec<f64>> {
         let mut out = Vec::with_capacity(rows_taken.len());
@@ -159,7 +166,9 @@ pub fn write(plan: &Plan, points: &RecordBatch, dir: &Path) -> Result<Vec<PathBu
     let units: Vec<String> = quantities.iter().map(|q| unit_of(q)).collect();
     s.text(
         "unit",
-        units.iter().flat_map(|u| std::iter::repeat_n(u.as_str(), n)),
+        units
+            .iter()
+            .flat_map(|u| std::iter::repeat_n(u.as_str(), n)),
     );
     let surfaces_path = dir.join(SURFACES_FILE);
     let units = s.units_json();

@@ -38,9 +38,14 @@ pub fn merge(dir: &Path) -> Result<Merged> {
     let expected = plan.shard_ids();
     let mut found: HashMap<ShardId, (RecordBatch, Meta)> = HashMap::new();
     let mut foreign = Vec::new();
-    let entries = std::fs::read_dir(&shards_dir).map_or_else(|_| Vec::new(), |d| {
-        d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect()
-    });
+    let entries = std::fs::read_dir(&shards_dir).map_or_else(
+        |_| Vec::new(),
+        |d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        },
+    );
     let mut names: Vec<String> = entries
         .into_iter()
         .filter(|n| n.ends_with(".parquet") && !n.starts_with(".tmp"))

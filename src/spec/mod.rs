@@ -202,7 +202,9 @@ fn key_on_line(line: &str) -> String {
     if let Some((key, _)) = line.split_once('=') {
         return key.trim().trim_matches('"').to_string();
     }
-    line.trim_matches(|c| c == '[' || c == ']').trim().to_string()
+    line.trim_matches(|c| c == '[' || c == ']')
+        .trim()
+        .to_string()
 }
 
 /// Add what is allowed where serde's message does not say.
@@ -248,8 +250,14 @@ mod tests {
             .parse()
             .unwrap_err()
             .to_string();
-        assert!(err.starts_with("s.toml:3:1: ") && err.contains("`sede`"), "{err}");
-        assert!(err.contains("expected one of") && err.contains("seed"), "{err}");
+        assert!(
+            err.starts_with("s.toml:3:1: ") && err.contains("`sede`"),
+            "{err}"
+        );
+        assert!(
+            err.contains("expected one of") && err.contains("seed"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -117,7 +117,11 @@ impl Plan {
         for (index, coords) in grid::product(&lengths).into_iter().enumerate() {
             let at = |coords: &[usize]| describe(&axes, coords);
             let point = grid::resolve(kind, &fixed, &axes, &coords).map_err(|e| {
-                src.error(locate(&e.key), &e.key, format!("{}{}", e.message, at(&coords)))
+                src.error(
+                    locate(&e.key),
+                    &e.key,
+                    format!("{}{}", e.message, at(&coords)),
+                )
             })?;
             crate::metrics::validate(&point.config, &settings).map_err(|e| {
                 let EnsembleError::Setting { key, .. } = &e;
@@ -373,7 +377,11 @@ fn reference(
     }
     let Some(table) = spec.reference.get(n) else {
         let mut allowed = vec!["xi_e_max".to_string()];
-        allowed.extend(spec.reference.keys().map(|k| format!("{k} (from [reference.{k}])")));
+        allowed.extend(
+            spec.reference
+                .keys()
+                .map(|k| format!("{k} (from [reference.{k}])")),
+        );
         return Err(src.error(
             name.span(),
             "fraction_of",

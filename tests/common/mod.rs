@@ -1,0 +1,129 @@
+//! Helpers for the integration tests: run the real binary, write specs to a temp directory,
+//! read Parquet back with the parquet crate and compare tables column by column.
+
+#![allow(dead_code)]
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use arrow::array::{Array, Float64Array};
+use arrow::record_batch::RecordBatch;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+/// A fresh, empty directory for one test under cargo's per-target temp directory.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+pub fn ipva() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_ipva"))
+}
+
+/// Run ipva with `args` in `cwd`; returns the output (stderr kept for assertions).
+pub fn run(cwd: &Path, args: &[&str]) -> Output {
+    ipva().args(args).current_dir(cwd).output().unwrap()
+}
+
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Run and require success, printing the output on failure.
+pub fn run_ok(cwd: &Path, args: &[&str]) -> Output {
+    let out = run(cwd, args);
+    assert!(
+        out.status.success(),
+        "ipva {args:?} failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        stderr(&out)
+    );
+    out
+}
+
+/// A small 3 x 3 quarter-car sweep over (d, xi_e), quick enough for tests.
+pub fn small_spec(name: &str, extra: &str) -> String {
+    format!(
+        r#"name = "{name}"
+model = "quarter-car"
+seed = 7
+{extra}
+
+[fixed]
+eta = 0.97
+table = "table-3.3"
+
+[[axis]]
+key = "d"
+values = [0.02, 0.09, 0.2]
+
+[[axis]]
+key = "xi_e"
+linear = {{ start = 0.02, stop = 0.08, num = 3 }}
+
+[ensemble]
+realizations = 48
+t_end = 150.0
+burn_in = 50.0
+dt = 0.02
+"#
+    )
+}
+
+/// All rows of a Parquet file, read with the parquet crate.
+pub fn read(path: &Path) -> RecordBatch {
+    let file = File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
+    let schema = builder.schema().clone();
+    let batches: Vec<_> = builder.build().unwrap().map(|b| b.unwrap()).collect();
+    arrow::compute::concat_batches(&schema, &batches).unwrap()
+}
+
+/// Every column of `a` equals the same column of `b`, floats compared bit for bit.
+pub fn assert_same_values(a: &RecordBatch, b: &RecordBatch) {
+    let names = |t: &RecordBatch| {
+        t.schema()
+            .fields()
+            .iter()
+            .map(|f| f.name().clone())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(names(a), names(b), "column lists differ");
+    assert_eq!(a.num_rows(), b.num_rows(), "row counts differ");
+    for (i, name) in names(a).iter().enumerate() {
+        let (x, y) = (a.column(i), b.column(i));
+        if let (Some(x), Some(y)) = (
+            x.as_any().downcast_ref::<Float64Array>(),
+            y.as_any().downcast_ref::<Float64Array>(),
+        ) {
+            let bits =
+                |c: &Float64Array| c.values().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(x), bits(y), "column `{name}` differs");
+            assert_eq!(x.nulls(), y.nulls(), "nulls of `{name}` differ");
+        } else {
+            assert!(x.as_ref() == y.as_ref(), "column `{name}` differs");
+        }
+    }
+}
+
+/// The Parquet key-value metadata value of `key`.
+pub fn metadata(path: &Path, key: &str) -> Option<String> {
+    let file = File::open(path).unwrap();
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
+    builder
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()?
+        .iter()
+        .find(|kv| kv.key == key)
+        .and_then(|kv| kv.value.clone())
+}

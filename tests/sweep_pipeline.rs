@@ -1,0 +1,280 @@
+//! The sweep pipeline end to end through the real binary: run, shards, threads, resume after
+//! SIGKILL, merge refusals, status, and the smoke sweep itself.
+
+mod common;
+
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use arrow::array::{Array, StringArray, UInt64Array};
+use common::*;
+
+#[test]
+fn run_writes_one_row_per_point_and_maps() {
+    let dir = temp_dir("run_rows");
+    let spec = write(&dir, "s.toml", &small_spec("rows", ""));
+    run_ok(&dir, &["run", "s.toml"]);
+    let _ = spec;
+    let out = dir.join("results/rows");
+    let points = read(&out.join("points.parquet"));
+    assert_eq!(points.num_rows(), 9);
+    let keys = points.column_by_name("key").unwrap();
+    let keys = keys.as_any().downcast_ref::<StringArray>().unwrap();
+    let unique: BTreeSet<_> = (0..9).map(|i| keys.value(i)).collect();
+    assert_eq!(unique.len(), 9, "point keys are unique");
+    for column in [
+        "eta",
+        "d",
+        "xi_e",
+        "power_harvested_norm_se",
+        "road_handling_index_norm",
+        "curvature_se",
+        "phi_histogram",
+        "non_finite",
+        "seed",
+        "scheme",
+        "engine_version",
+    ] {
+        assert!(
+            points.column_by_name(column).is_some(),
+            "missing `{column}`"
+        );
+    }
+    let map = read(&out.join("bifurcation_map.parquet"));
+    assert_eq!(map.num_rows(), 9);
+    let surfaces = read(&out.join("surfaces.parquet"));
+    assert_eq!(surfaces.num_rows(), 27, "3 quantities x 9 cells");
+    let hash = metadata(&out.join("points.parquet"), "ipva.spec_hash").unwrap();
+    assert_eq!(hash.len(), 16);
+    let spec_text = metadata(&out.join("points.parquet"), "ipva.spec").unwrap();
+    assert!(spec_text.contains("name = \"rows\""));
+    let units = metadata(&out.join("points.parquet"), "ipva.units").unwrap();
+    assert!(units.contains("\"power_harvested_watts\":\"W\""), "{units}");
+    // The shard file stays after the merge; its checkpoints are removed once it is written.
+    assert!(out.join("shards/shard-0000-of-0001.parquet").exists());
+    assert!(!out.join("shards/shard-0000-of-0001.ckpt").exists());
+}
+
+#[test]
+fn shards_and_threads_give_identical_values() {
+    let dir = temp_dir("identical");
+    write(&dir, "one.toml", &small_spec("same", ""));
+    write(&dir, "three.toml", &small_spec("same", "shards = 3"));
+    run_ok(
+        &dir,
+        &["run", "one.toml", "--out", "one-t1", "--threads", "1"],
+    );
+    run_ok(
+        &dir,
+        &["run", "one.toml", "--out", "one-t2", "--threads", "2"],
+    );
+    for i in 0..3 {
+        let shard = format!("{i}/3");
+        run_ok(
+            &dir,
+            &["run", "three.toml", "--out", "three", "--shard", &shard],
+        );
+    }
+    assert!(
+        !dir.join("three/points.parquet").exists(),
+        "--shard does not merge"
+    );
+    run_ok(&dir, &["merge", "three"]);
+    let reference = read(&dir.join("one-t1/points.parquet"));
+    assert_eq!(reference.num_rows(), 9);
+    for other in ["one-t2", "three"] {
+        assert_same_values(&reference, &read(&dir.join(other).join("points.parquet")));
+    }
+    assert_same_values(
+        &read(&dir.join("one-t1/bifurcation_map.parquet")),
+        &read(&dir.join("three/bifurcation_map.parquet")),
+    );
+}
+
+/// Point indices that a run's log says it computed.
+fn computed(log: &str) -> BTreeSet<usize> {
+    log.lines()
+        .filter(|l| l.contains(" computed in "))
+        .filter_map(|l| {
+            let rest = l.split(" index ").nth(1)?;
+            rest.split_whitespace().next()?.parse().ok()
+        })
+        .collect()
+}
+
+fn checkpoints(dir: &Path) -> BTreeSet<usize> {
+    std::fs::read_dir(dir).map_or_else(
+        |_| BTreeSet::new(),
+        |d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with("point-"))
+                .filter_map(|n| n[6..12].parse().ok())
+                .collect()
+        },
+    )
+}
+
+#[test]
+fn killed_shard_resumes_only_unfinished_points_bit_identically() {
+    let dir = temp_dir("resume");
+    let spec = small_spec("resume", "")
+        .replace("realizations = 48", "realizations = 96")
+        .replace("t_end = 150.0", "t_end = 800.0");
+    write(&dir, "s.toml", &spec);
+    let log = std::fs::File::create(dir.join("killed.log")).unwrap();
+    let mut child = ipva()
+        .args(["run", "s.toml", "--out", "killed", "--threads", "2"])
+        .current_dir(&dir)
+        .stderr(Stdio::from(log))
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let ckpt = dir.join("killed/shards/shard-0000-of-0001.ckpt");
+    let started = Instant::now();
+    while checkpoints(&ckpt).is_empty() {
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "no checkpoint appeared"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "run ended before it could be killed"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let done = checkpoints(&ckpt);
+    assert!(
+        !done.is_empty() && done.len() < 9,
+        "killed mid-run: {done:?}"
+    );
+    assert!(
+        !dir.join("killed/shards/shard-0000-of-0001.parquet")
+            .exists()
+    );
+
+    let status = run_ok(&dir, &["status", "killed"]);
+    let status = String::from_utf8_lossy(&status.stdout).into_owned();
+    assert!(
+        status.contains("partial") && status.contains("--shard 0/1"),
+        "{status}"
+    );
+
+    let rerun = run_ok(
+        &dir,
+        &["run", "s.toml", "--out", "killed", "--threads", "2"],
+    );
+    let log = stderr(&rerun);
+    assert!(
+        log.contains(&format!(
+            "resuming: {} of 9 points already checkpointed",
+            done.len()
+        )),
+        "{log}"
+    );
+    let all: BTreeSet<usize> = (0..9).collect();
+    let expected: BTreeSet<usize> = all.difference(&done).copied().collect();
+    assert_eq!(
+        computed(&log),
+        expected,
+        "only unfinished points are recomputed"
+    );
+
+    run_ok(&dir, &["run", "s.toml", "--out", "whole", "--threads", "1"]);
+    assert_same_values(
+        &read(&dir.join("whole/points.parquet")),
+        &read(&dir.join("killed/points.parquet")),
+    );
+}
+
+#[test]
+fn merge_refuses_missing_shards_naming_them() {
+    let dir = temp_dir("missing");
+    write(&dir, "s.toml", &small_spec("gaps", "shards = 3"));
+    run_ok(&dir, &["run", "s.toml", "--out", "out", "--shard", "0/3"]);
+    run_ok(&dir, &["run", "s.toml", "--out", "out", "--shard", "2/3"]);
+    let out = run(&dir, &["merge", "out"]);
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(err.contains("1 of 3 shards missing (1/3)"), "{err}");
+    assert!(
+        err.contains("ipva run out/spec.toml --out out --shard 1/3"),
+        "{err}"
+    );
+    assert!(!dir.join("out/points.parquet").exists());
+    let status = String::from_utf8_lossy(&run_ok(&dir, &["status", "out"]).stdout).into_owned();
+    assert!(
+        status.contains("shard 1/3: missing") && status.contains("shard 0/3: done"),
+        "{status}"
+    );
+}
+
+#[test]
+fn merge_refuses_shards_of_another_spec_naming_them() {
+    let dir = temp_dir("foreign");
+    write(&dir, "a.toml", &small_spec("mix", "shards = 2"));
+    write(
+        &dir,
+        "b.toml",
+        &small_spec("mix", "shards = 2").replace("seed = 7", "seed = 8"),
+    );
+    run_ok(&dir, &["run", "a.toml", "--out", "a"]);
+    run_ok(&dir, &["run", "b.toml", "--out", "b", "--shard", "1/2"]);
+    // Another spec cannot write into a's directory...
+    let refused = run(&dir, &["run", "b.toml", "--out", "a", "--shard", "1/2"]);
+    assert!(!refused.status.success());
+    assert!(
+        stderr(&refused).contains("holds results of a different sweep"),
+        "{}",
+        stderr(&refused)
+    );
+    // ...but a copied file is caught by merge.
+    let name = "shard-0001-of-0002.parquet";
+    std::fs::copy(
+        dir.join("b/shards").join(name),
+        dir.join("a/shards").join(name),
+    )
+    .unwrap();
+    let out = run(&dir, &["merge", "a"]);
+    let err = stderr(&out);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("different spec") && err.contains(name) && err.contains("b.toml"),
+        "{err}"
+    );
+    let key = |t: &arrow::record_batch::RecordBatch| {
+        t.column_by_name("key_u64")
+            .unwrap()
+            .as_any()
+            .downcast_ref::<UInt64Array>()
+            .unwrap()
+            .len()
+    };
+    // The earlier merged table of a is untouched.
+    assert_eq!(key(&read(&dir.join("a/points.parquet"))), 9);
+}
+
+#[test]
+fn smoke_sweep_runs_under_a_minute_with_a_class_boundary() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = temp_dir("smoke");
+    let started = Instant::now();
+    let spec = root.join("sweeps/smoke.toml");
+    run_ok(&dir, &["run", spec.to_str().unwrap(), "--out", "smoke"]);
+    let secs = started.elapsed().as_secs_f64();
+    assert!(secs < 60.0, "smoke sweep took {secs:.1} s");
+    let points = read(&dir.join("smoke/points.parquet"));
+    assert_eq!(points.num_rows(), 16);
+    let map = read(&dir.join("smoke/bifurcation_map.parquet"));
+    let classes = map.column_by_name("pdf_class").unwrap();
+    let classes = classes.as_any().downcast_ref::<StringArray>().unwrap();
+    let set: BTreeSet<&str> = (0..16).map(|i| classes.value(i)).collect();
+    for class in ["monomodal", "bimodal", "rotation-flat"] {
+        assert!(set.contains(class), "smoke map lacks {class}: {set:?}");
+    }
+    eprintln!("smoke sweep: {secs:.1} s, classes {set:?}");
+}
