@@ -142,6 +142,8 @@ pub fn product(lengths: &[usize]) -> Vec<Vec<usize>> {
 pub struct PointError {
     pub key: String,
     pub message: String,
+    /// The key itself is unknown (rather than its value refused).
+    pub unknown_key: bool,
 }
 
 impl From<ParamError> for PointError {
@@ -153,6 +155,7 @@ impl From<ParamError> for PointError {
         };
         PointError {
             key,
+            unknown_key: matches!(e, ParamError::Unknown { .. }),
             message: e.to_string(),
         }
     }
@@ -189,11 +192,13 @@ pub fn resolve(
         let base = reference.value(&config).map_err(|message| PointError {
             key: axis.key.clone(),
             message,
+            unknown_key: false,
         })?;
         let Value::Number(fraction) = axis.values[c] else {
             return Err(PointError {
                 key: axis.key.clone(),
                 message: "a derived axis needs numbers (fractions)".into(),
+                unknown_key: false,
             });
         };
         assignments.push((axis.key.clone(), Value::Number(fraction * base)));

@@ -98,9 +98,13 @@ impl Plan {
             .collect();
         let axes = axes(src, &spec)?;
 
-        let locate = |key: &str| -> Range<usize> {
+        let locate = |key: &str, unknown_key: bool| -> Range<usize> {
             if let Some(a) = spec.axis.iter().find(|a| a.get_ref().key.get_ref() == key) {
-                return a.span();
+                let a = a.get_ref();
+                return match unknown_key {
+                    true => a.key.span(),
+                    false => values_span(a),
+                };
             }
             if let Some(v) = spec.fixed.get(key) {
                 return v.span();
@@ -118,7 +122,7 @@ impl Plan {
             let at = |coords: &[usize]| describe(&axes, coords);
             let point = grid::resolve(kind, &fixed, &axes, &coords).map_err(|e| {
                 src.error(
-                    locate(&e.key),
+                    locate(&e.key, e.unknown_key),
                     &e.key,
                     format!("{}{}", e.message, at(&coords)),
                 )
@@ -239,6 +243,20 @@ fn describe(axes: &[Axis], coords: &[usize]) -> String {
     format!(" (at grid point {})", parts.join(", "))
 }
 
+/// Where an axis's values are given (`values`, `linear` or `log`), else its key.
+fn values_span(a: &AxisSpec) -> Range<usize> {
+    let spans = [
+        a.values.as_ref().map(|v| v.span()),
+        a.linear.as_ref().map(|v| v.span()),
+        a.log.as_ref().map(|v| v.span()),
+    ];
+    spans
+        .into_iter()
+        .flatten()
+        .next()
+        .unwrap_or_else(|| a.key.span())
+}
+
 fn ensemble_span(e: &EnsembleSpec, key: &str) -> Range<usize> {
     let span = match key {
         "realizations" => e.realizations.as_ref().map(|s| s.span()),
@@ -298,7 +316,7 @@ fn axes(src: &Source, spec: &SweepSpec) -> Result<Vec<Axis>, SpecError> {
     for spanned in &spec.axis {
         let a: &AxisSpec = spanned.get_ref();
         let key = a.key.get_ref().clone();
-        let err = |message: String| src.error(spanned.span(), &key, message);
+        let err = |message: String| src.error(values_span(a), &key, message);
         if out.iter().any(|b| b.key == key) {
             return Err(src.error(
                 a.key.span(),
