@@ -33,9 +33,15 @@ fn refused(case: &str, text: &str, needles: &[&str]) -> String {
     assert!(!out.status.success(), "{case}: accepted\n{err}");
     assert!(!err.contains("panicked"), "{case}: panicked\n{err}");
     for needle in needles {
-        assert!(err.contains(needle), "{case}: expected {needle:?} in\n{err}");
+        assert!(
+            err.contains(needle),
+            "{case}: expected {needle:?} in\n{err}"
+        );
     }
-    assert!(!dir.join("out").exists(), "{case}: output directory created");
+    assert!(
+        !dir.join("out").exists(),
+        "{case}: output directory created"
+    );
     err
 }
 
@@ -58,7 +64,12 @@ fn unknown_key() {
     refused(
         "unknown_key",
         &text,
-        &["bad.toml:13:", "unknown field `realisations`", "expected one of", "`realizations`"],
+        &[
+            "bad.toml:13:",
+            "unknown field `realisations`",
+            "expected one of",
+            "`realizations`",
+        ],
     );
 }
 
@@ -68,35 +79,72 @@ fn wrong_type() {
     refused(
         "wrong_type",
         &text,
-        &["bad.toml:13:", "`realizations`", "invalid type: string \"many\", expected u64"],
+        &[
+            "bad.toml:13:",
+            "`realizations`",
+            "invalid type: string \"many\", expected u64",
+        ],
     );
     let text = GOOD.replace("eta = 0.9", "eta = \"high\"");
-    refused("wrong_type_param", &text, &["bad.toml:5:", "`eta`", "expected a number"]);
+    refused(
+        "wrong_type_param",
+        &text,
+        &["bad.toml:5:", "`eta`", "expected a number"],
+    );
 }
 
 #[test]
 fn empty_axis() {
     let text = GOOD.replace("values = [0.1, 0.2]", "values = []");
-    refused("empty_values", &text, &["bad.toml:10:", "`d`", "empty axis", "at least one value"]);
-    let text = GOOD.replace("values = [0.1, 0.2]", "linear = { start = 0.1, stop = 0.2, num = 0 }");
+    refused(
+        "empty_values",
+        &text,
+        &["bad.toml:10:", "`d`", "empty axis", "at least one value"],
+    );
+    let text = GOOD.replace(
+        "values = [0.1, 0.2]",
+        "linear = { start = 0.1, stop = 0.2, num = 0 }",
+    );
     refused("empty_range", &text, &["bad.toml:10:", "`d`", "empty axis"]);
 }
 
 #[test]
 fn eta_at_or_above_one() {
     let text = GOOD.replace("eta = 0.9", "eta = 1.0");
-    refused("eta_fixed", &text, &["bad.toml:5:", "`eta` = 1 is out of range", "allowed (0, 1)"]);
+    refused(
+        "eta_fixed",
+        &text,
+        &["bad.toml:5:", "`eta` = 1 is out of range", "allowed (0, 1)"],
+    );
     // On an axis the message also names the grid point.
-    let text = GOOD
-        .replace("eta = 0.9\n", "")
-        .replace("key = \"d\"\nvalues = [0.1, 0.2]", "key = \"eta\"\nlinear = { start = 0.5, stop = 1.0, num = 3 }");
-    refused("eta_axis", &text, &["bad.toml:9:", "`eta` = 1 is out of range", "allowed (0, 1)", "eta = 1"]);
+    let text = GOOD.replace("eta = 0.9\n", "").replace(
+        "key = \"d\"\nvalues = [0.1, 0.2]",
+        "key = \"eta\"\nlinear = { start = 0.5, stop = 1.0, num = 3 }",
+    );
+    refused(
+        "eta_axis",
+        &text,
+        &[
+            "bad.toml:9:",
+            "`eta` = 1 is out of range",
+            "allowed (0, 1)",
+            "eta = 1",
+        ],
+    );
 }
 
 #[test]
 fn negative_damping() {
     let text = GOOD.replace("eta = 0.9", "eta = 0.9\nxi_e = -0.1");
-    refused("negative_damping", &text, &["bad.toml:6:", "`xi_e` = -0.1 is out of range", "allowed [0, inf)"]);
+    refused(
+        "negative_damping",
+        &text,
+        &[
+            "bad.toml:6:",
+            "`xi_e` = -0.1 is out of range",
+            "allowed [0, inf)",
+        ],
+    );
 }
 
 #[test]
@@ -105,20 +153,36 @@ fn unknown_model() {
     refused(
         "unknown_model",
         &text,
-        &["bad.toml:2:", "`model`", "unknown model \"half-car\"", "allowed: sdof, sdof-harvester, quarter-car"],
+        &[
+            "bad.toml:2:",
+            "`model`",
+            "unknown model \"half-car\"",
+            "allowed: sdof, sdof-harvester, quarter-car",
+        ],
     );
 }
 
 #[test]
 fn unknown_road_class() {
     let text = GOOD
-        .replace("table = \"table-3.3\"", "table = \"table-3.3\"\nroad_class = \"Q\"\nV = 5.0")
-        .replace("key = \"d\"\nvalues = [0.1, 0.2]", "key = \"eta\"\nvalues = [0.5]")
+        .replace(
+            "table = \"table-3.3\"",
+            "table = \"table-3.3\"\nroad_class = \"Q\"\nV = 5.0",
+        )
+        .replace(
+            "key = \"d\"\nvalues = [0.1, 0.2]",
+            "key = \"eta\"\nvalues = [0.5]",
+        )
         .replace("eta = 0.9\n", "");
     refused(
         "road_class",
         &text,
-        &["bad.toml:6:", "`road_class`", "unknown road class \"Q\"", "one letter of ABCDEFGH"],
+        &[
+            "bad.toml:6:",
+            "`road_class`",
+            "unknown road class \"Q\"",
+            "one letter of ABCDEFGH",
+        ],
     );
 }
 
@@ -126,19 +190,42 @@ fn unknown_road_class() {
 fn speed_without_physical_table() {
     let text = GOOD
         .replace("table = \"table-3.3\"", "road_class = \"F\"\nV = 5.0")
-        .replace("key = \"d\"\nvalues = [0.1, 0.2]", "key = \"eta\"\nvalues = [0.5]")
+        .replace(
+            "key = \"d\"\nvalues = [0.1, 0.2]",
+            "key = \"eta\"\nvalues = [0.5]",
+        )
         .replace("eta = 0.9\n", "");
-    refused("speed_no_table", &text, &["bad.toml:6:", "`V`", "needs the physical table", "table-3.3"]);
+    refused(
+        "speed_no_table",
+        &text,
+        &[
+            "bad.toml:6:",
+            "`V`",
+            "needs the physical table",
+            "table-3.3",
+        ],
+    );
 }
 
 #[test]
 fn unknown_parameter_and_bad_shard_request() {
     let text = GOOD.replace("key = \"d\"", "key = \"zeta\"");
-    refused("unknown_param", &text, &["bad.toml:9:", "unknown parameter `zeta`", "allowed: eta, mu_r"]);
+    refused(
+        "unknown_param",
+        &text,
+        &[
+            "bad.toml:9:",
+            "unknown parameter `zeta`",
+            "allowed: eta, mu_r",
+        ],
+    );
     let dir = temp_dir("bad_shard");
     write(&dir, "s.toml", GOOD);
     let out = run(&dir, &["run", "s.toml", "--out", "out", "--shard", "1/3"]);
     let err = stderr(&out);
-    assert!(!out.status.success() && err.contains("has 1 shards") && err.contains("--shard 0/1"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("has 1 shards") && err.contains("--shard 0/1"),
+        "{err}"
+    );
     assert!(!dir.join("out").exists());
 }

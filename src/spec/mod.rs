@@ -209,13 +209,20 @@ fn key_on_line(line: &str) -> String {
 
 /// Add what is allowed where serde's message does not say.
 fn hint(message: &str) -> String {
-    if message.starts_with("invalid type") || message.starts_with("data did not match") {
-        format!(
-            "{message}; allowed: numbers for model parameters, V and R_l; text for model, name, table, road_class, scheme; see sweeps/README.md"
-        )
+    let allowed = if message.contains("expected u64") {
+        "a whole number >= 0"
+    } else if message.contains("expected f64") {
+        "a number"
+    } else if message.contains("expected a string") {
+        "text in quotes"
+    } else if message.contains("expected a sequence") {
+        "a list [..]"
+    } else if message.starts_with("invalid type") || message.starts_with("data did not match") {
+        "a number for model parameters, V and R_l; text in quotes for table and road_class (see sweeps/README.md)"
     } else {
-        message.to_string()
-    }
+        return message.to_string();
+    };
+    format!("{message}; allowed: {allowed}")
 }
 
 impl SweepSpec {
