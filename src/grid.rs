@@ -86,8 +86,19 @@ impl Axis {
     pub fn column(&self) -> String {
         match self.fraction_of {
             Some(_) => format!("{}_fraction", self.key),
-            None => self.key.clone(),
+            None => value_column(&self.key).to_string(),
         }
+    }
+}
+
+/// The Parquet column that holds a key's resolved value: the parameter's own name, or for
+/// the physical keys a name with its unit (DuckDB folds case, so `V` would clash with `v`).
+pub fn value_column(key: &str) -> &str {
+    match key {
+        "V" => "speed_m_s",
+        "R_l" => "load_resistance_ohm",
+        "table" => "physical_table",
+        other => other,
     }
 }
 

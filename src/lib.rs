@@ -7,11 +7,18 @@
 //! ## The pipeline
 //!
 //! ```text
-//! spec (TOML) ─▶ grid of points ─▶ shards ─▶ for each point:
+//! spec (TOML) ─▶ Plan: grid of points with stable keys ─▶ shards ─▶ for each point:
 //!     model (equations) + integrate (one step) + ensemble (realizations, streams, reductions)
 //!     ─▶ metrics (seed's statistics, normalized by the linear benchmark) ─▶ one Parquet row
+//!     ─▶ checkpoint ─▶ shard file ─▶ merge: points.parquet, bifurcation map, surfaces
 //! ```
 //!
+//! - [`spec`] reads the TOML (`SweepSpec`, located errors) and resolves it into a `Plan`;
+//! - [`grid`] knows axes (lists, ranges, derived fractions) and their Cartesian product;
+//! - [`shard`] splits points into contiguous, cost-balanced shards and names their files;
+//! - [`sweep`] runs a shard point by point with atomic checkpoints, and resumes one;
+//! - [`io`] writes and reads Parquet (rows, metadata, atomic renames);
+//! - [`merge`] checks and joins shards and derives the 2-D maps and surfaces;
 //! - [`model`] knows the seed's equations, parameters and physical tables;
 //! - [`integrate`] knows how to advance one state by one step (Euler–Maruyama, stochastic Heun);
 //! - [`ensemble`] knows realizations, random streams, lanes and fixed-order reductions;

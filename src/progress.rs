@@ -8,6 +8,20 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::ensemble::Progress;
 
+/// A bar over `total` realizations when stderr is a terminal; `None` means plain log lines.
+fn terminal_bar(total: u64) -> Option<ProgressBar> {
+    std::io::stderr().is_terminal().then(|| {
+        let bar = ProgressBar::new(total);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{msg} [{bar:30}] {pos}/{len} realizations, {per_sec}, eta {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    })
+}
+
 /// Realizations done out of a known total, shown as a bar or as log lines every few seconds.
 pub struct Reporter {
     bar: Option<ProgressBar>,
@@ -19,17 +33,10 @@ pub struct Reporter {
 
 impl Reporter {
     pub fn new(label: &str, total: u64) -> Reporter {
-        let bar = std::io::stderr().is_terminal().then(|| {
-            let bar = ProgressBar::new(total);
-            bar.set_style(
-                ProgressStyle::with_template(
-                    "{msg} [{bar:30}] {pos}/{len} realizations, {per_sec}, eta {eta}",
-                )
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-            );
+        let bar = terminal_bar(total);
+        if let Some(bar) = &bar {
             bar.set_message(label.to_string());
-            bar
-        });
+        }
         Reporter {
             bar,
             total,
@@ -100,16 +107,7 @@ impl SweepReporter {
     /// `points` to compute, each with `realizations_per_point` realizations.
     pub fn new(label: &str, points: u64, realizations_per_point: u64) -> SweepReporter {
         let total = points * realizations_per_point;
-        let bar = std::io::stderr().is_terminal().then(|| {
-            let bar = ProgressBar::new(total);
-            bar.set_style(
-                ProgressStyle::with_template(
-                    "{msg} [{bar:30}] {pos}/{len} realizations, {per_sec}, eta {eta}",
-                )
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-            );
-            bar
-        });
+        let bar = terminal_bar(total);
         let reporter = SweepReporter {
             bar,
             label: label.to_string(),

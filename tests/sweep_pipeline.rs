@@ -278,3 +278,99 @@ fn smoke_sweep_runs_under_a_minute_with_a_class_boundary() {
     }
     eprintln!("smoke sweep: {secs:.1} s, classes {set:?}");
 }
+
+#[test]
+fn derived_and_physical_axes_fill_their_columns() {
+    let dir = temp_dir("derived");
+    let spec = r#"name = "derived"
+model = "quarter-car"
+[fixed]
+eta = 0.97
+table = "table-3.3"
+road_class = "F"
+
+[reference.xi_e_bif]
+by = "d"
+at = [0.02, 0.5, 1.0]
+values = [0.045, 0.04, 0.06]
+
+[[axis]]
+key = "V"
+values = [2.0, 5.0]
+
+[[axis]]
+key = "xi_e"
+fraction_of = "xi_e_bif"
+values = [0.5, 1.5]
+
+[ensemble]
+realizations = 16
+t_end = 30.0
+burn_in = 10.0
+"#;
+    write(&dir, "d.toml", spec);
+    run_ok(&dir, &["run", "d.toml"]);
+    let points = read(&dir.join("results/derived/points.parquet"));
+    let f = |name: &str| {
+        let c = points
+            .column_by_name(name)
+            .unwrap_or_else(|| panic!("no `{name}`"));
+        c.as_any()
+            .downcast_ref::<arrow::array::Float64Array>()
+            .unwrap()
+            .values()
+            .to_vec()
+    };
+    assert_eq!(f("speed_m_s"), vec![2.0, 2.0, 5.0, 5.0]);
+    assert_eq!(f("xi_e_fraction"), vec![0.5, 1.5, 0.5, 1.5]);
+    let (d, xi_e, reference) = (f("d"), f("xi_e"), f("xi_e_reference"));
+    // Class F at 5 m/s with table 3.3 gives d ~ 0.75 (ch. 3.4); the reference is linear in d.
+    assert!(
+        (d[2] - 0.75).abs() < 0.01 && (d[0] - 0.3).abs() < 0.01,
+        "{d:?}"
+    );
+    for i in 0..4 {
+        let expected = 0.045 + (d[i] - 0.02) / (0.5 - 0.02) * (0.04 - 0.045);
+        let expected = if d[i] > 0.5 {
+            0.04 + (d[i] - 0.5) / 0.5 * 0.02
+        } else {
+            expected
+        };
+        assert!(
+            (reference[i] - expected).abs() < 1e-12,
+            "{i}: {reference:?}"
+        );
+        assert_eq!(xi_e[i], f("xi_e_fraction")[i] * reference[i]);
+    }
+    let map = read(&dir.join("results/derived/bifurcation_map.parquet"));
+    for c in [
+        "speed_m_s",
+        "xi_e_fraction",
+        "xi_e",
+        "speed_m_s_index",
+        "boundary",
+    ] {
+        assert!(map.column_by_name(c).is_some(), "map lacks `{c}`");
+    }
+}
+
+#[test]
+fn one_dimensional_sdof_sweep_writes_points_only() {
+    let dir = temp_dir("sdof");
+    let spec = r#"name = "ch2"
+model = "sdof"
+[[axis]]
+key = "eta"
+values = [0.5, 0.8]
+[ensemble]
+realizations = 16
+t_end = 60.0
+burn_in = 10.0
+"#;
+    write(&dir, "s.toml", spec);
+    run_ok(&dir, &["run", "s.toml"]);
+    let points = read(&dir.join("results/ch2/points.parquet"));
+    assert_eq!(points.num_rows(), 2);
+    assert!(points.column_by_name("theta_dot_ms_norm").is_some());
+    assert!(!dir.join("results/ch2/bifurcation_map.parquet").exists());
+}

@@ -23,6 +23,7 @@
 use anyhow::{Result, bail};
 
 use super::table::{Meta, Table};
+use crate::grid::value_column;
 use crate::metrics::PointResult;
 use crate::model::{Value, params};
 use crate::shard::ShardId;
@@ -69,7 +70,7 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
         );
     }
     t.opt_text(
-        "physical_table",
+        value_column("table"),
         points().map(|p| p.config.table.map(|t| t.name)),
     );
     t.bool("table_explicit", points().map(|p| p.config.table_explicit));
@@ -77,9 +78,9 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
         "road_class",
         points().map(|p| p.config.road_class.map(String::from)),
     );
-    t.opt_f64("speed_m_s", "m/s", points().map(|p| p.config.speed));
+    t.opt_f64(value_column("V"), "m/s", points().map(|p| p.config.speed));
     t.opt_f64(
-        "load_resistance_ohm",
+        value_column("R_l"),
         "ohm",
         points().map(|p| p.config.load_resistance),
     );

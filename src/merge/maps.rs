@@ -50,7 +50,7 @@ fn cell_columns(plan: &Plan, points: &RecordBatch, rows: &[u32]) -> Result<Table
     for axis in &plan.axes {
         names.push(axis.column());
         if axis.fraction_of.is_some() {
-            names.push(axis.key.clone());
+            names.push(crate::grid::value_column(&axis.key).to_string());
         }
     }
     for name in &names {
