@@ -2,7 +2,11 @@
 
 pub mod bench;
 pub mod converge;
+pub mod merge;
+pub mod plan;
 pub mod point;
+pub mod run;
+pub mod status;
 
 use anyhow::{Context, Result, bail};
 
@@ -17,6 +21,10 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Point(args) => point::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Converge(args) => converge::run(args),
+        Command::Plan(args) => plan::run(args),
+        Command::Run(args) => run::run(args),
+        Command::Merge(args) => merge::run(args),
+        Command::Status(args) => status::run(args),
     }
 }
 

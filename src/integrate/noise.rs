@@ -45,7 +45,6 @@ impl std::fmt::Display for Noise {
     }
 }
 
-
 /// A uniform in [0, 1) from the top 52 bits: they become the mantissa of a number in
 /// [1, 2), and 1 is subtracted. Pure bit operations, where an integer-to-float conversion
 /// would not vectorize on AVX2.
