@@ -99,6 +99,12 @@ pub struct EnsembleArgs {
     /// Instruction set for the lanes: auto, portable, avx2, avx512 (speed only).
     #[arg(long)]
     pub simd: Option<String>,
+    /// Estimate power spectral densities (Welch) with segments of this many samples.
+    #[arg(long)]
+    pub psd_segment: Option<usize>,
+    /// Time between PSD samples, dimensionless (default 0.1).
+    #[arg(long)]
+    pub psd_interval: Option<f64>,
 }
 
 #[derive(Debug, Args)]

@@ -29,6 +29,14 @@ pub struct Metric {
     pub normalized: Option<(f64, f64)>,
 }
 
+/// One signal's Monte Carlo PSD beside the linear benchmark's exact one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpectrumResult {
+    pub spectrum: crate::ensemble::spectrum::Spectrum,
+    /// The benchmark's exact one-sided PSD at the same ω/ω0 (NaN where it has no such output).
+    pub linear: Vec<f64>,
+}
+
 /// Everything computed for one point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PointResult {
@@ -39,6 +47,8 @@ pub struct PointResult {
     /// Exact benchmark values used for normalization (name, value).
     pub benchmark: Vec<(&'static str, f64)>,
     pub warnings: Vec<String>,
+    /// PSDs, where the settings ask for them.
+    pub spectra: Vec<SpectrumResult>,
 }
 
 impl PointResult {
@@ -81,10 +91,12 @@ pub fn evaluate(
         settings.curvature_window,
         stats.channel("curvature_k0"),
         stats.channel("curvature_k2"),
+        (stats.channel("cos_phi").0, stats.channel("cos_2phi").0),
         stats.full_turn_fraction,
         &ClassRule::default(),
     );
-    let mut out = Builder { stats: &stats, metrics: Vec::new(), benchmark: Vec::new(), warnings: Vec::new() };
+    let mut out =
+        Builder { stats: &stats, metrics: Vec::new(), benchmark: Vec::new(), warnings: Vec::new(), system: None };
     match point.kind() {
         ModelKind::Sdof => sdof_metrics(&mut out, params)?,
         ModelKind::SdofHarvester | ModelKind::QuarterCar => harvester_metrics(&mut out, point)?,
@@ -95,8 +107,22 @@ pub fn evaluate(
             stats.non_finite, stats.realizations
         ));
     }
+    let spectra = stats
+        .spectra
+        .iter()
+        .map(|sp| {
+            // The locked benchmark's generator velocity is its theta' (phi' = 0).
+            let output = match sp.signal {
+                "generator_velocity" if point.kind() != ModelKind::Sdof => "theta_dot",
+                other => other,
+            };
+            let linear =
+                sp.omega.iter().map(|&w| out.system.as_ref().map_or(f64::NAN, |sys| sys.psd(output, w))).collect();
+            SpectrumResult { spectrum: sp.clone(), linear }
+        })
+        .collect();
     let Builder { metrics, benchmark, warnings, .. } = out;
-    Ok(PointResult { key, metrics, curvature, stats, benchmark, warnings })
+    Ok(PointResult { key, metrics, curvature, stats, benchmark, warnings, spectra })
 }
 
 struct Builder<'a> {
@@ -104,6 +130,8 @@ struct Builder<'a> {
     metrics: Vec<Metric>,
     benchmark: Vec<(&'static str, f64)>,
     warnings: Vec<String>,
+    /// The benchmark system, for exact PSDs.
+    system: Option<crate::linear::LinearSystem>,
 }
 
 impl Builder<'_> {
@@ -128,7 +156,12 @@ impl Builder<'_> {
 
 fn sdof_metrics(out: &mut Builder, params: &ParamSet) -> Result<(), EvaluateError> {
     // Fig. 2.5 compares with the structure without the IPVA at xi_hat = xi + xi_p (eq. C.4).
-    let linear = benchmark::sdof_without_ipva(params).mean_square("theta_dot")?;
+    let system = benchmark::sdof_without_ipva(params);
+    let linear = system.mean_square("theta_dot").unwrap_or_else(|e| {
+        out.warnings.push(format!("no linear benchmark ({e}): normalized values are NaN"));
+        f64::NAN
+    });
+    out.system = Some(system);
     out.benchmark.push(("theta_dot_ms", linear));
     out.scaled("theta_dot_ms", "1", "theta_dot_sq", 1.0, Some(linear));
     out.scaled("psi_dot_ms", "1", "psi_dot_sq", 1.0, None);
@@ -146,10 +179,20 @@ fn harvester_metrics(out: &mut Builder, point: &PointConfig) -> Result<(), Evalu
     // The optimal linear benchmark: pendulum locked, xi_e maximizing its harvested power.
     let xi_opt = benchmark::optimal_xi_e(xi_m, xi_e_max);
     let mut optimal = params.clone();
-    optimal.set("xi_e", xi_opt).map_err(|_| LyapunovError::Unstable(f64::NAN))?;
+    // xi_opt is >= 0 and finite whenever xi_e_max is; otherwise keep the point's own xi_e.
+    let _ = optimal.set("xi_e", xi_opt);
     let system =
         if quarter_car { benchmark::quarter_car_locked(&optimal) } else { benchmark::sdof_harvester_locked(&optimal) };
-    let lin = system.mean_squares()?;
+    // An undamped benchmark (xi = xi_f = 0) has no stationary law: normalize by NaN and say so,
+    // rather than throw away the ensemble that has already run.
+    let lin = match system.mean_squares() {
+        Ok(lin) => lin,
+        Err(e) => {
+            out.warnings.push(format!("no optimal linear benchmark ({e}): normalized values are NaN"));
+            Vec::new()
+        }
+    };
+    out.system = Some(system.clone());
     let lin = |name: &str| lin.iter().find(|(n, _)| *n == name).map_or(f64::NAN, |(_, v)| *v);
     let lin_theta = lin("theta_dot");
     let lin_power = xi_opt * lin_theta;

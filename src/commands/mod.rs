@@ -80,6 +80,16 @@ pub fn ensemble_settings(args: &EnsembleArgs) -> Result<EnsembleSettings> {
     if let Some(v) = args.lanes {
         s.lanes = v;
     }
+    if args.psd_segment.is_some() || args.psd_interval.is_some() {
+        let mut sp = crate::ensemble::spectrum::SpectrumSettings::default();
+        if let Some(m) = args.psd_segment {
+            sp.segment = m;
+        }
+        if let Some(i) = args.psd_interval {
+            sp.interval = i;
+        }
+        s.spectrum = Some(sp);
+    }
     if let Some(name) = &args.simd {
         s.simd = Simd::from_name(name).with_context(|| {
             format!("--simd {name}: unknown instruction set; allowed: auto, portable, avx2, avx512")

@@ -103,6 +103,10 @@ fn to_json(
         "warnings": r.warnings,
         "elapsed_seconds": elapsed,
         "peak_rss_kib": peak_rss_kib(),
+        "spectra": r.spectra.iter().map(|sp| json!({
+            "signal": sp.spectrum.signal, "omega_over_omega0": sp.spectrum.omega, "psd": sp.spectrum.psd,
+            "psd_se": sp.spectrum.se, "psd_linear": sp.linear,
+        })).collect::<Vec<_>>(),
     })
 }
 

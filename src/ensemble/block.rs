@@ -7,6 +7,7 @@
 use std::f64::consts::PI;
 
 use super::pdf::CurvatureKernel;
+use super::spectrum::{self, GroupSum, MAX_SIGNALS, Welch};
 use super::stream::LaneRng;
 use super::{EnsembleSettings, Realization};
 use crate::integrate::noise::{self, Noise};
@@ -21,6 +22,8 @@ pub(super) struct BlockJob<'a> {
     pub slots: Vec<usize>,
     pub seed: u64,
     pub point_key: u64,
+    /// The Welch plan, where spectra are asked for.
+    pub spectrum: Option<spectrum::Plan>,
 }
 
 /// Run realizations `first .. first + count` (count <= L). Valid lanes' angle counts are added
@@ -34,6 +37,7 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
     count: usize,
     histogram: &mut [u64],
     out: &mut Vec<Option<Realization>>,
+    groups: &mut Vec<GroupSum>,
 ) {
     let settings = job.settings;
     let mut rng = LaneRng::<L>::new(job.seed, job.point_key, first);
@@ -54,6 +58,7 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
     let (mut start, mut lowest, mut highest) = ([0.0; L], [f64::INFINITY; L], [f64::NEG_INFINITY; L]);
     let mut spare = [0.0f64; L];
     let unwrapped = |y: f64, turns: i64| y + 2.0 * PI * turns as f64;
+    let mut welch = job.spectrum.as_ref().map(Welch::<L>::new);
 
     for n in 0..steps {
         let d0 = integrate::deriv_lanes(model, &y);
@@ -86,6 +91,21 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
                     highest[l] = highest[l].max(u);
                 }
             }
+        }
+        if let (Some(plan), Some(w)) = (&job.spectrum, welch.as_mut())
+            && n >= burn
+            && (n - burn) % plan.every == 0
+        {
+            let mut sample = [[0.0f64; L]; MAX_SIGNALS];
+            for l in 0..L {
+                let dl = Deriv { drift: gather(&d0.drift, l), gain: gather(&d0.gain, l) };
+                let mut s = [0.0f64; MAX_SIGNALS];
+                model.signal(&gather(&y, l), &dl, &mut s);
+                for (k, v) in s.iter().enumerate() {
+                    sample[k][l] = *v;
+                }
+            }
+            w.push(plan, &sample);
         }
         let mut dw = [0.0f64; L];
         match settings.noise {
@@ -132,6 +152,9 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
         }
         for (h, lane) in histogram.iter_mut().zip(&lane_histogram) {
             *h += lane[l];
+        }
+        if let Some(lane) = welch.as_ref().and_then(|w| w.lane(l)) {
+            GroupSum::add(groups, first + l as u64, &lane);
         }
         let net = angle.map_or(0.0, |a| (unwrapped(y[a][l], turns[l]) - start[l]) / (2.0 * PI));
         out.push(Some(Realization {

@@ -13,6 +13,7 @@
 
 mod block;
 pub mod pdf;
+pub mod spectrum;
 pub mod stream;
 
 use rayon::prelude::*;
@@ -48,6 +49,8 @@ pub struct EnsembleSettings {
     /// response decorrelates over τ ~ 1–50, so sampling every 0.02 τ loses nothing measurable,
     /// while observing each of the 20 steps per 0.02 τ at dt = 1e-3 would double the cost.
     pub sample_interval: f64,
+    /// Streaming Welch spectra of the model's signals, where asked for.
+    pub spectrum: Option<spectrum::SpectrumSettings>,
 }
 
 /// Which instructions step the lanes. All give bit-identical results: the kernels use no
@@ -114,6 +117,7 @@ impl Default for EnsembleSettings {
             lanes: 16,
             simd: Simd::Auto,
             sample_interval: 0.02,
+            spectrum: None,
         }
     }
 }
@@ -175,6 +179,29 @@ impl EnsembleSettings {
         }
         if self.chunk == 0 {
             return Err(setting("chunk", self.chunk, "at least 1"));
+        }
+        if let Some(sp) = &self.spectrum {
+            if !(sp.segment.is_power_of_two() && (16..=1 << 20).contains(&sp.segment)) {
+                return Err(setting("psd_segment", sp.segment, "a power of two from 16 to 1048576"));
+            }
+            if !(sp.interval.is_finite() && sp.interval > 0.0) {
+                return Err(setting("psd_interval", sp.interval, "a time > 0"));
+            }
+            if !(0.0..=0.9).contains(&sp.overlap) {
+                return Err(setting("psd_overlap", sp.overlap, "[0, 0.9]"));
+            }
+            let every = ((sp.interval / self.dt).round() as u64).max(1);
+            let (steps, burn) = self.steps();
+            if (steps - burn) / every < sp.segment as u64 {
+                return Err(setting(
+                    "psd_segment",
+                    sp.segment,
+                    format!(
+                        "longer than the observed run ({} samples): shorten it or raise t_end",
+                        (steps - burn) / every
+                    ),
+                ));
+            }
         }
         if ![1, 2, 4, 8, 16].contains(&self.lanes) {
             return Err(setting("lanes", self.lanes, "1, 2, 4, 8 or 16"));
@@ -238,6 +265,8 @@ pub struct EnsembleStats {
     pub full_turn_fraction: f64,
     /// Mean and SE of |net turns| per unit τ.
     pub turn_rate: (f64, f64),
+    /// Averaged PSDs of the model's signals, where asked for.
+    pub spectra: Vec<spectrum::Spectrum>,
 }
 
 impl EnsembleStats {
@@ -272,11 +301,18 @@ pub fn run<const N: usize, M: Sde<N>>(
         channels.extend(CurvatureKernel::CHANNELS);
         slots.extend(CurvatureKernel::SLOTS);
     }
-    let job = block::BlockJob { settings, kernel: kernel.as_ref(), slots, seed, point_key };
-    let chunk = settings.chunk as u64;
+    let signals = model.signals();
+    let plan = settings.spectrum.map(|sp| spectrum::Plan::new(sp, settings.dt, signals.len()));
+    let job = block::BlockJob { settings, kernel: kernel.as_ref(), slots, seed, point_key, spectrum: plan };
+    // Spectra are reduced in fixed groups of realizations; chunks must not split a group.
+    let chunk = if job.spectrum.is_some() {
+        (settings.chunk as u64).div_ceil(spectrum::GROUP) * spectrum::GROUP
+    } else {
+        settings.chunk as u64
+    };
     let chunks = settings.realizations.div_ceil(chunk);
     let simd = settings.simd.resolve();
-    let results: Vec<(Vec<Option<Realization>>, Vec<u64>)> = (0..chunks)
+    let results: Vec<ChunkResult> = (0..chunks)
         .into_par_iter()
         .map(|c| {
             let range = c * chunk..((c + 1) * chunk).min(settings.realizations);
@@ -291,10 +327,15 @@ pub fn run<const N: usize, M: Sde<N>>(
             r
         })
         .collect();
-    Ok(reduce(channels, settings, results))
+    let groups: Vec<spectrum::GroupSum> = results.iter().flat_map(|r| r.2.iter().cloned()).collect();
+    let mut stats = reduce(channels, settings, results);
+    if let Some(plan) = &job.spectrum {
+        stats.spectra = spectrum::reduce(plan, &signals, &groups);
+    }
+    Ok(stats)
 }
 
-type ChunkResult = (Vec<Option<Realization>>, Vec<u64>);
+type ChunkResult = (Vec<Option<Realization>>, Vec<u64>, Vec<spectrum::GroupSum>);
 
 /// One chunk of realizations in blocks of L lanes, on the chosen instruction set.
 fn run_chunk<const N: usize, const L: usize, M: Sde<N>>(
@@ -345,13 +386,14 @@ fn chunk_portable<const N: usize, const L: usize, M: Sde<N>>(
     let bins = if job.kernel.is_some() { job.settings.histogram_bins } else { 0 };
     let mut histogram = vec![0u64; bins];
     let mut out = Vec::with_capacity((range.end - range.start) as usize);
+    let mut groups = Vec::new();
     let mut first = range.start;
     while first < range.end {
         let count = ((range.end - first) as usize).min(L);
-        block::realize_block::<N, L, M>(model, job, first, count, &mut histogram, &mut out);
+        block::realize_block::<N, L, M>(model, job, first, count, &mut histogram, &mut out, &mut groups);
         first += count as u64;
     }
-    (out, histogram)
+    (out, histogram, groups)
 }
 
 /// Mean and standard error of the mean, two-pass, in slice order.
@@ -366,7 +408,7 @@ fn reduce(channels: Vec<&'static str>, settings: &EnsembleSettings, results: Vec
     let mut histogram = vec![0u64; results.first().map_or(0, |r| r.1.len())];
     let mut realizations = Vec::new();
     let mut non_finite = 0;
-    for (chunk, h) in results {
+    for (chunk, h, _) in results {
         histogram.iter_mut().zip(&h).for_each(|(a, b)| *a += b);
         for r in chunk {
             match r {
@@ -394,6 +436,7 @@ fn reduce(channels: Vec<&'static str>, settings: &EnsembleSettings, results: Vec
         histogram,
         full_turn_fraction: if valid > 0 { full_turns as f64 / valid as f64 } else { f64::NAN },
         turn_rate: if valid >= 2 { mean_se(realizations.iter().map(|r| r.turn_rate)) } else { (f64::NAN, f64::NAN) },
+        spectra: Vec::new(),
     }
 }
 

@@ -13,28 +13,38 @@
 //! of the per-realization time averages, which are independent — unlike histogram bins, whose
 //! counts are correlated in time and would give a far too small error.
 
-/// The two observation channels whose means give the curvature fit.
+/// The observation channels whose means give the curvature fit and the flatness test: the
+/// fit's two kernels, and the first two circular moments E[cos φ], E[cos 2φ] (both zero for the
+/// uniform PDF of a rotating pendulum, and far from zero for any PDF with peaks).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CurvatureKernel {
     window: f64,
 }
 
 impl CurvatureKernel {
-    pub const CHANNELS: [&'static str; 2] = ["curvature_k0", "curvature_k2"];
+    pub const CHANNELS: [&'static str; 4] = ["curvature_k0", "curvature_k2", "cos_phi", "cos_2phi"];
+
+    /// The slots of the channel buffer the kernels use: the last four.
+    pub const SLOTS: [usize; 4] = [
+        crate::model::MAX_CHANNELS - 4,
+        crate::model::MAX_CHANNELS - 3,
+        crate::model::MAX_CHANNELS - 2,
+        crate::model::MAX_CHANNELS - 1,
+    ];
 
     pub fn new(window: f64) -> CurvatureKernel {
         CurvatureKernel { window }
     }
 
-    /// The slots of the channel buffer the kernels use: the last two.
-    pub const SLOTS: [usize; 2] = [crate::model::MAX_CHANNELS - 2, crate::model::MAX_CHANNELS - 1];
-
     #[inline(always)]
     pub fn observe(&self, phi: f64, out: &mut crate::model::Channels) {
         let w = self.window;
         let inside = if phi.abs() < w { 1.0 } else { 0.0 };
+        let (_, cos) = crate::integrate::trig::sin_cos(phi);
         out[Self::SLOTS[0]] = inside;
         out[Self::SLOTS[1]] = inside * (phi * phi - w * w / 3.0);
+        out[Self::SLOTS[2]] = cos;
+        out[Self::SLOTS[3]] = 2.0 * cos * cos - 1.0;
     }
 }
 
@@ -45,7 +55,7 @@ pub enum PdfClass {
     Monomodal,
     /// Curvature at 0 significantly positive: a dip at 0 between two peaks.
     Bimodal,
-    /// Most realizations rotate and the PDF is flat around 0 (region I of fig. 3.7a).
+    /// Most realizations rotate and the PDF is flat over the circle (region I of fig. 3.7a).
     RotationFlat,
     /// The curvature is not distinguishable from zero with this many samples.
     Undetermined,
@@ -73,15 +83,16 @@ impl PdfClass {
 pub struct ClassRule {
     /// A curvature counts as nonzero beyond this many standard errors.
     pub significance: f64,
-    /// "Flat": the fitted density varies by less than this fraction across the window.
-    pub flat_tolerance: f64,
+    /// "Flat": |E[cos φ]| and |E[cos 2φ]| both below this (0 for the uniform PDF; a wrapped
+    /// Gaussian of width 1.3 rad already has E[cos φ] = 0.43).
+    pub flat_harmonic: f64,
     /// "Rotating": at least this fraction of realizations made a full turn.
     pub rotating_fraction: f64,
 }
 
 impl Default for ClassRule {
     fn default() -> Self {
-        ClassRule { significance: 3.0, flat_tolerance: 0.05, rotating_fraction: 0.5 }
+        ClassRule { significance: 3.0, flat_harmonic: 0.1, rotating_fraction: 0.5 }
     }
 }
 
@@ -96,16 +107,24 @@ pub struct Curvature {
     pub class: PdfClass,
 }
 
-/// Curvature and class from the kernel means (k0, k2) with their SEs.
-pub fn classify(window: f64, k0: (f64, f64), k2: (f64, f64), full_turn_fraction: f64, rule: &ClassRule) -> Curvature {
+/// Curvature and class from the kernel means (k0, k2) with their SEs, the circular moments
+/// (E[cos φ], E[cos 2φ]), and the fraction of realizations that made a full turn.
+pub fn classify(
+    window: f64,
+    k0: (f64, f64),
+    k2: (f64, f64),
+    harmonics: (f64, f64),
+    full_turn_fraction: f64,
+    rule: &ClassRule,
+) -> Curvature {
     let w = window;
     let scale = 45.0 / (8.0 * w.powi(5));
     let (c, c_se) = (k2.0 * scale, k2.1 * scale);
     let density_at_zero = k0.0 / (2.0 * w) - c * w * w / 3.0;
-    let variation = (c * w * w / density_at_zero).abs();
+    let flat = harmonics.0.abs() < rule.flat_harmonic && harmonics.1.abs() < rule.flat_harmonic;
     let class = if !(c.is_finite() && c_se.is_finite()) {
         PdfClass::Undetermined
-    } else if full_turn_fraction >= rule.rotating_fraction && variation < rule.flat_tolerance {
+    } else if full_turn_fraction >= rule.rotating_fraction && flat {
         PdfClass::RotationFlat
     } else if c > rule.significance * c_se {
         PdfClass::Bimodal
@@ -141,14 +160,17 @@ mod tests {
         // E[1{|φ|<w}] = 2aw + 2cw³/3; E[(φ² − w²/3) 1] = c · 8w⁵/45.
         let k0 = 2.0 * a * w + 2.0 * c * w.powi(3) / 3.0;
         let k2 = c * 8.0 * w.powi(5) / 45.0;
-        let r = classify(w, (k0, 1e-6), (k2, 1e-6), 0.0, &ClassRule::default());
+        let r = classify(w, (k0, 1e-6), (k2, 1e-6), (0.5, 0.1), 0.0, &ClassRule::default());
         assert!((r.second_derivative - 2.0 * c).abs() < 1e-12);
         assert!((r.density_at_zero - a).abs() < 1e-12);
         assert_eq!(r.class, PdfClass::Monomodal);
-        let flat =
-            classify(w, (2.0 * w / (2.0 * std::f64::consts::PI), 1e-6), (1e-9, 1e-9), 0.9, &ClassRule::default());
+        let uniform = (2.0 * w / (2.0 * std::f64::consts::PI), 1e-6);
+        let flat = classify(w, uniform, (1e-9, 1e-9), (0.01, -0.02), 0.9, &ClassRule::default());
         assert_eq!(flat.class, PdfClass::RotationFlat);
-        let noisy = classify(w, (k0, 1e-3), (k2, 1.0), 0.0, &ClassRule::default());
+        // A wide monomodal PDF that rotates is not flat: its circular moment is large.
+        let wide = classify(w, uniform, (-1e-4, 1e-6), (0.43, 0.03), 0.9, &ClassRule::default());
+        assert_eq!(wide.class, PdfClass::Monomodal);
+        let noisy = classify(w, (k0, 1e-3), (k2, 1.0), (0.5, 0.1), 0.0, &ClassRule::default());
         assert_eq!(noisy.class, PdfClass::Undetermined);
     }
 }

@@ -96,6 +96,21 @@ impl LinearSystem {
         Ok(self.mean_squares()?.into_iter().find(|(n, _)| *n == name).map_or(f64::NAN, |(_, v)| v))
     }
 
+    /// The exact one-sided PSD of output `c` at ω/ω0 = `omega`: (q/π)|cᵀ(iωI − A)⁻¹b|², whose
+    /// integral over ω ∈ (0, ∞) is the mean square cᵀPc (see `ensemble::spectrum`).
+    pub fn psd(&self, output: &str, omega: f64) -> f64 {
+        use nalgebra::Complex;
+        let Some((_, c)) = self.outputs.iter().find(|(n, _)| *n == output) else { return f64::NAN };
+        let n = self.dim();
+        let m = DMatrix::<Complex<f64>>::from_fn(n, n, |i, j| {
+            Complex::new(-self.a[(i, j)], if i == j { omega } else { 0.0 })
+        });
+        let b = DVector::<Complex<f64>>::from_fn(n, |i, _| Complex::new(self.b[i], 0.0));
+        let Some(x) = m.lu().solve(&b) else { return f64::NAN };
+        let h: Complex<f64> = c.iter().zip(x.iter()).map(|(c, x)| x * *c).sum();
+        self.q / std::f64::consts::PI * h.norm_sqr()
+    }
+
     /// A fixed-size view of this system that the ensemble runner can integrate, for Monte
     /// Carlo checks of the Lyapunov solution. `None` when N is not the system's dimension.
     pub fn as_sde<const N: usize>(&self) -> Option<LinearSde<N>> {
@@ -137,6 +152,16 @@ impl<const N: usize> Sde<N> for LinearSde<N> {
     }
 
     #[inline(always)]
+    fn signals(&self) -> Vec<&'static str> {
+        self.outputs.iter().take(crate::ensemble::spectrum::MAX_SIGNALS).map(|(n, _)| *n).collect()
+    }
+
+    fn signal(&self, y: &[f64; N], _d: &Deriv<N>, out: &mut [f64; crate::ensemble::spectrum::MAX_SIGNALS]) {
+        for (o, (_, c)) in out.iter_mut().zip(&self.outputs) {
+            *o = c.iter().zip(y).map(|(c, y)| c * y).sum();
+        }
+    }
+
     fn observe(&self, y: &[f64; N], _d: &Deriv<N>, out: &mut Channels) {
         for (o, (_, c)) in out.iter_mut().zip(&self.outputs) {
             let v: f64 = c.iter().zip(y).map(|(c, y)| c * y).sum();

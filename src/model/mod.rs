@@ -108,4 +108,10 @@ pub trait Sde<const N: usize>: Sync {
     /// Write one sample of every channel at state `y` (with `d = deriv(y)`) into
     /// `out[..channels().len()]`. A fixed-size buffer keeps the hot loop free of bounds checks.
     fn observe(&self, y: &[f64; N], d: &Deriv<N>, out: &mut Channels);
+    /// Names of the signals whose power spectral densities can be estimated (none by default).
+    fn signals(&self) -> Vec<&'static str> {
+        Vec::new()
+    }
+    /// Write one sample of every signal into `out[..signals().len()]`.
+    fn signal(&self, _y: &[f64; N], _d: &Deriv<N>, _out: &mut [f64; crate::ensemble::spectrum::MAX_SIGNALS]) {}
 }

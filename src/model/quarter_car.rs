@@ -162,6 +162,16 @@ impl Sde<7> for QuarterCar {
         CHANNELS.to_vec()
     }
 
+    fn signals(&self) -> Vec<&'static str> {
+        vec!["generator_velocity", "sprung_acceleration"]
+    }
+
+    #[inline(always)]
+    fn signal(&self, y: &[f64; 7], d: &Deriv<7>, out: &mut [f64; crate::ensemble::spectrum::MAX_SIGNALS]) {
+        out[0] = y[THETA_DOT] - y[PHI_DOT];
+        out[1] = d.drift[THETA_DOT] + d.drift[PSI_US_DOT];
+    }
+
     /// Squared velocities, generator velocity θ' − φ' (eq. 3.27), sprung-mass acceleration
     /// x_s'' / (R ω0²) = θ'' + ψ_us'', tire deflection, and the energy flows of eq. 3.36–3.40 in
     /// the seed's power unit 2 M_s R² ω0³ (eq. 3.41), so that P_e = ξ_e (θ' − φ')².

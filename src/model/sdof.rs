@@ -106,6 +106,16 @@ impl Sde<4> for Sdof {
         vec!["theta_dot_sq", "psi_dot_sq", "generator_velocity_sq", "theta_sq"]
     }
 
+    fn signals(&self) -> Vec<&'static str> {
+        vec!["theta_dot", "generator_velocity"]
+    }
+
+    #[inline(always)]
+    fn signal(&self, y: &[f64; 4], _d: &Deriv<4>, out: &mut [f64; crate::ensemble::spectrum::MAX_SIGNALS]) {
+        out[0] = y[THETA_DOT];
+        out[1] = y[THETA_DOT] - y[PSI_DOT];
+    }
+
     #[inline(always)]
     fn observe(&self, y: &[f64; 4], _d: &Deriv<4>, out: &mut Channels) {
         let generator_velocity = y[THETA_DOT] - y[PSI_DOT];
