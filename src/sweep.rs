@@ -210,8 +210,15 @@ pub enum ShardState {
 
 pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {
     let (file, ckpt, failed) = paths(plan, id);
-    if file.exists() && written_for(plan, &file) {
-        return ShardState::Done;
+    if file.exists() {
+        return match written_for(plan, &file) {
+            true => ShardState::Done,
+            false => ShardState::Failed(format!(
+                "{} was not written for this spec (hash {}); move it away",
+                file.display(),
+                plan.hash_hex()
+            )),
+        };
     }
     if let Ok(message) = std::fs::read_to_string(&failed) {
         return ShardState::Failed(message);

@@ -374,3 +374,22 @@ burn_in = 10.0
     assert!(points.column_by_name("theta_dot_ms_norm").is_some());
     assert!(!dir.join("results/ch2/bifurcation_map.parquet").exists());
 }
+
+#[test]
+fn plan_shows_points_shards_and_an_estimate() {
+    let dir = temp_dir("plan");
+    write(&dir, "s.toml", &small_spec("planned", "shards = 3"));
+    let out = run_ok(&dir, &["plan", "s.toml"]);
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    for needle in [
+        "points: 9, shards: 3",
+        "shard 0/3: points 0..=2 (3 points)",
+        "shard 2/3: points 6..=8 (3 points)",
+        "48 realizations x 7500 steps",
+        "realization-steps/s",
+        "estimated wall time",
+    ] {
+        assert!(text.contains(needle), "plan lacks {needle:?}:\n{text}");
+    }
+    assert!(!dir.join("results").exists(), "plan writes nothing");
+}

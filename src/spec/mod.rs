@@ -152,7 +152,7 @@ impl Source {
     /// 1-based line and column of a byte offset.
     fn line_column(&self, offset: usize) -> (usize, usize) {
         let offset = offset.min(self.text.len());
-        let before = &self.text[..offset];
+        let before = self.text.get(..offset).unwrap_or("");
         let line = before.matches('\n').count() + 1;
         let column = before.rfind('\n').map_or(offset, |i| offset - i - 1) + 1;
         (line, column)

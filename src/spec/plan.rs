@@ -15,6 +15,10 @@ use crate::model::point::Fnv;
 use crate::model::{ModelKind, PointConfig, Value};
 use crate::shard::{self, ShardId};
 
+/// The largest grid a spec may expand to: far beyond any Monte Carlo budget, but small
+/// enough that expanding it cannot exhaust memory.
+pub const MAX_POINTS: usize = 10_000_000;
+
 /// One grid point of the plan.
 #[derive(Debug, Clone)]
 pub struct PlannedPoint {
@@ -116,6 +120,17 @@ impl Plan {
                 .unwrap_or(0..0)
         };
         let lengths: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
+        let total = lengths
+            .iter()
+            .try_fold(1usize, |acc, &n| acc.checked_mul(n))
+            .unwrap_or(usize::MAX);
+        if total > MAX_POINTS {
+            return Err(src.error(
+                spec.axis.first().map_or(0..0, |a| a.span()),
+                "axis",
+                format!("the axes give {total} points; allowed: at most {MAX_POINTS} per sweep (split it into several specs)"),
+            ));
+        }
         let mut points: Vec<PlannedPoint> = Vec::new();
         let mut seen: HashMap<u64, usize> = HashMap::new();
         for (index, coords) in grid::product(&lengths).into_iter().enumerate() {
@@ -137,9 +152,13 @@ impl Plan {
             })?;
             let key = point.config.key();
             if let Some(other) = seen.insert(key, index) {
+                // The axis on which the two points differ holds the repeated value.
+                let a = (0..axes.len())
+                    .find(|&a| points[other].coords[a] != coords[a])
+                    .unwrap_or(0);
                 return Err(src.error(
-                    spec.axis.first().map_or(0..0, |a| a.span()),
-                    &axes.first().map_or(String::new(), |a| a.key.clone()),
+                    spec.axis.get(a).map_or(0..0, |s| values_span(s.get_ref())),
+                    &axes.get(a).map_or(String::new(), |a| a.key.clone()),
                     format!(
                         "grid points {other}{} and {index}{} are the same point (key {key:016x}); allowed: distinct axis values",
                         at(&points[other].coords),
@@ -463,4 +482,43 @@ fn shard_ranges(
     };
     let costs = vec![shard::point_cost(settings); points];
     Ok(shard::partition(&costs, count))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SPEC: &str =
+        "name = \"h\"\nmodel = \"quarter-car\"\n[[axis]]\nkey = \"eta\"\nvalues = [0.5, 0.9]\n";
+
+    #[test]
+    fn hash_ignores_comments_and_output_but_not_seed_or_shards() {
+        let base = Plan::from_text("a.toml", SPEC).unwrap();
+        let commented = format!("# a comment\noutput = \"elsewhere\"\n{SPEC}");
+        assert_eq!(
+            Plan::from_text("b.toml", &commented).unwrap().hash,
+            base.hash
+        );
+        let seeded = format!("seed = 2\n{SPEC}");
+        assert_ne!(Plan::from_text("a.toml", &seeded).unwrap().hash, base.hash);
+        let sharded = format!("shards = 2\n{SPEC}");
+        let sharded = Plan::from_text("a.toml", &sharded).unwrap();
+        assert_ne!(sharded.hash, base.hash);
+        assert_eq!(sharded.shards, vec![0..1, 1..2]);
+        // Same points, same keys, whatever the layout.
+        assert_eq!(sharded.points[1].key, base.points[1].key);
+    }
+
+    #[test]
+    fn refuses_huge_grids_and_duplicate_points() {
+        let huge = "name = \"h\"\nmodel = \"sdof\"\n[[axis]]\nkey = \"eta\"\nlinear = { start = 0.1, stop = 0.9, num = 100000 }\n[[axis]]\nkey = \"xi\"\nlinear = { start = 0.1, stop = 0.9, num = 1000 }\n";
+        let err = Plan::from_text("a.toml", huge).unwrap_err().to_string();
+        assert!(err.contains("at most 10000000"), "{err}");
+        let dup = SPEC.replace("[0.5, 0.9]", "[0.5, 0.5]");
+        let err = Plan::from_text("a.toml", &dup).unwrap_err().to_string();
+        assert!(
+            err.contains("a.toml:5:") && err.contains("same point"),
+            "{err}"
+        );
+    }
 }
