@@ -11,13 +11,50 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
+use anyhow::Context;
 
 use crate::io::{self, rows, table};
 use crate::metrics;
 use crate::progress::SweepReporter;
 use crate::shard::{self, ShardId};
 use crate::spec::Plan;
+
+/// Why a shard cannot run, or a results directory cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SweepError {
+    #[error(
+        "{dir} holds results of a different sweep (spec hash {stored}, from {copy}); this spec ({file}) has hash {hash}. Use another --out DIR, or move {dir} away"
+    )]
+    DifferentSweep {
+        dir: String,
+        stored: String,
+        copy: String,
+        file: String,
+        hash: String,
+    },
+    #[error("{dir} is not an ipva results directory: {copy} is missing")]
+    NotResults { dir: String, copy: String },
+    #[error(
+        "{file} exists but was not written for this spec (hash {hash}); move it away and rerun"
+    )]
+    ForeignFile { file: String, hash: String },
+    /// A point could not be evaluated; the shard's `.failed` marker holds the same message.
+    #[error("{label}: {message}")]
+    PointFailed {
+        label: String,
+        shard: ShardId,
+        point: usize,
+        message: String,
+    },
+    #[error(transparent)]
+    Spec(#[from] crate::spec::SpecError),
+    /// Reading or writing failed.
+    #[error(transparent)]
+    Io(#[from] anyhow::Error),
+}
+
+type Result<T> = std::result::Result<T, SweepError>;
 
 /// The copy of the spec inside a results directory.
 pub const SPEC_COPY: &str = "spec.toml";
@@ -41,30 +78,25 @@ pub fn prepare_out_dir(plan: &Plan) -> Result<()> {
     if copy.exists() {
         let stored = stored_plan(dir)?;
         if stored.hash != plan.hash {
-            bail!(
-                "{} holds results of a different sweep (spec hash {}, from {}); this spec ({}) has hash {}. Use another --out DIR, or move {} away",
-                dir.display(),
-                stored.hash_hex(),
-                copy.display(),
-                plan.source.file,
-                plan.hash_hex(),
-                dir.display()
-            );
+            return Err(SweepError::DifferentSweep {
+                dir: dir.display().to_string(),
+                stored: stored.hash_hex(),
+                copy: copy.display().to_string(),
+                file: plan.source.file.clone(),
+                hash: plan.hash_hex(),
+            });
         }
         return Ok(());
     }
-    io::atomic::write(&copy, plan.source.text.as_bytes())
+    Ok(io::atomic::write(&copy, plan.source.text.as_bytes())?)
 }
 
 /// The plan stored in a results directory, with its output directory set to it.
 pub fn stored_plan(dir: &Path) -> Result<Plan> {
     let copy = dir.join(SPEC_COPY);
-    let text = std::fs::read_to_string(&copy).with_context(|| {
-        format!(
-            "{} is not an ipva results directory: {} is missing",
-            dir.display(),
-            copy.display()
-        )
+    let text = std::fs::read_to_string(&copy).map_err(|_| SweepError::NotResults {
+        dir: dir.display().to_string(),
+        copy: copy.display().to_string(),
     })?;
     let mut plan = Plan::from_text(&copy.display().to_string(), &text)?;
     plan.out_dir = dir.to_path_buf();
@@ -112,11 +144,10 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
                 computed: 0,
             });
         }
-        bail!(
-            "{} exists but was not written for this spec (hash {}); move it away and rerun",
-            file.display(),
-            plan.hash_hex()
-        );
+        return Err(SweepError::ForeignFile {
+            file: file.display().to_string(),
+            hash: plan.hash_hex(),
+        });
     }
     std::fs::create_dir_all(&ckpt).with_context(|| format!("creating {}", ckpt.display()))?;
     let points = plan.shard_points(id);
@@ -148,7 +179,12 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
                 );
                 io::atomic::write(&failed, message.as_bytes())?;
                 reporter.finish();
-                bail!("{label}: {message}");
+                return Err(SweepError::PointFailed {
+                    label,
+                    shard: id,
+                    point: p.index,
+                    message,
+                });
             }
         };
         let t = rows::point_rows(plan, &[(p, &result)])?;
@@ -185,13 +221,13 @@ fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
     }
     let schema = batches[0].schema();
     if let Some(bad) = batches.iter().position(|b| b.schema() != schema) {
-        bail!(
+        return Err(SweepError::Io(anyhow::anyhow!(
             "checkpoint of point {} has a different column layout; remove {} and rerun",
             plan.shard_points(id)[bad].index,
             ckpt.display()
-        );
+        )));
     }
-    let joined = arrow::compute::concat_batches(&schema, &batches)?;
+    let joined = arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
     table::write(&file, &joined, &rows::meta(plan, "shard", Some(id), units))?;
     std::fs::remove_dir_all(&ckpt).with_context(|| format!("removing {}", ckpt.display()))?;
     Ok(())

@@ -11,7 +11,6 @@ pub mod maps;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
 use arrow::array::UInt64Array;
 use arrow::record_batch::RecordBatch;
 
@@ -19,6 +18,64 @@ use crate::io::table::{self, Meta};
 use crate::shard::ShardId;
 use crate::spec::Plan;
 use crate::sweep::{self, rerun_command};
+
+/// Why a merge was refused. Each message names the shards and the commands to rerun, and
+/// the fields let a caller (a SLURM resubmission, say) act on them.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum MergeError {
+    #[error(
+        "refusing to merge {dir}: these shard files come from a different spec than {spec} (hash {hash}):\n  {}\nmove them away, then rerun the shards this spec is missing",
+        .files.join("\n  ")
+    )]
+    ForeignShards {
+        dir: String,
+        spec: String,
+        hash: String,
+        /// Each file with the hash and spec file it came from.
+        files: Vec<String>,
+    },
+    #[error(
+        "refusing to merge {dir}: {} of {total} shards missing ({}); run:\n  {}",
+        .missing.len(),
+        .missing.iter().map(|id| id.to_string()).collect::<Vec<_>>().join(", "),
+        .commands.join("\n  ")
+    )]
+    MissingShards {
+        dir: String,
+        total: usize,
+        missing: Vec<ShardId>,
+        commands: Vec<String>,
+    },
+    #[error(
+        "refusing to merge: shard {shard} holds {rows} rows for its {planned} planned points ({missing} missing, {duplicated} duplicated, or out of order); move {file} away and rerun: {command}"
+    )]
+    WrongPoints {
+        shard: ShardId,
+        rows: usize,
+        planned: usize,
+        missing: usize,
+        duplicated: usize,
+        file: String,
+        command: String,
+    },
+    #[error(
+        "refusing to merge: shard {shard} has a different column layout from shard {first}; rerun: {command}"
+    )]
+    Layout {
+        shard: ShardId,
+        first: ShardId,
+        command: String,
+    },
+    /// The directory or its spec cannot be used.
+    #[error(transparent)]
+    Sweep(#[from] crate::sweep::SweepError),
+    /// Reading or writing failed.
+    #[error(transparent)]
+    Io(#[from] anyhow::Error),
+}
+
+type Result<T> = std::result::Result<T, MergeError>;
 
 /// The files a merge wrote.
 #[derive(Debug, Clone)]
@@ -69,13 +126,12 @@ pub fn merge(dir: &Path) -> Result<Merged> {
         found.insert(id, (batch, meta));
     }
     if !foreign.is_empty() {
-        bail!(
-            "refusing to merge {}: these shard files come from a different spec than {} (hash {}):\n  {}\nmove them away, then rerun the shards this spec is missing",
-            dir.display(),
-            dir.join(sweep::SPEC_COPY).display(),
-            plan.hash_hex(),
-            foreign.join("\n  ")
-        );
+        return Err(MergeError::ForeignShards {
+            dir: dir.display().to_string(),
+            spec: dir.join(sweep::SPEC_COPY).display().to_string(),
+            hash: plan.hash_hex(),
+            files: foreign,
+        });
     }
     let missing: Vec<ShardId> = expected
         .iter()
@@ -83,16 +139,12 @@ pub fn merge(dir: &Path) -> Result<Merged> {
         .filter(|id| !found.contains_key(id))
         .collect();
     if !missing.is_empty() {
-        let list: Vec<String> = missing.iter().map(|id| id.to_string()).collect();
-        let commands: Vec<String> = missing.iter().map(|id| rerun_command(dir, *id)).collect();
-        bail!(
-            "refusing to merge {}: {} of {} shards missing ({}); run:\n  {}",
-            dir.display(),
-            missing.len(),
-            expected.len(),
-            list.join(", "),
-            commands.join("\n  ")
-        );
+        return Err(MergeError::MissingShards {
+            dir: dir.display().to_string(),
+            total: expected.len(),
+            commands: missing.iter().map(|id| rerun_command(dir, *id)).collect(),
+            missing,
+        });
     }
     let mut batches = Vec::new();
     let mut units = String::new();
@@ -104,14 +156,13 @@ pub fn merge(dir: &Path) -> Result<Merged> {
     }
     let schema = batches[0].schema();
     if let Some(i) = batches.iter().position(|b| b.schema() != schema) {
-        bail!(
-            "shard {} has a different column layout from shard {}; rerun: {}",
-            expected[i],
-            expected[0],
-            rerun_command(dir, expected[i])
-        );
+        return Err(MergeError::Layout {
+            shard: expected[i],
+            first: expected[0],
+            command: rerun_command(dir, expected[i]),
+        });
     }
-    let all = arrow::compute::concat_batches(&schema, &batches)?;
+    let all = arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
     let points = dir.join(POINTS_FILE);
     let meta = crate::io::rows::meta(&plan, "points", None, units);
     table::write(&points, &all, &meta)?;
@@ -138,14 +189,15 @@ fn check_points(plan: &Plan, id: ShardId, batch: &RecordBatch, dir: &Path) -> Re
         let mut sorted = got.clone();
         sorted.sort_unstable();
         sorted.dedup();
-        let duplicated = got.len() - sorted.len();
-        bail!(
-            "shard {id} holds {} rows for its {} planned points ({missing} missing, {duplicated} duplicated, or out of order); move {} away and rerun: {}",
-            got.len(),
-            want.len(),
-            plan.shards_dir().join(id.file_name()).display(),
-            rerun_command(dir, id)
-        );
+        return Err(MergeError::WrongPoints {
+            shard: id,
+            rows: got.len(),
+            planned: want.len(),
+            missing,
+            duplicated: got.len() - sorted.len(),
+            file: plan.shards_dir().join(id.file_name()).display().to_string(),
+            command: rerun_command(dir, id),
+        });
     }
     Ok(())
 }
