@@ -39,7 +39,8 @@ pub enum SweepError {
         "{file} exists but was not written for this spec (hash {hash}); move it away and rerun"
     )]
     ForeignFile { file: String, hash: String },
-    /// A point could not be evaluated; the shard's `.failed` marker holds the same message.
+    /// Points could not be evaluated (the others were checkpointed); the shard's `.failed`
+    /// marker lists every failure.
     #[error("{label}: {message}")]
     PointFailed {
         label: String,
@@ -166,25 +167,22 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
             todo.len()
         ));
     }
+    let mut failures = Vec::new();
     for p in &todo {
         let started = Instant::now();
         let result = match metrics::evaluate(&p.config, &plan.settings, plan.seed, &reporter) {
             Ok(r) => r,
             Err(e) => {
+                // Keep going: the other points' results are worth keeping.
                 let message = format!(
                     "point {} (key {:016x}){}: {e}",
                     p.index,
                     p.key,
                     plan.describe(p)
                 );
-                io::atomic::write(&failed, message.as_bytes())?;
-                reporter.finish();
-                return Err(SweepError::PointFailed {
-                    label,
-                    shard: id,
-                    point: p.index,
-                    message,
-                });
+                reporter.note(&format!("failed: {message}"));
+                failures.push((p.index, message));
+                continue;
             }
         };
         let t = rows::point_rows(plan, &[(p, &result)])?;
@@ -197,6 +195,21 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
             started.elapsed().as_secs_f64(),
             result.curvature.class.name()
         ));
+    }
+    if let Some((point, first)) = failures.first().cloned() {
+        reporter.finish();
+        let all: Vec<&str> = failures.iter().map(|(_, m)| m.as_str()).collect();
+        io::atomic::write(&failed, all.join("\n").as_bytes())?;
+        return Err(SweepError::PointFailed {
+            label,
+            shard: id,
+            point,
+            message: format!(
+                "{} of {} points failed; first: {first}",
+                failures.len(),
+                points.len()
+            ),
+        });
     }
     reporter.finish();
     join_checkpoints(plan, id)?;

@@ -26,7 +26,18 @@ pub fn run(args: DirArgs) -> Result<()> {
                 done += 1;
                 "done".to_string()
             }
-            ShardState::Failed(message) => format!("failed: {}", message.trim()),
+            ShardState::Failed(message) => {
+                let count = message.lines().count();
+                let first = message.lines().next().unwrap_or("").trim();
+                match count {
+                    0 | 1 => format!("failed: {first}"),
+                    _ => format!(
+                        "failed: {first} (and {} more, see {})",
+                        count - 1,
+                        plan.shards_dir().join(id.failed_marker()).display()
+                    ),
+                }
+            }
             ShardState::Partial(k) => {
                 format!("partial: {k} of {points} points checkpointed (running, or interrupted)")
             }

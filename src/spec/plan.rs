@@ -243,11 +243,6 @@ impl Plan {
     pub fn describe(&self, point: &PlannedPoint) -> String {
         describe(&self.axes, &point.coords)
     }
-
-    /// Estimated cost of each point (see [`shard::point_cost`]).
-    pub fn costs(&self) -> Vec<f64> {
-        vec![shard::point_cost(&self.settings); self.points.len()]
-    }
 }
 
 fn describe(axes: &[Axis], coords: &[usize]) -> String {
