@@ -202,12 +202,15 @@ impl Plan {
         h.write(self.name.as_bytes());
         h.write(self.kind.name().as_bytes());
         h.write(&self.seed.to_le_bytes());
-        // The chunk size changes speed only, never results.
-        let settings = EnsembleSettings {
-            chunk: 0,
-            ..self.settings.clone()
-        };
-        h.write(format!("{settings:?}").as_bytes());
+        // Every setting that changes a value, spelled out (Debug output is not a stable
+        // format); the chunk size changes speed only, so it is left out.
+        let s = &self.settings;
+        h.write(&s.realizations.to_le_bytes());
+        for x in [s.t_end, s.burn_in, s.dt, s.curvature_window] {
+            h.write(&x.to_bits().to_le_bytes());
+        }
+        h.write(s.scheme.name().as_bytes());
+        h.write(&(s.histogram_bins as u64).to_le_bytes());
         for axis in &self.axes {
             h.write(axis.column().as_bytes());
         }
