@@ -409,3 +409,37 @@ fn plan_shows_points_shards_and_an_estimate() {
     }
     assert!(!dir.join("results").exists(), "plan writes nothing");
 }
+
+#[test]
+fn a_failing_point_marks_its_shard_failed_and_keeps_the_others() {
+    let dir = temp_dir("failing");
+    // xi = xi_f = 0 makes the optimal linear benchmark undamped, so that point cannot be
+    // normalized and fails after its ensemble; the other point must survive.
+    let spec = r#"name = "failing"
+model = "quarter-car"
+[[axis]]
+key = "xi"
+values = [0.02, 0.0]
+[ensemble]
+realizations = 8
+t_end = 20.0
+burn_in = 5.0
+"#;
+    write(&dir, "s.toml", spec);
+    let out = run(&dir, &["run", "s.toml"]);
+    assert!(!out.status.success());
+    let err = stderr(&out);
+    assert!(
+        err.contains("1 of 2 points failed") && err.contains("point 1"),
+        "{err}"
+    );
+    let ckpt = dir.join("results/failing/shards/shard-0000-of-0001.ckpt");
+    assert_eq!(checkpoints(&ckpt), BTreeSet::from([0]));
+    let status = run_ok(&dir, &["status", "results/failing"]);
+    let status = String::from_utf8_lossy(&status.stdout).into_owned();
+    assert!(
+        status.contains("shard 0/1: failed: point 1") && status.contains("--shard 0/1"),
+        "{status}"
+    );
+    assert!(!dir.join("results/failing/points.parquet").exists());
+}
