@@ -11,13 +11,38 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
+use anyhow::Context;
 
 use crate::io::{self, rows, table};
 use crate::metrics;
 use crate::progress::SweepReporter;
 use crate::shard::{self, ShardId};
 use crate::spec::Plan;
+
+/// Why a shard cannot run, or a results directory cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SweepError {
+    #[error(
+        "{dir} holds results of a different sweep (spec hash {stored}, from {copy}); this spec ({file}) has hash {hash}. Use another --out DIR, or move {dir} away"
+    )]
+    DifferentSweep { dir: String, stored: String, copy: String, file: String, hash: String },
+    #[error("{dir} is not an ipva results directory: {copy} is missing")]
+    NotResults { dir: String, copy: String },
+    #[error("{file} exists but was not written for this spec (hash {hash}); move it away and rerun")]
+    ForeignFile { file: String, hash: String },
+    /// Points could not be evaluated (the others were checkpointed); the shard's `.failed`
+    /// marker lists every failure.
+    #[error("{label}: {message}")]
+    PointFailed { label: String, shard: ShardId, point: usize, message: String },
+    #[error(transparent)]
+    Spec(#[from] crate::spec::SpecError),
+    /// Reading or writing failed.
+    #[error(transparent)]
+    Io(#[from] anyhow::Error),
+}
+
+type Result<T> = std::result::Result<T, SweepError>;
 
 /// The copy of the spec inside a results directory.
 pub const SPEC_COPY: &str = "spec.toml";
@@ -37,27 +62,24 @@ pub fn prepare_out_dir(plan: &Plan) -> Result<()> {
     if copy.exists() {
         let stored = stored_plan(dir)?;
         if stored.hash != plan.hash {
-            bail!(
-                "{} holds results of a different sweep (spec hash {}, from {}); this spec ({}) has hash {}. Use another --out DIR, or move {} away",
-                dir.display(),
-                stored.hash_hex(),
-                copy.display(),
-                plan.source.file,
-                plan.hash_hex(),
-                dir.display()
-            );
+            return Err(SweepError::DifferentSweep {
+                dir: dir.display().to_string(),
+                stored: stored.hash_hex(),
+                copy: copy.display().to_string(),
+                file: plan.source.file.clone(),
+                hash: plan.hash_hex(),
+            });
         }
         return Ok(());
     }
-    io::atomic::write(&copy, plan.source.text.as_bytes())
+    Ok(io::atomic::write(&copy, plan.source.text.as_bytes())?)
 }
 
 /// The plan stored in a results directory, with its output directory set to it.
 pub fn stored_plan(dir: &Path) -> Result<Plan> {
     let copy = dir.join(SPEC_COPY);
-    let text = std::fs::read_to_string(&copy).with_context(|| {
-        format!("{} is not an ipva results directory: {} is missing", dir.display(), copy.display())
-    })?;
+    let text = std::fs::read_to_string(&copy)
+        .map_err(|_| SweepError::NotResults { dir: dir.display().to_string(), copy: copy.display().to_string() })?;
     let mut plan = Plan::from_text(&copy.display().to_string(), &text)?;
     plan.out_dir = dir.to_path_buf();
     Ok(plan)
@@ -92,11 +114,7 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
             eprintln!("[ipva] {label}: already complete ({})", file.display());
             return Ok(ShardRun { id, already_done: true, resumed: 0, computed: 0 });
         }
-        bail!(
-            "{} exists but was not written for this spec (hash {}); move it away and rerun",
-            file.display(),
-            plan.hash_hex()
-        );
+        return Err(SweepError::ForeignFile { file: file.display().to_string(), hash: plan.hash_hex() });
     }
     std::fs::create_dir_all(&ckpt).with_context(|| format!("creating {}", ckpt.display()))?;
     let points = plan.shard_points(id);
@@ -111,15 +129,17 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
             todo.len()
         ));
     }
+    let mut failures = Vec::new();
     for p in &todo {
         let started = Instant::now();
         let result = match metrics::evaluate(&p.config, &plan.settings, plan.seed, &reporter) {
             Ok(r) => r,
             Err(e) => {
+                // Keep going: the other points' results are worth keeping.
                 let message = format!("point {} (key {:016x}){}: {e}", p.index, p.key, plan.describe(p));
-                io::atomic::write(&failed, message.as_bytes())?;
-                reporter.finish();
-                bail!("{label}: {message}");
+                reporter.note(&format!("failed: {message}"));
+                failures.push((p.index, message));
+                continue;
             }
         };
         let t = rows::point_rows(plan, &[(p, &result)])?;
@@ -132,6 +152,17 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
             started.elapsed().as_secs_f64(),
             result.curvature.class.name()
         ));
+    }
+    if let Some((point, first)) = failures.first().cloned() {
+        reporter.finish();
+        let all: Vec<&str> = failures.iter().map(|(_, m)| m.as_str()).collect();
+        io::atomic::write(&failed, all.join("\n").as_bytes())?;
+        return Err(SweepError::PointFailed {
+            label,
+            shard: id,
+            point,
+            message: format!("{} of {} points failed; first: {first}", failures.len(), points.len()),
+        });
     }
     reporter.finish();
     join_checkpoints(plan, id)?;
@@ -151,13 +182,13 @@ fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
     }
     let schema = batches[0].schema();
     if let Some(bad) = batches.iter().position(|b| b.schema() != schema) {
-        bail!(
+        return Err(SweepError::Io(anyhow::anyhow!(
             "checkpoint of point {} has a different column layout; remove {} and rerun",
             plan.shard_points(id)[bad].index,
             ckpt.display()
-        );
+        )));
     }
-    let joined = arrow::compute::concat_batches(&schema, &batches)?;
+    let joined = arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
     table::write(&file, &joined, &rows::meta(plan, "shard", Some(id), units))?;
     std::fs::remove_dir_all(&ckpt).with_context(|| format!("removing {}", ckpt.display()))?;
     Ok(())
@@ -176,8 +207,15 @@ pub enum ShardState {
 
 pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {
     let (file, ckpt, failed) = paths(plan, id);
-    if file.exists() && written_for(plan, &file) {
-        return ShardState::Done;
+    if file.exists() {
+        return match written_for(plan, &file) {
+            true => ShardState::Done,
+            false => ShardState::Failed(format!(
+                "{} was not written for this spec (hash {}); move it away",
+                file.display(),
+                plan.hash_hex()
+            )),
+        };
     }
     if let Ok(message) = std::fs::read_to_string(&failed) {
         return ShardState::Failed(message);

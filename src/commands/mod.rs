@@ -69,10 +69,7 @@ pub fn ensemble_settings(args: &EnsembleArgs) -> Result<EnsembleSettings> {
     if let Some(v) = args.curvature_window {
         s.curvature_window = v;
     }
-    // Euler-Maruyama reproduces the seed, so it keeps the seed's Gaussian increments unless told.
-    if s.scheme == Scheme::EulerMaruyama {
-        s.noise = Noise::Gaussian;
-    }
+    s.noise = s.scheme.default_noise();
     if let Some(name) = &args.noise {
         s.noise = Noise::from_name(name)
             .with_context(|| format!("--noise {name}: unknown noise; allowed: three-point, gaussian"))?;

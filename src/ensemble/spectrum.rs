@@ -119,6 +119,7 @@ impl<const L: usize> Welch<L> {
     }
 
     /// Add one sample of every signal of every lane.
+    #[allow(clippy::needless_range_loop)] // the ring and the sample are indexed by the same signal
     pub fn push(&mut self, plan: &Plan, sample: &[[f64; L]; MAX_SIGNALS]) {
         let m = plan.settings.segment;
         let pos = self.written % m;

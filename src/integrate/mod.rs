@@ -45,6 +45,15 @@ impl Scheme {
         }
     }
 
+    /// The increments a scheme uses unless told otherwise: Gaussian for Euler–Maruyama, which is
+    /// there to reproduce the seed; three-point variables for Heun, whose weak order 2 needs no more.
+    pub fn default_noise(self) -> noise::Noise {
+        match self {
+            Scheme::EulerMaruyama => noise::Noise::Gaussian,
+            Scheme::Heun => noise::Noise::ThreePoint,
+        }
+    }
+
     /// Drift evaluations per step.
     pub fn stages(self) -> u32 {
         match self {

@@ -119,6 +119,12 @@ pub struct EnsembleSpec {
     pub histogram_bins: Option<Spanned<u64>>,
     pub curvature_window: Option<Spanned<f64>>,
     pub chunk: Option<Spanned<u64>>,
+    pub noise: Option<Spanned<String>>,
+    pub lanes: Option<Spanned<u64>>,
+    pub sample_interval: Option<Spanned<f64>>,
+    pub psd_segment: Option<Spanned<u64>>,
+    pub psd_interval: Option<Spanned<f64>>,
+    pub psd_overlap: Option<Spanned<f64>>,
 }
 
 /// A refused spec: where, which key, and what is wrong or allowed.
@@ -148,7 +154,7 @@ impl Source {
     /// 1-based line and column of a byte offset.
     fn line_column(&self, offset: usize) -> (usize, usize) {
         let offset = offset.min(self.text.len());
-        let before = &self.text[..offset];
+        let before = self.text.get(..offset).unwrap_or("");
         let line = before.matches('\n').count() + 1;
         let column = before.rfind('\n').map_or(offset, |i| offset - i - 1) + 1;
         (line, column)

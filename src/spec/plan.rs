@@ -15,6 +15,10 @@ use crate::model::point::Fnv;
 use crate::model::{ModelKind, PointConfig, Value};
 use crate::shard::{self, ShardId};
 
+/// The largest grid a spec may expand to: far beyond any Monte Carlo budget, but small
+/// enough that expanding it cannot exhaust memory.
+pub const MAX_POINTS: usize = 10_000_000;
+
 /// One grid point of the plan.
 #[derive(Debug, Clone)]
 pub struct PlannedPoint {
@@ -100,6 +104,14 @@ impl Plan {
             ["V", "table"].iter().find_map(|k| spec.fixed.get(*k).map(|v| v.span())).unwrap_or(0..0)
         };
         let lengths: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
+        let total = lengths.iter().try_fold(1usize, |acc, &n| acc.checked_mul(n)).unwrap_or(usize::MAX);
+        if total > MAX_POINTS {
+            return Err(src.error(
+                spec.axis.first().map_or(0..0, |a| a.span()),
+                "axis",
+                format!("the axes give {total} points; allowed: at most {MAX_POINTS} per sweep (split it into several specs)"),
+            ));
+        }
         let mut points: Vec<PlannedPoint> = Vec::new();
         let mut seen: HashMap<u64, usize> = HashMap::new();
         for (index, coords) in grid::product(&lengths).into_iter().enumerate() {
@@ -113,9 +125,11 @@ impl Plan {
             })?;
             let key = point.config.key();
             if let Some(other) = seen.insert(key, index) {
+                // The axis on which the two points differ holds the repeated value.
+                let a = (0..axes.len()).find(|&a| points[other].coords[a] != coords[a]).unwrap_or(0);
                 return Err(src.error(
-                    spec.axis.first().map_or(0..0, |a| a.span()),
-                    &axes.first().map_or(String::new(), |a| a.key.clone()),
+                    spec.axis.get(a).map_or(0..0, |s| values_span(s.get_ref())),
+                    &axes.get(a).map_or(String::new(), |a| a.key.clone()),
                     format!(
                         "grid points {other}{} and {index}{} are the same point (key {key:016x}); allowed: distinct axis values",
                         at(&points[other].coords),
@@ -139,9 +153,23 @@ impl Plan {
         h.write(self.name.as_bytes());
         h.write(self.kind.name().as_bytes());
         h.write(&self.seed.to_le_bytes());
-        // The chunk size changes speed only, never results.
-        let settings = EnsembleSettings { chunk: 0, ..self.settings.clone() };
-        h.write(format!("{settings:?}").as_bytes());
+        // Every setting that changes a value, spelled out (Debug output is not a stable
+        // format); the chunk size changes speed only, so it is left out.
+        let s = &self.settings;
+        h.write(&s.realizations.to_le_bytes());
+        for x in [s.t_end, s.burn_in, s.dt, s.curvature_window] {
+            h.write(&x.to_bits().to_le_bytes());
+        }
+        h.write(s.scheme.name().as_bytes());
+        h.write(&(s.histogram_bins as u64).to_le_bytes());
+        // Lanes and instruction set change speed only; these change values.
+        h.write(s.noise.name().as_bytes());
+        h.write(&s.sample_interval.to_bits().to_le_bytes());
+        if let Some(sp) = &s.spectrum {
+            h.write(&(sp.segment as u64).to_le_bytes());
+            h.write(&sp.interval.to_bits().to_le_bytes());
+            h.write(&sp.overlap.to_bits().to_le_bytes());
+        }
         for axis in &self.axes {
             h.write(axis.column().as_bytes());
         }
@@ -177,11 +205,6 @@ impl Plan {
     pub fn describe(&self, point: &PlannedPoint) -> String {
         describe(&self.axes, &point.coords)
     }
-
-    /// Estimated cost of each point (see [`shard::point_cost`]).
-    pub fn costs(&self) -> Vec<f64> {
-        vec![shard::point_cost(&self.settings); self.points.len()]
-    }
 }
 
 fn describe(axes: &[Axis], coords: &[usize]) -> String {
@@ -209,6 +232,11 @@ fn ensemble_span(e: &EnsembleSpec, key: &str) -> Range<usize> {
         "histogram_bins" => e.histogram_bins.as_ref().map(|s| s.span()),
         "curvature_window" => e.curvature_window.as_ref().map(|s| s.span()),
         "chunk" => e.chunk.as_ref().map(|s| s.span()),
+        "lanes" => e.lanes.as_ref().map(|s| s.span()),
+        "sample_interval" => e.sample_interval.as_ref().map(|s| s.span()),
+        "psd_segment" => e.psd_segment.as_ref().map(|s| s.span()),
+        "psd_interval" => e.psd_interval.as_ref().map(|s| s.span()),
+        "psd_overlap" => e.psd_overlap.as_ref().map(|s| s.span()),
         _ => None,
     };
     span.unwrap_or(0..0)
@@ -242,6 +270,31 @@ fn settings(src: &Source, e: &EnsembleSpec) -> Result<EnsembleSettings, SpecErro
     }
     if let Some(v) = &e.chunk {
         s.chunk = *v.get_ref() as usize;
+    }
+    s.noise = s.scheme.default_noise();
+    if let Some(v) = &e.noise {
+        s.noise = crate::integrate::noise::Noise::from_name(v.get_ref()).ok_or_else(|| {
+            src.error(v.span(), "noise", format!("unknown noise {:?}; allowed: three-point, gaussian", v.get_ref()))
+        })?;
+    }
+    if let Some(v) = &e.lanes {
+        s.lanes = *v.get_ref() as usize;
+    }
+    if let Some(v) = &e.sample_interval {
+        s.sample_interval = *v.get_ref();
+    }
+    if e.psd_segment.is_some() || e.psd_interval.is_some() || e.psd_overlap.is_some() {
+        let mut sp = crate::ensemble::spectrum::SpectrumSettings::default();
+        if let Some(v) = &e.psd_segment {
+            sp.segment = *v.get_ref() as usize;
+        }
+        if let Some(v) = &e.psd_interval {
+            sp.interval = *v.get_ref();
+        }
+        if let Some(v) = &e.psd_overlap {
+            sp.overlap = *v.get_ref();
+        }
+        s.spectrum = Some(sp);
     }
     Ok(s)
 }
@@ -361,4 +414,36 @@ fn shard_ranges(
     };
     let costs = vec![shard::point_cost(settings); points];
     Ok(shard::partition(&costs, count))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SPEC: &str = "name = \"h\"\nmodel = \"quarter-car\"\n[[axis]]\nkey = \"eta\"\nvalues = [0.5, 0.9]\n";
+
+    #[test]
+    fn hash_ignores_comments_and_output_but_not_seed_or_shards() {
+        let base = Plan::from_text("a.toml", SPEC).unwrap();
+        let commented = format!("# a comment\noutput = \"elsewhere\"\n{SPEC}");
+        assert_eq!(Plan::from_text("b.toml", &commented).unwrap().hash, base.hash);
+        let seeded = format!("seed = 2\n{SPEC}");
+        assert_ne!(Plan::from_text("a.toml", &seeded).unwrap().hash, base.hash);
+        let sharded = format!("shards = 2\n{SPEC}");
+        let sharded = Plan::from_text("a.toml", &sharded).unwrap();
+        assert_ne!(sharded.hash, base.hash);
+        assert_eq!(sharded.shards, vec![0..1, 1..2]);
+        // Same points, same keys, whatever the layout.
+        assert_eq!(sharded.points[1].key, base.points[1].key);
+    }
+
+    #[test]
+    fn refuses_huge_grids_and_duplicate_points() {
+        let huge = "name = \"h\"\nmodel = \"sdof\"\n[[axis]]\nkey = \"eta\"\nlinear = { start = 0.1, stop = 0.9, num = 100000 }\n[[axis]]\nkey = \"xi\"\nlinear = { start = 0.1, stop = 0.9, num = 1000 }\n";
+        let err = Plan::from_text("a.toml", huge).unwrap_err().to_string();
+        assert!(err.contains("at most 10000000"), "{err}");
+        let dup = SPEC.replace("[0.5, 0.9]", "[0.5, 0.5]");
+        let err = Plan::from_text("a.toml", &dup).unwrap_err().to_string();
+        assert!(err.contains("a.toml:5:") && err.contains("same point"), "{err}");
+    }
 }
