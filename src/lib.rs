@@ -20,6 +20,7 @@
 
 pub mod cli;
 pub mod commands;
+pub mod detect;
 pub mod ensemble;
 pub mod integrate;
 pub mod linear;

@@ -1,0 +1,3 @@
+pub struct Curve;
+pub struct CurveSettings;
+pub fn limit_curves() {}

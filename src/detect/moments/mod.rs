@@ -1,0 +1,330 @@
+//! Moment-equation P-bifurcation analysis of the SDOF models (ch. 2.2.1, 4.3.1).
+//!
+//! ## The method
+//! 1. Perturb about an unknown pendulum angle: ψ = φ0 + φ with φ small, and keep the drift
+//!    and diffusion to first order in φ (eq. 2.10–2.11, 4.16) — [`equations::PolySde`].
+//! 2. Apply the Itô generator to every monomial of order ≤ 2 (eq. 2.12, 4.13) and close with
+//!    Gaussian moments (app. B.1): 14 equations ĥ(m, φ0) = 0 in the 14 moments and φ0
+//!    (eq. 2.13) — [`equations::MomentEquations`].
+//! 3. A peak of the angle's PDF sits where the perturbation has zero mean: set m_0100 = 0 and
+//!    solve for z = (φ0, the other 13 moments) — [`MomentSystem`]. The trivial branch φ0 = 0
+//!    exists for every parameter by the model's symmetry (all states → −states); a pair ±φ0
+//!    branches off it at a pitchfork, where det ∂h/∂z = 0 (eq. 2.15–2.16).
+//! 4. Track φ0(λ) by pseudo-arc-length continuation in any model parameter λ (eq. 2.14) —
+//!    [`continuation`], [`branch`]; locate the critical value ([`critical_values`]); and trace
+//!    the limit-point curve in a two-parameter plane (eq. 2.17) — [`curve`].
+//!
+//! The seed's reading: a bimodal angle PDF where a nonzero branch ±φ0 exists.
+//!
+//! ## Layout of z
+//! `z[0]` = φ0, `z[1..4]` = (m_1000, m_0010, m_0001), `z[4..14]` = the ten second moments
+//! m_2000, m_1100, m_1010, m_1001, m_0200, m_0110, m_0101, m_0020, m_0011, m_0002 of
+//! ŷ = (θ, φ, θ', φ'). Equations are in the same monomial order (first order, then second).
+
+pub mod continuation;
+pub mod curve;
+pub mod equations;
+pub mod output;
+pub mod poly;
+
+use std::cell::RefCell;
+
+use nalgebra::DVector;
+
+use crate::model::sdof::Sdof;
+use crate::model::{ModelKind, ParamError, ParamSet};
+use continuation::{Branch, BranchPoint, Problem, Settings};
+use equations::{MOMENTS, MomentEquations, Moments, PolySde};
+
+/// Why a moment computation failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MomentError {
+    #[error(
+        "the moment equations cover the SDOF models (sdof, sdof-harvester), not `{0}` \
+         (its pendulum angle is not the only nonlinearity the perturbation of eq. 2.10 covers)"
+    )]
+    UnsupportedModel(ModelKind),
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    #[error("Newton's method did not converge on the moment equations (at lambda = {lambda})")]
+    NoConvergence { lambda: f64 },
+    #[error("singular Jacobian of the moment equations at lambda = {lambda}")]
+    Singular { lambda: f64 },
+    #[error(
+        "`{param}`: det J_z keeps its sign on the trivial branch over [{from}, {to}], so there \
+         is no limit point (pitchfork) there"
+    )]
+    NoLimitPoint { param: String, from: f64, to: f64 },
+    #[error("`{param}`: {message}")]
+    Range { param: String, message: String },
+    #[error("writing {path}: {message}")]
+    Output { path: String, message: String },
+}
+
+/// Check that a parameter set belongs to an SDOF model.
+fn check_model(params: &ParamSet) -> Result<(), MomentError> {
+    match params.kind() {
+        ModelKind::Sdof | ModelKind::SdofHarvester => Ok(()),
+        k => Err(MomentError::UnsupportedModel(k)),
+    }
+}
+
+/// The 14 moments (m_0100 = 0) of a z vector.
+pub fn moments_of(z: &DVector<f64>) -> Moments {
+    let mut v = [0.0; MOMENTS];
+    v[0] = z[1];
+    v[2] = z[2];
+    v[3] = z[3];
+    v[4..].copy_from_slice(&z.as_slice()[4..MOMENTS]);
+    Moments::from_vector(&v)
+}
+
+/// h(z) = ĥ(m_0100 = 0) of eq. 2.14 for one model, with one free parameter λ.
+pub struct MomentSystem {
+    base: ParamSet,
+    lambda: &'static str,
+    /// The equations of the last (λ, φ0): a Jacobian column in a moment reuses them.
+    cache: RefCell<Option<(f64, f64, MomentEquations)>>,
+}
+
+impl MomentSystem {
+    /// `lambda` must be a parameter of the model.
+    pub fn new(base: &ParamSet, lambda: &str) -> Result<MomentSystem, MomentError> {
+        check_model(base)?;
+        let lambda = base.spec(lambda)?.name;
+        Ok(MomentSystem {
+            base: base.clone(),
+            lambda,
+            cache: RefCell::new(None),
+        })
+    }
+
+    pub fn param(&self) -> &'static str {
+        self.lambda
+    }
+
+    /// The parameter set at λ (validated: out-of-range values are errors).
+    pub fn params_at(&self, lambda: f64) -> Result<ParamSet, MomentError> {
+        let mut p = self.base.clone();
+        p.set(self.lambda, lambda)?;
+        Ok(p)
+    }
+
+    fn equations(&self, lambda: f64, phi0: f64) -> Result<MomentEquations, MomentError> {
+        if let Some((l, f, eq)) = &*self.cache.borrow()
+            && *l == lambda
+            && *f == phi0
+        {
+            return Ok(eq.clone());
+        }
+        let model = Sdof::new(&self.params_at(lambda)?);
+        let eq = PolySde::perturbed(&model, phi0).moment_equations();
+        *self.cache.borrow_mut() = Some((lambda, phi0, eq.clone()));
+        Ok(eq)
+    }
+
+    /// A starting guess for the trivial branch: zero means, the locked linear oscillator's
+    /// variances for θ and θ' (and for φ'), and φ spread over about a radian.
+    pub fn guess(&self, lambda: f64) -> Result<DVector<f64>, MomentError> {
+        let model = Sdof::new(&self.params_at(lambda)?);
+        let q = crate::model::Sde::noise_intensity(&model);
+        let var = q / (2.0 * model.theta_damping());
+        let mut z = DVector::zeros(MOMENTS);
+        z[4] = var; // m_2000
+        z[8] = 1.0; // m_0200
+        z[11] = var / model.locked_inertia(); // m_0020
+        z[13] = 2.0 * var / model.locked_inertia(); // m_0002
+        Ok(z)
+    }
+}
+
+impl Problem for MomentSystem {
+    fn dim(&self) -> usize {
+        MOMENTS
+    }
+
+    fn residual(&self, z: &DVector<f64>, lambda: f64) -> Result<DVector<f64>, MomentError> {
+        let eq = self.equations(lambda, z[0])?;
+        Ok(DVector::from_row_slice(&eq.residual(&moments_of(z))))
+    }
+}
+
+/// The trivial branch only (φ0 = 0 and zero means, by symmetry): the ten second-moment
+/// equations in the ten second moments. Its Jacobian stays regular at the pitchfork, where
+/// the full system's does not.
+pub struct TrivialSystem<'a>(pub &'a MomentSystem);
+
+impl TrivialSystem<'_> {
+    pub fn full(z: &DVector<f64>) -> DVector<f64> {
+        DVector::from_fn(MOMENTS, |i, _| if i < 4 { 0.0 } else { z[i - 4] })
+    }
+}
+
+impl Problem for TrivialSystem<'_> {
+    fn dim(&self) -> usize {
+        MOMENTS - 4
+    }
+
+    fn residual(&self, z: &DVector<f64>, lambda: f64) -> Result<DVector<f64>, MomentError> {
+        let r = self.0.residual(&TrivialSystem::full(z), lambda)?;
+        Ok(r.rows(4, MOMENTS - 4).into_owned())
+    }
+}
+
+/// The trivial-branch solution at λ, from `warm` (a previous solution) or the guess.
+pub fn trivial_solution(
+    sys: &MomentSystem,
+    lambda: f64,
+    warm: Option<&DVector<f64>>,
+    s: &Settings,
+) -> Result<DVector<f64>, MomentError> {
+    let reduced = TrivialSystem(sys);
+    let start = match warm {
+        Some(z) => z.rows(4, MOMENTS - 4).into_owned(),
+        None => sys.guess(lambda)?.rows(4, MOMENTS - 4).into_owned(),
+    };
+    let z = continuation::newton(&reduced, &start, lambda, s)?;
+    Ok(TrivialSystem::full(&z))
+}
+
+/// A critical value of λ: a limit point (pitchfork) on the trivial branch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Critical {
+    pub param: &'static str,
+    pub value: f64,
+    /// z at the limit point (φ0 = 0).
+    pub z: DVector<f64>,
+}
+
+fn check_range(param: &str, from: f64, to: f64) -> Result<(), MomentError> {
+    if !(from.is_finite() && to.is_finite() && from != to) {
+        return Err(MomentError::Range {
+            param: param.to_string(),
+            message: format!("expected two different finite bounds, got {from} and {to}"),
+        });
+    }
+    Ok(())
+}
+
+/// Every critical value of `param` in [from, to]: the zeros of det J_z (eq. 2.16) along the
+/// trivial branch, found on `samples` steps and refined by bisection to ~1e-10.
+/// This is the function the sweep pipeline calls for `[method] kind = "moments"`.
+pub fn critical_values(
+    params: &ParamSet,
+    param: &str,
+    from: f64,
+    to: f64,
+    samples: usize,
+) -> Result<Vec<Critical>, MomentError> {
+    check_range(param, from, to)?;
+    let sys = MomentSystem::new(params, param)?;
+    sys.params_at(from)?;
+    sys.params_at(to)?;
+    let s = Settings::default();
+    let det = |l: f64, warm: &DVector<f64>| -> Result<(f64, DVector<f64>), MomentError> {
+        let z = trivial_solution(&sys, l, Some(warm), &s)?;
+        Ok((continuation::det_jz(&sys, &z, l)?, z))
+    };
+    let mut z = trivial_solution(&sys, from, None, &s)?;
+    let mut d = continuation::det_jz(&sys, &z, from)?;
+    let mut l = from;
+    let mut out = Vec::new();
+    let n = samples.max(2);
+    for k in 1..=n {
+        let ln = from + (to - from) * k as f64 / n as f64;
+        let (dn, zn) = det(ln, &z)?;
+        if dn.signum() != d.signum() {
+            let (mut a, mut b, mut za) = (l, ln, z.clone());
+            while (b - a).abs() > 1e-10 * (1.0 + a.abs()) {
+                let m = 0.5 * (a + b);
+                let (dm, zm) = det(m, &za)?;
+                if dm.signum() == d.signum() {
+                    (a, za) = (m, zm);
+                } else {
+                    b = m;
+                }
+            }
+            let value = 0.5 * (a + b);
+            let zc = trivial_solution(&sys, value, Some(&za), &s)?;
+            out.push(Critical {
+                param: sys.param(),
+                value,
+                z: zc,
+            });
+        }
+        (l, d, z) = (ln, dn, zn);
+    }
+    Ok(out)
+}
+
+/// The first critical value in [from, to], or [`MomentError::NoLimitPoint`].
+pub fn critical_value(
+    params: &ParamSet,
+    param: &str,
+    from: f64,
+    to: f64,
+) -> Result<Critical, MomentError> {
+    critical_values(params, param, from, to, 40)?
+        .into_iter()
+        .next()
+        .ok_or_else(|| MomentError::NoLimitPoint {
+            param: param.to_string(),
+            from,
+            to,
+        })
+}
+
+/// Both branches of φ0(λ) over [from, to].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BranchReport {
+    pub param: &'static str,
+    /// The trivial branch φ0 = 0, traced by arc-length continuation of the full system.
+    pub trivial: Branch,
+    /// The branch φ0 > 0 leaving the first pitchfork (its mirror −φ0 is implied by symmetry).
+    pub bifurcated: Option<Branch>,
+}
+
+impl BranchReport {
+    /// The first located limit point of the trivial branch.
+    pub fn critical(&self) -> Option<&BranchPoint> {
+        self.trivial.singular.first()
+    }
+}
+
+/// Eq. 2.14: continue the trivial solution from `from` to `to`, locate its limit points, and
+/// switch at the first one onto the bifurcated branch, traced while λ stays in the range and
+/// |φ0| < π.
+pub fn branch(
+    params: &ParamSet,
+    param: &str,
+    from: f64,
+    to: f64,
+    s: &Settings,
+) -> Result<BranchReport, MomentError> {
+    check_range(param, from, to)?;
+    let sys = MomentSystem::new(params, param)?;
+    sys.params_at(from)?;
+    let (lo, hi) = (from.min(to), from.max(to));
+    let inside = move |p: &BranchPoint| {
+        p.lambda >= lo && p.lambda <= hi && p.z[0].abs() < std::f64::consts::PI
+    };
+    let z0 = trivial_solution(&sys, from, None, s)?;
+    let mut dir = DVector::zeros(MOMENTS + 1);
+    dir[MOMENTS] = (to - from).signum();
+    let trivial = continuation::trace(&sys, &z0, from, &dir, s, &inside)?;
+    let bifurcated = match trivial.singular.first() {
+        Some(bp) => {
+            let (z, l, dir) = continuation::switch_branch(&sys, bp, 0, s.step, s)?;
+            Some(continuation::trace(&sys, &z, l, &dir, s, &inside)?)
+        }
+        None => None,
+    };
+    Ok(BranchReport {
+        param: sys.param(),
+        trivial,
+        bifurcated,
+    })
+}
+
+#[cfg(test)]
+mod tests;
