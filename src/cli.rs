@@ -17,6 +17,75 @@ pub struct Cli {
 pub enum Command {
     /// Run the Monte Carlo ensemble of one parameter point and print its statistics.
     Point(PointArgs),
+    /// Moment-equation P-bifurcation analysis of the SDOF models (ch. 2.2.1, 4.3.1).
+    #[command(subcommand)]
+    Moments(MomentsCommand),
+}
+
+#[derive(Debug, Subcommand)]
+pub enum MomentsCommand {
+    /// Continue the peak location phi0 in one parameter; print both branches and the
+    /// critical value (eq. 2.14-2.16).
+    Branch(BranchArgs),
+    /// Trace the limit-point curves in a two-parameter plane (eq. 2.17).
+    Curve(CurveArgs),
+}
+
+/// The model and its fixed parameters, shared by the moments commands.
+#[derive(Debug, Clone, Args)]
+pub struct MomentModelArgs {
+    /// Model: sdof or sdof-harvester.
+    #[arg(long, default_value = "sdof")]
+    pub model: String,
+    /// A fixed parameter, KEY=VALUE (repeatable), as for `ipva point`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Also write the result as Parquet to this file.
+    #[arg(long)]
+    pub out: Option<std::path::PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct BranchArgs {
+    #[command(flatten)]
+    pub model: MomentModelArgs,
+    /// The continuation parameter (eta, mu_r, xi_p, D, xi_e, ...).
+    #[arg(long)]
+    pub param: String,
+    /// Start of the parameter range.
+    #[arg(long)]
+    pub from: f64,
+    /// End of the parameter range.
+    #[arg(long)]
+    pub to: f64,
+    /// Initial arc-length step.
+    #[arg(long, default_value_t = 0.01)]
+    pub step: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct CurveArgs {
+    #[command(flatten)]
+    pub model: MomentModelArgs,
+    /// The horizontal parameter (lambda of eq. 2.17), e.g. xi_p or xi_e.
+    #[arg(long)]
+    pub x: String,
+    /// The vertical parameter (gamma of eq. 2.17), e.g. D.
+    #[arg(long)]
+    pub y: String,
+    /// Range of x.
+    #[arg(long)]
+    pub from: f64,
+    #[arg(long)]
+    pub to: f64,
+    /// Range of y (default: from a twentieth of its value to four times it).
+    #[arg(long)]
+    pub y_from: Option<f64>,
+    #[arg(long)]
+    pub y_to: Option<f64>,
+    /// Arc-length step as a fraction of the box.
+    #[arg(long, default_value_t = 0.01)]
+    pub step: f64,
 }
 
 /// Ensemble settings shared by every command that runs Monte Carlo.

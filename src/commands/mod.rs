@@ -1,5 +1,6 @@
 //! The commands behind the CLI. Each takes typed options, never clap matches.
 
+pub mod moments;
 pub mod point;
 
 use anyhow::{Context, Result, bail};
@@ -7,11 +8,12 @@ use anyhow::{Context, Result, bail};
 use crate::cli::{Cli, Command, EnsembleArgs};
 use crate::ensemble::EnsembleSettings;
 use crate::integrate::Scheme;
-use crate::model::Value;
+use crate::model::{ModelKind, PointConfig, Value};
 
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Point(args) => point::run(args),
+        Command::Moments(cmd) => moments::run(cmd),
     }
 }
 
@@ -29,6 +31,21 @@ pub fn parse_assignment(text: &str) -> Result<(String, Value)> {
         Err(_) => Value::Text(value.to_string()),
     };
     Ok((key.to_string(), value))
+}
+
+/// The point of `--model NAME` and its `--set KEY=VALUE` assignments.
+pub fn resolve_point(model: &str, set: &[String]) -> Result<PointConfig> {
+    let kind = ModelKind::from_name(model).with_context(|| {
+        format!(
+            "--model {model}: unknown model; allowed: {}",
+            ModelKind::names()
+        )
+    })?;
+    let assignments = set
+        .iter()
+        .map(|s| parse_assignment(s))
+        .collect::<Result<Vec<_>>>()?;
+    PointConfig::resolve(kind, &assignments).map_err(|e| anyhow::anyhow!("--set: {e}"))
 }
 
 /// Ensemble settings from the defaults and the flags given.

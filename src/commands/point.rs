@@ -1,27 +1,15 @@
 //! `ipva point`: one parameter point, printed as a table or JSON.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 
 use crate::cli::PointArgs;
 use crate::metrics::{self, PointResult};
-use crate::model::{ModelKind, PointConfig};
+use crate::model::PointConfig;
 use crate::progress::Reporter;
 
 pub fn run(args: PointArgs) -> Result<()> {
-    let kind = ModelKind::from_name(&args.model).with_context(|| {
-        format!(
-            "--model {}: unknown model; allowed: {}",
-            args.model,
-            ModelKind::names()
-        )
-    })?;
-    let assignments = args
-        .set
-        .iter()
-        .map(|s| super::parse_assignment(s))
-        .collect::<Result<Vec<_>>>()?;
-    let point =
-        PointConfig::resolve(kind, &assignments).map_err(|e| anyhow::anyhow!("--set: {e}"))?;
+    let point = super::resolve_point(&args.model, &args.set)?;
+    let kind = point.kind();
     let settings = super::ensemble_settings(&args.ensemble)?;
     let seed = args.ensemble.seed.unwrap_or(1);
     super::set_threads(args.threads)?;

@@ -28,8 +28,11 @@ pub struct Settings {
     pub max_step: f64,
     /// Points on a branch at most.
     pub max_points: usize,
-    /// Newton stops when the update's max-norm falls below this.
+    /// Newton stops when the update's max-norm falls below `tol` (relative), or, after one
+    /// step, when the residual's max-norm falls below `rtol` (near a singular point the update
+    /// stalls at the finite-difference noise while the residual is already at rounding level).
     pub tol: f64,
+    pub rtol: f64,
     pub max_iter: usize,
 }
 
@@ -41,6 +44,7 @@ impl Default for Settings {
             max_step: 0.05,
             max_points: 400,
             tol: 1e-11,
+            rtol: 1e-14,
             max_iter: 25,
         }
     }
@@ -80,8 +84,11 @@ pub fn newton(
     s: &Settings,
 ) -> Result<DVector<f64>, MomentError> {
     let mut z = z0.clone();
-    for _ in 0..s.max_iter {
+    for it in 0..s.max_iter {
         let r = p.residual(&z, lambda)?;
+        if it > 0 && r.amax() < s.rtol {
+            return Ok(z);
+        }
         let (jz, _) = jacobian(p, &z, lambda)?;
         let dz = jz
             .lu()
@@ -157,9 +164,12 @@ fn correct(
 ) -> Result<DVector<f64>, MomentError> {
     let mut x = guess.clone();
     let n = x.len() - 1;
-    for _ in 0..s.max_iter {
+    for it in 0..s.max_iter {
         let (z, lambda) = split(&x);
         let r = p.residual(&z, lambda)?;
+        if it > 0 && r.amax() < s.rtol && (normal.dot(&(&x - x0)) - sigma).abs() < s.tol {
+            return Ok(x);
+        }
         let (jz, hl) = jacobian(p, &z, lambda)?;
         let mut a = DMatrix::zeros(n + 1, n + 1);
         a.view_mut((0, 0), (n, n)).copy_from(&jz);
@@ -200,7 +210,11 @@ fn locate(
     let mut best = point(p, x0)?;
     for _ in 0..48 {
         let mid = 0.5 * (lo + hi);
-        let x = correct(p, &(x0 + t * mid), x0, t, mid, s)?;
+        // Close to a branch point the bordered system is nearly singular; a failed corrector
+        // there ends the bisection with the bracket reached so far.
+        let Ok(x) = correct(p, &(x0 + t * mid), x0, t, mid, s) else {
+            break;
+        };
         best = point(p, &x)?;
         if best.det.signum() == det0.signum() {
             lo = mid;

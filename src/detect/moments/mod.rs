@@ -27,6 +27,8 @@ pub mod equations;
 pub mod output;
 pub mod poly;
 
+pub use curve::{Curve, CurvePoint, CurveSettings, limit_curves};
+
 use std::cell::RefCell;
 
 use nalgebra::DVector;
@@ -280,15 +282,10 @@ pub struct BranchReport {
     pub param: &'static str,
     /// The trivial branch φ0 = 0, traced by arc-length continuation of the full system.
     pub trivial: Branch,
+    /// The first limit point of the trivial branch, refined to ~1e-10 in λ.
+    pub critical: Option<Critical>,
     /// The branch φ0 > 0 leaving the first pitchfork (its mirror −φ0 is implied by symmetry).
     pub bifurcated: Option<Branch>,
-}
-
-impl BranchReport {
-    /// The first located limit point of the trivial branch.
-    pub fn critical(&self) -> Option<&BranchPoint> {
-        self.trivial.singular.first()
-    }
 }
 
 /// Eq. 2.14: continue the trivial solution from `from` to `to`, locate its limit points, and
@@ -312,9 +309,31 @@ pub fn branch(
     let mut dir = DVector::zeros(MOMENTS + 1);
     dir[MOMENTS] = (to - from).signum();
     let trivial = continuation::trace(&sys, &z0, from, &dir, s, &inside)?;
-    let bifurcated = match trivial.singular.first() {
+    // Near the pitchfork the arc-length corrector is ill-conditioned (the bifurcating null
+    // vector is orthogonal to the trivial tangent), so the located point is refined on the
+    // symmetric trivial system, whose Jacobian stays regular there.
+    let critical = match trivial.singular.first() {
         Some(bp) => {
-            let (z, l, dir) = continuation::switch_branch(&sys, bp, 0, s.step, s)?;
+            let w = 1e-3 * (1.0 + bp.lambda.abs());
+            let refined = critical_values(params, param, bp.lambda - w, bp.lambda + w, 2)
+                .ok()
+                .and_then(|c| c.into_iter().next());
+            Some(refined.unwrap_or(Critical {
+                param: sys.param(),
+                value: bp.lambda,
+                z: bp.z.clone(),
+            }))
+        }
+        None => None,
+    };
+    let bifurcated = match &critical {
+        Some(c) => {
+            let bp = BranchPoint {
+                z: c.z.clone(),
+                lambda: c.value,
+                det: 0.0,
+            };
+            let (z, l, dir) = continuation::switch_branch(&sys, &bp, 0, s.step, s)?;
             Some(continuation::trace(&sys, &z, l, &dir, s, &inside)?)
         }
         None => None,
@@ -322,6 +341,7 @@ pub fn branch(
     Ok(BranchReport {
         param: sys.param(),
         trivial,
+        critical,
         bifurcated,
     })
 }

@@ -1,1 +1,246 @@
+//! Branches and limit-point curves as Parquet (ZSTD), one row per point, written to a temporary
+//! name and renamed so that no partial file ever carries the final name (DESIGN, invariant 3).
+//!
+//! Curves (`ipva moments curve`): `curve` (u32 id), `point` (u32 order along the polyline),
+//! `x_name`, `x`, `y_name`, `y`, `phi0` (0 on a limit point of the trivial branch), then the
+//! moments `m_1000` … `m_0002` at the limit point. Branches (`ipva moments branch`):
+//! `branch` ("trivial" / "bifurcated"), `point`, `param`, `value`, `phi0`, `det_jz`, moments.
+//! The file's key-value metadata holds the model, the fixed parameters and the method.
 
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow::array::{ArrayRef, Float64Array, StringArray, UInt32Array};
+use arrow::datatypes::{DataType, Field, Schema};
+use arrow::record_batch::RecordBatch;
+use nalgebra::DVector;
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+
+use super::equations::{MOMENTS, moment_names};
+use super::{BranchReport, Curve, MomentError, moments_of};
+use crate::model::ParamSet;
+
+/// A column under construction.
+enum Column {
+    U32(Vec<u32>),
+    F64(Vec<f64>),
+    Str(Vec<String>),
+}
+
+struct Table {
+    columns: Vec<(String, Column)>,
+}
+
+/// The type of a column, to declare a table's layout.
+#[derive(Clone, Copy)]
+enum Kind {
+    U32,
+    F64,
+    Str,
+}
+use Kind::{F64, Str, U32};
+
+impl Table {
+    fn new(names: &[(&str, Kind)]) -> Table {
+        let column = |k: Kind| match k {
+            U32 => Column::U32(Vec::new()),
+            F64 => Column::F64(Vec::new()),
+            Str => Column::Str(Vec::new()),
+        };
+        Table {
+            columns: names
+                .iter()
+                .map(|(n, k)| (n.to_string(), column(*k)))
+                .collect(),
+        }
+    }
+}
+
+/// One row value.
+enum Cell {
+    U(u32),
+    F(f64),
+    S(String),
+}
+
+impl Table {
+    fn push(&mut self, row: Vec<Cell>) {
+        for ((_, col), cell) in self.columns.iter_mut().zip(row) {
+            match (col, cell) {
+                (Column::U32(v), Cell::U(x)) => v.push(x),
+                (Column::F64(v), Cell::F(x)) => v.push(x),
+                (Column::Str(v), Cell::S(x)) => v.push(x),
+                _ => unreachable!("row cells follow the column types"),
+            }
+        }
+    }
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> MomentError {
+    MomentError::Output {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+fn write(path: &Path, table: Table, metadata: Vec<(String, String)>) -> Result<(), MomentError> {
+    let mut fields = Vec::new();
+    let mut arrays: Vec<ArrayRef> = Vec::new();
+    for (name, col) in table.columns {
+        let (ty, array): (DataType, ArrayRef) = match col {
+            Column::U32(v) => (DataType::UInt32, Arc::new(UInt32Array::from(v))),
+            Column::F64(v) => (DataType::Float64, Arc::new(Float64Array::from(v))),
+            Column::Str(v) => (DataType::Utf8, Arc::new(StringArray::from(v))),
+        };
+        fields.push(Field::new(name, ty, false));
+        arrays.push(array);
+    }
+    let schema = Arc::new(Schema::new(fields));
+    let batch = RecordBatch::try_new(schema.clone(), arrays).map_err(|e| io(path, e))?;
+    let props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::default()))
+        .set_key_value_metadata(Some(
+            metadata
+                .into_iter()
+                .map(|(k, v)| KeyValue::new(k, v))
+                .collect(),
+        ))
+        .build();
+    let name = path
+        .file_name()
+        .ok_or_else(|| io(path, "not a file name"))?;
+    let tmp = path.with_file_name(format!(
+        ".{}.tmp-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| -> Result<(), MomentError> {
+        let file = std::fs::File::create(&tmp).map_err(|e| io(&tmp, e))?;
+        let mut w = ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| io(&tmp, e))?;
+        w.write(&batch).map_err(|e| io(&tmp, e))?;
+        w.close().map_err(|e| io(&tmp, e))?;
+        std::fs::rename(&tmp, path).map_err(|e| io(path, e))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+fn base_metadata(params: &ParamSet, method: &str) -> Vec<(String, String)> {
+    let fixed: serde_json::Map<String, serde_json::Value> = params
+        .iter()
+        .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
+        .collect();
+    vec![
+        ("ipva.model".into(), params.kind().name().into()),
+        (
+            "ipva.parameters".into(),
+            serde_json::Value::Object(fixed).to_string(),
+        ),
+        ("ipva.method".into(), method.into()),
+        (
+            "ipva.units".into(),
+            "dimensionless (eq. 2.5); moments m_pqrs = E[theta^p phi^q theta'^r phi'^s], \
+             phi = psi - phi0, phi0 in rad"
+                .into(),
+        ),
+    ]
+}
+
+/// The 13 moments of z (m_0100 = 0 is left out) as cells.
+fn moment_cells(z: &DVector<f64>) -> Vec<Cell> {
+    let v = moments_of(z).to_vector();
+    (0..MOMENTS)
+        .filter(|&k| k != 1)
+        .map(|k| Cell::F(v[k]))
+        .collect()
+}
+
+fn moment_columns() -> Vec<String> {
+    let names = moment_names();
+    (0..MOMENTS)
+        .filter(|&k| k != 1)
+        .map(|k| names[k].clone())
+        .collect()
+}
+
+fn with_moments(head: &[(&str, Kind)]) -> Table {
+    let mut t = Table::new(head);
+    for name in moment_columns() {
+        t.columns.push((name, Column::F64(Vec::new())));
+    }
+    t
+}
+
+/// Write limit-point curves (eq. 2.17) as polylines.
+pub fn write_curves(path: &Path, params: &ParamSet, curves: &[Curve]) -> Result<(), MomentError> {
+    let mut t = with_moments(&[
+        ("curve", U32),
+        ("point", U32),
+        ("x_name", Str),
+        ("x", F64),
+        ("y_name", Str),
+        ("y", F64),
+        ("phi0", F64),
+    ]);
+    for (id, c) in curves.iter().enumerate() {
+        for (k, p) in c.points.iter().enumerate() {
+            let mut row = vec![
+                Cell::U(id as u32),
+                Cell::U(k as u32),
+                Cell::S(c.x_name.into()),
+                Cell::F(p.x),
+                Cell::S(c.y_name.into()),
+                Cell::F(p.y),
+                Cell::F(p.z[0]),
+            ];
+            row.extend(moment_cells(&p.z));
+            t.push(row);
+        }
+    }
+    let meta = base_metadata(
+        params,
+        "moments: limit-point curve det J_z = 0 on the trivial branch, Gaussian closure (eq. 2.17)",
+    );
+    write(path, t, meta)
+}
+
+/// Write both branches of a continuation (eq. 2.14).
+pub fn write_branch(path: &Path, params: &ParamSet, r: &BranchReport) -> Result<(), MomentError> {
+    let mut t = with_moments(&[
+        ("branch", Str),
+        ("point", U32),
+        ("param", Str),
+        ("value", F64),
+        ("phi0", F64),
+        ("det_jz", F64),
+    ]);
+    let branches = std::iter::once(("trivial", &r.trivial))
+        .chain(r.bifurcated.iter().map(|b| ("bifurcated", b)));
+    for (name, b) in branches {
+        for (k, p) in b.points.iter().enumerate() {
+            let mut row = vec![
+                Cell::S(name.into()),
+                Cell::U(k as u32),
+                Cell::S(r.param.into()),
+                Cell::F(p.lambda),
+                Cell::F(p.z[0]),
+                Cell::F(p.det),
+            ];
+            row.extend(moment_cells(&p.z));
+            t.push(row);
+        }
+    }
+    let mut meta = base_metadata(
+        params,
+        "moments: pseudo-arc-length branch phi0(lambda), Gaussian closure (eq. 2.14)",
+    );
+    if let Some(c) = &r.critical {
+        meta.push(("ipva.critical".into(), format!("{}={}", c.param, c.value)));
+    }
+    write(path, t, meta)
+}

@@ -1,14 +1,195 @@
+//! The seed's numbers (fig. 2.2, 2.7a) and the method's invariants on the SDOF models.
+
 use super::*;
+use crate::detect::moments::continuation::det_jz;
 
 fn sdof() -> ParamSet {
     ParamSet::defaults(ModelKind::Sdof)
 }
 
-/// Fig. 2.2a: mu_r = 0.3, xi = 0.02, xi_p = 0.07, D = 0.02 (the `sdof` defaults); the seed
-/// reads the pitchfork "around eta = 0.65" off the figure, so ±0.05 is its resolution.
+/// Fig. 2.2a: mu_r = 0.3, xi = 0.02, xi_p = 0.07, D = 0.02 (the `sdof` defaults). The seed
+/// reads the pitchfork "around eta = 0.65" off the figure and its Monte Carlo turns bimodal
+/// between 0.65 and 0.75, so ±0.05 is the seed's resolution.
 #[test]
 fn fig_2_2a_critical_eta() {
     let c = critical_value(&sdof(), "eta", 0.4, 0.9).unwrap();
     assert!((c.value - 0.65).abs() < 0.05, "eta* = {}", c.value);
     assert_eq!(c.z[0], 0.0);
+}
+
+/// Fig. 2.2b: eta = 0.65, the pitchfork in mu_r "around mu_r = 0.3" (same resolution).
+#[test]
+fn fig_2_2b_critical_mu_r() {
+    let c = critical_value(&sdof(), "mu_r", 0.1, 0.6).unwrap();
+    assert!((c.value - 0.3).abs() < 0.05, "mu_r* = {}", c.value);
+}
+
+/// Eq. 2.16: the located value is a sign change of det J_z on the trivial branch, to 1e-7.
+#[test]
+fn limit_point_is_a_located_sign_change_of_det_j() {
+    let c = critical_value(&sdof(), "eta", 0.4, 0.9).unwrap();
+    let sys = MomentSystem::new(&sdof(), "eta").unwrap();
+    let s = Settings::default();
+    let det_at = |eta: f64| {
+        let z = trivial_solution(&sys, eta, Some(&c.z), &s).unwrap();
+        det_jz(&sys, &z, eta).unwrap()
+    };
+    let (lo, hi) = (det_at(c.value - 1e-7), det_at(c.value + 1e-7));
+    assert!(lo.signum() != hi.signum(), "{lo} {hi}");
+    // And only one sign change on the range.
+    assert_eq!(
+        critical_values(&sdof(), "eta", 0.4, 0.9, 25).unwrap().len(),
+        1
+    );
+}
+
+/// Eq. 2.14: the arc-length continuation of the full 14-equation system passes the pitchfork
+/// on the trivial branch, finds the same critical value as the bisection on the symmetric
+/// system, and the switched branch is a genuine solution with φ0 > 0 beyond λ*.
+#[test]
+fn continuation_passes_the_pitchfork_and_switches_branch() {
+    let s = Settings::default();
+    let r = branch(&sdof(), "eta", 0.5, 0.8, &s).unwrap();
+    let last = r.trivial.points.last().unwrap();
+    assert!(
+        last.lambda >= 0.8,
+        "stopped at {}: {}",
+        last.lambda,
+        r.trivial.stop
+    );
+    assert!(r.trivial.points.iter().all(|p| p.z[0].abs() < 1e-9));
+    let located = r.trivial.singular.first().unwrap().lambda;
+    let critical = r.critical.as_ref().unwrap().value;
+    let bisected = critical_value(&sdof(), "eta", 0.4, 0.9).unwrap().value;
+    assert!((located - bisected).abs() < 1e-4, "{located} vs {bisected}");
+    assert!(
+        (critical - bisected).abs() < 1e-8,
+        "{critical} vs {bisected}"
+    );
+    let b = r.bifurcated.as_ref().unwrap();
+    assert!(b.points.len() > 10, "{}", b.stop);
+    let sys = MomentSystem::new(&sdof(), "eta").unwrap();
+    for p in &b.points {
+        assert!(
+            p.z[0] > 0.0 && p.lambda > critical - 1e-9,
+            "{} {}",
+            p.lambda,
+            p.z[0]
+        );
+        let res = sys.residual(&p.z, p.lambda).unwrap();
+        assert!(res.amax() < 1e-10, "residual {}", res.amax());
+    }
+    // The bifurcated branch is supercritical: φ0 grows from 0 as eta passes eta*.
+    assert!(b.points.iter().any(|p| p.z[0] > 0.5));
+}
+
+/// Newton on the full system converges back onto a bifurcated solution from a perturbed
+/// guess, and the mirror image −φ0 (all states negated) is a solution too (the symmetry).
+#[test]
+fn newton_converges_on_the_bifurcated_branch_and_its_mirror() {
+    let s = Settings::default();
+    let r = branch(&sdof(), "eta", 0.6, 0.76, &s).unwrap();
+    let b = r.bifurcated.unwrap();
+    let p = b.points.iter().rev().find(|p| p.z[0] > 0.3).unwrap();
+    let sys = MomentSystem::new(&sdof(), "eta").unwrap();
+    let guess = p.z.map(|x| x * 1.02);
+    let z = continuation::newton(&sys, &guess, p.lambda, &s).unwrap();
+    assert!((&z - &p.z).amax() < 1e-9);
+    let mut mirror = z.clone();
+    for k in 0..4 {
+        mirror[k] = -mirror[k];
+    }
+    assert!(sys.residual(&mirror, p.lambda).unwrap().amax() < 1e-10);
+}
+
+/// The two SDOF models share the equations; only the noise convention differs (q = 2D in
+/// ch. 2, eq. 2.8; q = D in ch. 4, eq. 4.15). A harvester with the ch. 4 extras switched off
+/// and twice the D has the same moments and the same critical eta.
+#[test]
+fn harvester_with_ch2_parameters_matches_sdof() {
+    let mut h = ParamSet::defaults(ModelKind::SdofHarvester);
+    for (k, v) in [
+        ("mu_r", 0.3),
+        ("mu_p", 0.0),
+        ("mu_g", 0.0),
+        ("alpha", 0.0),
+        ("xi", 0.02),
+        ("xi_e", 0.0),
+        ("xi_f", 0.0),
+        ("xi_p", 0.07),
+        ("D", 0.04),
+    ] {
+        h.set(k, v).unwrap();
+    }
+    let a = critical_value(&sdof(), "eta", 0.4, 0.9).unwrap();
+    let b = critical_value(&h, "eta", 0.4, 0.9).unwrap();
+    assert!((a.value - b.value).abs() < 1e-8, "{} {}", a.value, b.value);
+    assert!((&a.z - &b.z).amax() < 1e-8);
+}
+
+/// Fig. 2.7a: for mu_r = 0.3, eta = 0.6, D = 0.05 the seed reads xi_p ≈ 0.01 and ≈ 0.04 on
+/// the limit-point curve; and the traced curve passes through those points.
+#[test]
+fn fig_2_7a_limit_points_in_xi_p() {
+    let mut p = sdof();
+    p.set("eta", 0.6).unwrap();
+    p.set("D", 0.05).unwrap();
+    let xs: Vec<f64> = critical_values(&p, "xi_p", 0.002, 0.1, 30)
+        .unwrap()
+        .iter()
+        .map(|c| c.value)
+        .collect();
+    assert_eq!(xs.len(), 2, "{xs:?}");
+    assert!((xs[0] - 0.01).abs() < 0.005, "{xs:?}");
+    assert!((xs[1] - 0.04).abs() < 0.005, "{xs:?}");
+    let s = CurveSettings {
+        x_range: (0.002, 0.1),
+        y_range: (0.01, 0.09),
+        step: 0.02,
+        ..CurveSettings::default()
+    };
+    let curves = limit_curves(&p, "xi_p", "D", &s).unwrap();
+    assert_eq!(curves.len(), 1);
+    let c = &curves[0];
+    let sys = |q: &CurvePoint| {
+        let mut pp = p.clone();
+        pp.set("D", q.y).unwrap();
+        MomentSystem::new(&pp, "xi_p").unwrap()
+    };
+    for q in c.points.iter().step_by(7) {
+        // On the curve: the trivial solution there has a near-zero det compared with a
+        // step away along xi_p.
+        let s0 = sys(q);
+        let d0 = det_jz(&s0, &q.z, q.x).unwrap();
+        let z1 = trivial_solution(&s0, q.x * 1.1, Some(&q.z), &Settings::default()).unwrap();
+        let d1 = det_jz(&s0, &z1, q.x * 1.1).unwrap();
+        assert!(d0.abs() < 1e-4 * d1.abs(), "{} {}: {d0} vs {d1}", q.x, q.y);
+    }
+    // Both readings at D = 0.05 lie on the polyline.
+    for x in xs {
+        let near = c
+            .points
+            .iter()
+            .any(|q| (q.x - x).abs() < 0.01 && (q.y - 0.05).abs() < 0.01);
+        assert!(near, "xi_p = {x} not on the curve");
+    }
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    let err = |p: &ParamSet, name: &str, a: f64, b: f64| {
+        critical_value(p, name, a, b).unwrap_err().to_string()
+    };
+    let e = err(&ParamSet::defaults(ModelKind::QuarterCar), "eta", 0.4, 0.9);
+    assert!(e.contains("quarter-car") && e.contains("sdof"), "{e}");
+    let e = err(&sdof(), "zeta", 0.4, 0.9);
+    assert!(e.contains("unknown parameter `zeta`"), "{e}");
+    let e = err(&sdof(), "eta", 0.5, 1.2);
+    assert!(e.contains("`eta`") && e.contains("(0, 1)"), "{e}");
+    let e = err(&sdof(), "eta", 0.5, 0.5);
+    assert!(e.contains("two different"), "{e}");
+    let e = critical_value(&sdof(), "eta", 0.3, 0.5).unwrap_err();
+    assert!(matches!(e, MomentError::NoLimitPoint { .. }), "{e}");
+    let e = limit_curves(&sdof(), "D", "D", &CurveSettings::default()).unwrap_err();
+    assert!(e.to_string().contains("must differ"), "{e}");
 }

@@ -1,0 +1,135 @@
+//! `ipva moments branch` and `ipva moments curve`: the moment-equation detector for one
+//! continuation or one parameter plane, printed and optionally written as Parquet.
+
+use anyhow::{Result, anyhow};
+
+use crate::cli::{BranchArgs, CurveArgs, MomentModelArgs, MomentsCommand};
+use crate::detect::moments::continuation::{Branch, Settings};
+use crate::detect::moments::{self, CurveSettings, moments_of, output};
+use crate::model::ParamSet;
+
+pub fn run(cmd: MomentsCommand) -> Result<()> {
+    match cmd {
+        MomentsCommand::Branch(args) => branch(args),
+        MomentsCommand::Curve(args) => curve(args),
+    }
+}
+
+fn resolve(args: &MomentModelArgs) -> Result<ParamSet> {
+    Ok(super::resolve_point(&args.model, &args.set)?.params)
+}
+
+fn print_params(params: &ParamSet) {
+    let p: Vec<String> = params.iter().map(|(k, v)| format!("{k}={v}")).collect();
+    println!("model {}  parameters: {}", params.kind(), p.join(" "));
+}
+
+fn print_branch(name: &str, param: &str, b: &Branch) {
+    println!(
+        "\n{name} branch ({} points, stopped: {})",
+        b.points.len(),
+        b.stop
+    );
+    println!(
+        "{:>12} {:>12} {:>5} {:>12} {:>12}",
+        param, "phi0", "detJ", "theta'^2", "phi'^2"
+    );
+    for p in &b.points {
+        let m = moments_of(&p.z);
+        println!(
+            "{:>12.6} {:>12.6} {:>5} {:>12.5e} {:>12.5e}",
+            p.lambda,
+            p.z[0],
+            if p.det >= 0.0 { "+" } else { "-" },
+            m.second[2][2],
+            m.second[3][3]
+        );
+    }
+}
+
+fn branch(args: BranchArgs) -> Result<()> {
+    let params = resolve(&args.model)?;
+    let s = Settings {
+        step: args.step,
+        max_step: 5.0 * args.step,
+        ..Settings::default()
+    };
+    let r = moments::branch(&params, &args.param, args.from, args.to, &s)
+        .map_err(|e| anyhow!("--param {}: {e}", args.param))?;
+    print_params(&params);
+    match &r.critical {
+        Some(c) => println!(
+            "critical value (limit point, det J_z = 0 on phi0 = 0): {} = {:.8}",
+            c.param, c.value
+        ),
+        None => println!(
+            "no limit point of {} in [{}, {}]: det J_z keeps its sign",
+            r.param, args.from, args.to
+        ),
+    }
+    print_branch("trivial (phi0 = 0)", r.param, &r.trivial);
+    if let Some(b) = &r.bifurcated {
+        print_branch("bifurcated (+phi0; -phi0 by symmetry)", r.param, b);
+    }
+    if let Some(path) = &args.model.out {
+        output::write_branch(path, &params, &r).map_err(|e| anyhow!("--out: {e}"))?;
+        println!("\nwrote {}", path.display());
+    }
+    Ok(())
+}
+
+fn curve(args: CurveArgs) -> Result<()> {
+    let params = resolve(&args.model)?;
+    let y0 = params
+        .spec(&args.y)
+        .map(|s| params.get(s.name))
+        .map_err(|e| anyhow!("--y: {e}"))?;
+    let s = CurveSettings {
+        x_range: (args.from, args.to),
+        y_range: (
+            args.y_from.unwrap_or(y0 / 20.0),
+            args.y_to.unwrap_or(4.0 * y0),
+        ),
+        step: args.step,
+        ..CurveSettings::default()
+    };
+    let curves = moments::limit_curves(&params, &args.x, &args.y, &s)
+        .map_err(|e| anyhow!("--x {} --y {}: {e}", args.x, args.y))?;
+    print_params(&params);
+    let crossings = moments::critical_values(&params, &args.x, args.from, args.to, 60)
+        .map_err(|e| anyhow!("--x {}: {e}", args.x))?;
+    let xs: Vec<String> = crossings
+        .iter()
+        .map(|c| format!("{:.6}", c.value))
+        .collect();
+    println!(
+        "on {} = {}: limit points at {} = [{}]",
+        args.y,
+        y0,
+        args.x,
+        xs.join(", ")
+    );
+    for (id, c) in curves.iter().enumerate() {
+        println!(
+            "\ncurve {id}: {} points (ends: {}; {})",
+            c.points.len(),
+            c.ends.0,
+            c.ends.1
+        );
+        println!("{:>12} {:>12}", c.x_name, c.y_name);
+        for p in &c.points {
+            println!("{:>12.6} {:>12.6}", p.x, p.y);
+        }
+    }
+    if curves.is_empty() {
+        println!(
+            "no limit-point curve in the box {:?} x {:?}",
+            s.x_range, s.y_range
+        );
+    }
+    if let Some(path) = &args.model.out {
+        output::write_curves(path, &params, &curves).map_err(|e| anyhow!("--out: {e}"))?;
+        println!("\nwrote {}", path.display());
+    }
+    Ok(())
+}
