@@ -50,12 +50,30 @@ impl Default for Settings {
     }
 }
 
-/// ∂h/∂z and ∂h/∂λ by central differences.
+/// ∂h/∂z and ∂h/∂λ by central differences (one-sided in λ at the edge of its range, e.g.
+/// at ξ_e = 0).
 pub fn jacobian(
     p: &dyn Problem,
     z: &DVector<f64>,
     lambda: f64,
 ) -> Result<(DMatrix<f64>, DVector<f64>), MomentError> {
+    let jz = jacobian_z(p, z, lambda)?;
+    let h = 1e-6 * (1.0 + lambda.abs());
+    let hl = match (p.residual(z, lambda + h), p.residual(z, lambda - h)) {
+        (Ok(a), Ok(b)) => (a - b) / (2.0 * h),
+        (Ok(a), Err(_)) => (a - p.residual(z, lambda)?) / h,
+        (Err(_), Ok(b)) => (p.residual(z, lambda)? - b) / h,
+        (Err(e), Err(_)) => return Err(e),
+    };
+    Ok((jz, hl))
+}
+
+/// ∂h/∂z by central differences.
+pub fn jacobian_z(
+    p: &dyn Problem,
+    z: &DVector<f64>,
+    lambda: f64,
+) -> Result<DMatrix<f64>, MomentError> {
     let n = p.dim();
     let mut jz = DMatrix::zeros(n, n);
     for j in 0..n {
@@ -66,14 +84,12 @@ pub fn jacobian(
         let col = (p.residual(&zp, lambda)? - p.residual(&zm, lambda)?) / (2.0 * h);
         jz.set_column(j, &col);
     }
-    let h = 1e-6 * (1.0 + lambda.abs());
-    let hl = (p.residual(z, lambda + h)? - p.residual(z, lambda - h)?) / (2.0 * h);
-    Ok((jz, hl))
+    Ok(jz)
 }
 
 /// det ∂h/∂z, the limit-point test function of eq. 2.16.
 pub fn det_jz(p: &dyn Problem, z: &DVector<f64>, lambda: f64) -> Result<f64, MomentError> {
-    Ok(jacobian(p, z, lambda)?.0.determinant())
+    Ok(jacobian_z(p, z, lambda)?.determinant())
 }
 
 /// Newton at fixed λ.
@@ -89,7 +105,7 @@ pub fn newton(
         if it > 0 && r.amax() < s.rtol {
             return Ok(z);
         }
-        let (jz, _) = jacobian(p, &z, lambda)?;
+        let jz = jacobian_z(p, &z, lambda)?;
         let dz = jz
             .lu()
             .solve(&(-r))
@@ -291,7 +307,7 @@ pub fn switch_branch(
     delta: f64,
     s: &Settings,
 ) -> Result<(DVector<f64>, f64, DVector<f64>), MomentError> {
-    let (jz, _) = jacobian(p, &bp.z, bp.lambda)?;
+    let jz = jacobian_z(p, &bp.z, bp.lambda)?;
     let svd = jz.svd(false, true);
     let vt = svd.v_t.ok_or(MomentError::Singular { lambda: bp.lambda })?;
     let k = svd.singular_values.imin();

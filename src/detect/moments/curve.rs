@@ -163,7 +163,9 @@ impl Plane {
             let rhs = Vector2::new(-fp, sigma - t.dot(&(p - p0)));
             let dp = j.lu().solve(&rhs)?;
             p += dp;
-            if dp.amax() < 1e-10 {
+            // F carries the finite-difference noise of J_z (~1e-9 relative), so a root is
+            // located to ~1e-8 of the box at best.
+            if dp.amax() < 1e-8 {
                 return Some((p, g));
             }
         }
@@ -265,6 +267,10 @@ pub fn limit_curves(
                 points.push(CurvePoint { x: xv, y: yv, z });
             }
             traced.push(poly);
+            if points.len() < 2 {
+                // A sign change that cannot be followed (e.g. at the edge of a range).
+                continue;
+            }
             curves.push(Curve {
                 x_name: xn,
                 y_name: yn,

@@ -50,6 +50,11 @@ pub enum MomentError {
     Param(#[from] ParamError),
     #[error("Newton's method did not converge on the moment equations (at lambda = {lambda})")]
     NoConvergence { lambda: f64 },
+    #[error(
+        "the moment equations converged to moments with no probability law (a covariance \
+         that is not positive definite) at lambda = {lambda}"
+    )]
+    Unphysical { lambda: f64 },
     #[error("singular Jacobian of the moment equations at lambda = {lambda}")]
     Singular { lambda: f64 },
     #[error(
@@ -173,7 +178,16 @@ impl Problem for TrivialSystem<'_> {
     }
 }
 
-/// The trivial-branch solution at λ, from `warm` (a previous solution) or the guess.
+/// Whether the moments of z are those of a probability law: a positive-definite covariance.
+/// The closed equations are polynomial and also have spurious roots (e.g. E[φ²] < 0).
+pub fn is_physical(z: &DVector<f64>) -> bool {
+    let m = moments_of(z);
+    let cov = nalgebra::Matrix4::from_fn(|i, j| m.second[i][j] - m.mean[i] * m.mean[j]);
+    z.iter().all(|x| x.is_finite()) && cov.cholesky().is_some()
+}
+
+/// The trivial-branch solution at λ, from `warm` (a previous solution) if given, else from
+/// the guess with a few spreads of φ; spurious (non-physical) roots are refused.
 pub fn trivial_solution(
     sys: &MomentSystem,
     lambda: f64,
@@ -181,12 +195,39 @@ pub fn trivial_solution(
     s: &Settings,
 ) -> Result<DVector<f64>, MomentError> {
     let reduced = TrivialSystem(sys);
-    let start = match warm {
-        Some(z) => z.rows(4, MOMENTS - 4).into_owned(),
-        None => sys.guess(lambda)?.rows(4, MOMENTS - 4).into_owned(),
+    let starts: Vec<DVector<f64>> = match warm {
+        Some(z) => vec![z.clone()],
+        None => {
+            let g = sys.guess(lambda)?;
+            [1.0, 3.0, 0.3, 10.0]
+                .iter()
+                .map(|&f| {
+                    let mut z = g.clone();
+                    z[8] *= f;
+                    z
+                })
+                .collect()
+        }
     };
-    let z = continuation::newton(&reduced, &start, lambda, s)?;
-    Ok(TrivialSystem::full(&z))
+    let mut last = MomentError::NoConvergence { lambda };
+    for start in starts {
+        match continuation::newton(
+            &reduced,
+            &start.rows(4, MOMENTS - 4).into_owned(),
+            lambda,
+            s,
+        ) {
+            Ok(z) => {
+                let z = TrivialSystem::full(&z);
+                if is_physical(&z) {
+                    return Ok(z);
+                }
+                last = MomentError::Unphysical { lambda };
+            }
+            Err(e) => last = e,
+        }
+    }
+    Err(last)
 }
 
 /// A critical value of λ: a limit point (pitchfork) on the trivial branch.
@@ -303,7 +344,7 @@ pub fn branch(
     sys.params_at(from)?;
     let (lo, hi) = (from.min(to), from.max(to));
     let inside = move |p: &BranchPoint| {
-        p.lambda >= lo && p.lambda <= hi && p.z[0].abs() < std::f64::consts::PI
+        is_physical(&p.z) && p.lambda >= lo && p.lambda <= hi && p.z[0].abs() < std::f64::consts::PI
     };
     let z0 = trivial_solution(&sys, from, None, s)?;
     let mut dir = DVector::zeros(MOMENTS + 1);

@@ -193,3 +193,67 @@ fn bad_input_gives_clear_errors() {
     let e = limit_curves(&sdof(), "D", "D", &CurveSettings::default()).unwrap_err();
     assert!(e.to_string().contains("must differ"), "{e}");
 }
+
+/// Fig. 4.6 (3.9 ohm fit of table 4.4, 0.8 g RMS, D = 0.2687): the bifurcation region in
+/// xi_e holds the 10 ohm and 3.9 ohm markers (0.02, 0.037, table 4.1), leaves the open
+/// circuit (0) on its left and the short circuit on its right, and its right edge sits at
+/// the 1 ohm marker (0.0637) — the seed's "right bifurcation boundary predicted reasonably
+/// well".
+#[test]
+fn fig_4_6_harvester_region_in_xi_e() {
+    let p = ParamSet::defaults(ModelKind::SdofHarvester);
+    let xs: Vec<f64> = critical_values(&p, "xi_e", 0.0, 0.2, 40)
+        .unwrap()
+        .iter()
+        .map(|c| c.value)
+        .collect();
+    assert_eq!(xs.len(), 2, "{xs:?}");
+    assert!(0.0 < xs[0] && xs[0] < 0.02, "{xs:?}");
+    assert!(0.037 < xs[1] && xs[1] < 0.073, "{xs:?}");
+    assert!((xs[1] - 0.0637).abs() < 0.005, "{xs:?}");
+}
+
+/// The closed equations are polynomial and have spurious roots; a cold start that lands on
+/// one (E[φ²] < 0 here) is refused and the physical root is found instead.
+#[test]
+fn spurious_roots_are_refused() {
+    let mut p = ParamSet::defaults(ModelKind::SdofHarvester);
+    p.set("D", 0.2).unwrap();
+    let sys = MomentSystem::new(&p, "xi_e").unwrap();
+    let s = Settings::default();
+    let reduced = TrivialSystem(&sys);
+    let g = sys.guess(0.0075).unwrap().rows(4, MOMENTS - 4).into_owned();
+    let spurious = TrivialSystem::full(&continuation::newton(&reduced, &g, 0.0075, &s).unwrap());
+    assert!(!is_physical(&spurious) && spurious[8] < 0.0, "{spurious}");
+    let cold = trivial_solution(&sys, 0.0075, None, &s).unwrap();
+    let warm0 = trivial_solution(&sys, 0.0065, None, &s).unwrap();
+    let warm = trivial_solution(&sys, 0.0075, Some(&warm0), &s).unwrap();
+    assert!(is_physical(&cold) && (&cold - &warm).amax() < 1e-10);
+}
+
+/// A small Monte Carlo (crate::metrics) on both sides of the predicted eta* = 0.672: the
+/// angle PDF is monomodal at 0.55 and bimodal at 0.85. Burn-in 300: from rest the pendulum
+/// takes a few hundred time units to settle into its wells (a 100-unit burn-in still reads
+/// monomodal at 0.75).
+#[test]
+fn monte_carlo_classes_on_both_sides_of_the_critical_eta() {
+    use crate::ensemble::pdf::PdfClass;
+    use crate::ensemble::{EnsembleSettings, Silent};
+    let c = critical_value(&sdof(), "eta", 0.4, 0.9).unwrap().value;
+    let settings = EnsembleSettings {
+        realizations: 400,
+        t_end: 700.0,
+        burn_in: 300.0,
+        ..EnsembleSettings::default()
+    };
+    for (eta, want) in [(0.55, PdfClass::Monomodal), (0.85, PdfClass::Bimodal)] {
+        assert_eq!(eta < c, want == PdfClass::Monomodal);
+        let point = crate::model::PointConfig::resolve(
+            ModelKind::Sdof,
+            &[("eta".to_string(), crate::model::Value::Number(eta))],
+        )
+        .unwrap();
+        let r = crate::metrics::evaluate(&point, &settings, 1, &Silent).unwrap();
+        assert_eq!(r.curvature.class, want, "eta {eta}: {:?}", r.curvature);
+    }
+}
