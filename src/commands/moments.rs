@@ -57,15 +57,17 @@ fn branch(args: BranchArgs) -> Result<()> {
     let r = moments::branch(&params, &args.param, args.from, args.to, &s)
         .map_err(|e| anyhow!("--param {}: {e}", args.param))?;
     print_params(&params);
-    match &r.critical {
-        Some(c) => println!(
-            "critical value (limit point, det J_z = 0 on phi0 = 0): {} = {:.8}",
-            c.param, c.value
-        ),
-        None => println!(
+    if r.critical.is_empty() {
+        println!(
             "no limit point of {} in [{}, {}]: det J_z keeps its sign",
             r.param, args.from, args.to
-        ),
+        );
+    }
+    for c in &r.critical {
+        println!(
+            "critical value (limit point, det J_z = 0 on phi0 = 0): {} = {:.8}",
+            c.param, c.value
+        );
     }
     print_branch("trivial (phi0 = 0)", r.param, &r.trivial);
     if let Some(b) = &r.bifurcated {

@@ -323,15 +323,16 @@ pub struct BranchReport {
     pub param: &'static str,
     /// The trivial branch φ0 = 0, traced by arc-length continuation of the full system.
     pub trivial: Branch,
-    /// The first limit point of the trivial branch, refined to ~1e-10 in λ.
-    pub critical: Option<Critical>,
+    /// The limit points of the trivial branch in the order met, refined to ~1e-10 in λ.
+    pub critical: Vec<Critical>,
     /// The branch φ0 > 0 leaving the first pitchfork (its mirror −φ0 is implied by symmetry).
     pub bifurcated: Option<Branch>,
 }
 
 /// Eq. 2.14: continue the trivial solution from `from` to `to`, locate its limit points, and
-/// switch at the first one onto the bifurcated branch, traced while λ stays in the range and
-/// |φ0| < π.
+/// switch at the first one onto the bifurcated branch φ0 > 0, traced while λ stays in the
+/// range and 0 < φ0 < π. Reaching φ0 = 0 again means the branch closed on another pitchfork
+/// (the ch. 4 harvester's branch in ξ_e is such a loop between the two edges of fig. 4.6).
 pub fn branch(
     params: &ParamSet,
     param: &str,
@@ -353,21 +354,22 @@ pub fn branch(
     // Near the pitchfork the arc-length corrector is ill-conditioned (the bifurcating null
     // vector is orthogonal to the trivial tangent), so the located point is refined on the
     // symmetric trivial system, whose Jacobian stays regular there.
-    let critical = match trivial.singular.first() {
-        Some(bp) => {
+    let critical: Vec<Critical> = trivial
+        .singular
+        .iter()
+        .map(|bp| {
             let w = 1e-3 * (1.0 + bp.lambda.abs());
-            let refined = critical_values(params, param, bp.lambda - w, bp.lambda + w, 2)
+            critical_values(params, param, bp.lambda - w, bp.lambda + w, 2)
                 .ok()
-                .and_then(|c| c.into_iter().next());
-            Some(refined.unwrap_or(Critical {
-                param: sys.param(),
-                value: bp.lambda,
-                z: bp.z.clone(),
-            }))
-        }
-        None => None,
-    };
-    let bifurcated = match &critical {
+                .and_then(|c| c.into_iter().next())
+                .unwrap_or(Critical {
+                    param: sys.param(),
+                    value: bp.lambda,
+                    z: bp.z.clone(),
+                })
+        })
+        .collect();
+    let bifurcated = match critical.first() {
         Some(c) => {
             let bp = BranchPoint {
                 z: c.z.clone(),
@@ -375,7 +377,8 @@ pub fn branch(
                 det: 0.0,
             };
             let (z, l, dir) = continuation::switch_branch(&sys, &bp, 0, s.step, s)?;
-            Some(continuation::trace(&sys, &z, l, &dir, s, &inside)?)
+            let positive = |p: &BranchPoint| inside(p) && p.z[0] > 0.0;
+            Some(continuation::trace(&sys, &z, l, &dir, s, &positive)?)
         }
         None => None,
     };

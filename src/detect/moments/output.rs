@@ -239,8 +239,7 @@ pub fn write_branch(path: &Path, params: &ParamSet, r: &BranchReport) -> Result<
         params,
         "moments: pseudo-arc-length branch phi0(lambda), Gaussian closure (eq. 2.14)",
     );
-    if let Some(c) = &r.critical {
-        meta.push(("ipva.critical".into(), format!("{}={}", c.param, c.value)));
-    }
+    let critical: Vec<String> = r.critical.iter().map(|c| c.value.to_string()).collect();
+    meta.push((format!("ipva.critical.{}", r.param), critical.join(",")));
     write(path, t, meta)
 }

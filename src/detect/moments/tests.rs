@@ -59,7 +59,8 @@ fn continuation_passes_the_pitchfork_and_switches_branch() {
     );
     assert!(r.trivial.points.iter().all(|p| p.z[0].abs() < 1e-9));
     let located = r.trivial.singular.first().unwrap().lambda;
-    let critical = r.critical.as_ref().unwrap().value;
+    assert_eq!(r.critical.len(), 1);
+    let critical = r.critical[0].value;
     let bisected = critical_value(&sdof(), "eta", 0.4, 0.9).unwrap().value;
     assert!((located - bisected).abs() < 1e-4, "{located} vs {bisected}");
     assert!(
@@ -256,4 +257,18 @@ fn monte_carlo_classes_on_both_sides_of_the_critical_eta() {
         let r = crate::metrics::evaluate(&point, &settings, 1, &Silent).unwrap();
         assert_eq!(r.curvature.class, want, "eta {eta}: {:?}", r.curvature);
     }
+}
+
+/// Ch. 4: in ξ_e the harvester's bifurcated branch is a loop from the left edge of the fig. 4.6
+/// region to its right edge: the continuation leaves one pitchfork and closes on the other.
+#[test]
+fn harvester_branch_closes_on_the_second_pitchfork() {
+    let p = ParamSet::defaults(ModelKind::SdofHarvester);
+    let r = branch(&p, "xi_e", 0.0, 0.1, &Settings::default()).unwrap();
+    assert_eq!(r.critical.len(), 2);
+    let b = r.bifurcated.unwrap();
+    let last = b.points.last().unwrap();
+    assert!(last.z[0] <= 0.0, "{}", b.stop);
+    assert!((last.lambda - r.critical[1].value).abs() < 1e-3);
+    assert!(b.points.iter().any(|p| p.z[0] > 0.9));
 }
