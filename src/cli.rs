@@ -61,6 +61,9 @@ pub struct BranchArgs {
     /// Initial arc-length step.
     #[arg(long, default_value_t = 0.01)]
     pub step: f64,
+    /// Also compute the mean squares by fourth-order cumulant neglect about phi0 (eq. 2.18).
+    #[arg(long)]
+    pub cumulant: bool,
 }
 
 #[derive(Debug, Args)]

@@ -5,7 +5,7 @@ use anyhow::{Result, anyhow};
 
 use crate::cli::{BranchArgs, CurveArgs, MomentModelArgs, MomentsCommand};
 use crate::detect::moments::continuation::{Branch, Settings};
-use crate::detect::moments::{self, CurveSettings, moments_of, output};
+use crate::detect::moments::{self, CurveSettings, cumulant, moments_of, output};
 use crate::model::ParamSet;
 
 pub fn run(cmd: MomentsCommand) -> Result<()> {
@@ -24,20 +24,30 @@ fn print_params(params: &ParamSet) {
     println!("model {}  parameters: {}", params.kind(), p.join(" "));
 }
 
-fn print_branch(name: &str, param: &str, b: &Branch) {
+fn print_branch(name: &str, param: &str, b: &Branch, cn: Option<&[Option<(f64, f64)>]>) {
     println!(
         "\n{name} branch ({} points, stopped: {})",
         b.points.len(),
         b.stop
     );
+    let cn_head = if cn.is_some() {
+        format!(" {:>12} {:>12}", "CN theta'^2", "CN phi'^2")
+    } else {
+        String::new()
+    };
     println!(
-        "{:>12} {:>12} {:>5} {:>12} {:>12}",
+        "{:>12} {:>12} {:>5} {:>12} {:>12}{cn_head}",
         param, "phi0", "detJ", "theta'^2", "phi'^2"
     );
-    for p in &b.points {
+    for (k, p) in b.points.iter().enumerate() {
         let m = moments_of(&p.z);
+        let cn_cols = match cn.map(|c| c[k]) {
+            Some(Some((t, f))) => format!(" {t:>12.5e} {f:>12.5e}"),
+            Some(None) => format!(" {:>12} {:>12}", "-", "-"),
+            None => String::new(),
+        };
         println!(
-            "{:>12.6} {:>12.6} {:>5} {:>12.5e} {:>12.5e}",
+            "{:>12.6} {:>12.6} {:>5} {:>12.5e} {:>12.5e}{cn_cols}",
             p.lambda,
             p.z[0],
             if p.det >= 0.0 { "+" } else { "-" },
@@ -56,6 +66,11 @@ fn branch(args: BranchArgs) -> Result<()> {
     };
     let r = moments::branch(&params, &args.param, args.from, args.to, &s)
         .map_err(|e| anyhow!("--param {}: {e}", args.param))?;
+    let cn = if args.cumulant {
+        Some(cumulant::branch_mean_squares(&params, &r).map_err(|e| anyhow!("--cumulant: {e}"))?)
+    } else {
+        None
+    };
     print_params(&params);
     if r.critical.is_empty() {
         println!(
@@ -69,12 +84,27 @@ fn branch(args: BranchArgs) -> Result<()> {
             c.param, c.value
         );
     }
-    print_branch("trivial (phi0 = 0)", r.param, &r.trivial);
+    if cn.is_some() {
+        println!(
+            "theta'^2, phi'^2: Gaussian closure; CN: fourth-order cumulant neglect (eq. 2.18)"
+        );
+    }
+    print_branch(
+        "trivial (phi0 = 0)",
+        r.param,
+        &r.trivial,
+        cn.as_ref().map(|c| c.trivial.as_slice()),
+    );
     if let Some(b) = &r.bifurcated {
-        print_branch("bifurcated (+phi0; -phi0 by symmetry)", r.param, b);
+        print_branch(
+            "bifurcated (+phi0; -phi0 by symmetry)",
+            r.param,
+            b,
+            cn.as_ref().map(|c| c.bifurcated.as_slice()),
+        );
     }
     if let Some(path) = &args.model.out {
-        output::write_branch(path, &params, &r).map_err(|e| anyhow!("--out: {e}"))?;
+        output::write_branch(path, &params, &r, cn.as_ref()).map_err(|e| anyhow!("--out: {e}"))?;
         println!("\nwrote {}", path.display());
     }
     Ok(())

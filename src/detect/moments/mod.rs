@@ -22,6 +22,7 @@
 //! ŷ = (θ, φ, θ', φ'). Equations are in the same monomial order (first order, then second).
 
 pub mod continuation;
+pub mod cumulant;
 pub mod curve;
 pub mod equations;
 pub mod output;

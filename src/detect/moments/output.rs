@@ -19,6 +19,7 @@ use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
+use super::cumulant::BranchMeanSquares;
 use super::equations::{MOMENTS, moment_names};
 use super::{BranchReport, Curve, MomentError, moments_of};
 use crate::model::ParamSet;
@@ -209,8 +210,14 @@ pub fn write_curves(path: &Path, params: &ParamSet, curves: &[Curve]) -> Result<
     write(path, t, meta)
 }
 
-/// Write both branches of a continuation (eq. 2.14).
-pub fn write_branch(path: &Path, params: &ParamSet, r: &BranchReport) -> Result<(), MomentError> {
+/// Write both branches of a continuation (eq. 2.14), with the cumulant-neglect mean squares
+/// (eq. 2.18; NaN where Newton failed) if given.
+pub fn write_branch(
+    path: &Path,
+    params: &ParamSet,
+    r: &BranchReport,
+    cn: Option<&BranchMeanSquares>,
+) -> Result<(), MomentError> {
     let mut t = with_moments(&[
         ("branch", Str),
         ("point", U32),
@@ -219,9 +226,17 @@ pub fn write_branch(path: &Path, params: &ParamSet, r: &BranchReport) -> Result<
         ("phi0", F64),
         ("det_jz", F64),
     ]);
-    let branches = std::iter::once(("trivial", &r.trivial))
-        .chain(r.bifurcated.iter().map(|b| ("bifurcated", b)));
-    for (name, b) in branches {
+    if cn.is_some() {
+        for name in ["cn_theta_dot_sq", "cn_phi_dot_sq"] {
+            t.columns.push((name.into(), Column::F64(Vec::new())));
+        }
+    }
+    let branches = std::iter::once(("trivial", &r.trivial, cn.map(|c| &c.trivial))).chain(
+        r.bifurcated
+            .iter()
+            .map(|b| ("bifurcated", b, cn.map(|c| &c.bifurcated))),
+    );
+    for (name, b, ms) in branches {
         for (k, p) in b.points.iter().enumerate() {
             let mut row = vec![
                 Cell::S(name.into()),
@@ -232,12 +247,17 @@ pub fn write_branch(path: &Path, params: &ParamSet, r: &BranchReport) -> Result<
                 Cell::F(p.det),
             ];
             row.extend(moment_cells(&p.z));
+            if let Some(ms) = ms {
+                let (a, b) = ms.get(k).copied().flatten().unwrap_or((f64::NAN, f64::NAN));
+                row.extend([Cell::F(a), Cell::F(b)]);
+            }
             t.push(row);
         }
     }
     let mut meta = base_metadata(
         params,
-        "moments: pseudo-arc-length branch phi0(lambda), Gaussian closure (eq. 2.14)",
+        "moments: pseudo-arc-length branch phi0(lambda), Gaussian closure (eq. 2.14); \
+         cn_*: fourth-order cumulant neglect about phi0 (eq. 2.18)",
     );
     let critical: Vec<String> = r.critical.iter().map(|c| c.value.to_string()).collect();
     meta.push((format!("ipva.critical.{}", r.param), critical.join(",")));
