@@ -16,6 +16,7 @@
 //! - [`integrate`] knows how to advance one state by one step (Euler–Maruyama, stochastic Heun);
 //! - [`ensemble`] knows realizations, random streams, lanes and fixed-order reductions;
 //! - [`linear`] solves the linear benchmarks exactly (Lyapunov) and holds the seed's closed forms;
+//! - [`detect`] predicts P-bifurcations without Monte Carlo (moment equations, ch. 2.2.1, 4.3.1);
 //! - [`metrics`] runs one point end to end and names its statistics.
 
 pub mod cli;

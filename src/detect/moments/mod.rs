@@ -14,7 +14,16 @@
 //!    [`continuation`], [`branch`]; locate the critical value ([`critical_values`]); and trace
 //!    the limit-point curve in a two-parameter plane (eq. 2.17) — [`curve`].
 //!
+//! 5. Mean squares by fourth-order cumulant neglect about φ0 (eq. 2.18, app. B.2) —
+//!    [`cumulant`].
+//!
 //! The seed's reading: a bimodal angle PDF where a nonzero branch ±φ0 exists.
+//!
+//! ## Entry points for the sweep pipeline
+//! All take a resolved [`ParamSet`] (`PointConfig::resolve(..).params`) and return typed
+//! errors: [`critical_values`] / [`critical_value`] (pitchforks of one parameter on a range),
+//! [`predict`] (one point's verdict), [`branch`] (both branches of φ0(λ)), [`limit_curves`]
+//! (eq. 2.17 in a plane) and [`cumulant::branch_mean_squares`]; [`output`] writes Parquet.
 //!
 //! ## Layout of z
 //! `z[0]` = φ0, `z[1..4]` = (m_1000, m_0010, m_0001), `z[4..14]` = the ten second moments
@@ -316,6 +325,37 @@ pub fn critical_value(
             from,
             to,
         })
+}
+
+/// The moment method's verdict on one parameter point (for a sweep's `[method] kind =
+/// "moments"`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// The limit points met on the trivial branch going from the reference to the point.
+    pub crossings: Vec<f64>,
+    /// Bimodal (a pair ±φ0 exists) when an odd number of pitchforks separate the point from a
+    /// reference value of the same parameter where the PDF is monomodal.
+    pub bimodal: bool,
+    /// The trivial-branch moments at the point (z with φ0 = 0).
+    pub trivial: DVector<f64>,
+}
+
+/// Classify the point `params` by continuing its trivial branch in `param` from `reference`
+/// (a value known to be monomodal, e.g. a short pendulum eta = 0.3 or a weak coupling) to the
+/// point's own value, counting pitchforks (eq. 2.16) on the way.
+pub fn predict(params: &ParamSet, param: &str, reference: f64) -> Result<Prediction, MomentError> {
+    let sys = MomentSystem::new(params, param)?;
+    let value = params.get(sys.param());
+    let crossings: Vec<f64> = critical_values(params, param, reference, value, 20)?
+        .iter()
+        .map(|c| c.value)
+        .collect();
+    let trivial = trivial_solution(&sys, value, None, &Settings::default())?;
+    Ok(Prediction {
+        bimodal: crossings.len() % 2 == 1,
+        crossings,
+        trivial,
+    })
 }
 
 /// Both branches of φ0(λ) over [from, to].

@@ -272,3 +272,17 @@ fn harvester_branch_closes_on_the_second_pitchfork() {
     assert!((last.lambda - r.critical[1].value).abs() < 1e-3);
     assert!(b.points.iter().any(|p| p.z[0] > 0.9));
 }
+
+/// One point's verdict, counted from a monomodal reference (a shorter pendulum).
+#[test]
+fn predict_classifies_points_on_both_sides() {
+    let at = |eta: f64| {
+        let mut p = sdof();
+        p.set("eta", eta).unwrap();
+        predict(&p, "eta", 0.4).unwrap()
+    };
+    let (lo, hi) = (at(0.55), at(0.75));
+    assert!(!lo.bimodal && lo.crossings.is_empty());
+    assert!(hi.bimodal && hi.crossings.len() == 1);
+    assert!(is_physical(&hi.trivial));
+}
