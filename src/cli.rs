@@ -76,14 +76,16 @@ pub struct CurveArgs {
     /// The vertical parameter (gamma of eq. 2.17), e.g. D.
     #[arg(long)]
     pub y: String,
-    /// Range of x.
+    /// Lower end of the x range.
     #[arg(long)]
     pub from: f64,
+    /// Upper end of the x range.
     #[arg(long)]
     pub to: f64,
-    /// Range of y (default: from a twentieth of its value to four times it).
+    /// Lower end of the y range (default: a twentieth of y's value in the parameter set).
     #[arg(long)]
     pub y_from: Option<f64>,
+    /// Upper end of the y range (default: four times y's value).
     #[arg(long)]
     pub y_to: Option<f64>,
     /// Arc-length step as a fraction of the box.
