@@ -263,3 +263,56 @@ pub fn write_branch(
     meta.push((format!("ipva.critical.{}", r.param), critical.join(",")));
     write(path, t, meta)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::detect::moments::{CurveSettings, limit_curves};
+    use crate::model::ModelKind;
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+    /// A curve file reads back with its columns, ZSTD, metadata, and no temporary left over.
+    #[test]
+    fn curve_parquet_round_trips() {
+        let mut p = ParamSet::defaults(ModelKind::Sdof);
+        p.set("eta", 0.6).unwrap();
+        p.set("D", 0.05).unwrap();
+        let s = CurveSettings {
+            x_range: (0.002, 0.1),
+            y_range: (0.01, 0.09),
+            step: 0.04,
+            ..CurveSettings::default()
+        };
+        let curves = limit_curves(&p, "xi_p", "D", &s).unwrap();
+        let dir = std::env::temp_dir().join(format!("ipva-moments-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("curve.parquet");
+        write_curves(&path, &p, &curves).unwrap();
+        let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
+        assert_eq!(leftovers.len(), 1);
+        let file = std::fs::File::open(&path).unwrap();
+        let builder = ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
+        let meta = builder.metadata().clone();
+        let kv = meta.file_metadata().key_value_metadata().unwrap();
+        assert!(
+            kv.iter()
+                .any(|k| k.key == "ipva.model" && k.value.as_deref() == Some("sdof"))
+        );
+        let col = meta.row_group(0).column(0);
+        assert!(matches!(col.compression(), Compression::ZSTD(_)));
+        let batch = builder.build().unwrap().next().unwrap().unwrap();
+        let names: Vec<_> = batch
+            .schema()
+            .fields()
+            .iter()
+            .map(|f| f.name().clone())
+            .collect();
+        assert_eq!(
+            &names[..7],
+            ["curve", "point", "x_name", "x", "y_name", "y", "phi0"]
+        );
+        assert!(names.contains(&"m_0002".to_string()) && !names.contains(&"m_0100".to_string()));
+        assert_eq!(batch.num_rows(), curves[0].points.len());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
