@@ -130,7 +130,8 @@ pub struct BranchPoint {
     pub det: f64,
 }
 
-/// A traced branch: its points and the located sign changes of det J_z between them.
+/// A traced branch: its points (the last one may be the first outside the region) and the
+/// located sign changes of det J_z between them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Branch {
     pub points: Vec<BranchPoint>,
@@ -255,8 +256,7 @@ pub fn trace(
     keep: &dyn Fn(&BranchPoint) -> bool,
 ) -> Result<Branch, MomentError> {
     let mut x = join(z0, lambda0);
-    let mut first = point(p, &x)?;
-    first.z = z0.clone();
+    let first = point(p, &x)?;
     let mut t = tangent(p, &x, &direction.normalize())?;
     let mut points = vec![first];
     let mut singular = Vec::new();
@@ -279,13 +279,19 @@ pub fn trace(
         };
         let last = points.last().unwrap();
         if next.det.signum() != last.det.signum() && last.det != 0.0 {
-            singular.push(locate(p, &x, &t, last.det, step, s)?);
+            match locate(p, &x, &t, last.det, step, s) {
+                Ok(bp) => singular.push(bp),
+                Err(e) => break format!("locating a sign change of det J_z: {e}"),
+            }
         }
         if !keep(&next) {
             points.push(next);
             break "left the region".to_string();
         }
-        t = tangent(p, &xn, &t)?;
+        t = match tangent(p, &xn, &t) {
+            Ok(t) => t,
+            Err(e) => break format!("tangent: {e}"),
+        };
         x = xn;
         points.push(next);
         step = (step * 1.3).min(s.max_step);
