@@ -52,8 +52,8 @@ use equations::{MOMENTS, MomentEquations, Moments, PolySde};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MomentError {
     #[error(
-        "the moment equations cover the SDOF models (sdof, sdof-harvester), not `{0}` \
-         (its pendulum angle is not the only nonlinearity the perturbation of eq. 2.10 covers)"
+        "the moment equations are built for the four-state SDOF models (sdof, sdof-harvester), \
+         not `{0}`"
     )]
     UnsupportedModel(ModelKind),
     #[error(transparent)]
