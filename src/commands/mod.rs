@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod converge;
 pub mod merge;
+pub mod moments;
 pub mod plan;
 pub mod point;
 pub mod run;
@@ -14,7 +15,7 @@ use crate::cli::{Cli, Command, EnsembleArgs};
 use crate::ensemble::{EnsembleSettings, Simd};
 use crate::integrate::Scheme;
 use crate::integrate::noise::Noise;
-use crate::model::Value;
+use crate::model::{ModelKind, PointConfig, Value};
 
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
@@ -25,6 +26,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Run(args) => run::run(args),
         Command::Merge(args) => merge::run(args),
         Command::Status(args) => status::run(args),
+        Command::Moments(cmd) => moments::run(cmd),
     }
 }
 
@@ -42,6 +44,14 @@ pub fn parse_assignment(text: &str) -> Result<(String, Value)> {
         Err(_) => Value::Text(value.to_string()),
     };
     Ok((key.to_string(), value))
+}
+
+/// The point of `--model NAME` and its `--set KEY=VALUE` assignments.
+pub fn resolve_point(model: &str, set: &[String]) -> Result<PointConfig> {
+    let kind = ModelKind::from_name(model)
+        .with_context(|| format!("--model {model}: unknown model; allowed: {}", ModelKind::names()))?;
+    let assignments = set.iter().map(|s| parse_assignment(s)).collect::<Result<Vec<_>>>()?;
+    PointConfig::resolve(kind, &assignments).map_err(|e| anyhow::anyhow!("--set: {e}"))
 }
 
 /// Ensemble settings from the defaults and the flags given.
