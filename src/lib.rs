@@ -16,10 +16,12 @@
 //! - [`integrate`] knows how to advance one state by one step (Euler–Maruyama, stochastic Heun);
 //! - [`ensemble`] knows realizations, random streams, lanes and fixed-order reductions;
 //! - [`linear`] solves the linear benchmarks exactly (Lyapunov) and holds the seed's closed forms;
-//! - [`metrics`] runs one point end to end and names its statistics.
+//! - [`metrics`] runs one point end to end and names its statistics;
+//! - [`detect`] holds the cheap P-bifurcation detectors (WPI, ch. 3.2).
 
 pub mod cli;
 pub mod commands;
+pub mod detect;
 pub mod ensemble;
 pub mod integrate;
 pub mod linear;

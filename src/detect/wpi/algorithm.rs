@@ -1,0 +1,438 @@
+//! The seed's WPI algorithm (fig. 3.2) on top of the transcription, and the public entry
+//! points. See the module docs of [`super`] for the boundary conditions.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::WpiError;
+use super::dynamics::{ControlledSystem, PHI, QuarterCarPath};
+use super::transcription::{Initial, NewtonSettings, Path, Problem};
+use crate::linear::LinearSystem;
+use crate::model::ParamSet;
+
+/// Which boundary conditions the most probable path satisfies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Boundary {
+    /// True states at τ_f, pseudo-states at τ = 0 (fig. 3.2, line 12).
+    Seed,
+    /// Both ends pinned at rest.
+    Rest,
+    /// Gaussian stationary start of the linearization at rest.
+    Stationary,
+}
+
+impl Boundary {
+    pub const ALL: [Boundary; 3] = [Boundary::Seed, Boundary::Rest, Boundary::Stationary];
+    pub fn name(self) -> &'static str {
+        match self {
+            Boundary::Seed => "seed",
+            Boundary::Rest => "rest",
+            Boundary::Stationary => "stationary",
+        }
+    }
+    pub fn from_name(name: &str) -> Option<Boundary> {
+        Boundary::ALL.into_iter().find(|b| b.name() == name)
+    }
+}
+
+/// The algorithm's settings; the seed gives τ_f (fig. 3.3: "50 seconds"; read here as
+/// τ_f = 50 in the seed's dimensionless time — 50 physical seconds would be τ_f ≈ 780), and
+/// names N, σ, β_ub and the perturbed pseudo-state without values; those defaults are ipva's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WpiSettings {
+    pub boundary: Boundary,
+    /// τ_f, dimensionless.
+    pub horizon: f64,
+    /// Mesh step h = τ_f/N_intervals on the first solution (kept in intervals when shrinking).
+    pub step: f64,
+    /// N < 1: the horizon factor when Newton fails or a state exceeds σ (fig. 3.2 l. 20, 26).
+    pub shrink: f64,
+    /// σ: the largest |state| tolerated on a path before the next horizon is shortened.
+    pub sigma: f64,
+    /// β_ub: a value is kept only where |β| < β_ub (eq. 3.25, fig. 3.2 l. 29).
+    pub beta_ub: f64,
+    /// Which pseudo-state is non-zero at τ_f in the first backward integration: 0 is
+    /// Ψ_r'(τ_f), i ≥ 1 the costate of path state i − 1 ([`super::dynamics::NAMES`]).
+    pub perturbed: usize,
+    /// Its value.
+    pub perturbation: f64,
+    /// Continuation steps in ξ_e from the first solution (ξ_e = 0) to the target.
+    pub xi_e_steps: usize,
+    /// Give up when the horizon shrinks below this.
+    pub min_horizon: f64,
+    /// |∂²p/∂φ_f²|/p below this counts as zero curvature (sign 0, "flat").
+    pub flat_tolerance: f64,
+    pub newton: NewtonSettings,
+}
+
+impl Default for WpiSettings {
+    fn default() -> Self {
+        WpiSettings {
+            boundary: Boundary::Seed,
+            horizon: 50.0,
+            step: 0.05,
+            shrink: 0.8,
+            sigma: 100.0,
+            beta_ub: 0.1,
+            perturbed: 0,
+            perturbation: 1e-3,
+            xi_e_steps: 4,
+            min_horizon: 1.0,
+            flat_tolerance: 1e-8,
+            newton: NewtonSettings::default(),
+        }
+    }
+}
+
+/// The detector's answer at one point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WpiPoint {
+    pub boundary: Boundary,
+    /// The horizon the path was solved on (≤ the requested one after shortening).
+    pub horizon: f64,
+    pub intervals: usize,
+    pub newton_iterations: usize,
+    /// S, S' and S'' of the density exponent (p ∝ exp(−S)) at φ_f = 0.
+    pub action: f64,
+    pub ds: f64,
+    pub d2s: f64,
+    /// (∂²p/∂φ_f²)/p = S'² − S'' (eq. 3.24 without the unknown constant C).
+    pub curvature: f64,
+    /// sgn(∂²p/∂φ_f²): −1 monomodal, +1 bimodal, 0 flat.
+    pub sign: i8,
+    /// β of eq. 3.25 = −S'/(S'² − S'').
+    pub beta: f64,
+    /// sgn(∂²p/∂φ_f²)·log10(1 + |1/β|), the quantity of fig. 3.3a (infinite when β = 0).
+    pub value: f64,
+    /// |β| < β_ub.
+    pub kept: bool,
+    /// The largest |state| on the path.
+    pub max_state: f64,
+    pub seconds: f64,
+}
+
+/// A point of a continuation line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScanPoint {
+    pub value: f64,
+    pub result: Result<WpiPoint, WpiError>,
+}
+
+/// What continuation carries from one point to the next.
+#[derive(Debug, Clone)]
+struct Carry {
+    z: Vec<f64>,
+    horizon: f64,
+    intervals: usize,
+    /// The seed's fixed pseudo-states at τ = 0, as the linear initial cost c.
+    initial_cost: Option<[f64; 6]>,
+}
+
+fn check(params: &ParamSet) -> Result<(), WpiError> {
+    if params.get("v_c") != 0.0 {
+        return Err(WpiError::Unsupported(format!(
+            "v_c = {}: the WPI detector takes the seed's v_c = 0 (ch. 3.2.3)",
+            params.get("v_c")
+        )));
+    }
+    Ok(())
+}
+
+/// The Gaussian stationary density of the linearization at rest, as the weight W = P⁻¹ of
+/// ½ xᵀ W x; the cyclic angle φ gets weight 0 (its linearized variance grows without bound).
+fn stationary_weight(system: &QuarterCarPath) -> Result<[[f64; 6]; 6], WpiError> {
+    let (_, j) = system.drift_jacobian(&[0.0; 6]);
+    let keep: Vec<usize> = (0..6).filter(|&i| i != PHI).collect();
+    let b = system.gain();
+    let lin = LinearSystem {
+        a: DMatrix::from_fn(5, 5, |r, c| j[keep[r]][keep[c]]),
+        b: DVector::from_fn(5, |r, _| b[keep[r]]),
+        q: system.intensity(),
+        outputs: vec![],
+    };
+    let p = lin.stationary_covariance()?;
+    let w = p
+        .try_inverse()
+        .ok_or_else(|| WpiError::Singular("stationary covariance".into()))?;
+    let mut out = [[0.0; 6]; 6];
+    for (r, &i) in keep.iter().enumerate() {
+        for (c, &k) in keep.iter().enumerate() {
+            out[i][k] = w[(r, c)];
+        }
+    }
+    Ok(out)
+}
+
+/// RK4 of the Pontryagin system x' = f − d b bᵀp, p' = −Jᵀp backward from x(τ_f) = 0 and
+/// the perturbed pseudo-state (fig. 3.2 line 8), as a transcription guess with the linear
+/// initial cost that makes τ = 0 its natural boundary.
+fn backward_guess(
+    system: &QuarterCarPath,
+    horizon: f64,
+    intervals: usize,
+    settings: &WpiSettings,
+) -> Result<(Vec<f64>, [f64; 6]), WpiError> {
+    let d = system.intensity();
+    let b = system.gain();
+    let mut p_f = [0.0; 6];
+    match settings.perturbed {
+        // n = −d bᵀp and b = −e_s, so Ψ_r' = n = d p_s.
+        0 => p_f[super::dynamics::TIRE] = settings.perturbation / d,
+        i @ 1..=6 => p_f[i - 1] = settings.perturbation,
+        i => {
+            return Err(WpiError::Unsupported(format!(
+                "perturbed pseudo-state {i}: allowed 0 (Psi_r') or 1..=6 (costates)"
+            )));
+        }
+    }
+    let rhs = |q: &[f64; 12]| -> [f64; 12] {
+        let x: [f64; 6] = std::array::from_fn(|i| q[i]);
+        let (f, j) = system.drift_jacobian(&x);
+        let bp: f64 = (0..6).map(|i| b[i] * q[6 + i]).sum();
+        std::array::from_fn(|i| {
+            if i < 6 {
+                f[i] - d * b[i] * bp
+            } else {
+                -(0..6).map(|l| j[l][i - 6] * q[6 + l]).sum::<f64>()
+            }
+        })
+    };
+    let h = -horizon / intervals as f64;
+    let mut q = [0.0; 12];
+    q[6..].copy_from_slice(&p_f);
+    let mut nodes = vec![q; intervals + 1];
+    for k in (0..intervals).rev() {
+        let add = |a: &[f64; 12], s: f64, k: &[f64; 12]| -> [f64; 12] {
+            std::array::from_fn(|i| a[i] + s * k[i])
+        };
+        let k1 = rhs(&q);
+        let k2 = rhs(&add(&q, 0.5 * h, &k1));
+        let k3 = rhs(&add(&q, 0.5 * h, &k2));
+        let k4 = rhs(&add(&q, h, &k3));
+        q = std::array::from_fn(|i| q[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        if q.iter().any(|v| !v.is_finite()) {
+            return Err(WpiError::NonFinite);
+        }
+        nodes[k] = q;
+    }
+    let problem = Problem {
+        system,
+        horizon,
+        intervals,
+        initial: Initial::Linear([0.0; 6]),
+        terminal: [0.0; 6],
+    };
+    let mut z = vec![0.0; problem.unknowns()];
+    for (k, node) in nodes.iter().enumerate() {
+        let xi = problem.x_index(k);
+        z[xi..xi + 6].copy_from_slice(&node[..6]);
+        if k < intervals {
+            // mu ≈ −p at the interval midpoint; n = d bᵀ mu.
+            let mu: [f64; 6] = std::array::from_fn(|i| -0.5 * (node[6 + i] + nodes[k + 1][6 + i]));
+            let mi = problem.mu_index(k);
+            z[mi..mi + 6].copy_from_slice(&mu);
+            z[problem.n_index(k)] = d * (0..6).map(|i| b[i] * mu[i]).sum::<f64>();
+        }
+    }
+    // Discrete transversality at τ = 0: c = (I + h/2 J_0ᵀ) mu_0.
+    let hh = horizon / intervals as f64;
+    let x0 = problem.state(&z, 0);
+    let x1 = problem.state(&z, 1);
+    let m: [f64; 6] = std::array::from_fn(|i| 0.5 * (x0[i] + x1[i]));
+    let (_, j) = system.drift_jacobian(&m);
+    let mi = problem.mu_index(0);
+    let c = std::array::from_fn(|i| {
+        z[mi + i] + 0.5 * hh * (0..6).map(|l| j[l][i] * z[mi + l]).sum::<f64>()
+    });
+    Ok((z, c))
+}
+
+/// Solve at `params` from `carry`, shortening the horizon by N on failure (fig. 3.2 l. 17–23).
+fn solve_point(
+    params: &ParamSet,
+    settings: &WpiSettings,
+    carry: &mut Carry,
+) -> Result<(Path, QuarterCarPath), WpiError> {
+    let system = QuarterCarPath::new(params);
+    let initial = match settings.boundary {
+        Boundary::Seed => Initial::Linear(carry.initial_cost.unwrap_or([0.0; 6])),
+        Boundary::Rest => Initial::Fixed([0.0; 6]),
+        Boundary::Stationary => Initial::Quadratic(stationary_weight(&system)?),
+    };
+    loop {
+        let problem = Problem {
+            system: &system,
+            horizon: carry.horizon,
+            intervals: carry.intervals,
+            initial: initial.clone(),
+            terminal: [0.0; 6],
+        };
+        match problem.solve(carry.z.clone(), &settings.newton) {
+            Ok(path) => {
+                carry.z = path.z.clone();
+                return Ok((path, system));
+            }
+            Err(e) => {
+                carry.horizon *= settings.shrink;
+                if carry.horizon < settings.min_horizon {
+                    let _ = e;
+                    return Err(WpiError::HorizonExhausted {
+                        min: settings.min_horizon,
+                    });
+                }
+            }
+        }
+    }
+}
+
+fn finish(
+    path: &Path,
+    system: &QuarterCarPath,
+    params: &ParamSet,
+    settings: &WpiSettings,
+    carry: &mut Carry,
+    started: std::time::Instant,
+) -> Result<WpiPoint, WpiError> {
+    let initial = match settings.boundary {
+        Boundary::Seed => Initial::Linear(carry.initial_cost.unwrap_or([0.0; 6])),
+        Boundary::Rest => Initial::Fixed([0.0; 6]),
+        Boundary::Stationary => Initial::Quadratic(stationary_weight(system)?),
+    };
+    let _ = params;
+    let problem = Problem {
+        system,
+        horizon: carry.horizon,
+        intervals: carry.intervals,
+        initial,
+        terminal: [0.0; 6],
+    };
+    let with_cost = settings.boundary == Boundary::Stationary;
+    let sens = problem.sensitivity(path, PHI, with_cost)?;
+    let curvature = sens.ds * sens.ds - sens.d2s;
+    let sign = if curvature.abs() < settings.flat_tolerance {
+        0
+    } else if curvature > 0.0 {
+        1
+    } else {
+        -1
+    };
+    let beta = -sens.ds / curvature;
+    let value = f64::from(sign) * (1.0 + (1.0 / beta).abs()).log10();
+    let max_state = problem.max_state(&path.z);
+    let point = WpiPoint {
+        boundary: settings.boundary,
+        horizon: carry.horizon,
+        intervals: carry.intervals,
+        newton_iterations: path.iterations,
+        action: sens.s,
+        ds: sens.ds,
+        d2s: sens.d2s,
+        curvature,
+        sign,
+        beta,
+        value,
+        kept: beta.abs() < settings.beta_ub,
+        max_state,
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    // Fig. 3.2 l. 25–26: a path that left [−σ, σ] shortens the next horizon.
+    if max_state > settings.sigma {
+        carry.horizon *= settings.shrink;
+    }
+    Ok(point)
+}
+
+/// The seed's first solution (fig. 3.2 l. 6–11) at ξ_e = 0, continued in ξ_e to `params`.
+fn first_solution(params: &ParamSet, settings: &WpiSettings) -> Result<Carry, WpiError> {
+    let intervals = ((settings.horizon / settings.step).round() as usize).max(4);
+    let mut carry = Carry {
+        z: Vec::new(),
+        horizon: settings.horizon,
+        intervals,
+        initial_cost: None,
+    };
+    match settings.boundary {
+        Boundary::Seed => {
+            let mut p = params.clone();
+            let target = params.get("xi_e");
+            p.set("xi_e", 0.0)?;
+            let (z, c) =
+                backward_guess(&QuarterCarPath::new(&p), carry.horizon, intervals, settings)?;
+            carry.z = z;
+            carry.initial_cost = Some(c);
+            let steps = settings.xi_e_steps.max(1);
+            for i in 0..=steps {
+                p.set("xi_e", target * i as f64 / steps as f64)?;
+                solve_point(&p, settings, &mut carry)?;
+            }
+        }
+        Boundary::Rest | Boundary::Stationary => {}
+    }
+    Ok(carry)
+}
+
+/// The seed's converged path at `params` (for tests): unknowns, linear initial cost, horizon
+/// and intervals.
+#[cfg(test)]
+pub(crate) fn seed_path(
+    params: &ParamSet,
+    settings: &WpiSettings,
+) -> Result<(Vec<f64>, [f64; 6], f64, usize), WpiError> {
+    let mut carry = first_solution(params, settings)?;
+    solve_point(params, settings, &mut carry)?;
+    Ok((
+        carry.z,
+        carry.initial_cost.unwrap_or([0.0; 6]),
+        carry.horizon,
+        carry.intervals,
+    ))
+}
+
+/// The detector at one resolved point (v_c must be 0). Parameters: the model's
+/// [`ParamSet`] as resolved by [`crate::model::PointConfig::resolve`].
+pub fn evaluate(params: &ParamSet, settings: &WpiSettings) -> Result<WpiPoint, WpiError> {
+    check(params)?;
+    let started = std::time::Instant::now();
+    let mut carry = first_solution(params, settings)?;
+    let (path, system) = solve_point(params, settings, &mut carry)?;
+    finish(&path, &system, params, settings, &mut carry, started)
+}
+
+/// A continuation line: `key` takes `values` in order, every other parameter from `base`;
+/// each point starts from the previous path (fig. 3.2 l. 13–18). A failed point keeps the
+/// last good path as the guess for the next.
+pub fn scan(
+    base: &ParamSet,
+    key: &str,
+    values: &[f64],
+    settings: &WpiSettings,
+) -> Result<Vec<ScanPoint>, WpiError> {
+    check(base)?;
+    let mut params = base.clone();
+    let Some(&first) = values.first() else {
+        return Ok(Vec::new());
+    };
+    params.set(key, first)?;
+    let started = std::time::Instant::now();
+    let mut carry = first_solution(&params, settings)?;
+    let setup = started.elapsed().as_secs_f64();
+    let mut out = Vec::with_capacity(values.len());
+    for (i, &v) in values.iter().enumerate() {
+        let started = std::time::Instant::now();
+        params.set(key, v)?;
+        let saved = carry.clone();
+        let result = solve_point(&params, settings, &mut carry).and_then(|(path, system)| {
+            finish(&path, &system, &params, settings, &mut carry, started)
+        });
+        let result = result.map(|mut p| {
+            if i == 0 {
+                p.seconds += setup;
+            }
+            p
+        });
+        if result.is_err() {
+            carry = saved;
+        }
+        out.push(ScanPoint { value: v, result });
+    }
+    Ok(out)
+}

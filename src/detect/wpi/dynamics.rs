@@ -1,0 +1,249 @@
+//! The controlled dynamics whose most probable path the WPI detector computes.
+//!
+//! **From eq. 3.9–3.12 to a first-order optimal-control problem.** The seed writes the most
+//! probable path as the stationary point of ∫ L* dτ with L* = (Ψ_r' + v_c Ψ_r)²/(2d) + λᵀΦ and
+//! Φ = M z'' + C z' + K z − F (eq. 3.10), which gives 7 second-order Euler–Lagrange equations
+//! in x = (z, Ψ_r) and λ (eq. 3.12), i.e. 14 first-order states q = [y, Ψ_r', λ, λ'] (eq. 3.15).
+//! The same stationary point is that of the first-order problem
+//!
+//! ```text
+//! minimize ∫ n²/(2d) dτ   subject to   x' = f(x) + b n,
+//! ```
+//!
+//! with x = (θ, φ, s, θ', φ', ψ_us') (s = ψ_us − Ψ_r, the tire deflection, as in the Monte Carlo
+//! model; with v_c = 0, Ψ_r itself enters nothing), the control n = Ψ_r' (eq. 3.5) and
+//! b = −e_s. Its Pontryagin (Euler–Lagrange) system is x' = f − d b bᵀ p, p' = −(∂f/∂x)ᵀ p:
+//! 12 first-order states instead of 14 because the two pure gauge states (Ψ_r, ψ_us at fixed s)
+//! drop out. The maps to the seed's pseudo-states are Ψ_r' = n = −d bᵀ p and
+//! p_{z'} = M(φ) λ (the velocity costates are the seed's multipliers times the mass matrix);
+//! the position costates are affine in λ' and λ.
+//!
+//! Exact derivatives: f is written once, generic over num-dual's dual numbers, so ∂f/∂x and
+//! ∇²(μᵀ f) (needed by Newton on the KKT system) are exact; the tests check them against
+//! finite differences and check f against the Monte Carlo model [`crate::model::quarter_car`].
+
+use nalgebra::SVector;
+use num_dual::{Dual2SVec64, DualNum, DualSVec64, hessian, jacobian};
+
+use crate::model::ParamSet;
+
+/// A system x' = f(x) + b n driven by white noise n with E[n n] = d δ.
+pub trait ControlledSystem<const D: usize> {
+    /// The noise intensity d.
+    fn intensity(&self) -> f64;
+    /// The noise gain b.
+    fn gain(&self) -> [f64; D];
+    /// f(x) and ∂f/∂x (row i = ∂f_i/∂x).
+    fn drift_jacobian(&self, x: &[f64; D]) -> ([f64; D], [[f64; D]; D]);
+    /// ∇²(μᵀ f)(x), symmetric.
+    fn costate_hessian(&self, x: &[f64; D], mu: &[f64; D]) -> [[f64; D]; D];
+}
+
+/// State indices of the path.
+pub const THETA: usize = 0;
+pub const PHI: usize = 1;
+pub const TIRE: usize = 2;
+pub const THETA_DOT: usize = 3;
+pub const PHI_DOT: usize = 4;
+pub const PSI_US_DOT: usize = 5;
+pub const NAMES: [&str; 6] = ["theta", "phi", "s", "theta_dot", "phi_dot", "psi_us_dot"];
+
+/// The quarter car of eq. 3.2–3.4 (with the ch. 5 inertia terms and ξ_f, ξ_p as in
+/// [`crate::model::quarter_car`]) in the path variables; v_c must be 0 (the seed's choice for
+/// WPI, ch. 3.2.3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct QuarterCarPath {
+    coupling: f64,
+    m11_const: f64,
+    m12_const: f64,
+    m22: f64,
+    inv_1pu: f64,
+    c11: f64,
+    c12: f64,
+    c22: f64,
+    tire: f64,
+    d: f64,
+}
+
+impl QuarterCarPath {
+    /// The same coefficients as `QuarterCar::new` (checked by a test against its drift).
+    pub fn new(params: &ParamSet) -> QuarterCarPath {
+        let g = |k: &str| params.get(k);
+        let (eta, mu_r, mu_g) = (g("eta"), g("mu_r"), g("mu_g"));
+        let extra = g("alpha") + g("mu_gear") + g("mu_p");
+        let electrical = g("xi_e") + g("xi_f");
+        QuarterCarPath {
+            coupling: mu_r * eta,
+            m11_const: 1.0 + extra + mu_g + mu_r * (eta * eta + 1.0),
+            m12_const: g("mu_gear") + g("mu_p") + eta * eta * mu_r - mu_g,
+            m22: g("mu_gear") + g("mu_p") + eta * eta * mu_r + mu_g,
+            inv_1pu: 1.0 / (1.0 + g("u")),
+            c11: 2.0 * (g("xi") + electrical),
+            c12: -2.0 * electrical,
+            c22: 2.0 * (electrical + g("xi_p")),
+            tire: g("u") * g("v").powi(2),
+            d: g("d"),
+        }
+    }
+
+    /// f(x), generic so that num-dual can differentiate it exactly.
+    pub fn drift<T: DualNum<Primitive = f64>>(&self, x: &[T; 6]) -> [T; 6] {
+        let c = |i: usize| x[i].clone();
+        let (theta, theta_dot, phi_dot) = (c(THETA), c(THETA_DOT), c(PHI_DOT));
+        let (sin, cos) = x[PHI].sin_cos();
+        let k = self.coupling;
+        let m11 = cos.clone() * (2.0 * k) + self.m11_const;
+        let m12 = cos * k + self.m12_const;
+        let f1 = (theta_dot.clone() * phi_dot.clone() * 2.0 + phi_dot.clone() * phi_dot.clone())
+            * sin.clone()
+            * k
+            - theta_dot.clone() * self.c11
+            - phi_dot.clone() * self.c12
+            - theta;
+        let f2 = -(theta_dot.clone() * theta_dot.clone() * sin * k)
+            - theta_dot.clone() * self.c12
+            - phi_dot.clone() * self.c22;
+        let f3 = c(TIRE) * (-self.tire);
+        // Eliminate psi_us'' with the third row of M, then solve the 2x2 system (eq. 3.4).
+        let a11 = m11 - self.inv_1pu;
+        let r1 = f1 - f3.clone() * self.inv_1pu;
+        let inv = (a11.clone() * self.m22 - m12.clone() * m12.clone()).recip();
+        let theta_acc = (r1.clone() * self.m22 - m12.clone() * f2.clone()) * inv.clone();
+        let phi_acc = (a11 * f2 - m12 * r1) * inv;
+        [
+            theta_dot,
+            phi_dot,
+            c(PSI_US_DOT),
+            theta_acc.clone(),
+            phi_acc,
+            (f3 - theta_acc) * self.inv_1pu,
+        ]
+    }
+}
+
+impl ControlledSystem<6> for QuarterCarPath {
+    fn intensity(&self) -> f64 {
+        self.d
+    }
+
+    /// s' = ψ_us' − Ψ_r' = ψ_us' − n (v_c = 0).
+    fn gain(&self) -> [f64; 6] {
+        [0.0, 0.0, -1.0, 0.0, 0.0, 0.0]
+    }
+
+    fn drift_jacobian(&self, x: &[f64; 6]) -> ([f64; 6], [[f64; 6]; 6]) {
+        let (f, j) = jacobian(
+            |v: SVector<DualSVec64<6>, 6>| {
+                let arr: [DualSVec64<6>; 6] = std::array::from_fn(|i| v[i]);
+                SVector::from(self.drift(&arr))
+            },
+            &SVector::from(*x),
+        );
+        (
+            std::array::from_fn(|i| f[i]),
+            std::array::from_fn(|i| std::array::from_fn(|k| j[(i, k)])),
+        )
+    }
+
+    fn costate_hessian(&self, x: &[f64; 6], mu: &[f64; 6]) -> [[f64; 6]; 6] {
+        let (_, _, h) = hessian(
+            |v: SVector<Dual2SVec64<6>, 6>| {
+                let arr: [Dual2SVec64<6>; 6] = std::array::from_fn(|i| v[i]);
+                let f = self.drift(&arr);
+                (0..6).fold(Dual2SVec64::<6>::from(0.0), |acc, i| acc + f[i] * mu[i])
+            },
+            &SVector::from(*x),
+        );
+        std::array::from_fn(|i| std::array::from_fn(|k| h[(i, k)]))
+    }
+}
+
+/// The unit oscillator x'' + 2ζ x' + x = n, E[n n] = d δ: a linear system whose stationary
+/// density (covariance d/(4ζ) I) and long-horizon optimal action ½ yᵀP⁻¹y are known exactly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Oscillator {
+    pub zeta: f64,
+    pub d: f64,
+}
+
+impl ControlledSystem<2> for Oscillator {
+    fn intensity(&self) -> f64 {
+        self.d
+    }
+    fn gain(&self) -> [f64; 2] {
+        [0.0, 1.0]
+    }
+    fn drift_jacobian(&self, x: &[f64; 2]) -> ([f64; 2], [[f64; 2]; 2]) {
+        let a = [[0.0, 1.0], [-1.0, -2.0 * self.zeta]];
+        ([x[1], -x[0] - 2.0 * self.zeta * x[1]], a)
+    }
+    fn costate_hessian(&self, _x: &[f64; 2], _mu: &[f64; 2]) -> [[f64; 2]; 2] {
+        [[0.0; 2]; 2]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::quarter_car::QuarterCar;
+    use crate::model::{ModelKind, Sde};
+
+    fn params() -> ParamSet {
+        let mut p = ParamSet::defaults(ModelKind::QuarterCar);
+        p.set("eta", 0.9).unwrap();
+        p.set("xi_p", 0.01).unwrap();
+        p.set("mu_gear", 0.01).unwrap();
+        p
+    }
+
+    const X: [f64; 6] = [0.3, 2.2, -0.05, 0.8, -1.7, 0.4];
+
+    /// f must be the Monte Carlo model's drift (eq. 3.2–3.4) in the path variables.
+    #[test]
+    fn drift_matches_the_monte_carlo_model() {
+        let p = params();
+        let path = QuarterCarPath::new(&p);
+        let mc = QuarterCar::new(&p);
+        let y = [X[0], X[1], X[2], X[3], X[4], X[5], 0.7];
+        let d = mc.deriv(&y);
+        let f = path.drift(&X);
+        for (i, j) in [(0, 0), (1, 1), (2, 2), (3, 3), (4, 4), (5, 5)] {
+            assert!((f[i] - d.drift[j]).abs() < 1e-13, "component {i}");
+        }
+        assert_eq!(path.gain()[TIRE], d.gain[2]);
+    }
+
+    /// The exact (dual-number) Jacobian and costate Hessian against central differences.
+    #[test]
+    fn exact_derivatives_match_finite_differences() {
+        let path = QuarterCarPath::new(&params());
+        let (_, j) = path.drift_jacobian(&X);
+        let mu = [0.4, -1.1, 0.3, 0.9, -0.2, 0.6];
+        let h = path.costate_hessian(&X, &mu);
+        let eps = 1e-6;
+        for k in 0..6 {
+            let (mut xp, mut xm) = (X, X);
+            xp[k] += eps;
+            xm[k] -= eps;
+            let (fp, jp) = path.drift_jacobian(&xp);
+            let (fm, jm) = path.drift_jacobian(&xm);
+            for i in 0..6 {
+                let fd = (fp[i] - fm[i]) / (2.0 * eps);
+                assert!(
+                    (fd - j[i][k]).abs() < 1e-7,
+                    "J[{i}][{k}] {fd} vs {}",
+                    j[i][k]
+                );
+                // d/dx_k of (J^T mu)_i = H[i][k].
+                let gp: f64 = (0..6).map(|r| jp[r][i] * mu[r]).sum();
+                let gm: f64 = (0..6).map(|r| jm[r][i] * mu[r]).sum();
+                let fd = (gp - gm) / (2.0 * eps);
+                assert!(
+                    (fd - h[i][k]).abs() < 1e-6,
+                    "H[{i}][{k}] {fd} vs {}",
+                    h[i][k]
+                );
+            }
+        }
+    }
+}

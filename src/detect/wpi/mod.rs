@@ -1,0 +1,54 @@
+//! The Wiener path integration (WPI) sign-of-curvature detector (ch. 3.2.2–3.2.3, fig. 3.2).
+//!
+//! The first-order WPI density of the quarter car at a terminal state y_f is
+//! p ≈ C exp(−S), S the action of the most probable path (eq. 3.14). With y_f = rest and
+//! φ_f → 0, the sign of ∂²p/∂φ_f² = p (S'² − S'') (eq. 3.24) says monomodal (< 0) or bimodal
+//! (> 0); β = (∂p/∂φ_f)/(∂²p/∂φ_f²) (eq. 3.25) is the seed's convergence measure and
+//! sgn(∂²p/∂φ_f²)·log10(1 + |1/β|) its plotted quantity (fig. 3.3a).
+//!
+//! - [`dynamics`]: the controlled quarter car (eq. 3.2–3.5) with exact (dual-number) derivatives;
+//! - [`transcription`]: direct transcription, damped Newton on the sparse KKT system, and
+//!   the terminal sensitivities S', S'';
+//! - this module: the boundary conditions, the seed's algorithm (fig. 3.2: a first solution
+//!   from a backward integration with ξ_e = 0, continuation, horizon shortening by N when
+//!   Newton fails or a state exceeds σ, the β_ub filter) and the public entry points
+//!   [`evaluate`] (one resolved point) and [`scan`] (a continuation line).
+//!
+//! **Boundary conditions** ([`Boundary`]) — DESIGN.md, WPI caution (b):
+//! - `seed`: true states fixed at τ_f, pseudo-states (costates) fixed at τ = 0 to the values
+//!   of the first backward integration (fig. 3.2, lines 6–12). The fixed costate is a linear
+//!   initial cost cᵀx(0) that breaks the y → −y symmetry, which is where β ≠ 0 comes from.
+//!   ipva holds the Pontryagin costates fixed; the seed holds (Ψ_r', λ, λ'), which differ
+//!   from them by a state-dependent linear map (see [`dynamics`]).
+//! - `rest`: x(0) = rest (both ends pinned): S ≥ 0 = S(φ_f = 0), so the sign is always
+//!   negative (monomodal), whatever the parameters.
+//! - `stationary`: x(0) free with the Gaussian stationary density of the linearization at rest
+//!   (φ is cyclic there, so φ(0) is free). The rest path at any φ_f has S = 0, so S ≡ 0 along
+//!   φ_f: the first-order density is flat and the sign undefined (reported as 0).
+
+mod algorithm;
+pub mod dynamics;
+#[cfg(test)]
+mod tests;
+pub mod transcription;
+
+pub use algorithm::{Boundary, ScanPoint, WpiPoint, WpiSettings, evaluate, scan};
+
+/// Why the detector produced no value.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WpiError {
+    #[error("the KKT matrix could not be factored: {0}")]
+    Singular(String),
+    #[error("Newton did not converge in {iterations} iterations (residual {residual:.3e})")]
+    NotConverged { iterations: usize, residual: f64 },
+    #[error("the path became non-finite")]
+    NonFinite,
+    #[error("{0}")]
+    Unsupported(String),
+    #[error("the horizon shrank below {min} without a converged path")]
+    HorizonExhausted { min: f64 },
+    #[error(transparent)]
+    Lyapunov(#[from] crate::linear::LyapunovError),
+    #[error(transparent)]
+    Param(#[from] crate::model::ParamError),
+}

@@ -1,0 +1,253 @@
+//! Tests of the transcription on systems with known answers, and of the detector's BCs.
+
+use super::dynamics::{ControlledSystem, Oscillator, PHI, QuarterCarPath};
+use super::transcription::{Initial, NewtonSettings, Problem};
+use super::{Boundary, WpiSettings, evaluate};
+use crate::model::{ModelKind, ParamSet};
+
+fn quarter_car(eta: f64) -> ParamSet {
+    let mut p = ParamSet::defaults(ModelKind::QuarterCar);
+    p.set("eta", eta).unwrap();
+    p
+}
+
+/// The KKT matrix must be the exact Jacobian of the residual: compare K·v with a central
+/// difference of the residual along v at a non-trivial point (quarter car, all couplings on).
+#[test]
+fn kkt_matrix_is_the_exact_jacobian_of_the_euler_lagrange_residual() {
+    let system = QuarterCarPath::new(&quarter_car(0.9));
+    for initial in [
+        Initial::Fixed([0.1, -0.2, 0.0, 0.3, 0.0, 0.1]),
+        Initial::Linear([0.01, 0.02, -0.03, 0.0, 0.01, 0.0]),
+    ] {
+        let p = Problem {
+            system: &system,
+            horizon: 2.0,
+            intervals: 8,
+            initial,
+            terminal: [0.0, 0.4, 0.0, 0.0, 0.0, 0.0],
+        };
+        let n = p.unknowns();
+        let z: Vec<f64> = (0..n).map(|i| 0.3 * ((i as f64) * 0.77).sin()).collect();
+        let v: Vec<f64> = (0..n).map(|i| ((i as f64) * 1.31).cos()).collect();
+        let kv = p.jacobian_times(&z, &v);
+        let eps = 1e-6;
+        let shifted = |s: f64| {
+            let zz: Vec<f64> = z.iter().zip(&v).map(|(a, b)| a + s * b).collect();
+            p.residual(&zz)
+        };
+        let (rp, rm) = (shifted(eps), shifted(-eps));
+        for i in 0..n {
+            let fd = (rp[i] - rm[i]) / (2.0 * eps);
+            assert!(
+                (fd - kv[i]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "row {i}: {fd} vs {}",
+                kv[i]
+            );
+        }
+    }
+}
+
+/// Exact finite-horizon answer for the oscillator from rest: S = ½ x_fᵀ G(T)⁻¹ x_f with the
+/// controllability Gramian G' = A G + G Aᵀ + d b bᵀ, G(0) = 0 (fine RK4).
+fn oscillator_exact_action(o: &Oscillator, horizon: f64, xf: [f64; 2]) -> f64 {
+    let a = [[0.0, 1.0], [-1.0, -2.0 * o.zeta]];
+    let rhs = |g: &[[f64; 2]; 2]| -> [[f64; 2]; 2] {
+        std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                let ag: f64 = (0..2).map(|k| a[i][k] * g[k][j]).sum();
+                let ga: f64 = (0..2).map(|k| g[i][k] * a[j][k]).sum();
+                ag + ga + if i == 1 && j == 1 { o.d } else { 0.0 }
+            })
+        })
+    };
+    let steps = 20000;
+    let h = horizon / steps as f64;
+    let mut g = [[0.0; 2]; 2];
+    let add = |g: &[[f64; 2]; 2], s: f64, k: &[[f64; 2]; 2]| -> [[f64; 2]; 2] {
+        std::array::from_fn(|i| std::array::from_fn(|j| g[i][j] + s * k[i][j]))
+    };
+    for _ in 0..steps {
+        let k1 = rhs(&g);
+        let k2 = rhs(&add(&g, 0.5 * h, &k1));
+        let k3 = rhs(&add(&g, 0.5 * h, &k2));
+        let k4 = rhs(&add(&g, h, &k3));
+        g = std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                g[i][j] + h / 6.0 * (k1[i][j] + 2.0 * k2[i][j] + 2.0 * k3[i][j] + k4[i][j])
+            })
+        });
+    }
+    let det = g[0][0] * g[1][1] - g[0][1] * g[1][0];
+    let inv = [
+        [g[1][1] / det, -g[0][1] / det],
+        [-g[1][0] / det, g[0][0] / det],
+    ];
+    0.5 * (0..2)
+        .map(|i| (0..2).map(|j| xf[i] * inv[i][j] * xf[j]).sum::<f64>())
+        .sum::<f64>()
+}
+
+/// Linear Gaussian oscillator, both ends pinned: the action converges to the exact
+/// finite-horizon value at second order, and for a long horizon equals ½ yᵀP⁻¹y with the
+/// Lyapunov covariance P = d/(4ζ) I.
+#[test]
+fn oscillator_action_converges_at_second_order_to_the_gaussian_exponent() {
+    let o = Oscillator { zeta: 0.2, d: 0.3 };
+    let xf = [0.7, -0.4];
+    let horizon = 40.0;
+    let exact = oscillator_exact_action(&o, horizon, xf);
+    let stationary = 0.5 * (4.0 * o.zeta / o.d) * (xf[0] * xf[0] + xf[1] * xf[1]);
+    assert!(
+        (exact - stationary).abs() < 1e-5 * stationary,
+        "{exact} vs {stationary}"
+    );
+    let mut errors = Vec::new();
+    for intervals in [150, 300, 600] {
+        let p = Problem {
+            system: &o,
+            horizon,
+            intervals,
+            initial: Initial::Fixed([0.0; 2]),
+            terminal: xf,
+        };
+        let path = p.solve(Vec::new(), &NewtonSettings::default()).unwrap();
+        assert!(path.iterations <= 2, "linear problem: one Newton step");
+        errors.push((p.action(&path.z) - exact).abs());
+    }
+    let order = (errors[0] / errors[1]).log2();
+    let order2 = (errors[1] / errors[2]).log2();
+    assert!(
+        order > 1.8 && order2 > 1.8,
+        "orders {order} {order2}, errors {errors:?}"
+    );
+    assert!(errors[2] < 1e-3 * exact);
+}
+
+/// A Gaussian stationary start makes S(x_f) = ½ x_fᵀ P⁻¹ x_f at any horizon (the stationary
+/// density propagates to itself), and the terminal multiplier is its gradient.
+#[test]
+fn stationary_start_reproduces_the_stationary_density_at_any_horizon() {
+    let o = Oscillator { zeta: 0.15, d: 0.2 };
+    let w = 4.0 * o.zeta / o.d;
+    let xf = [0.5, 0.3];
+    let p = Problem {
+        system: &o,
+        horizon: 5.0,
+        intervals: 400,
+        initial: Initial::Quadratic([[w, 0.0], [0.0, w]]),
+        terminal: xf,
+    };
+    let path = p.solve(Vec::new(), &NewtonSettings::default()).unwrap();
+    let sens = p.sensitivity(&path, 0, true).unwrap();
+    let exact = 0.5 * w * (xf[0] * xf[0] + xf[1] * xf[1]);
+    assert!(
+        (sens.s - exact).abs() < 1e-3 * exact,
+        "{} vs {exact}",
+        sens.s
+    );
+    assert!(
+        (sens.ds - w * xf[0]).abs() < 1e-3 * w,
+        "{} vs {}",
+        sens.ds,
+        w * xf[0]
+    );
+    assert!((sens.multiplier - sens.ds).abs() < 1e-8);
+    assert!((sens.d2s - w).abs() < 1e-3 * w, "{} vs {w}", sens.d2s);
+}
+
+/// S' and S'' of the action alone (eq. 3.23–3.24, from the path sensitivities) and of the
+/// whole objective (S' = −ν, the terminal multiplier) against finite differences in the
+/// terminal angle, on the seed's nonlinear quarter-car path (eta = 0.9).
+#[test]
+fn terminal_sensitivities_match_finite_differences_of_the_action() {
+    let params = quarter_car(0.9);
+    let settings = WpiSettings {
+        horizon: 10.0,
+        ..WpiSettings::default()
+    };
+    let (z, c, horizon, intervals) = super::algorithm::seed_path(&params, &settings).unwrap();
+    let system = QuarterCarPath::new(&params);
+    let solve = |phi_f: f64, with_cost: bool| {
+        let p = Problem {
+            system: &system,
+            horizon,
+            intervals,
+            initial: Initial::Linear(c),
+            terminal: [0.0, phi_f, 0.0, 0.0, 0.0, 0.0],
+        };
+        let path = p.solve(z.clone(), &NewtonSettings::default()).unwrap();
+        p.sensitivity(&path, PHI, with_cost).unwrap()
+    };
+    for with_cost in [false, true] {
+        let s0 = solve(0.0, with_cost);
+        let delta = 1e-3;
+        let (sp, sm) = (solve(delta, with_cost), solve(-delta, with_cost));
+        let fd1 = (sp.s - sm.s) / (2.0 * delta);
+        let fd2 = (sp.s + sm.s - 2.0 * s0.s) / (delta * delta);
+        let scale = fd1.abs() + fd2.abs() * delta;
+        assert!((s0.ds - fd1).abs() < 1e-4 * scale, "S' {} vs {fd1}", s0.ds);
+        assert!(
+            (s0.d2s - fd2).abs() < 1e-3 * fd2.abs().max(1e-6),
+            "S'' {} vs {fd2}",
+            s0.d2s
+        );
+        if with_cost {
+            assert!((s0.multiplier - s0.ds).abs() < 1e-6 * s0.ds.abs().max(1e-9));
+        }
+    }
+}
+
+/// The linearization at rest conserves the pendulum momentum
+/// Q = M12(0) θ' + M22 φ' + c12 θ + c22 φ (row 2 of eq. 3.2 has no stiffness and no road
+/// input): wᵀJ = 0 and wᵀb = 0. So from rest no first-order path reaches (rest, φ_f ≠ 0), and
+/// the KKT matrix of the rest path is singular: the pinned BC has no curvature at φ_f = 0 in
+/// this formulation, and the detector says so instead of returning a number. With the
+/// stationary start φ(0) is free, the path to (rest, φ_f) is rest at φ_f, and S ≡ 0: flat.
+#[test]
+fn rest_path_is_singular_because_the_linear_pendulum_momentum_is_conserved() {
+    let params = quarter_car(0.9);
+    let system = QuarterCarPath::new(&params);
+    let (_, j) = system.drift_jacobian(&[0.0; 6]);
+    let g = |k: &str| params.get(k);
+    let (eta, mu_r, mu_g) = (g("eta"), g("mu_r"), g("mu_g"));
+    let m12 = eta * mu_r * (eta + 1.0) - mu_g;
+    let m22 = eta * eta * mu_r + mu_g;
+    let c12 = -2.0 * g("xi_e");
+    let c22 = 2.0 * g("xi_e");
+    let w = [c12, c22, 0.0, m12, m22, 0.0];
+    for col in 0..6 {
+        let wj: f64 = w.iter().zip(&j).map(|(w, row)| w * row[col]).sum();
+        assert!(wj.abs() < 1e-12, "column {col}: {wj}");
+    }
+    assert_eq!((0..6).map(|r| w[r] * system.gain()[r]).sum::<f64>(), 0.0);
+    let rest = WpiSettings {
+        boundary: Boundary::Rest,
+        horizon: 10.0,
+        ..WpiSettings::default()
+    };
+    let r = evaluate(&params, &rest);
+    assert!(matches!(r, Err(super::WpiError::Singular(_))), "{r:?}");
+    for eta in [0.5, 0.9] {
+        let stationary = WpiSettings {
+            boundary: Boundary::Stationary,
+            ..rest.clone()
+        };
+        let s = evaluate(&quarter_car(eta), &stationary).unwrap();
+        assert_eq!(s.sign, 0, "eta {eta}: {s:?}");
+        assert!(s.action.abs() < 1e-12 && s.ds.abs() < 1e-9 && s.d2s.abs() < 1e-8);
+    }
+}
+
+/// The seed's procedure converges from its backward integration and gives a finite β.
+#[test]
+fn seed_procedure_converges() {
+    let settings = WpiSettings {
+        horizon: 20.0,
+        ..WpiSettings::default()
+    };
+    let r = evaluate(&quarter_car(0.9), &settings).unwrap();
+    assert!(r.beta.is_finite() && r.sign != 0, "{r:?}");
+    let _ = r.max_state;
+    let _: &dyn ControlledSystem<6> = &QuarterCarPath::new(&quarter_car(0.9));
+}
