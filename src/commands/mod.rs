@@ -1,6 +1,7 @@
 //! The commands behind the CLI. Each takes typed options, never clap matches.
 
 pub mod point;
+pub mod wpi;
 
 use anyhow::{Context, Result, bail};
 
@@ -12,6 +13,7 @@ use crate::model::Value;
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Point(args) => point::run(args),
+        Command::Wpi(args) => wpi::run(args),
     }
 }
 

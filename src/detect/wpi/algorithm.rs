@@ -55,8 +55,6 @@ pub struct WpiSettings {
     pub perturbed: usize,
     /// Its value.
     pub perturbation: f64,
-    /// Continuation steps in ξ_e from the first solution (ξ_e = 0) to the target.
-    pub xi_e_steps: usize,
     /// Give up when the horizon shrinks below this.
     pub min_horizon: f64,
     /// |∂²p/∂φ_f²|/p below this counts as zero curvature (sign 0, "flat").
@@ -75,7 +73,6 @@ impl Default for WpiSettings {
             beta_ub: 0.1,
             perturbed: 0,
             perturbation: 1e-3,
-            xi_e_steps: 4,
             min_horizon: 1.0,
             flat_tolerance: 1e-8,
             newton: NewtonSettings::default(),
@@ -246,42 +243,111 @@ fn backward_guess(
     Ok((z, c))
 }
 
-/// Solve at `params` from `carry`, shortening the horizon by N on failure (fig. 3.2 l. 17–23).
-fn solve_point(
+fn initial_for(
+    settings: &WpiSettings,
+    system: &QuarterCarPath,
+    carry: &Carry,
+) -> Result<Initial<6>, WpiError> {
+    Ok(match settings.boundary {
+        Boundary::Seed => Initial::Linear(carry.initial_cost.unwrap_or([0.0; 6])),
+        Boundary::Rest => Initial::Fixed([0.0; 6]),
+        Boundary::Stationary => Initial::Quadratic(stationary_weight(system)?),
+    })
+}
+
+fn trace() -> bool {
+    std::env::var_os("IPVA_WPI_TRACE").is_some()
+}
+
+/// One Newton solve at `params` from the path in `carry` (updated on success).
+fn attempt(
     params: &ParamSet,
     settings: &WpiSettings,
     carry: &mut Carry,
 ) -> Result<(Path, QuarterCarPath), WpiError> {
     let system = QuarterCarPath::new(params);
-    let initial = match settings.boundary {
-        Boundary::Seed => Initial::Linear(carry.initial_cost.unwrap_or([0.0; 6])),
-        Boundary::Rest => Initial::Fixed([0.0; 6]),
-        Boundary::Stationary => Initial::Quadratic(stationary_weight(&system)?),
+    let problem = Problem {
+        system: &system,
+        horizon: carry.horizon,
+        intervals: carry.intervals,
+        initial: initial_for(settings, &system, carry)?,
+        terminal: [0.0; 6],
     };
+    let result = problem.solve(carry.z.clone(), &settings.newton);
+    if trace() {
+        let state = result
+            .as_ref()
+            .map(|p| (p.iterations, problem.max_state(&p.z)));
+        eprintln!(
+            "wpi: xi_e {} eta {} d {} tau_f {:.3}: {state:?}",
+            params.get("xi_e"),
+            params.get("eta"),
+            params.get("d"),
+            carry.horizon
+        );
+    }
+    let path = result?;
+    carry.z.clone_from(&path.z);
+    Ok((path, system))
+}
+
+/// Continuation of `key` from its value in `params` to `to` with the previous path as the
+/// guess (fig. 3.2 l. 13–18). The parameter step adapts (halved on failure, grown by 1.5 on
+/// success); when it falls below 1/8 of the distance, the horizon is shortened by N instead
+/// (fig. 3.2 l. 19–21), until `min_horizon`.
+fn advance(
+    params: &mut ParamSet,
+    key: &str,
+    to: f64,
+    settings: &WpiSettings,
+    carry: &mut Carry,
+) -> Result<(Path, QuarterCarPath), WpiError> {
+    let mut current = params.get(key);
+    let total = (to - current).abs();
+    let mut step = to - current;
     loop {
-        let problem = Problem {
-            system: &system,
-            horizon: carry.horizon,
-            intervals: carry.intervals,
-            initial: initial.clone(),
-            terminal: [0.0; 6],
+        let next = if (to - current).abs() <= step.abs() {
+            to
+        } else {
+            current + step
         };
-        match problem.solve(carry.z.clone(), &settings.newton) {
-            Ok(path) => {
-                carry.z = path.z.clone();
-                return Ok((path, system));
+        params.set(key, next)?;
+        let saved = carry.clone();
+        match attempt(params, settings, carry) {
+            Ok(done) if next == to => return Ok(done),
+            Ok(_) => {
+                current = next;
+                step *= 1.5;
             }
             Err(e) => {
-                carry.horizon *= settings.shrink;
-                if carry.horizon < settings.min_horizon {
-                    let _ = e;
-                    return Err(WpiError::HorizonExhausted {
-                        min: settings.min_horizon,
-                    });
+                *carry = saved;
+                params.set(key, current)?;
+                step *= 0.5;
+                if step.abs() < total / 8.0 || total == 0.0 {
+                    carry.horizon *= settings.shrink;
+                    step = to - current;
+                    if trace() {
+                        eprintln!("wpi: {e}; horizon shortened to {:.3}", carry.horizon);
+                    }
+                    if carry.horizon < settings.min_horizon {
+                        return Err(WpiError::HorizonExhausted {
+                            min: settings.min_horizon,
+                        });
+                    }
                 }
             }
         }
     }
+}
+
+/// Solve at `params` (no continuation): [`advance`] with nothing to continue.
+fn solve_point(
+    params: &ParamSet,
+    settings: &WpiSettings,
+    carry: &mut Carry,
+) -> Result<(Path, QuarterCarPath), WpiError> {
+    let mut p = params.clone();
+    advance(&mut p, "xi_e", params.get("xi_e"), settings, carry)
 }
 
 fn finish(
@@ -292,17 +358,12 @@ fn finish(
     carry: &mut Carry,
     started: std::time::Instant,
 ) -> Result<WpiPoint, WpiError> {
-    let initial = match settings.boundary {
-        Boundary::Seed => Initial::Linear(carry.initial_cost.unwrap_or([0.0; 6])),
-        Boundary::Rest => Initial::Fixed([0.0; 6]),
-        Boundary::Stationary => Initial::Quadratic(stationary_weight(system)?),
-    };
     let _ = params;
     let problem = Problem {
         system,
         horizon: carry.horizon,
         intervals: carry.intervals,
-        initial,
+        initial: initial_for(settings, system, carry)?,
         terminal: [0.0; 6],
     };
     let with_cost = settings.boundary == Boundary::Stationary;
@@ -359,11 +420,8 @@ fn first_solution(params: &ParamSet, settings: &WpiSettings) -> Result<Carry, Wp
                 backward_guess(&QuarterCarPath::new(&p), carry.horizon, intervals, settings)?;
             carry.z = z;
             carry.initial_cost = Some(c);
-            let steps = settings.xi_e_steps.max(1);
-            for i in 0..=steps {
-                p.set("xi_e", target * i as f64 / steps as f64)?;
-                solve_point(&p, settings, &mut carry)?;
-            }
+            attempt(&p, settings, &mut carry)?;
+            advance(&mut p, "xi_e", target, settings, &mut carry)?;
         }
         Boundary::Rest | Boundary::Stationary => {}
     }
@@ -418,11 +476,11 @@ pub fn scan(
     let mut out = Vec::with_capacity(values.len());
     for (i, &v) in values.iter().enumerate() {
         let started = std::time::Instant::now();
-        params.set(key, v)?;
         let saved = carry.clone();
-        let result = solve_point(&params, settings, &mut carry).and_then(|(path, system)| {
-            finish(&path, &system, &params, settings, &mut carry, started)
-        });
+        let result =
+            advance(&mut params, key, v, settings, &mut carry).and_then(|(path, system)| {
+                finish(&path, &system, &params, settings, &mut carry, started)
+            });
         let result = result.map(|mut p| {
             if i == 0 {
                 p.seconds += setup;
@@ -432,6 +490,7 @@ pub fn scan(
         if result.is_err() {
             carry = saved;
         }
+        params.set(key, v)?;
         out.push(ScanPoint { value: v, result });
     }
     Ok(out)

@@ -58,7 +58,7 @@ pub struct NewtonSettings {
 impl Default for NewtonSettings {
     fn default() -> Self {
         NewtonSettings {
-            max_iterations: 40,
+            max_iterations: 15,
             tolerance: 1e-10,
         }
     }

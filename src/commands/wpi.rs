@@ -1,0 +1,200 @@
+//! `ipva wpi`: the WPI sign-of-curvature detector at one point or along a continuation line.
+
+use anyhow::{Context, Result, bail};
+use serde_json::json;
+
+use crate::cli::{WpiArgs, WpiCommand, WpiCommon};
+use crate::detect::wpi::{self, Boundary, ScanPoint, WpiPoint, WpiSettings};
+use crate::model::{ModelKind, ParamSet, PointConfig};
+
+pub fn run(args: WpiArgs) -> Result<()> {
+    match args.scan {
+        None => point(&args.common),
+        Some(WpiCommand::Scan(scan)) => {
+            if scan.steps == 0 {
+                bail!("--steps 0: expected at least 1");
+            }
+            let values: Vec<f64> = (0..scan.steps)
+                .map(|i| {
+                    if scan.steps == 1 {
+                        scan.from
+                    } else {
+                        scan.from + (scan.to - scan.from) * i as f64 / (scan.steps - 1) as f64
+                    }
+                })
+                .collect();
+            line(&scan.common, &scan.param, &values)
+        }
+    }
+}
+
+fn resolve(common: &WpiCommon) -> Result<(ParamSet, WpiSettings)> {
+    let assignments = common
+        .set
+        .iter()
+        .map(|s| super::parse_assignment(s))
+        .collect::<Result<Vec<_>>>()?;
+    let point = PointConfig::resolve(ModelKind::QuarterCar, &assignments)
+        .map_err(|e| anyhow::anyhow!("--set: {e}"))?;
+    let mut s = WpiSettings::default();
+    if let Some(name) = &common.bc {
+        s.boundary = Boundary::from_name(name)
+            .with_context(|| format!("--bc {name}: allowed seed, rest, stationary"))?;
+    }
+    let positive = |flag: &str, v: f64| -> Result<f64> {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{flag} {v}: expected a positive number");
+        }
+        Ok(v)
+    };
+    if let Some(v) = common.tau_f {
+        s.horizon = positive("--tau-f", v)?;
+    }
+    if let Some(v) = common.step {
+        s.step = positive("--step", v)?;
+    }
+    if let Some(v) = common.shrink {
+        if !(v > 0.0 && v < 1.0) {
+            bail!("--shrink {v}: allowed (0, 1)");
+        }
+        s.shrink = v;
+    }
+    if let Some(v) = common.sigma {
+        s.sigma = positive("--sigma", v)?;
+    }
+    if let Some(v) = common.beta_ub {
+        s.beta_ub = positive("--beta-ub", v)?;
+    }
+    if let Some(v) = common.perturbed {
+        if v > 6 {
+            bail!("--perturbed {v}: allowed 0 (Psi_r') or 1..=6 (costates)");
+        }
+        s.perturbed = v;
+    }
+    if let Some(v) = common.perturbation {
+        s.perturbation = v;
+    }
+    Ok((point.params, s))
+}
+
+fn point(common: &WpiCommon) -> Result<()> {
+    let (params, settings) = resolve(common)?;
+    let r = wpi::evaluate(&params, &settings).map_err(|e| anyhow::anyhow!("wpi: {e}"))?;
+    if common.json {
+        println!("{}", serde_json::to_string_pretty(&to_json(None, &r))?);
+    } else {
+        header(&params, &settings);
+        row_header();
+        print_row(None, &Ok(r));
+    }
+    Ok(())
+}
+
+fn line(common: &WpiCommon, key: &str, values: &[f64]) -> Result<()> {
+    let (params, settings) = resolve(common)?;
+    let points =
+        wpi::scan(&params, key, values, &settings).map_err(|e| anyhow::anyhow!("wpi: {e}"))?;
+    if common.json {
+        let rows: Vec<_> = points.iter().map(scan_json).collect();
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({"param": key, "points": rows}))?
+        );
+    } else {
+        header(&params, &settings);
+        row_header();
+        for p in &points {
+            print_row(Some(p.value), &p.result);
+        }
+        let signs: Vec<(f64, i8)> = points
+            .iter()
+            .filter_map(|p| {
+                p.result
+                    .as_ref()
+                    .ok()
+                    .filter(|r| r.kept)
+                    .map(|r| (p.value, r.sign))
+            })
+            .collect();
+        for w in signs.windows(2) {
+            if w[0].1 != w[1].1 {
+                println!(
+                    "sign change ({} -> {}) between {key} = {} and {}",
+                    w[0].1, w[1].1, w[0].0, w[1].0
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn header(params: &ParamSet, s: &WpiSettings) {
+    let p: Vec<String> = params.iter().map(|(k, v)| format!("{k}={v}")).collect();
+    println!("parameters: {}", p.join(" "));
+    println!(
+        "wpi: bc {} tau_f {} step {} N {} sigma {} beta_ub {} perturbed {} = {}",
+        s.boundary.name(),
+        s.horizon,
+        s.step,
+        s.shrink,
+        s.sigma,
+        s.beta_ub,
+        s.perturbed,
+        s.perturbation
+    );
+}
+
+fn row_header() {
+    println!(
+        "{:>8} {:>5} {:>10} {:>11} {:>11} {:>11} {:>11} {:>5} {:>8} {:>5} {:>9} {:>8}",
+        "value",
+        "sign",
+        "plotted",
+        "beta",
+        "p''/p",
+        "S",
+        "S'",
+        "kept",
+        "tau_f",
+        "iter",
+        "max|y|",
+        "seconds"
+    );
+}
+
+fn print_row(value: Option<f64>, r: &Result<WpiPoint, wpi::WpiError>) {
+    let v = value.map_or(String::from("-"), |v| format!("{v:.4}"));
+    match r {
+        Ok(r) => println!(
+            "{v:>8} {:>5} {:>10.4} {:>11.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>5} {:>8.3} {:>5} {:>9.3e} {:>8.3}",
+            r.sign,
+            r.value,
+            r.beta,
+            r.curvature,
+            r.action,
+            r.ds,
+            r.kept,
+            r.horizon,
+            r.newton_iterations,
+            r.max_state,
+            r.seconds
+        ),
+        Err(e) => println!("{v:>8} failed: {e}"),
+    }
+}
+
+fn to_json(value: Option<f64>, r: &WpiPoint) -> serde_json::Value {
+    json!({
+        "value": value, "bc": r.boundary.name(), "sign": r.sign, "plotted": r.value, "beta": r.beta,
+        "curvature_over_p": r.curvature, "action": r.action, "ds": r.ds, "d2s": r.d2s, "kept": r.kept,
+        "horizon": r.horizon, "intervals": r.intervals, "newton_iterations": r.newton_iterations,
+        "max_state": r.max_state, "seconds": r.seconds, "converged": true,
+    })
+}
+
+fn scan_json(p: &ScanPoint) -> serde_json::Value {
+    match &p.result {
+        Ok(r) => to_json(Some(p.value), r),
+        Err(e) => json!({"value": p.value, "converged": false, "error": e.to_string()}),
+    }
+}
