@@ -1,11 +1,11 @@
 //! `ipva wpi`: the WPI sign-of-curvature detector at one point or along a continuation line.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use serde_json::json;
 
 use crate::cli::{WpiArgs, WpiCommand, WpiCommon};
-use crate::detect::wpi::{self, Boundary, ScanPoint, WpiPoint, WpiSettings};
-use crate::model::{ModelKind, ParamSet, PointConfig};
+use crate::detect::wpi::{self, ScanPoint, WpiPoint, WpiSettings};
+use crate::model::{ModelKind, ParamSet, PointConfig, Value};
 
 pub fn run(args: WpiArgs) -> Result<()> {
     match args.scan {
@@ -37,42 +37,22 @@ fn resolve(common: &WpiCommon) -> Result<(ParamSet, WpiSettings)> {
     let point = PointConfig::resolve(ModelKind::QuarterCar, &assignments)
         .map_err(|e| anyhow::anyhow!("--set: {e}"))?;
     let mut s = WpiSettings::default();
-    if let Some(name) = &common.bc {
-        s.boundary = Boundary::from_name(name)
-            .with_context(|| format!("--bc {name}: allowed seed, rest, stationary"))?;
+    fn number(key: &'static str, v: Option<f64>) -> Option<(&'static str, Value)> {
+        v.map(|x| (key, Value::Number(x)))
     }
-    let positive = |flag: &str, v: f64| -> Result<f64> {
-        if !(v.is_finite() && v > 0.0) {
-            bail!("{flag} {v}: expected a positive number");
-        }
-        Ok(v)
-    };
-    if let Some(v) = common.tau_f {
-        s.horizon = positive("--tau-f", v)?;
-    }
-    if let Some(v) = common.step {
-        s.step = positive("--step", v)?;
-    }
-    if let Some(v) = common.shrink {
-        if !(v > 0.0 && v < 1.0) {
-            bail!("--shrink {v}: allowed (0, 1)");
-        }
-        s.shrink = v;
-    }
-    if let Some(v) = common.sigma {
-        s.sigma = positive("--sigma", v)?;
-    }
-    if let Some(v) = common.beta_ub {
-        s.beta_ub = positive("--beta-ub", v)?;
-    }
-    if let Some(v) = common.perturbed {
-        if v > 6 {
-            bail!("--perturbed {v}: allowed 0 (Psi_r') or 1..=6 (costates)");
-        }
-        s.perturbed = v;
-    }
-    if let Some(v) = common.perturbation {
-        s.perturbation = v;
+    let given = [
+        common.bc.clone().map(|b| ("bc", Value::Text(b))),
+        number("tau_f", common.tau_f),
+        number("step", common.step),
+        number("shrink", common.shrink),
+        number("sigma", common.sigma),
+        number("beta_ub", common.beta_ub),
+        number("perturbed", common.perturbed.map(|i| i as f64)),
+        number("perturbation", common.perturbation),
+    ];
+    for (key, value) in given.into_iter().flatten() {
+        s.set(key, &value)
+            .map_err(|e| anyhow::anyhow!("--{}: {e}", key.replace('_', "-")))?;
     }
     Ok((point.params, s))
 }

@@ -80,6 +80,73 @@ impl Default for WpiSettings {
     }
 }
 
+impl WpiSettings {
+    /// The setting keys, as a sweep spec's `[wpi]` table or the CLI name them.
+    pub const KEYS: [&'static str; 8] = [
+        "bc",
+        "tau_f",
+        "step",
+        "shrink",
+        "sigma",
+        "beta_ub",
+        "perturbed",
+        "perturbation",
+    ];
+
+    /// Set one setting by key, validated: `bc` takes a name, the others numbers.
+    pub fn set(&mut self, key: &str, value: &crate::model::Value) -> Result<(), WpiError> {
+        use crate::model::Value;
+        let bad = |allowed: &str| WpiError::Setting {
+            key: key.to_string(),
+            message: format!("{value} is not allowed; expected {allowed}"),
+        };
+        let number = |allowed: &str| match value {
+            Value::Number(x) if x.is_finite() => Ok(*x),
+            _ => Err(bad(allowed)),
+        };
+        let positive = |allowed: &str| {
+            number(allowed).and_then(|x| if x > 0.0 { Ok(x) } else { Err(bad(allowed)) })
+        };
+        match key {
+            "bc" => {
+                let Value::Text(name) = value else {
+                    return Err(bad("one of seed, rest, stationary"));
+                };
+                self.boundary = Boundary::from_name(name)
+                    .ok_or_else(|| bad("one of seed, rest, stationary"))?;
+            }
+            "tau_f" => self.horizon = positive("a horizon > 0")?,
+            "step" => self.step = positive("a mesh step > 0")?,
+            "shrink" => {
+                let x = number("N in (0, 1)")?;
+                if !(x > 0.0 && x < 1.0) {
+                    return Err(bad("N in (0, 1)"));
+                }
+                self.shrink = x;
+            }
+            "sigma" => self.sigma = positive("sigma > 0")?,
+            "beta_ub" => self.beta_ub = positive("beta_ub > 0")?,
+            "perturbed" => {
+                let x = number("an index 0..=6")?;
+                if !(0.0..=6.0).contains(&x) || x.fract() != 0.0 {
+                    return Err(bad(
+                        "an index 0..=6 (0 = Psi_r', i = costate of path state i-1)",
+                    ));
+                }
+                self.perturbed = x as usize;
+            }
+            "perturbation" => self.perturbation = number("a number")?,
+            _ => {
+                return Err(WpiError::Setting {
+                    key: key.to_string(),
+                    message: format!("unknown WPI setting; allowed: {}", Self::KEYS.join(", ")),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The detector's answer at one point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WpiPoint {

@@ -45,6 +45,8 @@ pub enum WpiError {
     NonFinite,
     #[error("{0}")]
     Unsupported(String),
+    #[error("WPI setting `{key}`: {message}")]
+    Setting { key: String, message: String },
     #[error("the horizon shrank below {min} without a converged path")]
     HorizonExhausted { min: f64 },
     #[error(transparent)]

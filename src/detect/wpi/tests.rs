@@ -251,3 +251,30 @@ fn seed_procedure_converges() {
     let _ = r.max_state;
     let _: &dyn ControlledSystem<6> = &QuarterCarPath::new(&quarter_car(0.9));
 }
+
+/// Compared with Monte Carlo (`ipva point`, 2000 realizations, Heun dt 0.02: eta = 0.5
+/// monomodal, d²p/dφ² = −0.35 ± 0.02; eta = 0.9 bimodal, +0.17 ± 0.015), the seed's boundary
+/// conditions at τ_f = 10 call both points monomodal when each is solved from its own first
+/// solution, and eta = 0.9 bimodal when it is reached by continuation from eta = 0.5: the
+/// answer depends on the continuation history (through the fixed τ = 0 costate and the
+/// shortened horizon), so it is not a property of the parameter point. Pinned here as
+/// measured, so that a change in the solver that alters it is noticed.
+#[test]
+fn seed_boundary_answer_depends_on_the_continuation_history() {
+    let settings = WpiSettings {
+        horizon: 10.0,
+        ..WpiSettings::default()
+    };
+    let at = |eta: f64| evaluate(&quarter_car(eta), &settings).unwrap();
+    let (low, high) = (at(0.5), at(0.9));
+    assert_eq!((low.sign, high.sign), (-1, -1), "{low:?} {high:?}");
+    let line = super::scan(
+        &quarter_car(0.5),
+        "eta",
+        &[0.5, 0.6, 0.7, 0.8, 0.9],
+        &settings,
+    )
+    .unwrap();
+    let continued = line.last().unwrap().result.as_ref().unwrap();
+    assert_eq!(continued.sign, 1, "{continued:?}");
+}
