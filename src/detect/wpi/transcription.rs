@@ -20,6 +20,7 @@
 //! difference along dz).
 
 use faer::prelude::Solve;
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, Triplet};
 
 use super::WpiError;
@@ -76,7 +77,7 @@ pub struct Path {
 /// report a numerically singular matrix, and the KKT matrix of the rest path is singular
 /// (see [`super`], "conserved pendulum momentum").
 pub(crate) struct Factored {
-    lu: faer::sparse::linalg::solvers::Lu<usize, f64>,
+    lu: Lu<usize, f64>,
     triplets: Vec<Triplet<usize, usize, f64>>,
 }
 
@@ -167,8 +168,10 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
         let b = self.system.gain();
         let mut r = vec![0.0; self.unknowns()];
         let mut t = Vec::new();
+        // Every structural entry is pushed, zero or not, so that the pattern (and with it the
+        // symbolic factorization, reused across Newton iterations) never changes.
         let push = |t: &mut Vec<Triplet<usize, usize, f64>>, i: usize, j: usize, v: f64| {
-            if matrix && v != 0.0 {
+            if matrix {
                 t.push(Triplet::new(i, j, v));
             }
         };
@@ -245,13 +248,27 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
         (r, t)
     }
 
-    fn factor(&self, z: &[f64]) -> Result<(Vec<f64>, Factored), WpiError> {
+    /// Residual and factored KKT matrix at `z`; the symbolic analysis (fill-reducing
+    /// ordering, elimination tree) depends only on the pattern and is computed once.
+    fn factor(
+        &self,
+        z: &[f64],
+        symbolic: &mut Option<SymbolicLu<usize>>,
+    ) -> Result<(Vec<f64>, Factored), WpiError> {
         let (r, triplets) = self.assemble(z, true);
         let n = self.unknowns();
         let k = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
             .map_err(|e| WpiError::Singular(format!("{e:?}")))?;
-        let lu = k
-            .sp_lu()
+        let sym = match symbolic {
+            Some(s) => s.clone(),
+            None => {
+                let s = SymbolicLu::try_new(k.symbolic())
+                    .map_err(|e| WpiError::Singular(format!("{e:?}")))?;
+                *symbolic = Some(s.clone());
+                s
+            }
+        };
+        let lu = Lu::try_new_with_symbolic(sym, k.as_ref())
             .map_err(|e| WpiError::Singular(format!("{e:?}")))?;
         Ok((r, Factored { lu, triplets }))
     }
@@ -263,8 +280,9 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
         }
         let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
         let max = |r: &[f64]| r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut symbolic = None;
         for iteration in 0..=settings.max_iterations {
-            let (r, lu) = self.factor(&z)?;
+            let (r, lu) = self.factor(&z, &mut symbolic)?;
             let res = max(&r);
             if !res.is_finite() {
                 return Err(WpiError::NonFinite);
@@ -326,7 +344,7 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
         with_initial_cost: bool,
     ) -> Result<Sensitivity, WpiError> {
         let z = &path.z;
-        let (r0, lu) = self.factor(z)?;
+        let (r0, lu) = self.factor(z, &mut None)?;
         let mut e = vec![0.0; self.unknowns()];
         e[self.nu_index() + index] = 1.0;
         let dz = lu.solve(&e)?;
