@@ -17,14 +17,25 @@
 //! **Boundary conditions** ([`Boundary`]) — DESIGN.md, WPI caution (b):
 //! - `seed`: true states fixed at τ_f, pseudo-states (costates) fixed at τ = 0 to the values
 //!   of the first backward integration (fig. 3.2, lines 6–12). The fixed costate is a linear
-//!   initial cost cᵀx(0) that breaks the y → −y symmetry, which is where β ≠ 0 comes from.
+//!   initial cost cᵀx(0) that breaks the y → −y symmetry of eq. 3.2 (the symmetry is the
+//!   reflection of the whole state, not of φ alone), which is where β ≠ 0 comes from.
 //!   ipva holds the Pontryagin costates fixed; the seed holds (Ψ_r', λ, λ'), which differ
 //!   from them by a state-dependent linear map (see [`dynamics`]).
-//! - `rest`: x(0) = rest (both ends pinned): S ≥ 0 = S(φ_f = 0), so the sign is always
-//!   negative (monomodal), whatever the parameters.
+//! - `rest`: x(0) = rest (both ends pinned): S ≥ 0 = S(φ_f = 0), so φ_f = 0 is always the
+//!   density's maximum. Worse, the linearization at rest conserves the pendulum momentum
+//!   Q = M12(0) θ' + M22 φ' + c12 θ + c22 φ (row 2 of eq. 3.2 has no stiffness and no road
+//!   input), so no first-order path reaches (rest, φ_f ≠ 0): the KKT matrix of the rest path
+//!   is singular and the detector returns [`WpiError::Singular`] rather than a number.
 //! - `stationary`: x(0) free with the Gaussian stationary density of the linearization at rest
 //!   (φ is cyclic there, so φ(0) is free). The rest path at any φ_f has S = 0, so S ≡ 0 along
-//!   φ_f: the first-order density is flat and the sign undefined (reported as 0).
+//!   φ_f: the first-order density is flat and the sign is 0.
+//!
+//! **What this means** (measured against `ipva point`; numbers in the tests and the branch
+//! report): at the rest terminal state the first-order WPI exponent is degenerate along φ —
+//! every rest state at any angle is an attractor of the noise-free system — so the shape of
+//! the φ marginal is a fluctuation (prefactor) effect that no first-order boundary condition
+//! sees. The seed's BC gives a sign, but one that depends on the perturbed pseudo-state, the
+//! horizon and the continuation history, and that does not follow Monte Carlo along eta.
 
 mod algorithm;
 pub mod dynamics;
