@@ -165,7 +165,8 @@ pub struct WpiPoint {
     pub sign: i8,
     /// β of eq. 3.25 = −S'/(S'² − S'').
     pub beta: f64,
-    /// sgn(∂²p/∂φ_f²)·log10(1 + |1/β|), the quantity of fig. 3.3a (infinite when β = 0).
+    /// sgn(∂²p/∂φ_f²)·log10(1 + |1/β|), the quantity of fig. 3.3a (infinite when β = 0,
+    /// 0 when the sign is 0).
     pub value: f64,
     /// |β| < β_ub.
     pub kept: bool,
@@ -444,7 +445,12 @@ fn finish(
         -1
     };
     let beta = -sens.ds / curvature;
-    let value = f64::from(sign) * (1.0 + (1.0 / beta).abs()).log10();
+    // A flat density (sign 0) plots as 0 whatever β (0/0 there).
+    let value = if sign == 0 {
+        0.0
+    } else {
+        f64::from(sign) * (1.0 + (1.0 / beta).abs()).log10()
+    };
     let max_state = problem.max_state(&path.z);
     let point = WpiPoint {
         boundary: settings.boundary,
