@@ -8,6 +8,7 @@ pub mod plan;
 pub mod point;
 pub mod run;
 pub mod status;
+pub mod wpi;
 
 use anyhow::{Context, Result, bail};
 
@@ -27,6 +28,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Merge(args) => merge::run(args),
         Command::Status(args) => status::run(args),
         Command::Moments(cmd) => moments::run(cmd),
+        Command::Wpi(args) => wpi::run(args),
     }
 }
 

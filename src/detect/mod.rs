@@ -4,5 +4,10 @@
 //! - [`moments`]: the perturbation + Gaussian-closure moment equations of ch. 2.2.1 and 4.3.1
 //!   for the SDOF models, with arc-length continuation of the peak location φ0(λ), limit-point
 //!   detection (det J = 0) and limit-point curves in a parameter plane (eq. 2.10–2.17).
+//! - [`wpi`]: the Wiener path integration (WPI) sign-of-curvature detector of ch. 3.2.2–3.2.3
+//!   (eq. 3.7–3.25, fig. 3.2): the most probable path of the quarter car to a terminal state,
+//!   and the curvature ∂²p/∂φ_f² of the first-order path-integral density at φ_f = 0. Measured
+//!   against Monte Carlo it does not reproduce the bifurcation (see `wpi`'s docs).
 
 pub mod moments;
+pub mod wpi;
