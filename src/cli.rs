@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -31,6 +31,8 @@ pub enum Command {
     Merge(DirArgs),
     /// List the done, partial, failed and missing shards of a results directory.
     Status(DirArgs),
+    /// Draw a merged sweep: bifurcation map, performance surfaces, φ PDFs, spectra (DIR/plots/).
+    Plot(PlotArgs),
 }
 
 #[derive(Debug, Args)]
@@ -61,6 +63,42 @@ pub struct RunArgs {
 pub struct DirArgs {
     /// A results directory (holding spec.toml and shards/).
     pub dir: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// A results directory holding points.parquet (after `ipva run` or `ipva merge`).
+    pub dir: PathBuf,
+    /// What to draw (comma separated): map, surfaces, pdf, psd, or all of those that apply.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "all")]
+    pub what: Vec<PlotWhat>,
+    /// Picture format (comma separated for several): png or svg.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "png")]
+    pub format: Vec<PlotFormat>,
+    /// Points for the PDF and PSD plots: values of the `key` column (16 hex digits, or a
+    /// unique prefix), comma separated. Default: a few points spanning the PDF classes.
+    #[arg(long, value_name = "KEY,...", value_delimiter = ',')]
+    pub points: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlotWhat {
+    /// The φ-PDF class per cell (2-D), or the curvature at φ = 0 along the axis (1-D).
+    Map,
+    /// Metrics normalized by the optimal linear benchmark: heat maps (2-D) or curves (1-D).
+    Surfaces,
+    /// Marginal PDFs of φ for chosen points.
+    Pdf,
+    /// Power spectral densities, where the sweep computed them (spectra.parquet).
+    Psd,
+    /// Every kind that applies to the sweep.
+    All,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlotFormat {
+    Png,
+    Svg,
 }
 
 /// Ensemble settings shared by every command that runs Monte Carlo.

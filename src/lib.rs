@@ -10,7 +10,7 @@
 //! spec (TOML) ─▶ Plan: grid of points with stable keys ─▶ shards ─▶ for each point:
 //!     model (equations) + integrate (one step) + ensemble (realizations, streams, reductions)
 //!     ─▶ metrics (seed's statistics, normalized by the linear benchmark) ─▶ one Parquet row
-//!     ─▶ checkpoint ─▶ shard file ─▶ merge: points.parquet, bifurcation map, surfaces
+//!     ─▶ checkpoint ─▶ shard file ─▶ merge: points.parquet, bifurcation map, surfaces ─▶ plots
 //! ```
 //!
 //! - [`spec`] reads the TOML (`SweepSpec`, located errors) and resolves it into a `Plan`;
@@ -23,7 +23,8 @@
 //! - [`integrate`] knows how to advance one state by one step (Euler–Maruyama, stochastic Heun);
 //! - [`ensemble`] knows realizations, random streams, lanes and fixed-order reductions;
 //! - [`linear`] solves the linear benchmarks exactly (Lyapunov) and holds the seed's closed forms;
-//! - [`metrics`] runs one point end to end and names its statistics.
+//! - [`metrics`] runs one point end to end and names its statistics;
+//! - [`plot`] draws the merged outputs: bifurcation maps, performance surfaces, φ PDFs, PSDs.
 
 pub mod cli;
 pub mod commands;
@@ -35,6 +36,7 @@ pub mod linear;
 pub mod merge;
 pub mod metrics;
 pub mod model;
+pub mod plot;
 pub mod progress;
 pub mod shard;
 pub mod spec;

@@ -1,5 +1,6 @@
 //! `ipva merge DIR`: all shards of a results directory into points.parquet and, for 2-D
-//! sweeps, the bifurcation map and the surfaces.
+//! sweeps, the bifurcation map and the surfaces; then the default plots (a plotting failure
+//! only warns).
 
 use anyhow::Result;
 
@@ -11,5 +12,6 @@ pub fn run(args: DirArgs) -> Result<()> {
     for path in &merged.maps {
         println!("{}", path.display());
     }
+    super::plot::after_merge(&args.dir);
     Ok(())
 }

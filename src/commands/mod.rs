@@ -4,6 +4,7 @@ pub mod bench;
 pub mod converge;
 pub mod merge;
 pub mod plan;
+pub mod plot;
 pub mod point;
 pub mod run;
 pub mod status;
@@ -25,6 +26,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Run(args) => run::run(args),
         Command::Merge(args) => merge::run(args),
         Command::Status(args) => status::run(args),
+        Command::Plot(args) => plot::run(args),
     }
 }
 

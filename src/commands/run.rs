@@ -1,5 +1,5 @@
 //! `ipva run SPEC [--shard I/N] [--threads K] [--out DIR]`: one shard (the SLURM task's
-//! job), or every shard locally followed by the merge.
+//! job), or every shard locally followed by the merge and the default plots.
 
 use anyhow::{Result, bail};
 
@@ -58,5 +58,6 @@ pub fn run(args: RunArgs) -> Result<()> {
     for path in &merged.maps {
         println!("{}", path.display());
     }
+    super::plot::after_merge(&plan.out_dir);
     Ok(())
 }

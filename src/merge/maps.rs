@@ -28,6 +28,20 @@ pub const SURFACES_FILE: &str = "surfaces.parquet";
 /// The quantities of the performance surfaces, in order of preference.
 const SURFACES: [&str; 3] = ["power_harvested", "sprung_acceleration_rms", "road_handling_index"];
 
+/// The quantities of the surfaces of a points table: those of [`SURFACES`] it has normalized
+/// (`<q>_norm`), else every normalized metric (the sdof model's `theta_dot_ms`).
+pub fn surface_quantities(schema: &arrow::datatypes::Schema) -> Vec<String> {
+    let quantities: Vec<String> = SURFACES
+        .iter()
+        .filter(|q| schema.column_with_name(&format!("{q}_norm")).is_some())
+        .map(|q| q.to_string())
+        .collect();
+    if !quantities.is_empty() {
+        return quantities;
+    }
+    schema.fields().iter().filter_map(|f| f.name().strip_suffix("_norm").map(String::from)).collect()
+}
+
 fn class_code(name: &str) -> i8 {
     match PdfClass::from_name(name) {
         Some(PdfClass::Monomodal) => 0,
@@ -106,14 +120,7 @@ pub fn write(plan: &Plan, points: &RecordBatch, dir: &Path) -> Result<Vec<PathBu
     table::write(&map_path, &map.finish()?, &rows::meta(plan, "bifurcation_map", None, units))?;
 
     let schema = points.schema();
-    let mut quantities: Vec<String> = SURFACES
-        .iter()
-        .filter(|q| schema.column_with_name(&format!("{q}_norm")).is_some())
-        .map(|q| q.to_string())
-        .collect();
-    if quantities.is_empty() {
-        quantities = schema.fields().iter().filter_map(|f| f.name().strip_suffix("_norm").map(String::from)).collect();
-    }
+    let quantities = surface_quantities(&schema);
     let rows_taken: Vec<u32> = quantities.iter().flat_map(|_| all.iter().copied()).collect();
     let mut s = cell_columns(plan, points, &rows_taken)?;
     s.text("quantity", quantities.iter().flat_map(|q| std::iter::repeat_n(q.as_str(), n)));

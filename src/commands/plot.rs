@@ -1,0 +1,78 @@
+//! `ipva plot DIR [--what map|surfaces|pdf|psd|all] [--format png|svg] [--points KEY,...]`,
+//! and the default plots `ipva run` and `ipva merge` draw after a merge.
+
+use std::path::Path;
+
+use anyhow::{Result, bail};
+
+use crate::cli::{PlotArgs, PlotFormat, PlotWhat};
+use crate::plot::{self, Format, PlotOptions, What};
+
+pub fn run(args: PlotArgs) -> Result<()> {
+    let what = if args.what.contains(&PlotWhat::All) {
+        What::ALL.to_vec()
+    } else {
+        let mut what: Vec<What> = args
+            .what
+            .iter()
+            .map(|w| match w {
+                PlotWhat::Map => What::Map,
+                PlotWhat::Surfaces => What::Surfaces,
+                PlotWhat::Pdf => What::Pdf,
+                PlotWhat::Psd => What::Psd,
+                PlotWhat::All => unreachable!("handled above"),
+            })
+            .collect();
+        what.dedup();
+        what
+    };
+    let mut formats: Vec<Format> = args
+        .format
+        .iter()
+        .map(|f| match f {
+            PlotFormat::Png => Format::Png,
+            PlotFormat::Svg => Format::Svg,
+        })
+        .collect();
+    formats.dedup();
+    let options = PlotOptions { what, formats, points: args.points };
+    let report = plot::plot_dir(&args.dir, &options)?;
+    for path in &report.written {
+        println!("{}", path.display());
+    }
+    for note in &report.skipped {
+        eprintln!("[ipva] plot: skipped {note}");
+    }
+    if !report.failed.is_empty() {
+        let errors: Vec<String> = report.failed.iter().map(|e| e.to_string()).collect();
+        bail!("{} plot kind(s) failed:\n  {}", errors.len(), errors.join("\n  "));
+    }
+    if report.written.is_empty() {
+        bail!("nothing drawn for {}", args.dir.display());
+    }
+    Ok(())
+}
+
+/// The default plots (PNG) after a merge. A failure is a warning: the merged Parquet is
+/// already written and complete, and `ipva plot DIR` can draw again.
+pub fn after_merge(dir: &Path) {
+    match plot::plot_dir(dir, &PlotOptions::default()) {
+        Ok(report) => {
+            for path in &report.written {
+                println!("{}", path.display());
+            }
+            for e in &report.failed {
+                eprintln!(
+                    "warning: plot not drawn: {e}; the merged Parquet is complete; retry: ipva plot {}",
+                    dir.display()
+                );
+            }
+        }
+        Err(e) => {
+            eprintln!(
+                "warning: plots not drawn: {e}; the merged Parquet is complete; retry: ipva plot {}",
+                dir.display()
+            )
+        }
+    }
+}

@@ -1,0 +1,455 @@
+//! A results directory read for plotting: the axes of the sweep (from `ipva.axes` and the
+//! spec stored in the metadata), one [`Point`] per row of `points.parquet`, and typed access
+//! to metric columns, the bifurcation map, the surfaces and the spectra.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use arrow::array::{Array, BooleanArray, Float64Array, ListArray, StringArray, UInt64Array};
+use arrow::record_batch::RecordBatch;
+
+use super::PlotError;
+use super::style::{self, Scale};
+use crate::io::table::{self, Meta};
+use crate::merge::{POINTS_FILE, maps};
+
+/// The companion file of per-point spectra (long format), when the sweep computed them.
+pub const SPECTRA_FILE: &str = "spectra.parquet";
+
+/// One swept axis as drawn.
+#[derive(Debug, Clone)]
+pub struct Axis {
+    /// The Parquet column of the swept value (`d`, `xi_e_fraction`, `speed_m_s`, ...).
+    pub column: String,
+    /// For a derived axis, the name of what its values are fractions of.
+    pub fraction_of: Option<String>,
+    pub scale: Scale,
+    /// The grid's positions along the axis (see [`Scale::position`]), ascending.
+    pub grid: Vec<f64>,
+}
+
+impl Axis {
+    pub fn label(&self) -> String {
+        style::axis_label(&self.column, self.fraction_of.as_deref())
+    }
+
+    /// `symbol = value` of grid position `i`, for legends.
+    pub fn describe(&self, i: usize) -> String {
+        let value = self.scale.label(self.grid[i]);
+        match (&self.scale, &self.fraction_of) {
+            (Scale::Category(_), _) => format!("{} {value}", style::symbol(&self.column)),
+            (_, Some(_)) => format!("{}/ref = {value}", style::symbol(self.column.trim_end_matches("_fraction"))),
+            _ => format!("{} = {value}", style::symbol(&self.column)),
+        }
+    }
+
+    /// Cell edges around each grid position: midpoints, and half a step beyond the ends.
+    pub fn edges(&self) -> Vec<f64> {
+        let g = &self.grid;
+        match g.len() {
+            0 => Vec::new(),
+            1 => {
+                let half = if matches!(self.scale, Scale::Linear) { (g[0].abs() * 0.1).max(0.5) } else { 0.5 };
+                vec![g[0] - half, g[0] + half]
+            }
+            n => {
+                let mut e = vec![g[0] - (g[1] - g[0]) / 2.0];
+                e.extend(g.windows(2).map(|w| (w[0] + w[1]) / 2.0));
+                e.push(g[n - 1] + (g[n - 1] - g[n - 2]) / 2.0);
+                e
+            }
+        }
+    }
+}
+
+/// One row of `points.parquet`.
+#[derive(Debug, Clone)]
+pub struct Point {
+    pub index: u64,
+    pub key: String,
+    /// Grid index along each axis.
+    pub coords: Vec<usize>,
+    pub class: String,
+    pub curvature: f64,
+    pub curvature_se: f64,
+    pub histogram: Vec<u64>,
+}
+
+/// A normalized metric for every point: value and standard error, in point order.
+#[derive(Debug, Clone)]
+pub struct Quantity {
+    pub name: String,
+    pub value: Vec<f64>,
+    pub se: Vec<f64>,
+}
+
+/// The PSD of one quantity at one point, and the linear benchmark's.
+#[derive(Debug, Clone)]
+pub struct Spectrum {
+    pub key: String,
+    pub quantity: String,
+    pub omega: Vec<f64>,
+    pub psd: Vec<f64>,
+    pub psd_linear: Vec<f64>,
+}
+
+/// A results directory, read.
+#[derive(Debug)]
+pub struct Sweep {
+    pub dir: PathBuf,
+    pub name: String,
+    pub model: String,
+    pub realizations: u64,
+    pub axes: Vec<Axis>,
+    pub points: Vec<Point>,
+    /// Bin edges of `phi_histogram` (rad).
+    pub edges: Vec<f64>,
+    batch: RecordBatch,
+}
+
+fn input(path: &Path, message: impl Into<String>) -> PlotError {
+    PlotError::Input { path: path.to_path_buf(), message: message.into() }
+}
+
+fn read(path: &Path) -> Result<(RecordBatch, Meta), PlotError> {
+    table::read(path).map_err(|e| input(path, format!("{:#}", e.root_cause())))
+}
+
+fn floats(batch: &RecordBatch, name: &str, path: &Path) -> Result<Vec<f64>, PlotError> {
+    let c = table::column::<Float64Array>(batch, name).map_err(|e| input(path, e.to_string()))?;
+    Ok((0..c.len()).map(|i| if c.is_null(i) { f64::NAN } else { c.value(i) }).collect())
+}
+
+fn texts(batch: &RecordBatch, name: &str, path: &Path) -> Result<Vec<String>, PlotError> {
+    let c = table::column::<StringArray>(batch, name).map_err(|e| input(path, e.to_string()))?;
+    Ok((0..c.len()).map(|i| if c.is_null(i) { String::new() } else { c.value(i).to_string() }).collect())
+}
+
+impl Sweep {
+    /// Read `dir/points.parquet` (written by `ipva run` or `ipva merge`).
+    pub fn read(dir: &Path) -> Result<Sweep, PlotError> {
+        let path = dir.join(POINTS_FILE);
+        if !path.exists() {
+            return Err(input(&path, "not found; merge the sweep first: ipva merge DIR (or ipva run SPEC)"));
+        }
+        let (batch, meta) = read(&path)?;
+        if batch.num_rows() == 0 {
+            return Err(input(&path, "holds no points"));
+        }
+        let columns: Vec<String> = match meta.get("ipva.axes") {
+            Some(text) => serde_json::from_str(text).map_err(|e| input(&path, format!("metadata ipva.axes: {e}")))?,
+            None => return Err(input(&path, "not an ipva points file (metadata `ipva.axes` missing)")),
+        };
+        let spec = meta
+            .get("ipva.spec")
+            .and_then(|text| crate::spec::Source { file: "ipva.spec".into(), text: text.clone() }.parse().ok());
+        let mut axes = Vec::new();
+        let mut positions = Vec::new();
+        for (a, column) in columns.iter().enumerate() {
+            let axis_spec = spec.as_ref().and_then(|s| s.axis.get(a)).map(|s| s.get_ref());
+            let fraction_of = axis_spec.and_then(|s| s.fraction_of.as_ref()).map(|f| f.get_ref().clone());
+            let (axis, at) = if let Ok(values) = floats(&batch, column, &path) {
+                if let Some(bad) = values.iter().find(|v| !v.is_finite()) {
+                    return Err(input(&path, format!("axis column `{column}` holds {bad}")));
+                }
+                let log = match axis_spec {
+                    Some(s) => s.log.is_some(),
+                    None => looks_logarithmic(&values),
+                };
+                let scale = if log && values.iter().all(|v| *v > 0.0) { Scale::Log } else { Scale::Linear };
+                let at: Vec<f64> = values.iter().map(|v| scale.position(*v)).collect();
+                let mut grid = at.clone();
+                grid.sort_by(f64::total_cmp);
+                grid.dedup();
+                (Axis { column: column.clone(), fraction_of, scale, grid }, at)
+            } else {
+                let names = texts(&batch, column, &path)?;
+                let mut order: Vec<String> = Vec::new();
+                for n in &names {
+                    if !order.contains(n) {
+                        order.push(n.clone());
+                    }
+                }
+                let at = names.iter().map(|n| order.iter().position(|o| o == n).unwrap_or(0) as f64).collect();
+                let grid = (0..order.len()).map(|i| i as f64).collect();
+                (Axis { column: column.clone(), fraction_of, scale: Scale::Category(order), grid }, at)
+            };
+            axes.push(axis);
+            positions.push(at);
+        }
+        let index = table::column::<UInt64Array>(&batch, "point_index").map_err(|e| input(&path, e.to_string()))?;
+        let keys = texts(&batch, "key", &path)?;
+        let classes = texts(&batch, "pdf_class", &path)?;
+        let curvature = floats(&batch, "curvature", &path)?;
+        let curvature_se = floats(&batch, "curvature_se", &path)?;
+        let histograms =
+            table::column::<ListArray>(&batch, "phi_histogram").map_err(|e| input(&path, e.to_string()))?;
+        let mut points = Vec::with_capacity(batch.num_rows());
+        for row in 0..batch.num_rows() {
+            let coords = axes
+                .iter()
+                .zip(&positions)
+                .map(|(axis, at)| axis.grid.iter().position(|g| *g == at[row]).unwrap_or(0))
+                .collect();
+            let counts = histograms.value(row);
+            let histogram = counts
+                .as_any()
+                .downcast_ref::<UInt64Array>()
+                .map(|c| c.values().to_vec())
+                .ok_or_else(|| input(&path, "column `phi_histogram` is not a list of counts"))?;
+            points.push(Point {
+                index: index.value(row),
+                key: keys[row].clone(),
+                coords,
+                class: classes[row].clone(),
+                curvature: curvature[row],
+                curvature_se: curvature_se[row],
+                histogram,
+            });
+        }
+        let bins = points[0].histogram.len();
+        let edges = meta
+            .get("ipva.histogram")
+            .and_then(|h| serde_json::from_str::<serde_json::Value>(h).ok())
+            .and_then(|h| serde_json::from_value::<Vec<f64>>(h["edges"].clone()).ok())
+            .filter(|e| e.len() == bins + 1)
+            .unwrap_or_else(|| {
+                let w = 2.0 * std::f64::consts::PI / bins.max(1) as f64;
+                (0..=bins).map(|i| -std::f64::consts::PI + i as f64 * w).collect()
+            });
+        let realizations = table::column::<UInt64Array>(&batch, "realizations").map_or(0, |c| c.value(0));
+        Ok(Sweep {
+            dir: dir.to_path_buf(),
+            name: meta.get("ipva.sweep").cloned().unwrap_or_default(),
+            model: meta.get("ipva.model").cloned().unwrap_or_default(),
+            realizations,
+            axes,
+            points,
+            edges,
+            batch,
+        })
+    }
+
+    /// A float column of the points, if present.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        floats(&self.batch, name, &self.dir).ok()
+    }
+
+    /// A fixed parameter worth naming in a subtitle: `η = 0.97` when every point shares it.
+    pub fn fixed(&self, column: &str) -> Option<String> {
+        let values = self.column(column)?;
+        let first = *values.first()?;
+        (values.iter().all(|v| v.to_bits() == first.to_bits()) && !self.axes.iter().any(|a| a.column == column))
+            .then(|| format!("{} = {}", style::symbol(column), style::number(first)))
+    }
+
+    /// `sweep · model · η = 0.97 · N realizations per point`, for subtitles.
+    pub fn subtitle(&self) -> String {
+        let mut parts = vec![format!("sweep {}", self.name), self.model.clone()];
+        parts.extend(self.fixed("eta"));
+        if self.realizations > 0 {
+            parts.push(format!("{} realizations per point", self.realizations));
+        }
+        parts.join(" · ")
+    }
+
+    /// `d = 0.02, ξₑ = 0.04`: where point `p` sits on the grid.
+    pub fn describe(&self, p: &Point) -> String {
+        if self.axes.is_empty() {
+            return format!("point {}", p.key);
+        }
+        let parts: Vec<String> = self.axes.iter().zip(&p.coords).map(|(a, &i)| a.describe(i)).collect();
+        parts.join(", ")
+    }
+
+    /// The points named by `given` (keys or unique key prefixes), in the order given.
+    pub fn select_points(&self, given: &[String]) -> Result<Vec<usize>, PlotError> {
+        let mut chosen = Vec::new();
+        for g in given.iter().map(|g| g.trim()).filter(|g| !g.is_empty()) {
+            let wanted = g.to_ascii_lowercase();
+            let matches: Vec<usize> =
+                (0..self.points.len()).filter(|&i| self.points[i].key.starts_with(&wanted)).collect();
+            let examples = || {
+                let keys: Vec<&str> = self.points.iter().take(4).map(|p| p.key.as_str()).collect();
+                format!("keys of {} look like {} (column `key` of points.parquet)", self.name, keys.join(", "))
+            };
+            match matches.as_slice() {
+                [] => {
+                    return Err(PlotError::Points {
+                        given: g.to_string(),
+                        message: format!("no point has this key; {}", examples()),
+                    });
+                }
+                [i] => {
+                    if !chosen.contains(i) {
+                        chosen.push(*i)
+                    }
+                }
+                many => {
+                    return Err(PlotError::Points {
+                        given: g.to_string(),
+                        message: format!("{} points have keys starting so; give more digits", many.len()),
+                    });
+                }
+            }
+        }
+        Ok(chosen)
+    }
+
+    /// The normalized performance metrics, read from `surfaces.parquet` where the merge wrote
+    /// it (2-D sweeps), else from the `<m>_norm` columns of the points.
+    pub fn quantities(&self) -> Result<Vec<Quantity>, PlotError> {
+        let path = self.dir.join(maps::SURFACES_FILE);
+        if self.axes.len() == 2 && path.exists() {
+            let (batch, _) = read(&path)?;
+            let names = texts(&batch, "quantity", &path)?;
+            let rows = table::column::<UInt64Array>(&batch, "point_index").map_err(|e| input(&path, e.to_string()))?;
+            let (value, se) = (floats(&batch, "value", &path)?, floats(&batch, "se", &path)?);
+            let slot: HashMap<u64, usize> = self.points.iter().enumerate().map(|(i, p)| (p.index, i)).collect();
+            let mut out: Vec<Quantity> = Vec::new();
+            for r in 0..batch.num_rows() {
+                let Some(&i) = slot.get(&rows.value(r)) else {
+                    return Err(input(&path, format!("point_index {} is not in points.parquet", rows.value(r))));
+                };
+                if !out.iter().any(|q| q.name == names[r]) {
+                    let n = self.points.len();
+                    out.push(Quantity { name: names[r].clone(), value: vec![f64::NAN; n], se: vec![f64::NAN; n] });
+                }
+                let q = out.iter_mut().find(|q| q.name == names[r]).expect("just added");
+                q.value[i] = value[r];
+                q.se[i] = se[r];
+            }
+            return Ok(out);
+        }
+        let schema = self.batch.schema();
+        Ok(maps::surface_quantities(&schema)
+            .into_iter()
+            .filter_map(|name| {
+                let value = self.column(&format!("{name}_norm"))?;
+                let se = self.column(&format!("{name}_norm_se")).unwrap_or_else(|| vec![f64::NAN; value.len()]);
+                Some(Quantity { name, value, se })
+            })
+            .collect())
+    }
+
+    /// `boundary` per point from `bifurcation_map.parquet` (2-D sweeps).
+    pub fn boundary(&self) -> Result<Vec<bool>, PlotError> {
+        let path = self.dir.join(maps::MAP_FILE);
+        if !path.exists() {
+            return Err(input(&path, "not found; it is written by the merge of a 2-D sweep: ipva merge DIR"));
+        }
+        let (batch, _) = read(&path)?;
+        let rows = table::column::<UInt64Array>(&batch, "point_index").map_err(|e| input(&path, e.to_string()))?;
+        let flags = table::column::<BooleanArray>(&batch, "boundary").map_err(|e| input(&path, e.to_string()))?;
+        let slot: HashMap<u64, usize> = self.points.iter().enumerate().map(|(i, p)| (p.index, i)).collect();
+        let mut boundary = vec![false; self.points.len()];
+        for r in 0..batch.num_rows() {
+            if let Some(&i) = slot.get(&rows.value(r)) {
+                boundary[i] = flags.value(r);
+            }
+        }
+        Ok(boundary)
+    }
+
+    /// The spectra of `spectra.parquet`, grouped by (quantity, key) in file order; `None`
+    /// when the sweep has none.
+    pub fn spectra(&self) -> Result<Option<Vec<Spectrum>>, PlotError> {
+        let path = self.dir.join(SPECTRA_FILE);
+        if !path.exists() {
+            return Ok(None);
+        }
+        let (batch, _) = read(&path)?;
+        let keys = texts(&batch, "key", &path)?;
+        let quantities = texts(&batch, "quantity", &path)?;
+        let omega = floats(&batch, "omega_over_omega0", &path)?;
+        let psd = floats(&batch, "psd", &path)?;
+        let psd_linear = floats(&batch, "psd_linear", &path).unwrap_or_else(|_| vec![f64::NAN; batch.num_rows()]);
+        let mut out: Vec<Spectrum> = Vec::new();
+        let mut slot: HashMap<(String, String), usize> = HashMap::new();
+        for r in 0..batch.num_rows() {
+            let id = (quantities[r].clone(), keys[r].clone());
+            let i = *slot.entry(id).or_insert_with(|| {
+                out.push(Spectrum {
+                    key: keys[r].clone(),
+                    quantity: quantities[r].clone(),
+                    omega: Vec::new(),
+                    psd: Vec::new(),
+                    psd_linear: Vec::new(),
+                });
+                out.len() - 1
+            });
+            out[i].omega.push(omega[r]);
+            out[i].psd.push(psd[r]);
+            out[i].psd_linear.push(psd_linear[r]);
+        }
+        Ok(Some(out))
+    }
+
+    /// A default choice of a few points that span the PDF classes: along a 1-D sweep, up to
+    /// six evenly spaced points; otherwise the most clearly classed point of each class
+    /// present, filled up to four with points spread over the grid.
+    pub fn default_points(&self) -> Vec<usize> {
+        let n = self.points.len();
+        if n <= 6 {
+            return (0..n).collect();
+        }
+        let spread = |k: usize| -> Vec<usize> { (0..k).map(|i| i * (n - 1) / (k - 1).max(1)).collect() };
+        if self.axes.len() == 1 {
+            return spread(6);
+        }
+        let mut chosen = Vec::new();
+        for class in ["monomodal", "bimodal", "rotation-flat", "undetermined"] {
+            let clearest = (0..n).filter(|&i| self.points[i].class == class).max_by(|&a, &b| {
+                let z = |p: &Point| (p.curvature / p.curvature_se).abs();
+                let (za, zb) = (z(&self.points[a]), z(&self.points[b]));
+                za.partial_cmp(&zb).unwrap_or(std::cmp::Ordering::Equal)
+            });
+            chosen.extend(clearest);
+        }
+        for i in spread(5) {
+            if chosen.len() >= 4 {
+                break;
+            }
+            if !chosen.contains(&i) {
+                chosen.push(i);
+            }
+        }
+        chosen.sort_by_key(|&i| self.points[i].index);
+        chosen
+    }
+}
+
+/// Values evenly spaced in the logarithm rather than linearly (for files without a spec).
+fn looks_logarithmic(values: &[f64]) -> bool {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    if v.len() < 3 || v[0] <= 0.0 {
+        return false;
+    }
+    let even = |w: &[f64]| {
+        let steps: Vec<f64> = w.windows(2).map(|p| p[1] - p[0]).collect();
+        let mean = steps.iter().sum::<f64>() / steps.len() as f64;
+        steps.iter().all(|s| (s - mean).abs() <= 1e-6 * mean.abs())
+    };
+    let logs: Vec<f64> = v.iter().map(|x| x.ln()).collect();
+    even(&logs) && !even(&v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_spacing_is_recognised() {
+        assert!(looks_logarithmic(&crate::grid::log(0.02, 0.2, 4)));
+        assert!(!looks_logarithmic(&crate::grid::linear(0.02, 0.08, 4)));
+        assert!(!looks_logarithmic(&[0.1, 0.2]));
+    }
+
+    #[test]
+    fn edges_enclose_the_grid() {
+        let axis = Axis { column: "d".into(), fraction_of: None, scale: Scale::Linear, grid: vec![1.0, 2.0, 4.0] };
+        assert_eq!(axis.edges(), vec![0.5, 1.5, 3.0, 5.0]);
+    }
+}

@@ -1,0 +1,190 @@
+//! The bifurcation map: the φ-PDF class of every cell of a 2-D grid (fig. 3.7a, 4.6), with
+//! the class boundaries drawn between cells and the cells on a boundary ringed. For a 1-D
+//! sweep, the curvature ∂²p/∂φ² at φ = 0 against the axis (fig. 3.3a), coloured by class,
+//! with the class changes (P-bifurcation) marked.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::data::{Axis, Sweep};
+use super::style::{self, Frame, Swatch};
+use super::{DrawResult, Figure, PlotError};
+
+/// A bifurcation-map figure.
+pub enum MapFigure<'a> {
+    Grid { sweep: &'a Sweep, boundary: Vec<bool> },
+    Curve { sweep: &'a Sweep },
+}
+
+pub fn figures(sweep: &Sweep) -> Result<Vec<MapFigure<'_>>, PlotError> {
+    match sweep.axes.len() {
+        1 => Ok(vec![MapFigure::Curve { sweep }]),
+        2 => Ok(vec![MapFigure::Grid { sweep, boundary: sweep.boundary()? }]),
+        n => {
+            Err(PlotError::NotApplicable(format!("a bifurcation map needs a 1-D or 2-D sweep; this one has {n} axes")))
+        }
+    }
+}
+
+impl Figure for MapFigure<'_> {
+    fn stem(&self) -> String {
+        match self {
+            MapFigure::Grid { .. } => "bifurcation_map".into(),
+            MapFigure::Curve { .. } => "bifurcation_curvature".into(),
+        }
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        match self {
+            MapFigure::Grid { sweep, boundary } => grid(sweep, boundary, root),
+            MapFigure::Curve { sweep } => curve(sweep, root),
+        }
+    }
+}
+
+/// The frame of a grid axis: cell edges as the range, ticks at grid values or round values.
+pub fn cell_frame(axis: &Axis) -> Frame {
+    let edges = axis.edges();
+    let (lo, hi) = (edges[0], edges[edges.len() - 1]);
+    Frame {
+        lo,
+        hi,
+        ticks: axis.scale.ticks(lo, hi, &axis.grid),
+        minor: Vec::new(),
+        scale: axis.scale.clone(),
+        label: axis.label(),
+    }
+}
+
+/// Which point sits in cell (i, j) of a 2-D sweep (i along the first axis).
+pub fn cells(sweep: &Sweep) -> Vec<Vec<Option<usize>>> {
+    let (n0, n1) = (sweep.axes[0].grid.len(), sweep.axes[1].grid.len());
+    let mut cells = vec![vec![None; n1]; n0];
+    for (k, p) in sweep.points.iter().enumerate() {
+        cells[p.coords[0]][p.coords[1]] = Some(k);
+    }
+    cells
+}
+
+/// Along a 1-D sweep, the positions midway between neighbouring grid points of different PDF
+/// classes: where the P-bifurcation happens (the vertical line of fig. 3.4).
+pub fn class_changes(sweep: &Sweep) -> Vec<f64> {
+    let axis = &sweep.axes[0];
+    let mut order: Vec<usize> = (0..sweep.points.len()).collect();
+    order.sort_by_key(|&k| sweep.points[k].coords[0]);
+    order
+        .windows(2)
+        .filter(|w| sweep.points[w[0]].class != sweep.points[w[1]].class)
+        .map(|w| (axis.grid[sweep.points[w[0]].coords[0]] + axis.grid[sweep.points[w[1]].coords[0]]) / 2.0)
+        .collect()
+}
+
+fn class_entries(present: impl Fn(&str) -> bool) -> Vec<(Swatch, String)> {
+    style::CLASSES
+        .iter()
+        .filter(|c| present(c.0))
+        .map(|(name, color, meaning)| (Swatch::Fill(*color), format!("{name}: {meaning}")))
+        .collect()
+}
+
+fn grid<DB: DrawingBackend>(sweep: &Sweep, boundary: &[bool], root: &DrawingArea<DB, Shift>) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let area = style::titled(root, "P-bifurcation map: shape of the marginal PDF of φ at φ = 0", &sweep.subtitle())?;
+    let mut entries = class_entries(|_| true);
+    entries.push((Swatch::Line { color: BLACK, dashed: false, marker: false, width: 4 }, "class boundary".into()));
+    entries.push((Swatch::Ring(BLACK), "boundary cell (a 4-neighbour differs)".into()));
+    let (w, h) = area.dim_in_pixel();
+    let (plot, legend) = area.split_vertically(h - style::legend_height(&entries, w));
+    // The first axis varies slowest and goes up (d in fig. 3.7a), the second across (ξₑ).
+    let (x, y) = (&sweep.axes[1], &sweep.axes[0]);
+    let (xe, ye) = (x.edges(), y.edges());
+    let mut chart = style::chart(&plot, &cell_frame(x), &cell_frame(y), false)?;
+    let cells = cells(sweep);
+    for (i, row) in cells.iter().enumerate() {
+        for (j, cell) in row.iter().enumerate() {
+            let color = cell.map_or(WHITE, |k| style::class_color(&sweep.points[k].class));
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(xe[j], ye[i]), (xe[j + 1], ye[i + 1])],
+                color.filled(),
+            )))?;
+        }
+    }
+    let class = |i: usize, j: usize| cells[i][j].map(|k| sweep.points[k].class.as_str());
+    let mut edges = Vec::new();
+    for i in 0..cells.len() {
+        for j in 0..cells[i].len() {
+            if j + 1 < cells[i].len() && class(i, j) != class(i, j + 1) {
+                edges.push(vec![(xe[j + 1], ye[i]), (xe[j + 1], ye[i + 1])]);
+            }
+            if i + 1 < cells.len() && class(i, j) != class(i + 1, j) {
+                edges.push(vec![(xe[j], ye[i + 1]), (xe[j + 1], ye[i + 1])]);
+            }
+        }
+    }
+    chart.draw_series(edges.into_iter().map(|e| PathElement::new(e, BLACK.stroke_width(4))))?;
+    let rings: Vec<(f64, f64)> = sweep
+        .points
+        .iter()
+        .zip(boundary)
+        .filter(|(_, b)| **b)
+        .map(|(p, _)| (x.grid[p.coords[1]], y.grid[p.coords[0]]))
+        .collect();
+    chart.draw_series(rings.iter().map(|c| Circle::new(*c, 8, WHITE.filled())))?;
+    chart.draw_series(rings.iter().map(|c| Circle::new(*c, 8, BLACK.stroke_width(3))))?;
+    style::legend(&legend, &entries)
+}
+
+fn curve<DB: DrawingBackend>(sweep: &Sweep, root: &DrawingArea<DB, Shift>) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let area = style::titled(root, "Curvature of the marginal PDF of φ at φ = 0", &sweep.subtitle())?;
+    let axis = &sweep.axes[0];
+    let mut order: Vec<usize> = (0..sweep.points.len()).collect();
+    order.sort_by_key(|&k| sweep.points[k].coords[0]);
+    let xs = |k: usize| axis.grid[sweep.points[k].coords[0]];
+    let finite: Vec<usize> = order.iter().copied().filter(|&k| sweep.points[k].curvature.is_finite()).collect();
+    let se = |k: usize| {
+        let s = sweep.points[k].curvature_se;
+        if s.is_finite() { s } else { 0.0 }
+    };
+    let lo = finite.iter().map(|&k| sweep.points[k].curvature - se(k)).fold(0.0, f64::min);
+    let hi = finite.iter().map(|&k| sweep.points[k].curvature + se(k)).fold(0.0, f64::max);
+    let (lo, hi) = style::padded(lo, hi, 0.06);
+    let x = cell_frame(axis);
+    let y = Frame::linear(lo, hi, "∂²p/∂φ² at φ = 0 [1/rad³]");
+    let changes = class_changes(sweep);
+    let mut entries = class_entries(|c| sweep.points.iter().any(|p| p.class == c));
+    if !changes.is_empty() {
+        entries.push((
+            Swatch::Line { color: style::GREY, dashed: false, marker: false, width: 3 },
+            "class changes (P-bifurcation)".into(),
+        ));
+    }
+    entries.push((Swatch::Line { color: BLACK, dashed: false, marker: false, width: 1 }, "± 1 standard error".into()));
+    let (w, h) = area.dim_in_pixel();
+    let (plot, legend) = area.split_vertically(h - style::legend_height(&entries, w));
+    let mut chart = style::chart(&plot, &x, &y, true)?;
+    chart.draw_series(DashedLineSeries::new(vec![(x.lo, 0.0), (x.hi, 0.0)], 10, 6, BLACK.stroke_width(2)))?;
+    chart.draw_series(
+        changes.iter().map(|&at| PathElement::new(vec![(at, y.lo), (at, y.hi)], style::GREY.stroke_width(3))),
+    )?;
+    chart.draw_series(LineSeries::new(finite.iter().map(|&k| (xs(k), sweep.points[k].curvature)), style::GREY))?;
+    chart.draw_series(finite.iter().map(|&k| {
+        let c = sweep.points[k].curvature;
+        ErrorBar::new_vertical(xs(k), c - se(k), c, c + se(k), BLACK.stroke_width(1), 10)
+    }))?;
+    chart.draw_series(finite.iter().map(|&k| {
+        let p = &sweep.points[k];
+        Circle::new((xs(k), p.curvature), 7, style::class_color(&p.class).filled())
+    }))?;
+    chart.draw_series(
+        finite.iter().map(|&k| Circle::new((xs(k), sweep.points[k].curvature), 7, BLACK.stroke_width(1))),
+    )?;
+    style::legend(&legend, &entries)
+}

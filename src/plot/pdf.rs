@@ -1,0 +1,107 @@
+//! Marginal PDFs of the pendulum angle φ, wrapped to [−π, π) (fig. 3.3b, 3.7b–d, 5.20): the
+//! histogram of each chosen point as a density, overlaid, with the point's class in the legend.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::data::Sweep;
+use super::style::{self, Frame, Scale, Swatch};
+use super::{DrawResult, Figure, PlotError};
+
+/// The φ PDFs of some points of a sweep.
+pub struct PdfFigure<'a> {
+    sweep: &'a Sweep,
+    chosen: Vec<usize>,
+}
+
+/// The figure for `selected` points, or a default choice spanning the classes.
+pub fn figures<'a>(sweep: &'a Sweep, selected: &[usize]) -> Result<Vec<PdfFigure<'a>>, PlotError> {
+    let chosen = if selected.is_empty() { sweep.default_points() } else { selected.to_vec() };
+    if chosen.is_empty() {
+        return Err(PlotError::NotApplicable("no points to draw".into()));
+    }
+    Ok(vec![PdfFigure { sweep, chosen }])
+}
+
+/// (φ, p(φ)) at the bin centres.
+type Curve = Vec<(f64, f64)>;
+
+/// Bin centres and densities (1/rad) of a histogram with bin `edges`; `None` without samples.
+pub fn density(counts: &[u64], edges: &[f64]) -> Option<Curve> {
+    let total: u64 = counts.iter().sum();
+    if total == 0 || edges.len() != counts.len() + 1 {
+        return None;
+    }
+    Some(
+        counts
+            .iter()
+            .enumerate()
+            .map(|(b, &c)| {
+                let width = edges[b + 1] - edges[b];
+                ((edges[b] + edges[b + 1]) / 2.0, c as f64 / (total as f64 * width))
+            })
+            .collect(),
+    )
+}
+
+impl Figure for PdfFigure<'_> {
+    fn stem(&self) -> String {
+        "phi_pdf".into()
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let sweep = self.sweep;
+        let area = style::titled(root, "Marginal PDF of the pendulum angle φ, wrapped to [−π, π)", &sweep.subtitle())?;
+        let curves: Vec<(usize, Option<Curve>)> =
+            self.chosen.iter().map(|&k| (k, density(&sweep.points[k].histogram, &sweep.edges))).collect();
+        let top = curves.iter().filter_map(|(_, c)| c.as_ref()).flatten().map(|p| p.1).fold(0.0, f64::max);
+        let entries: Vec<(Swatch, String)> = curves
+            .iter()
+            .enumerate()
+            .map(|(i, (k, c))| {
+                let p = &sweep.points[*k];
+                let note = if c.is_some() { "" } else { " (no samples)" };
+                let swatch = Swatch::Line { color: style::series(i), dashed: false, marker: false, width: 3 };
+                (swatch, format!("{} · {}{note}", sweep.describe(p), p.class))
+            })
+            .collect();
+        let (w, h) = area.dim_in_pixel();
+        let (plot, legend) = area.split_vertically(h - style::legend_height(&entries, w));
+        let x = Frame {
+            lo: -PI,
+            hi: PI,
+            ticks: (-2..=2).map(|k| k as f64 * FRAC_PI_2).collect(),
+            minor: Vec::new(),
+            scale: Scale::Angle,
+            label: "pendulum angle φ [rad]".into(),
+        };
+        let y = Frame::linear(0.0, if top > 0.0 { top * 1.06 } else { 1.0 }, "p(φ) [1/rad]");
+        let mut chart = style::chart(&plot, &x, &y, true)?;
+        for (i, (_, curve)) in curves.iter().enumerate() {
+            if let Some(points) = curve {
+                chart.draw_series(LineSeries::new(points.iter().copied(), style::series(i).stroke_width(3)))?;
+            }
+        }
+        style::legend(&legend, &entries)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn density_integrates_to_one() {
+        let edges: Vec<f64> = (0..=4).map(|i| -PI + i as f64 * PI / 2.0).collect();
+        let d = density(&[1, 3, 3, 1], &edges).unwrap();
+        let integral: f64 = d.iter().map(|p| p.1 * FRAC_PI_2).sum();
+        assert!((integral - 1.0).abs() < 1e-12);
+        assert!(density(&[0, 0, 0, 0], &edges).is_none());
+        assert!(density(&[1, 2], &edges).is_none());
+    }
+}

@@ -1,0 +1,162 @@
+//! `ipva plot` and the plots `ipva run` draws after its merge: the real binary on a tiny 2-D
+//! quarter-car sweep and a 1-D sdof sweep; the PNGs decode, have the expected size and are not
+//! blank; the SVGs hold their axis labels; a synthetic `spectra.parquet` gives PSD plots; bad
+//! input gets a clear error and a plotting failure never costs the merged Parquet.
+
+mod common;
+
+use std::collections::HashSet;
+use std::path::Path;
+
+use common::*;
+use ipva::io::table::{self, Table};
+
+/// Decode a PNG: (width, height, distinct colours, share of non-white pixels).
+fn inspect_png(path: &Path) -> (u32, u32, usize, f64) {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb, "{}", path.display());
+    let pixels: Vec<[u8; 3]> = buf[..info.buffer_size()].chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let colours: HashSet<[u8; 3]> = pixels.iter().copied().collect();
+    let inked = pixels.iter().filter(|p| **p != [255, 255, 255]).count() as f64 / pixels.len() as f64;
+    (info.width, info.height, colours.len(), inked)
+}
+
+fn assert_picture(path: &Path) {
+    let (w, h, colours, inked) = inspect_png(path);
+    assert_eq!((w, h), ipva::plot::SIZE, "{}", path.display());
+    assert!(colours > 50, "{}: only {colours} colours", path.display());
+    assert!(inked > 0.01, "{}: only {:.1} % of pixels drawn", path.display(), 100.0 * inked);
+}
+
+fn lines(out: &std::process::Output) -> Vec<String> {
+    String::from_utf8_lossy(&out.stdout).lines().map(String::from).collect()
+}
+
+#[test]
+fn two_dimensional_sweep_gets_map_surfaces_and_pdfs_in_png_and_svg() {
+    let dir = temp_dir("plot2d");
+    write(&dir, "s.toml", &small_spec("map2d", ""));
+    let out = run_ok(&dir, &["run", "s.toml"]);
+    let results = dir.join("results/map2d");
+    let plots = results.join("plots");
+    // `ipva run` drew the default plots (PNG) after its merge.
+    let printed = lines(&out);
+    for stem in [
+        "bifurcation_map",
+        "surface_power_harvested",
+        "surface_sprung_acceleration_rms",
+        "surface_road_handling_index",
+        "phi_pdf",
+    ] {
+        let png = plots.join(format!("{stem}.png"));
+        assert!(printed.iter().any(|l| l.ends_with(&format!("{stem}.png"))), "{stem} not printed: {printed:?}");
+        assert_picture(&png);
+    }
+    let out = run_ok(&results, &["plot", ".", "--format", "svg", "--what", "map,surfaces,pdf"]);
+    assert_eq!(lines(&out).len(), 5, "{:?}", lines(&out));
+    let svg = |stem: &str| std::fs::read_to_string(plots.join(format!("{stem}.svg"))).unwrap();
+    let map = svg("bifurcation_map");
+    assert!(
+        map.contains("<svg") && map.contains("road noise intensity d") && map.contains("electrical damping ratio ξₑ")
+    );
+    assert!(map.contains("monomodal") && map.contains("class boundary"));
+    let power = svg("surface_power_harvested");
+    assert!(power.contains("<svg") && power.contains("Harvested power") && power.contains("Pₙₗ,ₕ / Pₗ,ₕᵒᵖᵗ"));
+    let pdf = svg("phi_pdf");
+    assert!(pdf.contains("pendulum angle φ [rad]") && pdf.contains("p(φ) [1/rad]"));
+    // No temporary file is left behind.
+    let names: Vec<String> =
+        std::fs::read_dir(&plots).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert!(names.iter().all(|n| !n.starts_with(".tmp")), "{names:?}");
+
+    // No spectra: `--what psd` says so and fails; `all` skips it with a note.
+    let out = run(&results, &["plot", ".", "--what", "psd"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("no spectra in this sweep"), "{}", stderr(&out));
+
+    // Chosen points: by key and by unique prefix; unknown keys are refused by name.
+    let points = read(&results.join("points.parquet"));
+    let keys = points.column_by_name("key").unwrap().as_any().downcast_ref::<arrow::array::StringArray>().unwrap();
+    let chosen = format!("{},{}", keys.value(0), &keys.value(4)[..8]);
+    run_ok(&results, &["plot", ".", "--what", "pdf", "--points", &chosen]);
+    assert!(std::fs::read_to_string(results.join("plots/phi_pdf.svg")).is_ok());
+    let out = run(&results, &["plot", ".", "--what", "pdf", "--points", "ffffffffffff0000"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("--points ffffffffffff0000: no point has this key"), "{}", stderr(&out));
+
+    // Spectra in the long format give one log-log figure per quantity.
+    let mut t = Table::default();
+    let (mut key, mut quantity, mut omega, mut psd, mut linear) = (vec![], vec![], vec![], vec![], vec![]);
+    for k in [keys.value(0), keys.value(8)] {
+        for q in ["generator_velocity", "sprung_acceleration"] {
+            for i in 0..64 {
+                let w = 0.05 * 1.08f64.powi(i);
+                key.push(k.to_string());
+                quantity.push(q.to_string());
+                omega.push(w);
+                psd.push(1.0 / ((1.0 - w * w).powi(2) + 0.04 * w * w));
+                linear.push(1.0 / ((1.0 - w * w).powi(2) + 0.09 * w * w));
+            }
+        }
+    }
+    t.text("key", &key);
+    t.text("quantity", &quantity);
+    t.f64("omega_over_omega0", "1", omega);
+    t.f64("psd", "", psd);
+    t.f64("psd_linear", "", linear);
+    table::write(&results.join("spectra.parquet"), &t.finish().unwrap(), &Default::default()).unwrap();
+    let out = run_ok(&results, &["plot", ".", "--what", "psd", "--format", "png,svg"]);
+    assert_eq!(lines(&out).len(), 4, "{:?}", lines(&out));
+    assert_picture(&plots.join("psd_generator_velocity.png"));
+    let psd = std::fs::read_to_string(plots.join("psd_sprung_acceleration.svg")).unwrap();
+    assert!(psd.contains("frequency ω/ω₀") && psd.contains("linear benchmark (exact)"));
+}
+
+#[test]
+fn one_dimensional_sweep_gets_curvature_and_performance_curves() {
+    let dir = temp_dir("plot1d");
+    let spec = r#"name = "ch2"
+model = "sdof"
+[[axis]]
+key = "eta"
+linear = { start = 0.45, stop = 0.85, num = 5 }
+[ensemble]
+realizations = 48
+t_end = 120.0
+burn_in = 20.0
+"#;
+    write(&dir, "s.toml", spec);
+    run_ok(&dir, &["run", "s.toml"]);
+    let plots = dir.join("results/ch2/plots");
+    for stem in ["bifurcation_curvature", "performance_vs_eta", "phi_pdf"] {
+        assert_picture(&plots.join(format!("{stem}.png")));
+    }
+    run_ok(&dir, &["plot", "results/ch2", "--format", "svg"]);
+    let perf = std::fs::read_to_string(plots.join("performance_vs_eta.svg")).unwrap();
+    assert!(perf.contains("<svg") && perf.contains("pendulum length ratio η") && perf.contains("⟨θ′²⟩ / ⟨θ′ₗ²⟩"));
+    assert!(perf.contains("optimal linear benchmark = 1"));
+    let curvature = std::fs::read_to_string(plots.join("bifurcation_curvature.svg")).unwrap();
+    assert!(curvature.contains("∂²p/∂φ² at φ = 0 [1/rad³]"));
+}
+
+#[test]
+fn plotting_failures_are_clear_and_never_cost_the_merged_parquet() {
+    let dir = temp_dir("plotbad");
+    let out = run(&dir, &["plot", "nowhere"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("points.parquet: not found"), "{}", stderr(&out));
+
+    // A `plots` path that is a file: `ipva merge` still writes the Parquet and only warns.
+    write(&dir, "s.toml", &small_spec("blocked", "shards = 2"));
+    run_ok(&dir, &["run", "s.toml", "--shard", "0/2"]);
+    run_ok(&dir, &["run", "s.toml", "--shard", "1/2"]);
+    let results = dir.join("results/blocked");
+    std::fs::write(results.join("plots"), "in the way").unwrap();
+    let out = run_ok(&dir, &["merge", "results/blocked"]);
+    assert!(results.join("points.parquet").exists() && results.join("surfaces.parquet").exists());
+    assert!(stderr(&out).contains("warning: plot"), "{}", stderr(&out));
+    assert!(stderr(&out).contains("the merged Parquet is complete"), "{}", stderr(&out));
+}
