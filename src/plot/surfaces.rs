@@ -49,7 +49,9 @@ impl Figure for SurfaceFigure<'_> {
     }
 }
 
-/// Colours centred on 1: blue below, white at 1, red above, each side scaled to its extreme.
+/// Colours that tell above from below 1: blue below, red above, white at 1 when the values
+/// straddle it (each side scaled to its extreme); when all values lie on one side, that
+/// side's colours span the values, so that the surface's shape still shows.
 struct Centred {
     lo: f64,
     hi: f64,
@@ -58,17 +60,24 @@ struct Centred {
 impl Centred {
     fn new(values: &[f64]) -> Centred {
         let finite = values.iter().copied().filter(|v| v.is_finite());
-        let (lo, hi) = finite.fold((1.0f64, 1.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
-        Centred { lo, hi }
+        let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        if lo > hi { Centred { lo: 1.0, hi: 1.0 } } else { Centred { lo, hi } }
+    }
+
+    fn straddles(&self) -> bool {
+        self.lo < 1.0 && self.hi > 1.0
     }
 
     fn t(&self, v: f64) -> f64 {
-        if v <= 1.0 {
-            if self.lo < 1.0 { 0.5 * (v - self.lo) / (1.0 - self.lo) } else { 0.5 }
-        } else if self.hi > 1.0 {
-            0.5 + 0.5 * (v - 1.0) / (self.hi - 1.0)
+        let span = |a: f64, b: f64| {
+            if self.hi > self.lo { a + (b - a) * (v - self.lo) / (self.hi - self.lo) } else { (a + b) / 2.0 }
+        };
+        if self.straddles() {
+            if v <= 1.0 { 0.5 * (v - self.lo) / (1.0 - self.lo) } else { 0.5 + 0.5 * (v - 1.0) / (self.hi - 1.0) }
+        } else if self.hi <= 1.0 {
+            if self.lo == 1.0 { 0.5 } else { span(0.05, 0.42) }
         } else {
-            0.5
+            span(0.58, 0.95)
         }
     }
 
@@ -82,29 +91,31 @@ where
     DB::ErrorType: 'static,
 {
     let (title, symbol) = style::metric(&q.name);
-    let area = style::titled(root, &format!("{title}, normalized by the optimal linear benchmark"), &sweep.subtitle())?;
-    let above = q.value.iter().any(|v| *v > 1.0);
-    let below = q.value.iter().any(|v| *v < 1.0);
+    let subtitle = format!("{} · in each cell: value ± 1 standard error", sweep.subtitle());
+    let area = style::titled(root, &format!("{title}, normalized by the optimal linear benchmark"), &subtitle)?;
+    let scale = Centred::new(&q.value);
     let mut entries = Vec::new();
-    if above && below {
+    if scale.straddles() {
         entries.push((
             Swatch::Line { color: BLACK, dashed: false, marker: false, width: 3 },
             format!("{symbol} = 1: equal to the benchmark"),
         ));
-    }
-    if above {
         entries.push((Swatch::Fill(style::diverging(0.85)), "above the optimal linear benchmark (> 1)".into()));
-    }
-    if below {
         entries.push((Swatch::Fill(style::diverging(0.15)), "below it (< 1)".into()));
+    } else if scale.hi <= 1.0 {
+        entries.push((
+            Swatch::Fill(style::diverging(0.15)),
+            "every cell at or below the optimal linear benchmark (≤ 1)".into(),
+        ));
+    } else {
+        entries
+            .push((Swatch::Fill(style::diverging(0.85)), "every cell above the optimal linear benchmark (> 1)".into()));
     }
-    entries.push((Swatch::Fill(WHITE), "cell text: value ± 1 standard error".into()));
     let (w, h) = area.dim_in_pixel();
     let (top, legend) = area.split_vertically(h - style::legend_height(&entries, w));
-    let (plot, bar) = top.split_horizontally(w - 200);
+    let (plot, bar) = top.split_horizontally(w - 230);
     let (x, y) = (&sweep.axes[1], &sweep.axes[0]);
     let (xe, ye) = (x.edges(), y.edges());
-    let scale = Centred::new(&q.value);
     let mut chart = style::chart(&plot, &cell_frame(x), &cell_frame(y), false)?;
     let cells = cells(sweep);
     let small = cells.len() <= 10 && cells.first().is_some_and(|r| r.len() <= 10);
@@ -156,9 +167,11 @@ where
 {
     let (lo, hi) = style::padded(scale.lo, scale.hi, 0.0);
     let mut ticks = style::linear_ticks(lo, hi, 6);
-    ticks.retain(|t| (t - 1.0).abs() > 0.06 * (hi - lo));
-    ticks.push(1.0);
-    ticks.sort_by(f64::total_cmp);
+    if scale.straddles() {
+        ticks.retain(|t| (t - 1.0).abs() > 0.06 * (hi - lo));
+        ticks.push(1.0);
+        ticks.sort_by(f64::total_cmp);
+    }
     let y = Frame { lo, hi, ticks, minor: Vec::new(), scale: style::Scale::Linear, label: symbol.to_string() };
     let x = Frame {
         lo: 0.0,
@@ -169,7 +182,7 @@ where
         label: String::new(),
     };
     let (head, body) = area.split_vertically(style::TICK + 30);
-    let anchored = style::font(style::TICK).pos(Pos::new(HPos::Center, VPos::Top));
+    let anchored = style::font(style::SMALL).pos(Pos::new(HPos::Center, VPos::Top));
     let (w, _) = head.dim_in_pixel();
     head.draw(&Text::new(symbol.to_string(), (w as i32 / 2, 8), anchored))?;
     let mut chart = ChartBuilder::on(&body)
@@ -185,7 +198,9 @@ where
         let (a, b) = (lo + (hi - lo) * s as f64 / steps as f64, lo + (hi - lo) * (s + 1) as f64 / steps as f64);
         Rectangle::new([(0.0, a), (1.0, b)], scale.color((a + b) / 2.0).filled())
     }))?;
-    chart.draw_series(std::iter::once(PathElement::new(vec![(0.0, 1.0), (1.0, 1.0)], BLACK.stroke_width(3))))?;
+    if scale.straddles() {
+        chart.draw_series(std::iter::once(PathElement::new(vec![(0.0, 1.0), (1.0, 1.0)], BLACK.stroke_width(3))))?;
+    }
     chart.draw_series(std::iter::once(Rectangle::new([(0.0, lo), (1.0, hi)], BLACK.stroke_width(1))))?;
     Ok(())
 }
@@ -321,11 +336,16 @@ mod tests {
     }
 
     #[test]
-    fn centred_colours_are_white_at_one() {
+    fn centred_colours_are_white_at_one_and_span_one_sided_values() {
         let c = Centred::new(&[0.4, 0.8, 1.3]);
         assert_eq!(c.t(1.0), 0.5);
         assert_eq!(c.t(0.4), 0.0);
         assert_eq!(c.t(1.3), 1.0);
-        assert!((Centred::new(&[0.4, 0.5]).t(0.5) - 0.5 * 0.1 / 0.6).abs() < 1e-12);
+        let below = Centred::new(&[0.4, 0.5, f64::NAN]);
+        assert!(!below.straddles());
+        assert!((below.t(0.4) - 0.05).abs() < 1e-12 && (below.t(0.5) - 0.42).abs() < 1e-12);
+        let above = Centred::new(&[1.1, 1.4]);
+        assert!(above.t(1.1) > 0.5 && above.t(1.4) < 1.0);
+        assert_eq!(Centred::new(&[f64::NAN]).t(1.0), 0.5);
     }
 }
