@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -36,6 +36,8 @@ pub enum Command {
     Moments(MomentsCommand),
     /// WPI sign-of-curvature detector (ch. 3.2): one point, or `wpi scan` for a line.
     Wpi(WpiArgs),
+    /// Draw a merged sweep: bifurcation map, performance surfaces, φ PDFs, spectra (DIR/plots/).
+    Plot(PlotArgs),
 }
 
 #[derive(Debug, Args)]
@@ -137,6 +139,42 @@ pub struct CurveArgs {
     /// Arc-length step as a fraction of the box.
     #[arg(long, default_value_t = 0.01)]
     pub step: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// A results directory holding points.parquet (after `ipva run` or `ipva merge`).
+    pub dir: PathBuf,
+    /// What to draw (comma separated): map, surfaces, pdf, psd, or all of those that apply.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "all")]
+    pub what: Vec<PlotWhat>,
+    /// Picture format (comma separated for several): png or svg.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "png")]
+    pub format: Vec<PlotFormat>,
+    /// Points for the PDF and PSD plots: values of the `key` column (16 hex digits, or a
+    /// unique prefix), comma separated. Default: a few points spanning the PDF classes.
+    #[arg(long, value_name = "KEY,...", value_delimiter = ',')]
+    pub points: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlotWhat {
+    /// The φ-PDF class per cell (2-D), or the curvature at φ = 0 along the axis (1-D).
+    Map,
+    /// Metrics normalized by the optimal linear benchmark: heat maps (2-D) or curves (1-D).
+    Surfaces,
+    /// Marginal PDFs of φ for chosen points.
+    Pdf,
+    /// Power spectral densities, where the sweep computed them (spectra.parquet).
+    Psd,
+    /// Every kind that applies to the sweep.
+    All,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlotFormat {
+    Png,
+    Svg,
 }
 
 /// Ensemble settings shared by every command that runs Monte Carlo.

@@ -5,6 +5,7 @@ pub mod converge;
 pub mod merge;
 pub mod moments;
 pub mod plan;
+pub mod plot;
 pub mod point;
 pub mod run;
 pub mod status;
@@ -29,6 +30,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Status(args) => status::run(args),
         Command::Moments(cmd) => moments::run(cmd),
         Command::Wpi(args) => wpi::run(args),
+        Command::Plot(args) => plot::run(args),
     }
 }
 
