@@ -29,8 +29,59 @@ pub enum Command {
     Run(RunArgs),
     /// Merge the shards of a results directory into points.parquet (and maps for 2-D sweeps).
     Merge(DirArgs),
-    /// List the done, partial, failed and missing shards of a results directory.
+    /// List the done, running, failed and missing shards of a results directory.
     Status(DirArgs),
+    /// SLURM: submit a sweep as an array job (one task per shard) plus a dependent merge job.
+    Slurm(SlurmArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct SlurmArgs {
+    #[command(subcommand)]
+    pub command: SlurmCommand,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SlurmCommand {
+    /// Write the batch scripts under DIR/slurm/ and submit the array job and the merge job.
+    Submit(SubmitArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct SubmitArgs {
+    /// The sweep spec (TOML).
+    #[arg(required_unless_present = "resume", conflicts_with = "resume")]
+    pub spec: Option<PathBuf>,
+    /// Resubmit the unfinished shards of an earlier submission (and a new merge job).
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
+    /// Write the scripts and print them and the sbatch commands; submit nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// SLURM partition (sbatch --partition).
+    #[arg(long, value_name = "P")]
+    pub partition: Option<String>,
+    /// Time limit per task (sbatch --time), e.g. 2:00:00 or 1-00:00:00.
+    #[arg(long, value_name = "T")]
+    pub time: Option<String>,
+    /// CPUs per task (sbatch --cpus-per-task); each task runs that many threads.
+    #[arg(long, value_name = "C")]
+    pub cpus_per_task: Option<u64>,
+    /// Memory per task (sbatch --mem), e.g. 4G.
+    #[arg(long, value_name = "M")]
+    pub mem: Option<String>,
+    /// At most K tasks at once (--array=0-(N-1)%K).
+    #[arg(long, value_name = "K")]
+    pub max_concurrent: Option<u64>,
+    /// Account to charge (sbatch --account).
+    #[arg(long, value_name = "A")]
+    pub account: Option<String>,
+    /// Results directory (default: the spec's `output`, else results/<name>).
+    #[arg(long, value_name = "DIR", conflicts_with = "resume")]
+    pub out: Option<PathBuf>,
+    /// An extra line for both scripts, e.g. "#SBATCH --qos=long" (repeatable).
+    #[arg(long, value_name = "#SBATCH ...")]
+    pub extra: Vec<String>,
 }
 
 #[derive(Debug, Args)]

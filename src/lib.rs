@@ -17,6 +17,8 @@
 //! - [`grid`] knows axes (lists, ranges, derived fractions) and their Cartesian product;
 //! - [`shard`] splits points into contiguous, cost-balanced shards and names their files;
 //! - [`sweep`] runs a shard point by point with atomic checkpoints, and resumes one;
+//! - [`cancel`] turns SIGTERM/SIGINT into a flag checked between points and chunks;
+//! - [`slurm`] writes the array and merge batch scripts and submits them with `sbatch`;
 //! - [`io`] writes and reads Parquet (rows, metadata, atomic renames);
 //! - [`merge`] checks and joins shards and derives the 2-D maps and surfaces;
 //! - [`model`] knows the seed's equations, parameters and physical tables;
@@ -25,6 +27,7 @@
 //! - [`linear`] solves the linear benchmarks exactly (Lyapunov) and holds the seed's closed forms;
 //! - [`metrics`] runs one point end to end and names its statistics.
 
+pub mod cancel;
 pub mod cli;
 pub mod commands;
 pub mod ensemble;
@@ -37,5 +40,6 @@ pub mod metrics;
 pub mod model;
 pub mod progress;
 pub mod shard;
+pub mod slurm;
 pub mod spec;
 pub mod sweep;

@@ -10,7 +10,12 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("Error: {err:#}");
-            ExitCode::FAILURE
+            // Stopped by a signal: exit as a shell reports a signal (128 + n), so that SLURM and
+            // scripts see the task did not finish.
+            match err.downcast_ref::<ipva::sweep::Interrupted>() {
+                Some(stop) => ExitCode::from(u8::try_from(128 + stop.signal).unwrap_or(1)),
+                None => ExitCode::FAILURE,
+            }
         }
     }
 }

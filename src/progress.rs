@@ -152,6 +152,11 @@ impl SweepReporter {
 }
 
 impl Progress for SweepReporter {
+    /// A sweep stops between chunks on SIGTERM or SIGINT ([`crate::cancel`]).
+    fn cancelled(&self) -> bool {
+        crate::cancel::requested()
+    }
+
     fn realizations_done(&self, count: u64) {
         if let Some(bar) = &self.bar {
             bar.inc(count);

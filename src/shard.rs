@@ -8,6 +8,8 @@
 //! shard-IIII-of-NNNN.parquet   its rows, once every point is done (atomic rename)
 //! shard-IIII-of-NNNN.ckpt/     one Parquet file per finished point while it runs
 //! shard-IIII-of-NNNN.failed    the error, if a point failed (removed by a successful rerun)
+//! shard-IIII-of-NNNN.stopped   why a run stopped early (SIGTERM: time limit, preemption,
+//!                              scancel); removed when the shard runs again
 //! ```
 
 use std::ops::Range;
@@ -57,6 +59,11 @@ impl ShardId {
     /// The marker left when a point of the shard failed, holding the error.
     pub fn failed_marker(&self) -> String {
         format!("{}.failed", self.stem())
+    }
+
+    /// The marker left when a run of the shard was stopped by a signal, holding why and when.
+    pub fn stopped_marker(&self) -> String {
+        format!("{}.stopped", self.stem())
     }
 
     /// The shard a file or directory name belongs to, if it is one of the names above.
@@ -123,6 +130,7 @@ mod tests {
         assert_eq!(id.file_name(), "shard-0002-of-0012.parquet");
         assert_eq!(ShardId::from_file_name(&id.file_name()), Some(id));
         assert_eq!(ShardId::from_file_name(&id.checkpoint_dir()), Some(id));
+        assert_eq!(ShardId::from_file_name(&id.stopped_marker()), Some(id));
         assert!(ShardId::parse("3/3").is_err() && ShardId::parse("x").is_err());
         assert_eq!(checkpoint_point(&checkpoint_file(7, 0xab)), Some((7, 0xab)));
     }

@@ -78,6 +78,37 @@ fn paths(plan: &Plan, id: ShardId) -> (PathBuf, PathBuf, PathBuf) {
     (dir.join(id.file_name()), dir.join(id.checkpoint_dir()), dir.join(id.failed_marker()))
 }
 
+/// A shard run stopped by a signal between points or chunks: every checkpoint is whole, the
+/// point in progress was abandoned. `main` exits with 128 + signal.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "{label}: stopped by {} with {checkpointed} of {total} points checkpointed; the point in progress was abandoned. Rerun the same command (or resubmit the task) to compute only the missing points",
+    crate::cancel::signal_name(*.signal)
+)]
+pub struct Interrupted {
+    pub label: String,
+    pub signal: i32,
+    pub checkpointed: usize,
+    pub total: usize,
+}
+
+/// Stop a shard run: leave the `.stopped` marker and return the error.
+fn interrupted(plan: &Plan, id: ShardId, label: &str, checkpointed: usize) -> anyhow::Error {
+    let signal = crate::cancel::signal().unwrap_or(signal_hook::consts::SIGTERM);
+    let total = plan.shard_points(id).len();
+    let job = std::env::var("SLURM_JOB_ID").map(|j| format!(" (SLURM job {j})")).unwrap_or_default();
+    let since = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let text = format!(
+        "stopped by {}{job} at unix time {since} with {checkpointed} of {total} points checkpointed\n",
+        crate::cancel::signal_name(signal)
+    );
+    let marker = plan.shards_dir().join(id.stopped_marker());
+    if let Err(e) = io::atomic::write(&marker, text.as_bytes()) {
+        eprintln!("[ipva] {label}: could not write {}: {e:#}", marker.display());
+    }
+    Interrupted { label: label.to_string(), signal, checkpointed, total }.into()
+}
+
 /// Whether a Parquet file was written for this plan (same spec hash).
 fn written_for(plan: &Plan, path: &Path) -> bool {
     table::read(path).is_ok_and(|(_, meta)| meta.get("ipva.spec_hash").is_some_and(|h| *h == plan.hash_hex()))
@@ -99,6 +130,8 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
         );
     }
     std::fs::create_dir_all(&ckpt).with_context(|| format!("creating {}", ckpt.display()))?;
+    // Running again: an earlier stop no longer describes the shard.
+    let _ = std::fs::remove_file(plan.shards_dir().join(id.stopped_marker()));
     let points = plan.shard_points(id);
     let checkpoint = |p: &crate::spec::PlannedPoint| ckpt.join(shard::checkpoint_file(p.index, p.key));
     let todo: Vec<_> = points.iter().filter(|p| !written_for(plan, &checkpoint(p))).collect();
@@ -111,10 +144,18 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
             todo.len()
         ));
     }
-    for p in &todo {
+    for (done, p) in todo.iter().enumerate() {
+        if crate::cancel::requested() {
+            reporter.finish();
+            return Err(interrupted(plan, id, &label, resumed + done));
+        }
         let started = Instant::now();
         let result = match metrics::evaluate(&p.config, &plan.settings, plan.seed, &reporter) {
             Ok(r) => r,
+            Err(metrics::EvaluateError::Ensemble(crate::ensemble::EnsembleError::Cancelled)) => {
+                reporter.finish();
+                return Err(interrupted(plan, id, &label, resumed + done));
+            }
             Err(e) => {
                 let message = format!("point {} (key {:016x}){}: {e}", p.index, p.key, plan.describe(p));
                 io::atomic::write(&failed, message.as_bytes())?;

@@ -6,6 +6,7 @@ pub mod merge;
 pub mod plan;
 pub mod point;
 pub mod run;
+pub mod slurm;
 pub mod status;
 
 use anyhow::{Context, Result, bail};
@@ -25,6 +26,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Run(args) => run::run(args),
         Command::Merge(args) => merge::run(args),
         Command::Status(args) => status::run(args),
+        Command::Slurm(args) => slurm::run(args),
     }
 }
 

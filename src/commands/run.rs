@@ -1,7 +1,7 @@
 //! `ipva run SPEC [--shard I/N] [--threads K] [--out DIR]`: one shard (the SLURM task's
 //! job), or every shard locally followed by the merge.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 
 use crate::cli::RunArgs;
 use crate::shard::ShardId;
@@ -26,6 +26,8 @@ pub fn run(args: RunArgs) -> Result<()> {
         );
     }
     super::set_threads(args.threads)?;
+    // SIGTERM (time limit, preemption, scancel) and SIGINT stop between points and chunks.
+    crate::cancel::install().context("installing the SIGTERM/SIGINT handlers")?;
     sweep::prepare_out_dir(&plan)?;
     if let Some(id) = shard {
         sweep::run_shard(&plan, id)?;
@@ -40,6 +42,9 @@ pub fn run(args: RunArgs) -> Result<()> {
     for id in plan.shard_ids() {
         // Keep going: a failed shard should not cost the others their results.
         if let Err(e) = sweep::run_shard(&plan, id) {
+            if e.downcast_ref::<sweep::Interrupted>().is_some() {
+                return Err(e);
+            }
             eprintln!("Error: {e:#}");
             failed.push(id);
         }

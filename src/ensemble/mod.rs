@@ -123,6 +123,9 @@ impl Default for EnsembleSettings {
 pub enum EnsembleError {
     #[error("`{key}` = {value}: {allowed}")]
     Setting { key: &'static str, value: String, allowed: String },
+    /// A stop was requested (`Progress::cancelled`) before every chunk had run.
+    #[error("cancelled before the ensemble finished (a stop was requested, e.g. by SIGTERM)")]
+    Cancelled,
 }
 
 fn setting(key: &'static str, value: impl ToString, allowed: impl Into<String>) -> EnsembleError {
@@ -197,9 +200,16 @@ impl EnsembleSettings {
     }
 }
 
-/// Receives progress reports; the default does nothing, so a plain run pays nothing.
+/// Receives progress reports and may ask for a stop; the defaults do nothing, so a plain run
+/// pays nothing.
 pub trait Progress: Sync {
     fn realizations_done(&self, _count: u64) {}
+    /// Checked before each chunk starts: `true` skips the remaining chunks and the ensemble
+    /// returns [`EnsembleError::Cancelled`]. A chunk that started always finishes, and a run
+    /// that is never cancelled computes exactly what it would without this hook.
+    fn cancelled(&self) -> bool {
+        false
+    }
 }
 
 /// No progress reporting.
@@ -276,9 +286,12 @@ pub fn run<const N: usize, M: Sde<N>>(
     let chunk = settings.chunk as u64;
     let chunks = settings.realizations.div_ceil(chunk);
     let simd = settings.simd.resolve();
-    let results: Vec<(Vec<Option<Realization>>, Vec<u64>)> = (0..chunks)
+    let results: Option<Vec<ChunkResult>> = (0..chunks)
         .into_par_iter()
         .map(|c| {
+            if progress.cancelled() {
+                return None;
+            }
             let range = c * chunk..((c + 1) * chunk).min(settings.realizations);
             let r = match settings.lanes {
                 1 => run_chunk::<N, 1, M>(model, &job, range, simd),
@@ -288,9 +301,10 @@ pub fn run<const N: usize, M: Sde<N>>(
                 _ => run_chunk::<N, 8, M>(model, &job, range, simd),
             };
             progress.realizations_done(r.0.len() as u64);
-            r
+            Some(r)
         })
         .collect();
+    let results = results.ok_or(EnsembleError::Cancelled)?;
     Ok(reduce(channels, settings, results))
 }
 

@@ -48,6 +48,31 @@ pub struct SweepSpec {
     /// Output directory; default `results/<name>` relative to the current directory.
     #[serde(default)]
     pub output: Option<String>,
+    /// `[slurm]`: defaults for `ipva slurm submit` (resources only: never part of the results).
+    #[serde(default)]
+    pub slurm: Option<Spanned<SlurmSpec>>,
+}
+
+/// `[slurm]`: defaults for `ipva slurm submit`; its flags override them. Checked by
+/// [`crate::slurm::SlurmOptions::from_spec`].
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlurmSpec {
+    pub partition: Option<Spanned<String>>,
+    pub time: Option<Spanned<String>>,
+    pub cpus_per_task: Option<Spanned<u64>>,
+    pub mem: Option<Spanned<String>>,
+    pub max_concurrent: Option<Spanned<u64>>,
+    pub account: Option<Spanned<String>>,
+    /// Extra `#SBATCH ...` lines for both scripts.
+    #[serde(default)]
+    pub extra: Vec<Spanned<String>>,
+    /// Environment modules to `module load` before running.
+    #[serde(default)]
+    pub modules: Vec<Spanned<String>>,
+    /// Shell lines run before ipva (e.g. `export PATH=...`).
+    #[serde(default)]
+    pub setup: Vec<Spanned<String>>,
 }
 
 fn default_seed() -> u64 {

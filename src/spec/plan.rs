@@ -45,6 +45,8 @@ pub struct Plan {
     /// the output directory, not the chunk size).
     pub hash: u64,
     pub out_dir: PathBuf,
+    /// Defaults for `ipva slurm submit` from the `[slurm]` section (not part of the hash).
+    pub slurm: crate::slurm::SlurmOptions,
 }
 
 impl Plan {
@@ -108,7 +110,10 @@ impl Plan {
                 src.error(locate(&e.key, e.unknown_key), &e.key, format!("{}{}", e.message, at(&coords)))
             })?;
             crate::metrics::validate(&point.config, &settings).map_err(|e| {
-                let EnsembleError::Setting { key, .. } = &e;
+                let key = match &e {
+                    EnsembleError::Setting { key, .. } => *key,
+                    EnsembleError::Cancelled => "ensemble",
+                };
                 src.error(ensemble_span(&spec.ensemble, key), key, format!("{e}{}", at(&coords)))
             })?;
             let key = point.config.key();
@@ -127,8 +132,21 @@ impl Plan {
         }
         let shards = shard_ranges(src, &spec, &settings, points.len())?;
         let out_dir = spec.output.as_ref().map_or_else(|| Path::new("results").join(&name), PathBuf::from);
-        let mut plan =
-            Plan { source, name, kind, seed: spec.seed, settings, fixed, axes, points, shards, hash: 0, out_dir };
+        let slurm = crate::slurm::SlurmOptions::from_spec(src, spec.slurm.as_ref())?;
+        let mut plan = Plan {
+            source,
+            name,
+            kind,
+            seed: spec.seed,
+            settings,
+            fixed,
+            axes,
+            points,
+            shards,
+            hash: 0,
+            out_dir,
+            slurm,
+        };
         plan.hash = plan.compute_hash();
         Ok(plan)
     }

@@ -1,0 +1,11 @@
+#!/bin/bash
+# ipva sweep "{{name}}": the merge job. `ipva slurm submit` submits it with
+# --dependency=afterok:<array job> --kill-on-invalid-dep=yes, so it starts once every shard
+# task succeeded, and is cancelled (not left pending) when one fails. Resubmit with:
+#   {{resume}}
+{{sbatch}}
+
+set -euo pipefail
+{{setup}}
+echo "[ipva] merge job ${SLURM_JOB_ID:-?} of {{name}} on $(hostname) at $(date -u +%Y-%m-%dT%H:%M:%SZ)"
+exec {{ipva}} merge {{out}}
