@@ -210,6 +210,8 @@ pub enum ShardState {
     Done,
     /// A point failed; the message says which and why.
     Failed(String),
+    /// Stopped by a signal (time limit, preemption, scancel): why, and the points checkpointed.
+    Stopped(String, usize),
     /// Running or interrupted, with this many points checkpointed.
     Partial(usize),
     Missing,
@@ -225,5 +227,8 @@ pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {
     }
     let done =
         plan.shard_points(id).iter().filter(|p| ckpt.join(shard::checkpoint_file(p.index, p.key)).exists()).count();
+    if let Ok(message) = std::fs::read_to_string(plan.shards_dir().join(id.stopped_marker())) {
+        return ShardState::Stopped(message.trim().to_string(), done);
+    }
     if ckpt.exists() { ShardState::Partial(done) } else { ShardState::Missing }
 }

@@ -1,10 +1,12 @@
-//! `ipva status DIR`: which shards are done, partial (running or interrupted), failed or
-//! missing, with the command that (re)runs each unfinished one.
+//! `ipva status DIR`: which shards are done, running, failed or missing, with the exact
+//! command that finishes the rest. For a sweep submitted with `ipva slurm submit`, the task
+//! states come from SLURM (`squeue`, then `sacct` or `scontrol`), and the commands resubmit.
 
 use anyhow::Result;
 
 use crate::cli::DirArgs;
 use crate::merge::POINTS_FILE;
+use crate::slurm::{self, TaskState};
 use crate::sweep::{self, ShardState, rerun_command};
 
 pub fn run(args: DirArgs) -> Result<()> {
@@ -16,41 +18,125 @@ pub fn run(args: DirArgs) -> Result<()> {
         plan.shards.len(),
         plan.hash_hex()
     );
+    // The SLURM task last submitted for each shard, and what SLURM says about it.
+    let tasks = slurm::latest_tasks(&args.dir);
+    let records = slurm::records(&args.dir);
+    let jobs: Vec<String> = records.iter().map(|r| r.job.clone()).collect();
+    let states = if jobs.is_empty() { None } else { slurm::job_states(&jobs) };
+    if !jobs.is_empty() && states.is_none() {
+        println!("(submitted to SLURM, but squeue is not on PATH here: task states unknown)");
+    }
+    let task_of = |index: usize| -> Option<(String, Option<TaskState>)> {
+        let (job, task) = tasks.get(&index)?;
+        let name = format!("{job}_{task}");
+        let state = states.as_ref().and_then(|s| s.get(&name).cloned());
+        Some((name, state))
+    };
+
     let mut unfinished = Vec::new();
-    let mut done = 0;
+    let (mut done, mut running, mut failed, mut missing) = (0, 0, 0, 0);
     for id in plan.shard_ids() {
         let points = plan.shard_points(id).len();
         let state = sweep::shard_state(&plan, id);
-        let text = match &state {
-            ShardState::Done => {
+        let task = task_of(id.index);
+        let active = task.as_ref().and_then(|(name, s)| s.as_ref().filter(|s| s.active()).map(|s| (name, s)));
+        let ended = |checkpointed: usize| -> Option<String> {
+            let (name, s) = task.as_ref()?;
+            let (job, t) = tasks.get(&id.index)?;
+            let how = match s {
+                Some(s) => {
+                    format!("{}{}", s.state, s.exit_code.as_ref().map(|c| format!(", exit {c}")).unwrap_or_default())
+                }
+                None => "no longer known to SLURM".to_string(),
+            };
+            Some(format!(
+                "failed: SLURM task {name} ended ({how}) with {checkpointed} of {points} points checkpointed; log {}",
+                slurm::task_log(&args.dir, &plan.name, job, t).display()
+            ))
+        };
+        let text = match (&state, active) {
+            (ShardState::Done, _) => {
                 done += 1;
                 "done".to_string()
             }
-            ShardState::Failed(message) => format!("failed: {}", message.trim()),
-            ShardState::Partial(k) => {
-                format!("partial: {k} of {points} points checkpointed (running, or interrupted)")
+            (_, Some((name, s))) => {
+                running += 1;
+                let k = match &state {
+                    ShardState::Partial(k) | ShardState::Stopped(_, k) => *k,
+                    _ => 0,
+                };
+                format!("{} (SLURM task {name}, {k} of {points} points checkpointed)", s.state.to_lowercase())
             }
-            ShardState::Missing => "missing".to_string(),
+            (ShardState::Failed(message), _) => {
+                failed += 1;
+                format!("failed: {}", message.trim())
+            }
+            (ShardState::Stopped(message, k), _) => {
+                failed += 1;
+                let slurm =
+                    task.as_ref().and_then(|(n, s)| s.as_ref().map(|s| format!("; SLURM task {n}: {}", s.state)));
+                format!("failed: {message} ({k} of {points} points checkpointed{})", slurm.unwrap_or_default())
+            }
+            (ShardState::Partial(k), _) => match ended(*k) {
+                Some(text) => {
+                    failed += 1;
+                    text
+                }
+                None => {
+                    running += 1;
+                    format!("partial: {k} of {points} points checkpointed (running, or interrupted)")
+                }
+            },
+            (ShardState::Missing, _) => {
+                missing += 1;
+                match task.as_ref().filter(|(_, s)| s.is_some() || states.is_some()) {
+                    Some(_) => ended(0).unwrap_or_else(|| "missing".to_string()),
+                    None => "missing".to_string(),
+                }
+            }
         };
         println!("  shard {id}: {text}");
-        if state != ShardState::Done {
+        if state != ShardState::Done && active.is_none() {
             unfinished.push(id);
         }
     }
-    println!("{done} of {} shards done", plan.shards.len());
+    println!(
+        "{done} of {} shards done, {running} running or pending, {failed} failed, {missing} missing",
+        plan.shards.len()
+    );
     if unfinished.is_empty() {
         let merged = args.dir.join(POINTS_FILE);
         if merged.exists() {
             println!("merged: {}", merged.display());
+        } else if running > 0 {
+            println!("waiting for the running shards; the merge job (or `ipva merge {}`) follows", args.dir.display());
         } else {
             println!("all shards done; merge with: ipva merge {}", args.dir.display());
         }
+        return Ok(());
+    }
+    let ids: Vec<usize> = unfinished.iter().map(|id| id.index).collect();
+    if !records.is_empty() {
+        let dir = args.dir.join(slurm::SLURM_DIR);
+        println!("to finish on SLURM (finished points are kept), resubmit:");
+        println!("  {}", slurm::resume_command(&args.dir));
+        println!("or by hand:");
+        println!(
+            "  sbatch --parsable --array={} {}",
+            slurm::array_ranges(&ids),
+            dir.join(slurm::ARRAY_SCRIPT).display()
+        );
+        println!(
+            "  sbatch --dependency=afterok:<that job id> --kill-on-invalid-dep=yes {}",
+            dir.join(slurm::MERGE_SCRIPT).display()
+        );
+        println!("or here, one shard at a time:");
     } else {
         println!("to finish, run (finished points are kept):");
-        for id in unfinished {
-            println!("  {}", rerun_command(&args.dir, id));
-        }
-        println!("then: ipva merge {}", args.dir.display());
     }
+    for id in unfinished {
+        println!("  {}", rerun_command(&args.dir, id));
+    }
+    println!("then: ipva merge {}", args.dir.display());
     Ok(())
 }

@@ -1,0 +1,374 @@
+//! `ipva slurm submit` and SIGTERM handling through the real binary.
+//!
+//! Always run: the scripts of `--dry-run` (SBATCH lines, array range, dependency), the refusals
+//! that come before anything is submitted, and a shard stopped by SIGTERM that resumes
+//! bit-identically. Against a real SLURM (`slurm/ci-start.sh` starts one): the smoke sweep
+//! submitted as an array job and merged equals `ipva run` of it to the bit, and a task cancelled
+//! mid-run with `scancel` and resubmitted with the printed command gives the same result. Without
+//! a controller those print `SKIPPED: ...` and pass, unless `IPVA_REQUIRE_SLURM=1`.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use common::*;
+
+fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// A 3-shard quarter-car spec with a `[slurm]` section.
+fn slurm_spec(name: &str, slurm: &str) -> String {
+    format!("{}\n[slurm]\n{slurm}\n", small_spec(name, "shards = 3"))
+}
+
+#[test]
+fn dry_run_shows_sbatch_lines_array_range_and_dependency() {
+    let dir = temp_dir("slurm_dry_run");
+    let spec = slurm_spec(
+        "dry",
+        "partition = \"short\"\ntime = \"0:30:00\"\ncpus_per_task = 2\nmax_concurrent = 2\nextra = [\"#SBATCH --qos=low\"]\nmodules = [\"gcc/12\"]",
+    );
+    write(&dir, "s.toml", &spec);
+    // Flags override the spec's [slurm] defaults; --dry-run needs no sbatch.
+    let out = run_ok(
+        &dir,
+        &[
+            "slurm",
+            "submit",
+            "s.toml",
+            "--dry-run",
+            "--out",
+            "res",
+            "--mem",
+            "2G",
+            "--time",
+            "1:00:00",
+            "--account",
+            "lab",
+        ],
+    );
+    let text = stdout(&out);
+    let res = dir.join("res");
+    let logs = res.join("slurm/logs");
+    for line in [
+        "#SBATCH --job-name=ipva-dry".to_string(),
+        "#SBATCH --array=0-2%2".to_string(),
+        format!("#SBATCH --output={}/%x_%A_%a.out", logs.display()),
+        "#SBATCH --cpus-per-task=2".to_string(),
+        "#SBATCH --partition=short".to_string(),
+        "#SBATCH --account=lab".to_string(),
+        "#SBATCH --time=1:00:00".to_string(),
+        "#SBATCH --mem=2G".to_string(),
+        "#SBATCH --qos=low".to_string(),
+        "module load gcc/12".to_string(),
+        "#SBATCH --job-name=ipva-dry-merge".to_string(),
+        format!("#SBATCH --output={}/%x_%j.out", logs.display()),
+        format!(
+            "exec {} run {}/spec.toml --out {} --shard \"${{SLURM_ARRAY_TASK_ID}}/3\" --threads \"${{SLURM_CPUS_PER_TASK:-2}}\"",
+            env!("CARGO_BIN_EXE_ipva"),
+            res.display(),
+            res.display()
+        ),
+        format!("exec {} merge {}", env!("CARGO_BIN_EXE_ipva"), res.display()),
+        format!("sbatch --parsable {}/slurm/array.sbatch", res.display()),
+        format!(
+            "sbatch --parsable --dependency=afterok:<array job id> --kill-on-invalid-dep=yes {}/slurm/merge.sbatch",
+            res.display()
+        ),
+    ] {
+        assert!(text.lines().any(|l| l == line), "missing line {line:?} in:\n{text}");
+    }
+    // The merge job asks for one CPU, not the tasks' two.
+    let merge = std::fs::read_to_string(res.join("slurm/merge.sbatch")).unwrap();
+    assert!(merge.contains("#SBATCH --cpus-per-task=1") && !merge.contains("--array"), "{merge}");
+    let array = std::fs::read_to_string(res.join("slurm/array.sbatch")).unwrap();
+    assert!(array.starts_with("#!/bin/bash\n") && text.contains(&array), "the printed script is the written one");
+    assert!(res.join("spec.toml").exists() && logs.is_dir());
+    assert!(!res.join("slurm/jobs.tsv").exists(), "--dry-run submits nothing");
+}
+
+/// A directory with fake `sbatch` and `squeue` that record their calls in `calls.log`.
+fn fake_slurm(dir: &Path) -> PathBuf {
+    let bin = dir.join("fake-bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    for tool in ["sbatch", "squeue"] {
+        let path = bin.join(tool);
+        std::fs::write(&path, format!("#!/bin/sh\necho \"{tool} $*\" >> '{}/calls.log'\necho 42\n", dir.display()))
+            .unwrap();
+        Command::new("chmod").arg("+x").arg(&path).status().unwrap();
+    }
+    bin
+}
+
+fn run_with_path(dir: &Path, path: &str, args: &[&str]) -> Output {
+    ipva().args(args).current_dir(dir).env("PATH", path).output().unwrap()
+}
+
+#[test]
+fn refusals_come_before_anything_is_submitted() {
+    let dir = temp_dir("slurm_refusals");
+    write(&dir, "s.toml", &small_spec("refuse", "shards = 3"));
+    let empty = dir.join("empty-bin");
+    std::fs::create_dir_all(&empty).unwrap();
+
+    // No sbatch on PATH.
+    let out = run_with_path(&dir, &empty.display().to_string(), &["slurm", "submit", "s.toml", "--out", "a"]);
+    assert!(!out.status.success());
+    let err = stderr(&out);
+    assert!(err.contains("`sbatch` was not found on PATH") && err.contains("--dry-run"), "{err}");
+    assert!(!dir.join("a").exists(), "nothing written without sbatch");
+
+    let fake = fake_slurm(&dir);
+    let path = format!("{}:{}", fake.display(), std::env::var("PATH").unwrap_or_default());
+    // A spec error, located, naming the key and what is allowed.
+    write(&dir, "bad.toml", &slurm_spec("refuse", "time = \"2h\""));
+    let out = run_with_path(&dir, &path, &["slurm", "submit", "bad.toml", "--out", "b"]);
+    let err = stderr(&out);
+    assert!(!out.status.success() && err.contains("bad.toml:") && err.contains("`time`"), "{err}");
+    assert!(err.contains("HH:MM:SS"), "{err}");
+    write(&dir, "unknown.toml", &slurm_spec("refuse", "queue = \"x\""));
+    let err = stderr(&run_with_path(&dir, &path, &["slurm", "submit", "unknown.toml"]));
+    assert!(err.contains("unknown.toml:") && err.contains("`queue`") && err.contains("partition"), "{err}");
+    // A bad flag.
+    let err = stderr(&run_with_path(&dir, &path, &["slurm", "submit", "s.toml", "--max-concurrent", "0"]));
+    assert!(err.contains("--max-concurrent") && err.contains(">= 1"), "{err}");
+    let err = stderr(&run_with_path(&dir, &path, &["slurm", "submit", "s.toml", "--extra", "#SBATCH --array=1"]));
+    assert!(err.contains("--extra") && err.contains("set by ipva"), "{err}");
+    // An output directory that cannot be created (a file is in the way).
+    write(&dir, "afile", "");
+    let out = run_with_path(&dir, &path, &["slurm", "submit", "s.toml", "--out", "afile/out"]);
+    let err = stderr(&out);
+    assert!(!out.status.success() && err.contains("afile/out"), "{err}");
+    assert!(
+        !dir.join("calls.log").exists(),
+        "sbatch was never called: {:?}",
+        std::fs::read_to_string(dir.join("calls.log"))
+    );
+
+    // With everything right, the fake sbatch gets the array, then the merge with its dependency.
+    let out = run_with_path(&dir, &path, &["slurm", "submit", "s.toml", "--out", "ok"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let calls = std::fs::read_to_string(dir.join("calls.log")).unwrap();
+    let sbatch: Vec<&str> = calls.lines().filter(|l| l.starts_with("sbatch")).collect();
+    assert_eq!(sbatch.len(), 2, "{calls}");
+    assert!(sbatch[0].starts_with("sbatch --parsable ") && sbatch[0].ends_with("ok/slurm/array.sbatch"), "{calls}");
+    assert!(sbatch[1].contains("--dependency=afterok:42 --kill-on-invalid-dep=yes"), "{calls}");
+    let text = stdout(&out);
+    assert!(
+        text.contains("array job: 42") && text.contains("merge job: 42") && text.contains("squeue -j 42,42"),
+        "{text}"
+    );
+    assert!(text.contains("ipva slurm submit --resume"), "{text}");
+}
+
+fn checkpoints(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .map(|entries| entries.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+        .unwrap_or_default()
+}
+
+#[test]
+fn sigterm_stops_a_shard_between_points_and_resumes_bit_identically() {
+    let dir = temp_dir("slurm_sigterm");
+    let spec = small_spec("term", "")
+        .replace("realizations = 48", "realizations = 96")
+        .replace("t_end = 150.0", "t_end = 800.0");
+    write(&dir, "s.toml", &spec);
+    let mut child = ipva()
+        .args(["run", "s.toml", "--out", "stopped", "--shard", "0/1", "--threads", "2"])
+        .current_dir(&dir)
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let ckpt = dir.join("stopped/shards/shard-0000-of-0001.ckpt");
+    let started = Instant::now();
+    while !checkpoints(&ckpt).iter().any(|n| n.starts_with("point-")) {
+        assert!(started.elapsed() < Duration::from_secs(60), "no checkpoint appeared");
+        assert!(child.try_wait().unwrap().is_none(), "run ended before it could be stopped");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let kill = Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+    let signalled = Instant::now();
+    let out = child.wait_with_output().unwrap();
+    eprintln!("stopped {:.2} s after SIGTERM", signalled.elapsed().as_secs_f64());
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(143), "exit 128 + SIGTERM: {err}");
+    assert!(err.contains("stopped by SIGTERM") && err.contains("the point in progress was abandoned"), "{err}");
+    let names = checkpoints(&ckpt);
+    assert!(names.iter().all(|n| n.starts_with("point-")), "no temporary or partial file left: {names:?}");
+    assert!(!names.is_empty() && names.len() < 9, "stopped mid-run: {names:?}");
+    assert!(!dir.join("stopped/shards/shard-0000-of-0001.parquet").exists());
+    assert!(dir.join("stopped/shards/shard-0000-of-0001.stopped").exists());
+
+    let status = stdout(&run_ok(&dir, &["status", "stopped"]));
+    assert!(status.contains("shard 0/1: failed: stopped by SIGTERM") && status.contains("--shard 0/1"), "{status}");
+
+    let rerun = run_ok(&dir, &["run", "s.toml", "--out", "stopped", "--threads", "2"]);
+    assert!(stderr(&rerun).contains(&format!("resuming: {} of 9 points already checkpointed", names.len())));
+    assert!(!dir.join("stopped/shards/shard-0000-of-0001.stopped").exists(), "a rerun clears the marker");
+    run_ok(&dir, &["run", "s.toml", "--out", "whole", "--threads", "1"]);
+    assert_same_values(&read(&dir.join("whole/points.parquet")), &read(&dir.join("stopped/points.parquet")));
+}
+
+// ---- against a real SLURM ------------------------------------------------------------------
+
+/// The real-SLURM tests share the node: one at a time.
+static SLURM: Mutex<()> = Mutex::new(());
+
+fn on_path(program: &str) -> bool {
+    std::env::var_os("PATH").is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(program).is_file()))
+}
+
+/// Whether a SLURM controller answers; otherwise print a loud SKIPPED (or fail when required).
+fn slurm_or_skip(test: &str) -> bool {
+    let why = if !on_path("sbatch") || !on_path("squeue") || !on_path("scontrol") {
+        Some("sbatch/squeue/scontrol are not on PATH".to_string())
+    } else {
+        let ping = Command::new("timeout").args(["20", "scontrol", "ping"]).output();
+        match ping {
+            Ok(out) if out.status.success() && stdout(&out).contains("UP") => None,
+            Ok(out) => Some(format!("no SLURM controller answers `scontrol ping`: {}{}", stdout(&out), stderr(&out))),
+            Err(e) => Some(format!("scontrol ping could not run: {e}")),
+        }
+    };
+    let Some(why) = why else {
+        return true;
+    };
+    if std::env::var("IPVA_REQUIRE_SLURM").is_ok_and(|v| v == "1") {
+        panic!("{test}: IPVA_REQUIRE_SLURM=1 but {why}");
+    }
+    eprintln!("\n========================================================================");
+    eprintln!("SKIPPED: {test}: {why}. Start one with slurm/ci-start.sh (as .ci/run does).");
+    eprintln!("========================================================================\n");
+    false
+}
+
+/// The job id on the line starting with `label` ("array job: 12 (...)").
+fn job_id(text: &str, label: &str) -> String {
+    text.lines()
+        .find_map(|l| l.strip_prefix(label))
+        .and_then(|rest| rest.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no `{label}` line in:\n{text}"))
+        .to_string()
+}
+
+/// Wait until `job` (all its tasks) has left the queue.
+fn wait_gone(job: &str, limit: Duration) {
+    let started = Instant::now();
+    loop {
+        let out = Command::new("squeue").args(["-h", "-r", "-o", "%i %T", "-j", job]).output().unwrap();
+        if stdout(&out).trim().is_empty() {
+            return;
+        }
+        assert!(started.elapsed() < limit, "job {job} still queued after {limit:?}: {}", stdout(&out));
+        std::thread::sleep(Duration::from_millis(250));
+    }
+}
+
+fn logs(dir: &Path) -> String {
+    let mut text = String::new();
+    for name in checkpoints(&dir.join("slurm/logs")) {
+        text += &format!(
+            "---- {name}\n{}\n",
+            std::fs::read_to_string(dir.join("slurm/logs").join(&name)).unwrap_or_default()
+        );
+    }
+    text
+}
+
+fn submit(cwd: &Path, args: &[&str]) -> (String, String) {
+    let out = run_ok(cwd, args);
+    let text = stdout(&out);
+    eprintln!("{text}");
+    (job_id(&text, "array job: "), job_id(&text, "merge job: "))
+}
+
+#[test]
+fn slurm_array_of_the_smoke_sweep_merges_bit_identical_to_ipva_run() {
+    if !slurm_or_skip("slurm_array_of_the_smoke_sweep_merges_bit_identical_to_ipva_run") {
+        return;
+    }
+    let _one = SLURM.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = temp_dir("slurm_smoke");
+    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/sweeps/smoke.toml");
+    let started = Instant::now();
+    let (array, merge) = submit(&dir, &["slurm", "submit", spec, "--out", "cluster", "--time", "10:00"]);
+    wait_gone(&array, Duration::from_secs(600));
+    wait_gone(&merge, Duration::from_secs(120));
+    let cluster = dir.join("cluster");
+    assert!(cluster.join("points.parquet").exists(), "the merge job left no points.parquet:\n{}", logs(&cluster));
+    eprintln!("SLURM: smoke sweep submitted, run and merged in {:.1} s", started.elapsed().as_secs_f64());
+    let log = logs(&cluster);
+    assert!(log.contains(&format!("task {array}_0")) && log.contains(&format!("task {array}_1")), "{log}");
+    assert!(log.contains("16 rows ->"), "{log}");
+
+    run_ok(&dir, &["run", spec, "--out", "local"]);
+    assert_same_values(&read(&dir.join("local/points.parquet")), &read(&cluster.join("points.parquet")));
+    assert_same_values(
+        &read(&dir.join("local/bifurcation_map.parquet")),
+        &read(&cluster.join("bifurcation_map.parquet")),
+    );
+    let status = stdout(&run_ok(&dir, &["status", "cluster"]));
+    assert!(status.contains("2 of 2 shards done") && status.contains("merged:"), "{status}");
+}
+
+#[test]
+fn slurm_task_cancelled_mid_run_resubmits_to_the_same_result() {
+    if !slurm_or_skip("slurm_task_cancelled_mid_run_resubmits_to_the_same_result") {
+        return;
+    }
+    let _one = SLURM.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = temp_dir("slurm_cancel");
+    // Two shards of 8 points, each point a few tenths of a second: long enough to cancel mid-run.
+    let spec = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/sweeps/smoke.toml"))
+        .unwrap()
+        .replace("name = \"smoke\"", "name = \"smoke-cancel\"")
+        .replace("realizations = 400", "realizations = 64")
+        .replace("t_end = 400.0", "t_end = 1200.0");
+    write(&dir, "cancel.toml", &spec);
+    let started = Instant::now();
+    let (array, merge) = submit(&dir, &["slurm", "submit", "cancel.toml", "--out", "cluster", "--max-concurrent", "1"]);
+    let cluster = dir.join("cluster");
+    let ckpt = cluster.join("shards/shard-0000-of-0002.ckpt");
+    while !checkpoints(&ckpt).iter().any(|n| n.starts_with("point-")) {
+        assert!(started.elapsed() < Duration::from_secs(300), "task 0 wrote no checkpoint:\n{}", logs(&cluster));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let task = format!("{array}_0");
+    assert!(Command::new("scancel").arg(&task).status().unwrap().success());
+    wait_gone(&array, Duration::from_secs(600));
+    wait_gone(&merge, Duration::from_secs(60));
+    let log = logs(&cluster);
+    assert!(log.contains("stopped by SIGTERM"), "the task saw SIGTERM and stopped between points:\n{log}");
+    assert!(!cluster.join("points.parquet").exists(), "the merge job must not run after a cancelled task");
+    let kept = checkpoints(&ckpt).len();
+    assert!((1..8).contains(&kept), "cancelled mid-run: {kept} checkpoints");
+
+    let status = stdout(&run_ok(&dir, &["status", "cluster"]));
+    eprintln!("{status}");
+    assert!(status.contains("shard 0/2: failed: stopped by SIGTERM") && status.contains("shard 1/2: done"), "{status}");
+    let resume = status
+        .lines()
+        .map(str::trim)
+        .find(|l| l.starts_with("ipva slurm submit --resume "))
+        .unwrap_or_else(|| panic!("no resubmission command in:\n{status}"));
+    assert!(status.contains("--array=0 "), "{status}");
+    let args: Vec<&str> = resume.split_whitespace().skip(1).collect();
+    let (array2, merge2) = submit(&dir, &args);
+    assert_ne!(array2, array);
+    wait_gone(&array2, Duration::from_secs(600));
+    wait_gone(&merge2, Duration::from_secs(120));
+    assert!(cluster.join("points.parquet").exists(), "no merge after resubmission:\n{}", logs(&cluster));
+    let log = logs(&cluster);
+    assert!(log.contains(&format!("resuming: {kept} of 8 points already checkpointed")), "{log}");
+    eprintln!("SLURM: cancel + resubmit + merge in {:.1} s", started.elapsed().as_secs_f64());
+
+    run_ok(&dir, &["run", "cancel.toml", "--out", "local"]);
+    assert_same_values(&read(&dir.join("local/points.parquet")), &read(&cluster.join("points.parquet")));
+}
