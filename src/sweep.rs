@@ -92,15 +92,36 @@ pub struct Interrupted {
     pub total: usize,
 }
 
+/// The current time as `YYYY-MM-DD HH:MM:SS UTC` (civil-from-days, H. Hinnant).
+fn utc_now() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()) as i64;
+    let (days, rest) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02} {:02}:{:02}:{:02} UTC", rest / 3600, rest / 60 % 60, rest % 60)
+}
+
 /// Stop a shard run: leave the `.stopped` marker and return the error.
 fn interrupted(plan: &Plan, id: ShardId, label: &str, checkpointed: usize) -> anyhow::Error {
     let signal = crate::cancel::signal().unwrap_or(signal_hook::consts::SIGTERM);
     let total = plan.shard_points(id).len();
-    let job = std::env::var("SLURM_JOB_ID").map(|j| format!(" (SLURM job {j})")).unwrap_or_default();
-    let since = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let var = |name: &str| std::env::var(name).ok();
+    let job = match (var("SLURM_ARRAY_JOB_ID"), var("SLURM_ARRAY_TASK_ID"), var("SLURM_JOB_ID")) {
+        (Some(a), Some(t), _) => format!(" in SLURM task {a}_{t}"),
+        (_, _, Some(j)) => format!(" in SLURM job {j}"),
+        _ => String::new(),
+    };
     let text = format!(
-        "stopped by {}{job} at unix time {since} with {checkpointed} of {total} points checkpointed\n",
-        crate::cancel::signal_name(signal)
+        "stopped by {}{job} at {} with {checkpointed} of {total} points checkpointed\n",
+        crate::cancel::signal_name(signal),
+        utc_now()
     );
     let marker = plan.shards_dir().join(id.stopped_marker());
     if let Err(e) = io::atomic::write(&marker, text.as_bytes()) {

@@ -71,11 +71,10 @@ pub fn run(args: DirArgs) -> Result<()> {
                 failed += 1;
                 format!("failed: {}", message.trim())
             }
-            (ShardState::Stopped(message, k), _) => {
+            (ShardState::Stopped(message, _), _) => {
                 failed += 1;
-                let slurm =
-                    task.as_ref().and_then(|(n, s)| s.as_ref().map(|s| format!("; SLURM task {n}: {}", s.state)));
-                format!("failed: {message} ({k} of {points} points checkpointed{})", slurm.unwrap_or_default())
+                let slurm = task.as_ref().and_then(|(_, s)| s.as_ref().map(|s| format!("; SLURM says {}", s.state)));
+                format!("failed: {message}{}", slurm.unwrap_or_default())
             }
             (ShardState::Partial(k), _) => match ended(*k) {
                 Some(text) => {
