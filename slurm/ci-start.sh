@@ -20,25 +20,33 @@ PRINT_ENV=0
 say() { echo "[slurm/ci-start] $*" >&2; }
 
 dump_logs() {
-    for f in "$DIR"/log/*.log "$DIR"/log/munged.log; do
+    local f lines
+    for f in "$DIR"/log/*.log "$DIR"/log/*.out; do
         [[ -f "$f" ]] || continue
-        echo "----- $f (last 60 lines) -----" >&2
-        tail -n 60 "$f" >&2 || true
+        lines=40
+        [[ "$f" == *.out ]] && lines=10
+        echo "----- $f (last $lines lines) -----" >&2
+        tail -n "$lines" "$f" >&2 || true
     done
 }
 
 fail() {
     say "FAILED: $*"
     dump_logs
+    say "FAILED: $* (logs above; daemons started so far stop with: IPVA_SLURM_DIR=$DIR slurm/ci-stop.sh)"
     exit 1
 }
 
-# wait_for SECONDS DESCRIPTION COMMAND...: poll COMMAND every 0.5 s until it succeeds.
+# wait_for SECONDS DESCRIPTION PIDFILE COMMAND...: poll COMMAND every 0.5 s until it succeeds;
+# fail at once if the daemon of PIDFILE (if not "-") died, or after SECONDS.
 wait_for() {
-    local seconds=$1 what=$2
-    shift 2
+    local seconds=$1 what=$2 pidfile=$3
+    shift 3
     local deadline=$((SECONDS + seconds))
     until "$@" >/dev/null 2>&1; do
+        if [[ "$pidfile" != "-" ]] && ! alive "$pidfile"; then
+            fail "$(basename "$pidfile" .pid) exited while waiting for $what"
+        fi
         if ((SECONDS >= deadline)); then
             fail "timed out after ${seconds}s waiting for $what"
         fi
@@ -80,7 +88,7 @@ else
     runuser -u munge -- /usr/sbin/munged --socket="$MUNGE_SOCKET" --key-file="$DIR/munge.key" \
         --pid-file="$MUNGE_PID" --log-file="$DIR/log/munged.log" --seed-file="$DIR/munge-state/munged.seed" \
         || fail "munged did not start"
-    wait_for "$TIMEOUT" "munged to answer" bash -c "munge -S '$MUNGE_SOCKET' -n | unmunge -S '$MUNGE_SOCKET'"
+    wait_for "$TIMEOUT" "munged to answer" "$MUNGE_PID" bash -c "munge -S '$MUNGE_SOCKET' -n | unmunge -S '$MUNGE_SOCKET'"
 fi
 chown root:root "$DIR/log"
 
@@ -126,11 +134,6 @@ PartitionName=debug Nodes=localhost Default=YES MaxTime=INFINITE State=UP
 CONF
 mv "$CONF.new" "$CONF"
 export SLURM_CONF="$CONF"
-# Client commands without SLURM_CONF look at /etc/slurm/slurm.conf: point it here unless a real one exists.
-if [[ ! -e /etc/slurm/slurm.conf || -L /etc/slurm/slurm.conf ]]; then
-    mkdir -p /etc/slurm
-    ln -sfn "$CONF" /etc/slurm/slurm.conf
-fi
 
 # --- daemons --------------------------------------------------------------------------------
 if alive "$DIR/run/slurmctld.pid"; then
@@ -141,7 +144,7 @@ else
     nohup slurmctld -D -i -f "$CONF" >>"$DIR/log/slurmctld.out" 2>&1 &
     echo $! >"$DIR/run/slurmctld.pid"
 fi
-wait_for "$TIMEOUT" "slurmctld to answer (scontrol ping)" bash -c "scontrol ping | grep -q UP"
+wait_for "$TIMEOUT" "slurmctld to answer (scontrol ping)" "$DIR/run/slurmctld.pid" bash -c "scontrol ping | grep -q UP"
 
 if alive "$DIR/run/slurmd.pid"; then
     say "slurmd already running (pid $(cat "$DIR/run/slurmd.pid"))"
@@ -163,7 +166,13 @@ node_idle() {
         *) return 1 ;;
     esac
 }
-wait_for "$TIMEOUT" "the node localhost to be idle in sinfo" node_idle
+wait_for "$TIMEOUT" "the node localhost to be idle in sinfo" "$DIR/run/slurmd.pid" node_idle
+# Client commands without SLURM_CONF read /etc/slurm/slurm.conf: point it here (once this cluster
+# is up) unless a real one exists.
+if [[ ! -e /etc/slurm/slurm.conf || -L /etc/slurm/slurm.conf ]]; then
+    mkdir -p /etc/slurm
+    ln -sfn "$CONF" /etc/slurm/slurm.conf
+fi
 say "SLURM is up: $(sinfo -h -o '%P %D %T %C' | head -n 1) (SLURM_CONF=$CONF)"
 if ((PRINT_ENV)); then
     echo "export SLURM_CONF=$CONF"

@@ -24,6 +24,20 @@ stop() {
     rm -f "$pidfile"
 }
 
+# Cancel what still runs on this test cluster (only ours: SLURM_CONF points at its config), so
+# that no job step outlives the daemons.
+if [[ -f "$DIR/run/slurmctld.pid" ]] && kill -0 "$(cat "$DIR/run/slurmctld.pid")" 2>/dev/null; then
+    SLURM_CONF="$DIR/slurm.conf" timeout 10 scancel --user="$(id -un)" 2>/dev/null || true
+    for _ in $(seq 1 20); do
+        [[ -z "$(SLURM_CONF="$DIR/slurm.conf" timeout 5 squeue -h -o %i 2>/dev/null)" ]] && break
+        sleep 0.5
+    done
+fi
+
 stop slurmd "$DIR/run/slurmd.pid"
 stop slurmctld "$DIR/run/slurmctld.pid"
 stop munged "$DIR/run/munged.pid"
+# The client config link that ci-start.sh made, if it points here.
+if [[ -L /etc/slurm/slurm.conf && "$(readlink /etc/slurm/slurm.conf)" == "$DIR/slurm.conf" ]]; then
+    rm -f /etc/slurm/slurm.conf
+fi
