@@ -341,6 +341,10 @@ fn slurm_task_cancelled_mid_run_resubmits_to_the_same_result() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let task = format!("{array}_0");
+    // While it runs, status names the SLURM tasks (the second waits: --max-concurrent 1).
+    let status = stdout(&run_ok(&dir, &["status", "cluster"]));
+    assert!(status.contains(&format!("shard 0/2: running (SLURM task {task},")), "{status}");
+    assert!(status.contains(&format!("shard 1/2: pending (SLURM task {array}_1,")), "{status}");
     assert!(Command::new("scancel").arg(&task).status().unwrap().success());
     wait_gone(&array, Duration::from_secs(600));
     wait_gone(&merge, Duration::from_secs(60));

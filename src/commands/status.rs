@@ -40,7 +40,9 @@ pub fn run(args: DirArgs) -> Result<()> {
         let state = sweep::shard_state(&plan, id);
         let task = task_of(id.index);
         let active = task.as_ref().and_then(|(name, s)| s.as_ref().filter(|s| s.active()).map(|s| (name, s)));
+        // A submitted task that SLURM no longer runs: it ended without finishing the shard.
         let ended = |checkpointed: usize| -> Option<String> {
+            states.as_ref()?;
             let (name, s) = task.as_ref()?;
             let (job, t) = tasks.get(&id.index)?;
             let how = match s {
@@ -86,13 +88,16 @@ pub fn run(args: DirArgs) -> Result<()> {
                     format!("partial: {k} of {points} points checkpointed (running, or interrupted)")
                 }
             },
-            (ShardState::Missing, _) => {
-                missing += 1;
-                match task.as_ref().filter(|(_, s)| s.is_some() || states.is_some()) {
-                    Some(_) => ended(0).unwrap_or_else(|| "missing".to_string()),
-                    None => "missing".to_string(),
+            (ShardState::Missing, _) => match ended(0) {
+                Some(text) => {
+                    failed += 1;
+                    text
                 }
-            }
+                None => {
+                    missing += 1;
+                    "missing".to_string()
+                }
+            },
         };
         println!("  shard {id}: {text}");
         if state != ShardState::Done && active.is_none() {
