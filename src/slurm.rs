@@ -85,12 +85,7 @@ pub fn check_time(value: &str) -> Result<(), String> {
         None => (None, value),
     };
     let parts: Vec<&str> = rest.split(':').collect();
-    let ok = days.is_none_or(digits)
-        && parts.iter().all(|p| digits(p))
-        && match days {
-            Some(_) => (1..=3).contains(&parts.len()),
-            None => (1..=3).contains(&parts.len()),
-        };
+    let ok = days.is_none_or(digits) && parts.iter().all(|p| digits(p)) && (1..=3).contains(&parts.len());
     if ok { Ok(()) } else { Err("allowed: MINUTES, MM:SS, HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS, e.g. 2:00:00".into()) }
 }
 
@@ -138,7 +133,7 @@ fn check_positive(value: u64) -> Result<(), String> {
 }
 
 impl SlurmOptions {
-    /// Check every option; `prefix` names them in errors (`--` for flags).
+    /// Check every option given as a flag; errors name the flag and what is allowed.
     pub fn validate(&self) -> Result<(), SlurmError> {
         let check = |key: &str, value: Option<&String>, f: &dyn Fn(&str) -> Result<(), String>| {
             value.map_or(Ok(()), |v| f(v).map_err(|allowed| option_error(key, v, &allowed)))

@@ -9,6 +9,7 @@
 
 mod common;
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::sync::Mutex;
@@ -243,9 +244,12 @@ fn slurm_or_skip(test: &str) -> bool {
     if std::env::var("IPVA_REQUIRE_SLURM").is_ok_and(|v| v == "1") {
         panic!("{test}: IPVA_REQUIRE_SLURM=1 but {why}");
     }
-    eprintln!("\n========================================================================");
-    eprintln!("SKIPPED: {test}: {why}. Start one with slurm/ci-start.sh (as .ci/run does).");
-    eprintln!("========================================================================\n");
+    // Written to stderr directly, not with eprintln!, so that the test harness does not capture it.
+    let bar = "=".repeat(76);
+    let _ = writeln!(
+        std::io::stderr(),
+        "\n{bar}\nSKIPPED: {test}: {why}. Start one with slurm/ci-start.sh (as .ci/run does).\n{bar}\n"
+    );
     false
 }
 
