@@ -17,6 +17,8 @@
 //! - [`grid`] knows axes (lists, ranges, derived fractions) and their Cartesian product;
 //! - [`shard`] splits points into contiguous, cost-balanced shards and names their files;
 //! - [`sweep`] runs a shard point by point with atomic checkpoints, and resumes one;
+//! - [`cancel`] turns SIGTERM/SIGINT into a flag checked between points and chunks;
+//! - [`slurm`] writes the array and merge batch scripts and submits them with `sbatch`;
 //! - [`io`] writes and reads Parquet (rows, metadata, atomic renames);
 //! - [`merge`] checks and joins shards and derives the 2-D maps and surfaces;
 //! - [`model`] knows the seed's equations, parameters and physical tables;
@@ -29,6 +31,7 @@
 //! - [`metrics`] runs one point end to end and names its statistics;
 //! - [`plot`] draws the merged outputs: bifurcation maps, performance surfaces, φ PDFs, PSDs.
 
+pub mod cancel;
 pub mod cli;
 pub mod commands;
 pub mod detect;
@@ -43,5 +46,6 @@ pub mod model;
 pub mod plot;
 pub mod progress;
 pub mod shard;
+pub mod slurm;
 pub mod spec;
 pub mod sweep;

@@ -37,6 +37,9 @@ pub enum SweepError {
     PointFailed { label: String, shard: ShardId, point: usize, message: String },
     #[error(transparent)]
     Spec(#[from] crate::spec::SpecError),
+    /// Stopped by a signal between points; see [`Interrupted`].
+    #[error(transparent)]
+    Interrupted(#[from] Interrupted),
     /// Reading or writing failed.
     #[error(transparent)]
     Io(#[from] anyhow::Error),
@@ -100,6 +103,69 @@ fn paths(plan: &Plan, id: ShardId) -> (PathBuf, PathBuf, PathBuf) {
     (dir.join(id.file_name()), dir.join(id.checkpoint_dir()), dir.join(id.failed_marker()))
 }
 
+/// A shard run stopped by a signal between points or chunks: every checkpoint is whole, the
+/// point in progress was abandoned. `main` exits with 128 + signal.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "{label}: stopped by {} with {checkpointed} of {total} points checkpointed; the point in progress was abandoned. Rerun the same command (or resubmit the task) to compute only the missing points",
+    crate::cancel::signal_name(*.signal)
+)]
+pub struct Interrupted {
+    pub label: String,
+    pub signal: i32,
+    pub checkpointed: usize,
+    pub total: usize,
+}
+
+/// The current time as `YYYY-MM-DD HH:MM:SS UTC` (civil-from-days, H. Hinnant).
+fn utc_now() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()) as i64;
+    let (days, rest) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02} {:02}:{:02}:{:02} UTC", rest / 3600, rest / 60 % 60, rest % 60)
+}
+
+/// Stop a shard run: leave the `.stopped` marker and return the error.
+fn interrupted(plan: &Plan, id: ShardId, label: &str, checkpointed: usize) -> SweepError {
+    let signal = crate::cancel::signal().unwrap_or(signal_hook::consts::SIGTERM);
+    let total = plan.shard_points(id).len();
+    let var = |name: &str| std::env::var(name).ok();
+    let job = match (var("SLURM_ARRAY_JOB_ID"), var("SLURM_ARRAY_TASK_ID"), var("SLURM_JOB_ID")) {
+        (Some(a), Some(t), _) => format!(" in SLURM task {a}_{t}"),
+        (_, _, Some(j)) => format!(" in SLURM job {j}"),
+        _ => String::new(),
+    };
+    let text = format!(
+        "stopped by {}{job} at {} with {checkpointed} of {total} points checkpointed\n",
+        crate::cancel::signal_name(signal),
+        utc_now()
+    );
+    let marker = plan.shards_dir().join(id.stopped_marker());
+    if let Err(e) = io::atomic::write(&marker, text.as_bytes()) {
+        eprintln!("[ipva] {label}: could not write {}: {e:#}", marker.display());
+    }
+    SweepError::Interrupted(Interrupted { label: label.to_string(), signal, checkpointed, total })
+}
+
+impl SweepError {
+    /// For the CLI edge: an interruption stays an [`Interrupted`] that `main` can recognize
+    /// (to exit with 128 + signal); everything else is wrapped as it is.
+    pub fn into_anyhow(self) -> anyhow::Error {
+        match self {
+            SweepError::Interrupted(i) => anyhow::Error::new(i),
+            other => anyhow::Error::new(other),
+        }
+    }
+}
+
 /// Whether a Parquet file was written for this plan (same spec hash).
 fn written_for(plan: &Plan, path: &Path) -> bool {
     table::read(path).is_ok_and(|(_, meta)| meta.get("ipva.spec_hash").is_some_and(|h| *h == plan.hash_hex()))
@@ -117,6 +183,8 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
         return Err(SweepError::ForeignFile { file: file.display().to_string(), hash: plan.hash_hex() });
     }
     std::fs::create_dir_all(&ckpt).with_context(|| format!("creating {}", ckpt.display()))?;
+    // Running again: an earlier stop no longer describes the shard.
+    let _ = std::fs::remove_file(plan.shards_dir().join(id.stopped_marker()));
     let points = plan.shard_points(id);
     let checkpoint = |p: &crate::spec::PlannedPoint| ckpt.join(shard::checkpoint_file(p.index, p.key));
     let todo: Vec<_> = points.iter().filter(|p| !written_for(plan, &checkpoint(p))).collect();
@@ -130,10 +198,18 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
         ));
     }
     let mut failures = Vec::new();
-    for p in &todo {
+    for (done, p) in todo.iter().enumerate() {
+        if crate::cancel::requested() {
+            reporter.finish();
+            return Err(interrupted(plan, id, &label, resumed + done));
+        }
         let started = Instant::now();
         let result = match metrics::evaluate(&p.config, &plan.settings, plan.seed, &reporter) {
             Ok(r) => r,
+            Err(metrics::EvaluateError::Ensemble(crate::ensemble::EnsembleError::Cancelled)) => {
+                reporter.finish();
+                return Err(interrupted(plan, id, &label, resumed + done));
+            }
             Err(e) => {
                 // Keep going: the other points' results are worth keeping.
                 let message = format!("point {} (key {:016x}){}: {e}", p.index, p.key, plan.describe(p));
@@ -200,6 +276,8 @@ pub enum ShardState {
     Done,
     /// A point failed; the message says which and why.
     Failed(String),
+    /// Stopped by a signal (time limit, preemption, scancel): why, and the points checkpointed.
+    Stopped(String, usize),
     /// Running or interrupted, with this many points checkpointed.
     Partial(usize),
     Missing,
@@ -222,5 +300,8 @@ pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {
     }
     let done =
         plan.shard_points(id).iter().filter(|p| ckpt.join(shard::checkpoint_file(p.index, p.key)).exists()).count();
+    if let Ok(message) = std::fs::read_to_string(plan.shards_dir().join(id.stopped_marker())) {
+        return ShardState::Stopped(message.trim().to_string(), done);
+    }
     if ckpt.exists() { ShardState::Partial(done) } else { ShardState::Missing }
 }

@@ -8,6 +8,7 @@ pub mod plan;
 pub mod plot;
 pub mod point;
 pub mod run;
+pub mod slurm;
 pub mod status;
 pub mod wpi;
 
@@ -31,6 +32,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Moments(cmd) => moments::run(cmd),
         Command::Wpi(args) => wpi::run(args),
         Command::Plot(args) => plot::run(args),
+        Command::Slurm(args) => slurm::run(args),
     }
 }
 
