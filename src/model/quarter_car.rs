@@ -55,14 +55,37 @@ pub struct QuarterCar {
     pub eta: f64,
 }
 
-impl QuarterCar {
-    pub fn new(params: &ParamSet) -> QuarterCar {
+/// The constant coefficients of eq. 3.2–3.4 (and 5.17, 4.10's ξ_f, ξ_p) for one parameter
+/// set, computed in one place for every formulation of the quarter car (the Monte Carlo model
+/// here, the WPI path model in `detect::wpi`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coefficients {
+    /// μ_r η.
+    pub coupling: f64,
+    /// The φ-independent parts of M11 and M12, and M22.
+    pub m11_const: f64,
+    pub m12_const: f64,
+    pub m22: f64,
+    /// 1/(1 + u).
+    pub inv_1pu: f64,
+    /// The damping matrix C of the (θ, φ) rows.
+    pub c11: f64,
+    pub c12: f64,
+    pub c22: f64,
+    /// u v².
+    pub tire: f64,
+    pub v_c: f64,
+    pub d: f64,
+}
+
+impl Coefficients {
+    pub fn new(params: &ParamSet) -> Coefficients {
         let g = |k: &str| params.get(k);
         let (eta, mu_r, mu_g) = (g("eta"), g("mu_r"), g("mu_g"));
         let extra = g("alpha") + g("mu_gear") + g("mu_p");
         let electrical = g("xi_e") + g("xi_f");
         let u = g("u");
-        QuarterCar {
+        Coefficients {
             coupling: mu_r * eta,
             m11_const: 1.0 + extra + mu_g + mu_r * (eta * eta + 1.0),
             m12_const: g("mu_gear") + g("mu_p") + eta * eta * mu_r - mu_g,
@@ -74,13 +97,33 @@ impl QuarterCar {
             tire: u * g("v").powi(2),
             v_c: g("v_c"),
             d: g("d"),
+        }
+    }
+}
+
+impl QuarterCar {
+    pub fn new(params: &ParamSet) -> QuarterCar {
+        let g = |k: &str| params.get(k);
+        let c = Coefficients::new(params);
+        QuarterCar {
+            coupling: c.coupling,
+            m11_const: c.m11_const,
+            m12_const: c.m12_const,
+            m22: c.m22,
+            inv_1pu: c.inv_1pu,
+            c11: c.c11,
+            c12: c.c12,
+            c22: c.c22,
+            tire: c.tire,
+            v_c: c.v_c,
+            d: c.d,
             xi: g("xi"),
             xi_e: g("xi_e"),
             xi_f: g("xi_f"),
             xi_p: g("xi_p"),
-            mu_r,
-            mu_g,
-            eta,
+            mu_r: g("mu_r"),
+            mu_g: g("mu_g"),
+            eta: g("eta"),
         }
     }
 

@@ -66,23 +66,21 @@ pub struct QuarterCarPath {
 }
 
 impl QuarterCarPath {
-    /// The same coefficients as `QuarterCar::new` (checked by a test against its drift).
+    /// The coefficients of [`crate::model::quarter_car::Coefficients`], shared with the Monte
+    /// Carlo model (a test also checks the two drifts agree).
     pub fn new(params: &ParamSet) -> QuarterCarPath {
-        let g = |k: &str| params.get(k);
-        let (eta, mu_r, mu_g) = (g("eta"), g("mu_r"), g("mu_g"));
-        let extra = g("alpha") + g("mu_gear") + g("mu_p");
-        let electrical = g("xi_e") + g("xi_f");
+        let c = crate::model::quarter_car::Coefficients::new(params);
         QuarterCarPath {
-            coupling: mu_r * eta,
-            m11_const: 1.0 + extra + mu_g + mu_r * (eta * eta + 1.0),
-            m12_const: g("mu_gear") + g("mu_p") + eta * eta * mu_r - mu_g,
-            m22: g("mu_gear") + g("mu_p") + eta * eta * mu_r + mu_g,
-            inv_1pu: 1.0 / (1.0 + g("u")),
-            c11: 2.0 * (g("xi") + electrical),
-            c12: -2.0 * electrical,
-            c22: 2.0 * (electrical + g("xi_p")),
-            tire: g("u") * g("v").powi(2),
-            d: g("d"),
+            coupling: c.coupling,
+            m11_const: c.m11_const,
+            m12_const: c.m12_const,
+            m22: c.m22,
+            inv_1pu: c.inv_1pu,
+            c11: c.c11,
+            c12: c.c12,
+            c22: c.c22,
+            tire: c.tire,
+            d: c.d,
         }
     }
 
