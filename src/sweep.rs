@@ -13,11 +13,12 @@ use std::time::Instant;
 
 use anyhow::Context;
 
+use crate::detect::moments;
 use crate::io::{self, rows, table};
 use crate::metrics;
 use crate::progress::SweepReporter;
 use crate::shard::{self, ShardId};
-use crate::spec::Plan;
+use crate::spec::{Evaluation, Plan};
 
 /// Why a shard cannot run, or a results directory cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -204,29 +205,28 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
             return Err(interrupted(plan, id, &label, resumed + done));
         }
         let started = Instant::now();
-        let result = match metrics::evaluate(&p.config, &plan.settings, plan.seed, &reporter) {
-            Ok(r) => r,
-            Err(metrics::EvaluateError::Ensemble(crate::ensemble::EnsembleError::Cancelled)) => {
+        let (t, class) = match evaluate(plan, p, &reporter) {
+            Ok(row) => row,
+            Err(Failure::Cancelled) => {
                 reporter.finish();
                 return Err(interrupted(plan, id, &label, resumed + done));
             }
-            Err(e) => {
+            Err(Failure::Point(e)) => {
                 // Keep going: the other points' results are worth keeping.
                 let message = format!("point {} (key {:016x}){}: {e}", p.index, p.key, plan.describe(p));
                 reporter.note(&format!("failed: {message}"));
                 failures.push((p.index, message));
                 continue;
             }
+            Err(Failure::Io(e)) => return Err(SweepError::Io(e)),
         };
-        let t = rows::point_rows(plan, &[(p, &result)])?;
         let meta = rows::meta(plan, "checkpoint", Some(id), t.units_json());
         table::write(&checkpoint(p), &t.finish()?, &meta)?;
         reporter.point_done(&format!(
-            "index {} key {:016x} computed in {:.2} s: {}",
+            "index {} key {:016x} computed in {:.2} s: {class}",
             p.index,
             p.key,
             started.elapsed().as_secs_f64(),
-            result.curvature.class.name()
         ));
     }
     if let Some((point, first)) = failures.first().cloned() {
@@ -244,6 +244,37 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
     join_checkpoints(plan, id)?;
     let _ = std::fs::remove_file(&failed);
     Ok(ShardRun { id, already_done: false, resumed, computed: todo.len() })
+}
+
+enum Failure {
+    Cancelled,
+    /// The point cannot be evaluated; the others can.
+    Point(String),
+    Io(anyhow::Error),
+}
+
+/// Evaluate one point by the sweep's method: its row, and its PDF class for the log.
+fn evaluate(
+    plan: &Plan,
+    p: &crate::spec::PlannedPoint,
+    reporter: &SweepReporter,
+) -> std::result::Result<(table::Table, &'static str), Failure> {
+    match plan.method.evaluation {
+        Evaluation::MonteCarlo => match metrics::evaluate(&p.config, &plan.settings, plan.seed, reporter) {
+            Ok(r) => {
+                let t = rows::point_rows(plan, &[(p, &r)]).map_err(Failure::Io)?;
+                Ok((t, r.curvature.class.name()))
+            }
+            Err(metrics::EvaluateError::Ensemble(crate::ensemble::EnsembleError::Cancelled)) => Err(Failure::Cancelled),
+            Err(e) => Err(Failure::Point(e.to_string())),
+        },
+        Evaluation::Moments { param, reference } => {
+            let r = moments::predict(&p.config.params, param, reference)
+                .map_err(|e| Failure::Point(format!("moment method, continued in {param} from {reference}: {e}")))?;
+            let t = rows::moment_rows(plan, &[(p, &r)]).map_err(Failure::Io)?;
+            Ok((t, if r.bimodal { "bimodal (moments)" } else { "monomodal (moments)" }))
+        }
+    }
 }
 
 /// Join a shard's checkpoints into its shard file, then remove them.

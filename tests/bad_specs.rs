@@ -138,3 +138,37 @@ fn unknown_parameter_and_bad_shard_request() {
     assert!(!out.status.success() && err.contains("has 1 shards") && err.contains("--shard 0/1"), "{err}");
     assert!(!dir.join("out").exists());
 }
+
+#[test]
+fn method_moments_needs_an_sdof_model() {
+    let text = format!("{GOOD}\n[method]\nkind = \"moments\"\n");
+    refused("moments_model", &text, &["bad.toml:18:", "method.kind", "sdof or sdof-harvester", "quarter-car"]);
+}
+
+#[test]
+fn method_kind_unknown() {
+    let text = format!("{GOOD}\n[method]\nkind = \"wkb\"\n");
+    refused("method_kind", &text, &["bad.toml:18:", "method.kind", "allowed: monte-carlo, moments"]);
+}
+
+#[test]
+fn method_reference_must_be_one_parameter_in_range() {
+    let sdof = GOOD
+        .replace("quarter-car", "sdof")
+        .replace("table = \"table-3.3\"\n", "")
+        .replace("key = \"d\"", "key = \"D\"");
+    let unknown = format!("{sdof}\n[method]\nkind = \"moments\"\nreference = {{ zeta = 0.3 }}\n");
+    refused("reference_unknown", &unknown, &["method.reference", "unknown parameter `zeta`", "allowed: eta"]);
+    let range = format!("{sdof}\n[method]\nkind = \"moments\"\nreference = {{ eta = 1.5 }}\n");
+    refused("reference_range", &range, &["method.reference", "eta = 1.5 is out of range"]);
+}
+
+#[test]
+fn limit_curves_need_a_plane_of_two_model_parameters() {
+    let sdof = GOOD
+        .replace("quarter-car", "sdof")
+        .replace("table = \"table-3.3\"\n", "")
+        .replace("key = \"d\"", "key = \"D\"");
+    let text = format!("{sdof}\n[method]\nlimit_curves = true\n");
+    refused("curves_1d", &text, &["method.limit_curves", "exactly two axes"]);
+}

@@ -344,3 +344,63 @@ burn_in = 5.0
     let warnings = arrow::util::display::array_value_to_string(batch.column_by_name("warnings").unwrap(), 1).unwrap();
     assert!(warnings.contains("no optimal linear benchmark"), "{warnings}");
 }
+
+/// Spectra requested in a spec reach the output twice: as list columns of `points.parquet`
+/// and in long format as `spectra.parquet`. Each PSD's area is the signal's mean square
+/// (Parseval, up to the Hann window's leakage), and the benchmark's exact PSD integrates to
+/// the benchmark's mean square (up to the tail beyond Nyquist, ω/ω0 = π/0.1 ≈ 31).
+#[test]
+fn spectra_reach_points_and_spectra_parquet_with_the_right_areas() {
+    use arrow::array::{Float64Array, ListArray};
+    let dir = temp_dir("spectra");
+    let spec = r#"name = "psd"
+model = "quarter-car"
+seed = 11
+shards = 2
+[fixed]
+table = "table-3.2"
+road_class = "C"
+V = 31.3
+[[axis]]
+key = "eta"
+values = [0.5, 0.9]
+[ensemble]
+realizations = 128
+t_end = 300.0
+burn_in = 50.0
+psd_segment = 1024
+psd_interval = 0.1
+"#;
+    write(&dir, "s.toml", spec);
+    run_ok(&dir, &["run", "s.toml"]);
+    let out = dir.join("results/psd");
+    let points = read(&out.join("points.parquet"));
+    let spectra = read(&out.join("spectra.parquet"));
+    assert!(out.join("plots/psd_generator_velocity.png").exists());
+    let list = |c: &str, row: usize| -> Vec<f64> {
+        let l = points.column_by_name(c).unwrap().as_any().downcast_ref::<ListArray>().unwrap();
+        l.value(row).as_any().downcast_ref::<Float64Array>().unwrap().values().to_vec()
+    };
+    let (keys, quantity) = (texts(&spectra, "key"), texts(&spectra, "quantity"));
+    let (omega, psd, linear) =
+        (floats(&spectra, "omega_over_omega0"), floats(&spectra, "psd"), floats(&spectra, "psd_linear"));
+    let point_keys = texts(&points, "key");
+    let ms = floats(&points, "generator_velocity_ms");
+    let ms_norm = floats(&points, "generator_velocity_ms_norm");
+    for (row, key) in point_keys.iter().enumerate() {
+        let rows: Vec<usize> =
+            (0..keys.len()).filter(|&r| keys[r] == *key && quantity[r] == "generator_velocity").collect();
+        assert_eq!(rows.len(), 513, "one row per bin of a 1024-sample segment");
+        let bins: Vec<f64> = rows.iter().map(|&r| omega[r]).collect();
+        assert_eq!(bins, list("psd_omega_over_omega0", row));
+        let long: Vec<f64> = rows.iter().map(|&r| psd[r]).collect();
+        assert_eq!(long, list("psd_generator_velocity", row), "long format equals the list column");
+        let dw = bins[1] - bins[0];
+        let area = |v: &[f64]| v.iter().sum::<f64>() * dw;
+        let mc = area(&long);
+        assert!((mc / ms[row] - 1.0).abs() < 0.05, "point {key}: PSD area {mc} vs mean square {}", ms[row]);
+        let exact: Vec<f64> = rows.iter().map(|&r| linear[r]).collect();
+        let bench = ms[row] / ms_norm[row];
+        assert!((area(&exact) / bench - 1.0).abs() < 0.02, "point {key}: exact PSD area {} vs {bench}", area(&exact));
+    }
+}

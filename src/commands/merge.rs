@@ -9,7 +9,7 @@ use crate::cli::DirArgs;
 pub fn run(args: DirArgs) -> Result<()> {
     let merged = crate::merge::merge(&args.dir)?;
     println!("{} rows -> {}", merged.rows, merged.points.display());
-    for path in &merged.maps {
+    for path in &merged.outputs {
         println!("{}", path.display());
     }
     super::plot::after_merge(&args.dir);

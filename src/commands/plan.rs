@@ -41,6 +41,12 @@ pub fn run(args: PlanArgs) -> Result<()> {
         s.dt,
         s.scheme
     );
+    if let crate::spec::Evaluation::Moments { param, reference } = plan.method.evaluation {
+        return moments_plan(&plan, param, reference);
+    }
+    if let Some(c) = plan.method.limit_curves {
+        println!("limit curves (eq. 2.17, moment method) in the ({}, {}) plane, written by the merge", c.x, c.y);
+    }
     let per_point = s.realizations as f64 * steps as f64;
     let total = per_point * plan.points.len() as f64;
     let rate = calibrate(&plan)?;
@@ -67,7 +73,10 @@ pub fn run(args: PlanArgs) -> Result<()> {
 /// scheme and step (results discarded).
 fn calibrate(plan: &Plan) -> Result<f64> {
     let s = &plan.settings;
-    let steps = ((s.t_end / s.dt).round() as u64).min(4000);
+    let all = (s.t_end / s.dt).round() as u64;
+    // At least one whole spectral segment, or the PSD has nothing to average.
+    let segment = s.spectrum.as_ref().map_or(0, |sp| (sp.segment as f64 * sp.interval / s.dt).ceil() as u64 + 1);
+    let steps = all.min(4000).max(segment.min(all));
     let realizations = (4 * rayon::current_num_threads() * s.chunk).max(32) as u64;
     let settings = EnsembleSettings { realizations, burn_in: 0.0, t_end: steps as f64 * s.dt, ..s.clone() };
     let started = Instant::now();
@@ -75,6 +84,23 @@ fn calibrate(plan: &Plan) -> Result<f64> {
         .map_err(|e| anyhow::anyhow!("calibration run: {e}"))?;
     let secs = started.elapsed().as_secs_f64().max(1e-6);
     Ok(realizations as f64 * steps as f64 / secs)
+}
+
+/// A moment-method sweep: no Monte Carlo; the estimate is the first point's cost.
+fn moments_plan(plan: &Plan, param: &str, reference: f64) -> Result<()> {
+    println!(
+        "method: moments (Gaussian closure, eq. 2.13), each point continued in {param} from {param} = {reference}"
+    );
+    if let Some(c) = plan.method.limit_curves {
+        println!("limit curves (eq. 2.17) in the ({}, {}) plane, written by the merge", c.x, c.y);
+    }
+    let started = Instant::now();
+    crate::detect::moments::predict(&plan.points[0].config.params, param, reference)
+        .map_err(|e| anyhow::anyhow!("point 0: {e}"))?;
+    let secs = started.elapsed().as_secs_f64();
+    println!("points: {}, shards: {}", plan.points.len(), plan.shards.len());
+    println!("point 0 took {secs:.3} s; estimated wall time: {}", duration(secs * plan.points.len() as f64));
+    Ok(())
 }
 
 fn duration(secs: f64) -> String {

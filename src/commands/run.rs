@@ -60,7 +60,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     }
     let merged = merge::merge(&plan.out_dir)?;
     println!("{} rows -> {}", merged.rows, merged.points.display());
-    for path in &merged.maps {
+    for path in &merged.outputs {
         println!("{}", path.display());
     }
     super::plot::after_merge(&plan.out_dir);

@@ -74,10 +74,12 @@ impl Scheme {
 
     /// Whether every mode λ of the linearization is damped by one step of size h.
     pub fn is_stable(self, eigenvalues: &[(f64, f64)], h: f64) -> bool {
-        eigenvalues.iter().all(|&(re, im)| {
-            // Neutral modes (the pendulum angle has no stiffness) stay neutral.
-            (re.abs() < 1e-12 && im.abs() < 1e-12) || self.amplification_sq(re * h, im * h) <= 1.0
-        })
+        // Neutral modes stay neutral: the pendulum angle has no stiffness, and without any
+        // pendulum damping (xi_e = xi_f = xi_p = 0) its velocity has none either. Their
+        // computed eigenvalues are zero only to rounding, relative to the fastest mode.
+        let scale = eigenvalues.iter().map(|&(re, im)| re.hypot(im)).fold(0.0, f64::max);
+        let neutral = 1e-9 * scale.max(1.0);
+        eigenvalues.iter().all(|&(re, im)| re.hypot(im) < neutral || self.amplification_sq(re * h, im * h) <= 1.0)
     }
 
     /// The largest stable step for these modes (bisection on the stability boundary).
@@ -227,6 +229,18 @@ mod tests {
         let osc = [(-z, (1.0 - z * z).sqrt()), (-z, -(1.0 - z * z).sqrt())];
         assert!((Scheme::EulerMaruyama.largest_stable_step(&osc) - 2.0 * z).abs() < 1e-6);
         assert!(Scheme::Heun.largest_stable_step(&osc) > 0.5);
+    }
+
+    #[test]
+    fn modes_zero_to_rounding_are_neutral_but_slow_real_modes_are_not() {
+        // Without pendulum damping the angle and its velocity are both neutral; the computed
+        // eigenvalues come out as rounding noise of either sign.
+        let modes = [(-1.0, 0.0), (3e-13, 0.0), (-2e-13, 1e-13)];
+        assert!((Scheme::Heun.largest_stable_step(&modes) - 2.0).abs() < 1e-9);
+        // A slow mode well above rounding still bounds the step (y' = -1e-3 y: h <= 2000,
+        // but y' = -50 y: h <= 0.04).
+        let modes = [(-50.0, 0.0), (-1e-3, 0.0)];
+        assert!((Scheme::EulerMaruyama.largest_stable_step(&modes) - 0.04).abs() < 1e-9);
     }
 
     #[test]

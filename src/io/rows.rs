@@ -15,6 +15,10 @@
 //! - `pdf_class`, `curvature` (∂²p/∂φ² at 0), `curvature_se`, `density_at_zero`,
 //!   `full_turn_fraction`, `turn_rate`, `turn_rate_se`, `phi_histogram` (counts over
 //!   [−π, π), edges in `ipva.histogram`);
+//! - where the spec asks for spectra (`psd_segment`): `psd_omega_over_omega0` (the bins'
+//!   ω/ω0) and for each signal `psd_<signal>`, `psd_<signal>_se` and `psd_<signal>_linear`
+//!   (the benchmark's exact PSD), all list columns; the merge also writes them in long
+//!   format as `spectra.parquet`;
 //! - `engine_version`, `scheme`, `dt`, `t_end`, `burn_in`, `histogram_bins`,
 //!   `curvature_window`, `seed`, `warnings` (joined with " | ").
 //!
@@ -23,11 +27,13 @@
 use anyhow::{Result, bail};
 
 use super::table::{Meta, Table};
+use crate::detect::moments::{Prediction, moments_of};
+use crate::ensemble::pdf::PdfClass;
 use crate::grid::value_column;
 use crate::metrics::PointResult;
 use crate::model::{Value, params};
 use crate::shard::ShardId;
-use crate::spec::{Plan, PlannedPoint};
+use crate::spec::{Evaluation, Plan, PlannedPoint};
 
 /// Rows for finished points of a plan, in the order given.
 pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result<Table> {
@@ -41,37 +47,9 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
         }
     }
     let mut t = Table::default();
-    let points = || rows.iter().map(|(p, _)| *p);
+    let points: Vec<&PlannedPoint> = rows.iter().map(|(p, _)| *p).collect();
+    identity_columns(&mut t, plan, &points);
     let results = || rows.iter().map(|(_, r)| *r);
-    t.u64("point_index", "", points().map(|p| p.index as u64));
-    t.text("key", points().map(|p| format!("{:016x}", p.key)));
-    t.u64("key_u64", "", points().map(|p| p.key));
-    t.text("model", points().map(|_| plan.kind.name()));
-    for (a, axis) in plan.axes.iter().enumerate() {
-        let Some(reference) = &axis.fraction_of else {
-            continue;
-        };
-        let fraction = |p: &PlannedPoint| match p.swept[a].1 {
-            Value::Number(x) => x,
-            Value::Text(_) => f64::NAN,
-        };
-        t.f64(&axis.column(), "1", points().map(fraction));
-        t.f64(
-            &format!("{}_reference", axis.key),
-            "1",
-            points().map(|p| reference.value(&p.config).unwrap_or(f64::NAN)),
-        );
-    }
-    for spec in params::specs(plan.kind) {
-        t.f64(spec.name, "1", points().map(|p| p.config.params.get(spec.name)));
-    }
-    t.opt_text(value_column("table"), points().map(|p| p.config.table.map(|t| t.name)));
-    t.bool("table_explicit", points().map(|p| p.config.table_explicit));
-    t.opt_text("road_class", points().map(|p| p.config.road_class.map(String::from)));
-    t.opt_f64(value_column("V"), "m/s", points().map(|p| p.config.speed));
-    t.opt_f64(value_column("R_l"), "ohm", points().map(|p| p.config.load_resistance));
-    t.opt_f64("xi_e_max", "1", points().map(|p| p.config.xi_e_max()));
-    t.text("derived_from_table", points().map(|p| p.config.derived.join(",")));
     for (i, m) in first.metrics.iter().enumerate() {
         let metric = |r: &PointResult| r.metrics[i].clone();
         t.f64(m.name, m.unit, results().map(|r| metric(r).value));
@@ -98,6 +76,7 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
     t.f64("turn_rate_se", "turns per unit tau", results().map(|r| r.stats.turn_rate.1));
     let histograms: Vec<&[u64]> = results().map(|r| r.stats.histogram.as_slice()).collect();
     t.u64_lists("phi_histogram", "samples per bin", &histograms);
+    spectra_columns(&mut t, rows)?;
     let s = &plan.settings;
     let n = rows.len();
     t.text("engine_version", std::iter::repeat_n(super::ENGINE_VERSION, n));
@@ -110,6 +89,100 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
     t.u64("seed", "", std::iter::repeat_n(plan.seed, n));
     t.text("warnings", results().map(|r| r.warnings.join(" | ")));
     Ok(t)
+}
+
+/// The columns every row has, whatever the method: identity, derived axes, parameters,
+/// physical keys.
+fn identity_columns(t: &mut Table, plan: &Plan, points: &[&PlannedPoint]) {
+    t.u64("point_index", "", points.iter().copied().map(|p| p.index as u64));
+    t.text("key", points.iter().copied().map(|p| format!("{:016x}", p.key)));
+    t.u64("key_u64", "", points.iter().copied().map(|p| p.key));
+    t.text("model", points.iter().copied().map(|_| plan.kind.name()));
+    for (a, axis) in plan.axes.iter().enumerate() {
+        let Some(reference) = &axis.fraction_of else {
+            continue;
+        };
+        let fraction = |p: &PlannedPoint| match p.swept[a].1 {
+            Value::Number(x) => x,
+            Value::Text(_) => f64::NAN,
+        };
+        t.f64(&axis.column(), "1", points.iter().copied().map(fraction));
+        t.f64(
+            &format!("{}_reference", axis.key),
+            "1",
+            points.iter().copied().map(|p| reference.value(&p.config).unwrap_or(f64::NAN)),
+        );
+    }
+    for spec in params::specs(plan.kind) {
+        t.f64(spec.name, "1", points.iter().copied().map(|p| p.config.params.get(spec.name)));
+    }
+    t.opt_text(value_column("table"), points.iter().copied().map(|p| p.config.table.map(|t| t.name)));
+    t.bool("table_explicit", points.iter().copied().map(|p| p.config.table_explicit));
+    t.opt_text("road_class", points.iter().copied().map(|p| p.config.road_class.map(String::from)));
+    t.opt_f64(value_column("V"), "m/s", points.iter().copied().map(|p| p.config.speed));
+    t.opt_f64(value_column("R_l"), "ohm", points.iter().copied().map(|p| p.config.load_resistance));
+    t.opt_f64("xi_e_max", "1", points.iter().copied().map(|p| p.config.xi_e_max()));
+    t.text("derived_from_table", points.iter().copied().map(|p| p.config.derived.join(",")));
+}
+
+/// Rows for points evaluated by the moment method (`[method] kind = "moments"`): the
+/// identity columns, `pdf_class` (the prediction: monomodal or bimodal), `limit_points` (the
+/// pitchforks of eq. 2.16 met on the way from the reference), the trivial branch's Gaussian-
+/// closure mean squares `theta_ms`, `phi_ms`, `theta_dot_ms`, `phi_dot_ms` (eq. 2.13) and the
+/// provenance.
+pub fn moment_rows(plan: &Plan, rows: &[(&PlannedPoint, &Prediction)]) -> Result<Table> {
+    let Evaluation::Moments { param, reference } = plan.method.evaluation else {
+        bail!("moment rows for a sweep that is not evaluated by the moment method");
+    };
+    let mut t = Table::default();
+    let points: Vec<&PlannedPoint> = rows.iter().map(|(p, _)| *p).collect();
+    identity_columns(&mut t, plan, &points);
+    let predictions = || rows.iter().map(|(_, r)| *r);
+    let class = |r: &Prediction| if r.bimodal { PdfClass::Bimodal } else { PdfClass::Monomodal };
+    t.text("pdf_class", predictions().map(|r| class(r).name()));
+    let crossings: Vec<&[f64]> = predictions().map(|r| r.crossings.as_slice()).collect();
+    t.f64_lists("limit_points", param, &crossings);
+    let second = |r: &Prediction| moments_of(&r.trivial).second;
+    let unit = "1 (nondimensional, eq. 2.13)";
+    t.f64("theta_ms", unit, predictions().map(|r| second(r)[0][0]));
+    t.f64("phi_ms", unit, predictions().map(|r| second(r)[1][1]));
+    t.f64("theta_dot_ms", unit, predictions().map(|r| second(r)[2][2]));
+    t.f64("phi_dot_ms", unit, predictions().map(|r| second(r)[3][3]));
+    let n = rows.len();
+    t.text("engine_version", std::iter::repeat_n(super::ENGINE_VERSION, n));
+    t.text("method", std::iter::repeat_n(plan.method.name(), n));
+    t.text("reference_param", std::iter::repeat_n(param, n));
+    t.f64("reference_value", "1", std::iter::repeat_n(reference, n));
+    Ok(t)
+}
+
+/// The per-point spectra as list columns (none when the sweep computes no spectra).
+fn spectra_columns(t: &mut Table, rows: &[(&PlannedPoint, &PointResult)]) -> Result<()> {
+    let signals = |r: &PointResult| r.spectra.iter().map(|s| s.spectrum.signal).collect::<Vec<_>>();
+    let first = signals(rows[0].1);
+    if rows.iter().any(|(_, r)| signals(r) != first) {
+        bail!("spectrum lists differ between points of one sweep");
+    }
+    let Some(bins) = rows[0].1.spectra.first().map(|s| s.spectrum.omega.as_slice()) else {
+        return Ok(());
+    };
+    let omega: Vec<&[f64]> = rows.iter().map(|_| bins).collect();
+    t.f64_lists("psd_omega_over_omega0", "1", &omega);
+    for (i, signal) in first.iter().enumerate() {
+        let unit = "mean square per unit omega/omega0";
+        let column = |f: &dyn Fn(&crate::metrics::SpectrumResult) -> &[f64]| -> Vec<Vec<f64>> {
+            rows.iter().map(|(_, r)| f(&r.spectra[i]).to_vec()).collect()
+        };
+        for (suffix, values) in [
+            ("", column(&|s| &s.spectrum.psd)),
+            ("_se", column(&|s| &s.spectrum.se)),
+            ("_linear", column(&|s| &s.linear)),
+        ] {
+            let lists: Vec<&[f64]> = values.iter().map(Vec::as_slice).collect();
+            t.f64_lists(&format!("psd_{signal}{suffix}"), unit, &lists);
+        }
+    }
+    Ok(())
 }
 
 /// The metadata every file of a sweep carries.

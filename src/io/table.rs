@@ -89,6 +89,15 @@ impl Table {
         self.push(name, unit, Arc::new(a), false);
     }
 
+    /// A list column of floats, one list per row (the spectra of a point).
+    pub fn f64_lists(&mut self, name: &str, unit: &str, rows: &[&[f64]]) {
+        let values = Float64Array::from_iter_values(rows.iter().flat_map(|r| r.iter().copied()));
+        let offsets = OffsetBuffer::from_lengths(rows.iter().map(|r| r.len()));
+        let item = Arc::new(Field::new("item", DataType::Float64, false));
+        let a = ListArray::new(item, offsets, Arc::new(values), None);
+        self.push(name, unit, Arc::new(a), false);
+    }
+
     /// Copy a column of another batch unchanged.
     pub fn copy(&mut self, batch: &RecordBatch, name: &str) -> Result<()> {
         let (i, field) = batch

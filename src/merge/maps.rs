@@ -110,8 +110,11 @@ pub fn write(plan: &Plan, points: &RecordBatch, dir: &Path) -> Result<Vec<PathBu
     let mut map = cell_columns(plan, points, &all)?;
     map.copy(points, "pdf_class")?;
     map.i8("class_code", class.iter().map(|c| class_code(c)));
+    // Monte Carlo's evidence for the class; a moment-method sweep has none.
     for name in ["curvature", "curvature_se", "density_at_zero", "full_turn_fraction"] {
-        map.copy(points, name)?;
+        if points.schema().column_with_name(name).is_some() {
+            map.copy(points, name)?;
+        }
     }
     map.bool("boundary", neighbours.iter().map(|s| !s.is_empty()));
     map.text("neighbour_classes", &neighbours);
@@ -121,6 +124,9 @@ pub fn write(plan: &Plan, points: &RecordBatch, dir: &Path) -> Result<Vec<PathBu
 
     let schema = points.schema();
     let quantities = surface_quantities(&schema);
+    if quantities.is_empty() {
+        return Ok(vec![map_path]);
+    }
     let rows_taken: Vec<u32> = quantities.iter().flat_map(|_| all.iter().copied()).collect();
     let mut s = cell_columns(plan, points, &rows_taken)?;
     s.text("quantity", quantities.iter().flat_map(|q| std::iter::repeat_n(q.as_str(), n)));

@@ -1,5 +1,6 @@
 //! Merge: every shard of a results directory into `points.parquet`, and for 2-D sweeps the
-//! bifurcation map and the performance surfaces (see [`maps`]).
+//! bifurcation map and the performance surfaces (see [`maps`]), and the spectra in long
+//! format ([`spectra`]).
 //!
 //! Merge trusts nothing it has not checked: every expected shard file must be there, all
 //! must come from the directory's spec (same hash), and every grid point must appear exactly
@@ -7,6 +8,7 @@
 //! with the exact commands.
 
 pub mod maps;
+pub mod spectra;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -14,6 +16,7 @@ use std::path::{Path, PathBuf};
 use arrow::array::UInt64Array;
 use arrow::record_batch::RecordBatch;
 
+use crate::detect::moments;
 use crate::io::table::{self, Meta};
 use crate::shard::ShardId;
 use crate::spec::Plan;
@@ -71,8 +74,9 @@ type Result<T> = std::result::Result<T, MergeError>;
 pub struct Merged {
     pub points: PathBuf,
     pub rows: usize,
-    /// `bifurcation_map.parquet` and `surfaces.parquet`, for 2-D sweeps.
-    pub maps: Vec<PathBuf>,
+    /// `bifurcation_map.parquet` and `surfaces.parquet` for 2-D sweeps, and
+    /// `spectra.parquet` when the sweep computed spectra.
+    pub outputs: Vec<PathBuf>,
 }
 
 pub const POINTS_FILE: &str = "points.parquet";
@@ -142,8 +146,29 @@ pub fn merge(dir: &Path) -> Result<Merged> {
     let points = dir.join(POINTS_FILE);
     let meta = crate::io::rows::meta(&plan, "points", None, units);
     table::write(&points, &all, &meta)?;
-    let maps = if plan.axes.len() == 2 { maps::write(&plan, &all, dir)? } else { Vec::new() };
-    Ok(Merged { points, rows: all.num_rows(), maps })
+    let mut outputs = if plan.axes.len() == 2 { maps::write(&plan, &all, dir)? } else { Vec::new() };
+    outputs.extend(limit_curves(&plan, dir)?);
+    outputs.extend(spectra::write(&plan, &all, dir)?);
+    Ok(Merged { points, rows: all.num_rows(), outputs })
+}
+
+/// The file of the moment method's limit-point curves (eq. 2.17) in the plane of the axes.
+pub const CURVES_FILE: &str = "limit_curves.parquet";
+
+/// Trace and write the limit-point curves when `[method]` asks for them.
+fn limit_curves(plan: &Plan, dir: &Path) -> Result<Option<PathBuf>> {
+    let Some(c) = plan.method.limit_curves else {
+        return Ok(None);
+    };
+    // Every parameter but the two of the plane is fixed, so any point serves as the base.
+    let base = &plan.points[0].config.params;
+    let settings =
+        moments::CurveSettings { x_range: c.x_range, y_range: c.y_range, step: c.step, ..Default::default() };
+    let what = |e: moments::MomentError| anyhow::anyhow!("limit curves of {} and {}: {e}", c.x, c.y);
+    let curves = moments::limit_curves(base, c.x, c.y, &settings).map_err(what)?;
+    let path = dir.join(CURVES_FILE);
+    moments::output::write_curves(&path, base, &curves).map_err(what)?;
+    Ok(Some(path))
 }
 
 /// A shard holds exactly its planned points, each once, in order.

@@ -13,8 +13,10 @@ use super::style::{self, Scale};
 use crate::io::table::{self, Meta};
 use crate::merge::{POINTS_FILE, maps};
 
-/// The companion file of per-point spectra (long format), when the sweep computed them.
-pub const SPECTRA_FILE: &str = "spectra.parquet";
+pub use crate::merge::spectra::SPECTRA_FILE;
+
+/// A curve in the plane of a 2-D sweep: (first-axis value, second-axis value) per vertex.
+pub type Polyline = Vec<(f64, f64)>;
 
 /// One swept axis as drawn.
 #[derive(Debug, Clone)]
@@ -180,10 +182,18 @@ impl Sweep {
         let index = table::column::<UInt64Array>(&batch, "point_index").map_err(|e| input(&path, e.to_string()))?;
         let keys = texts(&batch, "key", &path)?;
         let classes = texts(&batch, "pdf_class", &path)?;
-        let curvature = floats(&batch, "curvature", &path)?;
-        let curvature_se = floats(&batch, "curvature_se", &path)?;
-        let histograms =
-            table::column::<ListArray>(&batch, "phi_histogram").map_err(|e| input(&path, e.to_string()))?;
+        // A moment-method sweep has a class per point but no Monte Carlo curvature or histogram.
+        let monte_carlo = batch.schema().column_with_name("phi_histogram").is_some();
+        let optional = |name: &str| match monte_carlo {
+            true => floats(&batch, name, &path),
+            false => Ok(vec![f64::NAN; batch.num_rows()]),
+        };
+        let curvature = optional("curvature")?;
+        let curvature_se = optional("curvature_se")?;
+        let histograms = match monte_carlo {
+            true => Some(table::column::<ListArray>(&batch, "phi_histogram").map_err(|e| input(&path, e.to_string()))?),
+            false => None,
+        };
         let mut points = Vec::with_capacity(batch.num_rows());
         for row in 0..batch.num_rows() {
             let coords = axes
@@ -191,12 +201,15 @@ impl Sweep {
                 .zip(&positions)
                 .map(|(axis, at)| axis.grid.iter().position(|g| *g == at[row]).unwrap_or(0))
                 .collect();
-            let counts = histograms.value(row);
-            let histogram = counts
-                .as_any()
-                .downcast_ref::<UInt64Array>()
-                .map(|c| c.values().to_vec())
-                .ok_or_else(|| input(&path, "column `phi_histogram` is not a list of counts"))?;
+            let histogram = match histograms {
+                None => Vec::new(),
+                Some(h) => h
+                    .value(row)
+                    .as_any()
+                    .downcast_ref::<UInt64Array>()
+                    .map(|c| c.values().to_vec())
+                    .ok_or_else(|| input(&path, "column `phi_histogram` is not a list of counts"))?,
+            };
             points.push(Point {
                 index: index.value(row),
                 key: keys[row].clone(),
@@ -349,6 +362,28 @@ impl Sweep {
             }
         }
         Ok(boundary)
+    }
+
+    /// The moment method's limit-point curves (`limit_curves.parquet`, eq. 2.17) as polylines
+    /// of (first-axis value, second-axis value); `None` when the sweep traced none.
+    pub fn limit_curves(&self) -> Result<Option<Vec<Polyline>>, PlotError> {
+        let path = self.dir.join(crate::merge::CURVES_FILE);
+        if !path.exists() {
+            return Ok(None);
+        }
+        let (batch, _) = read(&path)?;
+        let curve =
+            table::column::<arrow::array::UInt32Array>(&batch, "curve").map_err(|e| input(&path, e.to_string()))?;
+        let (x, y) = (floats(&batch, "x", &path)?, floats(&batch, "y", &path)?);
+        let mut out: Vec<Polyline> = Vec::new();
+        for r in 0..batch.num_rows() {
+            let id = curve.value(r) as usize;
+            if out.len() <= id {
+                out.resize(id + 1, Vec::new());
+            }
+            out[id].push((x[r], y[r]));
+        }
+        Ok(Some(out))
     }
 
     /// The spectra of `spectra.parquet`, grouped by (quantity, key) in file order; `None`

@@ -12,14 +12,18 @@ use super::{DrawResult, Figure, PlotError};
 
 /// A bifurcation-map figure.
 pub enum MapFigure<'a> {
-    Grid { sweep: &'a Sweep, boundary: Vec<bool> },
+    Grid { sweep: &'a Sweep, boundary: Vec<bool>, curves: Vec<Vec<(f64, f64)>> },
     Curve { sweep: &'a Sweep },
 }
 
 pub fn figures(sweep: &Sweep) -> Result<Vec<MapFigure<'_>>, PlotError> {
     match sweep.axes.len() {
         1 => Ok(vec![MapFigure::Curve { sweep }]),
-        2 => Ok(vec![MapFigure::Grid { sweep, boundary: sweep.boundary()? }]),
+        2 => Ok(vec![MapFigure::Grid {
+            sweep,
+            boundary: sweep.boundary()?,
+            curves: sweep.limit_curves()?.unwrap_or_default(),
+        }]),
         n => {
             Err(PlotError::NotApplicable(format!("a bifurcation map needs a 1-D or 2-D sweep; this one has {n} axes")))
         }
@@ -39,7 +43,7 @@ impl Figure for MapFigure<'_> {
         DB::ErrorType: 'static,
     {
         match self {
-            MapFigure::Grid { sweep, boundary } => grid(sweep, boundary, root),
+            MapFigure::Grid { sweep, boundary, curves } => grid(sweep, boundary, curves, root),
             MapFigure::Curve { sweep } => curve(sweep, root),
         }
     }
@@ -90,7 +94,44 @@ fn class_entries(present: impl Fn(&str) -> bool) -> Vec<(Swatch, String)> {
         .collect()
 }
 
-fn grid<DB: DrawingBackend>(sweep: &Sweep, boundary: &[bool], root: &DrawingArea<DB, Shift>) -> DrawResult
+/// The limit-point curves' polylines in plot coordinates (second axis across, first up),
+/// each cut where it leaves the drawn cells.
+fn curve_paths(sweep: &Sweep, curves: &[Vec<(f64, f64)>]) -> Vec<Vec<(f64, f64)>> {
+    let (x, y) = (&sweep.axes[1], &sweep.axes[0]);
+    let (xe, ye) = (x.edges(), y.edges());
+    let inside = |p: &(f64, f64)| {
+        p.0.is_finite()
+            && p.1.is_finite()
+            && p.0 >= xe[0]
+            && p.0 <= xe[xe.len() - 1]
+            && p.1 >= ye[0]
+            && p.1 <= ye[ye.len() - 1]
+    };
+    let mut paths = Vec::new();
+    for c in curves {
+        let mut path = Vec::new();
+        for &(first, second) in c {
+            let at = (x.scale.position(second), y.scale.position(first));
+            if inside(&at) {
+                path.push(at);
+            } else if !path.is_empty() {
+                paths.push(std::mem::take(&mut path));
+            }
+        }
+        if path.len() > 1 {
+            paths.push(path);
+        }
+    }
+    paths.retain(|p| p.len() > 1);
+    paths
+}
+
+fn grid<DB: DrawingBackend>(
+    sweep: &Sweep,
+    boundary: &[bool],
+    curves: &[Vec<(f64, f64)>],
+    root: &DrawingArea<DB, Shift>,
+) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
@@ -98,6 +139,13 @@ where
     let mut entries = class_entries(|_| true);
     entries.push((Swatch::Line { color: BLACK, dashed: false, marker: false, width: 4 }, "class boundary".into()));
     entries.push((Swatch::Ring(BLACK), "boundary cell (a 4-neighbour differs)".into()));
+    let paths = curve_paths(sweep, curves);
+    if !paths.is_empty() {
+        entries.push((
+            Swatch::Line { color: style::CURVE, dashed: true, marker: false, width: 4 },
+            "limit-point curve, moment method (eq. 2.17)".into(),
+        ));
+    }
     let (w, h) = area.dim_in_pixel();
     let (plot, legend) = area.split_vertically(h - style::legend_height(&entries, w));
     // The first axis varies slowest and goes up (d in fig. 3.7a), the second across (ξₑ).
@@ -136,6 +184,9 @@ where
         .collect();
     chart.draw_series(rings.iter().map(|c| Circle::new(*c, 8, WHITE.filled())))?;
     chart.draw_series(rings.iter().map(|c| Circle::new(*c, 8, BLACK.stroke_width(3))))?;
+    for path in paths {
+        chart.draw_series(DashedLineSeries::new(path, 14, 8, style::CURVE.stroke_width(4)))?;
+    }
     style::legend(&legend, &entries)
 }
 

@@ -18,6 +18,9 @@ pub struct PdfFigure<'a> {
 
 /// The figure for `selected` points, or a default choice spanning the classes.
 pub fn figures<'a>(sweep: &'a Sweep, selected: &[usize]) -> Result<Vec<PdfFigure<'a>>, PlotError> {
+    if sweep.points.iter().all(|p| p.histogram.is_empty()) {
+        return Err(PlotError::NotApplicable("no φ histograms (the sweep was not evaluated by Monte Carlo)".into()));
+    }
     let chosen = if selected.is_empty() { sweep.default_points() } else { selected.to_vec() };
     if chosen.is_empty() {
         return Err(PlotError::NotApplicable("no points to draw".into()));

@@ -51,6 +51,9 @@ pub fn series(i: usize) -> RGBColor {
 
 pub const GREY: RGBColor = RGBColor(120, 120, 120);
 pub const LIGHT: RGBColor = RGBColor(225, 225, 225);
+/// Detector curves drawn over a map (the moment method's limit points): dark, to stand out
+/// on every class colour.
+pub const CURVE: RGBColor = RGBColor(20, 20, 20);
 
 /// The PDF classes in legend order: name, colour (Tol's "bright" scheme), and what the class
 /// means, with the seed's region of fig. 3.7a.

@@ -5,7 +5,10 @@
 //! Every error names the file, the line and column, the key, and what is allowed, and is
 //! raised before any Monte Carlo work starts. `sweeps/README.md` documents every key.
 
+mod method;
 mod plan;
+
+pub use method::{Evaluation, LimitCurves, Method, MethodSpec};
 
 pub use plan::{Plan, PlannedPoint};
 
@@ -40,6 +43,9 @@ pub struct SweepSpec {
     pub reference: BTreeMap<String, Spanned<ReferenceSpec>>,
     #[serde(default)]
     pub ensemble: EnsembleSpec,
+    /// `[method]`: Monte Carlo (default) or the moment method, and limit-point curves.
+    #[serde(default)]
+    pub method: Option<Spanned<MethodSpec>>,
     /// Number of shards (contiguous runs of points); exclusive with `points_per_shard`.
     #[serde(default)]
     pub shards: Option<Spanned<u64>>,

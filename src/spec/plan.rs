@@ -49,6 +49,8 @@ pub struct Plan {
     /// the output directory, not the chunk size).
     pub hash: u64,
     pub out_dir: PathBuf,
+    /// `[method]`: how points are evaluated, and the limit-point curves to trace.
+    pub method: super::Method,
     /// Defaults for `ipva slurm submit` from the `[slurm]` section (not part of the hash).
     pub slurm: crate::slurm::SlurmOptions,
 }
@@ -90,6 +92,7 @@ impl Plan {
         let settings = settings(src, &spec.ensemble)?;
         let fixed: Vec<(String, Value)> = spec.fixed.iter().map(|(k, v)| (k.clone(), v.get_ref().to_value())).collect();
         let axes = axes(src, &spec)?;
+        let method = super::method::resolve(src, spec.method.as_ref(), kind, &axes)?;
 
         let locate = |key: &str, unknown_key: bool| -> Range<usize> {
             if let Some(a) = spec.axis.iter().find(|a| a.get_ref().key.get_ref() == key) {
@@ -159,6 +162,7 @@ impl Plan {
             shards,
             hash: 0,
             out_dir,
+            method,
             slurm,
         };
         plan.hash = plan.compute_hash();
@@ -198,6 +202,10 @@ impl Plan {
             h.write(&(s.start as u64).to_le_bytes());
         }
         h.write(&(self.shards.len() as u64).to_le_bytes());
+        // Left out for Monte Carlo, the default, so that earlier results keep their hash.
+        if self.method != super::Method::MONTE_CARLO {
+            h.write(self.method.fingerprint().as_bytes());
+        }
         h.finish()
     }
 

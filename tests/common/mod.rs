@@ -7,7 +7,7 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use arrow::array::{Array, Float64Array};
+use arrow::array::{Array, Float64Array, StringArray};
 use arrow::record_batch::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
@@ -113,4 +113,17 @@ pub fn metadata(path: &Path, key: &str) -> Option<String> {
         .iter()
         .find(|kv| kv.key == key)
         .and_then(|kv| kv.value.clone())
+}
+
+/// A float column by name.
+pub fn floats(batch: &RecordBatch, name: &str) -> Vec<f64> {
+    let c = batch.column_by_name(name).unwrap_or_else(|| panic!("no column `{name}`"));
+    c.as_any().downcast_ref::<Float64Array>().unwrap_or_else(|| panic!("`{name}` is not f64")).values().to_vec()
+}
+
+/// A text column by name.
+pub fn texts(batch: &RecordBatch, name: &str) -> Vec<String> {
+    let c = batch.column_by_name(name).unwrap_or_else(|| panic!("no column `{name}`"));
+    let a = c.as_any().downcast_ref::<StringArray>().unwrap_or_else(|| panic!("`{name}` is not text"));
+    (0..a.len()).map(|i| a.value(i).to_string()).collect()
 }

@@ -1,0 +1,90 @@
+//! `spectra.parquet`: the per-point PSDs of a sweep (the `psd_*` list columns of
+//! `points.parquet`) in long format, one row per (point, quantity, frequency bin) —
+//! `point_index`, `key`, `quantity` (the signal: generator_velocity, sprung_acceleration,
+//! ...), `omega_over_omega0`, `psd` ± `psd_se` (Monte Carlo, one-sided, area = mean square)
+//! and `psd_linear` (the optimal linear benchmark's exact PSD, eq. 3.30's transfer function).
+//! Long format so that one filter in pandas, polars or DuckDB selects a curve.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use arrow::array::{Array, Float64Array, ListArray, StringArray, UInt64Array};
+use arrow::record_batch::RecordBatch;
+
+use crate::io::table::{self, Table};
+use crate::spec::Plan;
+
+pub const SPECTRA_FILE: &str = "spectra.parquet";
+
+/// The column holding the bins' ω/ω0.
+const OMEGA: &str = "psd_omega_over_omega0";
+
+/// The signals with spectra in a points table, in column order.
+fn signals(batch: &RecordBatch) -> Vec<String> {
+    batch
+        .schema()
+        .fields()
+        .iter()
+        .filter_map(|f| f.name().strip_prefix("psd_")?.strip_suffix("_linear").map(String::from))
+        .collect()
+}
+
+fn lists<'a>(batch: &'a RecordBatch, name: &str) -> Result<&'a ListArray> {
+    table::column::<ListArray>(batch, name)
+}
+
+fn row_values(list: &ListArray, row: usize) -> Result<Vec<f64>> {
+    let values = list.value(row);
+    let floats = values.as_any().downcast_ref::<Float64Array>().context("a psd list column is not of floats")?;
+    Ok(floats.values().to_vec())
+}
+
+/// Write `spectra.parquet` from the merged points, when the sweep computed spectra.
+pub fn write(plan: &Plan, points: &RecordBatch, dir: &Path) -> Result<Option<PathBuf>> {
+    if points.schema().column_with_name(OMEGA).is_none() {
+        return Ok(None);
+    }
+    let index = table::column::<UInt64Array>(points, "point_index")?;
+    let keys = table::column::<StringArray>(points, "key")?;
+    let omega = lists(points, OMEGA)?;
+    let (mut point, mut key, mut quantity) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut w, mut psd, mut se, mut linear) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for signal in signals(points) {
+        let columns = [
+            lists(points, &format!("psd_{signal}"))?,
+            lists(points, &format!("psd_{signal}_se"))?,
+            lists(points, &format!("psd_{signal}_linear"))?,
+        ];
+        for r in 0..points.num_rows() {
+            let bins = row_values(omega, r)?;
+            let [p, s, l] = [row_values(columns[0], r)?, row_values(columns[1], r)?, row_values(columns[2], r)?];
+            anyhow::ensure!(
+                [p.len(), s.len(), l.len()].iter().all(|&n| n == bins.len()),
+                "point {}: psd_{signal} lists have different lengths",
+                index.value(r)
+            );
+            for b in 0..bins.len() {
+                point.push(index.value(r));
+                key.push(keys.value(r).to_string());
+                quantity.push(signal.clone());
+                w.push(bins[b]);
+                psd.push(p[b]);
+                se.push(s[b]);
+                linear.push(l[b]);
+            }
+        }
+    }
+    let unit = "mean square per unit omega/omega0";
+    let mut t = Table::default();
+    t.u64("point_index", "", point);
+    t.text("key", key);
+    t.text("quantity", quantity);
+    t.f64("omega_over_omega0", "1", w);
+    t.f64("psd", unit, psd);
+    t.f64("psd_se", unit, se);
+    t.f64("psd_linear", unit, linear);
+    let meta = crate::io::rows::meta(plan, "spectra", None, t.units_json());
+    let path = dir.join(SPECTRA_FILE);
+    table::write(&path, &t.finish()?, &meta)?;
+    Ok(Some(path))
+}
