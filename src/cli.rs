@@ -38,6 +38,9 @@ pub enum Command {
     Wpi(WpiArgs),
     /// Draw a merged sweep: bifurcation map, performance surfaces, φ PDFs, spectra (DIR/plots/).
     Plot(PlotArgs),
+    /// Write DIR/summary.md: headline numbers ± SE, the P-bifurcation, the points (for a
+    /// directory of results directories, one summary each).
+    Report(DirArgs),
     /// SLURM: submit a sweep as an array job (one task per shard) plus a dependent merge job.
     Slurm(SlurmArgs),
 }

@@ -27,9 +27,9 @@
 //! - [`linear`] solves the linear benchmarks exactly (Lyapunov) and holds the seed's closed forms;
 //! - [`detect`] predicts P-bifurcations without Monte Carlo (moment equations, ch. 2.2.1, 4.3.1;
 //!   WPI, ch. 3.2);
-
 //! - [`metrics`] runs one point end to end and names its statistics;
-//! - [`plot`] draws the merged outputs: bifurcation maps, performance surfaces, φ PDFs, PSDs.
+//! - [`plot`] draws the merged outputs: bifurcation maps, performance surfaces, φ PDFs, PSDs;
+//! - [`report`] writes a sweep's `summary.md`: headline numbers ± SE and the P-bifurcation.
 
 pub mod cancel;
 pub mod cli;
@@ -45,6 +45,7 @@ pub mod metrics;
 pub mod model;
 pub mod plot;
 pub mod progress;
+pub mod report;
 pub mod shard;
 pub mod slurm;
 pub mod spec;

@@ -7,6 +7,7 @@ pub mod moments;
 pub mod plan;
 pub mod plot;
 pub mod point;
+pub mod report;
 pub mod run;
 pub mod slurm;
 pub mod status;
@@ -32,6 +33,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Moments(cmd) => moments::run(cmd),
         Command::Wpi(args) => wpi::run(args),
         Command::Plot(args) => plot::run(args),
+        Command::Report(args) => report::run(args),
         Command::Slurm(args) => slurm::run(args),
     }
 }

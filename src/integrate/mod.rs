@@ -75,10 +75,12 @@ impl Scheme {
     /// Whether every mode λ of the linearization is damped by one step of size h.
     pub fn is_stable(self, eigenvalues: &[(f64, f64)], h: f64) -> bool {
         // Neutral modes stay neutral: the pendulum angle has no stiffness, and without any
-        // pendulum damping (xi_e = xi_f = xi_p = 0) its velocity has none either. Their
-        // computed eigenvalues are zero only to rounding, relative to the fastest mode.
+        // pendulum damping (xi_e = xi_f = xi_p = 0) its velocity has none either. That pair is
+        // a 2 x 2 Jordan block at 0, so a Jacobian error δ (finite differences, ~1e-10) moves
+        // its computed eigenvalues to ±√δ ~ 1e-5: "zero" has to mean small against the fastest
+        // mode. A mode that slow cannot destabilize a run of practical length either.
         let scale = eigenvalues.iter().map(|&(re, im)| re.hypot(im)).fold(0.0, f64::max);
-        let neutral = 1e-9 * scale.max(1.0);
+        let neutral = 1e-4 * scale.max(1.0);
         eigenvalues.iter().all(|&(re, im)| re.hypot(im) < neutral || self.amplification_sq(re * h, im * h) <= 1.0)
     }
 
@@ -234,8 +236,8 @@ mod tests {
     #[test]
     fn modes_zero_to_rounding_are_neutral_but_slow_real_modes_are_not() {
         // Without pendulum damping the angle and its velocity are both neutral; the computed
-        // eigenvalues come out as rounding noise of either sign.
-        let modes = [(-1.0, 0.0), (3e-13, 0.0), (-2e-13, 1e-13)];
+        // eigenvalues come out as ±√(rounding) (a Jordan block at 0).
+        let modes = [(-1.0, 0.0), (3e-6, 0.0), (-3e-6, 0.0), (-2e-13, 1e-13)];
         assert!((Scheme::Heun.largest_stable_step(&modes) - 2.0).abs() < 1e-9);
         // A slow mode well above rounding still bounds the step (y' = -1e-3 y: h <= 2000,
         // but y' = -50 y: h <= 0.04).

@@ -83,7 +83,7 @@ pub const POINTS_FILE: &str = "points.parquet";
 
 /// Merge the shards of the results directory `dir`.
 pub fn merge(dir: &Path) -> Result<Merged> {
-    let plan = sweep::stored_plan(dir)?;
+    let mut plan = sweep::stored_plan(dir)?;
     let shards_dir = plan.shards_dir();
     let expected = plan.shard_ids();
     let mut found: HashMap<ShardId, (RecordBatch, Meta)> = HashMap::new();
@@ -125,6 +125,10 @@ pub fn merge(dir: &Path) -> Result<Merged> {
             commands: missing.iter().map(|id| rerun_command(dir, *id)).collect(),
             missing,
         });
+    }
+    // The spec file the shards were run from (not the copy in `dir`), for provenance.
+    if let Some(file) = found.get(&expected[0]).and_then(|(_, meta)| meta.get("ipva.spec_file")) {
+        plan.source.file = file.clone();
     }
     let mut batches = Vec::new();
     let mut units = String::new();

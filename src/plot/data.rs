@@ -243,6 +243,11 @@ impl Sweep {
         })
     }
 
+    /// A text column of the points, if present.
+    pub fn text_column(&self, name: &str) -> Option<Vec<String>> {
+        texts(&self.batch, name, &self.dir).ok()
+    }
+
     /// A float column of the points, if present.
     pub fn column(&self, name: &str) -> Option<Vec<f64>> {
         floats(&self.batch, name, &self.dir).ok()

@@ -1,0 +1,44 @@
+//! `ipva report DIR`: `summary.md` for a merged sweep, or for every merged sweep directly
+//! under DIR (e.g. `ipva report results`).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+
+use crate::cli::DirArgs;
+use crate::merge::POINTS_FILE;
+
+pub const SUMMARY_FILE: &str = "summary.md";
+
+fn write_one(dir: &Path) -> Result<PathBuf> {
+    let text = crate::report::summary(dir).with_context(|| format!("summarizing {}", dir.display()))?;
+    let path = dir.join(SUMMARY_FILE);
+    crate::io::atomic::write(&path, text.as_bytes())?;
+    Ok(path)
+}
+
+pub fn run(args: DirArgs) -> Result<()> {
+    let dir = &args.dir;
+    if dir.join(POINTS_FILE).exists() {
+        let path = write_one(dir)?;
+        print!("{}", std::fs::read_to_string(&path)?);
+        eprintln!("wrote {}", path.display());
+        return Ok(());
+    }
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join(POINTS_FILE).exists())
+        .collect();
+    dirs.sort();
+    if dirs.is_empty() {
+        bail!(
+            "{}: no {POINTS_FILE} there or in its subdirectories; merge a sweep first (ipva run SPEC, or ipva merge DIR)",
+            dir.display()
+        );
+    }
+    for d in dirs {
+        eprintln!("wrote {}", write_one(&d)?.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,243 @@
+//! `summary.md` of a merged sweep (`ipva report DIR`): provenance, the headline numbers with
+//! their standard errors (the best harvested power, normalized power, ride comfort and road
+//! handling against the optimal linear benchmark), where the PDF class changes (the
+//! P-bifurcation, fig. 2.2, 3.4, 3.7a) and a table of every point of a 1-D sweep.
+//!
+//! Everything is read back from the Parquet the sweep wrote, so the summary can only say what
+//! the files hold.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::io::table;
+use crate::merge::POINTS_FILE;
+use crate::plot::data::Sweep;
+use crate::plot::style;
+
+/// Why no summary could be written.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error(transparent)]
+    Plot(#[from] crate::plot::PlotError),
+    #[error(transparent)]
+    Io(#[from] anyhow::Error),
+}
+
+/// A headline quantity: its column, what it means, and whether more is better.
+struct Headline {
+    column: &'static str,
+    meaning: &'static str,
+    larger_is_better: bool,
+}
+
+const HEADLINES: [Headline; 8] = [
+    Headline { column: "power_harvested_watts", meaning: "harvested power [W]", larger_is_better: true },
+    Headline { column: "power_harvested_norm", meaning: "harvested power / optimal linear", larger_is_better: true },
+    Headline {
+        column: "power_electrical_norm",
+        meaning: "power into the electrical domain / optimal linear",
+        larger_is_better: true,
+    },
+    Headline { column: "efficiency", meaning: "generator efficiency (eq. 3.29)", larger_is_better: true },
+    Headline {
+        column: "sprung_acceleration_rms_norm",
+        meaning: "RMS sprung acceleration / optimal linear (ride comfort)",
+        larger_is_better: false,
+    },
+    Headline {
+        column: "road_handling_index_norm",
+        meaning: "road-handling index / optimal linear",
+        larger_is_better: false,
+    },
+    Headline {
+        column: "theta_dot_ms_norm", meaning: "⟨θ'²⟩ / locked linear (ch. 2, 4)", larger_is_better: false
+    },
+    Headline { column: "power_harvested_watts_norm", meaning: "(same, from watts)", larger_is_better: true },
+];
+
+fn fmt_se(value: f64, se: f64) -> String {
+    if !value.is_finite() {
+        return "–".into();
+    }
+    if !se.is_finite() || se == 0.0 {
+        return style::number(value);
+    }
+    // Two significant digits of the SE decide the digits of the value.
+    let digits = (-(se.abs().log10().floor()) + 1.0).clamp(0.0, 12.0) as usize;
+    format!("{value:.digits$} ± {se:.digits$}")
+}
+
+/// The markdown summary of the merged sweep in `dir`.
+pub fn summary(dir: &Path) -> Result<String, ReportError> {
+    let sweep = Sweep::read(dir)?;
+    let (_, meta) = table::read(&dir.join(POINTS_FILE))?;
+    let get = |k: &str| meta.get(k).cloned().unwrap_or_else(|| "?".into());
+    let spec = crate::spec::Source { file: "spec".into(), text: get("ipva.spec") }.parse().ok();
+    let mut out = String::new();
+    let w = &mut out;
+    let _ = writeln!(w, "# {} — summary\n", sweep.name);
+    if let Some(d) = spec.as_ref().and_then(|s| s.description.clone()) {
+        let _ = writeln!(w, "{d}\n");
+    }
+    let _ = writeln!(w, "| | |\n|---|---|");
+    let _ = writeln!(w, "| model | {} |", sweep.model);
+    let _ = writeln!(w, "| points | {} |", sweep.points.len());
+    let method = sweep.text_column("method").and_then(|m| m.first().cloned()).unwrap_or("monte-carlo".into());
+    let _ = writeln!(w, "| method | {method} |");
+    if method == "monte-carlo" {
+        let setting = |c: &str| sweep.column(c).and_then(|v| v.first().copied()).map_or("?".into(), style::number);
+        let scheme = sweep.text_column("scheme").and_then(|s| s.first().cloned()).unwrap_or_default();
+        let _ = writeln!(
+            w,
+            "| ensemble | {} realizations per point, {scheme}, dt = {}, t_end = {}, burn-in = {} |",
+            sweep.realizations,
+            setting("dt"),
+            setting("t_end"),
+            setting("burn_in")
+        );
+    }
+    let _ = writeln!(w, "| spec | `{}` (hash {}) |", get("ipva.spec_file"), get("ipva.spec_hash"));
+    let _ = writeln!(w, "| engine | ipva {} at commit {} |", get("ipva.engine_version"), get("ipva.git_commit"));
+    let _ = writeln!(w, "| command | `ipva run {}` |\n", get("ipva.spec_file"));
+
+    headlines(w, &sweep);
+    bifurcation(w, &sweep);
+    if sweep.axes.len() == 1 || sweep.points.len() <= 30 {
+        point_table(w, &sweep);
+    }
+    Ok(out)
+}
+
+fn describe(sweep: &Sweep, k: usize) -> String {
+    let p = &sweep.points[k];
+    sweep.axes.iter().zip(&p.coords).map(|(a, &c)| a.describe(c)).collect::<Vec<_>>().join(", ")
+}
+
+fn headlines(w: &mut String, sweep: &Sweep) {
+    let mut rows = Vec::new();
+    // ⟨θ'²⟩ is the performance measure of the SDOF absorber alone (ch. 2).
+    let harvester = sweep.column("power_harvested").is_some();
+    let shown =
+        |h: &&Headline| h.column != "power_harvested_watts_norm" && !(harvester && h.column == "theta_dot_ms_norm");
+    for h in HEADLINES.iter().filter(shown) {
+        let Some(values) = sweep.column(h.column) else { continue };
+        let se = sweep.column(&format!("{}_se", h.column)).unwrap_or_else(|| vec![f64::NAN; values.len()]);
+        let better = |a: f64, b: f64| if h.larger_is_better { a > b } else { a < b };
+        let Some(best) = (0..values.len())
+            .filter(|&k| values[k].is_finite())
+            .reduce(|a, b| if better(values[b], values[a]) { b } else { a })
+        else {
+            continue;
+        };
+        let mut line = format!(
+            "| {} | {} {} | {} | {} |",
+            h.meaning,
+            if h.larger_is_better { "max" } else { "min" },
+            fmt_se(values[best], se[best]),
+            describe(sweep, best),
+            sweep.points[best].class
+        );
+        if h.column == "power_harvested_watts" {
+            let norm = sweep.column("power_harvested_watts_norm");
+            if let Some(n) = norm.filter(|n| n[best].is_finite() && n[best] != 0.0) {
+                line = format!(
+                    "{line}\n| optimal linear benchmark [W] | {} | (exact, eq. 3.33) | |",
+                    style::number(values[best] / n[best])
+                );
+            }
+        }
+        rows.push(line);
+    }
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(w, "## Headline numbers (± one standard error)\n");
+    let _ = writeln!(w, "| quantity | best | at | PDF class there |\n|---|---|---|---|");
+    for r in rows {
+        let _ = writeln!(w, "{r}");
+    }
+    let _ = writeln!(w);
+}
+
+fn bifurcation(w: &mut String, sweep: &Sweep) {
+    let mut count: Vec<(String, usize)> = Vec::new();
+    for p in &sweep.points {
+        match count.iter_mut().find(|(c, _)| *c == p.class) {
+            Some(entry) => entry.1 += 1,
+            None => count.push((p.class.clone(), 1)),
+        }
+    }
+    let _ = writeln!(w, "## P-bifurcation (class of the marginal PDF of φ at φ = 0)\n");
+    let classes: Vec<String> = count.iter().map(|(c, n)| format!("{c}: {n}")).collect();
+    let _ = writeln!(w, "Points by class: {}.\n", classes.join(", "));
+    let last = sweep.axes.len() - 1;
+    let axis = &sweep.axes[last];
+    // Along the last axis, at fixed values of the others: where the class changes.
+    let mut lines: Vec<(Vec<usize>, String)> = Vec::new();
+    let mut order: Vec<usize> = (0..sweep.points.len()).collect();
+    order.sort_by_key(|&k| sweep.points[k].coords.clone());
+    for pair in order.windows(2) {
+        let (a, b) = (&sweep.points[pair[0]], &sweep.points[pair[1]]);
+        if a.coords[..last] != b.coords[..last] || a.class == b.class {
+            continue;
+        }
+        let at: Vec<String> = sweep.axes[..last].iter().zip(&a.coords[..last]).map(|(ax, &c)| ax.describe(c)).collect();
+        let prefix = if at.is_empty() { String::new() } else { format!("at {}: ", at.join(", ")) };
+        lines.push((
+            a.coords[..last].to_vec(),
+            format!(
+                "- {prefix}{} → {} between {} and {}",
+                a.class,
+                b.class,
+                axis.describe(a.coords[last]),
+                axis.describe(b.coords[last])
+            ),
+        ));
+    }
+    if lines.is_empty() {
+        let _ = writeln!(w, "No class change along {}.\n", axis.label());
+    } else {
+        for (_, l) in lines {
+            let _ = writeln!(w, "{l}");
+        }
+        let _ = writeln!(w);
+    }
+}
+
+fn point_table(w: &mut String, sweep: &Sweep) {
+    let columns: Vec<&Headline> = HEADLINES
+        .iter()
+        .filter(|h| !["power_harvested_watts_norm", "efficiency", "power_electrical_norm"].contains(&h.column))
+        .filter(|h| sweep.column(h.column).is_some())
+        .filter(|h| !(h.column == "theta_dot_ms_norm" && sweep.column("power_harvested").is_some()))
+        .collect();
+    let _ = writeln!(w, "## Points\n");
+    let axes: Vec<String> = sweep.axes.iter().map(|a| a.label()).collect();
+    let names: Vec<&str> = columns.iter().map(|h| h.column).collect();
+    let _ = writeln!(w, "| {} | class | curvature ∂²p/∂φ² | {} |", axes.join(" | "), names.join(" | "));
+    let _ = writeln!(w, "|{}", "---|".repeat(axes.len() + 2 + names.len()));
+    let values: Vec<(Vec<f64>, Vec<f64>)> = columns
+        .iter()
+        .map(|h| {
+            let v = sweep.column(h.column).unwrap_or_default();
+            let se = sweep.column(&format!("{}_se", h.column)).unwrap_or_else(|| vec![f64::NAN; v.len()]);
+            (v, se)
+        })
+        .collect();
+    let mut order: Vec<usize> = (0..sweep.points.len()).collect();
+    order.sort_by_key(|&k| sweep.points[k].coords.clone());
+    for k in order {
+        let p = &sweep.points[k];
+        let at: Vec<String> = sweep.axes.iter().zip(&p.coords).map(|(a, &c)| a.scale.label(a.grid[c])).collect();
+        let cells: Vec<String> = values.iter().map(|(v, se)| fmt_se(v[k], se[k])).collect();
+        let _ = writeln!(
+            w,
+            "| {} | {} | {} | {} |",
+            at.join(" | "),
+            p.class,
+            fmt_se(p.curvature, p.curvature_se),
+            cells.join(" | ")
+        );
+    }
+    let _ = writeln!(w);
+}
