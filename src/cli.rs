@@ -340,9 +340,17 @@ pub struct ConvergeArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct WpiArgs {
     #[command(subcommand)]
     pub scan: Option<WpiCommand>,
+    /// A quarter-car sweep spec: the detector at every grid point (continuation along the last
+    /// axis, lines in parallel), written as DIR/wpi_map.parquet beside the Monte Carlo results
+    /// (`[wpi]` in the spec sets the detector; flags override it).
+    pub spec: Option<PathBuf>,
+    /// Results directory for the spec (default: the spec's).
+    #[arg(long, requires = "spec")]
+    pub out: Option<PathBuf>,
     #[command(flatten)]
     pub common: WpiCommon,
 }

@@ -17,6 +17,7 @@
 //! - [`grid`] knows axes (lists, ranges, derived fractions) and their Cartesian product;
 //! - [`shard`] splits points into contiguous, cost-balanced shards and names their files;
 //! - [`sweep`] runs a shard point by point with atomic checkpoints, and resumes one;
+//! - [`refine`] runs a pruned sweep: a coarse stage, then a refine stage near class changes;
 //! - [`cancel`] turns SIGTERM/SIGINT into a flag checked between points and chunks;
 //! - [`slurm`] writes the array and merge batch scripts and submits them with `sbatch`;
 //! - [`io`] writes and reads Parquet (rows, metadata, atomic renames);
@@ -45,6 +46,7 @@ pub mod metrics;
 pub mod model;
 pub mod plot;
 pub mod progress;
+pub mod refine;
 pub mod report;
 pub mod shard;
 pub mod slurm;

@@ -183,16 +183,20 @@ fn bifurcation(w: &mut String, sweep: &Sweep) {
         }
         let at: Vec<String> = sweep.axes[..last].iter().zip(&a.coords[..last]).map(|(ax, &c)| ax.describe(c)).collect();
         let prefix = if at.is_empty() { String::new() } else { format!("at {}: ", at.join(", ")) };
-        lines.push((
-            a.coords[..last].to_vec(),
-            format!(
-                "- {prefix}{} → {} between {} and {}",
-                a.class,
-                b.class,
-                axis.describe(a.coords[last]),
-                axis.describe(b.coords[last])
-            ),
-        ));
+        let mut line = format!(
+            "- {prefix}{} → {} between {} and {}",
+            a.class,
+            b.class,
+            axis.describe(a.coords[last]),
+            axis.describe(b.coords[last])
+        );
+        if let Some((at, se)) = zero_crossing(axis, a, b) {
+            let value = axis.scale.value(at);
+            // The SE in the axis's own units (through the log for a log axis).
+            let se = (axis.scale.value(at + se) - axis.scale.value(at - se)).abs() / 2.0;
+            let _ = write!(line, "; the curvature crosses 0 at {} (linear interpolation; ± SE)", fmt_se(value, se));
+        }
+        lines.push((a.coords[..last].to_vec(), line));
     }
     if lines.is_empty() {
         let _ = writeln!(w, "No class change along {}.\n", axis.label());
@@ -202,6 +206,30 @@ fn bifurcation(w: &mut String, sweep: &Sweep) {
         }
         let _ = writeln!(w);
     }
+}
+
+/// Where the curvature at φ = 0 crosses zero between two neighbouring points of opposite
+/// sign (a monomodal–bimodal change), by linear interpolation in the axis position, with the
+/// standard error propagated from the two curvatures' SEs (the interpolation error itself is
+/// not included: refine the grid to shrink it).
+fn zero_crossing(
+    axis: &crate::plot::data::Axis,
+    a: &crate::plot::data::Point,
+    b: &crate::plot::data::Point,
+) -> Option<(f64, f64)> {
+    let last = a.coords.len() - 1;
+    let (c1, c2) = (a.curvature, b.curvature);
+    let monomodal_bimodal = |x: &str, y: &str| x == "monomodal" && y == "bimodal";
+    if !(monomodal_bimodal(&a.class, &b.class) || monomodal_bimodal(&b.class, &a.class)) || c1 * c2 >= 0.0 {
+        return None;
+    }
+    let (x1, x2) = (axis.grid[a.coords[last]], axis.grid[b.coords[last]]);
+    let denominator = c1 - c2;
+    let at = x1 + (x2 - x1) * c1 / denominator;
+    let d1 = (x2 - x1) * (-c2) / (denominator * denominator);
+    let d2 = (x2 - x1) * c1 / (denominator * denominator);
+    let se = (d1 * a.curvature_se).hypot(d2 * b.curvature_se);
+    se.is_finite().then_some((at, se))
 }
 
 fn point_table(w: &mut String, sweep: &Sweep) {

@@ -25,6 +25,13 @@ pub fn run(args: RunArgs) -> Result<()> {
             n = plan.shards.len()
         );
     }
+    if plan.prune.is_some() && shard.is_some() {
+        bail!(
+            "--shard: {} is a pruned sweep ([prune]); its refine stage depends on the coarse stage's results, so it runs as one job: ipva run {}",
+            args.spec.display(),
+            args.spec.display()
+        );
+    }
     super::set_threads(args.threads)?;
     // SIGTERM (time limit, preemption, scancel) and SIGINT stop between points and chunks.
     crate::cancel::install().context("installing the SIGTERM/SIGINT handlers")?;
@@ -37,6 +44,10 @@ pub fn run(args: RunArgs) -> Result<()> {
             plan.out_dir.display()
         );
         return Ok(());
+    }
+    if let Some(prune) = plan.prune {
+        let merged = crate::refine::run(&plan, &prune)?;
+        return finish(&plan, &merged);
     }
     let mut failed = Vec::new();
     for id in plan.shard_ids() {
@@ -59,6 +70,10 @@ pub fn run(args: RunArgs) -> Result<()> {
         );
     }
     let merged = merge::merge(&plan.out_dir)?;
+    finish(&plan, &merged)
+}
+
+fn finish(plan: &Plan, merged: &merge::Merged) -> Result<()> {
     println!("{} rows -> {}", merged.rows, merged.points.display());
     for path in &merged.outputs {
         println!("{}", path.display());

@@ -55,6 +55,12 @@ fn submit(args: SubmitArgs) -> Result<()> {
         }
         (None, None) => bail!("ipva slurm submit: give a sweep spec, or --resume DIR"),
     };
+    if plan.prune.is_some() {
+        bail!(
+            "{}: a pruned sweep ([prune]) is not submitted as an array job (its refine stage depends on the coarse stage); run it as one job, e.g. sbatch --wrap \"ipva run SPEC\"",
+            plan.name
+        );
+    }
     if !args.dry_run {
         for program in ["sbatch", "squeue"] {
             if !slurm::on_path(program) {

@@ -18,6 +18,9 @@ pub fn run(args: DirArgs) -> Result<()> {
         plan.shards.len(),
         plan.hash_hex()
     );
+    if plan.prune.is_some() {
+        return pruned(&args.dir, &plan);
+    }
     // The SLURM task last submitted for each shard, and what SLURM says about it.
     let tasks = slurm::latest_tasks(&args.dir);
     let records = slurm::records(&args.dir);
@@ -151,5 +154,34 @@ pub fn run(args: DirArgs) -> Result<()> {
         println!("  {}", rerun_command(&args.dir, id));
     }
     println!("then: ipva merge {}", args.dir.display());
+    Ok(())
+}
+
+/// A pruned sweep: the state of each stage's shards; it finishes with one command.
+fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<()> {
+    let stages = crate::refine::stages(plan);
+    for stage in &stages {
+        let states: Vec<ShardState> = stage.shard_ids().into_iter().map(|id| sweep::shard_state(stage, id)).collect();
+        let done = states.iter().filter(|s| matches!(s, ShardState::Done)).count();
+        println!(
+            "stage {}: {} points, {done} of {} shards done",
+            stage.stage.unwrap_or("?"),
+            stage.points.len(),
+            states.len()
+        );
+        for (id, state) in stage.shard_ids().into_iter().zip(&states) {
+            if !matches!(state, ShardState::Done) {
+                println!("  shard {id}: {state:?}");
+            }
+        }
+    }
+    if stages.len() < 2 {
+        println!("stage refine: waits for the coarse stage");
+    }
+    if dir.join(POINTS_FILE).exists() {
+        println!("merged: {}", dir.join(POINTS_FILE).display());
+    } else {
+        println!("to finish: ipva run {} --out {}", dir.join(sweep::SPEC_COPY).display(), dir.display());
+    }
     Ok(())
 }

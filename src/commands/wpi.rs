@@ -8,6 +8,9 @@ use crate::detect::wpi::{self, ScanPoint, WpiPoint, WpiSettings};
 use crate::model::{ModelKind, ParamSet, PointConfig, Value};
 
 pub fn run(args: WpiArgs) -> Result<()> {
+    if let Some(spec) = &args.spec {
+        return grid(spec, args.out.as_deref(), &args.common);
+    }
     match args.scan {
         None => point(&args.common),
         Some(WpiCommand::Scan(scan)) => {
@@ -31,7 +34,11 @@ pub fn run(args: WpiArgs) -> Result<()> {
 fn resolve(common: &WpiCommon) -> Result<(ParamSet, WpiSettings)> {
     let assignments = common.set.iter().map(|s| super::parse_assignment(s)).collect::<Result<Vec<_>>>()?;
     let point = PointConfig::resolve(ModelKind::QuarterCar, &assignments).map_err(|e| anyhow::anyhow!("--set: {e}"))?;
-    let mut s = WpiSettings::default();
+    Ok((point.params, flags(common, WpiSettings::default())?))
+}
+
+/// The detector flags given on the command line, over `s`.
+fn flags(common: &WpiCommon, mut s: WpiSettings) -> Result<WpiSettings> {
     fn number(key: &'static str, v: Option<f64>) -> Option<(&'static str, Value)> {
         v.map(|x| (key, Value::Number(x)))
     }
@@ -48,7 +55,57 @@ fn resolve(common: &WpiCommon) -> Result<(ParamSet, WpiSettings)> {
     for (key, value) in given.into_iter().flatten() {
         s.set(key, &value).map_err(|e| anyhow::anyhow!("--{}: {e}", key.replace('_', "-")))?;
     }
-    Ok((point.params, s))
+    Ok(s)
+}
+
+/// `ipva wpi SPEC`: the detector over the sweep's grid, into DIR/wpi_map.parquet.
+fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommon) -> Result<()> {
+    if !common.set.is_empty() {
+        bail!("--set is for one point; with a spec, put fixed values in its [fixed] table");
+    }
+    let mut plan = crate::spec::Plan::from_file(spec)?;
+    if plan.kind != ModelKind::QuarterCar {
+        bail!(
+            "{}: the WPI detector is for the quarter car (ch. 3.2); this spec's model is {}",
+            spec.display(),
+            plan.kind
+        );
+    }
+    if let Some(dir) = out {
+        plan.out_dir = dir.to_path_buf();
+    }
+    crate::sweep::prepare_out_dir(&plan).map_err(|e| e.into_anyhow())?;
+    let settings = flags(common, plan.wpi.clone())?;
+    header_settings(&settings);
+    let started = std::time::Instant::now();
+    let results = wpi::grid::run(&plan, &settings);
+    let wall = started.elapsed().as_secs_f64();
+    let s = wpi::grid::write(&plan, &settings, &results)?;
+    for g in &results {
+        let p = &plan.points[g.index];
+        print!("{:>5}{} ", p.index, plan.describe(p));
+        print_row(None, &g.result);
+    }
+    println!(
+        "{} points: {} converged, {} kept by the beta filter; {:.1} s of detector time, {wall:.1} s wall with {} threads ({:.2} s per point)",
+        results.len(),
+        s.converged,
+        s.kept,
+        s.seconds,
+        rayon::current_num_threads(),
+        wall / results.len().max(1) as f64
+    );
+    if s.compared > 0 {
+        println!(
+            "agreement with Monte Carlo ({}): {} of {} points with a kept WPI sign and a determined Monte Carlo class ({:.0} %)",
+            plan.out_dir.join(crate::merge::POINTS_FILE).display(),
+            s.agree,
+            s.compared,
+            100.0 * s.agree as f64 / s.compared as f64
+        );
+    }
+    println!("wrote {}", s.path.display());
+    Ok(())
 }
 
 fn point(common: &WpiCommon) -> Result<()> {
@@ -92,6 +149,10 @@ fn line(common: &WpiCommon, key: &str, values: &[f64]) -> Result<()> {
 fn header(params: &ParamSet, s: &WpiSettings) {
     let p: Vec<String> = params.iter().map(|(k, v)| format!("{k}={v}")).collect();
     println!("parameters: {}", p.join(" "));
+    header_settings(s);
+}
+
+fn header_settings(s: &WpiSettings) {
     println!(
         "wpi: bc {} tau_f {} step {} N {} sigma {} beta_ub {} perturbed {} = {}",
         s.boundary.name(),

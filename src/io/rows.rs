@@ -91,6 +91,14 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
     Ok(t)
 }
 
+/// The identity, axis, parameter and physical-key columns of `points` (what a row has
+/// before anything is computed).
+pub fn identity_table(plan: &Plan, points: &[&PlannedPoint]) -> Table {
+    let mut t = Table::default();
+    identity_columns(&mut t, plan, points);
+    t
+}
+
 /// The columns every row has, whatever the method: identity, derived axes, parameters,
 /// physical keys.
 fn identity_columns(t: &mut Table, plan: &Plan, points: &[&PlannedPoint]) {

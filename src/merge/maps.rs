@@ -116,6 +116,9 @@ pub fn write(plan: &Plan, points: &RecordBatch, dir: &Path) -> Result<Vec<PathBu
             map.copy(points, name)?;
         }
     }
+    if points.schema().column_with_name("class_source").is_some() {
+        map.copy(points, "class_source")?;
+    }
     map.bool("boundary", neighbours.iter().map(|s| !s.is_empty()));
     map.text("neighbour_classes", &neighbours);
     let map_path = dir.join(MAP_FILE);

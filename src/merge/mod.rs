@@ -84,6 +84,30 @@ pub const POINTS_FILE: &str = "points.parquet";
 /// Merge the shards of the results directory `dir`.
 pub fn merge(dir: &Path) -> Result<Merged> {
     let mut plan = sweep::stored_plan(dir)?;
+    if plan.prune.is_some() {
+        return crate::refine::merge(&plan, dir);
+    }
+    let (all, units, spec_file) = collect(&plan, dir)?;
+    if let Some(file) = spec_file {
+        plan.source.file = file;
+    }
+    write_outputs(&plan, &all, units, dir)
+}
+
+/// Everything a merge writes from the final points table (one row per grid point).
+pub fn write_outputs(plan: &Plan, all: &RecordBatch, units: String, dir: &Path) -> Result<Merged> {
+    let points = dir.join(POINTS_FILE);
+    let meta = crate::io::rows::meta(plan, "points", None, units);
+    table::write(&points, all, &meta)?;
+    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, all, dir)? } else { Vec::new() };
+    outputs.extend(limit_curves(plan, dir)?);
+    outputs.extend(spectra::write(plan, all, dir)?);
+    Ok(Merged { points, rows: all.num_rows(), outputs })
+}
+
+/// The rows of every shard of `plan` (a whole sweep, or one stage of a pruned one), checked
+/// and joined in plan order, with their units and the spec file they were run from.
+pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<String>)> {
     let shards_dir = plan.shards_dir();
     let expected = plan.shard_ids();
     let mut found: HashMap<ShardId, (RecordBatch, Meta)> = HashMap::new();
@@ -127,14 +151,12 @@ pub fn merge(dir: &Path) -> Result<Merged> {
         });
     }
     // The spec file the shards were run from (not the copy in `dir`), for provenance.
-    if let Some(file) = found.get(&expected[0]).and_then(|(_, meta)| meta.get("ipva.spec_file")) {
-        plan.source.file = file.clone();
-    }
+    let spec_file = found.get(&expected[0]).and_then(|(_, meta)| meta.get("ipva.spec_file")).cloned();
     let mut batches = Vec::new();
     let mut units = String::new();
     for id in &expected {
         let (batch, meta) = &found[id];
-        check_points(&plan, *id, batch, dir)?;
+        check_points(plan, *id, batch, dir)?;
         units = meta.get("ipva.units").cloned().unwrap_or_default();
         batches.push(batch.clone());
     }
@@ -147,13 +169,7 @@ pub fn merge(dir: &Path) -> Result<Merged> {
         });
     }
     let all = arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
-    let points = dir.join(POINTS_FILE);
-    let meta = crate::io::rows::meta(&plan, "points", None, units);
-    table::write(&points, &all, &meta)?;
-    let mut outputs = if plan.axes.len() == 2 { maps::write(&plan, &all, dir)? } else { Vec::new() };
-    outputs.extend(limit_curves(&plan, dir)?);
-    outputs.extend(spectra::write(&plan, &all, dir)?);
-    Ok(Merged { points, rows: all.num_rows(), outputs })
+    Ok((all, units, spec_file))
 }
 
 /// The file of the moment method's limit-point curves (eq. 2.17) in the plane of the axes.

@@ -75,6 +75,8 @@ pub struct Point {
     pub curvature: f64,
     pub curvature_se: f64,
     pub histogram: Vec<u64>,
+    /// The class was filled from a neighbour by a pruned sweep, not computed.
+    pub filled: bool,
 }
 
 /// A normalized metric for every point: value and standard error, in point order.
@@ -194,6 +196,7 @@ impl Sweep {
             true => Some(table::column::<ListArray>(&batch, "phi_histogram").map_err(|e| input(&path, e.to_string()))?),
             false => None,
         };
+        let source = texts(&batch, "class_source", &path).ok();
         let mut points = Vec::with_capacity(batch.num_rows());
         for row in 0..batch.num_rows() {
             let coords = axes
@@ -218,6 +221,7 @@ impl Sweep {
                 curvature: curvature[row],
                 curvature_se: curvature_se[row],
                 histogram,
+                filled: source.as_ref().is_some_and(|s| s[row] == crate::spec::prune::FILLED),
             });
         }
         let bins = points[0].histogram.len();
@@ -367,6 +371,28 @@ impl Sweep {
             }
         }
         Ok(boundary)
+    }
+
+    /// The WPI class of each point (`wpi_map.parquet` of `ipva wpi SPEC`; `None` where the
+    /// detector failed or the β filter dropped it); `None` when the detector was not run.
+    pub fn wpi_classes(&self) -> Result<Option<Vec<Option<String>>>, PlotError> {
+        let path = self.dir.join(crate::detect::wpi::grid::WPI_FILE);
+        if !path.exists() {
+            return Ok(None);
+        }
+        let (batch, _) = read(&path)?;
+        let rows = table::column::<UInt64Array>(&batch, "point_index").map_err(|e| input(&path, e.to_string()))?;
+        let class = table::column::<StringArray>(&batch, "wpi_class").map_err(|e| input(&path, e.to_string()))?;
+        let slot: HashMap<u64, usize> = self.points.iter().enumerate().map(|(i, p)| (p.index, i)).collect();
+        let mut out = vec![None; self.points.len()];
+        for r in 0..batch.num_rows() {
+            if let Some(&i) = slot.get(&rows.value(r))
+                && !class.is_null(r)
+            {
+                out[i] = Some(class.value(r).to_string());
+            }
+        }
+        Ok(Some(out))
     }
 
     /// The moment method's limit-point curves (`limit_curves.parquet`, eq. 2.17) as polylines

@@ -12,17 +12,18 @@ use super::{DrawResult, Figure, PlotError};
 
 /// A bifurcation-map figure.
 pub enum MapFigure<'a> {
-    Grid { sweep: &'a Sweep, boundary: Vec<bool>, curves: Vec<Vec<(f64, f64)>> },
-    Curve { sweep: &'a Sweep },
+    Grid { sweep: &'a Sweep, boundary: Vec<bool>, curves: Vec<Vec<(f64, f64)>>, wpi: Option<Vec<Option<String>>> },
+    Curve { sweep: &'a Sweep, wpi: Option<Vec<Option<String>>> },
 }
 
 pub fn figures(sweep: &Sweep) -> Result<Vec<MapFigure<'_>>, PlotError> {
     match sweep.axes.len() {
-        1 => Ok(vec![MapFigure::Curve { sweep }]),
+        1 => Ok(vec![MapFigure::Curve { sweep, wpi: sweep.wpi_classes()? }]),
         2 => Ok(vec![MapFigure::Grid {
             sweep,
             boundary: sweep.boundary()?,
             curves: sweep.limit_curves()?.unwrap_or_default(),
+            wpi: sweep.wpi_classes()?,
         }]),
         n => {
             Err(PlotError::NotApplicable(format!("a bifurcation map needs a 1-D or 2-D sweep; this one has {n} axes")))
@@ -43,8 +44,8 @@ impl Figure for MapFigure<'_> {
         DB::ErrorType: 'static,
     {
         match self {
-            MapFigure::Grid { sweep, boundary, curves } => grid(sweep, boundary, curves, root),
-            MapFigure::Curve { sweep } => curve(sweep, root),
+            MapFigure::Grid { sweep, boundary, curves, wpi } => grid(sweep, boundary, curves, wpi.as_deref(), root),
+            MapFigure::Curve { sweep, wpi } => curve(sweep, wpi.as_deref(), root),
         }
     }
 }
@@ -126,10 +127,30 @@ fn curve_paths(sweep: &Sweep, curves: &[Vec<(f64, f64)>]) -> Vec<Vec<(f64, f64)>
     paths
 }
 
+/// Along a 1-D sweep, where the WPI class changes between neighbouring points that both have one.
+fn wpi_changes(sweep: &Sweep, wpi: &[Option<String>]) -> Vec<f64> {
+    let axis = &sweep.axes[0];
+    let mut order: Vec<usize> = (0..sweep.points.len()).filter(|&k| wpi[k].is_some()).collect();
+    order.sort_by_key(|&k| sweep.points[k].coords[0]);
+    order
+        .windows(2)
+        .filter(|w| wpi[w[0]] != wpi[w[1]])
+        .map(|w| (axis.grid[sweep.points[w[0]].coords[0]] + axis.grid[sweep.points[w[1]].coords[0]]) / 2.0)
+        .collect()
+}
+
+fn wpi_entry() -> (Swatch, String) {
+    (
+        Swatch::Line { color: style::WPI, dashed: true, marker: false, width: 4 },
+        "WPI sign change (ipva wpi SPEC, eq. 3.24)".into(),
+    )
+}
+
 fn grid<DB: DrawingBackend>(
     sweep: &Sweep,
     boundary: &[bool],
     curves: &[Vec<(f64, f64)>],
+    wpi: Option<&[Option<String>]>,
     root: &DrawingArea<DB, Shift>,
 ) -> DrawResult
 where
@@ -140,6 +161,18 @@ where
     entries.push((Swatch::Line { color: BLACK, dashed: false, marker: false, width: 4 }, "class boundary".into()));
     entries.push((Swatch::Ring(BLACK), "boundary cell (a 4-neighbour differs)".into()));
     let paths = curve_paths(sweep, curves);
+    let filled: Vec<(f64, f64)> = sweep
+        .points
+        .iter()
+        .filter(|p| p.filled)
+        .map(|p| (sweep.axes[1].grid[p.coords[1]], sweep.axes[0].grid[p.coords[0]]))
+        .collect();
+    if !filled.is_empty() {
+        entries.push((Swatch::Dot(style::GREY), "class filled from the nearest computed cell ([prune])".into()));
+    }
+    if wpi.is_some() {
+        entries.push(wpi_entry());
+    }
     if !paths.is_empty() {
         entries.push((
             Swatch::Line { color: style::CURVE, dashed: true, marker: false, width: 4 },
@@ -163,6 +196,51 @@ where
         }
     }
     let class = |i: usize, j: usize| cells[i][j].map(|k| sweep.points[k].class.as_str());
+    chart.draw_series(
+        cell_edges(&cells, &xe, &ye, class).into_iter().map(|e| PathElement::new(e, BLACK.stroke_width(4))),
+    )?;
+    if let Some(wpi) = wpi {
+        // Only between cells that both have a kept WPI sign.
+        let wpi_class = |i: usize, j: usize| cells[i][j].and_then(|k| wpi[k].as_deref());
+        let differ = |a: Option<&str>, b: Option<&str>| a.is_some() && b.is_some() && a != b;
+        let mut edges = Vec::new();
+        for i in 0..cells.len() {
+            for j in 0..cells[i].len() {
+                if j + 1 < cells[i].len() && differ(wpi_class(i, j), wpi_class(i, j + 1)) {
+                    edges.push(vec![(xe[j + 1], ye[i]), (xe[j + 1], ye[i + 1])]);
+                }
+                if i + 1 < cells.len() && differ(wpi_class(i, j), wpi_class(i + 1, j)) {
+                    edges.push(vec![(xe[j], ye[i + 1]), (xe[j + 1], ye[i + 1])]);
+                }
+            }
+        }
+        for e in edges {
+            chart.draw_series(DashedLineSeries::new(e, 10, 6, style::WPI.stroke_width(4)))?;
+        }
+    }
+    let rings: Vec<(f64, f64)> = sweep
+        .points
+        .iter()
+        .zip(boundary)
+        .filter(|(_, b)| **b)
+        .map(|(p, _)| (x.grid[p.coords[1]], y.grid[p.coords[0]]))
+        .collect();
+    chart.draw_series(rings.iter().map(|c| Circle::new(*c, 8, WHITE.filled())))?;
+    chart.draw_series(rings.iter().map(|c| Circle::new(*c, 8, BLACK.stroke_width(3))))?;
+    chart.draw_series(filled.iter().map(|c| Circle::new(*c, 4, style::GREY.filled())))?;
+    for path in paths {
+        chart.draw_series(DashedLineSeries::new(path, 14, 8, style::CURVE.stroke_width(4)))?;
+    }
+    style::legend(&legend, &entries)
+}
+
+/// The segments between cells whose `class` differs (4-neighbours).
+fn cell_edges<'a>(
+    cells: &[Vec<Option<usize>>],
+    xe: &[f64],
+    ye: &[f64],
+    class: impl Fn(usize, usize) -> Option<&'a str>,
+) -> Vec<Vec<(f64, f64)>> {
     let mut edges = Vec::new();
     for i in 0..cells.len() {
         for j in 0..cells[i].len() {
@@ -174,23 +252,10 @@ where
             }
         }
     }
-    chart.draw_series(edges.into_iter().map(|e| PathElement::new(e, BLACK.stroke_width(4))))?;
-    let rings: Vec<(f64, f64)> = sweep
-        .points
-        .iter()
-        .zip(boundary)
-        .filter(|(_, b)| **b)
-        .map(|(p, _)| (x.grid[p.coords[1]], y.grid[p.coords[0]]))
-        .collect();
-    chart.draw_series(rings.iter().map(|c| Circle::new(*c, 8, WHITE.filled())))?;
-    chart.draw_series(rings.iter().map(|c| Circle::new(*c, 8, BLACK.stroke_width(3))))?;
-    for path in paths {
-        chart.draw_series(DashedLineSeries::new(path, 14, 8, style::CURVE.stroke_width(4)))?;
-    }
-    style::legend(&legend, &entries)
+    edges
 }
 
-fn curve<DB: DrawingBackend>(sweep: &Sweep, root: &DrawingArea<DB, Shift>) -> DrawResult
+fn curve<DB: DrawingBackend>(sweep: &Sweep, wpi: Option<&[Option<String>]>, root: &DrawingArea<DB, Shift>) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
@@ -218,6 +283,10 @@ where
         ));
     }
     entries.push((Swatch::Line { color: BLACK, dashed: false, marker: false, width: 1 }, "± 1 standard error".into()));
+    let wpi_at = wpi.map(|w| wpi_changes(sweep, w));
+    if wpi_at.is_some() {
+        entries.push(wpi_entry());
+    }
     let (w, h) = area.dim_in_pixel();
     let (plot, legend) = area.split_vertically(h - style::legend_height(&entries, w));
     let mut chart = style::chart(&plot, &x, &y, true)?;
@@ -225,6 +294,9 @@ where
     chart.draw_series(
         changes.iter().map(|&at| PathElement::new(vec![(at, y.lo), (at, y.hi)], style::GREY.stroke_width(3))),
     )?;
+    for &at in wpi_at.iter().flatten() {
+        chart.draw_series(DashedLineSeries::new(vec![(at, y.lo), (at, y.hi)], 10, 6, style::WPI.stroke_width(4)))?;
+    }
     chart.draw_series(LineSeries::new(finite.iter().map(|&k| (xs(k), sweep.points[k].curvature)), style::GREY))?;
     chart.draw_series(finite.iter().map(|&k| {
         let c = sweep.points[k].curvature;

@@ -54,6 +54,8 @@ pub const LIGHT: RGBColor = RGBColor(225, 225, 225);
 /// Detector curves drawn over a map (the moment method's limit points): dark, to stand out
 /// on every class colour.
 pub const CURVE: RGBColor = RGBColor(20, 20, 20);
+/// The WPI detector's sign changes over a map: orange, apart from the classes' colours.
+pub const WPI: RGBColor = RGBColor(238, 119, 51);
 
 /// The PDF classes in legend order: name, colour (Tol's "bright" scheme), and what the class
 /// means, with the seed's region of fig. 3.7a.
@@ -430,6 +432,8 @@ pub enum Swatch {
     Line { color: RGBColor, dashed: bool, marker: bool, width: u32 },
     /// A ring, as on boundary cells.
     Ring(RGBColor),
+    /// A small dot, as on filled cells of a pruned map.
+    Dot(RGBColor),
 }
 
 /// Draw a legend into `area`, entries flowing left to right and wrapping into rows.
@@ -470,6 +474,9 @@ where
             Swatch::Ring(c) => {
                 area.draw(&Circle::new((x + 19, mid), 7, WHITE.filled()))?;
                 area.draw(&Circle::new((x + 19, mid), 7, c.stroke_width(3)))?;
+            }
+            Swatch::Dot(c) => {
+                area.draw(&Circle::new((x + 19, mid), 4, c.filled()))?;
             }
         }
         area.draw(&Text::new(label.clone(), (x + 52, mid - SMALL as i32 / 2 - 1), style.clone()))?;

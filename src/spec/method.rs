@@ -202,3 +202,18 @@ fn plane(kind: ModelKind, axes: &[Axis]) -> Result<LimitCurves, String> {
     }
     Ok(LimitCurves { x: out[0].0, y: out[1].0, x_range: out[0].1, y_range: out[1].1, step: 0.01 })
 }
+
+/// `[wpi]`: the WPI detector's settings (`detect::wpi::WpiSettings::KEYS`), each checked with
+/// its location; unset keys keep the seed's values.
+pub fn resolve_wpi(
+    src: &Source,
+    table: &BTreeMap<String, Spanned<super::ValueSpec>>,
+) -> Result<crate::detect::wpi::WpiSettings, SpecError> {
+    let mut settings = crate::detect::wpi::WpiSettings::default();
+    for (key, value) in table {
+        settings
+            .set(key, &value.get_ref().to_value())
+            .map_err(|e| src.error(value.span(), &format!("wpi.{key}"), e.to_string()))?;
+    }
+    Ok(settings)
+}

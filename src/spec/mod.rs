@@ -7,6 +7,7 @@
 
 mod method;
 mod plan;
+pub mod prune;
 
 pub use method::{Evaluation, LimitCurves, Method, MethodSpec};
 
@@ -46,6 +47,12 @@ pub struct SweepSpec {
     /// `[method]`: Monte Carlo (default) or the moment method, and limit-point curves.
     #[serde(default)]
     pub method: Option<Spanned<MethodSpec>>,
+    /// `[prune]`: a coarse Monte Carlo pass refined near class changes.
+    #[serde(default)]
+    pub prune: Option<Spanned<prune::PruneSpec>>,
+    /// `[wpi]`: settings of the WPI detector for `ipva wpi SPEC` (the seed's by default).
+    #[serde(default)]
+    pub wpi: BTreeMap<String, Spanned<ValueSpec>>,
     /// Number of shards (contiguous runs of points); exclusive with `points_per_shard`.
     #[serde(default)]
     pub shards: Option<Spanned<u64>>,

@@ -51,6 +51,14 @@ pub struct Plan {
     pub out_dir: PathBuf,
     /// `[method]`: how points are evaluated, and the limit-point curves to trace.
     pub method: super::Method,
+    /// `[prune]`: Monte Carlo on a coarse lattice, refined near class changes.
+    pub prune: Option<super::prune::Prune>,
+    /// For one stage of a pruned sweep (`coarse`, `refine`): its name, which names its shard
+    /// directory; `None` for the whole sweep.
+    pub stage: Option<&'static str>,
+    /// `[wpi]`: settings for `ipva wpi SPEC` (not part of the hash: they change no Monte Carlo
+    /// result; `wpi_map.parquet` records them).
+    pub wpi: crate::detect::wpi::WpiSettings,
     /// Defaults for `ipva slurm submit` from the `[slurm]` section (not part of the hash).
     pub slurm: crate::slurm::SlurmOptions,
 }
@@ -93,6 +101,9 @@ impl Plan {
         let fixed: Vec<(String, Value)> = spec.fixed.iter().map(|(k, v)| (k.clone(), v.get_ref().to_value())).collect();
         let axes = axes(src, &spec)?;
         let method = super::method::resolve(src, spec.method.as_ref(), kind, &axes)?;
+        let wpi = super::method::resolve_wpi(src, &spec.wpi)?;
+        let lengths: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
+        let prune = super::prune::resolve(src, spec.prune.as_ref(), &lengths)?;
 
         let locate = |key: &str, unknown_key: bool| -> Range<usize> {
             if let Some(a) = spec.axis.iter().find(|a| a.get_ref().key.get_ref() == key) {
@@ -163,6 +174,9 @@ impl Plan {
             hash: 0,
             out_dir,
             method,
+            prune,
+            stage: None,
+            wpi,
             slurm,
         };
         plan.hash = plan.compute_hash();
@@ -202,6 +216,12 @@ impl Plan {
             h.write(&(s.start as u64).to_le_bytes());
         }
         h.write(&(self.shards.len() as u64).to_le_bytes());
+        if let Some(p) = &self.prune {
+            h.write(format!("prune mc-refine {} {}", p.stride, p.band).as_bytes());
+        }
+        if let Some(stage) = self.stage {
+            h.write(stage.as_bytes());
+        }
         // Left out for Monte Carlo, the default, so that earlier results keep their hash.
         if self.method != super::Method::MONTE_CARLO {
             h.write(self.method.fingerprint().as_bytes());
@@ -224,7 +244,28 @@ impl Plan {
     }
 
     pub fn shards_dir(&self) -> PathBuf {
-        self.out_dir.join("shards")
+        match self.stage {
+            None => self.out_dir.join("shards"),
+            Some(stage) => self.out_dir.join("shards").join(stage),
+        }
+    }
+
+    /// One stage of a pruned sweep: the points `indices` (keys and grid positions unchanged,
+    /// so their results are those of the whole sweep), in at most as many shards as the
+    /// sweep has, balanced by count; its own hash and shard directory.
+    pub fn stage(&self, stage: &'static str, indices: &[usize]) -> Plan {
+        let points: Vec<PlannedPoint> = indices.iter().map(|&k| self.points[k].clone()).collect();
+        let count = self.shards.len().clamp(1, points.len().max(1));
+        let n = points.len();
+        let shards = (0..count).map(|i| i * n / count..(i + 1) * n / count).collect();
+        let mut plan = Plan { points, shards, stage: Some(stage), ..self.clone() };
+        plan.hash = plan.compute_hash();
+        plan
+    }
+
+    /// The grid lengths of the axes.
+    pub fn lengths(&self) -> Vec<usize> {
+        self.axes.iter().map(|a| a.values.len()).collect()
     }
 
     /// The swept values of a point, e.g. ` (d = 0.1, xi_e = 0.05)`.

@@ -468,6 +468,54 @@ pub fn evaluate(params: &ParamSet, settings: &WpiSettings) -> Result<WpiPoint, W
     finish(&path, &system, params, settings, &mut carry, started)
 }
 
+/// A continuation through a sequence of resolved parameter sets (a grid line of a sweep):
+/// between neighbours every parameter that differs is continued in turn, each from the
+/// previous path. A failed point keeps the last good path as the guess for the next.
+pub fn scan_sets(sets: &[ParamSet], settings: &WpiSettings) -> Result<Vec<Result<WpiPoint, WpiError>>, WpiError> {
+    let Some(first) = sets.first() else {
+        return Ok(Vec::new());
+    };
+    for p in sets {
+        check(p)?;
+    }
+    let started = std::time::Instant::now();
+    let mut carry = first_solution(first, settings)?;
+    let setup = started.elapsed().as_secs_f64();
+    let mut params = first.clone();
+    let mut out = Vec::with_capacity(sets.len());
+    for (i, target) in sets.iter().enumerate() {
+        let started = std::time::Instant::now();
+        let saved = carry.clone();
+        let changed: Vec<&'static str> =
+            target.iter().filter(|&(k, v)| params.get(k).to_bits() != v.to_bits()).map(|(k, _)| k).collect();
+        let mut step = |p: &mut ParamSet| -> Result<(Path, QuarterCarPath), WpiError> {
+            let mut last = None;
+            for key in &changed {
+                last = Some(advance(p, key, target.get(key), settings, &mut carry)?);
+            }
+            match last {
+                Some(done) => Ok(done),
+                None => solve_point(p, settings, &mut carry),
+            }
+        };
+        let mut trial = params.clone();
+        let result = step(&mut trial)
+            .and_then(|(path, system)| finish(&path, &system, target, settings, &mut carry, started))
+            .map(|mut p| {
+                if i == 0 {
+                    p.seconds += setup;
+                }
+                p
+            });
+        if result.is_err() {
+            carry = saved;
+        }
+        params = target.clone();
+        out.push(result);
+    }
+    Ok(out)
+}
+
 /// A continuation line: `key` takes `values` in order, every other parameter from `base`;
 /// each point starts from the previous path (fig. 3.2 l. 13–18). A failed point keeps the
 /// last good path as the guess for the next.

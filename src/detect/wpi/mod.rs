@@ -12,7 +12,10 @@
 //! - this module: the boundary conditions, the seed's algorithm (fig. 3.2: a first solution
 //!   from a backward integration with ξ_e = 0, continuation, horizon shortening by N when
 //!   Newton fails or a state exceeds σ, the β_ub filter) and the public entry points
-//!   [`evaluate`] (one resolved point) and [`scan`] (a continuation line).
+//!   [`evaluate`] (one resolved point), [`scan`] (a continuation line) and [`scan_sets`] (a
+//!   line of resolved points);
+//! - [`grid`]: the detector over a sweep's grid (`ipva wpi SPEC`), line by line in parallel,
+//!   written as `wpi_map.parquet` beside the Monte Carlo results and compared with them.
 //!
 //! **Boundary conditions** ([`Boundary`]) — DESIGN.md, WPI caution (b):
 //! - `seed`: true states fixed at τ_f, pseudo-states (costates) fixed at τ = 0 to the values
@@ -39,11 +42,12 @@
 
 mod algorithm;
 pub mod dynamics;
+pub mod grid;
 #[cfg(test)]
 mod tests;
 pub mod transcription;
 
-pub use algorithm::{Boundary, ScanPoint, WpiPoint, WpiSettings, evaluate, scan};
+pub use algorithm::{Boundary, ScanPoint, WpiPoint, WpiSettings, evaluate, scan, scan_sets};
 
 /// Why the detector produced no value.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
