@@ -165,6 +165,6 @@ pub fn write(plan: &Plan, settings: &WpiSettings, results: &[GridPoint]) -> Resu
         kept: results.iter().filter(|g| ok(g).is_some_and(|r| r.kept)).count(),
         compared,
         agree,
-        seconds: results.iter().filter_map(|g| ok(g).map(|r| r.seconds)).sum(),
+        seconds: results.iter().filter_map(|g| ok(g).map(|r| r.seconds)).fold(0.0, |a, b| a + b),
     })
 }
