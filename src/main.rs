@@ -5,6 +5,13 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
+    // Rust ignores SIGPIPE, so a closed pipe (`ipva point | head`) makes println! panic.
+    // Restore the default: the process ends quietly, as other command-line tools do.
+    #[cfg(unix)]
+    // SAFETY: called first thing in main, before any thread exists; SIG_DFL is always valid.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = ipva::cli::Cli::parse();
     match ipva::commands::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
