@@ -95,13 +95,22 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
         rayon::current_num_threads(),
         wall / results.len().max(1) as f64
     );
-    if s.compared > 0 {
+    if s.monte_carlo {
+        let rate = if s.compared > 0 {
+            format!(" ({:.0} %)", 100.0 * s.agree as f64 / s.compared as f64)
+        } else {
+            String::new()
+        };
         println!(
-            "agreement with Monte Carlo ({}): {} of {} points with a kept WPI sign and a determined Monte Carlo class ({:.0} %)",
+            "agreement with Monte Carlo ({}): {} of {} points with a kept WPI sign and a determined Monte Carlo class{rate}",
             plan.out_dir.join(crate::merge::POINTS_FILE).display(),
             s.agree,
             s.compared,
-            100.0 * s.agree as f64 / s.compared as f64
+        );
+    } else {
+        println!(
+            "no Monte Carlo results in {} to compare with (run the sweep first: ipva run SPEC)",
+            plan.out_dir.display()
         );
     }
     println!("wrote {}", s.path.display());

@@ -90,6 +90,8 @@ pub struct Summary {
     /// how many of them agree.
     pub compared: usize,
     pub agree: usize,
+    /// Whether the Monte Carlo results were there to compare with.
+    pub monte_carlo: bool,
     pub seconds: f64,
 }
 
@@ -165,6 +167,7 @@ pub fn write(plan: &Plan, settings: &WpiSettings, results: &[GridPoint]) -> Resu
         kept: results.iter().filter(|g| ok(g).is_some_and(|r| r.kept)).count(),
         compared,
         agree,
+        monte_carlo: mc.is_some(),
         seconds: results.iter().filter_map(|g| ok(g).map(|r| r.seconds)).fold(0.0, |a, b| a + b),
     })
 }
