@@ -170,9 +170,15 @@ fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<()> {
             states.len()
         );
         for (id, state) in stage.shard_ids().into_iter().zip(&states) {
-            if !matches!(state, ShardState::Done) {
-                println!("  shard {id}: {state:?}");
-            }
+            let points = stage.shard_points(id).len();
+            let text = match state {
+                ShardState::Done => continue,
+                ShardState::Failed(why) => format!("failed: {why}"),
+                ShardState::Stopped(why, done) => format!("stopped with {done} of {points} points checkpointed: {why}"),
+                ShardState::Partial(done) => format!("partial: {done} of {points} points checkpointed"),
+                ShardState::Missing => "not started".to_string(),
+            };
+            println!("  shard {id}: {text}");
         }
     }
     if stages.len() < 2 {

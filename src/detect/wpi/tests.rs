@@ -214,3 +214,28 @@ fn seed_boundary_answer_depends_on_the_continuation_history() {
     let continued = line.last().unwrap().result.as_ref().unwrap();
     assert_eq!(continued.sign, 1, "{continued:?}");
 }
+
+/// A grid line of resolved parameter sets is the same continuation as a scan in the one
+/// parameter that differs, point for point; with two parameters differing between
+/// neighbours each is continued in turn and the line still converges.
+#[test]
+fn scan_over_parameter_sets_is_the_scan_in_the_parameter_that_differs() {
+    let settings = WpiSettings { horizon: 10.0, ..WpiSettings::default() };
+    let values = [0.5, 0.7, 0.9];
+    let line = super::scan(&quarter_car(0.5), "eta", &values, &settings).unwrap();
+    let sets: Vec<ParamSet> = values.iter().map(|&e| quarter_car(e)).collect();
+    let grid = super::scan_sets(&sets, &settings).unwrap();
+    for (a, b) in line.iter().zip(&grid) {
+        let (a, b) = (a.result.as_ref().unwrap(), b.as_ref().unwrap());
+        assert_eq!(
+            (a.sign, a.curvature.to_bits(), a.horizon.to_bits()),
+            (b.sign, b.curvature.to_bits(), b.horizon.to_bits())
+        );
+    }
+    let mut two = sets.clone();
+    for (i, p) in two.iter_mut().enumerate() {
+        p.set("xi_e", 0.03 + 0.005 * i as f64).unwrap();
+    }
+    let both = super::scan_sets(&two, &settings).unwrap();
+    assert!(both.iter().all(|r| r.as_ref().is_ok_and(|p| p.curvature.is_finite())), "{both:?}");
+}
