@@ -259,12 +259,19 @@ fn curve<DB: DrawingBackend>(sweep: &Sweep, wpi: Option<&[Option<String>]>, root
 where
     DB::ErrorType: 'static,
 {
-    let area = style::titled(root, "Curvature of the marginal PDF of φ at φ = 0", &sweep.subtitle())?;
     let axis = &sweep.axes[0];
     let mut order: Vec<usize> = (0..sweep.points.len()).collect();
     order.sort_by_key(|&k| sweep.points[k].coords[0]);
     let xs = |k: usize| axis.grid[sweep.points[k].coords[0]];
     let finite: Vec<usize> = order.iter().copied().filter(|&k| sweep.points[k].curvature.is_finite()).collect();
+    // A moment-method sweep has classes but no curvature: show the classes on the axis.
+    let predicted = finite.is_empty();
+    let title = if predicted {
+        "Predicted class of the marginal PDF of φ (moment method, eq. 2.16)"
+    } else {
+        "Curvature of the marginal PDF of φ at φ = 0"
+    };
+    let area = style::titled(root, title, &sweep.subtitle())?;
     let se = |k: usize| {
         let s = sweep.points[k].curvature_se;
         if s.is_finite() { s } else { 0.0 }
@@ -296,6 +303,12 @@ where
     )?;
     for &at in wpi_at.iter().flatten() {
         chart.draw_series(DashedLineSeries::new(vec![(at, y.lo), (at, y.hi)], 10, 6, style::WPI.stroke_width(4)))?;
+    }
+    if predicted {
+        chart.draw_series(
+            order.iter().map(|&k| Circle::new((xs(k), 0.0), 9, style::class_color(&sweep.points[k].class).filled())),
+        )?;
+        chart.draw_series(order.iter().map(|&k| Circle::new((xs(k), 0.0), 9, BLACK.stroke_width(1))))?;
     }
     chart.draw_series(LineSeries::new(finite.iter().map(|&k| (xs(k), sweep.points[k].curvature)), style::GREY))?;
     chart.draw_series(finite.iter().map(|&k| {

@@ -325,7 +325,12 @@ pub struct Prediction {
 pub fn predict(params: &ParamSet, param: &str, reference: f64) -> Result<Prediction, MomentError> {
     let sys = MomentSystem::new(params, param)?;
     let value = params.get(sys.param());
-    let crossings: Vec<f64> = critical_values(params, param, reference, value, 20)?.iter().map(|c| c.value).collect();
+    // At the reference itself there is nothing to cross.
+    let crossings: Vec<f64> = if value == reference {
+        Vec::new()
+    } else {
+        critical_values(params, param, reference, value, 20)?.iter().map(|c| c.value).collect()
+    };
     let trivial = trivial_solution(&sys, value, None, &Settings::default())?;
     Ok(Prediction { bimodal: crossings.len() % 2 == 1, crossings, trivial })
 }

@@ -244,6 +244,9 @@ fn predict_classifies_points_on_both_sides() {
     };
     let (lo, hi) = (at(0.55), at(0.75));
     assert!(!lo.bimodal && lo.crossings.is_empty());
+    // The reference itself is monomodal by definition, with nothing crossed.
+    let at_reference = at(0.4);
+    assert!(!at_reference.bimodal && at_reference.crossings.is_empty());
     assert!(hi.bimodal && hi.crossings.len() == 1);
     assert!(is_physical(&hi.trivial));
 }
