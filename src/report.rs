@@ -102,6 +102,7 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
 
     headlines(w, &sweep);
     bifurcation(w, &sweep);
+    detectors(w, &sweep, dir)?;
     if sweep.axes.len() == 1 || sweep.points.len() <= 30 {
         point_table(w, &sweep);
     }
@@ -230,6 +231,51 @@ fn zero_crossing(
     let d2 = (x2 - x1) * c1 / (denominator * denominator);
     let se = (d1 * a.curvature_se).hypot(d2 * b.curvature_se);
     se.is_finite().then_some((at, se))
+}
+
+/// What the detectors without Monte Carlo say beside it: the WPI map (`ipva wpi SPEC`) and
+/// the moment method's limit-point curves, where the directory has them.
+fn detectors(w: &mut String, sweep: &Sweep, dir: &Path) -> Result<(), ReportError> {
+    let wpi = sweep.wpi_classes()?;
+    let curves = sweep.limit_curves()?;
+    if wpi.is_none() && curves.is_none() {
+        return Ok(());
+    }
+    let _ = writeln!(w, "## Detectors beside Monte Carlo\n");
+    if let Some(wpi) = &wpi {
+        let (batch, meta) = table::read(&dir.join(crate::detect::wpi::grid::WPI_FILE))?;
+        let converged = table::column::<arrow::array::BooleanArray>(&batch, "converged")?;
+        let ok = (0..batch.num_rows()).filter(|&r| converged.value(r)).count();
+        let kept = wpi.iter().flatten().count();
+        let (mut compared, mut agree) = (0, 0);
+        for (p, c) in sweep.points.iter().zip(wpi) {
+            if let Some(c) = c
+                && p.class != "undetermined"
+            {
+                compared += 1;
+                agree += usize::from(*c == p.class);
+            }
+        }
+        let json: serde_json::Value =
+            meta.get("ipva.wpi").and_then(|t| serde_json::from_str(t).ok()).unwrap_or_default();
+        let settings =
+            format!("bc {}, τ_f {}, β_ub {}", json["bc"].as_str().unwrap_or("?"), json["tau_f"], json["beta_ub"]);
+        let _ = writeln!(
+            w,
+            "- WPI (`wpi_map.parquet`, {settings}): {ok} of {} points converged, {kept} kept by the β filter; the kept sign agrees with the Monte Carlo class at {agree} of {compared} points with a determined class.",
+            batch.num_rows()
+        );
+    }
+    if let Some(curves) = &curves {
+        let points: usize = curves.iter().map(Vec::len).sum();
+        let _ = writeln!(
+            w,
+            "- Moment method (`limit_curves.parquet`): {} limit-point curve(s) of eq. 2.17, {points} points, drawn on the map.",
+            curves.len()
+        );
+    }
+    let _ = writeln!(w);
+    Ok(())
 }
 
 fn point_table(w: &mut String, sweep: &Sweep) {
