@@ -35,17 +35,7 @@ pub const ROAD: usize = 6;
 /// The quarter-car IPVA system; see the module docs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct QuarterCar {
-    coupling: f64,
-    m11_const: f64,
-    m12_const: f64,
-    m22: f64,
-    inv_1pu: f64,
-    c11: f64,
-    c12: f64,
-    c22: f64,
-    tire: f64,
-    v_c: f64,
-    d: f64,
+    coef: Coefficients,
     pub xi: f64,
     pub xi_e: f64,
     pub xi_f: f64,
@@ -104,19 +94,8 @@ impl Coefficients {
 impl QuarterCar {
     pub fn new(params: &ParamSet) -> QuarterCar {
         let g = |k: &str| params.get(k);
-        let c = Coefficients::new(params);
         QuarterCar {
-            coupling: c.coupling,
-            m11_const: c.m11_const,
-            m12_const: c.m12_const,
-            m22: c.m22,
-            inv_1pu: c.inv_1pu,
-            c11: c.c11,
-            c12: c.c12,
-            c22: c.c22,
-            tire: c.tire,
-            v_c: c.v_c,
-            d: c.d,
+            coef: Coefficients::new(params),
             xi: g("xi"),
             xi_e: g("xi_e"),
             xi_f: g("xi_f"),
@@ -129,21 +108,21 @@ impl QuarterCar {
 
     /// M11 with the pendulum locked at φ = 0 (the linear benchmark, ch. 3.3.2).
     pub fn locked_inertia(&self) -> f64 {
-        self.m11_const + 2.0 * self.coupling
+        self.coef.m11_const + 2.0 * self.coef.coupling
     }
 
     /// u v², the tire stiffness in units of k_s.
     pub fn tire_stiffness(&self) -> f64 {
-        self.tire
+        self.coef.tire
     }
 
     /// 1 + u.
     pub fn total_mass(&self) -> f64 {
-        1.0 / self.inv_1pu
+        1.0 / self.coef.inv_1pu
     }
 
     pub fn cutoff(&self) -> f64 {
-        self.v_c
+        self.coef.v_c
     }
 
     /// (θ'', φ'', ψ_us'') at a state.
@@ -151,21 +130,22 @@ impl QuarterCar {
     fn accelerations(&self, y: &[f64; 7]) -> [f64; 3] {
         let (theta, theta_dot, phi_dot) = (y[THETA], y[THETA_DOT], y[PHI_DOT]);
         let (sin, cos) = crate::integrate::trig::sin_cos(y[PHI]);
-        let m11 = self.m11_const + 2.0 * self.coupling * cos;
-        let m12 = self.m12_const + self.coupling * cos;
-        let f1 = self.coupling * (2.0 * phi_dot * theta_dot + phi_dot * phi_dot) * sin
-            - self.c11 * theta_dot
-            - self.c12 * phi_dot
+        let m11 = self.coef.m11_const + 2.0 * self.coef.coupling * cos;
+        let m12 = self.coef.m12_const + self.coef.coupling * cos;
+        let f1 = self.coef.coupling * (2.0 * phi_dot * theta_dot + phi_dot * phi_dot) * sin
+            - self.coef.c11 * theta_dot
+            - self.coef.c12 * phi_dot
             - theta;
-        let f2 = -self.coupling * theta_dot * theta_dot * sin - self.c12 * theta_dot - self.c22 * phi_dot;
-        let f3 = -self.tire * y[TIRE_DEFLECTION];
+        let f2 =
+            -self.coef.coupling * theta_dot * theta_dot * sin - self.coef.c12 * theta_dot - self.coef.c22 * phi_dot;
+        let f3 = -self.coef.tire * y[TIRE_DEFLECTION];
         // Eliminate psi_us'' with the third row, then solve the 2x2 system.
-        let a11 = m11 - self.inv_1pu;
-        let r1 = f1 - f3 * self.inv_1pu;
-        let inv = 1.0 / (a11 * self.m22 - m12 * m12);
-        let theta_acc = (self.m22 * r1 - m12 * f2) * inv;
+        let a11 = m11 - self.coef.inv_1pu;
+        let r1 = f1 - f3 * self.coef.inv_1pu;
+        let inv = 1.0 / (a11 * self.coef.m22 - m12 * m12);
+        let theta_acc = (self.coef.m22 * r1 - m12 * f2) * inv;
         let phi_acc = (a11 * f2 - m12 * r1) * inv;
-        [theta_acc, phi_acc, (f3 - theta_acc) * self.inv_1pu]
+        [theta_acc, phi_acc, (f3 - theta_acc) * self.coef.inv_1pu]
     }
 }
 
@@ -184,13 +164,13 @@ pub const CHANNELS: [&str; 9] = [
 
 impl Sde<7> for QuarterCar {
     fn noise_intensity(&self) -> f64 {
-        self.d
+        self.coef.d
     }
 
     #[inline(always)]
     fn deriv(&self, y: &[f64; 7]) -> Deriv<7> {
         let [theta_acc, phi_acc, psi_us_acc] = self.accelerations(y);
-        let road_drift = -self.v_c * y[ROAD];
+        let road_drift = -self.coef.v_c * y[ROAD];
         Deriv {
             drift: [y[THETA_DOT], y[PHI_DOT], y[PSI_US_DOT] - road_drift, theta_acc, phi_acc, psi_us_acc, road_drift],
             gain: [0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0],

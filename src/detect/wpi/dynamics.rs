@@ -53,35 +53,14 @@ pub const NAMES: [&str; 6] = ["theta", "phi", "s", "theta_dot", "phi_dot", "psi_
 /// WPI, ch. 3.2.3).
 #[derive(Debug, Clone, PartialEq)]
 pub struct QuarterCarPath {
-    coupling: f64,
-    m11_const: f64,
-    m12_const: f64,
-    m22: f64,
-    inv_1pu: f64,
-    c11: f64,
-    c12: f64,
-    c22: f64,
-    tire: f64,
-    d: f64,
+    coef: crate::model::quarter_car::Coefficients,
 }
 
 impl QuarterCarPath {
     /// The coefficients of [`crate::model::quarter_car::Coefficients`], shared with the Monte
     /// Carlo model (a test also checks the two drifts agree).
     pub fn new(params: &ParamSet) -> QuarterCarPath {
-        let c = crate::model::quarter_car::Coefficients::new(params);
-        QuarterCarPath {
-            coupling: c.coupling,
-            m11_const: c.m11_const,
-            m12_const: c.m12_const,
-            m22: c.m22,
-            inv_1pu: c.inv_1pu,
-            c11: c.c11,
-            c12: c.c12,
-            c22: c.c22,
-            tire: c.tire,
-            d: c.d,
-        }
+        QuarterCarPath { coef: crate::model::quarter_car::Coefficients::new(params) }
     }
 
     /// f(x), generic so that num-dual can differentiate it exactly.
@@ -89,30 +68,30 @@ impl QuarterCarPath {
         let c = |i: usize| x[i].clone();
         let (theta, theta_dot, phi_dot) = (c(THETA), c(THETA_DOT), c(PHI_DOT));
         let (sin, cos) = x[PHI].sin_cos();
-        let k = self.coupling;
-        let m11 = cos.clone() * (2.0 * k) + self.m11_const;
-        let m12 = cos * k + self.m12_const;
+        let k = self.coef.coupling;
+        let m11 = cos.clone() * (2.0 * k) + self.coef.m11_const;
+        let m12 = cos * k + self.coef.m12_const;
         let f1 = (theta_dot.clone() * phi_dot.clone() * 2.0 + phi_dot.clone() * phi_dot.clone()) * sin.clone() * k
-            - theta_dot.clone() * self.c11
-            - phi_dot.clone() * self.c12
+            - theta_dot.clone() * self.coef.c11
+            - phi_dot.clone() * self.coef.c12
             - theta;
         let f2 = -(theta_dot.clone() * theta_dot.clone() * sin * k)
-            - theta_dot.clone() * self.c12
-            - phi_dot.clone() * self.c22;
-        let f3 = c(TIRE) * (-self.tire);
+            - theta_dot.clone() * self.coef.c12
+            - phi_dot.clone() * self.coef.c22;
+        let f3 = c(TIRE) * (-self.coef.tire);
         // Eliminate psi_us'' with the third row of M, then solve the 2x2 system (eq. 3.4).
-        let a11 = m11 - self.inv_1pu;
-        let r1 = f1 - f3.clone() * self.inv_1pu;
-        let inv = (a11.clone() * self.m22 - m12.clone() * m12.clone()).recip();
-        let theta_acc = (r1.clone() * self.m22 - m12.clone() * f2.clone()) * inv.clone();
+        let a11 = m11 - self.coef.inv_1pu;
+        let r1 = f1 - f3.clone() * self.coef.inv_1pu;
+        let inv = (a11.clone() * self.coef.m22 - m12.clone() * m12.clone()).recip();
+        let theta_acc = (r1.clone() * self.coef.m22 - m12.clone() * f2.clone()) * inv.clone();
         let phi_acc = (a11 * f2 - m12 * r1) * inv;
-        [theta_dot, phi_dot, c(PSI_US_DOT), theta_acc.clone(), phi_acc, (f3 - theta_acc) * self.inv_1pu]
+        [theta_dot, phi_dot, c(PSI_US_DOT), theta_acc.clone(), phi_acc, (f3 - theta_acc) * self.coef.inv_1pu]
     }
 }
 
 impl ControlledSystem<6> for QuarterCarPath {
     fn intensity(&self) -> f64 {
-        self.d
+        self.coef.d
     }
 
     /// s' = ψ_us' − Ψ_r' = ψ_us' − n (v_c = 0).
