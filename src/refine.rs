@@ -28,16 +28,10 @@ fn coarse_stage(plan: &Plan, prune: &Prune) -> Plan {
 
 /// The refine stage's plan, from the coarse stage's rows.
 fn refine_stage(plan: &Plan, prune: &Prune, coarse: &RecordBatch) -> Result<Plan, MergeError> {
-    let classes = classes_by_key(coarse)?;
+    let classes = crate::io::rows::classes_by_key(coarse)?;
     let class: Vec<Option<&str>> = plan.points.iter().map(|p| classes.get(&p.key).map(String::as_str)).collect();
     let coords: Vec<Vec<usize>> = plan.points.iter().map(|p| p.coords.clone()).collect();
     Ok(plan.stage("refine", &prune.refine(&plan.lengths(), &coords, &class)))
-}
-
-fn classes_by_key(batch: &RecordBatch) -> Result<HashMap<u64, String>, MergeError> {
-    let keys = table::column::<UInt64Array>(batch, "key_u64")?;
-    let classes = table::column::<StringArray>(batch, "pdf_class")?;
-    Ok((0..batch.num_rows()).map(|r| (keys.value(r), classes.value(r).to_string())).collect())
 }
 
 /// The stages whose points are known now: the coarse one, and the refine one once the
@@ -52,38 +46,12 @@ pub fn stages(plan: &Plan) -> Vec<Plan> {
     std::iter::once(coarse).chain(refine).collect()
 }
 
-/// Run every shard of one stage; failures are reported and the other shards still run.
-fn run_stage(stage: &Plan) -> Result<(), SweepError> {
-    if stage.points.is_empty() {
-        return Ok(());
-    }
-    let mut failed = Vec::new();
-    for id in stage.shard_ids() {
-        match sweep::run_shard(stage, id) {
-            Ok(_) => {}
-            Err(e @ SweepError::Interrupted(_)) => return Err(e),
-            Err(e) => {
-                eprintln!("Error: {e:#}");
-                failed.push(id.to_string());
-            }
-        }
-    }
-    if failed.is_empty() {
-        return Ok(());
-    }
-    Err(SweepError::Io(anyhow!(
-        "{} stage: shards {} failed; fix the cause, then rerun the same command (finished points are kept)",
-        stage.stage.unwrap_or("?"),
-        failed.join(", ")
-    )))
-}
-
 /// Run a pruned sweep to the end: coarse stage, refine stage, merge.
 pub fn run(plan: &Plan, prune: &Prune) -> anyhow::Result<Merged> {
     let dir = &plan.out_dir;
     let coarse = coarse_stage(plan, prune);
     eprintln!("[ipva] {}: coarse stage, {} of {} points", plan.name, coarse.points.len(), plan.points.len());
-    run_stage(&coarse).map_err(SweepError::into_anyhow)?;
+    sweep::run_all_shards(&coarse).map_err(SweepError::into_anyhow)?;
     let (coarse_rows, _, _) = merge::collect(&coarse, dir)?;
     let refine = refine_stage(plan, prune, &coarse_rows)?;
     eprintln!(
@@ -92,7 +60,7 @@ pub fn run(plan: &Plan, prune: &Prune) -> anyhow::Result<Merged> {
         refine.points.len(),
         plan.points.len() - coarse.points.len() - refine.points.len()
     );
-    run_stage(&refine).map_err(SweepError::into_anyhow)?;
+    sweep::run_all_shards(&refine).map_err(SweepError::into_anyhow)?;
     Ok(merge(plan, dir)?)
 }
 

@@ -277,6 +277,33 @@ fn evaluate(
     }
 }
 
+/// Run every shard of `plan` in order (a whole sweep, or one stage of a pruned one). A failed
+/// shard does not cost the others their results: all are tried, then the failures are
+/// reported together; a signal stops at once.
+pub fn run_all_shards(plan: &Plan) -> Result<()> {
+    let mut failed = Vec::new();
+    for id in plan.shard_ids() {
+        match run_shard(plan, id) {
+            Ok(_) => {}
+            Err(e @ SweepError::Interrupted(_)) => return Err(e),
+            Err(e) => {
+                eprintln!("Error: {e:#}");
+                failed.push(id.to_string());
+            }
+        }
+    }
+    if failed.is_empty() {
+        return Ok(());
+    }
+    let stage = plan.stage.map(|s| format!("{s} stage: ")).unwrap_or_default();
+    Err(SweepError::Io(anyhow::anyhow!(
+        "{stage}{} of {} shards failed ({}); fix the cause, then rerun the same command (finished points are kept)",
+        failed.len(),
+        plan.shards.len(),
+        failed.join(", ")
+    )))
+}
+
 /// Join a shard's checkpoints into its shard file, then remove them.
 fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
     let (file, ckpt, _) = paths(plan, id);

@@ -49,26 +49,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         let merged = crate::refine::run(&plan, &prune)?;
         return finish(&plan, &merged);
     }
-    let mut failed = Vec::new();
-    for id in plan.shard_ids() {
-        // Keep going: a failed shard should not cost the others their results.
-        if let Err(e) = sweep::run_shard(&plan, id) {
-            if matches!(e, sweep::SweepError::Interrupted(_)) {
-                return Err(e.into_anyhow());
-            }
-            eprintln!("Error: {e:#}");
-            failed.push(id);
-        }
-    }
-    if !failed.is_empty() {
-        let list: Vec<String> = failed.iter().map(|id| id.to_string()).collect();
-        bail!(
-            "{} of {} shards failed ({}); fix the cause, then rerun the same command (finished points are kept)",
-            failed.len(),
-            plan.shards.len(),
-            list.join(", ")
-        );
-    }
+    sweep::run_all_shards(&plan).map_err(sweep::SweepError::into_anyhow)?;
     let merged = merge::merge(&plan.out_dir)?;
     finish(&plan, &merged)
 }

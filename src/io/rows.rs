@@ -193,6 +193,13 @@ fn spectra_columns(t: &mut Table, rows: &[(&PlannedPoint, &PointResult)]) -> Res
     Ok(())
 }
 
+/// The PDF class of every row of a points table, by point key (`key_u64` → `pdf_class`).
+pub fn classes_by_key(batch: &arrow::record_batch::RecordBatch) -> Result<std::collections::HashMap<u64, String>> {
+    let keys = crate::io::table::column::<arrow::array::UInt64Array>(batch, "key_u64")?;
+    let classes = crate::io::table::column::<arrow::array::StringArray>(batch, "pdf_class")?;
+    Ok((0..batch.num_rows()).map(|r| (keys.value(r), classes.value(r).to_string())).collect())
+}
+
 /// The metadata every file of a sweep carries.
 pub fn meta(plan: &Plan, content: &str, shard: Option<ShardId>, units_json: String) -> Meta {
     let bins = plan.settings.histogram_bins;

@@ -252,11 +252,12 @@ impl Plan {
 
     /// One stage of a pruned sweep: the points `indices` (keys and grid positions unchanged,
     /// so their results are those of the whole sweep), in at most as many shards as the
-    /// sweep has, balanced by count; its own hash and shard directory.
+    /// sweep has (none for no points), balanced by count; its own hash and shard directory.
     pub fn stage(&self, stage: &'static str, indices: &[usize]) -> Plan {
         let points: Vec<PlannedPoint> = indices.iter().map(|&k| self.points[k].clone()).collect();
-        let count = self.shards.len().clamp(1, points.len().max(1));
+        // No points, no shards (a refine stage with nothing to refine).
         let n = points.len();
+        let count = self.shards.len().min(n);
         let shards = (0..count).map(|i| i * n / count..(i + 1) * n / count).collect();
         let mut plan = Plan { points, shards, stage: Some(stage), ..self.clone() };
         plan.hash = plan.compute_hash();

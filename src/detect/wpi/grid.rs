@@ -10,7 +10,6 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use arrow::array::{StringArray, UInt64Array};
 use rayon::prelude::*;
 
 use super::{WpiError, WpiPoint, WpiSettings, scan_sets};
@@ -75,9 +74,7 @@ fn monte_carlo_classes(dir: &Path) -> Result<Option<HashMap<u64, String>>> {
         return Ok(None);
     }
     let (batch, _) = table::read(&path)?;
-    let keys = table::column::<UInt64Array>(&batch, "key_u64")?;
-    let classes = table::column::<StringArray>(&batch, "pdf_class")?;
-    Ok(Some((0..batch.num_rows()).map(|r| (keys.value(r), classes.value(r).to_string())).collect()))
+    Ok(Some(crate::io::rows::classes_by_key(&batch)?))
 }
 
 /// What [`write`] found.
