@@ -77,12 +77,18 @@ pub fn cells(sweep: &Sweep) -> Vec<Vec<Option<usize>>> {
 /// Along a 1-D sweep, the positions midway between neighbouring grid points of different PDF
 /// classes: where the P-bifurcation happens (the vertical line of fig. 3.4).
 pub fn class_changes(sweep: &Sweep) -> Vec<f64> {
+    changes_along(sweep, |k| Some(sweep.points[k].class.as_str()))
+}
+
+/// Along a 1-D sweep, the midpoints between neighbouring points whose `class` differs,
+/// skipping points without one.
+fn changes_along<'a>(sweep: &Sweep, class: impl Fn(usize) -> Option<&'a str>) -> Vec<f64> {
     let axis = &sweep.axes[0];
-    let mut order: Vec<usize> = (0..sweep.points.len()).collect();
+    let mut order: Vec<usize> = (0..sweep.points.len()).filter(|&k| class(k).is_some()).collect();
     order.sort_by_key(|&k| sweep.points[k].coords[0]);
     order
         .windows(2)
-        .filter(|w| sweep.points[w[0]].class != sweep.points[w[1]].class)
+        .filter(|w| class(w[0]) != class(w[1]))
         .map(|w| (axis.grid[sweep.points[w[0]].coords[0]] + axis.grid[sweep.points[w[1]].coords[0]]) / 2.0)
         .collect()
 }
@@ -129,14 +135,7 @@ fn curve_paths(sweep: &Sweep, curves: &[Vec<(f64, f64)>]) -> Vec<Vec<(f64, f64)>
 
 /// Along a 1-D sweep, where the WPI class changes between neighbouring points that both have one.
 fn wpi_changes(sweep: &Sweep, wpi: &[Option<String>]) -> Vec<f64> {
-    let axis = &sweep.axes[0];
-    let mut order: Vec<usize> = (0..sweep.points.len()).filter(|&k| wpi[k].is_some()).collect();
-    order.sort_by_key(|&k| sweep.points[k].coords[0]);
-    order
-        .windows(2)
-        .filter(|w| wpi[w[0]] != wpi[w[1]])
-        .map(|w| (axis.grid[sweep.points[w[0]].coords[0]] + axis.grid[sweep.points[w[1]].coords[0]]) / 2.0)
-        .collect()
+    changes_along(sweep, |k| wpi[k].as_deref())
 }
 
 fn wpi_entry() -> (Swatch, String) {
@@ -195,25 +194,18 @@ where
             )))?;
         }
     }
-    let class = |i: usize, j: usize| cells[i][j].map(|k| sweep.points[k].class.as_str());
+    let class = |(i, j): (usize, usize)| cells[i][j].map(|k| sweep.points[k].class.as_str());
     chart.draw_series(
-        cell_edges(&cells, &xe, &ye, class).into_iter().map(|e| PathElement::new(e, BLACK.stroke_width(4))),
+        cell_edges(&cells, &xe, &ye, |a, b| class(a) != class(b))
+            .into_iter()
+            .map(|e| PathElement::new(e, BLACK.stroke_width(4))),
     )?;
     if let Some(wpi) = wpi {
         // Only between cells that both have a kept WPI sign.
-        let wpi_class = |i: usize, j: usize| cells[i][j].and_then(|k| wpi[k].as_deref());
-        let differ = |a: Option<&str>, b: Option<&str>| a.is_some() && b.is_some() && a != b;
-        let mut edges = Vec::new();
-        for i in 0..cells.len() {
-            for j in 0..cells[i].len() {
-                if j + 1 < cells[i].len() && differ(wpi_class(i, j), wpi_class(i, j + 1)) {
-                    edges.push(vec![(xe[j + 1], ye[i]), (xe[j + 1], ye[i + 1])]);
-                }
-                if i + 1 < cells.len() && differ(wpi_class(i, j), wpi_class(i + 1, j)) {
-                    edges.push(vec![(xe[j], ye[i + 1]), (xe[j + 1], ye[i + 1])]);
-                }
-            }
-        }
+        let wpi_class = |(i, j): (usize, usize)| cells[i][j].and_then(|k| wpi[k].as_deref());
+        let edges = cell_edges(&cells, &xe, &ye, |a, b| {
+            wpi_class(a).is_some() && wpi_class(b).is_some() && wpi_class(a) != wpi_class(b)
+        });
         for e in edges {
             chart.draw_series(DashedLineSeries::new(e, 10, 6, style::WPI.stroke_width(4)))?;
         }
@@ -234,20 +226,20 @@ where
     style::legend(&legend, &entries)
 }
 
-/// The segments between cells whose `class` differs (4-neighbours).
-fn cell_edges<'a>(
+/// The segments between 4-neighbouring cells (i, j) that `differ`.
+fn cell_edges(
     cells: &[Vec<Option<usize>>],
     xe: &[f64],
     ye: &[f64],
-    class: impl Fn(usize, usize) -> Option<&'a str>,
+    differ: impl Fn((usize, usize), (usize, usize)) -> bool,
 ) -> Vec<Vec<(f64, f64)>> {
     let mut edges = Vec::new();
     for i in 0..cells.len() {
         for j in 0..cells[i].len() {
-            if j + 1 < cells[i].len() && class(i, j) != class(i, j + 1) {
+            if j + 1 < cells[i].len() && differ((i, j), (i, j + 1)) {
                 edges.push(vec![(xe[j + 1], ye[i]), (xe[j + 1], ye[i + 1])]);
             }
-            if i + 1 < cells.len() && class(i, j) != class(i + 1, j) {
+            if i + 1 < cells.len() && differ((i, j), (i + 1, j)) {
                 edges.push(vec![(xe[j], ye[i + 1]), (xe[j + 1], ye[i + 1])]);
             }
         }
