@@ -9,6 +9,8 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use arrow::array::Array as _;
+
 use crate::io::table;
 use crate::merge::POINTS_FILE;
 use crate::plot::data::Sweep;
@@ -236,26 +238,27 @@ fn zero_crossing(
 /// What the detectors without Monte Carlo say beside it: the WPI map (`ipva wpi SPEC`) and
 /// the moment method's limit-point curves, where the directory has them.
 fn detectors(w: &mut String, sweep: &Sweep, dir: &Path) -> Result<(), ReportError> {
-    let wpi = sweep.wpi_classes()?;
+    let wpi_file = dir.join(crate::detect::wpi::grid::WPI_FILE);
     let curves = sweep.limit_curves()?;
-    if wpi.is_none() && curves.is_none() {
+    if !wpi_file.exists() && curves.is_none() {
         return Ok(());
     }
     let _ = writeln!(w, "## Detectors beside Monte Carlo\n");
-    if let Some(wpi) = &wpi {
-        let (batch, meta) = table::read(&dir.join(crate::detect::wpi::grid::WPI_FILE))?;
-        let converged = table::column::<arrow::array::BooleanArray>(&batch, "converged")?;
-        let ok = (0..batch.num_rows()).filter(|&r| converged.value(r)).count();
-        let kept = wpi.iter().flatten().count();
-        let (mut compared, mut agree) = (0, 0);
-        for (p, c) in sweep.points.iter().zip(wpi) {
-            if let Some(c) = c
-                && p.class != "undetermined"
-            {
-                compared += 1;
-                agree += usize::from(*c == p.class);
-            }
-        }
+    if wpi_file.exists() {
+        // The counts `ipva wpi` recorded (one definition of agreement: `detect::wpi::grid`).
+        let (batch, meta) = table::read(&wpi_file)?;
+        let flags = |name: &str| -> Result<Vec<Option<bool>>, ReportError> {
+            Ok(match batch.column_by_name(name) {
+                None => Vec::new(),
+                Some(_) => {
+                    let c = table::column::<arrow::array::BooleanArray>(&batch, name)?;
+                    (0..c.len()).map(|r| c.is_valid(r).then(|| c.value(r))).collect()
+                }
+            })
+        };
+        let count = |v: &[Option<bool>]| v.iter().filter(|f| **f == Some(true)).count();
+        let (ok, kept, agrees) = (count(&flags("converged")?), count(&flags("kept")?), flags("agrees")?);
+        let (agree, compared) = (count(&agrees), agrees.iter().flatten().count());
         let json: serde_json::Value =
             meta.get("ipva.wpi").and_then(|t| serde_json::from_str(t).ok()).unwrap_or_default();
         let settings =
