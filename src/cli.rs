@@ -273,6 +273,18 @@ pub struct EnsembleArgs {
     /// Time between PSD samples, dimensionless (default 0.1).
     #[arg(long)]
     pub psd_interval: Option<f64>,
+    /// Sequential ensemble: the first batch (then 2x, 4x, ... up to --realizations, the cap).
+    #[arg(long, value_name = "N")]
+    pub adaptive_first: Option<u64>,
+    /// Sequential ensemble: stop once the PDF class is decided at this significance (SEs).
+    #[arg(long, value_name = "Z")]
+    pub adaptive_z: Option<f64>,
+    /// Sequential ensemble: stop only once this metric is known to --adaptive-rel-se.
+    #[arg(long, value_name = "METRIC")]
+    pub adaptive_metric: Option<String>,
+    /// Sequential ensemble: the relative standard error --adaptive-metric must reach.
+    #[arg(long, value_name = "REL_SE")]
+    pub adaptive_rel_se: Option<f64>,
 }
 
 #[derive(Debug, Args)]

@@ -16,7 +16,9 @@
 //! - [`spec`] reads the TOML (`SweepSpec`, located errors) and resolves it into a `Plan`;
 //! - [`grid`] knows axes (lists, ranges, derived fractions) and their Cartesian product;
 //! - [`shard`] splits points into contiguous, cost-balanced shards and names their files;
-//! - [`sweep`] runs a shard point by point with atomic checkpoints, and resumes one;
+//! - [`sweep`] is the executor: it runs a shard point by point with atomic checkpoints, and
+//!   resumes one, whatever the evaluator;
+//! - [`evaluate`] turns one point into its row: fixed or sequential Monte Carlo, moments;
 //! - [`refine`] runs a pruned sweep: a coarse stage, then a refine stage near class changes;
 //! - [`cancel`] turns SIGTERM/SIGINT into a flag checked between points and chunks;
 //! - [`slurm`] writes the array and merge batch scripts and submits them with `sbatch`;
@@ -37,6 +39,7 @@ pub mod cli;
 pub mod commands;
 pub mod detect;
 pub mod ensemble;
+pub mod evaluate;
 pub mod grid;
 pub mod integrate;
 pub mod io;

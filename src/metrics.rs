@@ -12,11 +12,12 @@
 //!   at ξ̂ = ξ + ξ_p (app. C), as fig. 2.5 does.
 
 use crate::ensemble::pdf::{self, ClassRule, Curvature};
-use crate::ensemble::{self, EnsembleError, EnsembleSettings, EnsembleStats, Progress};
+use crate::ensemble::sequential::{self, Adaptive, StopReason};
+use crate::ensemble::{EnsembleError, EnsembleRun, EnsembleSettings, EnsembleStats, Progress, spectrum};
 use crate::linear::{LyapunovError, benchmark};
 use crate::model::quarter_car::QuarterCar;
 use crate::model::sdof::Sdof;
-use crate::model::{ModelKind, ParamSet, PointConfig};
+use crate::model::{ModelKind, ParamSet, PointConfig, Sde};
 
 /// One named statistic of a point.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,6 +50,8 @@ pub struct PointResult {
     pub warnings: Vec<String>,
     /// PSDs, where the settings ask for them.
     pub spectra: Vec<SpectrumResult>,
+    /// How a sequential ensemble stopped (`None` for a fixed one).
+    pub sequential: Option<sequential::Outcome>,
 }
 
 impl PointResult {
@@ -75,25 +78,87 @@ pub fn validate(point: &PointConfig, settings: &EnsembleSettings) -> Result<(), 
 }
 
 /// Run one point: `seed` is the sweep's seed; the point's key is derived from its values.
+/// With `settings.adaptive` the ensemble is sequential: it stops at the first look where the
+/// point's rule holds (see [`sequential`]), and the result records why and where.
 pub fn evaluate(
     point: &PointConfig,
     settings: &EnsembleSettings,
     seed: u64,
     progress: &dyn Progress,
 ) -> Result<PointResult, EvaluateError> {
+    let params = &point.params;
+    match point.kind() {
+        ModelKind::Sdof | ModelKind::SdofHarvester => {
+            evaluate_model(&Sdof::new(params), point, settings, seed, progress)
+        }
+        ModelKind::QuarterCar => evaluate_model(&QuarterCar::new(params), point, settings, seed, progress),
+    }
+}
+
+fn evaluate_model<const N: usize, M: Sde<N>>(
+    model: &M,
+    point: &PointConfig,
+    settings: &EnsembleSettings,
+    seed: u64,
+    progress: &dyn Progress,
+) -> Result<PointResult, EvaluateError> {
+    let mut run = EnsembleRun::new(model, settings, seed, point.key())?;
+    let Some(adaptive) = &settings.adaptive else {
+        run.extend_to(settings.realizations, progress)?;
+        return finish(point, settings, run.stats(), &ClassRule::default());
+    };
+    let looks = adaptive.looks(settings.realizations, settings.spectrum.map(|_| spectrum::GROUP));
+    let z_threshold = adaptive.z_threshold(looks.len());
+    let rule =
+        ClassRule { significance: z_threshold.unwrap_or(ClassRule::default().significance), ..ClassRule::default() };
+    for (k, &n) in looks.iter().enumerate() {
+        run.extend_to(n, progress)?;
+        let mut result = finish(point, settings, run.stats(), &rule)?;
+        let reason = stop_reason(adaptive, &result, &rule, model.angle().is_some());
+        if reason.is_some() || k + 1 == looks.len() {
+            result.sequential = Some(sequential::Outcome {
+                reason: reason.unwrap_or(StopReason::Cap),
+                looks: k as u32 + 1,
+                cap: settings.realizations,
+                z_threshold: rule.significance,
+            });
+            return Ok(result);
+        }
+    }
+    unreachable!("the last look always returns")
+}
+
+/// Whether a sequential point may stop after this look, and why.
+fn stop_reason(adaptive: &Adaptive, r: &PointResult, rule: &ClassRule, has_angle: bool) -> Option<StopReason> {
+    let metric_ok = adaptive.metric.as_ref().is_none_or(|target| {
+        r.metric(&target.name).is_some_and(|m| m.value != 0.0 && (m.se / m.value.abs()) < target.rel_se)
+    });
+    if !metric_ok {
+        return None;
+    }
+    match adaptive.z {
+        Some(_) if has_angle => pdf::decided(&r.curvature, &r.stats, rule).then_some(StopReason::ClassDecided),
+        Some(_) if adaptive.metric.is_none() => Some(StopReason::ClassDecided),
+        _ => Some(StopReason::SeReached),
+    }
+}
+
+/// The metrics of a finished ensemble: classify the PDF, normalize by the benchmark.
+fn finish(
+    point: &PointConfig,
+    settings: &EnsembleSettings,
+    stats: EnsembleStats,
+    rule: &ClassRule,
+) -> Result<PointResult, EvaluateError> {
     let key = point.key();
     let params = &point.params;
-    let stats = match point.kind() {
-        ModelKind::Sdof | ModelKind::SdofHarvester => ensemble::run(&Sdof::new(params), settings, seed, key, progress)?,
-        ModelKind::QuarterCar => ensemble::run(&QuarterCar::new(params), settings, seed, key, progress)?,
-    };
     let curvature = pdf::classify(
         settings.curvature_window,
         stats.channel("curvature_k0"),
         stats.channel("curvature_k2"),
         (stats.channel("cos_phi").0, stats.channel("cos_2phi").0),
         stats.full_turn_fraction,
-        &ClassRule::default(),
+        rule,
     );
     let mut out =
         Builder { stats: &stats, metrics: Vec::new(), benchmark: Vec::new(), warnings: Vec::new(), system: None };
@@ -122,7 +187,46 @@ pub fn evaluate(
         })
         .collect();
     let Builder { metrics, benchmark, warnings, .. } = out;
-    Ok(PointResult { key, metrics, curvature, stats, benchmark, warnings, spectra })
+    Ok(PointResult { key, metrics, curvature, stats, benchmark, warnings, spectra, sequential: None })
+}
+
+/// The names of the metrics a model's points carry (what `adaptive.metric` may name).
+pub fn metric_names(kind: ModelKind) -> Vec<&'static str> {
+    let Ok(point) = PointConfig::resolve(kind, &[]) else {
+        return Vec::new();
+    };
+    let stats = EnsembleStats {
+        channels: Vec::new(),
+        mean: Vec::new(),
+        se: Vec::new(),
+        realizations: 0,
+        valid: 0,
+        non_finite: 0,
+        samples_per_realization: 0,
+        histogram: Vec::new(),
+        full_turn_fraction: f64::NAN,
+        turn_rate: (f64::NAN, f64::NAN),
+        spectra: Vec::new(),
+    };
+    finish(&point, &EnsembleSettings::default(), stats, &ClassRule::default())
+        .map(|r| r.metrics.iter().map(|m| m.name).collect())
+        .unwrap_or_default()
+}
+
+/// Check `adaptive.metric` against the model's metrics.
+pub fn validate_adaptive(kind: ModelKind, settings: &EnsembleSettings) -> Result<(), EnsembleError> {
+    let Some(target) = settings.adaptive.as_ref().and_then(|a| a.metric.as_ref()) else {
+        return Ok(());
+    };
+    let names = metric_names(kind);
+    if names.contains(&target.name.as_str()) {
+        return Ok(());
+    }
+    Err(EnsembleError::Setting {
+        key: "adaptive.metric",
+        value: format!("{:?}", target.name),
+        allowed: format!("allowed: a metric of the {kind} model: {}", names.join(", ")),
+    })
 }
 
 struct Builder<'a> {

@@ -98,6 +98,8 @@ pub struct SweepReporter {
 struct SweepState {
     points_done: u64,
     realizations_done: u64,
+    /// Realizations that sequential points did not need.
+    skipped: u64,
     last_log: Instant,
 }
 
@@ -111,7 +113,12 @@ impl SweepReporter {
             label: label.to_string(),
             points,
             realizations_per_point,
-            state: Mutex::new(SweepState { points_done: 0, realizations_done: 0, last_log: Instant::now() }),
+            state: Mutex::new(SweepState {
+                points_done: 0,
+                realizations_done: 0,
+                skipped: 0,
+                last_log: Instant::now(),
+            }),
             started: Instant::now(),
         };
         reporter.set_message(0);
@@ -133,6 +140,17 @@ impl SweepReporter {
         self.set_message(state.points_done);
         if self.bar.is_none() {
             eprintln!("[ipva] {}: point {}/{} {line}", self.label, state.points_done, self.points);
+        }
+    }
+
+    /// A sequential point stopped `count` realizations short of its cap: the bar moves on by
+    /// them, and the estimate of what is left shrinks.
+    pub fn realizations_skipped(&self, count: u64) {
+        if let Some(bar) = &self.bar {
+            bar.inc(count);
+        }
+        if let Ok(mut state) = self.state.lock() {
+            state.skipped += count;
         }
     }
 
@@ -169,8 +187,9 @@ impl Progress for SweepReporter {
         if state.last_log.elapsed() >= Duration::from_secs(10) {
             state.last_log = Instant::now();
             let secs = self.started.elapsed().as_secs_f64();
-            let total = self.points * self.realizations_per_point;
+            let total = (self.points * self.realizations_per_point).saturating_sub(state.skipped);
             let rate = state.realizations_done as f64 / secs.max(1e-9);
+            // An upper bound for a sequential sweep: every point left may run to its cap.
             let left = total.saturating_sub(state.realizations_done) as f64 / rate.max(1e-9);
             eprintln!(
                 "[ipva] {}: {} of {} points done, {}/{} realizations, {rate:.0}/s, eta {left:.0} s",

@@ -91,12 +91,14 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
         let scheme = sweep.text_column("scheme").and_then(|s| s.first().cloned()).unwrap_or_default();
         let _ = writeln!(
             w,
-            "| ensemble | {} realizations per point, {scheme}, dt = {}, t_end = {}, burn-in = {} |",
+            "| ensemble | {}{} realizations per point, {scheme}, dt = {}, t_end = {}, burn-in = {} |",
+            if sweep.sequential { "sequential, at most " } else { "" },
             sweep.realizations,
             setting("dt"),
             setting("t_end"),
             setting("burn_in")
         );
+        sequential(w, &sweep);
     }
     let _ = writeln!(w, "| spec | `{}` (hash {}) |", get("ipva.spec_file"), get("ipva.spec_hash"));
     let _ = writeln!(w, "| engine | ipva {} at commit {} |", get("ipva.engine_version"), get("ipva.git_commit"));
@@ -109,6 +111,29 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
         point_table(w, &sweep);
     }
     Ok(out)
+}
+
+/// A sequential sweep: how many points stopped for which reason, and the realizations spent
+/// against a fixed sweep at the cap.
+fn sequential(w: &mut String, sweep: &Sweep) {
+    let (Some(reasons), Some(used), Some(caps)) =
+        (sweep.text_column("stop_reason"), sweep.counts("realizations_used"), sweep.counts("realizations_cap"))
+    else {
+        return;
+    };
+    let counts: Vec<String> = crate::ensemble::sequential::StopReason::ALL
+        .iter()
+        .map(|r| (r.name(), reasons.iter().filter(|s| s.as_str() == r.name()).count()))
+        .filter(|(_, n)| *n > 0)
+        .map(|(name, n)| format!("{n} {name}"))
+        .collect();
+    let (spent, fixed) = (used.iter().sum::<u64>(), caps.iter().sum::<u64>());
+    let _ = writeln!(
+        w,
+        "| sequential | stopped: {}; {spent} realizations spent, {:.1} % of a fixed sweep at the cap ({fixed}) |",
+        counts.join(", "),
+        100.0 * spent as f64 / fixed.max(1) as f64
+    );
 }
 
 fn describe(sweep: &Sweep, k: usize) -> String {

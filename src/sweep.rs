@@ -13,12 +13,12 @@ use std::time::Instant;
 
 use anyhow::Context;
 
-use crate::detect::moments;
+use crate::ensemble::sequential::{Outcome, StopReason};
+use crate::evaluate::{self, Failure};
 use crate::io::{self, rows, table};
-use crate::metrics;
 use crate::progress::SweepReporter;
 use crate::shard::{self, ShardId};
-use crate::spec::{Evaluation, Plan};
+use crate::spec::Plan;
 
 /// Why a shard cannot run, or a results directory cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -190,7 +190,9 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
     let checkpoint = |p: &crate::spec::PlannedPoint| ckpt.join(shard::checkpoint_file(p.index, p.key));
     let todo: Vec<_> = points.iter().filter(|p| !written_for(plan, &checkpoint(p))).collect();
     let resumed = points.len() - todo.len();
-    let reporter = SweepReporter::new(&label, todo.len() as u64, plan.settings.realizations);
+    let evaluator = evaluate::for_plan(plan);
+    let reporter = SweepReporter::new(&label, todo.len() as u64, evaluator.realizations_per_point(plan));
+    let mut tally = SequentialTally::default();
     if resumed > 0 {
         reporter.note(&format!(
             "resuming: {resumed} of {} points already checkpointed, computing {}",
@@ -205,8 +207,8 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
             return Err(interrupted(plan, id, &label, resumed + done));
         }
         let started = Instant::now();
-        let (t, class) = match evaluate(plan, p, &reporter) {
-            Ok(row) => row,
+        let evaluated = match evaluator.evaluate(plan, p, &reporter) {
+            Ok(evaluated) => evaluated,
             Err(Failure::Cancelled) => {
                 reporter.finish();
                 return Err(interrupted(plan, id, &label, resumed + done));
@@ -220,17 +222,30 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
             }
             Err(Failure::Io(e)) => return Err(SweepError::Io(e)),
         };
+
+        let t = evaluated.row;
         let meta = rows::meta(plan, "checkpoint", Some(id), t.units_json());
         table::write(&checkpoint(p), &t.finish()?, &meta)?;
+        if let Some((used, outcome)) = evaluated.sequential {
+            reporter.realizations_skipped(outcome.cap - used);
+            tally.add(used, &outcome);
+        }
         reporter.point_done(&format!(
-            "index {} key {:016x} computed in {:.2} s: {class}",
+            "index {} key {:016x} computed in {:.2} s: {}",
             p.index,
             p.key,
             started.elapsed().as_secs_f64(),
+            evaluated.summary,
         ));
+    }
+    if let Some(line) = tally.line() {
+        reporter.note(&line);
     }
     if let Some((point, first)) = failures.first().cloned() {
         reporter.finish();
+        if let Some(line) = tally.line() {
+            reporter.note(&line);
+        }
         let all: Vec<&str> = failures.iter().map(|(_, m)| m.as_str()).collect();
         io::atomic::write(&failed, all.join("\n").as_bytes())?;
         return Err(SweepError::PointFailed {
@@ -246,34 +261,42 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
     Ok(ShardRun { id, already_done: false, resumed, computed: todo.len() })
 }
 
-enum Failure {
-    Cancelled,
-    /// The point cannot be evaluated; the others can.
-    Point(String),
-    Io(anyhow::Error),
+/// How the sequential points of one shard run stopped, for the log.
+#[derive(Default)]
+struct SequentialTally {
+    points: u64,
+    used: u64,
+    cap: u64,
+    by_reason: [u64; 3],
 }
 
-/// Evaluate one point by the sweep's method: its row, and its PDF class for the log.
-fn evaluate(
-    plan: &Plan,
-    p: &crate::spec::PlannedPoint,
-    reporter: &SweepReporter,
-) -> std::result::Result<(table::Table, &'static str), Failure> {
-    match plan.method.evaluation {
-        Evaluation::MonteCarlo => match metrics::evaluate(&p.config, &plan.settings, plan.seed, reporter) {
-            Ok(r) => {
-                let t = rows::point_rows(plan, &[(p, &r)]).map_err(Failure::Io)?;
-                Ok((t, r.curvature.class.name()))
-            }
-            Err(metrics::EvaluateError::Ensemble(crate::ensemble::EnsembleError::Cancelled)) => Err(Failure::Cancelled),
-            Err(e) => Err(Failure::Point(e.to_string())),
-        },
-        Evaluation::Moments { param, reference } => {
-            let r = moments::predict(&p.config.params, param, reference)
-                .map_err(|e| Failure::Point(format!("moment method, continued in {param} from {reference}: {e}")))?;
-            let t = rows::moment_rows(plan, &[(p, &r)]).map_err(Failure::Io)?;
-            Ok((t, if r.bimodal { "bimodal (moments)" } else { "monomodal (moments)" }))
+impl SequentialTally {
+    fn add(&mut self, used: u64, outcome: &Outcome) {
+        self.points += 1;
+        self.used += used;
+        self.cap += outcome.cap;
+        let i = StopReason::ALL.iter().position(|r| *r == outcome.reason).unwrap_or(0);
+        self.by_reason[i] += 1;
+    }
+
+    /// `sequential: 12 class-decided, 3 cap; 41,250 of 240,000 realizations (17.2 %)`.
+    fn line(&self) -> Option<String> {
+        if self.points == 0 {
+            return None;
         }
+        let reasons: Vec<String> = StopReason::ALL
+            .iter()
+            .zip(self.by_reason)
+            .filter(|(_, n)| *n > 0)
+            .map(|(r, n)| format!("{n} {}", r.name()))
+            .collect();
+        Some(format!(
+            "sequential: {}; {} of {} realizations at the cap ({:.1} %)",
+            reasons.join(", "),
+            self.used,
+            self.cap,
+            100.0 * self.used as f64 / self.cap as f64
+        ))
     }
 }
 

@@ -16,6 +16,7 @@ pub mod wpi;
 use anyhow::{Context, Result, bail};
 
 use crate::cli::{Cli, Command, EnsembleArgs};
+use crate::ensemble::sequential::{Adaptive, MetricTarget};
 use crate::ensemble::{EnsembleSettings, Simd};
 use crate::integrate::Scheme;
 use crate::integrate::noise::Noise;
@@ -105,12 +106,34 @@ pub fn ensemble_settings(args: &EnsembleArgs) -> Result<EnsembleSettings> {
         }
         s.spectrum = Some(sp);
     }
+    s.adaptive = adaptive(args)?;
     if let Some(name) = &args.simd {
         s.simd = Simd::from_name(name).with_context(|| {
             format!("--simd {name}: unknown instruction set; allowed: auto, portable, avx2, avx512")
         })?;
     }
     Ok(s)
+}
+
+/// `--adaptive-*`: a sequential ensemble, or `None` where no such flag is given.
+fn adaptive(args: &EnsembleArgs) -> Result<Option<Adaptive>> {
+    let metric = match (&args.adaptive_metric, args.adaptive_rel_se) {
+        (Some(name), Some(rel_se)) => Some(MetricTarget { name: name.clone(), rel_se }),
+        (None, None) => None,
+        (Some(_), None) => bail!("--adaptive-metric needs --adaptive-rel-se (the relative SE to reach)"),
+        (None, Some(_)) => bail!("--adaptive-rel-se needs --adaptive-metric (which metric's SE)"),
+    };
+    if args.adaptive_first.is_none() && args.adaptive_z.is_none() && metric.is_none() {
+        return Ok(None);
+    }
+    if args.adaptive_z.is_none() && metric.is_none() {
+        bail!("--adaptive-first needs a rule: --adaptive-z Z, or --adaptive-metric M --adaptive-rel-se X, or both");
+    }
+    Ok(Some(Adaptive {
+        first: args.adaptive_first.unwrap_or(crate::spec::DEFAULT_FIRST_BATCH),
+        z: args.adaptive_z,
+        metric,
+    }))
 }
 
 /// Use `threads` worker threads for rayon (default: all cores).

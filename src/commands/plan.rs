@@ -66,6 +66,45 @@ pub fn run(args: PlanArgs) -> Result<()> {
         rayon::current_num_threads()
     );
     println!("estimated wall time: {} for all shards on this machine", duration(total / rate));
+    if let Some(adaptive) = &s.adaptive {
+        adaptive_plan(&plan, adaptive, rate)?;
+    }
+    Ok(())
+}
+
+/// A sequential sweep: the figures above are the worst case (every point at the cap); the
+/// expected cost is projected from the first batch of point 0 at the sweep's full settings:
+/// a curvature at z₁ SE after n₁ realizations reaches the per-look threshold z_K near
+/// n₁ (z_K / z₁)², i.e. at the first look past that.
+fn adaptive_plan(plan: &Plan, adaptive: &crate::ensemble::sequential::Adaptive, rate: f64) -> Result<()> {
+    let s = &plan.settings;
+    let looks = adaptive.looks(s.realizations, s.spectrum.map(|_| crate::ensemble::spectrum::GROUP));
+    let threshold = adaptive.z_threshold(looks.len());
+    let rule = match threshold {
+        Some(z) => format!("class decided at {z:.3} SE per look (nominal z = {:.2})", adaptive.z.unwrap_or(z)),
+        None => "metric rule only".to_string(),
+    };
+    let metric =
+        adaptive.metric.as_ref().map_or(String::new(), |m| format!(", {} to {} relative SE", m.name, m.rel_se));
+    let shown: Vec<String> = looks.iter().map(|n| n.to_string()).collect();
+    println!("sequential: looks at {} realizations; {rule}{metric}", shown.join(", "));
+    println!("  worst case (every point at the cap): as estimated above");
+    let first = EnsembleSettings { realizations: looks[0], adaptive: None, ..s.clone() };
+    let r = metrics::evaluate(&plan.points[0].config, &first, plan.seed, &Silent)
+        .map_err(|e| anyhow::anyhow!("first batch of point 0: {e}"))?;
+    let z1 = (r.curvature.second_derivative / r.curvature.second_derivative_se).abs();
+    let needed = match threshold {
+        Some(zk) if z1.is_finite() && z1 > 0.0 => looks[0] as f64 * (zk / z1).powi(2),
+        _ => s.realizations as f64,
+    };
+    let expected = looks.iter().copied().find(|&n| n as f64 >= needed).unwrap_or(s.realizations);
+    let (steps, _) = s.steps();
+    let total = expected as f64 * steps as f64 * plan.points.len() as f64;
+    println!(
+        "  expected, if every point were like point 0 (curvature at {z1:.2} SE after {} realizations): {expected} realizations per point, {total:.3e} realization-steps, {}",
+        looks[0],
+        duration(total / rate)
+    );
     Ok(())
 }
 

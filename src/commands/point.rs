@@ -11,6 +11,7 @@ pub fn run(args: PointArgs) -> Result<()> {
     let point = super::resolve_point(&args.model, &args.set)?;
     let kind = point.kind();
     let settings = super::ensemble_settings(&args.ensemble)?;
+    metrics::validate_adaptive(kind, &settings).map_err(|e| anyhow::anyhow!("--adaptive-metric: {e}"))?;
     let seed = args.ensemble.seed.unwrap_or(1);
     super::set_threads(args.threads)?;
     let progress = Reporter::new(kind.name(), settings.realizations);
@@ -38,8 +39,19 @@ fn print_table(point: &PointConfig, s: &crate::ensemble::EnsembleSettings, seed:
     }
     println!(
         "ensemble: {} realizations ({} valid, {} non-finite), t_end {} burn_in {} dt {} scheme {}, {:.1} s",
-        s.realizations, r.stats.valid, r.stats.non_finite, s.t_end, s.burn_in, s.dt, s.scheme, elapsed
+        r.stats.realizations, r.stats.valid, r.stats.non_finite, s.t_end, s.burn_in, s.dt, s.scheme, elapsed
     );
+    if let Some(o) = &r.sequential {
+        println!(
+            "sequential: stopped at {} of {} realizations after {} looks ({}; per-look significance {:.3} SE, curvature at {:.2} SE)",
+            r.stats.realizations,
+            o.cap,
+            o.looks,
+            o.reason.name(),
+            o.z_threshold,
+            r.curvature.second_derivative / r.curvature.second_derivative_se
+        );
+    }
     println!();
     println!("{:<28} {:>14} {:>11} {:>12} {:>10}  unit", "metric", "value", "se", "/benchmark", "se");
     for m in &r.metrics {
@@ -89,7 +101,9 @@ fn to_json(
         "seed": seed,
         "parameters": point.params.iter().collect::<std::collections::BTreeMap<_, _>>(),
         "table": point.table.map(|t| t.name),
-        "ensemble": {"realizations": s.realizations, "valid": r.stats.valid, "non_finite": r.stats.non_finite,
+        "sequential": r.sequential.map(|o| json!({"stop_reason": o.reason.name(), "looks": o.looks, "cap": o.cap,
+                     "z_threshold": o.z_threshold})),
+        "ensemble": {"realizations": r.stats.realizations, "valid": r.stats.valid, "non_finite": r.stats.non_finite,
                      "t_end": s.t_end, "burn_in": s.burn_in, "dt": s.dt, "scheme": s.scheme.name()},
         "metrics": metrics,
         "pdf": {"class": r.curvature.class.name(), "second_derivative": r.curvature.second_derivative,

@@ -23,7 +23,7 @@ pub(super) struct BlockJob<'a> {
     pub seed: u64,
     pub point_key: u64,
     /// The Welch plan, where spectra are asked for.
-    pub spectrum: Option<spectrum::Plan>,
+    pub spectrum: Option<&'a spectrum::Plan>,
 }
 
 /// Run realizations `first .. first + count` (count <= L). Valid lanes' angle counts are added
@@ -58,7 +58,7 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
     let (mut start, mut lowest, mut highest) = ([0.0; L], [f64::INFINITY; L], [f64::NEG_INFINITY; L]);
     let mut spare = [0.0f64; L];
     let unwrapped = |y: f64, turns: i64| y + 2.0 * PI * turns as f64;
-    let mut welch = job.spectrum.as_ref().map(Welch::<L>::new);
+    let mut welch = job.spectrum.map(Welch::<L>::new);
 
     for n in 0..steps {
         let d0 = integrate::deriv_lanes(model, &y);
@@ -92,7 +92,7 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
                 }
             }
         }
-        if let (Some(plan), Some(w)) = (&job.spectrum, welch.as_mut())
+        if let (Some(plan), Some(w)) = (job.spectrum, welch.as_mut())
             && n >= burn
             && (n - burn) % plan.every == 0
         {

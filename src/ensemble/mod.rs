@@ -13,6 +13,7 @@
 
 mod block;
 pub mod pdf;
+pub mod sequential;
 pub mod spectrum;
 pub mod stream;
 
@@ -51,6 +52,9 @@ pub struct EnsembleSettings {
     pub sample_interval: f64,
     /// Streaming Welch spectra of the model's signals, where asked for.
     pub spectrum: Option<spectrum::SpectrumSettings>,
+    /// A sequential ensemble: `realizations` is then the cap, and each point stops once its
+    /// rule holds ([`sequential`]). `None`: every point runs all `realizations`.
+    pub adaptive: Option<sequential::Adaptive>,
 }
 
 /// Which instructions step the lanes. All give bit-identical results: the kernels use no
@@ -118,6 +122,7 @@ impl Default for EnsembleSettings {
             simd: Simd::Auto,
             sample_interval: 0.02,
             spectrum: None,
+            adaptive: None,
         }
     }
 }
@@ -203,6 +208,32 @@ impl EnsembleSettings {
                         "longer than the observed run ({} samples): shorten it or raise t_end",
                         (steps - burn) / every
                     ),
+                ));
+            }
+        }
+        if let Some(a) = &self.adaptive {
+            if a.first < 2 || a.first > self.realizations {
+                return Err(setting(
+                    "adaptive.first",
+                    a.first,
+                    format!("allowed: 2 to realizations = {} (the cap)", self.realizations),
+                ));
+            }
+            if let Some(z) = a.z
+                && !(z.is_finite() && z > 0.0 && z <= 10.0)
+            {
+                return Err(setting("adaptive.z", z, "allowed: a significance in (0, 10] standard errors"));
+            }
+            if let Some(m) = &a.metric
+                && !(m.rel_se.is_finite() && m.rel_se > 0.0 && m.rel_se < 1.0)
+            {
+                return Err(setting("adaptive.rel_se", m.rel_se, "allowed: a relative standard error in (0, 1)"));
+            }
+            if a.z.is_none() && a.metric.is_none() {
+                return Err(setting(
+                    "adaptive",
+                    "{}",
+                    "a rule: z = ..., or metric = \"...\" with rel_se = ..., or both",
                 ));
             }
         }
@@ -298,55 +329,120 @@ pub fn run<const N: usize, M: Sde<N>>(
     point_key: u64,
     progress: &dyn Progress,
 ) -> Result<EnsembleStats, EnsembleError> {
-    settings.validate(model)?;
-    let mut channels = model.channels();
-    let kernel = model.angle().map(|_| CurvatureKernel::new(settings.curvature_window));
-    let mut slots: Vec<usize> = (0..channels.len()).collect();
-    assert!(
-        slots.len() <= CurvatureKernel::SLOTS[0],
-        "a model may observe at most {} channels",
-        CurvatureKernel::SLOTS[0]
-    );
-    if kernel.is_some() {
-        channels.extend(CurvatureKernel::CHANNELS);
-        slots.extend(CurvatureKernel::SLOTS);
-    }
-    let signals = model.signals();
-    let plan = settings.spectrum.map(|sp| spectrum::Plan::new(sp, settings.dt, signals.len()));
-    let job = block::BlockJob { settings, kernel: kernel.as_ref(), slots, seed, point_key, spectrum: plan };
-    // Spectra are reduced in fixed groups of realizations; chunks must not split a group.
-    let chunk = if job.spectrum.is_some() {
-        (settings.chunk as u64).div_ceil(spectrum::GROUP) * spectrum::GROUP
-    } else {
-        settings.chunk as u64
-    };
-    let chunks = settings.realizations.div_ceil(chunk);
-    let simd = settings.simd.resolve();
-    let results: Option<Vec<ChunkResult>> = (0..chunks)
-        .into_par_iter()
-        .map(|c| {
-            if progress.cancelled() {
-                return None;
-            }
-            let range = c * chunk..((c + 1) * chunk).min(settings.realizations);
-            let r = match settings.lanes {
-                1 => run_chunk::<N, 1, M>(model, &job, range, simd),
-                2 => run_chunk::<N, 2, M>(model, &job, range, simd),
-                4 => run_chunk::<N, 4, M>(model, &job, range, simd),
-                16 => run_chunk::<N, 16, M>(model, &job, range, simd),
-                _ => run_chunk::<N, 8, M>(model, &job, range, simd),
-            };
-            progress.realizations_done(r.0.len() as u64);
-            Some(r)
+    let mut run = EnsembleRun::new(model, settings, seed, point_key)?;
+    run.extend_to(settings.realizations, progress)?;
+    Ok(run.stats())
+}
+
+/// One point's ensemble, grown in batches: realizations 0..n, reduced at any n. The
+/// statistics after growing to n are those of a fixed run of n realizations, to the bit,
+/// whatever the batches were (results are kept per realization and reduced in index order;
+/// batches must not split a spectral group, see [`sequential::Adaptive::looks`]).
+pub struct EnsembleRun<'a, const N: usize, M: Sde<N>> {
+    model: &'a M,
+    settings: &'a EnsembleSettings,
+    seed: u64,
+    point_key: u64,
+    channels: Vec<&'static str>,
+    kernel: Option<CurvatureKernel>,
+    slots: Vec<usize>,
+    signals: Vec<&'static str>,
+    spectrum: Option<spectrum::Plan>,
+    results: Vec<ChunkResult>,
+    done: u64,
+}
+
+impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
+    /// Check the settings against the model; nothing runs yet.
+    pub fn new(model: &'a M, settings: &'a EnsembleSettings, seed: u64, point_key: u64) -> Result<Self, EnsembleError> {
+        settings.validate(model)?;
+        let mut channels = model.channels();
+        let kernel = model.angle().map(|_| CurvatureKernel::new(settings.curvature_window));
+        let mut slots: Vec<usize> = (0..channels.len()).collect();
+        assert!(
+            slots.len() <= CurvatureKernel::SLOTS[0],
+            "a model may observe at most {} channels",
+            CurvatureKernel::SLOTS[0]
+        );
+        if kernel.is_some() {
+            channels.extend(CurvatureKernel::CHANNELS);
+            slots.extend(CurvatureKernel::SLOTS);
+        }
+        let signals = model.signals();
+        let spectrum = settings.spectrum.map(|sp| spectrum::Plan::new(sp, settings.dt, signals.len()));
+        Ok(EnsembleRun {
+            model,
+            settings,
+            seed,
+            point_key,
+            channels,
+            kernel,
+            slots,
+            signals,
+            spectrum,
+            results: Vec::new(),
+            done: 0,
         })
-        .collect();
-    let results = results.ok_or(EnsembleError::Cancelled)?;
-    let groups: Vec<spectrum::GroupSum> = results.iter().flat_map(|r| r.2.iter().cloned()).collect();
-    let mut stats = reduce(channels, settings, results);
-    if let Some(plan) = &job.spectrum {
-        stats.spectra = spectrum::reduce(plan, &signals, &groups);
     }
-    Ok(stats)
+
+    /// Realizations run so far.
+    pub fn done(&self) -> u64 {
+        self.done
+    }
+
+    /// Run realizations `done..n`. Cancelled between chunks: the realizations of this call are
+    /// then dropped, and the run stays as it was.
+    pub fn extend_to(&mut self, n: u64, progress: &dyn Progress) -> Result<(), EnsembleError> {
+        let (model, settings) = (self.model, self.settings);
+        let job = block::BlockJob {
+            settings,
+            kernel: self.kernel.as_ref(),
+            slots: self.slots.clone(),
+            seed: self.seed,
+            point_key: self.point_key,
+            spectrum: self.spectrum.as_ref(),
+        };
+        // Spectra are reduced in fixed groups of realizations; chunks must not split a group.
+        let chunk = if job.spectrum.is_some() {
+            (settings.chunk as u64).div_ceil(spectrum::GROUP) * spectrum::GROUP
+        } else {
+            settings.chunk as u64
+        };
+        let start = self.done;
+        let chunks = n.saturating_sub(start).div_ceil(chunk);
+        let simd = settings.simd.resolve();
+        let results: Option<Vec<ChunkResult>> = (0..chunks)
+            .into_par_iter()
+            .map(|c| {
+                if progress.cancelled() {
+                    return None;
+                }
+                let range = start + c * chunk..(start + (c + 1) * chunk).min(n);
+                let r = match settings.lanes {
+                    1 => run_chunk::<N, 1, M>(model, &job, range, simd),
+                    2 => run_chunk::<N, 2, M>(model, &job, range, simd),
+                    4 => run_chunk::<N, 4, M>(model, &job, range, simd),
+                    16 => run_chunk::<N, 16, M>(model, &job, range, simd),
+                    _ => run_chunk::<N, 8, M>(model, &job, range, simd),
+                };
+                progress.realizations_done(r.0.len() as u64);
+                Some(r)
+            })
+            .collect();
+        self.results.extend(results.ok_or(EnsembleError::Cancelled)?);
+        self.done = self.done.max(n);
+        Ok(())
+    }
+
+    /// The statistics of realizations 0..done.
+    pub fn stats(&self) -> EnsembleStats {
+        let mut stats = reduce(self.channels.clone(), self.settings, self.done, &self.results);
+        if let Some(plan) = &self.spectrum {
+            let groups: Vec<spectrum::GroupSum> = self.results.iter().flat_map(|r| r.2.iter().cloned()).collect();
+            stats.spectra = spectrum::reduce(plan, &self.signals, &groups);
+        }
+        stats
+    }
 }
 
 type ChunkResult = (Vec<Option<Realization>>, Vec<u64>, Vec<spectrum::GroupSum>);
@@ -418,12 +514,17 @@ pub fn mean_se(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
     (mean, (var / n).sqrt())
 }
 
-fn reduce(channels: Vec<&'static str>, settings: &EnsembleSettings, results: Vec<ChunkResult>) -> EnsembleStats {
+fn reduce(
+    channels: Vec<&'static str>,
+    settings: &EnsembleSettings,
+    count: u64,
+    results: &[ChunkResult],
+) -> EnsembleStats {
     let mut histogram = vec![0u64; results.first().map_or(0, |r| r.1.len())];
     let mut realizations = Vec::new();
     let mut non_finite = 0;
     for (chunk, h, _) in results {
-        histogram.iter_mut().zip(&h).for_each(|(a, b)| *a += b);
+        histogram.iter_mut().zip(h).for_each(|(a, b)| *a += b);
         for r in chunk {
             match r {
                 Some(r) => realizations.push(r),
@@ -443,7 +544,7 @@ fn reduce(channels: Vec<&'static str>, settings: &EnsembleSettings, results: Vec
         channels,
         mean,
         se,
-        realizations: settings.realizations,
+        realizations: count,
         valid: valid as u64,
         non_finite,
         samples_per_realization: settings.samples(),
@@ -526,6 +627,37 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A sequential ensemble's statistics at n are a fixed run's of n, whatever the batches —
+    /// with spectra too, whose groups the batches must not split.
+    #[test]
+    fn grown_in_batches_equals_a_fixed_run() {
+        let qc = QuarterCar::new(&ParamSet::defaults(ModelKind::QuarterCar));
+        let fixed = |n: u64, spectrum| {
+            let settings = EnsembleSettings {
+                realizations: n,
+                t_end: 60.0,
+                burn_in: 10.0,
+                chunk: 7,
+                spectrum,
+                ..Default::default()
+            };
+            run(&qc, &settings, 42, 0xabc, &Silent).unwrap()
+        };
+        let settings =
+            EnsembleSettings { realizations: 100, t_end: 60.0, burn_in: 10.0, chunk: 7, ..Default::default() };
+        let mut grown = EnsembleRun::new(&qc, &settings, 42, 0xabc).unwrap();
+        for n in [3, 10, 37] {
+            grown.extend_to(n, &Silent).unwrap();
+            assert_eq!(grown.stats(), fixed(n, None), "after growing to {n}");
+        }
+        let sp = Some(spectrum::SpectrumSettings { segment: 64, interval: 0.1, overlap: 0.5 });
+        let settings = EnsembleSettings { spectrum: sp, ..settings };
+        let mut grown = EnsembleRun::new(&qc, &settings, 42, 0xabc).unwrap();
+        grown.extend_to(64, &Silent).unwrap();
+        grown.extend_to(150, &Silent).unwrap();
+        assert_eq!(grown.stats(), fixed(150, sp));
     }
 
     #[test]

@@ -136,6 +136,31 @@ pub fn classify(
     Curvature { second_derivative: 2.0 * c, second_derivative_se: 2.0 * c_se, density_at_zero, class }
 }
 
+/// Whether the class of a sequential point is decided at `rule.significance` (z): either the
+/// PDF is flat with rotation beyond doubt — the full-turn fraction's lower bound at least
+/// `rotating_fraction` and both circular moments' upper bounds below `flat_harmonic` — or
+/// flatness is excluded beyond doubt (one bound on the other side) and the curvature at 0 is
+/// more than z standard errors from zero. Between the two the point needs more realizations:
+/// the rotation-flat label is decided from its own statistics, not from point estimates.
+///
+/// The full-turn fraction's SE is the Agresti–Coull one, (k + 2)/(n + 4), which stays
+/// positive when no realization, or every one, rotates.
+pub fn decided(curvature: &Curvature, stats: &super::EnsembleStats, rule: &ClassRule) -> bool {
+    let z = rule.significance;
+    let n = stats.valid as f64;
+    let turned = stats.full_turn_fraction * n;
+    let p = (turned + 2.0) / (n + 4.0);
+    let turn_se = (p * (1.0 - p) / (n + 4.0)).sqrt();
+    let f = stats.full_turn_fraction;
+    let harmonics = [stats.channel("cos_phi"), stats.channel("cos_2phi")];
+    let flat = f - z * turn_se >= rule.rotating_fraction
+        && harmonics.iter().all(|(m, se)| m.abs() + z * se < rule.flat_harmonic);
+    let not_flat = f + z * turn_se < rule.rotating_fraction
+        || harmonics.iter().any(|(m, se)| m.abs() - z * se >= rule.flat_harmonic);
+    let (c, se) = (curvature.second_derivative, curvature.second_derivative_se);
+    flat || (not_flat && c.is_finite() && se.is_finite() && c.abs() > z * se)
+}
+
 /// The density of each histogram bin (counts / (total · bin width)), integrating to one.
 pub fn density(histogram: &[u64]) -> Vec<f64> {
     let total: u64 = histogram.iter().sum();

@@ -12,6 +12,8 @@
 //! - every metric `<m>`, `<m>_se`, and where a benchmark exists `<m>_norm`, `<m>_norm_se`;
 //! - `bench_<name>`: the exact linear-benchmark values used to normalize;
 //! - `realizations`, `valid`, `non_finite`, `samples_per_realization`;
+//! - for a sequential sweep (`adaptive`): `realizations_used`, `realizations_cap`,
+//!   `stop_reason`, `looks`, `z_threshold`, `curvature_z`;
 //! - `pdf_class`, `curvature` (∂²p/∂φ² at 0), `curvature_se`, `density_at_zero`,
 //!   `full_turn_fraction`, `turn_rate`, `turn_rate_se`, `phi_histogram` (counts over
 //!   [−π, π), edges in `ipva.histogram`);
@@ -67,6 +69,9 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
     t.u64("valid", "", results().map(|r| r.stats.valid));
     t.u64("non_finite", "", results().map(|r| r.stats.non_finite));
     t.u64("samples_per_realization", "", results().map(|r| r.stats.samples_per_realization));
+    if plan.settings.adaptive.is_some() {
+        sequential_columns(&mut t, rows);
+    }
     t.text("pdf_class", results().map(|r| r.curvature.class.name()));
     t.f64("curvature", "1/rad^3", results().map(|r| r.curvature.second_derivative));
     t.f64("curvature_se", "1/rad^3", results().map(|r| r.curvature.second_derivative_se));
@@ -131,6 +136,21 @@ fn identity_columns(t: &mut Table, plan: &Plan, points: &[&PlannedPoint]) {
     t.opt_f64(value_column("R_l"), "ohm", points.iter().copied().map(|p| p.config.load_resistance));
     t.opt_f64("xi_e_max", "1", points.iter().copied().map(|p| p.config.xi_e_max()));
     t.text("derived_from_table", points.iter().copied().map(|p| p.config.derived.join(",")));
+}
+
+/// A sequential sweep's columns: `realizations_used` (= `realizations`, the count in the
+/// statistics), `realizations_cap`, `stop_reason` (`class-decided`, `se-reached`, `cap`),
+/// `looks`, `z_threshold` (the per-look significance) and `curvature_z` (curvature / SE).
+fn sequential_columns(t: &mut Table, rows: &[(&PlannedPoint, &PointResult)]) {
+    let outcome = |r: &PointResult| r.sequential;
+    let results = || rows.iter().map(|(_, r)| *r);
+    t.u64("realizations_used", "", results().map(|r| r.stats.realizations));
+    t.u64("realizations_cap", "", results().map(|r| outcome(r).map_or(r.stats.realizations, |o| o.cap)));
+    t.text("stop_reason", results().map(|r| outcome(r).map_or("fixed", |o| o.reason.name())));
+    t.u64("looks", "", results().map(|r| outcome(r).map_or(1, |o| u64::from(o.looks))));
+    t.f64("z_threshold", "SE", results().map(|r| outcome(r).map_or(f64::NAN, |o| o.z_threshold)));
+    let z = |r: &PointResult| r.curvature.second_derivative / r.curvature.second_derivative_se;
+    t.f64("curvature_z", "SE", results().map(z));
 }
 
 /// Rows for points evaluated by the moment method (`[method] kind = "moments"`): the

@@ -103,7 +103,10 @@ pub struct Sweep {
     pub dir: PathBuf,
     pub name: String,
     pub model: String,
+    /// Realizations per point: the cap of a sequential sweep.
     pub realizations: u64,
+    /// Whether points stopped sequentially (`realizations_cap`, `stop_reason` columns).
+    pub sequential: bool,
     pub axes: Vec<Axis>,
     pub points: Vec<Point>,
     /// Bin edges of `phi_histogram` (rad).
@@ -234,12 +237,15 @@ impl Sweep {
                 let w = 2.0 * std::f64::consts::PI / bins.max(1) as f64;
                 (0..=bins).map(|i| -std::f64::consts::PI + i as f64 * w).collect()
             });
-        let realizations = table::column::<UInt64Array>(&batch, "realizations").map_or(0, |c| c.value(0));
+        let cap = table::column::<UInt64Array>(&batch, "realizations_cap").ok().map(|c| c.value(0));
+        let realizations =
+            cap.unwrap_or_else(|| table::column::<UInt64Array>(&batch, "realizations").map_or(0, |c| c.value(0)));
         Ok(Sweep {
             dir: dir.to_path_buf(),
             name: meta.get("ipva.sweep").cloned().unwrap_or_default(),
             model: meta.get("ipva.model").cloned().unwrap_or_default(),
             realizations,
+            sequential: cap.is_some(),
             axes,
             points,
             edges,
@@ -250,6 +256,12 @@ impl Sweep {
     /// A text column of the points, if present.
     pub fn text_column(&self, name: &str) -> Option<Vec<String>> {
         texts(&self.batch, name, &self.dir).ok()
+    }
+
+    /// A count column (UInt64) of the points, if present.
+    pub fn counts(&self, name: &str) -> Option<Vec<u64>> {
+        let c = table::column::<UInt64Array>(&self.batch, name).ok()?;
+        Some((0..c.len()).map(|i| c.value(i)).collect())
     }
 
     /// A float column of the points, if present.
@@ -269,7 +281,9 @@ impl Sweep {
     pub fn subtitle(&self) -> String {
         let mut parts = vec![format!("sweep {}", self.name), self.model.clone()];
         parts.extend(self.fixed("eta"));
-        if self.realizations > 0 {
+        if self.realizations > 0 && self.sequential {
+            parts.push(format!("sequential, at most {} realizations per point", self.realizations));
+        } else if self.realizations > 0 {
             parts.push(format!("{} realizations per point", self.realizations));
         }
         parts.join(" · ")

@@ -11,7 +11,7 @@ pub mod prune;
 
 pub use method::{Evaluation, LimitCurves, Method, MethodSpec};
 
-pub use plan::{Plan, PlannedPoint};
+pub use plan::{DEFAULT_FIRST_BATCH, Plan, PlannedPoint};
 
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -163,6 +163,19 @@ pub struct EnsembleSpec {
     pub psd_segment: Option<Spanned<u64>>,
     pub psd_interval: Option<Spanned<f64>>,
     pub psd_overlap: Option<Spanned<f64>>,
+    /// A sequential ensemble: `realizations` becomes the cap.
+    pub adaptive: Option<Spanned<AdaptiveSpec>>,
+}
+
+/// `adaptive = { first = 250, z = 3.0, metric = "power_harvested", rel_se = 0.005 }`: stop a
+/// point once its class is decided at z (and, where given, the metric is known to rel_se).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptiveSpec {
+    pub first: Option<Spanned<u64>>,
+    pub z: Option<Spanned<f64>>,
+    pub metric: Option<Spanned<String>>,
+    pub rel_se: Option<Spanned<f64>>,
 }
 
 /// A refused spec: where, which key, and what is wrong or allowed.

@@ -8,6 +8,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use super::{AxisSpec, EnsembleSpec, Source, SpecError, SweepSpec};
+use crate::ensemble::sequential::{Adaptive, MetricTarget};
 use crate::ensemble::{EnsembleError, EnsembleSettings};
 use crate::grid::{self, Axis, Reference};
 use crate::integrate::Scheme;
@@ -98,6 +99,13 @@ impl Plan {
             )
         })?;
         let settings = settings(src, &spec.ensemble)?;
+        crate::metrics::validate_adaptive(kind, &settings).map_err(|e| {
+            let key = match &e {
+                EnsembleError::Setting { key, .. } => *key,
+                EnsembleError::Cancelled => "ensemble",
+            };
+            src.error(ensemble_span(&spec.ensemble, key), key, e.to_string())
+        })?;
         let fixed: Vec<(String, Value)> = spec.fixed.iter().map(|(k, v)| (k.clone(), v.get_ref().to_value())).collect();
         let axes = axes(src, &spec)?;
         let method = super::method::resolve(src, spec.method.as_ref(), kind, &axes)?;
@@ -206,6 +214,16 @@ impl Plan {
             h.write(&sp.interval.to_bits().to_le_bytes());
             h.write(&sp.overlap.to_bits().to_le_bytes());
         }
+        // Only where given, so that fixed sweeps keep their hash.
+        if let Some(a) = &s.adaptive {
+            h.write(b"adaptive");
+            h.write(&a.first.to_le_bytes());
+            h.write(&a.z.map_or(u64::MAX, f64::to_bits).to_le_bytes());
+            if let Some(m) = &a.metric {
+                h.write(m.name.as_bytes());
+                h.write(&m.rel_se.to_bits().to_le_bytes());
+            }
+        }
         for axis in &self.axes {
             h.write(axis.column().as_bytes());
         }
@@ -305,6 +323,18 @@ fn ensemble_span(e: &EnsembleSpec, key: &str) -> Range<usize> {
         "psd_segment" => e.psd_segment.as_ref().map(|s| s.span()),
         "psd_interval" => e.psd_interval.as_ref().map(|s| s.span()),
         "psd_overlap" => e.psd_overlap.as_ref().map(|s| s.span()),
+        "adaptive" => e.adaptive.as_ref().map(|s| s.span()),
+        "adaptive.first" | "adaptive.z" | "adaptive.metric" | "adaptive.rel_se" => {
+            let a = e.adaptive.as_ref();
+            let inner = a.map(|a| a.get_ref());
+            let sub = inner.and_then(|a| match key {
+                "adaptive.first" => a.first.as_ref().map(|s| s.span()),
+                "adaptive.z" => a.z.as_ref().map(|s| s.span()),
+                "adaptive.metric" => a.metric.as_ref().map(|s| s.span()),
+                _ => a.rel_se.as_ref().map(|s| s.span()),
+            });
+            sub.or_else(|| a.map(|a| a.span()))
+        }
         _ => None,
     };
     span.unwrap_or(0..0)
@@ -364,8 +394,41 @@ fn settings(src: &Source, e: &EnsembleSpec) -> Result<EnsembleSettings, SpecErro
         }
         s.spectrum = Some(sp);
     }
+    if let Some(a) = &e.adaptive {
+        s.adaptive = Some(adaptive(src, a)?);
+    }
     Ok(s)
 }
+
+/// `adaptive = { ... }`: the keys' shapes (ranges are checked with the other settings).
+fn adaptive(src: &Source, a: &toml::Spanned<super::AdaptiveSpec>) -> Result<Adaptive, SpecError> {
+    let spec = a.get_ref();
+    let metric = match (&spec.metric, &spec.rel_se) {
+        (Some(m), Some(r)) => Some(MetricTarget { name: m.get_ref().clone(), rel_se: *r.get_ref() }),
+        (None, None) => None,
+        (Some(m), None) => {
+            return Err(src.error(m.span(), "adaptive.metric", "needs `rel_se` beside it (the relative SE to reach)"));
+        }
+        (None, Some(r)) => {
+            return Err(src.error(r.span(), "adaptive.rel_se", "needs `metric` beside it (which metric's SE)"));
+        }
+    };
+    if spec.z.is_none() && metric.is_none() {
+        return Err(src.error(
+            a.span(),
+            "adaptive",
+            "no stopping rule; allowed: z = ... (class decided), metric = \"...\" with rel_se = ..., or both",
+        ));
+    }
+    Ok(Adaptive {
+        first: spec.first.as_ref().map_or(DEFAULT_FIRST_BATCH, |f| *f.get_ref()),
+        z: spec.z.as_ref().map(|z| *z.get_ref()),
+        metric,
+    })
+}
+
+/// The first batch of a sequential ensemble when `adaptive.first` is not given.
+pub const DEFAULT_FIRST_BATCH: u64 = 250;
 
 fn axes(src: &Source, spec: &SweepSpec) -> Result<Vec<Axis>, SpecError> {
     let mut out: Vec<Axis> = Vec::new();

@@ -1,0 +1,169 @@
+//! Sequential (adaptive) ensembles: when to look at a point's statistics, and how strict each
+//! look must be.
+//!
+//! A point runs its realizations in batches whose cumulative sizes double from `first`:
+//! looks at n = first, 2·first, 4·first, … and finally at the cap (`realizations`). After each
+//! look the point's stopping rule is checked (in [`crate::metrics`], which knows the metrics);
+//! the run stops at the first look where it holds, or at the cap.
+//!
+//! Reproducible to the bit: the looks depend only on (`first`, cap), realization i's stream only
+//! on (seed, point, i), and the statistics at a look are reduced over realizations 0..n in index
+//! order, so a point that stops at n has exactly the statistics of a fixed run of n, whatever
+//! the threads, shards, chunks, lanes or restarts.
+//!
+//! Repeated looks inflate the false-decision rate: a fixed-N test at z calls the wrong sign of
+//! the curvature with probability at most Φ(−z) (the worst case, a true curvature → 0). Over
+//! K looks the probability of a wrong call at any of them is at most Σ_k Φ(−z_k) (the union
+//! bound), so each look uses the Bonferroni threshold z_K with Φ(−z_K) = Φ(−z)/K, and the
+//! sequential rule's wrong-class probability per cell is at most that of one fixed test at z.
+//! For z = 3 and a cap of 64× the first batch (K = 7 looks), z_K = 3.55.
+
+/// `[ensemble] adaptive = { first, z, metric, rel_se }`: the sequential stopping rule.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Adaptive {
+    /// Realizations before the first look (the first batch).
+    pub first: u64,
+    /// Stop once the class is decided at this nominal significance (per fixed test);
+    /// `None`: the metric rule alone.
+    pub z: Option<f64>,
+    /// Stop only once this metric's standard error is below `rel_se` of its value.
+    pub metric: Option<MetricTarget>,
+}
+
+/// A metric that must be known to a relative standard error before a point stops.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricTarget {
+    pub name: String,
+    pub rel_se: f64,
+}
+
+/// Why a sequential point stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum StopReason {
+    /// The PDF class was decided (and the metric target, if any, reached).
+    ClassDecided,
+    /// The metric target was reached (no class rule).
+    SeReached,
+    /// The cap was reached without the rule holding.
+    Cap,
+}
+
+impl StopReason {
+    pub const ALL: [StopReason; 3] = [StopReason::ClassDecided, StopReason::SeReached, StopReason::Cap];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            StopReason::ClassDecided => "class-decided",
+            StopReason::SeReached => "se-reached",
+            StopReason::Cap => "cap",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<StopReason> {
+        StopReason::ALL.into_iter().find(|r| r.name() == name)
+    }
+}
+
+/// How a sequential point ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    pub reason: StopReason,
+    /// Looks taken (1 = stopped after the first batch).
+    pub looks: u32,
+    /// The cap (the spec's `realizations`).
+    pub cap: u64,
+    /// The per-look significance actually applied (see the module docs).
+    pub z_threshold: f64,
+}
+
+impl Adaptive {
+    /// The cumulative realization counts at which the rule is checked: first·2^k below the
+    /// cap, then the cap. With spectra every look but the cap is rounded up to a whole group
+    /// of realizations, so no spectral group is split between two batches.
+    pub fn looks(&self, cap: u64, group: Option<u64>) -> Vec<u64> {
+        let round = |n: u64| group.map_or(n, |g| n.div_ceil(g) * g);
+        let mut looks = Vec::new();
+        let mut n = self.first;
+        while round(n) < cap {
+            looks.push(round(n));
+            n = n.saturating_mul(2);
+        }
+        looks.push(cap);
+        looks.dedup();
+        looks
+    }
+
+    /// The significance each look uses, so that K looks together call a wrong class no more
+    /// often than one fixed test at `z` (Bonferroni; see the module docs).
+    pub fn z_threshold(&self, looks: usize) -> Option<f64> {
+        self.z.map(|z| bonferroni_z(z, looks))
+    }
+}
+
+/// z_K with Φ(−z_K) = Φ(−z)/K.
+pub fn bonferroni_z(z: f64, looks: usize) -> f64 {
+    if looks <= 1 {
+        return z;
+    }
+    let target = upper_tail(z) / looks as f64;
+    // Φ(−x) decreases in x: bisect on [z, z + 10].
+    let (mut lo, mut hi) = (z, z + 10.0);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if upper_tail(mid) > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The standard normal upper tail Φ(−z) = erfc(z/√2)/2, relative error below 1.2e-7
+/// (the Chebyshev fit of Numerical Recipes, 3rd ed., §6.2.2).
+pub fn upper_tail(z: f64) -> f64 {
+    0.5 * erfc(z / std::f64::consts::SQRT_2)
+}
+
+fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let poly = -z * z - 1.26551223
+        + t * (1.00002368
+            + t * (0.37409196
+                + t * (0.09678418
+                    + t * (-0.18628806
+                        + t * (0.27886807
+                            + t * (-1.13520398 + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277))))))));
+    let r = t * poly.exp();
+    if x >= 0.0 { r } else { 2.0 - r }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn looks_double_from_the_first_batch_and_end_at_the_cap() {
+        let a = Adaptive { first: 250, z: Some(3.0), metric: None };
+        assert_eq!(a.looks(16_000, None), vec![250, 500, 1000, 2000, 4000, 8000, 16_000]);
+        assert_eq!(a.looks(3000, None), vec![250, 500, 1000, 2000, 3000]);
+        assert_eq!(a.looks(250, None), vec![250]);
+        // Spectral groups of 64: 250 -> 256, 500 -> 512, ...; the cap itself is kept.
+        assert_eq!(a.looks(2100, Some(64)), vec![256, 512, 1024, 2048, 2100]);
+        assert_eq!(a.looks(2048, Some(64)), vec![256, 512, 1024, 2048]);
+    }
+
+    /// Φ(−z) against tabulated values; the Bonferroni threshold inverts it.
+    #[test]
+    fn normal_tail_and_bonferroni_threshold() {
+        for (z, tail) in [(0.0, 0.5), (1.0, 0.158_655_253_9), (3.0, 1.349_898_031_6e-3), (4.0, 3.167_124_183_3e-5)] {
+            assert!((upper_tail(z) - tail).abs() < 2e-7 * tail.max(1e-3), "{z}: {}", upper_tail(z));
+        }
+        assert!((upper_tail(-1.0) - (1.0 - 0.158_655_253_9)).abs() < 1e-7);
+        let z7 = bonferroni_z(3.0, 7);
+        assert!((upper_tail(z7) * 7.0 - upper_tail(3.0)).abs() < 1e-9, "{z7}");
+        assert!((z7 - 3.55).abs() < 0.01, "{z7}");
+        assert_eq!(bonferroni_z(3.0, 1), 3.0);
+    }
+}

@@ -1,0 +1,189 @@
+//! Sequential ensembles through the real binary: bit-identical whatever the threads, shards,
+//! chunks and restarts; a point that stopped at n equals a fixed run of n; bad `adaptive`
+//! keys refused with file:line and the allowed range.
+
+mod common;
+
+use std::collections::HashMap;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use arrow::array::{Array, UInt64Array};
+use arrow::record_batch::RecordBatch;
+use common::*;
+
+/// The 3 x 3 smoke-like grid with a cap of 512 realizations, looks at 32, 64, ..., 512.
+fn adaptive_spec(name: &str, extra: &str) -> String {
+    small_spec(name, extra)
+        .replace("realizations = 48", "realizations = 512\nadaptive = { first = 32, z = 3.0 }")
+        .replace("t_end = 150.0", "t_end = 250.0")
+}
+
+fn counts(batch: &RecordBatch, name: &str) -> Vec<u64> {
+    let c = batch.column_by_name(name).unwrap_or_else(|| panic!("no column `{name}`"));
+    let a = c.as_any().downcast_ref::<UInt64Array>().unwrap_or_else(|| panic!("`{name}` is not u64"));
+    (0..a.len()).map(|i| a.value(i)).collect()
+}
+
+#[test]
+fn sequential_sweep_is_bit_identical_across_threads_shards_and_chunks() {
+    let dir = temp_dir("adaptive_identical");
+    write(&dir, "one.toml", &adaptive_spec("seq", ""));
+    write(&dir, "three.toml", &adaptive_spec("seq", "shards = 3"));
+    write(&dir, "chunk.toml", &adaptive_spec("seq", "").replace("dt = 0.02", "dt = 0.02\nchunk = 5\nlanes = 4"));
+    let out = run_ok(&dir, &["run", "one.toml", "--out", "one-t1", "--threads", "1"]);
+    let log = stderr(&out);
+    assert!(log.contains("sequential: "), "the log says how points stopped:\n{log}");
+    run_ok(&dir, &["run", "one.toml", "--out", "one-t2", "--threads", "2"]);
+    run_ok(&dir, &["run", "chunk.toml", "--out", "chunk", "--threads", "2"]);
+    for i in 0..3 {
+        run_ok(&dir, &["run", "three.toml", "--out", "three", "--shard", &format!("{i}/3"), "--threads", "2"]);
+    }
+    run_ok(&dir, &["merge", "three"]);
+    let reference = read(&dir.join("one-t1/points.parquet"));
+    for other in ["one-t2", "chunk", "three"] {
+        assert_same_values(&reference, &read(&dir.join(other).join("points.parquet")));
+    }
+    // The sweep really is sequential: some points stop early, every count is a look.
+    let used = counts(&reference, "realizations_used");
+    assert_eq!(used, counts(&reference, "realizations"));
+    assert!(used.iter().all(|n| [32, 64, 128, 256, 512].contains(n)), "{used:?}");
+    assert!(used.iter().any(|&n| n < 512), "no point stopped before the cap: {used:?}");
+    let reasons = texts(&reference, "stop_reason");
+    for (n, reason) in used.iter().zip(&reasons) {
+        match reason.as_str() {
+            "cap" => assert_eq!(*n, 512),
+            other => assert_eq!(other, "class-decided"),
+        }
+    }
+    run_ok(&dir, &["report", "one-t1"]);
+    let summary = std::fs::read_to_string(dir.join("one-t1/summary.md")).unwrap();
+    assert!(summary.contains("| sequential | stopped: "), "{summary}");
+}
+
+/// Every point that stopped at n has exactly the statistics of a fixed run of n realizations.
+#[test]
+fn a_point_stopped_at_n_equals_a_fixed_run_of_n() {
+    let dir = temp_dir("adaptive_fixed_n");
+    write(&dir, "seq.toml", &adaptive_spec("seq", ""));
+    run_ok(&dir, &["run", "seq.toml", "--out", "seq"]);
+    let seq = read(&dir.join("seq/points.parquet"));
+    let used = counts(&seq, "realizations_used");
+    let keys = counts(&seq, "key_u64");
+    let mut by_n: HashMap<u64, Vec<usize>> = HashMap::new();
+    for (row, &n) in used.iter().enumerate() {
+        by_n.entry(n).or_default().push(row);
+    }
+    // The same grid, seed and settings without `adaptive`, at each n that occurred.
+    let mut compared = 0;
+    for (n, rows) in by_n {
+        let fixed_spec = adaptive_spec("seq", "")
+            .replace("realizations = 512\nadaptive = { first = 32, z = 3.0 }", &format!("realizations = {n}"));
+        write(&dir, &format!("fixed-{n}.toml"), &fixed_spec);
+        run_ok(&dir, &["run", &format!("fixed-{n}.toml"), "--out", &format!("fixed-{n}")]);
+        let fixed = read(&dir.join(format!("fixed-{n}/points.parquet")));
+        let fixed_keys = counts(&fixed, "key_u64");
+        for &row in &rows {
+            let other = fixed_keys.iter().position(|k| *k == keys[row]).expect("same keys");
+            for field in fixed.schema().fields() {
+                let name = field.name();
+                // The class is decided at the per-look threshold, not the fixed run's z.
+                if name == "pdf_class" {
+                    continue;
+                }
+                let a = seq.column_by_name(name).unwrap_or_else(|| panic!("no `{name}` in the sequential rows"));
+                let b = fixed.column_by_name(name).unwrap();
+                assert!(a.slice(row, 1).as_ref() == b.slice(other, 1).as_ref(), "`{name}` differs at n = {n}");
+            }
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, 9);
+}
+
+#[test]
+fn killed_sequential_sweep_resumes_bit_identically() {
+    let dir = temp_dir("adaptive_resume");
+    let spec = adaptive_spec("resume", "").replace("t_end = 250.0", "t_end = 500.0");
+    write(&dir, "s.toml", &spec);
+    let mut child = ipva()
+        .args(["run", "s.toml", "--out", "killed", "--threads", "2"])
+        .current_dir(&dir)
+        .stderr(Stdio::null())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let ckpt = dir.join("killed/shards/shard-0000-of-0001.ckpt");
+    let started = Instant::now();
+    let done = |d: &std::path::Path| std::fs::read_dir(d).map_or(0, |d| d.count());
+    while done(&ckpt) == 0 {
+        assert!(started.elapsed() < Duration::from_secs(120), "no checkpoint appeared");
+        assert!(child.try_wait().unwrap().is_none(), "run ended before it could be killed");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!dir.join("killed/shards/shard-0000-of-0001.parquet").exists(), "killed before the end");
+    run_ok(&dir, &["run", "s.toml", "--out", "killed", "--threads", "2"]);
+    run_ok(&dir, &["run", "s.toml", "--out", "whole", "--threads", "1"]);
+    assert_same_values(&read(&dir.join("whole/points.parquet")), &read(&dir.join("killed/points.parquet")));
+}
+
+#[test]
+fn bad_adaptive_keys_are_refused_with_file_line_and_range() {
+    let cases: [(&str, &str, &[&str]); 7] = [
+        ("first_one", "adaptive = { first = 1, z = 3.0 }", &["s.toml:", "`adaptive.first`", "2 to realizations = 512"]),
+        ("first_over_cap", "adaptive = { first = 1000, z = 3.0 }", &["s.toml:", "`adaptive.first`", "(the cap)"]),
+        ("z_zero", "adaptive = { first = 32, z = 0.0 }", &["s.toml:", "`adaptive.z`", "(0, 10]"]),
+        ("z_negative", "adaptive = { first = 32, z = -2.0 }", &["s.toml:", "`adaptive.z`", "(0, 10]"]),
+        (
+            "unknown_metric",
+            "adaptive = { first = 32, metric = \"power_harvestd\", rel_se = 0.01 }",
+            &["s.toml:", "`adaptive.metric`", "power_harvested"],
+        ),
+        ("rel_se_alone", "adaptive = { first = 32, z = 3.0, rel_se = 0.01 }", &["s.toml:", "`adaptive.rel_se`"]),
+        ("no_rule", "adaptive = { first = 32 }", &["s.toml:", "`adaptive`", "no stopping rule"]),
+    ];
+    for (case, line, needles) in cases {
+        let dir = temp_dir(&format!("adaptive_bad_{case}"));
+        let spec = adaptive_spec("bad", "").replace("adaptive = { first = 32, z = 3.0 }", line);
+        write(&dir, "s.toml", &spec);
+        let out = run(&dir, &["run", "s.toml", "--out", "out"]);
+        let err = stderr(&out);
+        assert!(!out.status.success(), "{case}: accepted");
+        assert!(!err.contains("panicked"), "{case}: {err}");
+        let at = format!("s.toml:{}:", spec.lines().position(|l| l.starts_with("adaptive")).unwrap() + 1);
+        assert!(err.contains(&at), "{case}: expected {at} in\n{err}");
+        for needle in needles {
+            assert!(err.contains(needle), "{case}: expected {needle:?} in\n{err}");
+        }
+        assert!(!dir.join("out").exists(), "{case}: output directory created");
+    }
+}
+
+#[test]
+fn point_stops_sequentially_and_says_so() {
+    let dir = temp_dir("adaptive_point");
+    let args = [
+        "point",
+        "--set",
+        "eta=0.9",
+        "--realizations",
+        "2048",
+        "--adaptive-first",
+        "64",
+        "--adaptive-z",
+        "3",
+        "--t-end",
+        "300",
+        "--json",
+    ];
+    let out = run_ok(&dir, &args);
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let used = json["ensemble"]["realizations"].as_u64().unwrap();
+    assert_eq!(json["sequential"]["cap"].as_u64(), Some(2048));
+    // Table 3.1 at eta = 0.9 is clearly bimodal (ch. 3): decided long before the cap.
+    assert_eq!(json["pdf"]["class"], "bimodal", "{json}");
+    assert_eq!(json["sequential"]["stop_reason"], "class-decided");
+    assert!(used < 2048 && [64, 128, 256, 512, 1024].contains(&used), "{used}");
+}
