@@ -19,7 +19,8 @@
 //! - [`sweep`] is the executor: it runs a shard point by point with atomic checkpoints, and
 //!   resumes one, whatever the evaluator;
 //! - [`evaluate`] turns one point into its row: fixed or sequential Monte Carlo, moments;
-//! - [`refine`] runs a pruned sweep: a coarse stage, then a refine stage near class changes;
+//! - [`prune`] runs and merges pruned sweeps: a coarse stage, then a refine stage near class
+//!   changes (merge never calls back into it);
 //! - [`cancel`] turns SIGTERM/SIGINT into a flag checked between points and chunks;
 //! - [`slurm`] writes the array and merge batch scripts and submits them with `sbatch`;
 //! - [`io`] writes and reads Parquet (rows, metadata, atomic renames);
@@ -49,7 +50,7 @@ pub mod metrics;
 pub mod model;
 pub mod plot;
 pub mod progress;
-pub mod refine;
+pub mod prune;
 pub mod report;
 pub mod shard;
 pub mod slurm;

@@ -241,7 +241,7 @@ fn bifurcation(w: &mut String, sweep: &Sweep) {
 /// standard error propagated from the two curvatures' SEs (the interpolation error itself is
 /// not included: refine the grid to shrink it).
 fn zero_crossing(
-    axis: &crate::plot::data::Axis,
+    axis: &crate::plot::data::PlotAxis,
     a: &crate::plot::data::Point,
     b: &crate::plot::data::Point,
 ) -> Option<(f64, f64)> {

@@ -7,7 +7,7 @@ use anyhow::Result;
 use crate::cli::DirArgs;
 
 pub fn run(args: DirArgs) -> Result<()> {
-    let merged = crate::merge::merge(&args.dir)?;
+    let merged = crate::prune::merge(&args.dir)?;
     println!("{} rows -> {}", merged.rows, merged.points.display());
     for path in &merged.outputs {
         println!("{}", path.display());

@@ -46,11 +46,11 @@ pub fn run(args: RunArgs) -> Result<()> {
         return Ok(());
     }
     if let Some(prune) = plan.prune {
-        let merged = crate::refine::run(&plan, &prune)?;
+        let merged = crate::prune::run(&plan, &prune)?;
         return finish(&plan, &merged);
     }
     sweep::run_all_shards(&plan).map_err(sweep::SweepError::into_anyhow)?;
-    let merged = merge::merge(&plan.out_dir)?;
+    let merged = crate::prune::merge(&plan.out_dir)?;
     finish(&plan, &merged)
 }
 

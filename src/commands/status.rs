@@ -159,7 +159,7 @@ pub fn run(args: DirArgs) -> Result<()> {
 
 /// A pruned sweep: the state of each stage's shards; it finishes with one command.
 fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<()> {
-    let stages = crate::refine::stages(plan);
+    let stages = crate::prune::stages(plan);
     for stage in &stages {
         let states: Vec<ShardState> = stage.shard_ids().into_iter().map(|id| sweep::shard_state(stage, id)).collect();
         let done = states.iter().filter(|s| matches!(s, ShardState::Done)).count();

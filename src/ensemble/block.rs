@@ -23,7 +23,7 @@ pub(super) struct BlockJob<'a> {
     pub seed: u64,
     pub point_key: u64,
     /// The Welch plan, where spectra are asked for.
-    pub spectrum: Option<&'a spectrum::Plan>,
+    pub spectrum: Option<&'a spectrum::WelchPlan>,
 }
 
 /// Run realizations `first .. first + count` (count <= L). Valid lanes' angle counts are added

@@ -55,7 +55,7 @@ pub struct Spectrum {
 }
 
 /// What every block shares: the FFT plan, the window and the bin scale.
-pub struct Plan {
+pub struct WelchPlan {
     pub settings: SpectrumSettings,
     pub every: u64,
     pub hop: usize,
@@ -67,15 +67,15 @@ pub struct Plan {
     pub delta: f64,
 }
 
-impl Plan {
-    pub fn new(settings: SpectrumSettings, dt: f64, signals: usize) -> Plan {
+impl WelchPlan {
+    pub fn new(settings: SpectrumSettings, dt: f64, signals: usize) -> WelchPlan {
         let m = settings.segment;
         let every = ((settings.interval / dt).round() as u64).max(1);
         let delta = every as f64 * dt;
         let window: Vec<f64> = (0..m).map(|n| 0.5 - 0.5 * (2.0 * PI * n as f64 / m as f64).cos()).collect();
         let u: f64 = window.iter().map(|w| w * w).sum();
         let hop = ((m as f64 * (1.0 - settings.overlap)).round() as usize).max(1);
-        Plan {
+        WelchPlan {
             settings,
             every,
             hop,
@@ -107,7 +107,7 @@ pub struct Welch<const L: usize> {
 }
 
 impl<const L: usize> Welch<L> {
-    pub fn new(plan: &Plan) -> Welch<L> {
+    pub fn new(plan: &WelchPlan) -> Welch<L> {
         Welch {
             ring: vec![[0.0; L]; plan.settings.segment * plan.signals],
             written: 0,
@@ -120,7 +120,7 @@ impl<const L: usize> Welch<L> {
 
     /// Add one sample of every signal of every lane.
     #[allow(clippy::needless_range_loop)] // the ring and the sample are indexed by the same signal
-    pub fn push(&mut self, plan: &Plan, sample: &[[f64; L]; MAX_SIGNALS]) {
+    pub fn push(&mut self, plan: &WelchPlan, sample: &[[f64; L]; MAX_SIGNALS]) {
         let m = plan.settings.segment;
         let pos = self.written % m;
         for s in 0..plan.signals {
@@ -134,7 +134,7 @@ impl<const L: usize> Welch<L> {
         }
     }
 
-    fn segment(&mut self, plan: &Plan) {
+    fn segment(&mut self, plan: &WelchPlan) {
         let m = plan.settings.segment;
         let oldest = self.written % m;
         for s in 0..plan.signals {
@@ -185,7 +185,7 @@ impl GroupSum {
 }
 
 /// Mean and SE per bin over all groups, reduced in group order.
-pub fn reduce(plan: &Plan, names: &[&'static str], groups: &[GroupSum]) -> Vec<Spectrum> {
+pub fn reduce(plan: &WelchPlan, names: &[&'static str], groups: &[GroupSum]) -> Vec<Spectrum> {
     let len = plan.bins * plan.signals;
     let (mut n, mut sum, mut sum_sq) = (0u64, vec![0.0; len], vec![0.0; len]);
     for g in groups {

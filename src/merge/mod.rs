@@ -81,12 +81,9 @@ pub struct Merged {
 
 pub const POINTS_FILE: &str = "points.parquet";
 
-/// Merge the shards of the results directory `dir`.
-pub fn merge(dir: &Path) -> Result<Merged> {
-    let mut plan = sweep::stored_plan(dir)?;
-    if plan.prune.is_some() {
-        return crate::refine::merge(&plan, dir);
-    }
+/// Merge the shards of a plain (unpruned) sweep whose results are in `dir`; pruned sweeps are
+/// merged by [`crate::prune::merge`], which comes here for plain ones.
+pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
     let (all, units, spec_file) = collect(&plan, dir)?;
     if let Some(file) = spec_file {
         plan.source.file = file;

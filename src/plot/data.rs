@@ -20,7 +20,7 @@ pub type Polyline = Vec<(f64, f64)>;
 
 /// One swept axis as drawn.
 #[derive(Debug, Clone)]
-pub struct Axis {
+pub struct PlotAxis {
     /// The Parquet column of the swept value (`d`, `xi_e_fraction`, `speed_m_s`, ...).
     pub column: String,
     /// For a derived axis, the name of what its values are fractions of.
@@ -30,7 +30,7 @@ pub struct Axis {
     pub grid: Vec<f64>,
 }
 
-impl Axis {
+impl PlotAxis {
     pub fn label(&self) -> String {
         style::axis_label(&self.column, self.fraction_of.as_deref())
     }
@@ -89,7 +89,7 @@ pub struct Quantity {
 
 /// The PSD of one quantity at one point, and the linear benchmark's.
 #[derive(Debug, Clone)]
-pub struct Spectrum {
+pub struct StoredSpectrum {
     pub key: String,
     pub quantity: String,
     pub omega: Vec<f64>,
@@ -107,7 +107,7 @@ pub struct Sweep {
     pub realizations: u64,
     /// Whether points stopped sequentially (`realizations_cap`, `stop_reason` columns).
     pub sequential: bool,
-    pub axes: Vec<Axis>,
+    pub axes: Vec<PlotAxis>,
     pub points: Vec<Point>,
     /// Bin edges of `phi_histogram` (rad).
     pub edges: Vec<f64>,
@@ -168,7 +168,7 @@ impl Sweep {
                 let mut grid = at.clone();
                 grid.sort_by(f64::total_cmp);
                 grid.dedup();
-                (Axis { column: column.clone(), fraction_of, scale, grid }, at)
+                (PlotAxis { column: column.clone(), fraction_of, scale, grid }, at)
             } else {
                 let names = texts(&batch, column, &path)?;
                 let mut order: Vec<String> = Vec::new();
@@ -179,7 +179,7 @@ impl Sweep {
                 }
                 let at = names.iter().map(|n| order.iter().position(|o| o == n).unwrap_or(0) as f64).collect();
                 let grid = (0..order.len()).map(|i| i as f64).collect();
-                (Axis { column: column.clone(), fraction_of, scale: Scale::Category(order), grid }, at)
+                (PlotAxis { column: column.clone(), fraction_of, scale: Scale::Category(order), grid }, at)
             };
             axes.push(axis);
             positions.push(at);
@@ -433,7 +433,7 @@ impl Sweep {
 
     /// The spectra of `spectra.parquet`, grouped by (quantity, key) in file order; `None`
     /// when the sweep has none.
-    pub fn spectra(&self) -> Result<Option<Vec<Spectrum>>, PlotError> {
+    pub fn spectra(&self) -> Result<Option<Vec<StoredSpectrum>>, PlotError> {
         let path = self.dir.join(SPECTRA_FILE);
         if !path.exists() {
             return Ok(None);
@@ -444,12 +444,12 @@ impl Sweep {
         let omega = floats(&batch, "omega_over_omega0", &path)?;
         let psd = floats(&batch, "psd", &path)?;
         let psd_linear = floats(&batch, "psd_linear", &path).unwrap_or_else(|_| vec![f64::NAN; batch.num_rows()]);
-        let mut out: Vec<Spectrum> = Vec::new();
+        let mut out: Vec<StoredSpectrum> = Vec::new();
         let mut slot: HashMap<(String, String), usize> = HashMap::new();
         for r in 0..batch.num_rows() {
             let id = (quantities[r].clone(), keys[r].clone());
             let i = *slot.entry(id).or_insert_with(|| {
-                out.push(Spectrum {
+                out.push(StoredSpectrum {
                     key: keys[r].clone(),
                     quantity: quantities[r].clone(),
                     omega: Vec::new(),
@@ -529,7 +529,7 @@ mod tests {
 
     #[test]
     fn edges_enclose_the_grid() {
-        let axis = Axis { column: "d".into(), fraction_of: None, scale: Scale::Linear, grid: vec![1.0, 2.0, 4.0] };
+        let axis = PlotAxis { column: "d".into(), fraction_of: None, scale: Scale::Linear, grid: vec![1.0, 2.0, 4.0] };
         assert_eq!(axis.edges(), vec![0.5, 1.5, 3.0, 5.0]);
     }
 }

@@ -6,7 +6,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::data::{Axis, Sweep};
+use super::data::{PlotAxis, Sweep};
 use super::style::{self, Frame, Swatch};
 use super::{DrawResult, Figure, PlotError};
 
@@ -51,7 +51,7 @@ impl Figure for MapFigure<'_> {
 }
 
 /// The frame of a grid axis: cell edges as the range, ticks at grid values or round values.
-pub fn cell_frame(axis: &Axis) -> Frame {
+pub fn cell_frame(axis: &PlotAxis) -> Frame {
     let edges = axis.edges();
     let (lo, hi) = (edges[0], edges[edges.len() - 1]);
     Frame {

@@ -6,7 +6,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::data::{Spectrum, Sweep};
+use super::data::{StoredSpectrum, Sweep};
 use super::style::{self, Frame, Swatch};
 use super::{DrawResult, Figure, PlotError};
 
@@ -17,7 +17,7 @@ const MAX_CURVES: usize = 6;
 pub struct PsdFigure<'a> {
     sweep: &'a Sweep,
     quantity: String,
-    spectra: Vec<Spectrum>,
+    spectra: Vec<StoredSpectrum>,
 }
 
 pub fn figures<'a>(sweep: &'a Sweep, selected: &[usize]) -> Result<Vec<PsdFigure<'a>>, PlotError> {
@@ -43,8 +43,8 @@ pub fn figures<'a>(sweep: &'a Sweep, selected: &[usize]) -> Result<Vec<PsdFigure
     }
     let mut figures = Vec::new();
     for quantity in quantities {
-        let of: Vec<&Spectrum> = all.iter().filter(|s| s.quantity == quantity).collect();
-        let mut chosen: Vec<Spectrum> =
+        let of: Vec<&StoredSpectrum> = all.iter().filter(|s| s.quantity == quantity).collect();
+        let mut chosen: Vec<StoredSpectrum> =
             wanted.iter().filter_map(|k| of.iter().find(|s| s.key == *k)).map(|s| (*s).clone()).collect();
         if !explicit {
             // The default points first, then any other point with spectra.

@@ -13,7 +13,7 @@ use nalgebra::{DMatrix, DVector};
 use super::MomentError;
 
 /// A parametrized system of n equations in n unknowns.
-pub trait Problem {
+pub trait ContinuationProblem {
     fn dim(&self) -> usize;
     /// h(z; λ), or an error (e.g. a parameter out of its range).
     fn residual(&self, z: &DVector<f64>, lambda: f64) -> Result<DVector<f64>, MomentError>;
@@ -44,7 +44,11 @@ impl Default for Settings {
 
 /// ∂h/∂z and ∂h/∂λ by central differences (one-sided in λ at the edge of its range, e.g.
 /// at ξ_e = 0).
-pub fn jacobian(p: &dyn Problem, z: &DVector<f64>, lambda: f64) -> Result<(DMatrix<f64>, DVector<f64>), MomentError> {
+pub fn jacobian(
+    p: &dyn ContinuationProblem,
+    z: &DVector<f64>,
+    lambda: f64,
+) -> Result<(DMatrix<f64>, DVector<f64>), MomentError> {
     let jz = jacobian_z(p, z, lambda)?;
     let h = 1e-6 * (1.0 + lambda.abs());
     let hl = match (p.residual(z, lambda + h), p.residual(z, lambda - h)) {
@@ -57,7 +61,7 @@ pub fn jacobian(p: &dyn Problem, z: &DVector<f64>, lambda: f64) -> Result<(DMatr
 }
 
 /// ∂h/∂z by central differences.
-pub fn jacobian_z(p: &dyn Problem, z: &DVector<f64>, lambda: f64) -> Result<DMatrix<f64>, MomentError> {
+pub fn jacobian_z(p: &dyn ContinuationProblem, z: &DVector<f64>, lambda: f64) -> Result<DMatrix<f64>, MomentError> {
     let n = p.dim();
     let mut jz = DMatrix::zeros(n, n);
     for j in 0..n {
@@ -72,12 +76,17 @@ pub fn jacobian_z(p: &dyn Problem, z: &DVector<f64>, lambda: f64) -> Result<DMat
 }
 
 /// det ∂h/∂z, the limit-point test function of eq. 2.16.
-pub fn det_jz(p: &dyn Problem, z: &DVector<f64>, lambda: f64) -> Result<f64, MomentError> {
+pub fn det_jz(p: &dyn ContinuationProblem, z: &DVector<f64>, lambda: f64) -> Result<f64, MomentError> {
     Ok(jacobian_z(p, z, lambda)?.determinant())
 }
 
 /// Newton at fixed λ.
-pub fn newton(p: &dyn Problem, z0: &DVector<f64>, lambda: f64, s: &Settings) -> Result<DVector<f64>, MomentError> {
+pub fn newton(
+    p: &dyn ContinuationProblem,
+    z0: &DVector<f64>,
+    lambda: f64,
+    s: &Settings,
+) -> Result<DVector<f64>, MomentError> {
     let mut z = z0.clone();
     for it in 0..s.max_iter {
         let r = p.residual(&z, lambda)?;
@@ -128,7 +137,7 @@ fn split(x: &DVector<f64>) -> (DVector<f64>, f64) {
 
 /// The unit tangent of the branch at x, oriented along `prev`: the null vector of
 /// [J_z, h_λ] from the bordered system [J_z h_λ; prevᵀ] t = (0, 1).
-fn tangent(p: &dyn Problem, x: &DVector<f64>, prev: &DVector<f64>) -> Result<DVector<f64>, MomentError> {
+fn tangent(p: &dyn ContinuationProblem, x: &DVector<f64>, prev: &DVector<f64>) -> Result<DVector<f64>, MomentError> {
     let (z, lambda) = split(x);
     let n = z.len();
     let (jz, hl) = jacobian(p, &z, lambda)?;
@@ -144,7 +153,7 @@ fn tangent(p: &dyn Problem, x: &DVector<f64>, prev: &DVector<f64>) -> Result<DVe
 
 /// Newton on h(z; λ) = 0, nᵀ(x − x0) = σ for x = (z, λ).
 fn correct(
-    p: &dyn Problem,
+    p: &dyn ContinuationProblem,
     guess: &DVector<f64>,
     x0: &DVector<f64>,
     normal: &DVector<f64>,
@@ -179,7 +188,7 @@ fn correct(
     Err(MomentError::NoConvergence { lambda: x[n] })
 }
 
-fn point(p: &dyn Problem, x: &DVector<f64>) -> Result<BranchPoint, MomentError> {
+fn point(p: &dyn ContinuationProblem, x: &DVector<f64>) -> Result<BranchPoint, MomentError> {
     let (z, lambda) = split(x);
     let det = det_jz(p, &z, lambda)?;
     Ok(BranchPoint { z, lambda, det })
@@ -187,7 +196,7 @@ fn point(p: &dyn Problem, x: &DVector<f64>) -> Result<BranchPoint, MomentError> 
 
 /// Bisect on the arc between x0 (with tangent t) and the step σ1 for the sign change of det J_z.
 fn locate(
-    p: &dyn Problem,
+    p: &dyn ContinuationProblem,
     x0: &DVector<f64>,
     t: &DVector<f64>,
     det0: f64,
@@ -219,7 +228,7 @@ fn locate(
 /// Trace the branch through the solution (z0, λ0) starting along `direction` (in (z, λ)
 /// space, e.g. (0, …, 0, ±1) to move in λ), while `keep` accepts the points.
 pub fn trace(
-    p: &dyn Problem,
+    p: &dyn ContinuationProblem,
     z0: &DVector<f64>,
     lambda0: f64,
     direction: &DVector<f64>,
@@ -273,7 +282,7 @@ pub fn trace(
 /// J_z (its component `sign_index` made positive), solving h = 0 with vᵀ(z − z*) = δ, λ free.
 /// Returns the first point of the new branch and its direction (v, 0).
 pub fn switch_branch(
-    p: &dyn Problem,
+    p: &dyn ContinuationProblem,
     bp: &BranchPoint,
     sign_index: usize,
     delta: f64,
@@ -302,7 +311,7 @@ mod tests {
     /// h = (z0 (λ − z0²), z1 − λ − z0²), trivial branch z0 = 0, bifurcation at λ = 0,
     /// bifurcated branch z0 = ±√λ.
     struct NormalForm;
-    impl Problem for NormalForm {
+    impl ContinuationProblem for NormalForm {
         fn dim(&self) -> usize {
             2
         }

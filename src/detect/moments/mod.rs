@@ -45,7 +45,7 @@ use nalgebra::DVector;
 
 use crate::model::sdof::Sdof;
 use crate::model::{ModelKind, ParamError, ParamSet};
-use continuation::{Branch, BranchPoint, Problem, Settings};
+use continuation::{Branch, BranchPoint, ContinuationProblem, Settings};
 use equations::{MOMENTS, MomentEquations, Moments, PolySde};
 
 /// Why a moment computation failed.
@@ -151,7 +151,7 @@ impl MomentSystem {
     }
 }
 
-impl Problem for MomentSystem {
+impl ContinuationProblem for MomentSystem {
     fn dim(&self) -> usize {
         MOMENTS
     }
@@ -173,7 +173,7 @@ impl TrivialSystem<'_> {
     }
 }
 
-impl Problem for TrivialSystem<'_> {
+impl ContinuationProblem for TrivialSystem<'_> {
     fn dim(&self) -> usize {
         MOMENTS - 4
     }

@@ -5,7 +5,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::WpiError;
 use super::dynamics::{ControlledSystem, PHI, QuarterCarPath};
-use super::transcription::{Initial, NewtonSettings, Path, Problem};
+use super::transcription::{Initial, NewtonSettings, Problem, Transcribed};
 use crate::linear::LinearSystem;
 use crate::model::ParamSet;
 
@@ -295,7 +295,11 @@ fn trace() -> bool {
 }
 
 /// One Newton solve at `params` from the path in `carry` (updated on success).
-fn attempt(params: &ParamSet, settings: &WpiSettings, carry: &mut Carry) -> Result<(Path, QuarterCarPath), WpiError> {
+fn attempt(
+    params: &ParamSet,
+    settings: &WpiSettings,
+    carry: &mut Carry,
+) -> Result<(Transcribed, QuarterCarPath), WpiError> {
     let system = QuarterCarPath::new(params);
     let problem = Problem {
         system: &system,
@@ -330,7 +334,7 @@ fn advance(
     to: f64,
     settings: &WpiSettings,
     carry: &mut Carry,
-) -> Result<(Path, QuarterCarPath), WpiError> {
+) -> Result<(Transcribed, QuarterCarPath), WpiError> {
     let mut current = params.get(key);
     let total = (to - current).abs();
     let mut step = to - current;
@@ -368,13 +372,13 @@ fn solve_point(
     params: &ParamSet,
     settings: &WpiSettings,
     carry: &mut Carry,
-) -> Result<(Path, QuarterCarPath), WpiError> {
+) -> Result<(Transcribed, QuarterCarPath), WpiError> {
     let mut p = params.clone();
     advance(&mut p, "xi_e", params.get("xi_e"), settings, carry)
 }
 
 fn finish(
-    path: &Path,
+    path: &Transcribed,
     system: &QuarterCarPath,
     params: &ParamSet,
     settings: &WpiSettings,
@@ -488,7 +492,7 @@ pub fn scan_sets(sets: &[ParamSet], settings: &WpiSettings) -> Result<Vec<Result
         let saved = carry.clone();
         let changed: Vec<&'static str> =
             target.iter().filter(|&(k, v)| params.get(k).to_bits() != v.to_bits()).map(|(k, _)| k).collect();
-        let mut step = |p: &mut ParamSet| -> Result<(Path, QuarterCarPath), WpiError> {
+        let mut step = |p: &mut ParamSet| -> Result<(Transcribed, QuarterCarPath), WpiError> {
             let mut last = None;
             for key in &changed {
                 last = Some(advance(p, key, target.get(key), settings, &mut carry)?);

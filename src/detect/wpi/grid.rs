@@ -21,7 +21,7 @@ pub const WPI_FILE: &str = "wpi_map.parquet";
 
 /// One grid point's detector result.
 #[derive(Debug, Clone)]
-pub struct GridPoint {
+pub struct WpiCell {
     pub index: usize,
     pub result: Result<WpiPoint, WpiError>,
 }
@@ -37,7 +37,7 @@ pub fn class_of(sign: i8) -> &'static str {
 
 /// The detector at every point of the plan, in point order. A line whose first solution
 /// fails gives that error at each of its points.
-pub fn run(plan: &Plan, settings: &WpiSettings) -> Vec<GridPoint> {
+pub fn run(plan: &Plan, settings: &WpiSettings) -> Vec<WpiCell> {
     let last = plan.axes.len().saturating_sub(1);
     let mut lines: Vec<Vec<&PlannedPoint>> = Vec::new();
     let mut slot: HashMap<Vec<usize>, usize> = HashMap::new();
@@ -52,7 +52,7 @@ pub fn run(plan: &Plan, settings: &WpiSettings) -> Vec<GridPoint> {
     for line in &mut lines {
         line.sort_by_key(|p| p.coords.get(last).copied().unwrap_or(0));
     }
-    let mut out: Vec<GridPoint> = lines
+    let mut out: Vec<WpiCell> = lines
         .par_iter()
         .flat_map_iter(|line| {
             let sets: Vec<_> = line.iter().map(|p| p.config.params.clone()).collect();
@@ -60,7 +60,7 @@ pub fn run(plan: &Plan, settings: &WpiSettings) -> Vec<GridPoint> {
                 Ok(r) => r,
                 Err(e) => vec![Err(e); line.len()],
             };
-            line.iter().zip(results).map(|(p, result)| GridPoint { index: p.index, result }).collect::<Vec<_>>()
+            line.iter().zip(results).map(|(p, result)| WpiCell { index: p.index, result }).collect::<Vec<_>>()
         })
         .collect();
     out.sort_by_key(|g| g.index);
@@ -92,12 +92,12 @@ pub struct Summary {
     pub seconds: f64,
 }
 
-fn ok(g: &GridPoint) -> Option<&WpiPoint> {
+fn ok(g: &WpiCell) -> Option<&WpiPoint> {
     g.result.as_ref().ok()
 }
 
 /// Write `wpi_map.parquet` into the plan's results directory.
-pub fn write(plan: &Plan, settings: &WpiSettings, results: &[GridPoint]) -> Result<Summary> {
+pub fn write(plan: &Plan, settings: &WpiSettings, results: &[WpiCell]) -> Result<Summary> {
     let dir = &plan.out_dir;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let mc = monte_carlo_classes(dir)?;

@@ -64,7 +64,7 @@ impl Default for NewtonSettings {
 
 /// A converged path: the unknown vector in the layout of [`Problem`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct Path {
+pub struct Transcribed {
     pub z: Vec<f64>,
     pub iterations: usize,
     pub residual: f64,
@@ -258,7 +258,7 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
     }
 
     /// Damped Newton on the KKT system from the guess `z` (backtracking on ‖r‖₂).
-    pub fn solve(&self, mut z: Vec<f64>, settings: &NewtonSettings) -> Result<Path, WpiError> {
+    pub fn solve(&self, mut z: Vec<f64>, settings: &NewtonSettings) -> Result<Transcribed, WpiError> {
         if z.len() != self.unknowns() {
             z.resize(self.unknowns(), 0.0);
         }
@@ -272,7 +272,7 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
                 return Err(WpiError::NonFinite);
             }
             if res < settings.tolerance {
-                return Ok(Path { z, iterations: iteration, residual: res });
+                return Ok(Transcribed { z, iterations: iteration, residual: res });
             }
             if iteration == settings.max_iterations {
                 break;
@@ -309,7 +309,12 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
     /// `index` at the converged path (eq. 3.21–3.24). `with_initial_cost` adds g(x_0) to S
     /// (a Gaussian initial density is part of the path's probability; the seed's linear cost
     /// is a device to fix the costate, not a density, so eq. 3.14 leaves it out).
-    pub fn sensitivity(&self, path: &Path, index: usize, with_initial_cost: bool) -> Result<Sensitivity, WpiError> {
+    pub fn sensitivity(
+        &self,
+        path: &Transcribed,
+        index: usize,
+        with_initial_cost: bool,
+    ) -> Result<Sensitivity, WpiError> {
         let z = &path.z;
         let (r0, lu) = self.factor(z, &mut None)?;
         let mut e = vec![0.0; self.unknowns()];

@@ -1,4 +1,4 @@
-//! Running and merging a pruned sweep (`[prune] method = "mc-refine"`, see
+//! `mc-refine`: running and merging a pruned sweep (`[prune] method = "mc-refine"`, see
 //! [`crate::spec::prune`]): the coarse stage's shards, then — from the coarse classes — the
 //! refine stage's, each in its own shard directory (`shards/coarse/`, `shards/refine/`) with
 //! the usual checkpoints, resumption and bit-identity; then one `points.parquet` with a row
