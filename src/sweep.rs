@@ -274,6 +274,14 @@ fn evaluate(
             let t = rows::moment_rows(plan, &[(p, &r)]).map_err(Failure::Io)?;
             Ok((t, if r.bimodal { "bimodal (moments)" } else { "monomodal (moments)" }))
         }
+        Evaluation::Averaged => {
+            let settings = crate::detect::averaged::Settings::default();
+            let horizon = crate::detect::averaged::Horizon::of(&plan.settings);
+            let r = crate::detect::averaged::predict(&p.config.params, &horizon, &settings)
+                .map_err(|e| Failure::Point(format!("averaged pendulum dynamics: {e}")))?;
+            let t = rows::averaged_rows(plan, &[(p, &r)]).map_err(Failure::Io)?;
+            Ok((t, if r.confident { r.class.name() } else { "not confident (averaged)" }))
+        }
     }
 }
 

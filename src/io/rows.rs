@@ -164,6 +164,43 @@ pub fn moment_rows(plan: &Plan, rows: &[(&PlannedPoint, &Prediction)]) -> Result
     Ok(t)
 }
 
+/// Rows for points evaluated by the averaged pendulum dynamics (`[method] kind = "averaged"`,
+/// `detect::averaged`): the identity columns; `pdf_class` (monomodal, bimodal or
+/// rotation-flat), `curvature` (∂²p/∂φ² at 0 by the Monte Carlo's window fit, of the density
+/// over [burn_in, t_end] from rest, comparable to a Monte Carlo row's `curvature`),
+/// `curvature_stationary`, `density_at_zero`, `peak_angles` (rad), `cos_phi`, `cos_2phi`,
+/// `confident` and the quantities it is decided on (`fast_angle_variance`, `separation`,
+/// `drift_margin`, `relative_curvature`); the provenance.
+pub fn averaged_rows(plan: &Plan, rows: &[(&PlannedPoint, &crate::detect::averaged::Prediction)]) -> Result<Table> {
+    if plan.method.evaluation != Evaluation::Averaged {
+        bail!("averaged rows for a sweep that is not evaluated by the averaged dynamics");
+    }
+    let mut t = Table::default();
+    let points: Vec<&PlannedPoint> = rows.iter().map(|(p, _)| *p).collect();
+    identity_columns(&mut t, plan, &points);
+    let r = || rows.iter().map(|(_, r)| *r);
+    t.text("pdf_class", r().map(|r| r.class.name()));
+    t.f64("curvature", "1/rad^3", r().map(|r| r.curvature));
+    t.f64("curvature_stationary", "1/rad^3", r().map(|r| r.curvature_stationary));
+    t.f64("density_at_zero", "1/rad", r().map(|r| r.density_at_zero));
+    let peaks: Vec<&[f64]> = r().map(|r| r.peaks.as_slice()).collect();
+    t.f64_lists("peak_angles", "rad", &peaks);
+    t.f64("cos_phi", "1", r().map(|r| r.cos_phi));
+    t.f64("cos_2phi", "1", r().map(|r| r.cos_2phi));
+    t.bool("confident", r().map(|r| r.confident));
+    t.f64("fast_angle_variance", "rad^2", r().map(|r| r.diagnostics.angle_variance));
+    t.f64("separation", "1", r().map(|r| r.diagnostics.separation));
+    t.f64("drift_margin", "1", r().map(|r| r.diagnostics.drift_margin));
+    t.f64("relative_curvature", "1", r().map(|r| r.diagnostics.relative_curvature));
+    let (s, n) = (&plan.settings, rows.len());
+    t.text("engine_version", std::iter::repeat_n(super::ENGINE_VERSION, n));
+    t.text("method", std::iter::repeat_n(plan.method.name(), n));
+    t.f64("t_end", "tau", std::iter::repeat_n(s.t_end, n));
+    t.f64("burn_in", "tau", std::iter::repeat_n(s.burn_in, n));
+    t.f64("curvature_window", "rad", std::iter::repeat_n(s.curvature_window, n));
+    Ok(t)
+}
+
 /// The per-point spectra as list columns (none when the sweep computes no spectra).
 fn spectra_columns(t: &mut Table, rows: &[(&PlannedPoint, &PointResult)]) -> Result<()> {
     let signals = |r: &PointResult| r.spectra.iter().map(|s| s.spectrum.signal).collect::<Vec<_>>();

@@ -22,14 +22,14 @@ use super::{Channels, Deriv, ModelKind, ParamSet, Sde};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sdof {
     /// μ_r η, the coefficient of the inertial coupling and of g.
-    coupling: f64,
+    pub(crate) coupling: f64,
     /// The ψ-independent parts of M11 and M12, and M22.
-    m11_const: f64,
-    m12_const: f64,
-    m22: f64,
-    c11: f64,
-    c12: f64,
-    c22: f64,
+    pub(crate) m11_const: f64,
+    pub(crate) m12_const: f64,
+    pub(crate) m22: f64,
+    pub(crate) c11: f64,
+    pub(crate) c12: f64,
+    pub(crate) c22: f64,
     /// ξ_e, for the electrical power ξ_e (θ' − ψ')² (eq. 3.27 applied to eq. 4.9).
     pub xi_e: f64,
     noise_intensity: f64,

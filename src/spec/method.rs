@@ -4,7 +4,7 @@
 //!
 //! ```toml
 //! [method]
-//! kind = "moments"            # or "monte-carlo"
+//! kind = "moments"            # or "monte-carlo", or "averaged" (detect::averaged)
 //! reference = { eta = 0.3 }   # a monomodal value of one parameter (kind = "moments")
 //! limit_curves = true         # default: true for kind = "moments", false otherwise
 //! curve_step = 0.01           # arc-length step of the curves, as a fraction of the box
@@ -39,6 +39,10 @@ pub enum Evaluation {
     /// continued in `param` from the monomodal `reference` to the point, a bimodal PDF where
     /// an odd number of pitchforks (eq. 2.16) lie between.
     Moments { param: &'static str, reference: f64 },
+    /// The averaged pendulum dynamics (`detect::averaged::predict`): the slow angle's 1-D
+    /// Fokker–Planck density over the `[ensemble]` observation window, its curvature class and
+    /// its own confidence.
+    Averaged,
 }
 
 /// The limit-point curves of eq. 2.17 in the plane of a 2-D sweep's axes.
@@ -66,6 +70,7 @@ impl Method {
         match self.evaluation {
             Evaluation::MonteCarlo => "monte-carlo",
             Evaluation::Moments { .. } => "moments",
+            Evaluation::Averaged => "averaged",
         }
     }
 
@@ -74,6 +79,7 @@ impl Method {
         let evaluation = match self.evaluation {
             Evaluation::MonteCarlo => "monte-carlo".to_string(),
             Evaluation::Moments { param, reference } => format!("moments {param} {:016x}", reference.to_bits()),
+            Evaluation::Averaged => "averaged v1".to_string(),
         };
         match self.limit_curves {
             None => evaluation,
@@ -145,11 +151,17 @@ pub fn resolve(
             }
             Evaluation::Moments { param: p.name, reference: *value }
         }
+        "averaged" => {
+            if let Some(r) = &m.reference {
+                return Err(src.error(r.span(), "method.reference", "only for kind = \"moments\""));
+            }
+            Evaluation::Averaged
+        }
         other => {
             return Err(src.error(
                 kind_span,
                 "method.kind",
-                format!("unknown method {other:?}; allowed: monte-carlo, moments"),
+                format!("unknown method {other:?}; allowed: monte-carlo, moments, averaged"),
             ));
         }
     };
