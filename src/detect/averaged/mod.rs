@@ -82,14 +82,22 @@ impl Default for Settings {
 }
 
 /// When the verdict is trusted (every condition must hold).
+///
+/// The reduction is leading order in the fast angle spread σ² and in the separation
+/// ε = k E[θ'²] τ_c (slow drift scale times the fast correlation time). Measured on the
+/// committed class-F maps, its boundary sits at a drift margin E[cos ϕ g]/E[θ'²] of about −0.1
+/// where Monte Carlo's sits at about −0.25 (an O(ε) term it leaves out, `docs/averaged.md`), so
+/// a bimodal verdict is trusted only well beyond that band.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Confidence {
     /// Var ϕ at Φ = 0 at most this (rad²): the fast angle stays in the linear range.
     pub max_angle_variance: f64,
-    /// k |E[cos ϕ g](0)| τ_c at most this: the slow drift is slower than the fast correlation.
+    /// ε = k E[θ'²](0) τ_c at most this.
     pub max_separation: f64,
-    /// |E[cos ϕ g](0)| / E[g](0) at least this: away from the leading-order sign change.
-    pub min_drift_margin: f64,
+    /// A bimodal verdict needs the drift margin at most this (Φ = 0 clearly unstable).
+    pub bimodal_margin: f64,
+    /// A monomodal verdict needs the drift margin at least this (Φ = 0 clearly stable).
+    pub monomodal_margin: f64,
     /// |∂²p/∂φ²(0)| w² / p(0) at least this.
     pub min_relative_curvature: f64,
     /// A rotation-flat verdict needs |E[cos φ]| and |E[cos 2φ]| below this.
@@ -100,8 +108,9 @@ impl Default for Confidence {
     fn default() -> Self {
         Confidence {
             max_angle_variance: 0.35,
-            max_separation: 1.0,
-            min_drift_margin: 0.1,
+            max_separation: f64::INFINITY,
+            bimodal_margin: -0.45,
+            monomodal_margin: 0.05,
             min_relative_curvature: 0.1,
             max_flat_harmonic: 0.05,
         }
@@ -127,9 +136,9 @@ impl Horizon {
 pub struct Diagnostics {
     /// Var ϕ at Φ = 0 (rad²).
     pub angle_variance: f64,
-    /// k |E[cos ϕ g](0)| τ_c.
+    /// ε = k E[θ'²](0) τ_c.
     pub separation: f64,
-    /// E[cos ϕ g](0) / E[g](0): negative where Φ = 0 is unstable at leading order.
+    /// E[cos ϕ g](0) / E[θ'²](0): negative where Φ = 0 is unstable at leading order.
     pub drift_margin: f64,
     /// ∂²p/∂φ²(0) w² / p(0).
     pub relative_curvature: f64,
@@ -196,8 +205,8 @@ pub fn predict(params: &ParamSet, horizon: &Horizon, settings: &Settings) -> Res
     let at_zero = &nodes[0];
     let diagnostics = Diagnostics {
         angle_variance: at_zero.angle_variance,
-        separation: reduction.gain() * at_zero.mean_g.abs() * at_zero.correlation_time,
-        drift_margin: at_zero.mean_g / at_zero.mean_g_linear,
+        separation: reduction.gain() * at_zero.theta_dot_ms * at_zero.correlation_time,
+        drift_margin: at_zero.mean_g / at_zero.theta_dot_ms,
         relative_curvature: curvature * w * w / density_at_zero,
     };
     let rule = crate::ensemble::pdf::ClassRule::default();
@@ -212,12 +221,12 @@ pub fn predict(params: &ParamSet, horizon: &Horizon, settings: &Settings) -> Res
     let c = &settings.confidence;
     let confident = diagnostics.angle_variance <= c.max_angle_variance
         && diagnostics.separation <= c.max_separation
-        && diagnostics.drift_margin.abs() >= c.min_drift_margin
-        && (if flat {
-            cos_phi.abs().max(cos_2phi.abs()) < c.max_flat_harmonic
-        } else {
-            diagnostics.relative_curvature.abs() >= c.min_relative_curvature
-        });
+        && match class {
+            PdfClass::RotationFlat => cos_phi.abs().max(cos_2phi.abs()) < c.max_flat_harmonic,
+            PdfClass::Bimodal => diagnostics.drift_margin <= c.bimodal_margin,
+            _ => diagnostics.drift_margin >= c.monomodal_margin,
+        }
+        && (flat || diagnostics.relative_curvature.abs() >= c.min_relative_curvature);
     Ok(Prediction {
         class,
         curvature,

@@ -28,8 +28,8 @@ use super::fast::FastSystem;
 pub struct SlowCoefficients {
     /// E[cos ϕ g]: the drift is −k sin Φ times this.
     pub mean_g: f64,
-    /// tr GP = E[θ'(θ' + φ')] without the angle-fluctuation factor, for the drift margin.
-    pub mean_g_linear: f64,
+    /// E[θ'²], the scale of the drift margin E[cos ϕ g]/E[θ'²].
+    pub theta_dot_ms: f64,
     /// I₁ and I₂ (see the module docs): B(Φ) = 2k² (sin²Φ I₁ + cos²Φ I₂).
     pub i_even: f64,
     pub i_odd: f64,
@@ -142,7 +142,7 @@ pub fn slow_coefficients(fast: &FastSystem, grid: &LagGrid) -> Result<SlowCoeffi
     }
     Ok(SlowCoefficients {
         mean_g,
-        mean_g_linear: tr_gp,
+        theta_dot_ms: p[(fast.theta_dot, fast.theta_dot)],
         i_even,
         i_odd,
         angle_variance: sigma2,

@@ -74,7 +74,7 @@ fn sdof_frozen_covariance_tends_to_the_locked_benchmark() {
 fn flat_nodes(mean_g: f64, i: f64) -> Vec<SlowCoefficients> {
     let c = SlowCoefficients {
         mean_g,
-        mean_g_linear: mean_g,
+        theta_dot_ms: 1.0,
         i_even: i,
         i_odd: i,
         angle_variance: 0.1,
