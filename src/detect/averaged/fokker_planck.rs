@@ -162,7 +162,10 @@ impl CircleFpe {
             let j = (zero + n - k) % n;
             log[j] = log[(j + 1) % n] - self.peclet[j];
         }
-        normalize(log.iter().map(|l| (l - log.iter().copied().fold(f64::NEG_INFINITY, f64::max)).exp()).collect(), self.width)
+        normalize(
+            log.iter().map(|l| (l - log.iter().copied().fold(f64::NEG_INFINITY, f64::max)).exp()).collect(),
+            self.width,
+        )
     }
 
     /// The density averaged over τ ∈ (from, to] of the solution that starts as all mass in the

@@ -174,7 +174,9 @@ impl Prediction {
 pub fn node_coefficients(reduction: &Reduction, settings: &Settings) -> Result<Vec<SlowCoefficients>, AveragedError> {
     let m = settings.nodes;
     (0..m)
-        .map(|j| slow::slow_coefficients(&reduction.frozen(j as f64 * std::f64::consts::PI / (m - 1) as f64), &settings.lags))
+        .map(|j| {
+            slow::slow_coefficients(&reduction.frozen(j as f64 * std::f64::consts::PI / (m - 1) as f64), &settings.lags)
+        })
         .collect()
 }
 

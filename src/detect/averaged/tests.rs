@@ -72,14 +72,8 @@ fn sdof_frozen_covariance_tends_to_the_locked_benchmark() {
 }
 
 fn flat_nodes(mean_g: f64, i: f64) -> Vec<SlowCoefficients> {
-    let c = SlowCoefficients {
-        mean_g,
-        theta_dot_ms: 1.0,
-        i_even: i,
-        i_odd: i,
-        angle_variance: 0.1,
-        correlation_time: 1.0,
-    };
+    let c =
+        SlowCoefficients { mean_g, theta_dot_ms: 1.0, i_even: i, i_odd: i, angle_variance: 0.1, correlation_time: 1.0 };
     vec![c; 9]
 }
 
@@ -97,7 +91,11 @@ fn stationary_density_is_von_mises_in_the_closed_form_limit() {
     assert!((ratio.ln() - 2.0 * kappa).abs() < 2e-3 * 2.0 * kappa, "ln ratio {} vs {}", ratio.ln(), 2.0 * kappa);
     let flux = fpe.fluxes(&p);
     let scale = p.iter().copied().fold(0.0, f64::max);
-    assert!(flux.iter().all(|j| j.abs() < 1e-12 * scale), "stationary flux {:?}", flux.iter().fold(0.0f64, |a, b| a.max(b.abs())));
+    assert!(
+        flux.iter().all(|j| j.abs() < 1e-12 * scale),
+        "stationary flux {:?}",
+        flux.iter().fold(0.0f64, |a, b| a.max(b.abs()))
+    );
 }
 
 /// The time-dependent solution conserves probability and, averaged over a window long against
