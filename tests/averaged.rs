@@ -53,7 +53,7 @@ fn averaged_refuses_a_reference() {
     let out = run(&dir, &["run", "bad.toml", "--out", "out"]);
     let err = stderr(&out);
     assert!(!out.status.success());
-    assert!(err.contains("bad.toml:21:") && err.contains("method.reference"), "{err}");
+    assert!(err.contains("bad.toml:18:") && err.contains("method.reference"), "{err}");
     assert!(!dir.join("out").exists());
 }
 

@@ -47,7 +47,7 @@ impl Reduction {
             ModelKind::Sdof | ModelKind::SdofHarvester => Reduction::Sdof(Sdof::new(params)),
         };
         let c22 = reduction.pendulum_damping();
-        if !(c22 > 0.0) {
+        if c22.is_nan() || c22 <= 0.0 {
             return Err(AveragedError::NoPendulumDamping { model: params.kind(), c22 });
         }
         if reduction.coupling() == 0.0 {

@@ -107,7 +107,7 @@ pub struct Confidence {
 impl Default for Confidence {
     fn default() -> Self {
         Confidence {
-            max_angle_variance: 0.35,
+            max_angle_variance: 0.6,
             max_separation: f64::INFINITY,
             bimodal_margin: -0.45,
             monomodal_margin: 0.05,

@@ -116,8 +116,8 @@ fn predict_default(params: &ParamSet) -> Prediction {
     predict(params, &horizon, &Settings::default()).unwrap()
 }
 
-/// Committed Monte Carlo points of `results/ch3-class-f-map` with a clear class (|curvature|
-/// > 20 SE): d = 0.02, xi_e = 0.15 monomodal with curvature −25.2 ± 0.05; d = 0.0305,
+/// Committed Monte Carlo points of `results/ch3-class-f-map` with a clear class (curvature
+/// beyond 20 SE): d = 0.02, xi_e = 0.15 monomodal with curvature −25.2 ± 0.05; d = 0.0305,
 /// xi_e = 0.03 bimodal (+0.55 ± 0.006). The reduction is asymptotic in d, so at these small d
 /// the monomodal curvature must agree within 10 % and the class must agree, confidently.
 #[test]
