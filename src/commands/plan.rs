@@ -44,6 +44,9 @@ pub fn run(args: PlanArgs) -> Result<()> {
     if let crate::spec::Evaluation::Moments { param, reference } = plan.method.evaluation {
         return moments_plan(&plan, param, reference);
     }
+    if plan.method.evaluation == crate::spec::Evaluation::Averaged {
+        return averaged_plan(&plan);
+    }
     if let Some(c) = plan.method.limit_curves {
         println!("limit curves (eq. 2.17, moment method) in the ({}, {}) plane, written by the merge", c.x, c.y);
     }
@@ -145,6 +148,19 @@ fn moments_plan(plan: &Plan, param: &str, reference: f64) -> Result<()> {
     }
     let started = Instant::now();
     crate::detect::moments::predict(&plan.points[0].config.params, param, reference)
+        .map_err(|e| anyhow::anyhow!("point 0: {e}"))?;
+    let secs = started.elapsed().as_secs_f64();
+    println!("points: {}, shards: {}", plan.points.len(), plan.shards.len());
+    println!("point 0 took {secs:.3} s; estimated wall time: {}", duration(secs * plan.points.len() as f64));
+    Ok(())
+}
+
+/// An averaged-dynamics sweep: no Monte Carlo; the estimate is the first point's cost.
+fn averaged_plan(plan: &Plan) -> Result<()> {
+    use crate::detect::averaged::{self, Horizon, Settings};
+    println!("method: averaged pendulum dynamics (1-D Fokker-Planck of the slow angle, docs/averaged.md)");
+    let started = Instant::now();
+    averaged::predict(&plan.points[0].config.params, &Horizon::of(&plan.settings), &Settings::default())
         .map_err(|e| anyhow::anyhow!("point 0: {e}"))?;
     let secs = started.elapsed().as_secs_f64();
     println!("points: {}, shards: {}", plan.points.len(), plan.shards.len());

@@ -1,8 +1,10 @@
 //! Evaluators: the ways to turn one planned point into its row — a fixed or sequential Monte
-//! Carlo ensemble ([`monte_carlo`]) or the moment method ([`moments`]). The executor
+//! Carlo ensemble ([`monte_carlo`]), the moment method ([`moments`]) or the averaged pendulum
+//! dynamics ([`averaged`]). The executor
 //! ([`crate::sweep`]) owns shards, checkpoints, resume and progress for all of them and asks an
 //! evaluator for one point at a time, so a new way to classify points is one `impl` here.
 
+mod averaged;
 mod moments;
 mod monte_carlo;
 
@@ -46,5 +48,6 @@ pub fn for_plan(plan: &Plan) -> Box<dyn Evaluator> {
     match plan.method.evaluation {
         Evaluation::MonteCarlo => Box::new(monte_carlo::MonteCarlo),
         Evaluation::Moments { param, reference } => Box::new(moments::Moments { param, reference }),
+        Evaluation::Averaged => Box::new(averaged::Averaged),
     }
 }
