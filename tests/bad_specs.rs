@@ -172,3 +172,73 @@ fn limit_curves_need_a_plane_of_two_model_parameters() {
     let text = format!("{sdof}\n[method]\nlimit_curves = true\n");
     refused("curves_1d", &text, &["method.limit_curves", "exactly two axes"]);
 }
+
+/// Issue 17, item 2: one huge axis is refused before anything is allocated.
+#[test]
+fn one_huge_axis_is_refused_before_allocating() {
+    let started = std::time::Instant::now();
+    let text = GOOD.replace("values = [0.1, 0.2]", "linear = { start = 0.1, stop = 0.2, num = 1000000000 }");
+    refused("huge_axis", &text, &["bad.toml:10:", "`d`", "num = 1000000000", "allowed: 1 to 10000000"]);
+    assert!(started.elapsed() < std::time::Duration::from_secs(10), "took {:?}", started.elapsed());
+}
+
+/// Item 7: `output` stays inside the working directory, as `name` does.
+#[test]
+fn output_outside_the_working_directory() {
+    for output in ["../../x", "/tmp/ipva-outside", "a/../../b", ""] {
+        let text = format!("output = \"{output}\"\n{GOOD}");
+        refused("output", &text, &["bad.toml:1:", "`output`", "allowed: a relative path inside", "--out"]);
+    }
+    assert!(!std::path::Path::new("/tmp/ipva-outside").exists());
+    let dir = temp_dir("bad_output_ok");
+    write(&dir, "s.toml", &format!("output = \"./here/sub\"\n{GOOD}"));
+    run_ok(&dir, &["plan", "s.toml"]);
+}
+
+/// Item 8: a t_end whose step count would saturate is refused.
+#[test]
+fn t_end_beyond_the_step_limit() {
+    let text = GOOD.replace("t_end = 20.0", "t_end = 1e300");
+    refused("t_end_huge", &text, &["bad.toml:14:", "`t_end`", "steps per realization", "allowed: at most 1e9"]);
+}
+
+/// Item 9: each message names the right key and the real minimum or value.
+#[test]
+fn error_wording_names_the_right_key_and_range() {
+    let text = GOOD.replace("realizations = 16", "realizations = -5");
+    let err = refused("neg_realizations", &text, &["bad.toml:13:", "`realizations`", "a whole number >= 2"]);
+    assert!(!err.contains(">= 0"), "{err}");
+    let text = format!("shards = -1\n{GOOD}");
+    refused("neg_shards", &text, &["bad.toml:1:", "`shards`", "a whole number >= 1"]);
+    let text = GOOD.replace("values = [0.1, 0.2]", "linear = { start = 0.1, stop = 0.2, num = 2.5 }");
+    let err = refused("fractional_num", &text, &["bad.toml:10:", "`num`"]);
+    assert!(!err.contains("`linear`"), "{err}");
+    let text = GOOD.replace("values = [0.1, 0.2]", "linear = { start = 0.1, stop = inf, num = 3 }");
+    let err = refused("inf_stop", &text, &["bad.toml:10:", "`d`", "to inf", "finite start and stop"]);
+    assert!(!err.contains("NaN"), "{err}");
+    let text = GOOD.replace("name = \"bad\"\n", "");
+    let err = refused("missing_name", &text, &["`name`", "missing field `name`"]);
+    assert!(!err.contains("`model`"), "{err}");
+    let big =
+        |key: &str| format!("\n[[axis]]\nkey = \"{key}\"\nlinear = {{ start = 0.1, stop = 0.2, num = 100000 }}\n");
+    let text = format!("{}{}{}{}", GOOD.replace("eta = 0.9\n", ""), big("eta"), big("mu_r"), big("xi_e"));
+    let err = refused("huge_grid", &text, &["the axes give 2000000000000000 points", "at most 10000000"]);
+    assert!(!err.contains("18446744073709551615"), "{err}");
+    let text = format!("{}{}{}{}{}", GOOD.replace("eta = 0.9\n", ""), big("eta"), big("mu_r"), big("xi_e"), big("xi"));
+    refused("huge_grid_u64", &text, &["the axes give 200000000000000000000 points"]);
+    let text = GOOD.replace("realizations = 16", "realizations = 1");
+    let err = refused("ensemble_not_at_point", &text, &["`realizations` = 1", "at least 2"]);
+    assert!(!err.contains("at grid point"), "{err}");
+}
+
+/// Item 9: the echoed source line is safe on a terminal and of bounded length.
+#[test]
+fn the_echoed_source_line_is_printable_and_short() {
+    let text = GOOD.replace("eta = 0.9", "eta = 0.9 \u{1b}[2J\u{1b}]0;title\u{7}\0");
+    let err = refused("escapes", &text, &["bad.toml:5:", "\\u{1b}"]);
+    assert!(!err.contains('\u{1b}') && !err.contains('\0') && !err.contains('\u{7}'), "{err:?}");
+    let long = "x".repeat(200_000);
+    let text = GOOD.replace("eta = 0.9", &format!("eta = 0.9 {long}"));
+    let err = refused("long_line", &text, &["bad.toml:5:", "…"]);
+    assert!(err.len() < 2_000, "{} bytes of error", err.len());
+}

@@ -58,9 +58,10 @@ pub struct SweepSpec {
     pub shards: Option<Spanned<u64>>,
     #[serde(default)]
     pub points_per_shard: Option<Spanned<u64>>,
-    /// Output directory; default `results/<name>` relative to the current directory.
+    /// Output directory; default `results/<name>` relative to the current directory. A
+    /// relative path inside the working directory (no `..`, not absolute); `--out` takes any.
     #[serde(default)]
-    pub output: Option<String>,
+    pub output: Option<Spanned<String>>,
     /// `[slurm]`: defaults for `ipva slurm submit` (resources only: never part of the results).
     #[serde(default)]
     pub slurm: Option<Spanned<SlurmSpec>>,
@@ -163,6 +164,8 @@ pub struct EnsembleSpec {
     pub psd_segment: Option<Spanned<u64>>,
     pub psd_interval: Option<Spanned<f64>>,
     pub psd_overlap: Option<Spanned<f64>>,
+    /// The largest fraction of a point's realizations that may go non-finite (default 0).
+    pub max_non_finite: Option<Spanned<f64>>,
 }
 
 /// A refused spec: where, which key, and what is wrong or allowed.
@@ -179,6 +182,40 @@ pub struct SpecError {
 
 fn source_line(snippet: &str) -> String {
     if snippet.is_empty() { String::new() } else { format!("\n    | {snippet}") }
+}
+
+/// The longest source line echoed in an error, in characters.
+const SNIPPET_CHARS: usize = 160;
+
+/// Text safe to print on a terminal: control characters (escape sequences, NUL, CR) shown as
+/// escapes, and at most `max` characters, the rest elided with `…`.
+pub(crate) fn printable(text: &str, max: usize) -> String {
+    let mut out = String::new();
+    for (n, c) in text.chars().enumerate() {
+        if n == max {
+            out.push_str(" …");
+            break;
+        }
+        match c {
+            '\n' => out.push('\n'),
+            c if c.is_control() => out.extend(c.escape_default()),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// At most [`SNIPPET_CHARS`] of a source line, around byte column `column` (1-based).
+fn snippet_around(line: &str, column: usize) -> String {
+    let chars = line.chars().count();
+    if chars <= SNIPPET_CHARS {
+        return printable(line, SNIPPET_CHARS);
+    }
+    let at = line.get(..column.saturating_sub(1).min(line.len())).map_or(0, |s| s.chars().count());
+    let start = at.saturating_sub(SNIPPET_CHARS / 2).min(chars - SNIPPET_CHARS);
+    let rest: String = line.chars().skip(start).collect();
+    let body = printable(&rest, SNIPPET_CHARS);
+    if start > 0 { format!("… {body}") } else { body }
 }
 
 /// The text of a spec file with its name, for turning byte spans into `file:line:column`.
@@ -215,8 +252,8 @@ impl Source {
             line,
             column,
             key: key.to_string(),
-            message,
-            snippet: self.line_text(line).to_string(),
+            message: printable(&message, 4 * SNIPPET_CHARS),
+            snippet: snippet_around(self.line_text(line), column),
         }
     }
 
@@ -229,15 +266,32 @@ impl Source {
     pub fn parse(&self) -> Result<SweepSpec, SpecError> {
         toml::from_str::<SweepSpec>(&self.text).map_err(|e| {
             let span = e.span().unwrap_or(0..0);
-            let (line, _) = self.line_column(span.start);
-            let key = key_on_line(self.line_text(line));
-            self.error(span, &key, hint(e.message().trim()))
+            let (line, column) = self.line_column(span.start);
+            let message = e.message().trim();
+            // "missing field `name`": the key is the missing one, not whatever the line holds.
+            let missing = message.strip_prefix("missing field `").and_then(|m| m.split('`').next());
+            let key = match missing {
+                Some(k) => k.to_string(),
+                None => key_at(self.line_text(line), column),
+            };
+            self.error(span, &key, hint(&key, message))
         })
     }
 }
 
-/// The key assigned on a line (`key = ...`), or the table header, for error messages.
-fn key_on_line(line: &str) -> String {
+/// The key assigned at byte column `column` (1-based) of a line: the last `key =` before the
+/// column, so that `num` inside `linear = { start = 0, stop = 1, num = 2.5 }` is named as
+/// itself; else the line's first key, or the table header.
+fn key_at(line: &str, column: usize) -> String {
+    let before = line.get(..column.saturating_sub(1).min(line.len())).unwrap_or(line);
+    if let Some(eq) = before.rfind('=') {
+        let name = before[..eq].trim_end();
+        let start = name.rfind(|c: char| !(c.is_ascii_alphanumeric() || "_-\"".contains(c))).map_or(0, |i| i + 1);
+        let key = name[start..].trim_matches('"');
+        if !key.is_empty() {
+            return key.to_string();
+        }
+    }
     let line = line.trim();
     if let Some((key, _)) = line.split_once('=') {
         return key.trim().trim_matches('"').to_string();
@@ -245,10 +299,22 @@ fn key_on_line(line: &str) -> String {
     line.trim_matches(|c| c == '[' || c == ']').trim().to_string()
 }
 
+/// The smallest value a whole-number key accepts (what `u64` alone would call ">= 0").
+fn minimum(key: &str) -> u64 {
+    match key {
+        "realizations" => 2,
+        "histogram_bins" => 8,
+        "psd_segment" => 16,
+        "shards" | "points_per_shard" | "num" | "chunk" | "lanes" | "cpus_per_task" | "max_concurrent" => 1,
+        _ => 0,
+    }
+}
+
 /// Add what is allowed where serde's message does not say.
-fn hint(message: &str) -> String {
+fn hint(key: &str, message: &str) -> String {
+    let whole = format!("a whole number >= {}", minimum(key));
     let allowed = if message.contains("expected u64") {
-        "a whole number >= 0"
+        whole.as_str()
     } else if message.contains("expected f64") {
         "a number"
     } else if message.contains("expected a string") {

@@ -19,6 +19,11 @@ use crate::shard::{self, ShardId};
 /// enough that expanding it cannot exhaust memory.
 pub const MAX_POINTS: usize = 10_000_000;
 
+/// The most steps one realization may take (`t_end / dt`): a day of one core's time for a
+/// single realization at the kernel's speed, far beyond any study in the seed, and small
+/// enough that a step count never saturates.
+pub const MAX_STEPS: f64 = 1e9;
+
 /// One grid point of the plan.
 #[derive(Debug, Clone)]
 pub struct PlannedPoint {
@@ -61,6 +66,10 @@ pub struct Plan {
     pub wpi: crate::detect::wpi::WpiSettings,
     /// Defaults for `ipva slurm submit` from the `[slurm]` section (not part of the hash).
     pub slurm: crate::slurm::SlurmOptions,
+    /// `[ensemble] max_non_finite`: the largest fraction of a point's realizations that may go
+    /// non-finite (they are excluded) before the point fails. Not part of the hash: it
+    /// changes no value, only whether a point is accepted.
+    pub max_non_finite: f64,
 }
 
 impl Plan {
@@ -98,6 +107,8 @@ impl Plan {
             )
         })?;
         let settings = settings(src, &spec.ensemble)?;
+        check_steps(src, &spec.ensemble, &settings)?;
+        let max_non_finite = max_non_finite(src, &spec.ensemble)?;
         let fixed: Vec<(String, Value)> = spec.fixed.iter().map(|(k, v)| (k.clone(), v.get_ref().to_value())).collect();
         let axes = axes(src, &spec)?;
         let method = super::method::resolve(src, spec.method.as_ref(), kind, &axes)?;
@@ -120,8 +131,9 @@ impl Plan {
             ["V", "table"].iter().find_map(|k| spec.fixed.get(*k).map(|v| v.span())).unwrap_or(0..0)
         };
         let lengths: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
-        let total = lengths.iter().try_fold(1usize, |acc, &n| acc.checked_mul(n)).unwrap_or(usize::MAX);
-        if total > MAX_POINTS {
+        let total = lengths.iter().try_fold(1u128, |acc, &n| acc.checked_mul(n as u128));
+        if total.is_none_or(|t| t > MAX_POINTS as u128) {
+            let total = total.map_or_else(|| "more than 10^38".to_string(), |t| t.to_string());
             return Err(src.error(
                 spec.axis.first().map_or(0..0, |a| a.span()),
                 "axis",
@@ -140,7 +152,9 @@ impl Plan {
                     EnsembleError::Setting { key, .. } => *key,
                     EnsembleError::Cancelled => "ensemble",
                 };
-                src.error(ensemble_span(&spec.ensemble, key), key, format!("{e}{}", at(&coords)))
+                // Only the step's stability depends on the point; the rest hold for all.
+                let at = if key == "dt" { at(&coords) } else { String::new() };
+                src.error(ensemble_span(&spec.ensemble, key), key, format!("{e}{at}"))
             })?;
             let key = point.config.key();
             if let Some(other) = seen.insert(key, index) {
@@ -159,7 +173,10 @@ impl Plan {
             points.push(PlannedPoint { index, key, coords, swept: point.swept, config: point.config });
         }
         let shards = shard_ranges(src, &spec, &settings, points.len())?;
-        let out_dir = spec.output.as_ref().map_or_else(|| Path::new("results").join(&name), PathBuf::from);
+        let out_dir = match &spec.output {
+            None => Path::new("results").join(&name),
+            Some(output) => output_dir(src, output)?,
+        };
         let slurm = crate::slurm::SlurmOptions::from_spec(src, spec.slurm.as_ref())?;
         let mut plan = Plan {
             source,
@@ -178,6 +195,7 @@ impl Plan {
             stage: None,
             wpi,
             slurm,
+            max_non_finite,
         };
         plan.hash = plan.compute_hash();
         Ok(plan)
@@ -305,6 +323,7 @@ fn ensemble_span(e: &EnsembleSpec, key: &str) -> Range<usize> {
         "psd_segment" => e.psd_segment.as_ref().map(|s| s.span()),
         "psd_interval" => e.psd_interval.as_ref().map(|s| s.span()),
         "psd_overlap" => e.psd_overlap.as_ref().map(|s| s.span()),
+        "max_non_finite" => e.max_non_finite.as_ref().map(|s| s.span()),
         _ => None,
     };
     span.unwrap_or(0..0)
@@ -383,10 +402,12 @@ fn axes(src: &Source, spec: &SweepSpec) -> Result<Vec<Axis>, SpecError> {
             (Some(v), None, None) => v.get_ref().iter().map(|v| v.to_value()).collect(),
             (None, Some(r), None) => {
                 let r = r.get_ref();
+                check_range(r).map_err(err)?;
                 grid::linear(r.start, r.stop, r.num as usize).into_iter().map(Value::Number).collect()
             }
             (None, None, Some(r)) => {
                 let r = r.get_ref();
+                check_range(r).map_err(err)?;
                 if !(r.start > 0.0 && r.stop > 0.0) {
                     return Err(err(format!(
                         "log range from {} to {}: allowed: start > 0 and stop > 0",
@@ -418,6 +439,74 @@ fn axes(src: &Source, spec: &SweepSpec) -> Result<Vec<Axis>, SpecError> {
         out.push(Axis { key, values, fraction_of });
     }
     Ok(out)
+}
+
+/// A range's ends are finite and its count is one a sweep can hold, checked before any value
+/// is made (a `num` of 10^9 would otherwise allocate gigabytes before the grid is refused).
+fn check_range(r: &super::RangeSpec) -> Result<(), String> {
+    if !(r.start.is_finite() && r.stop.is_finite()) {
+        return Err(format!("range from {} to {}: allowed: finite start and stop", r.start, r.stop));
+    }
+    if r.num > MAX_POINTS as u64 {
+        return Err(format!("num = {}: allowed: 1 to {MAX_POINTS} (the most points a sweep may have)", r.num));
+    }
+    Ok(())
+}
+
+/// `t_end / dt` steps per realization, at most [`MAX_STEPS`].
+fn check_steps(src: &Source, e: &EnsembleSpec, s: &EnsembleSettings) -> Result<(), SpecError> {
+    let steps = s.t_end / s.dt;
+    if s.dt > 0.0 && s.t_end.is_finite() && steps > MAX_STEPS {
+        let key = if e.t_end.is_some() || e.dt.is_none() { "t_end" } else { "dt" };
+        return Err(src.error(
+            ensemble_span(e, key),
+            key,
+            format!(
+                "t_end = {} with dt = {} is {steps:.3e} steps per realization; allowed: at most {MAX_STEPS:.0e} (t_end <= {:.4e})",
+                s.t_end,
+                s.dt,
+                MAX_STEPS * s.dt
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// `[ensemble] max_non_finite`: a fraction in [0, 1], 0 by default (any non-finite
+/// realization fails its point).
+fn max_non_finite(src: &Source, e: &EnsembleSpec) -> Result<f64, SpecError> {
+    let Some(v) = &e.max_non_finite else {
+        return Ok(0.0);
+    };
+    let x = *v.get_ref();
+    if !(0.0..=1.0).contains(&x) {
+        return Err(src.error(
+            v.span(),
+            "max_non_finite",
+            format!("{x}: allowed: a fraction of the realizations in [0, 1]"),
+        ));
+    }
+    Ok(x)
+}
+
+/// The spec's `output`: a relative path that stays inside the working directory, like `name`
+/// (an absolute path or `..` is refused; `--out DIR` takes any directory).
+fn output_dir(src: &Source, output: &toml::Spanned<String>) -> Result<PathBuf, SpecError> {
+    use std::path::Component;
+    let path = PathBuf::from(output.get_ref());
+    let inside = !output.get_ref().is_empty()
+        && path.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir));
+    if !inside {
+        return Err(src.error(
+            output.span(),
+            "output",
+            format!(
+                "{:?}: allowed: a relative path inside the working directory (no `..`, not absolute); give any other directory with --out DIR",
+                output.get_ref()
+            ),
+        ));
+    }
+    Ok(path)
 }
 
 fn reference(src: &Source, spec: &SweepSpec, name: &toml::Spanned<String>) -> Result<Reference, SpecError> {
