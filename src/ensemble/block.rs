@@ -24,6 +24,8 @@ pub(super) struct BlockJob<'a> {
     pub point_key: u64,
     /// The Welch plan, where spectra are asked for.
     pub spectrum: Option<spectrum::Plan>,
+    /// Asked every 4096 steps whether to stop.
+    pub progress: &'a dyn super::Progress,
 }
 
 /// Run realizations `first .. first + count` (count <= L). Valid lanes' angle counts are added
@@ -135,9 +137,17 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
                 finite[l] &= integrate::wrap_angle(&mut y[a][l], &mut turns[l]);
             }
         }
-        // Abandon a block early once every lane has blown up.
-        if n % 4096 == 0 && (0..count).all(|l| !finite[l] || (0..N).any(|i| !y[i][l].is_finite())) {
-            break;
+        if n % 4096 == 0 {
+            // A stop request (SIGTERM) is honoured within a realization, not only between
+            // chunks: the block returns with nothing pushed, and the short chunk is discarded.
+            // Unless a stop comes, this changes nothing.
+            if job.progress.cancelled() {
+                return;
+            }
+            // Abandon a block early once every lane has blown up.
+            if (0..count).all(|l| !finite[l] || (0..N).any(|i| !y[i][l].is_finite())) {
+                break;
+            }
         }
     }
 

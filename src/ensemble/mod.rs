@@ -231,9 +231,9 @@ impl EnsembleSettings {
 /// pays nothing.
 pub trait Progress: Sync {
     fn realizations_done(&self, _count: u64) {}
-    /// Checked before each chunk starts: `true` skips the remaining chunks and the ensemble
-    /// returns [`EnsembleError::Cancelled`]. A chunk that started always finishes, and a run
-    /// that is never cancelled computes exactly what it would without this hook.
+    /// Checked before each chunk starts and every 4096 steps within one: `true` abandons the
+    /// chunks and the ensemble returns [`EnsembleError::Cancelled`]. A run that is never
+    /// cancelled computes exactly what it would without this hook.
     fn cancelled(&self) -> bool {
         false
     }
@@ -313,7 +313,7 @@ pub fn run<const N: usize, M: Sde<N>>(
     }
     let signals = model.signals();
     let plan = settings.spectrum.map(|sp| spectrum::Plan::new(sp, settings.dt, signals.len()));
-    let job = block::BlockJob { settings, kernel: kernel.as_ref(), slots, seed, point_key, spectrum: plan };
+    let job = block::BlockJob { settings, kernel: kernel.as_ref(), slots, seed, point_key, spectrum: plan, progress };
     // Spectra are reduced in fixed groups of realizations; chunks must not split a group.
     let chunk = if job.spectrum.is_some() {
         (settings.chunk as u64).div_ceil(spectrum::GROUP) * spectrum::GROUP
@@ -329,6 +329,7 @@ pub fn run<const N: usize, M: Sde<N>>(
                 return None;
             }
             let range = c * chunk..((c + 1) * chunk).min(settings.realizations);
+            let wanted = range.end - range.start;
             let r = match settings.lanes {
                 1 => run_chunk::<N, 1, M>(model, &job, range, simd),
                 2 => run_chunk::<N, 2, M>(model, &job, range, simd),
@@ -336,6 +337,10 @@ pub fn run<const N: usize, M: Sde<N>>(
                 16 => run_chunk::<N, 16, M>(model, &job, range, simd),
                 _ => run_chunk::<N, 8, M>(model, &job, range, simd),
             };
+            // Cut short by a stop request (see `block::realize_block`): discarded.
+            if r.0.len() as u64 != wanted {
+                return None;
+            }
             progress.realizations_done(r.0.len() as u64);
             Some(r)
         })
