@@ -17,6 +17,9 @@
 //! - [`grid`] knows axes (lists, ranges, derived fractions) and their Cartesian product;
 //! - [`shard`] splits points into contiguous, cost-balanced shards and names their files;
 //! - [`sweep`] runs a shard point by point with atomic checkpoints, and resumes one;
+//! - [`lock`] and [`integrity`] keep a shared or damaged results directory from giving a wrong
+//!   number: one run per shard, damaged checkpoints recomputed and named, too many non-finite
+//!   realizations fail a point;
 //! - [`refine`] runs a pruned sweep: a coarse stage, then a refine stage near class changes;
 //! - [`cancel`] turns SIGTERM/SIGINT into a flag checked between points and chunks;
 //! - [`slurm`] writes the array and merge batch scripts and submits them with `sbatch`;
@@ -39,8 +42,10 @@ pub mod detect;
 pub mod ensemble;
 pub mod grid;
 pub mod integrate;
+pub mod integrity;
 pub mod io;
 pub mod linear;
+pub mod lock;
 pub mod merge;
 pub mod metrics;
 pub mod model;

@@ -72,7 +72,7 @@ fn fmt_se(value: f64, se: f64) -> String {
 /// The markdown summary of the merged sweep in `dir`.
 pub fn summary(dir: &Path) -> Result<String, ReportError> {
     let sweep = Sweep::read(dir)?;
-    let (_, meta) = table::read(&dir.join(POINTS_FILE))?;
+    let (batch, meta) = table::read(&dir.join(POINTS_FILE))?;
     let get = |k: &str| meta.get(k).cloned().unwrap_or_else(|| "?".into());
     let spec = crate::spec::Source { file: "spec".into(), text: get("ipva.spec") }.parse().ok();
     let mut out = String::new();
@@ -98,6 +98,7 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
             setting("burn_in")
         );
     }
+    non_finite(w, &batch, &sweep);
     let _ = writeln!(w, "| spec | `{}` (hash {}) |", get("ipva.spec_file"), get("ipva.spec_hash"));
     let _ = writeln!(w, "| engine | ipva {} at commit {} |", get("ipva.engine_version"), get("ipva.git_commit"));
     let _ = writeln!(w, "| command | `ipva run {}` |\n", get("ipva.spec_file"));
@@ -109,6 +110,24 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
         point_table(w, &sweep);
     }
     Ok(out)
+}
+
+/// A row naming the non-finite realizations excluded from the statistics, where there are
+/// any: how many, at how many points, and the worst point.
+fn non_finite(w: &mut String, batch: &arrow::record_batch::RecordBatch, sweep: &Sweep) {
+    let counts = crate::integrity::NonFinite::of_batch(batch);
+    if counts.realizations == 0 {
+        return;
+    }
+    let column = |name: &str| table::column::<arrow::array::UInt64Array>(batch, name).map(|c| c.values().to_vec());
+    let (Ok(nf), Ok(total)) = (column("non_finite"), column("realizations")) else { return };
+    let worst = (0..nf.len()).max_by_key(|&k| nf[k]).unwrap_or(0);
+    let at = if worst < sweep.points.len() { format!(" at {}", describe(sweep, worst)) } else { String::new() };
+    let _ = writeln!(
+        w,
+        "| non-finite realizations | {} of {} excluded from the statistics, at {} of {} points (most: {} of {}{at}) |",
+        counts.realizations, counts.total, counts.points, counts.of_points, nf[worst], total[worst]
+    );
 }
 
 fn describe(sweep: &Sweep, k: usize) -> String {

@@ -10,6 +10,8 @@
 //! shard-IIII-of-NNNN.failed    the error, if a point failed (removed by a successful rerun)
 //! shard-IIII-of-NNNN.stopped   why a run stopped early (SIGTERM: time limit, preemption,
 //!                              scancel); removed when the shard runs again
+//! shard-IIII-of-NNNN.lock      who runs the shard (PID, host, start), while it runs
+//! shard-IIII-of-NNNN.parquet.damaged   a shard file that failed its checks, set aside
 //! ```
 
 use std::ops::Range;
@@ -64,6 +66,11 @@ impl ShardId {
     /// The marker left when a run of the shard was stopped by a signal, holding why and when.
     pub fn stopped_marker(&self) -> String {
         format!("{}.stopped", self.stem())
+    }
+
+    /// The lock file held while a run computes the shard ([`crate::lock`]).
+    pub fn lock_file(&self) -> String {
+        format!("{}.lock", self.stem())
     }
 
     /// The shard a file or directory name belongs to, if it is one of the names above.

@@ -14,6 +14,7 @@ use std::time::Instant;
 use anyhow::Context;
 
 use crate::detect::moments;
+use crate::io::verify::{self, Verdict};
 use crate::io::{self, rows, table};
 use crate::metrics;
 use crate::progress::SweepReporter;
@@ -30,8 +31,15 @@ pub enum SweepError {
     DifferentSweep { dir: String, stored: String, copy: String, file: String, hash: String },
     #[error("{dir} is not an ipva results directory: {copy} is missing")]
     NotResults { dir: String, copy: String },
+    #[error("cannot read the spec copy {copy} of the results directory {dir}: {reason}")]
+    UnreadableSpec { dir: String, copy: String, reason: String },
     #[error("{file} exists but was not written for this spec (hash {hash}); move it away and rerun")]
     ForeignFile { file: String, hash: String },
+    /// Another run holds the shard's lock.
+    #[error(
+        "{label}: not run, another run of this shard is in progress ({holder}; lock {file}). Wait for it to finish (ipva status {dir}) or stop it"
+    )]
+    Busy { label: String, holder: String, file: String, dir: String },
     /// Points could not be evaluated (the others were checkpointed); the shard's `.failed`
     /// marker lists every failure.
     #[error("{label}: {message}")]
@@ -82,8 +90,13 @@ pub fn prepare_out_dir(plan: &Plan) -> Result<()> {
 /// The plan stored in a results directory, with its output directory set to it.
 pub fn stored_plan(dir: &Path) -> Result<Plan> {
     let copy = dir.join(SPEC_COPY);
-    let text = std::fs::read_to_string(&copy)
-        .map_err(|_| SweepError::NotResults { dir: dir.display().to_string(), copy: copy.display().to_string() })?;
+    let text = std::fs::read_to_string(&copy).map_err(|e| {
+        let (dir, copy) = (dir.display().to_string(), copy.display().to_string());
+        match e.kind() {
+            std::io::ErrorKind::NotFound => SweepError::NotResults { dir, copy },
+            _ => SweepError::UnreadableSpec { dir, copy, reason: e.to_string() },
+        }
+    })?;
     let mut plan = Plan::from_text(&copy.display().to_string(), &text)?;
     plan.out_dir = dir.to_path_buf();
     Ok(plan)
@@ -119,7 +132,7 @@ pub struct Interrupted {
 }
 
 /// The current time as `YYYY-MM-DD HH:MM:SS UTC` (civil-from-days, H. Hinnant).
-fn utc_now() -> String {
+pub(crate) fn utc_now() -> String {
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()) as i64;
     let (days, rest) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
     let z = days + 719_468;
@@ -167,28 +180,60 @@ impl SweepError {
     }
 }
 
-/// Whether a Parquet file was written for this plan (same spec hash).
-fn written_for(plan: &Plan, path: &Path) -> bool {
-    table::read(path).is_ok_and(|(_, meta)| meta.get("ipva.spec_hash").is_some_and(|h| *h == plan.hash_hex()))
+/// Run one shard, resuming from its checkpoints, under the shard's lock: a second run of the
+/// same shard refuses at once, a lock left by a dead run is removed. A run that fails on
+/// reading or writing (a full disk, a file size limit) leaves the `.failed` marker.
+pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
+    let label = format!("{} shard {id}", plan.name);
+    let dir = plan.shards_dir();
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let lock_file = dir.join(id.lock_file());
+    let _lock = crate::lock::acquire(&lock_file, &utc_now()).map_err(|e| match e {
+        crate::lock::LockError::Held { file, holder, .. } => SweepError::Busy {
+            label: label.clone(),
+            holder: holder.to_string(),
+            file: file.display().to_string(),
+            dir: plan.out_dir.display().to_string(),
+        },
+        crate::lock::LockError::Io(e) => SweepError::Io(e),
+    })?;
+    crate::integrity::remove_stale_temps(plan, id, &label);
+    let marker = dir.join(id.stopped_marker());
+    crate::cancel::on_second_signal(Some(crate::cancel::LastWords { marker, remove: vec![lock_file.clone()] }));
+    let result = run_locked(plan, id, &label);
+    crate::cancel::on_second_signal(None);
+    if let Err(SweepError::Io(e)) = &result {
+        let failed = dir.join(id.failed_marker());
+        let text = format!("{label}: stopped by an error at {}: {e:#}\n", utc_now());
+        if let Err(w) = io::atomic::write(&failed, text.as_bytes()) {
+            eprintln!("[ipva] {label}: could not write {}: {w:#}", failed.display());
+        }
+    }
+    result
 }
 
-/// Run one shard, resuming from its checkpoints.
-pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
+fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
+    let label = label.to_string();
     let (file, ckpt, failed) = paths(plan, id);
-    let label = format!("{} shard {id}", plan.name);
     if file.exists() {
-        if written_for(plan, &file) {
-            eprintln!("[ipva] {label}: already complete ({})", file.display());
-            return Ok(ShardRun { id, already_done: true, resumed: 0, computed: 0 });
+        match verify::shard(plan, id, &file) {
+            Verdict::Good(..) => {
+                eprintln!("[ipva] {label}: already complete ({})", file.display());
+                return Ok(ShardRun { id, already_done: true, resumed: 0, computed: 0 });
+            }
+            Verdict::Foreign { .. } => {
+                return Err(SweepError::ForeignFile { file: file.display().to_string(), hash: plan.hash_hex() });
+            }
+            Verdict::Damaged(why) => crate::integrity::set_aside(&file, &label, &why)?,
         }
-        return Err(SweepError::ForeignFile { file: file.display().to_string(), hash: plan.hash_hex() });
     }
     std::fs::create_dir_all(&ckpt).with_context(|| format!("creating {}", ckpt.display()))?;
     // Running again: an earlier stop no longer describes the shard.
     let _ = std::fs::remove_file(plan.shards_dir().join(id.stopped_marker()));
     let points = plan.shard_points(id);
     let checkpoint = |p: &crate::spec::PlannedPoint| ckpt.join(shard::checkpoint_file(p.index, p.key));
-    let todo: Vec<_> = points.iter().filter(|p| !written_for(plan, &checkpoint(p))).collect();
+    let todo: Vec<_> =
+        points.iter().filter(|p| !crate::integrity::checkpoint_usable(plan, &checkpoint(p), p, &label)).collect();
     let resumed = points.len() - todo.len();
     let reporter = SweepReporter::new(&label, todo.len() as u64, plan.settings.realizations);
     if resumed > 0 {
@@ -221,12 +266,20 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
             Err(Failure::Io(e)) => return Err(SweepError::Io(e)),
         };
         let meta = rows::meta(plan, "checkpoint", Some(id), t.units_json());
-        table::write(&checkpoint(p), &t.finish()?, &meta)?;
+        let batch = t.finish()?;
+        if let Some(e) = crate::integrity::too_many_non_finite(plan, &batch) {
+            let message = format!("point {} (key {:016x}){}: {e}", p.index, p.key, plan.describe(p));
+            reporter.note(&format!("failed: {message}"));
+            failures.push((p.index, message));
+            continue;
+        }
+        table::write(&checkpoint(p), &batch, &meta)?;
         reporter.point_done(&format!(
-            "index {} key {:016x} computed in {:.2} s: {class}",
+            "index {} key {:016x} computed in {:.2} s: {class}{}",
             p.index,
             p.key,
             started.elapsed().as_secs_f64(),
+            crate::integrity::non_finite_note(&batch),
         ));
     }
     if let Some((point, first)) = failures.first().cloned() {
@@ -310,7 +363,22 @@ fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
     let mut batches = Vec::new();
     let mut units = String::new();
     for p in plan.shard_points(id) {
-        let (batch, meta) = table::read(&ckpt.join(shard::checkpoint_file(p.index, p.key)))?;
+        let path = ckpt.join(shard::checkpoint_file(p.index, p.key));
+        let (batch, meta) = match verify::checkpoint(plan, &path, p) {
+            Verdict::Good(batch, meta) => (batch, meta),
+            Verdict::Foreign { hash, .. } => {
+                return Err(SweepError::Io(anyhow::anyhow!(
+                    "{} was written for spec hash {hash}, not this one; rerun the same command to recompute it",
+                    path.display()
+                )));
+            }
+            Verdict::Damaged(why) => {
+                return Err(SweepError::Io(anyhow::anyhow!(
+                    "{} was damaged after it was written: {why}; rerun the same command to recompute it",
+                    path.display()
+                )));
+            }
+        };
         units = meta.get("ipva.units").cloned().unwrap_or_default();
         batches.push(batch);
     }
@@ -332,32 +400,54 @@ fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum ShardState {
     Done,
-    /// A point failed; the message says which and why.
+    /// A point failed, or the run stopped on an error, or the shard file is damaged; the
+    /// message says which and why.
     Failed(String),
     /// Stopped by a signal (time limit, preemption, scancel): why, and the points checkpointed.
     Stopped(String, usize),
-    /// Running or interrupted, with this many points checkpointed.
+    /// A live run holds the shard's lock (who, and the points checkpointed so far).
+    Running(String, usize),
+    /// The run that held the lock is gone (killed, or the machine went down): who it was,
+    /// and the points checkpointed.
+    Died(String, usize),
+    /// Checkpointed points, no run holding the shard (interrupted).
     Partial(usize),
     Missing,
 }
 
 pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {
     let (file, ckpt, failed) = paths(plan, id);
+    let done =
+        || plan.shard_points(id).iter().filter(|p| ckpt.join(shard::checkpoint_file(p.index, p.key)).exists()).count();
+    let lock = plan.shards_dir().join(id.lock_file());
+    match crate::lock::state(&lock) {
+        Some((holder, crate::lock::Liveness::Alive)) => return ShardState::Running(holder.to_string(), done()),
+        Some((holder, crate::lock::Liveness::OtherHost)) => {
+            return ShardState::Running(format!("{holder}, another host: not checked from here"), done());
+        }
+        Some((holder, crate::lock::Liveness::Dead)) if !file.exists() => {
+            return ShardState::Died(holder.to_string(), done());
+        }
+        _ => {}
+    }
     if file.exists() {
-        return match written_for(plan, &file) {
-            true => ShardState::Done,
-            false => ShardState::Failed(format!(
-                "{} was not written for this spec (hash {}); move it away",
+        return match verify::shard(plan, id, &file) {
+            Verdict::Good(..) => ShardState::Done,
+            Verdict::Foreign { hash, from } => ShardState::Failed(format!(
+                "{} was not written for this spec (it has hash {hash}, from {from}; this spec has {}); move it away",
                 file.display(),
                 plan.hash_hex()
+            )),
+            Verdict::Damaged(why) => ShardState::Failed(format!(
+                "{} is damaged: {why}; rerunning the shard sets it aside and recomputes it",
+                file.display()
             )),
         };
     }
     if let Ok(message) = std::fs::read_to_string(&failed) {
         return ShardState::Failed(message);
     }
-    let done =
-        plan.shard_points(id).iter().filter(|p| ckpt.join(shard::checkpoint_file(p.index, p.key)).exists()).count();
+    let done = done();
     if let Ok(message) = std::fs::read_to_string(plan.shards_dir().join(id.stopped_marker())) {
         return ShardState::Stopped(message.trim().to_string(), done);
     }

@@ -207,7 +207,9 @@ fn sigterm_stops_a_shard_between_points_and_resumes_bit_identically() {
     assert!(!dir.join("stopped/shards/shard-0000-of-0001.parquet").exists());
     assert!(dir.join("stopped/shards/shard-0000-of-0001.stopped").exists());
 
-    let status = stdout(&run_ok(&dir, &["status", "stopped"]));
+    let status = run(&dir, &["status", "stopped"]);
+    assert_eq!(status.status.code(), Some(2), "a stopped shard is a failed one");
+    let status = stdout(&status);
     assert!(status.contains("shard 0/1: failed: stopped by SIGTERM") && status.contains("--shard 0/1"), "{status}");
 
     let rerun = run_ok(&dir, &["run", "s.toml", "--out", "stopped", "--threads", "2"]);
@@ -346,7 +348,9 @@ fn slurm_task_cancelled_mid_run_resubmits_to_the_same_result() {
     }
     let task = format!("{array}_0");
     // While it runs, status names the SLURM tasks (the second waits: --max-concurrent 1).
-    let status = stdout(&run_ok(&dir, &["status", "cluster"]));
+    let status = run(&dir, &["status", "cluster"]);
+    assert_eq!(status.status.code(), Some(1), "running shards: incomplete");
+    let status = stdout(&status);
     assert!(status.contains(&format!("shard 0/2: running (SLURM task {task},")), "{status}");
     assert!(status.contains(&format!("shard 1/2: pending (SLURM task {array}_1,")), "{status}");
     assert!(Command::new("scancel").arg(&task).status().unwrap().success());
@@ -358,7 +362,9 @@ fn slurm_task_cancelled_mid_run_resubmits_to_the_same_result() {
     let kept = checkpoints(&ckpt).len();
     assert!((1..8).contains(&kept), "cancelled mid-run: {kept} checkpoints");
 
-    let status = stdout(&run_ok(&dir, &["status", "cluster"]));
+    let status = run(&dir, &["status", "cluster"]);
+    assert_eq!(status.status.code(), Some(2), "a stopped shard is a failed one");
+    let status = stdout(&status);
     eprintln!("{status}");
     assert!(status.contains("shard 0/2: failed: stopped by SIGTERM") && status.contains("shard 1/2: done"), "{status}");
     let resume = status

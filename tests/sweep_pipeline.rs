@@ -130,7 +130,8 @@ fn killed_shard_resumes_only_unfinished_points_bit_identically() {
     assert!(!done.is_empty() && done.len() < 9, "killed mid-run: {done:?}");
     assert!(!dir.join("killed/shards/shard-0000-of-0001.parquet").exists());
 
-    let status = run_ok(&dir, &["status", "killed"]);
+    let status = run(&dir, &["status", "killed"]);
+    assert_eq!(status.status.code(), Some(1), "interrupted: incomplete");
     let status = String::from_utf8_lossy(&status.stdout).into_owned();
     assert!(status.contains("partial") && status.contains("--shard 0/1"), "{status}");
 
@@ -157,7 +158,9 @@ fn merge_refuses_missing_shards_naming_them() {
     assert!(err.contains("1 of 3 shards missing (1/3)"), "{err}");
     assert!(err.contains("ipva run out/spec.toml --out out --shard 1/3"), "{err}");
     assert!(!dir.join("out/points.parquet").exists());
-    let status = String::from_utf8_lossy(&run_ok(&dir, &["status", "out"]).stdout).into_owned();
+    let status = run(&dir, &["status", "out"]);
+    assert_eq!(status.status.code(), Some(1), "a missing shard: incomplete");
+    let status = String::from_utf8_lossy(&status.stdout).into_owned();
     assert!(status.contains("shard 1/3: missing") && status.contains("shard 0/3: done"), "{status}");
 }
 
@@ -182,8 +185,11 @@ fn merge_refuses_shards_of_another_spec_naming_them() {
     let key = |t: &arrow::record_batch::RecordBatch| {
         t.column_by_name("key_u64").unwrap().as_any().downcast_ref::<UInt64Array>().unwrap().len()
     };
-    // The earlier merged table of a is untouched.
-    assert_eq!(key(&read(&dir.join("a/points.parquet"))), 9);
+    // The earlier merged table of a no longer describes its shards: it is moved aside, whole
+    // (issue 17, item 10), so that nothing takes it for the current result.
+    assert!(!dir.join("a/points.parquet").exists());
+    assert!(err.contains("points.parquet.stale"), "{err}");
+    assert_eq!(key(&read(&dir.join("a/points.parquet.stale"))), 9);
 }
 
 #[test]

@@ -21,6 +21,12 @@ use crate::integrate::Scheme;
 use crate::integrate::noise::Noise;
 use crate::model::{ModelKind, PointConfig, Value};
 
+/// A command that has said everything it has to say but ends with a non-zero exit code
+/// (`ipva status`: 1 incomplete, 2 failed); `main` exits with it and prints nothing more.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("exit code {0}")]
+pub struct Exit(pub u8);
+
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Point(args) => point::run(args),

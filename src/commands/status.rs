@@ -1,6 +1,11 @@
 //! `ipva status DIR`: which shards are done, running, failed or missing, with the exact
 //! command that finishes the rest. For a sweep submitted with `ipva slurm submit`, the task
 //! states come from SLURM (`squeue`, then `sacct` or `scontrol`), and the commands resubmit.
+//! A shard's lock file tells a running shard (its process is alive) from one whose run died.
+//!
+//! Exit code: 0 when every shard is done, 1 when some are not (running, pending, interrupted
+//! or missing) and none failed, 2 when a shard failed (a point failed, the run stopped on an
+//! error or a signal, a shard file is damaged or foreign, a SLURM task ended unfinished).
 
 use anyhow::Result;
 
@@ -10,6 +15,23 @@ use crate::slurm::{self, TaskState};
 use crate::sweep::{self, ShardState, rerun_command};
 
 pub fn run(args: DirArgs) -> Result<()> {
+    let code = report(&args)?;
+    if code == 0 { Ok(()) } else { Err(anyhow::Error::new(super::Exit(code))) }
+}
+
+/// The exit code of a sweep with these shard counts.
+fn exit_code(done: usize, total: usize, failed: usize) -> u8 {
+    if failed > 0 {
+        2
+    } else if done < total {
+        1
+    } else {
+        0
+    }
+}
+
+/// Print the state of every shard; the exit code.
+fn report(args: &DirArgs) -> Result<u8> {
     let plan = sweep::stored_plan(&args.dir)?;
     println!(
         "sweep {}: {} points in {} shards, spec hash {}",
@@ -21,6 +43,7 @@ pub fn run(args: DirArgs) -> Result<()> {
     if plan.prune.is_some() {
         return pruned(&args.dir, &plan);
     }
+    let mut dropped = crate::integrity::NonFinite::default();
     // The SLURM task last submitted for each shard, and what SLURM says about it.
     let tasks = slurm::latest_tasks(&args.dir);
     let records = slurm::records(&args.dir);
@@ -37,10 +60,12 @@ pub fn run(args: DirArgs) -> Result<()> {
     };
 
     let mut unfinished = Vec::new();
-    let (mut done, mut running, mut failed, mut missing) = (0, 0, 0, 0);
+    let (mut done, mut running, mut failed, mut missing, mut interrupted) = (0, 0, 0, 0, 0);
     for id in plan.shard_ids() {
         let points = plan.shard_points(id).len();
         let state = sweep::shard_state(&plan, id);
+        let shard_dropped = crate::integrity::NonFinite::of_shard(&plan, id, &state);
+        dropped.add(&shard_dropped);
         let task = task_of(id.index);
         let active = task.as_ref().and_then(|(name, s)| s.as_ref().filter(|s| s.active()).map(|s| (name, s)));
         // A submitted task that SLURM no longer runs: it ended without finishing the shard.
@@ -67,7 +92,10 @@ pub fn run(args: DirArgs) -> Result<()> {
             (_, Some((name, s))) => {
                 running += 1;
                 let k = match &state {
-                    ShardState::Partial(k) | ShardState::Stopped(_, k) => *k,
+                    ShardState::Partial(k)
+                    | ShardState::Stopped(_, k)
+                    | ShardState::Running(_, k)
+                    | ShardState::Died(_, k) => *k,
                     _ => 0,
                 };
                 format!("{} (SLURM task {name}, {k} of {points} points checkpointed)", s.state.to_lowercase())
@@ -90,14 +118,30 @@ pub fn run(args: DirArgs) -> Result<()> {
                 let slurm = task.as_ref().and_then(|(_, s)| s.as_ref().map(|s| format!("; SLURM says {}", s.state)));
                 format!("failed: {message}{}", slurm.unwrap_or_default())
             }
+            (ShardState::Running(who, k), _) => {
+                running += 1;
+                format!("running ({who}): {k} of {points} points checkpointed")
+            }
+            (ShardState::Died(who, k), _) => match ended(*k) {
+                Some(text) => {
+                    failed += 1;
+                    text
+                }
+                None => {
+                    interrupted += 1;
+                    format!(
+                        "interrupted: partial, {k} of {points} points checkpointed; the run that held it ({who}) is gone (killed, or its machine went down)"
+                    )
+                }
+            },
             (ShardState::Partial(k), _) => match ended(*k) {
                 Some(text) => {
                     failed += 1;
                     text
                 }
                 None => {
-                    running += 1;
-                    format!("partial: {k} of {points} points checkpointed (running, or interrupted)")
+                    interrupted += 1;
+                    format!("interrupted: partial, {k} of {points} points checkpointed; no run holds it")
                 }
             },
             (ShardState::Missing, _) => match ended(0) {
@@ -111,15 +155,20 @@ pub fn run(args: DirArgs) -> Result<()> {
                 }
             },
         };
-        println!("  shard {id}: {text}");
-        if state != ShardState::Done && active.is_none() {
+        println!("  shard {id}: {text}{}", shard_dropped.note());
+        let live = active.is_some() || matches!(state, ShardState::Running(..));
+        if state != ShardState::Done && !live {
             unfinished.push(id);
         }
     }
     println!(
-        "{done} of {} shards done, {running} running or pending, {failed} failed, {missing} missing",
+        "{done} of {} shards done, {running} running or pending, {interrupted} interrupted, {failed} failed, {missing} missing",
         plan.shards.len()
     );
+    if dropped.realizations > 0 {
+        println!("non-finite: {} so far", dropped.summary());
+    }
+    let code = exit_code(done, plan.shards.len(), failed);
     if unfinished.is_empty() {
         let merged = args.dir.join(POINTS_FILE);
         if merged.exists() {
@@ -129,7 +178,7 @@ pub fn run(args: DirArgs) -> Result<()> {
         } else {
             println!("all shards done; merge with: ipva merge {}", args.dir.display());
         }
-        return Ok(());
+        return Ok(code);
     }
     let ids: Vec<usize> = unfinished.iter().map(|id| id.index).collect();
     if !records.is_empty() {
@@ -154,15 +203,19 @@ pub fn run(args: DirArgs) -> Result<()> {
         println!("  {}", rerun_command(&args.dir, id));
     }
     println!("then: ipva merge {}", args.dir.display());
-    Ok(())
+    Ok(code)
 }
 
 /// A pruned sweep: the state of each stage's shards; it finishes with one command.
-fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<()> {
+fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<u8> {
     let stages = crate::refine::stages(plan);
+    let (mut done_all, mut total, mut failed) = (0, 0, 0);
     for stage in &stages {
         let states: Vec<ShardState> = stage.shard_ids().into_iter().map(|id| sweep::shard_state(stage, id)).collect();
         let done = states.iter().filter(|s| matches!(s, ShardState::Done)).count();
+        done_all += done;
+        total += states.len();
+        failed += states.iter().filter(|s| matches!(s, ShardState::Failed(_) | ShardState::Stopped(..))).count();
         println!(
             "stage {}: {} points, {done} of {} shards done",
             stage.stage.unwrap_or("?"),
@@ -176,6 +229,10 @@ fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<()> {
                 ShardState::Failed(why) => format!("failed: {why}"),
                 ShardState::Stopped(why, done) => format!("stopped with {done} of {points} points checkpointed: {why}"),
                 ShardState::Partial(done) => format!("partial: {done} of {points} points checkpointed"),
+                ShardState::Running(who, done) => format!("running ({who}): {done} of {points} points checkpointed"),
+                ShardState::Died(who, done) => {
+                    format!("interrupted: partial, {done} of {points} points checkpointed; its run ({who}) is gone")
+                }
                 ShardState::Missing => "not started".to_string(),
             };
             println!("  shard {id}: {text}");
@@ -183,11 +240,12 @@ fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<()> {
     }
     if stages.len() < 2 {
         println!("stage refine: waits for the coarse stage");
+        total += 1;
     }
     if dir.join(POINTS_FILE).exists() {
         println!("merged: {}", dir.join(POINTS_FILE).display());
     } else {
         println!("to finish: ipva run {} --out {}", dir.join(sweep::SPEC_COPY).display(), dir.display());
     }
-    Ok(())
+    Ok(exit_code(done_all, total, failed))
 }

@@ -35,7 +35,23 @@ pub fn write_with(path: &Path, fill: impl FnOnce(&mut File) -> Result<()>) -> Re
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
-    result
+    result.map_err(|e| match limit(&e) {
+        Some(why) => e.context(format!("{why} while writing {}", path.display())),
+        None => e,
+    })
+}
+
+/// What a failed write ran into, when it is a limit of the machine rather than of ipva.
+fn limit(e: &anyhow::Error) -> Option<&'static str> {
+    let code = e.chain().find_map(|c| c.downcast_ref::<std::io::Error>().and_then(std::io::Error::raw_os_error))?;
+    match code {
+        libc::EFBIG => {
+            Some("the file size limit was reached (`ulimit -f`; raise it, then rerun: finished points are kept)")
+        }
+        libc::ENOSPC => Some("the disk is full (free space, then rerun: finished points are kept)"),
+        libc::EDQUOT => Some("the disk quota is exhausted (free space, then rerun: finished points are kept)"),
+        _ => None,
+    }
 }
 
 /// Write bytes atomically.

@@ -4,11 +4,15 @@
 //!   it into place, so no partial file ever carries a final name;
 //! - [`table`] writes and reads Parquet (ZSTD, key-value metadata) with the Apache `arrow` and
 //!   `parquet` crates;
+//! - [`checksum`] and [`verify`] make sure a checkpoint or shard read back holds the values
+//!   that were written, for the points its name and metadata claim;
 //! - [`rows`] turns a point's result into one row: parameters, metrics, PDF, provenance.
 
 pub mod atomic;
+pub mod checksum;
 pub mod rows;
 pub mod table;
+pub mod verify;
 
 pub use table::{Meta, Table};
 

@@ -123,8 +123,12 @@ impl Table {
     }
 }
 
-/// Write one batch as a ZSTD-compressed Parquet file, atomically, with metadata.
+/// Write one batch as a ZSTD-compressed Parquet file, atomically, with metadata and the
+/// checksum of its values ([`super::checksum`]).
 pub fn write(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
+    let mut meta = meta.clone();
+    meta.insert(super::checksum::KEY.into(), super::checksum::of(batch));
+    let meta = &meta;
     let kv = meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect();
     let props = WriterProperties::builder()
         .set_compression(Compression::ZSTD(ZstdLevel::try_new(3)?))
@@ -168,6 +172,21 @@ pub fn read(path: &Path) -> Result<(RecordBatch, Meta)> {
         Ok((arrow::compute::concat_batches(&schema, &batches)?, meta))
     };
     inner().with_context(|| format!("reading {}", path.display()))
+}
+
+/// Read a whole Parquet file and check its values against the checksum it carries: a file
+/// that cannot be read, has no checksum or does not match it is [`Damage`]d.
+///
+/// [`Damage`]: super::checksum::Damage
+pub fn read_verified(path: &Path) -> std::result::Result<(RecordBatch, Meta), super::checksum::Damage> {
+    use super::checksum::{Damage, verify};
+    let (batch, meta) = read(path).map_err(|e| {
+        // The chain without the "reading PATH" context: the caller names the file.
+        let causes: Vec<String> = e.chain().skip(1).map(|c| c.to_string()).collect();
+        Damage::Unreadable(if causes.is_empty() { e.to_string() } else { causes.join(": ") })
+    })?;
+    verify(&batch, &meta)?;
+    Ok((batch, meta))
 }
 
 /// A metadata value that must be present.

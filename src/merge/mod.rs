@@ -18,6 +18,7 @@ use arrow::record_batch::RecordBatch;
 
 use crate::detect::moments;
 use crate::io::table::{self, Meta};
+use crate::io::verify::{self, Verdict};
 use crate::shard::ShardId;
 use crate::spec::Plan;
 use crate::sweep::{self, rerun_command};
@@ -57,6 +58,17 @@ pub enum MergeError {
         file: String,
         command: String,
     },
+    #[error(
+        "refusing to merge {dir}: these shard files are damaged:\n  {}\nrerun them (each damaged file is set aside and its shard recomputed):\n  {}",
+        .files.join("\n  "),
+        .commands.join("\n  ")
+    )]
+    Damaged {
+        dir: String,
+        /// Each file with what is wrong with it.
+        files: Vec<String>,
+        commands: Vec<String>,
+    },
     #[error("refusing to merge: shard {shard} has a different column layout from shard {first}; rerun: {command}")]
     Layout { shard: ShardId, first: ShardId, command: String },
     /// The directory or its spec cannot be used.
@@ -87,11 +99,29 @@ pub fn merge(dir: &Path) -> Result<Merged> {
     if plan.prune.is_some() {
         return crate::refine::merge(&plan, dir);
     }
-    let (all, units, spec_file) = collect(&plan, dir)?;
+    let (all, units, spec_file) = collect(&plan, dir).inspect_err(|_| retire_stale_points(dir))?;
     if let Some(file) = spec_file {
         plan.source.file = file;
     }
     write_outputs(&plan, &all, units, dir)
+}
+
+/// After a refused merge, an earlier `points.parquet` no longer describes the shards: move it
+/// to `points.parquet.stale` (no reader takes it for results) and say so.
+pub fn retire_stale_points(dir: &Path) {
+    let points = dir.join(POINTS_FILE);
+    if !points.exists() {
+        return;
+    }
+    let stale = dir.join(format!("{POINTS_FILE}.stale"));
+    match std::fs::rename(&points, &stale) {
+        Ok(()) => eprintln!(
+            "[ipva] the earlier {} does not match the shards any more: moved it to {}",
+            points.display(),
+            stale.display()
+        ),
+        Err(e) => eprintln!("[ipva] could not move the outdated {} away: {e}", points.display()),
+    }
 }
 
 /// Everything a merge writes from the final points table (one row per grid point).
@@ -112,6 +142,7 @@ pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<S
     let expected = plan.shard_ids();
     let mut found: HashMap<ShardId, (RecordBatch, Meta)> = HashMap::new();
     let mut foreign = Vec::new();
+    let mut damaged = Vec::new();
     let entries = std::fs::read_dir(&shards_dir).map_or_else(
         |_| Vec::new(),
         |d| d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect(),
@@ -124,14 +155,29 @@ pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<S
         let Some(id) = ShardId::from_file_name(&name) else {
             continue;
         };
-        let (batch, meta) = table::read(&path)?;
-        let hash = meta.get("ipva.spec_hash").map_or("none", |h| h.as_str());
-        if hash != plan.hash_hex() || !expected.contains(&id) {
+        if !expected.contains(&id) {
+            let (_, meta) = table::read(&path)?;
+            let hash = meta.get("ipva.spec_hash").map_or("none", |h| h.as_str());
             let from = meta.get("ipva.spec_file").map_or("?", |f| f.as_str());
             foreign.push(format!("{} (spec hash {hash}, from spec file {from})", path.display()));
             continue;
         }
-        found.insert(id, (batch, meta));
+        match verify::shard(plan, id, &path) {
+            Verdict::Good(batch, meta) => {
+                found.insert(id, (batch, meta));
+            }
+            Verdict::Foreign { hash, from } => {
+                foreign.push(format!("{} (spec hash {hash}, from spec file {from})", path.display()));
+            }
+            Verdict::Damaged(why) => damaged.push((id, format!("{}: {why}", path.display()))),
+        }
+    }
+    if !damaged.is_empty() && foreign.is_empty() {
+        return Err(MergeError::Damaged {
+            dir: dir.display().to_string(),
+            commands: damaged.iter().map(|(id, _)| rerun_command(dir, *id)).collect(),
+            files: damaged.into_iter().map(|(_, f)| f).collect(),
+        });
     }
     if !foreign.is_empty() {
         return Err(MergeError::ForeignShards {

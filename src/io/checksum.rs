@@ -1,0 +1,102 @@
+//! A checksum of a table's values, stored in the file's metadata (`ipva.checksum`) by
+//! [`super::table::write`] and checked by [`super::table::read_verified`], so that a file
+//! damaged on disk (a flipped bit that still decodes, a truncated copy) is never read as a
+//! result.
+//!
+//! The checksum covers the column names, the row count and every value as decoded (floats by
+//! their bits, nulls marked), not the encoded bytes: it is the same whatever compression or
+//! page layout wrote the file, and it changes with any value.
+
+use arrow::array::{Array, BooleanArray, Float64Array, Int8Array, Int64Array, ListArray, StringArray, UInt64Array};
+use arrow::datatypes::DataType;
+use arrow::record_batch::RecordBatch;
+
+use crate::model::point::Fnv;
+
+/// The metadata key of the checksum.
+pub const KEY: &str = "ipva.checksum";
+
+/// The checksum of a table's values, as stored: `fnv1a64-values:<16 hex digits>`.
+pub fn of(batch: &RecordBatch) -> String {
+    let mut h = Fnv::new();
+    h.write(&(batch.num_rows() as u64).to_le_bytes());
+    for (field, column) in batch.schema().fields().iter().zip(batch.columns()) {
+        h.write(field.name().as_bytes());
+        values(&mut h, column.as_ref());
+    }
+    format!("fnv1a64-values:{:016x}", h.finish())
+}
+
+/// Hash every value of an array in row order; a null is marked, not skipped.
+fn values(h: &mut Fnv, array: &dyn Array) {
+    h.write(&(array.len() as u64).to_le_bytes());
+    let any = array.as_any();
+    for i in 0..array.len() {
+        if array.is_null(i) {
+            h.write(b"null");
+            continue;
+        }
+        let hashed = match array.data_type() {
+            DataType::Float64 => {
+                any.downcast_ref::<Float64Array>().map(|a| h.write(&a.value(i).to_bits().to_le_bytes()))
+            }
+            DataType::UInt64 => any.downcast_ref::<UInt64Array>().map(|a| h.write(&a.value(i).to_le_bytes())),
+            DataType::Int64 => any.downcast_ref::<Int64Array>().map(|a| h.write(&a.value(i).to_le_bytes())),
+            DataType::Int8 => any.downcast_ref::<Int8Array>().map(|a| h.write(&a.value(i).to_le_bytes())),
+            DataType::Boolean => any.downcast_ref::<BooleanArray>().map(|a| h.write(&[u8::from(a.value(i))])),
+            DataType::Utf8 => any.downcast_ref::<StringArray>().map(|a| h.write(a.value(i).as_bytes())),
+            DataType::List(_) => any.downcast_ref::<ListArray>().map(|a| values(h, a.value(i).as_ref())),
+            _ => None,
+        };
+        if hashed.is_none() {
+            // Types ipva does not write: their text form, which is exact for what it shows.
+            let text = arrow::util::display::array_value_to_string(array, i).unwrap_or_else(|e| e.to_string());
+            h.write(text.as_bytes());
+        }
+    }
+}
+
+/// Why a file's values cannot be trusted.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum Damage {
+    #[error("it cannot be read ({0})")]
+    Unreadable(String),
+    #[error("it has no checksum of its values (`{KEY}`)")]
+    NoChecksum,
+    #[error("its values do not match their checksum (stored {stored}, computed {computed})")]
+    Mismatch { stored: String, computed: String },
+}
+
+/// Check a table read back against the checksum in its metadata.
+pub fn verify(batch: &RecordBatch, meta: &super::Meta) -> Result<(), Damage> {
+    let stored = meta.get(KEY).ok_or(Damage::NoChecksum)?;
+    let computed = of(batch);
+    if *stored != computed {
+        return Err(Damage::Mismatch { stored: stored.clone(), computed });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::Table;
+
+    fn table(x: f64, list: &[u64]) -> RecordBatch {
+        let mut t = Table::default();
+        t.f64("x", "", [x]);
+        t.opt_f64("y", "", [None]);
+        t.text("s", ["a"]);
+        t.u64_lists("h", "", &[list]);
+        t.finish().unwrap()
+    }
+
+    #[test]
+    fn any_changed_value_changes_the_checksum() {
+        let base = of(&table(1.0, &[1, 2]));
+        assert_eq!(of(&table(1.0, &[1, 2])), base);
+        assert_ne!(of(&table(f64::from_bits(1.0f64.to_bits() ^ 1), &[1, 2])), base);
+        assert_ne!(of(&table(1.0, &[1, 3])), base);
+        assert_ne!(of(&table(1.0, &[1, 2, 0])), base);
+    }
+}

@@ -1,0 +1,73 @@
+//! Whether a checkpoint or shard file on disk holds what its name claims, for this plan: it
+//! reads, its values match their checksum, it was written for this spec (same hash), and
+//! its rows are the points its name says (a checkpoint's key and index are in its file name; a
+//! shard holds its planned points, each once, in order). Every read of a checkpoint or a
+//! shard goes through here, so a damaged file is recomputed (or refused) and named, never
+//! used.
+
+use std::path::Path;
+
+use arrow::array::UInt64Array;
+use arrow::record_batch::RecordBatch;
+
+use super::table::{self, Meta};
+use crate::shard::ShardId;
+use crate::spec::{Plan, PlannedPoint};
+
+/// What a checkpoint or shard file turned out to be.
+#[derive(Debug)]
+pub enum Verdict {
+    /// Whole, for this spec and exactly these points.
+    Good(RecordBatch, Meta),
+    /// Whole, but written for another spec (its hash and the spec file it names).
+    Foreign { hash: String, from: String },
+    /// Not to be trusted: why.
+    Damaged(String),
+}
+
+impl Verdict {
+    pub fn is_good(&self) -> bool {
+        matches!(self, Verdict::Good(..))
+    }
+}
+
+/// Check a file against the plan and the points it should hold, in order.
+fn check(plan: &Plan, path: &Path, points: &[&PlannedPoint]) -> Verdict {
+    let (batch, meta) = match table::read_verified(path) {
+        Ok(read) => read,
+        Err(damage) => return Verdict::Damaged(damage.to_string()),
+    };
+    let hash = meta.get("ipva.spec_hash").map_or("none", String::as_str);
+    if hash != plan.hash_hex() {
+        let from = meta.get("ipva.spec_file").cloned().unwrap_or_else(|| "?".into());
+        return Verdict::Foreign { hash: hash.to_string(), from };
+    }
+    let column = |name: &str| table::column::<UInt64Array>(&batch, name).map(|c| c.values().to_vec());
+    let (Ok(keys), Ok(indices)) = (column("key_u64"), column("point_index")) else {
+        return Verdict::Damaged("it has no `key_u64` and `point_index` columns".into());
+    };
+    let want_keys: Vec<u64> = points.iter().map(|p| p.key).collect();
+    let want_indices: Vec<u64> = points.iter().map(|p| p.index as u64).collect();
+    if keys.len() != want_keys.len() {
+        return Verdict::Damaged(format!("it holds {} rows for {} planned points", keys.len(), want_keys.len()));
+    }
+    let wrong = (0..keys.len()).find(|&r| keys[r] != want_keys[r] || indices[r] != want_indices[r]);
+    if let Some(r) = wrong {
+        return Verdict::Damaged(format!(
+            "row {r} holds point {} (key {:016x}) where its name and the plan say point {} (key {:016x})",
+            indices[r], keys[r], want_indices[r], want_keys[r]
+        ));
+    }
+    Verdict::Good(batch, meta)
+}
+
+/// The checkpoint of one point (`point-IIIIII-KKKKKKKKKKKKKKKK.parquet`).
+pub fn checkpoint(plan: &Plan, path: &Path, point: &PlannedPoint) -> Verdict {
+    check(plan, path, &[point])
+}
+
+/// The shard file of shard `id`.
+pub fn shard(plan: &Plan, id: ShardId, path: &Path) -> Verdict {
+    let points: Vec<&PlannedPoint> = plan.shard_points(id).iter().collect();
+    check(plan, path, &points)
+}
