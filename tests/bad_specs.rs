@@ -195,11 +195,35 @@ fn output_outside_the_working_directory() {
     run_ok(&dir, &["plan", "s.toml"]);
 }
 
-/// Item 8: a t_end whose step count would saturate is refused.
+/// Item 8: a t_end whose step count would saturate is refused (at once: before the fix the
+/// run never ended, so the binary is given 20 s and killed after).
 #[test]
 fn t_end_beyond_the_step_limit() {
-    let text = GOOD.replace("t_end = 20.0", "t_end = 1e300");
-    refused("t_end_huge", &text, &["bad.toml:14:", "`t_end`", "steps per realization", "allowed: at most 1e9"]);
+    let dir = temp_dir("bad_t_end_huge");
+    write(&dir, "bad.toml", &GOOD.replace("t_end = 20.0", "t_end = 1e300"));
+    let mut child = ipva()
+        .args(["run", "bad.toml", "--out", "out"])
+        .current_dir(&dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if started.elapsed() > std::time::Duration::from_secs(20) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("t_end = 1e300 was accepted: the run was still going after 20 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert!(!out.status.success(), "{err}");
+    for needle in ["bad.toml:14:", "`t_end`", "steps per realization", "allowed: at most 1e9"] {
+        assert!(err.contains(needle), "expected {needle:?} in\n{err}");
+    }
+    assert!(!dir.join("out").exists());
 }
 
 /// Item 9: each message names the right key and the real minimum or value.

@@ -42,11 +42,16 @@ fn temps(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
+/// Wait until `ready`; on a timeout the child is killed (never left running) and the test fails.
 fn wait_for(what: &str, child: &mut Child, ready: impl Fn() -> bool) {
     let started = Instant::now();
     while !ready() {
-        assert!(started.elapsed() < Duration::from_secs(90), "{what}: timed out");
         assert!(child.try_wait().unwrap().is_none(), "{what}: the run ended first");
+        if started.elapsed() > Duration::from_secs(90) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what}: timed out");
+        }
         std::thread::sleep(Duration::from_millis(5));
     }
 }
