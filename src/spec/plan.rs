@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use super::{AxisSpec, EnsembleSpec, Source, SpecError, SweepSpec};
+use super::{AxisSpec, EnsembleSpec, Source, SpecError, SweepSpec, bounds};
 use crate::ensemble::{EnsembleError, EnsembleSettings};
 use crate::grid::{self, Axis, Reference};
 use crate::integrate::Scheme;
@@ -107,8 +107,8 @@ impl Plan {
             )
         })?;
         let settings = settings(src, &spec.ensemble)?;
-        check_steps(src, &spec.ensemble, &settings)?;
-        let max_non_finite = max_non_finite(src, &spec.ensemble)?;
+        bounds::check_steps(src, &spec.ensemble, &settings)?;
+        let max_non_finite = bounds::max_non_finite(src, &spec.ensemble)?;
         let fixed: Vec<(String, Value)> = spec.fixed.iter().map(|(k, v)| (k.clone(), v.get_ref().to_value())).collect();
         let axes = axes(src, &spec)?;
         let method = super::method::resolve(src, spec.method.as_ref(), kind, &axes)?;
@@ -175,7 +175,7 @@ impl Plan {
         let shards = shard_ranges(src, &spec, &settings, points.len())?;
         let out_dir = match &spec.output {
             None => Path::new("results").join(&name),
-            Some(output) => output_dir(src, output)?,
+            Some(output) => bounds::output_dir(src, output)?,
         };
         let slurm = crate::slurm::SlurmOptions::from_spec(src, spec.slurm.as_ref())?;
         let mut plan = Plan {
@@ -309,7 +309,7 @@ fn values_span(a: &AxisSpec) -> Range<usize> {
     spans.into_iter().flatten().next().unwrap_or_else(|| a.key.span())
 }
 
-fn ensemble_span(e: &EnsembleSpec, key: &str) -> Range<usize> {
+pub(super) fn ensemble_span(e: &EnsembleSpec, key: &str) -> Range<usize> {
     let span = match key {
         "realizations" => e.realizations.as_ref().map(|s| s.span()),
         "t_end" => e.t_end.as_ref().map(|s| s.span()),
@@ -402,12 +402,12 @@ fn axes(src: &Source, spec: &SweepSpec) -> Result<Vec<Axis>, SpecError> {
             (Some(v), None, None) => v.get_ref().iter().map(|v| v.to_value()).collect(),
             (None, Some(r), None) => {
                 let r = r.get_ref();
-                check_range(r).map_err(err)?;
+                bounds::check_range(r).map_err(err)?;
                 grid::linear(r.start, r.stop, r.num as usize).into_iter().map(Value::Number).collect()
             }
             (None, None, Some(r)) => {
                 let r = r.get_ref();
-                check_range(r).map_err(err)?;
+                bounds::check_range(r).map_err(err)?;
                 if !(r.start > 0.0 && r.stop > 0.0) {
                     return Err(err(format!(
                         "log range from {} to {}: allowed: start > 0 and stop > 0",
@@ -439,74 +439,6 @@ fn axes(src: &Source, spec: &SweepSpec) -> Result<Vec<Axis>, SpecError> {
         out.push(Axis { key, values, fraction_of });
     }
     Ok(out)
-}
-
-/// A range's ends are finite and its count is one a sweep can hold, checked before any value
-/// is made (a `num` of 10^9 would otherwise allocate gigabytes before the grid is refused).
-fn check_range(r: &super::RangeSpec) -> Result<(), String> {
-    if !(r.start.is_finite() && r.stop.is_finite()) {
-        return Err(format!("range from {} to {}: allowed: finite start and stop", r.start, r.stop));
-    }
-    if r.num > MAX_POINTS as u64 {
-        return Err(format!("num = {}: allowed: 1 to {MAX_POINTS} (the most points a sweep may have)", r.num));
-    }
-    Ok(())
-}
-
-/// `t_end / dt` steps per realization, at most [`MAX_STEPS`].
-fn check_steps(src: &Source, e: &EnsembleSpec, s: &EnsembleSettings) -> Result<(), SpecError> {
-    let steps = s.t_end / s.dt;
-    if s.dt > 0.0 && s.t_end.is_finite() && steps > MAX_STEPS {
-        let key = if e.t_end.is_some() || e.dt.is_none() { "t_end" } else { "dt" };
-        return Err(src.error(
-            ensemble_span(e, key),
-            key,
-            format!(
-                "t_end = {} with dt = {} is {steps:.3e} steps per realization; allowed: at most {MAX_STEPS:.0e} (t_end <= {:.4e})",
-                s.t_end,
-                s.dt,
-                MAX_STEPS * s.dt
-            ),
-        ));
-    }
-    Ok(())
-}
-
-/// `[ensemble] max_non_finite`: a fraction in [0, 1], 0 by default (any non-finite
-/// realization fails its point).
-fn max_non_finite(src: &Source, e: &EnsembleSpec) -> Result<f64, SpecError> {
-    let Some(v) = &e.max_non_finite else {
-        return Ok(0.0);
-    };
-    let x = *v.get_ref();
-    if !(0.0..=1.0).contains(&x) {
-        return Err(src.error(
-            v.span(),
-            "max_non_finite",
-            format!("{x}: allowed: a fraction of the realizations in [0, 1]"),
-        ));
-    }
-    Ok(x)
-}
-
-/// The spec's `output`: a relative path that stays inside the working directory, like `name`
-/// (an absolute path or `..` is refused; `--out DIR` takes any directory).
-fn output_dir(src: &Source, output: &toml::Spanned<String>) -> Result<PathBuf, SpecError> {
-    use std::path::Component;
-    let path = PathBuf::from(output.get_ref());
-    let inside = !output.get_ref().is_empty()
-        && path.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir));
-    if !inside {
-        return Err(src.error(
-            output.span(),
-            "output",
-            format!(
-                "{:?}: allowed: a relative path inside the working directory (no `..`, not absolute); give any other directory with --out DIR",
-                output.get_ref()
-            ),
-        ));
-    }
-    Ok(path)
 }
 
 fn reference(src: &Source, spec: &SweepSpec, name: &toml::Spanned<String>) -> Result<Reference, SpecError> {
