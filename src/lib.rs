@@ -21,6 +21,9 @@
 //! - [`evaluate`] turns one point into its row: fixed or sequential Monte Carlo, moments;
 //! - [`prune`] runs and merges pruned sweeps: a coarse stage, then a refine stage near class
 //!   changes (merge never calls back into it);
+//! - [`lock`] and [`integrity`] keep a shared or damaged results directory from giving a wrong
+//!   number: one run per shard, damaged checkpoints recomputed and named, too many non-finite
+//!   realizations fail a point;
 //! - [`cancel`] turns SIGTERM/SIGINT into a flag checked between points and chunks;
 //! - [`slurm`] writes the array and merge batch scripts and submits them with `sbatch`;
 //! - [`io`] writes and reads Parquet (rows, metadata, atomic renames);
@@ -43,8 +46,10 @@ pub mod ensemble;
 pub mod evaluate;
 pub mod grid;
 pub mod integrate;
+pub mod integrity;
 pub mod io;
 pub mod linear;
+pub mod lock;
 pub mod merge;
 pub mod metrics;
 pub mod model;

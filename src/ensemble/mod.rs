@@ -262,9 +262,9 @@ impl EnsembleSettings {
 /// pays nothing.
 pub trait Progress: Sync {
     fn realizations_done(&self, _count: u64) {}
-    /// Checked before each chunk starts: `true` skips the remaining chunks and the ensemble
-    /// returns [`EnsembleError::Cancelled`]. A chunk that started always finishes, and a run
-    /// that is never cancelled computes exactly what it would without this hook.
+    /// Checked before each chunk starts and every 4096 steps within one: `true` abandons the
+    /// chunks and the ensemble returns [`EnsembleError::Cancelled`]. A run that is never
+    /// cancelled computes exactly what it would without this hook.
     fn cancelled(&self) -> bool {
         false
     }
@@ -401,6 +401,7 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
             seed: self.seed,
             point_key: self.point_key,
             spectrum: self.spectrum.as_ref(),
+            progress,
         };
         // Spectra are reduced in fixed groups of realizations; chunks must not split a group.
         let chunk = if job.spectrum.is_some() {
@@ -418,6 +419,7 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
                     return None;
                 }
                 let range = start + c * chunk..(start + (c + 1) * chunk).min(n);
+                let wanted = range.end - range.start;
                 let r = match settings.lanes {
                     1 => run_chunk::<N, 1, M>(model, &job, range, simd),
                     2 => run_chunk::<N, 2, M>(model, &job, range, simd),
@@ -425,6 +427,10 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
                     16 => run_chunk::<N, 16, M>(model, &job, range, simd),
                     _ => run_chunk::<N, 8, M>(model, &job, range, simd),
                 };
+                // Cut short by a stop request (see `block::realize_block`): discarded.
+                if r.0.len() as u64 != wanted {
+                    return None;
+                }
                 progress.realizations_done(r.0.len() as u64);
                 Some(r)
             })

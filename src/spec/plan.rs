@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use super::{AxisSpec, EnsembleSpec, Source, SpecError, SweepSpec};
+use super::{AxisSpec, EnsembleSpec, Source, SpecError, SweepSpec, bounds};
 use crate::ensemble::sequential::{Adaptive, MetricTarget};
 use crate::ensemble::{EnsembleError, EnsembleSettings};
 use crate::grid::{self, Axis, Reference};
@@ -19,6 +19,11 @@ use crate::shard::{self, ShardId};
 /// The largest grid a spec may expand to: far beyond any Monte Carlo budget, but small
 /// enough that expanding it cannot exhaust memory.
 pub const MAX_POINTS: usize = 10_000_000;
+
+/// The most steps one realization may take (`t_end / dt`): a day of one core's time for a
+/// single realization at the kernel's speed, far beyond any study in the seed, and small
+/// enough that a step count never saturates.
+pub const MAX_STEPS: f64 = 1e9;
 
 /// One grid point of the plan.
 #[derive(Debug, Clone)]
@@ -62,6 +67,10 @@ pub struct Plan {
     pub wpi: crate::detect::wpi::WpiSettings,
     /// Defaults for `ipva slurm submit` from the `[slurm]` section (not part of the hash).
     pub slurm: crate::slurm::SlurmOptions,
+    /// `[ensemble] max_non_finite`: the largest fraction of a point's realizations that may go
+    /// non-finite (they are excluded) before the point fails. Not part of the hash: it
+    /// changes no value, only whether a point is accepted.
+    pub max_non_finite: f64,
 }
 
 impl Plan {
@@ -106,6 +115,8 @@ impl Plan {
             };
             src.error(ensemble_span(&spec.ensemble, key), key, e.to_string())
         })?;
+        bounds::check_steps(src, &spec.ensemble, &settings)?;
+        let max_non_finite = bounds::max_non_finite(src, &spec.ensemble)?;
         let fixed: Vec<(String, Value)> = spec.fixed.iter().map(|(k, v)| (k.clone(), v.get_ref().to_value())).collect();
         let axes = axes(src, &spec)?;
         let method = super::method::resolve(src, spec.method.as_ref(), kind, &axes)?;
@@ -128,8 +139,9 @@ impl Plan {
             ["V", "table"].iter().find_map(|k| spec.fixed.get(*k).map(|v| v.span())).unwrap_or(0..0)
         };
         let lengths: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
-        let total = lengths.iter().try_fold(1usize, |acc, &n| acc.checked_mul(n)).unwrap_or(usize::MAX);
-        if total > MAX_POINTS {
+        let total = lengths.iter().try_fold(1u128, |acc, &n| acc.checked_mul(n as u128));
+        if total.is_none_or(|t| t > MAX_POINTS as u128) {
+            let total = total.map_or_else(|| "more than 10^38".to_string(), |t| t.to_string());
             return Err(src.error(
                 spec.axis.first().map_or(0..0, |a| a.span()),
                 "axis",
@@ -148,7 +160,9 @@ impl Plan {
                     EnsembleError::Setting { key, .. } => *key,
                     EnsembleError::Cancelled => "ensemble",
                 };
-                src.error(ensemble_span(&spec.ensemble, key), key, format!("{e}{}", at(&coords)))
+                // Only the step's stability depends on the point; the rest hold for all.
+                let at = if key == "dt" { at(&coords) } else { String::new() };
+                src.error(ensemble_span(&spec.ensemble, key), key, format!("{e}{at}"))
             })?;
             let key = point.config.key();
             if let Some(other) = seen.insert(key, index) {
@@ -167,7 +181,10 @@ impl Plan {
             points.push(PlannedPoint { index, key, coords, swept: point.swept, config: point.config });
         }
         let shards = shard_ranges(src, &spec, &settings, points.len())?;
-        let out_dir = spec.output.as_ref().map_or_else(|| Path::new("results").join(&name), PathBuf::from);
+        let out_dir = match &spec.output {
+            None => Path::new("results").join(&name),
+            Some(output) => bounds::output_dir(src, output)?,
+        };
         let slurm = crate::slurm::SlurmOptions::from_spec(src, spec.slurm.as_ref())?;
         let mut plan = Plan {
             source,
@@ -186,6 +203,7 @@ impl Plan {
             stage: None,
             wpi,
             slurm,
+            max_non_finite,
         };
         plan.hash = plan.compute_hash();
         Ok(plan)
@@ -309,7 +327,7 @@ fn values_span(a: &AxisSpec) -> Range<usize> {
     spans.into_iter().flatten().next().unwrap_or_else(|| a.key.span())
 }
 
-fn ensemble_span(e: &EnsembleSpec, key: &str) -> Range<usize> {
+pub(super) fn ensemble_span(e: &EnsembleSpec, key: &str) -> Range<usize> {
     let span = match key {
         "realizations" => e.realizations.as_ref().map(|s| s.span()),
         "t_end" => e.t_end.as_ref().map(|s| s.span()),
@@ -335,6 +353,7 @@ fn ensemble_span(e: &EnsembleSpec, key: &str) -> Range<usize> {
             });
             sub.or_else(|| a.map(|a| a.span()))
         }
+        "max_non_finite" => e.max_non_finite.as_ref().map(|s| s.span()),
         _ => None,
     };
     span.unwrap_or(0..0)
@@ -446,10 +465,12 @@ fn axes(src: &Source, spec: &SweepSpec) -> Result<Vec<Axis>, SpecError> {
             (Some(v), None, None) => v.get_ref().iter().map(|v| v.to_value()).collect(),
             (None, Some(r), None) => {
                 let r = r.get_ref();
+                bounds::check_range(r).map_err(err)?;
                 grid::linear(r.start, r.stop, r.num as usize).into_iter().map(Value::Number).collect()
             }
             (None, None, Some(r)) => {
                 let r = r.get_ref();
+                bounds::check_range(r).map_err(err)?;
                 if !(r.start > 0.0 && r.stop > 0.0) {
                     return Err(err(format!(
                         "log range from {} to {}: allowed: start > 0 and stop > 0",
