@@ -8,7 +8,8 @@ use std::path::Path;
 
 use common::*;
 
-/// The spec with a small ensemble: realizations 32, t_end = burn_in + 100.
+/// The spec with a small ensemble: realizations 32, t_end = burn_in + 100; a sequential
+/// ensemble keeps its rule with a first batch of 8 (looks at 8, 16, 32).
 fn reduced(text: &str) -> String {
     let number = |key: &str| -> Option<f64> {
         text.lines().find_map(|l| l.trim().strip_prefix(&format!("{key} = "))?.trim().parse().ok())
@@ -18,6 +19,13 @@ fn reduced(text: &str) -> String {
         .map(|l| {
             if l.trim_start().starts_with("realizations = ") {
                 "realizations = 32".to_string()
+            } else if l.trim_start().starts_with("adaptive = ") {
+                let first = l.find("first = ").map(|i| i + "first = ".len());
+                let end = first.and_then(|i| l[i..].find(|c: char| !c.is_ascii_digit()).map(|j| i + j));
+                match (first, end) {
+                    (Some(i), Some(j)) => format!("{}8{}", &l[..i], &l[j..]),
+                    _ => l.to_string(),
+                }
             } else if l.trim_start().starts_with("t_end = ") {
                 format!("t_end = {:.1}", burn_in + 100.0)
             } else {
