@@ -137,6 +137,16 @@ pub enum EnsembleError {
     Cancelled,
 }
 
+impl EnsembleError {
+    /// The spec key the error is about (`ensemble` for a cancellation).
+    pub fn key(&self) -> &'static str {
+        match self {
+            EnsembleError::Setting { key, .. } => key,
+            EnsembleError::Cancelled => "ensemble",
+        }
+    }
+}
+
 fn setting(key: &'static str, value: impl ToString, allowed: impl Into<String>) -> EnsembleError {
     EnsembleError::Setting { key, value: value.to_string(), allowed: allowed.into() }
 }

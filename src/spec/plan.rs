@@ -8,8 +8,8 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use super::{AxisSpec, EnsembleSpec, Source, SpecError, SweepSpec, bounds};
+use crate::ensemble::EnsembleSettings;
 use crate::ensemble::sequential::{Adaptive, MetricTarget};
-use crate::ensemble::{EnsembleError, EnsembleSettings};
 use crate::grid::{self, Axis, Reference};
 use crate::integrate::Scheme;
 use crate::model::point::Fnv;
@@ -108,13 +108,8 @@ impl Plan {
             )
         })?;
         let settings = settings(src, &spec.ensemble)?;
-        crate::metrics::validate_adaptive(kind, &settings).map_err(|e| {
-            let key = match &e {
-                EnsembleError::Setting { key, .. } => *key,
-                EnsembleError::Cancelled => "ensemble",
-            };
-            src.error(ensemble_span(&spec.ensemble, key), key, e.to_string())
-        })?;
+        crate::metrics::validate_adaptive(kind, &settings)
+            .map_err(|e| src.error(ensemble_span(&spec.ensemble, e.key()), e.key(), e.to_string()))?;
         bounds::check_steps(src, &spec.ensemble, &settings)?;
         let max_non_finite = bounds::max_non_finite(src, &spec.ensemble)?;
         let fixed: Vec<(String, Value)> = spec.fixed.iter().map(|(k, v)| (k.clone(), v.get_ref().to_value())).collect();
@@ -156,10 +151,7 @@ impl Plan {
                 src.error(locate(&e.key, e.unknown_key), &e.key, format!("{}{}", e.message, at(&coords)))
             })?;
             crate::metrics::validate(&point.config, &settings).map_err(|e| {
-                let key = match &e {
-                    EnsembleError::Setting { key, .. } => *key,
-                    EnsembleError::Cancelled => "ensemble",
-                };
+                let key = e.key();
                 // Only the step's stability depends on the point; the rest hold for all.
                 let at = if key == "dt" { at(&coords) } else { String::new() };
                 src.error(ensemble_span(&spec.ensemble, key), key, format!("{e}{at}"))
