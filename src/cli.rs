@@ -285,6 +285,10 @@ pub struct EnsembleArgs {
     /// Sequential ensemble: the relative standard error --adaptive-metric must reach.
     #[arg(long, value_name = "REL_SE")]
     pub adaptive_rel_se: Option<f64>,
+    /// Sequential ensemble: stop as futile once the chance of deciding the class by the cap is
+    /// below this probability.
+    #[arg(long, value_name = "P")]
+    pub adaptive_futility: Option<f64>,
 }
 
 #[derive(Debug, Args)]

@@ -114,7 +114,8 @@ fn evaluate_model<const N: usize, M: Sde<N>>(
     for (k, &n) in looks.iter().enumerate() {
         run.extend_to(n, progress)?;
         let mut result = finish(point, settings, run.stats(), &rule)?;
-        let reason = stop_reason(adaptive, &result, &rule, model.angle().is_some());
+        let reason = stop_reason(adaptive, &result, &rule, model.angle().is_some())
+            .or_else(|| futile(adaptive, &result, &rule, n, settings.realizations).then_some(StopReason::Futile));
         if reason.is_some() || k + 1 == looks.len() {
             result.sequential = Some(sequential::Outcome {
                 reason: reason.unwrap_or(StopReason::Cap),
@@ -141,6 +142,20 @@ fn stop_reason(adaptive: &Adaptive, r: &PointResult, rule: &ClassRule, has_angle
         Some(_) if adaptive.metric.is_none() => Some(StopReason::ClassDecided),
         _ => Some(StopReason::SeReached),
     }
+}
+
+/// Whether a point whose class is not decided after `n` realizations should stop as futile:
+/// rotation-flat excluded, and the predictive chance of the curvature clearing the per-look
+/// threshold by the cap below `adaptive.futility` (see [`sequential`]).
+fn futile(adaptive: &Adaptive, r: &PointResult, rule: &ClassRule, n: u64, cap: u64) -> bool {
+    let Some(level) = adaptive.futility else { return false };
+    let (c, se) = (r.curvature.second_derivative, r.curvature.second_derivative_se);
+    n < cap
+        && c.is_finite()
+        && se.is_finite()
+        && se > 0.0
+        && pdf::flat_excluded(&r.stats, rule)
+        && sequential::decision_chance(c / se, n, cap, rule.significance) < level
 }
 
 /// The metrics of a finished ensemble: classify the PDF, normalize by the benchmark.

@@ -84,11 +84,16 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
     let _ = writeln!(w, "| | |\n|---|---|");
     let _ = writeln!(w, "| model | {} |", sweep.model);
     let _ = writeln!(w, "| points | {} |", sweep.points.len());
-    let method = sweep.text_column("method").and_then(|m| m.first().cloned()).unwrap_or("monte-carlo".into());
+    let method =
+        sweep.text_column("method").and_then(|m| m.into_iter().find(|m| !m.is_empty())).unwrap_or("monte-carlo".into());
     let _ = writeln!(w, "| method | {method} |");
     if method == "monte-carlo" {
-        let setting = |c: &str| sweep.column(c).and_then(|v| v.first().copied()).map_or("?".into(), style::number);
-        let scheme = sweep.text_column("scheme").and_then(|s| s.first().cloned()).unwrap_or_default();
+        // From the first computed cell (a pruned sweep's filled cells carry no settings).
+        let setting = |c: &str| {
+            sweep.column(c).and_then(|v| v.into_iter().find(|x| x.is_finite())).map_or("?".into(), style::number)
+        };
+        let scheme =
+            sweep.text_column("scheme").and_then(|s| s.into_iter().find(|s| !s.is_empty())).unwrap_or_default();
         let _ = writeln!(
             w,
             "| ensemble | {}{} realizations per point, {scheme}, dt = {}, t_end = {}, burn-in = {} |",
@@ -99,6 +104,7 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
             setting("burn_in")
         );
         sequential(w, &sweep);
+        pruned(w, &batch, &sweep);
     }
     non_finite(w, &batch, &sweep);
     let _ = writeln!(w, "| spec | `{}` (hash {}) |", get("ipva.spec_file"), get("ipva.spec_hash"));
@@ -128,12 +134,44 @@ fn sequential(w: &mut String, sweep: &Sweep) {
         .filter(|(_, n)| *n > 0)
         .map(|(name, n)| format!("{n} {name}"))
         .collect();
-    let (spent, fixed) = (used.iter().sum::<u64>(), caps.iter().sum::<u64>());
+    // Against every cell at the cap, also those a pruned sweep did not compute (cap 0 there).
+    let cap = caps.iter().copied().max().unwrap_or(0);
+    let (spent, fixed) = (used.iter().sum::<u64>(), cap * caps.len() as u64);
     let _ = writeln!(
         w,
         "| sequential | stopped: {}; {spent} realizations spent, {:.1} % of a fixed sweep at the cap ({fixed}) |",
         counts.join(", "),
         100.0 * spent as f64 / fixed.max(1) as f64
+    );
+}
+
+/// A pruned sweep: how many cells Monte Carlo computed and where the others' classes come
+/// from; for a screened one, why each Monte Carlo cell was chosen and the audit.
+fn pruned(w: &mut String, batch: &arrow::record_batch::RecordBatch, sweep: &Sweep) {
+    use crate::spec::prune::{FILLED, FROM_AVERAGED, FROM_MONTE_CARLO};
+    let Some(source) = sweep.text_column("class_source") else { return };
+    let count = |what: &str| source.iter().filter(|s| s.as_str() == what).count();
+    let computed = count(FROM_MONTE_CARLO);
+    let Some(reasons) = sweep.text_column("screen_reason") else {
+        let _ = writeln!(
+            w,
+            "| pruned (mc-refine) | {computed} of {} cells by Monte Carlo; {} filled from the nearest computed cell |",
+            source.len(),
+            count(FILLED)
+        );
+        return;
+    };
+    let why: Vec<String> = ["unconfident", "class-change", "audit"]
+        .iter()
+        .map(|r| format!("{} {r}", reasons.iter().filter(|s| s.as_str() == *r).count()))
+        .collect();
+    let audit = crate::prune::screen::Audit::of(batch).map(|a| a.describe()).unwrap_or_default();
+    let _ = writeln!(
+        w,
+        "| pruned (screen) | {computed} of {} cells by Monte Carlo ({}); {} from the averaged detector; {audit} |",
+        source.len(),
+        why.join(", "),
+        count(FROM_AVERAGED)
     );
 }
 

@@ -320,7 +320,7 @@ struct SequentialTally {
     points: u64,
     used: u64,
     cap: u64,
-    by_reason: [u64; 3],
+    by_reason: [u64; StopReason::ALL.len()],
 }
 
 impl SequentialTally {

@@ -143,6 +143,21 @@ fn bad_adaptive_keys_are_refused_with_file_line_and_range() {
         ),
         ("rel_se_alone", "adaptive = { first = 32, z = 3.0, rel_se = 0.01 }", &["s.toml:", "`adaptive.rel_se`"]),
         ("no_rule", "adaptive = { first = 32 }", &["s.toml:", "`adaptive`", "no stopping rule"]),
+        (
+            "futility_high",
+            "adaptive = { first = 32, z = 3.0, futility = 0.7 }",
+            &["s.toml:", "`adaptive.futility`", "(0, 0.5]"],
+        ),
+        (
+            "futility_with_metric",
+            "adaptive = { first = 32, z = 3.0, metric = \"power_harvested\", rel_se = 0.01, futility = 0.05 }",
+            &["s.toml:", "`adaptive.futility`", "class rule alone"],
+        ),
+        (
+            "futility_without_z",
+            "adaptive = { first = 32, metric = \"power_harvested\", rel_se = 0.01, futility = 0.05 }",
+            &["s.toml:", "`adaptive.futility`"],
+        ),
     ];
     for (case, line, needles) in cases {
         let dir = temp_dir(&format!("adaptive_bad_{case}"));
@@ -159,6 +174,49 @@ fn bad_adaptive_keys_are_refused_with_file_line_and_range() {
         }
         assert!(!dir.join("out").exists(), "{case}: output directory created");
     }
+}
+
+/// Futility only adds stops: a point it stops is undetermined and stopped no later than
+/// without it; every other point is exactly the point of the run without futility (same
+/// realizations, same values). A point that hit the cap without futility and whose chance of
+/// being decided was small stops early.
+#[test]
+fn futility_stops_hopeless_points_early_and_changes_no_decided_one() {
+    let dir = temp_dir("adaptive_futility");
+    write(&dir, "plain.toml", &adaptive_spec("seq", ""));
+    let futile = adaptive_spec("seq", "").replace("z = 3.0 }", "z = 3.0, futility = 0.2 }");
+    write(&dir, "futile.toml", &futile);
+    run_ok(&dir, &["run", "plain.toml", "--out", "plain"]);
+    run_ok(&dir, &["run", "futile.toml", "--out", "futile"]);
+    let (plain, fut) = (read(&dir.join("plain/points.parquet")), read(&dir.join("futile/points.parquet")));
+    let (n0, n1) = (counts(&plain, "realizations_used"), counts(&fut, "realizations_used"));
+    let (r0, r1) = (texts(&plain, "stop_reason"), texts(&fut, "stop_reason"));
+    let (c0, c1) = (texts(&plain, "pdf_class"), texts(&fut, "pdf_class"));
+    let z0 = floats(&plain, "curvature_z");
+    let mut stopped = 0;
+    for i in 0..n0.len() {
+        if r1[i] == "futile" {
+            stopped += 1;
+            assert!(
+                n1[i] < 512 && n1[i] <= n0[i] && c1[i] == "undetermined",
+                "point {i}: {} {} {}",
+                n1[i],
+                n0[i],
+                c1[i]
+            );
+        } else {
+            assert_eq!((n1[i], &r1[i], &c1[i]), (n0[i], &r0[i], &c0[i]), "point {i}");
+            let (a, b) = (floats(&plain, "theta_dot_ms")[i], floats(&fut, "theta_dot_ms")[i]);
+            assert_eq!(a.to_bits(), b.to_bits(), "point {i}");
+        }
+    }
+    // Without rotation the flat label is excluded at once, so the curvature alone decides.
+    let turns = floats(&plain, "full_turn_fraction");
+    let hopeless = (0..n0.len()).filter(|&i| r0[i] == "cap" && z0[i].abs() < 1.0 && turns[i] == 0.0).count();
+    eprintln!("futility stopped {stopped} points; {hopeless} hit the cap at |z| < 1 without rotation without it");
+    assert!(stopped >= hopeless.min(1), "a point at the cap with |z| < 1 should have stopped early");
+    let log = stderr(&run_ok(&dir, &["report", "futile"]));
+    assert!(!log.contains("panicked"));
 }
 
 #[test]

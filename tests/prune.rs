@@ -83,6 +83,77 @@ fn pruned_map_matches_the_full_map_for_less_work_with_identical_cells() {
     // A rerun finds everything done and merges the same values.
     run_ok(&dir, &["run", "pruned.toml"]);
     assert_same_values(&pruned, &read(&dir.join("results/pruned/points.parquet")));
+    screened_map_fills_only_confident_cells(&dir, &full);
+}
+
+/// `[prune] method = "screen"` on three D columns of the same map (their values exactly the
+/// full map's, so every cell has the full map's key): the averaged detector fills only cells it
+/// is confident about, away from predicted changes and outside the audit; Monte Carlo cells
+/// are bit-identical to the full map's; where the full map is determined, no filled cell
+/// contradicts it.
+fn screened_map_fills_only_confident_cells(dir: &std::path::Path, full: &arrow::record_batch::RecordBatch) {
+    let d = floats(full, "D");
+    let mut columns: Vec<f64> = Vec::new();
+    for x in d {
+        if !columns.iter().any(|c| c.to_bits() == x.to_bits()) {
+            columns.push(x);
+        }
+    }
+    let picked = format!("[{:?}, {:?}, {:?}]", columns[0], columns[4], columns[8]);
+    let text = spec("screened", "[prune]\nmethod = \"screen\"\naudit = 0.2")
+        .replace("linear = { start = 0.02, stop = 0.06, num = 9 }", &format!("values = {picked}"));
+    assert!(text.contains(&picked));
+    write(dir, "screened.toml", &text);
+    let plan = run_ok(dir, &["plan", "screened.toml"]);
+    assert!(
+        String::from_utf8_lossy(&plan.stdout).contains("pruned (screen, audit 0.2"),
+        "plan says what the screen sends to Monte Carlo"
+    );
+    let log = stderr(&run_ok(dir, &["run", "screened.toml"]));
+    assert!(log.contains("screen stage") && log.contains("monte-carlo stage") && log.contains("screen audit"), "{log}");
+    let s = read(&dir.join("results/screened/points.parquet"));
+    assert_eq!(s.num_rows(), 14 * 3);
+    let full_keys = texts(full, "key");
+    let row_in_full: Vec<usize> =
+        texts(&s, "key").iter().map(|k| full_keys.iter().position(|f| f == k).expect("a full-map cell")).collect();
+    let (source, class, predicted) = (texts(&s, "class_source"), texts(&s, "pdf_class"), texts(&s, "averaged_class"));
+    let reason = s.column_by_name("screen_reason").expect("screen_reason");
+    let confident = s.column_by_name("averaged_confident").expect("averaged_confident");
+    let confident = confident.as_any().downcast_ref::<arrow::array::BooleanArray>().expect("bool");
+    let (theta, full_theta, full_class) =
+        (floats(&s, "theta_dot_ms"), floats(full, "theta_dot_ms"), texts(full, "pdf_class"));
+    let (mut filled, mut computed, mut checked) = (0, 0, 0);
+    for i in 0..s.num_rows() {
+        let j = row_in_full[i];
+        if source[i] == "averaged" {
+            filled += 1;
+            assert!(confident.value(i) && reason.is_null(i), "cell {i}: filled only where confident and not chosen");
+            assert_eq!(class[i], predicted[i]);
+            assert!(theta[i].is_nan(), "a filled cell carries no Monte Carlo number");
+            if full_class[j] != "undetermined" && class[i] != "undetermined" {
+                checked += 1;
+                assert_eq!(class[i], full_class[j], "cell {i}: the detector's confident class contradicts Monte Carlo");
+            }
+        } else {
+            computed += 1;
+            assert_eq!(source[i], "monte-carlo");
+            assert!(!reason.is_null(i));
+            assert_eq!(theta[i].to_bits(), full_theta[j].to_bits(), "cell {i} differs from the full map's");
+            assert_eq!(class[i], full_class[j]);
+        }
+        if !confident.value(i) {
+            assert_eq!(source[i], "monte-carlo", "cell {i}: not confident, so Monte Carlo");
+        }
+    }
+    eprintln!(
+        "screen: {computed} cells by Monte Carlo, {filled} filled, {checked} of them checked against the full map"
+    );
+    assert!(filled > 0 && computed > 0, "{filled} filled, {computed} computed");
+    run_ok(dir, &["report", "results/screened"]);
+    let summary = std::fs::read_to_string(dir.join("results/screened/summary.md")).unwrap_or_default();
+    assert!(summary.contains("pruned (screen)") && summary.contains("screen audit"), "{summary}");
+    let status = String::from_utf8_lossy(&run_ok(dir, &["status", "results/screened"]).stdout).into_owned();
+    assert!(status.contains("stage screen") && status.contains("stage monte-carlo"), "{status}");
 }
 
 #[test]
@@ -97,4 +168,25 @@ fn pruning_refuses_wpi_and_shards() {
     let out = run(&dir, &["run", "p.toml", "--shard", "0/3"]);
     assert!(!out.status.success());
     assert!(stderr(&out).contains("runs as one job"), "{}", stderr(&out));
+    // Bad screen keys: each refused with its line and the allowed range; nothing is run.
+    for (extra, key, line, allowed) in [
+        ("method = \"screen\"\naudit = 1.5", "prune.audit", 21, "allowed: 0 to 1"),
+        ("method = \"screen\"\nstride = 4", "prune.stride", 21, "remove it"),
+        ("method = \"mc-refine\"\naudit = 0.1", "prune.audit", 21, "remove it"),
+        ("method = \"screen\"\nband = 40", "prune.band", 21, "allowed: 0 to 16"),
+    ] {
+        write(&dir, "s.toml", &spec("s", &format!("[prune]\n{extra}")));
+        let out = run(&dir, &["run", "s.toml"]);
+        let err = stderr(&out);
+        assert!(!out.status.success(), "{extra}");
+        assert!(
+            err.contains(&format!("s.toml:{line}:")) && err.contains(key) && err.contains(allowed),
+            "{extra}: {err}"
+        );
+        assert!(!dir.join("results/s").exists());
+    }
+    let averaged = spec("a", "[method]\nkind = \"averaged\"\n[prune]\nmethod = \"screen\"");
+    write(&dir, "a.toml", &averaged);
+    let out = run(&dir, &["run", "a.toml"]);
+    assert!(!out.status.success() && stderr(&out).contains("runs no Monte Carlo"), "{}", stderr(&out));
 }

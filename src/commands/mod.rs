@@ -129,7 +129,11 @@ fn adaptive(args: &EnsembleArgs) -> Result<Option<Adaptive>> {
         (Some(_), None) => bail!("--adaptive-metric needs --adaptive-rel-se (the relative SE to reach)"),
         (None, Some(_)) => bail!("--adaptive-rel-se needs --adaptive-metric (which metric's SE)"),
     };
-    if args.adaptive_first.is_none() && args.adaptive_z.is_none() && metric.is_none() {
+    if args.adaptive_first.is_none()
+        && args.adaptive_z.is_none()
+        && metric.is_none()
+        && args.adaptive_futility.is_none()
+    {
         return Ok(None);
     }
     if args.adaptive_z.is_none() && metric.is_none() {
@@ -139,6 +143,7 @@ fn adaptive(args: &EnsembleArgs) -> Result<Option<Adaptive>> {
         first: args.adaptive_first.unwrap_or(crate::spec::DEFAULT_FIRST_BATCH),
         z: args.adaptive_z,
         metric,
+        futility: args.adaptive_futility,
     }))
 }
 

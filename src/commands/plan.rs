@@ -72,7 +72,64 @@ pub fn run(args: PlanArgs) -> Result<()> {
     if let Some(adaptive) = &s.adaptive {
         adaptive_plan(&plan, adaptive, rate)?;
     }
+    if let Some(prune) = &plan.prune {
+        pruned_plan(&plan, prune, per_point / rate);
+    }
     Ok(())
+}
+
+/// A pruned sweep: the figures above are for every cell by Monte Carlo. For a screen, the
+/// detector is run on every point (it costs milliseconds a point) to say exactly which cells
+/// Monte Carlo will compute.
+fn pruned_plan(plan: &Plan, prune: &crate::spec::prune::Prune, seconds_per_point: f64) {
+    use crate::spec::prune::{Prune, ScreenReason};
+    let n = plan.points.len();
+    match prune {
+        Prune::McRefine(lattice) => {
+            let coords: Vec<Vec<usize>> = plan.points.iter().map(|p| p.coords.clone()).collect();
+            let coarse = lattice.coarse(&plan.lengths(), &coords).len();
+            println!(
+                "pruned (mc-refine, stride {}, band {}): coarse stage {coarse} of {n} points ({:.0} %, est. {}); the refine stage's size follows from the coarse classes; the figures above are the worst case",
+                lattice.stride,
+                lattice.band,
+                100.0 * coarse as f64 / n as f64,
+                duration(seconds_per_point * coarse as f64)
+            );
+        }
+        Prune::Screen(screen) => {
+            use crate::detect::averaged::{self, Horizon, Settings};
+            let started = Instant::now();
+            let _ =
+                averaged::predict(&plan.points[0].config.params, &Horizon::of(&plan.settings), &Settings::default());
+            let screen_secs = started.elapsed().as_secs_f64() * n as f64 / rayon::current_num_threads() as f64;
+            // The preview is the whole screen stage, without files: skip it where that is long.
+            if screen_secs > 120.0 {
+                println!(
+                    "pruned (screen, audit {}, band {}): the screen stage (the averaged detector on {n} points) takes about {} here; Monte Carlo then runs on the cells it is not confident about, near its predicted changes and on the audit (known once the screen ran: ipva status DIR); the figures above are the worst case",
+                    screen.audit,
+                    screen.band,
+                    duration(screen_secs)
+                );
+                return;
+            }
+            let started = Instant::now();
+            let chosen = crate::prune::screen::preview(plan, screen);
+            let count = |r: ScreenReason| chosen.iter().filter(|(_, x)| *x == r).count();
+            println!(
+                "pruned (screen, audit {}, band {}): the averaged detector on all {n} points took {:.1} s here; Monte Carlo then on {} of them ({:.0} %: {} not confident, {} near a predicted class change, {} audit), est. {} at most (every one at the cap); {} cells take the detector's class",
+                screen.audit,
+                screen.band,
+                started.elapsed().as_secs_f64(),
+                chosen.len(),
+                100.0 * chosen.len() as f64 / n as f64,
+                count(ScreenReason::Unconfident),
+                count(ScreenReason::ClassChange),
+                count(ScreenReason::Audit),
+                duration(seconds_per_point * chosen.len() as f64),
+                n - chosen.len()
+            );
+        }
+    }
 }
 
 /// A sequential sweep: the figures above are the worst case (every point at the cap); the

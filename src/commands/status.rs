@@ -208,7 +208,7 @@ fn report(args: &DirArgs) -> Result<u8> {
 
 /// A pruned sweep: the state of each stage's shards; it finishes with one command.
 fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<u8> {
-    let stages = crate::prune::stages(plan);
+    let (stages, names) = crate::prune::stages(plan);
     let (mut done_all, mut total, mut failed) = (0, 0, 0);
     for stage in &stages {
         let states: Vec<ShardState> = stage.shard_ids().into_iter().map(|id| sweep::shard_state(stage, id)).collect();
@@ -239,7 +239,7 @@ fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<u8> {
         }
     }
     if stages.len() < 2 {
-        println!("stage refine: waits for the coarse stage");
+        println!("stage {}: waits for the {} stage", names[1], names[0]);
         total += 1;
     }
     if dir.join(POINTS_FILE).exists() {

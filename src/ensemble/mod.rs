@@ -234,6 +234,22 @@ impl EnsembleSettings {
             {
                 return Err(setting("adaptive.z", z, "allowed: a significance in (0, 10] standard errors"));
             }
+            if let Some(f) = a.futility {
+                if !(f.is_finite() && f > 0.0 && f <= 0.5) {
+                    return Err(setting(
+                        "adaptive.futility",
+                        f,
+                        "allowed: a probability in (0, 0.5] (stop once the chance of deciding the class by the cap is below it)",
+                    ));
+                }
+                if a.z.is_none() || a.metric.is_some() {
+                    return Err(setting(
+                        "adaptive.futility",
+                        f,
+                        "applies to the class rule alone: allowed with z = ... and without metric/rel_se",
+                    ));
+                }
+            }
             if let Some(m) = &a.metric
                 && !(m.rel_se.is_finite() && m.rel_se > 0.0 && m.rel_se < 1.0)
             {

@@ -146,6 +146,19 @@ pub fn classify(
 /// The full-turn fraction's SE is the Agresti–Coull one, (k + 2)/(n + 4), which stays
 /// positive when no realization, or every one, rotates.
 pub fn decided(curvature: &Curvature, stats: &super::EnsembleStats, rule: &ClassRule) -> bool {
+    let (flat, not_flat) = flatness(stats, rule);
+    let (c, se) = (curvature.second_derivative, curvature.second_derivative_se);
+    flat || (not_flat && c.is_finite() && se.is_finite() && c.abs() > rule.significance * se)
+}
+
+/// Whether the rotation-flat label is excluded beyond doubt at `rule.significance` (the
+/// class then rests on the curvature alone; see [`decided`]).
+pub fn flat_excluded(stats: &super::EnsembleStats, rule: &ClassRule) -> bool {
+    flatness(stats, rule).1
+}
+
+/// (flat beyond doubt, flat excluded beyond doubt), as [`decided`] describes.
+fn flatness(stats: &super::EnsembleStats, rule: &ClassRule) -> (bool, bool) {
     let z = rule.significance;
     let n = stats.valid as f64;
     let turned = stats.full_turn_fraction * n;
@@ -157,8 +170,7 @@ pub fn decided(curvature: &Curvature, stats: &super::EnsembleStats, rule: &Class
         && harmonics.iter().all(|(m, se)| m.abs() + z * se < rule.flat_harmonic);
     let not_flat = f + z * turn_se < rule.rotating_fraction
         || harmonics.iter().any(|(m, se)| m.abs() - z * se >= rule.flat_harmonic);
-    let (c, se) = (curvature.second_derivative, curvature.second_derivative_se);
-    flat || (not_flat && c.is_finite() && se.is_finite() && c.abs() > z * se)
+    (flat, not_flat)
 }
 
 /// The density of each histogram bin (counts / (total · bin width)), integrating to one.

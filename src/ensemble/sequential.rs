@@ -17,6 +17,14 @@
 //! bound), so each look uses the Bonferroni threshold z_K with Φ(−z_K) = Φ(−z)/K, and the
 //! sequential rule's wrong-class probability per cell is at most that of one fixed test at z.
 //! For z = 3 and a cap of 64× the first batch (K = 7 looks), z_K = 3.55.
+//!
+//! Optional futility (`futility = p`): a point whose class cannot plausibly be decided by the
+//! cap stops early as `futile` (undetermined, as a point at the cap would be). "Plausibly" is
+//! the predictive probability, under a flat prior on the curvature, that the curvature's
+//! z-score at the cap clears z_K ([`decision_chance`]); the point stops once that is below p,
+//! and only where rotation-flat is already excluded. Futility never decides a class, so it
+//! cannot raise the wrong-class rate; it trades cells that might still have been decided
+//! (about p of the stopped ones) for the realizations the hopeless ones would spend.
 
 /// `[ensemble] adaptive = { first, z, metric, rel_se }`: the sequential stopping rule.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,6 +36,8 @@ pub struct Adaptive {
     pub z: Option<f64>,
     /// Stop only once this metric's standard error is below `rel_se` of its value.
     pub metric: Option<MetricTarget>,
+    /// Stop as futile once the chance of deciding the class by the cap is below this.
+    pub futility: Option<f64>,
 }
 
 /// A metric that must be known to a relative standard error before a point stops.
@@ -46,16 +56,20 @@ pub enum StopReason {
     SeReached,
     /// The cap was reached without the rule holding.
     Cap,
+    /// The class could not plausibly be decided by the cap (`futility`).
+    Futile,
 }
 
 impl StopReason {
-    pub const ALL: [StopReason; 3] = [StopReason::ClassDecided, StopReason::SeReached, StopReason::Cap];
+    pub const ALL: [StopReason; 4] =
+        [StopReason::ClassDecided, StopReason::SeReached, StopReason::Cap, StopReason::Futile];
 
     pub fn name(self) -> &'static str {
         match self {
             StopReason::ClassDecided => "class-decided",
             StopReason::SeReached => "se-reached",
             StopReason::Cap => "cap",
+            StopReason::Futile => "futile",
         }
     }
 
@@ -98,6 +112,18 @@ impl Adaptive {
     pub fn z_threshold(&self, looks: usize) -> Option<f64> {
         self.z.map(|z| bonferroni_z(z, looks))
     }
+}
+
+/// The predictive probability that a curvature at `z_now` standard errors after `n`
+/// realizations is beyond `threshold` standard errors (either sign) at `cap` realizations:
+/// with a flat prior on the curvature, Z_cap ~ N(z_now √(cap/n), cap/n − 1).
+pub fn decision_chance(z_now: f64, n: u64, cap: u64, threshold: f64) -> f64 {
+    if n >= cap {
+        return if z_now.abs() > threshold { 1.0 } else { 0.0 };
+    }
+    let ratio = cap as f64 / n as f64;
+    let (mean, sd) = (z_now.abs() * ratio.sqrt(), (ratio - 1.0).sqrt());
+    upper_tail((threshold - mean) / sd) + upper_tail((threshold + mean) / sd)
 }
 
 /// z_K with Φ(−z_K) = Φ(−z)/K.
@@ -145,7 +171,7 @@ mod tests {
 
     #[test]
     fn looks_double_from_the_first_batch_and_end_at_the_cap() {
-        let a = Adaptive { first: 250, z: Some(3.0), metric: None };
+        let a = Adaptive { first: 250, z: Some(3.0), metric: None, futility: None };
         assert_eq!(a.looks(16_000, None), vec![250, 500, 1000, 2000, 4000, 8000, 16_000]);
         assert_eq!(a.looks(3000, None), vec![250, 500, 1000, 2000, 3000]);
         assert_eq!(a.looks(250, None), vec![250]);
@@ -165,5 +191,21 @@ mod tests {
         assert!((upper_tail(z7) * 7.0 - upper_tail(3.0)).abs() < 1e-9, "{z7}");
         assert!((z7 - 3.55).abs() < 0.01, "{z7}");
         assert_eq!(bonferroni_z(3.0, 1), 3.0);
+    }
+
+    /// The predictive chance against a direct evaluation: at n = 4000 of 24000 a z of 0.9
+    /// projects to 0.9·√6 = 2.20 with spread √5 = 2.24, so clearing 3.55 has chance
+    /// Φ(−0.60) + Φ(−2.57) ≈ 0.279; a z near 0 at half the cap is hopeless, a large one sure.
+    #[test]
+    fn decision_chance_is_the_predictive_probability() {
+        let p = decision_chance(0.9, 4000, 24_000, 3.55);
+        let direct =
+            upper_tail((3.55 - 0.9 * 6f64.sqrt()) / 5f64.sqrt()) + upper_tail((3.55 + 0.9 * 6f64.sqrt()) / 5f64.sqrt());
+        assert!((p - direct).abs() < 1e-12 && (p - 0.279).abs() < 0.005, "{p}");
+        assert!(decision_chance(0.1, 8000, 16_000, 3.55) < 0.01);
+        assert!(decision_chance(3.0, 8000, 16_000, 3.55) > 0.85);
+        assert_eq!(decision_chance(-4.0, 100, 100, 3.55), 1.0);
+        // Symmetric in the sign of the curvature.
+        assert_eq!(decision_chance(-1.3, 2000, 16_000, 3.55), decision_chance(1.3, 2000, 16_000, 3.55));
     }
 }

@@ -59,13 +59,20 @@ fn bit_identical_across_threads_and_chunks() {
 /// ... and for every lane width and instruction set, with both noises.
 #[test]
 fn bit_identical_across_lanes_and_instruction_sets() {
+    for simd in [Simd::Avx2, Simd::Avx512] {
+        if simd.resolve() != simd {
+            eprintln!("SKIPPED: {} bit-identity (this CPU lacks it; only the paths it has are compared)", simd.name());
+        }
+    }
     let qc = QuarterCar::new(&ParamSet::defaults(ModelKind::QuarterCar));
     let sdof = Sdof::new(&ParamSet::defaults(ModelKind::Sdof));
     for noise in [Noise::ThreePoint, Noise::Gaussian] {
         let reference = run_full(&qc, 1, 16, 1, Simd::Portable, noise);
         let sdof_reference = run_full(&sdof, 1, 16, 1, Simd::Portable, noise);
         for lanes in [2, 4, 8, 16] {
-            for simd in [Simd::Portable, Simd::Avx2, Simd::Avx512] {
+            // Only the instruction sets this CPU has: the others resolve to the portable path,
+            // and comparing that with itself would say nothing.
+            for simd in [Simd::Portable, Simd::Avx2, Simd::Avx512].into_iter().filter(|s| s.resolve() == *s) {
                 assert_eq!(run_full(&qc, 2, 16, lanes, simd, noise), reference, "{lanes} lanes, {simd:?}, {noise}");
                 assert_eq!(run_full(&sdof, 1, 5, lanes, simd, noise), sdof_reference, "sdof {lanes} {simd:?}");
             }

@@ -75,8 +75,9 @@ pub struct Point {
     pub curvature: f64,
     pub curvature_se: f64,
     pub histogram: Vec<u64>,
-    /// The class was filled from a neighbour by a pruned sweep, not computed.
-    pub filled: bool,
+    /// Where a pruned sweep took a class it did not compute by Monte Carlo (`filled` from
+    /// the nearest computed cell, `averaged` from the screen's detector); `None` if computed.
+    pub filled: Option<String>,
 }
 
 /// A normalized metric for every point: value and standard error, in point order.
@@ -224,7 +225,7 @@ impl Sweep {
                 curvature: curvature[row],
                 curvature_se: curvature_se[row],
                 histogram,
-                filled: source.as_ref().is_some_and(|s| s[row] == crate::spec::prune::FILLED),
+                filled: source.as_ref().map(|s| s[row].clone()).filter(|s| s != crate::spec::prune::FROM_MONTE_CARLO),
             });
         }
         let bins = points[0].histogram.len();
@@ -258,10 +259,11 @@ impl Sweep {
         texts(&self.batch, name, &self.dir).ok()
     }
 
-    /// A count column (UInt64) of the points, if present.
+    /// A count column (UInt64) of the points, if present; 0 where null (a cell a pruned
+    /// sweep did not compute).
     pub fn counts(&self, name: &str) -> Option<Vec<u64>> {
         let c = table::column::<UInt64Array>(&self.batch, name).ok()?;
-        Some((0..c.len()).map(|i| c.value(i)).collect())
+        Some((0..c.len()).map(|i| if c.is_null(i) { 0 } else { c.value(i) }).collect())
     }
 
     /// A float column of the points, if present.

@@ -163,11 +163,17 @@ where
     let filled: Vec<(f64, f64)> = sweep
         .points
         .iter()
-        .filter(|p| p.filled)
+        .filter(|p| p.filled.is_some())
         .map(|p| (sweep.axes[1].grid[p.coords[1]], sweep.axes[0].grid[p.coords[0]]))
         .collect();
     if !filled.is_empty() {
-        entries.push((Swatch::Dot(style::GREY), "class filled from the nearest computed cell ([prune])".into()));
+        let averaged = sweep.points.iter().any(|p| p.filled.as_deref() == Some(crate::spec::prune::FROM_AVERAGED));
+        let text = if averaged {
+            "class from the averaged detector, no Monte Carlo ([prune] screen)"
+        } else {
+            "class filled from the nearest computed cell ([prune])"
+        };
+        entries.push((Swatch::Dot(style::GREY), text.into()));
     }
     if wpi.is_some() {
         entries.push(wpi_entry());

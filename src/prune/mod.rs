@@ -1,26 +1,61 @@
 //! Pruned sweeps: strategies that spend Monte Carlo only where the map needs it, run as stages
-//! by the one executor ([`crate::sweep`]) and merged into one row per grid cell. Today one
-//! strategy, `[prune] method = "mc-refine"` ([`mc_refine`]); the geometry of its stages is in
-//! [`crate::spec::prune`].
+//! by the one executor ([`crate::sweep`]) and merged into one row per grid cell ([`cells`]):
+//! `[prune] method = "mc-refine"` ([`mc_refine`]: a coarse lattice refined near class changes)
+//! and `method = "screen"` ([`screen`]: the averaged detector everywhere, Monte Carlo where it
+//! is not sure). The geometry of their stages is in [`crate::spec::prune`].
 //!
 //! This module sits above [`crate::merge`]: a merge of a results directory comes here first
 //! ([`merge`]), and the merge layer never calls back into pruning.
 
+pub mod cells;
 pub mod mc_refine;
+pub mod screen;
 
 use std::path::Path;
 
 use crate::merge::{self, MergeError, Merged};
+use crate::spec::Plan;
+use crate::spec::prune::Prune;
 use crate::sweep;
-
-pub use mc_refine::{run, stages};
 
 /// Merge the results directory `dir`: a pruned sweep's stages into one row per grid cell, or
 /// a plain sweep's shards.
 pub fn merge(dir: &Path) -> Result<Merged, MergeError> {
     let plan = sweep::stored_plan(dir)?;
     match plan.prune {
-        Some(_) => mc_refine::merge(&plan, dir),
+        Some(Prune::McRefine(lattice)) => mc_refine::merge(&plan, &lattice, dir),
+        Some(Prune::Screen(screen)) => screen::merge(&plan, &screen, dir),
         None => merge::merge_plan(plan, dir),
+    }
+}
+
+/// Run a pruned sweep to the end: its stages in order, then the merge.
+pub fn run(plan: &Plan, prune: &Prune) -> anyhow::Result<Merged> {
+    match prune {
+        Prune::McRefine(lattice) => mc_refine::run(plan, lattice),
+        Prune::Screen(screen) => screen::run(plan, screen),
+    }
+}
+
+/// The stages whose points are known now (the first always; the second once the first can be
+/// merged), and the names of all stages in order.
+pub fn stages(plan: &Plan) -> (Vec<Plan>, [&'static str; 2]) {
+    match &plan.prune {
+        Some(Prune::McRefine(lattice)) => (mc_refine::stages(plan, lattice), mc_refine::STAGES),
+        Some(Prune::Screen(screen)) => (screen::stages(plan, screen), screen::STAGES),
+        None => (Vec::new(), ["", ""]),
+    }
+}
+
+/// A merge refused because a stage has unfinished shards: say how to finish it.
+fn unfinished(dir: &Path, e: MergeError) -> MergeError {
+    match e {
+        MergeError::MissingShards { .. } => MergeError::Io(anyhow::anyhow!(
+            "{}: a stage of this pruned sweep is unfinished ({e}); pruned sweeps run as one job: ipva run {} --out {}",
+            dir.display(),
+            dir.join(sweep::SPEC_COPY).display(),
+            dir.display()
+        )),
+        other => other,
     }
 }

@@ -180,6 +180,7 @@ pub struct AdaptiveSpec {
     pub z: Option<Spanned<f64>>,
     pub metric: Option<Spanned<String>>,
     pub rel_se: Option<Spanned<f64>>,
+    pub futility: Option<Spanned<f64>>,
 }
 
 /// A refused spec: where, which key, and what is wrong or allowed.

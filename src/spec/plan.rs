@@ -57,9 +57,10 @@ pub struct Plan {
     pub out_dir: PathBuf,
     /// `[method]`: how points are evaluated, and the limit-point curves to trace.
     pub method: super::Method,
-    /// `[prune]`: Monte Carlo on a coarse lattice, refined near class changes.
+    /// `[prune]`: Monte Carlo on a coarse lattice refined near class changes, or where the
+    /// averaged detector is not sure.
     pub prune: Option<super::prune::Prune>,
-    /// For one stage of a pruned sweep (`coarse`, `refine`): its name, which names its shard
+    /// For one stage of a pruned sweep (`coarse`, `refine`, `screen`, `monte-carlo`): its name, which names its shard
     /// directory; `None` for the whole sweep.
     pub stage: Option<&'static str>,
     /// `[wpi]`: settings for `ipva wpi SPEC` (not part of the hash: they change no Monte Carlo
@@ -118,6 +119,19 @@ impl Plan {
         let wpi = super::method::resolve_wpi(src, &spec.wpi)?;
         let lengths: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
         let prune = super::prune::resolve(src, spec.prune.as_ref(), &lengths)?;
+        if let (Some(p), Some(at)) = (&prune, &spec.prune)
+            && method.evaluation != super::Evaluation::MonteCarlo
+        {
+            return Err(src.error(
+                at.span(),
+                "prune",
+                format!(
+                    "[prune] method = {:?} spends Monte Carlo where it is needed; [method] kind = {:?} runs no Monte Carlo; allowed: [prune] with kind = \"monte-carlo\" (the default)",
+                    p.method(),
+                    method.name()
+                ),
+            ));
+        }
 
         let locate = |key: &str, unknown_key: bool| -> Range<usize> {
             if let Some(a) = spec.axis.iter().find(|a| a.get_ref().key.get_ref() == key) {
@@ -233,6 +247,11 @@ impl Plan {
                 h.write(m.name.as_bytes());
                 h.write(&m.rel_se.to_bits().to_le_bytes());
             }
+            // Only where given, so that earlier sequential sweeps keep their hash.
+            if let Some(f) = a.futility {
+                h.write(b"futility");
+                h.write(&f.to_bits().to_le_bytes());
+            }
         }
         for axis in &self.axes {
             h.write(axis.column().as_bytes());
@@ -245,7 +264,7 @@ impl Plan {
         }
         h.write(&(self.shards.len() as u64).to_le_bytes());
         if let Some(p) = &self.prune {
-            h.write(format!("prune mc-refine {} {}", p.stride, p.band).as_bytes());
+            h.write(p.fingerprint().as_bytes());
         }
         if let Some(stage) = self.stage {
             h.write(stage.as_bytes());
@@ -292,6 +311,14 @@ impl Plan {
         plan
     }
 
+    /// A stage of a pruned sweep evaluated by another `[method]` than the sweep's own (the
+    /// screen stage runs the averaged detector on a Monte Carlo sweep's grid).
+    pub fn stage_evaluated_by(&self, stage: &'static str, indices: &[usize], method: super::Method) -> Plan {
+        let mut plan = Plan { method, ..self.stage(stage, indices) };
+        plan.hash = plan.compute_hash();
+        plan
+    }
+
     /// The grid lengths of the axes.
     pub fn lengths(&self) -> Vec<usize> {
         self.axes.iter().map(|a| a.values.len()).collect()
@@ -334,13 +361,14 @@ pub(super) fn ensemble_span(e: &EnsembleSpec, key: &str) -> Range<usize> {
         "psd_interval" => e.psd_interval.as_ref().map(|s| s.span()),
         "psd_overlap" => e.psd_overlap.as_ref().map(|s| s.span()),
         "adaptive" => e.adaptive.as_ref().map(|s| s.span()),
-        "adaptive.first" | "adaptive.z" | "adaptive.metric" | "adaptive.rel_se" => {
+        "adaptive.first" | "adaptive.z" | "adaptive.metric" | "adaptive.rel_se" | "adaptive.futility" => {
             let a = e.adaptive.as_ref();
             let inner = a.map(|a| a.get_ref());
             let sub = inner.and_then(|a| match key {
                 "adaptive.first" => a.first.as_ref().map(|s| s.span()),
                 "adaptive.z" => a.z.as_ref().map(|s| s.span()),
                 "adaptive.metric" => a.metric.as_ref().map(|s| s.span()),
+                "adaptive.futility" => a.futility.as_ref().map(|s| s.span()),
                 _ => a.rel_se.as_ref().map(|s| s.span()),
             });
             sub.or_else(|| a.map(|a| a.span()))
@@ -435,6 +463,7 @@ fn adaptive(src: &Source, a: &toml::Spanned<super::AdaptiveSpec>) -> Result<Adap
         first: spec.first.as_ref().map_or(DEFAULT_FIRST_BATCH, |f| *f.get_ref()),
         z: spec.z.as_ref().map(|z| *z.get_ref()),
         metric,
+        futility: spec.futility.as_ref().map(|f| *f.get_ref()),
     })
 }
 

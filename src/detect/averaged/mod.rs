@@ -163,6 +163,28 @@ pub struct Prediction {
 }
 
 impl Prediction {
+    /// No verdict: the point cannot be reduced (the screen stage of a pruned sweep sends it to
+    /// Monte Carlo). Not confident, every number NaN.
+    pub fn refused() -> Prediction {
+        let nan = f64::NAN;
+        Prediction {
+            class: PdfClass::Undetermined,
+            curvature: nan,
+            curvature_stationary: nan,
+            density_at_zero: nan,
+            peaks: Vec::new(),
+            cos_phi: nan,
+            cos_2phi: nan,
+            confident: false,
+            diagnostics: Diagnostics {
+                angle_variance: nan,
+                separation: nan,
+                drift_margin: nan,
+                relative_curvature: nan,
+            },
+        }
+    }
+
     /// For the sweep's log.
     pub fn label(&self) -> String {
         let sure = if self.confident { "confident" } else { "not confident" };

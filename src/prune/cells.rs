@@ -1,0 +1,88 @@
+//! One row per grid cell from a pruned sweep's computed rows: what every strategy's merge
+//! shares. Computed cells keep their rows as they are; the others get the identity and
+//! parameter columns, a class from the strategy, and NaN (floats) or null elsewhere; every
+//! cell gets `class_source`, and a strategy may add columns of its own.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use anyhow::Context;
+use arrow::array::{Array, ArrayRef, Float64Array, StringArray, UInt32Array, UInt64Array};
+use arrow::datatypes::{DataType, Field, Schema};
+use arrow::record_batch::RecordBatch;
+
+use crate::io::table::{self, Table};
+use crate::merge::MergeError;
+use crate::spec::Plan;
+use crate::spec::prune::FROM_MONTE_CARLO;
+
+/// The computed row of each grid cell (plan order), `None` for a cell Monte Carlo skipped.
+pub fn computed_rows(plan: &Plan, computed: &RecordBatch) -> Result<Vec<Option<u32>>, MergeError> {
+    let keys = table::column::<UInt64Array>(computed, "key_u64")?;
+    let row_of: HashMap<u64, u32> = (0..computed.num_rows()).map(|r| (keys.value(r), r as u32)).collect();
+    Ok(plan.points.iter().map(|p| row_of.get(&p.key).copied()).collect())
+}
+
+/// The computed class of each grid cell, `None` where it was not computed.
+pub fn computed_classes<'a>(
+    computed: &'a RecordBatch,
+    rows: &[Option<u32>],
+) -> Result<Vec<Option<&'a str>>, MergeError> {
+    let classes = table::column::<StringArray>(computed, "pdf_class")?;
+    Ok(rows.iter().map(|r| r.map(|r| classes.value(r as usize))).collect())
+}
+
+/// Every grid cell's row: `filled[k]` is the class of an uncomputed cell k (ignored for
+/// computed ones), `filled_source` its `class_source`; `extra` holds per-cell columns (one
+/// value per grid cell, plan order) appended after `class_source`.
+pub fn every_cell(
+    plan: &Plan,
+    computed: &RecordBatch,
+    rows: &[Option<u32>],
+    filled: &[&str],
+    filled_source: &str,
+    extra: Option<Table>,
+) -> Result<RecordBatch, MergeError> {
+    let computed_class = computed_classes(computed, rows)?;
+    let class: Vec<&str> = (0..rows.len()).map(|k| computed_class[k].unwrap_or(filled[k])).collect();
+    let points: Vec<&crate::spec::PlannedPoint> = plan.points.iter().collect();
+    let identity = crate::io::rows::identity_table(plan, &points).finish()?;
+    let take = UInt32Array::from(rows.to_vec());
+    let mut fields = Vec::new();
+    let mut arrays: Vec<ArrayRef> = Vec::new();
+    for field in computed.schema().fields() {
+        let name = field.name();
+        let array: ArrayRef = if let Some(column) = identity.column_by_name(name) {
+            column.clone()
+        } else if name == "pdf_class" {
+            Arc::new(StringArray::from(class.clone()))
+        } else {
+            let column = computed.column_by_name(name).context("column vanished")?;
+            let taken = arrow::compute::take(column.as_ref(), &take, None).map_err(anyhow::Error::from)?;
+            match taken.data_type() {
+                // Uncomputed cells have no Monte Carlo numbers: NaN, so that float readers and
+                // the maps see "no value" without null handling.
+                DataType::Float64 => {
+                    let f = taken.as_any().downcast_ref::<Float64Array>().context("f64")?;
+                    Arc::new(Float64Array::from_iter_values(
+                        (0..f.len()).map(|i| if f.is_null(i) { f64::NAN } else { f.value(i) }),
+                    ))
+                }
+                _ => taken,
+            }
+        };
+        let nullable = field.is_nullable() || array.null_count() > 0;
+        fields.push(Field::new(name, array.data_type().clone(), nullable).with_metadata(field.metadata().clone()));
+        arrays.push(array);
+    }
+    let mut source = Table::default();
+    source.text("class_source", rows.iter().map(|r| if r.is_some() { FROM_MONTE_CARLO } else { filled_source }));
+    for t in std::iter::once(source).chain(extra) {
+        let t = t.finish()?;
+        for (field, column) in t.schema().fields().iter().zip(t.columns()) {
+            fields.push(field.as_ref().clone());
+            arrays.push(column.clone());
+        }
+    }
+    Ok(RecordBatch::try_new(Arc::new(Schema::new(fields)), arrays).map_err(anyhow::Error::from)?)
+}
