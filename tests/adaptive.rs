@@ -131,7 +131,7 @@ fn killed_sequential_sweep_resumes_bit_identically() {
 
 #[test]
 fn bad_adaptive_keys_are_refused_with_file_line_and_range() {
-    let cases: [(&str, &str, &[&str]); 7] = [
+    let cases: [(&str, &str, &[&str]); 10] = [
         ("first_one", "adaptive = { first = 1, z = 3.0 }", &["s.toml:", "`adaptive.first`", "2 to realizations = 512"]),
         ("first_over_cap", "adaptive = { first = 1000, z = 3.0 }", &["s.toml:", "`adaptive.first`", "(the cap)"]),
         ("z_zero", "adaptive = { first = 32, z = 0.0 }", &["s.toml:", "`adaptive.z`", "(0, 10]"]),
@@ -193,10 +193,16 @@ fn futility_stops_hopeless_points_early_and_changes_no_decided_one() {
     let (r0, r1) = (texts(&plain, "stop_reason"), texts(&fut, "stop_reason"));
     let (c0, c1) = (texts(&plain, "pdf_class"), texts(&fut, "pdf_class"));
     let z0 = floats(&plain, "curvature_z");
+    let (z1, threshold) = (floats(&fut, "curvature_z"), floats(&fut, "z_threshold"));
     let mut stopped = 0;
     for i in 0..n0.len() {
         if r1[i] == "futile" {
             stopped += 1;
+            // The predictive chance of clearing the threshold at the cap, from the row alone.
+            let (ratio, phi) = (512.0 / n1[i] as f64, |x: f64| 0.5 * libm_erfc(x / 2f64.sqrt()));
+            let (mean, sd) = (z1[i].abs() * ratio.sqrt(), (ratio - 1.0).sqrt());
+            let chance = phi((threshold[i] - mean) / sd) + phi((threshold[i] + mean) / sd);
+            assert!(chance < 0.2, "point {i} stopped as futile with a chance of {chance}");
             assert!(
                 n1[i] < 512 && n1[i] <= n0[i] && c1[i] == "undetermined",
                 "point {i}: {} {} {}",
@@ -215,6 +221,9 @@ fn futility_stops_hopeless_points_early_and_changes_no_decided_one() {
     let hopeless = (0..n0.len()).filter(|&i| r0[i] == "cap" && z0[i].abs() < 1.0 && turns[i] == 0.0).count();
     eprintln!("futility stopped {stopped} points; {hopeless} hit the cap at |z| < 1 without rotation without it");
     assert!(stopped >= hopeless.min(1), "a point at the cap with |z| < 1 should have stopped early");
+    // On this grid two points stop as futile at 128 (one of them the cap would have decided:
+    // the price of futility, about its level of the stopped points).
+    assert!(stopped >= 1, "futility = 0.2 stopped no point");
     let log = stderr(&run_ok(&dir, &["report", "futile"]));
     assert!(!log.contains("panicked"));
 }
@@ -244,4 +253,14 @@ fn point_stops_sequentially_and_says_so() {
     assert_eq!(json["pdf"]["class"], "bimodal", "{json}");
     assert_eq!(json["sequential"]["stop_reason"], "class-decided");
     assert!(used < 2048 && [64, 128, 256, 512, 1024].contains(&used), "{used}");
+}
+
+/// erfc (Abramowitz & Stegun 7.1.26, absolute error below 1.5e-7), independent of ipva's own.
+fn libm_erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.327_591_1 * z);
+    let poly =
+        t * (0.254_829_592 + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let r = poly * (-z * z).exp();
+    if x >= 0.0 { r } else { 2.0 - r }
 }

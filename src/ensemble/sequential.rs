@@ -195,7 +195,7 @@ mod tests {
 
     /// The predictive chance against a direct evaluation: at n = 4000 of 24000 a z of 0.9
     /// projects to 0.9·√6 = 2.20 with spread √5 = 2.24, so clearing 3.55 has chance
-    /// Φ(−0.60) + Φ(−2.57) ≈ 0.279; a z near 0 at half the cap is hopeless, a large one sure.
+    /// Φ(−0.60) + Φ(−2.57) ≈ 0.279; a z near 0 at half the cap is hopeless.
     #[test]
     fn decision_chance_is_the_predictive_probability() {
         let p = decision_chance(0.9, 4000, 24_000, 3.55);
@@ -203,7 +203,8 @@ mod tests {
             upper_tail((3.55 - 0.9 * 6f64.sqrt()) / 5f64.sqrt()) + upper_tail((3.55 + 0.9 * 6f64.sqrt()) / 5f64.sqrt());
         assert!((p - direct).abs() < 1e-12 && (p - 0.279).abs() < 0.005, "{p}");
         assert!(decision_chance(0.1, 8000, 16_000, 3.55) < 0.01);
-        assert!(decision_chance(3.0, 8000, 16_000, 3.55) > 0.85);
+        // z = 3 at half the cap projects to 4.24 with spread 1: Φ(0.69) = 0.755.
+        assert!((decision_chance(3.0, 8000, 16_000, 3.55) - 0.755).abs() < 0.005);
         assert_eq!(decision_chance(-4.0, 100, 100, 3.55), 1.0);
         // Symmetric in the sign of the curvature.
         assert_eq!(decision_chance(-1.3, 2000, 16_000, 3.55), decision_chance(1.3, 2000, 16_000, 3.55));

@@ -1,5 +1,6 @@
-//! Branches and limit-point curves as Parquet (ZSTD), one row per point, written to a temporary
-//! name and renamed so that no partial file ever carries the final name (DESIGN, invariant 3).
+//! Branches and limit-point curves as Parquet (ZSTD), one row per point, written by
+//! `io::table::write` (temporary name, fsync, rename: no partial file ever carries the final
+//! name, DESIGN invariant 3; and the values' checksum).
 //!
 //! Curves (`ipva moments curve`): `curve` (u32 id), `point` (u32 order along the polyline),
 //! `x_name`, `x`, `y_name`, `y`, `phi0` (0 on a limit point of the trivial branch), then the
@@ -11,13 +12,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use arrow::array::{ArrayRef, Float64Array, StringArray, UInt32Array};
-use arrow::datatypes::{DataType, Field, Schema};
-use arrow::record_batch::RecordBatch;
 use nalgebra::DVector;
-use parquet::arrow::ArrowWriter;
-use parquet::basic::{Compression, ZstdLevel};
-use parquet::file::metadata::KeyValue;
-use parquet::file::properties::WriterProperties;
 
 use super::cumulant::BranchMeanSquares;
 use super::equations::{MOMENTS, moment_names};
@@ -79,37 +74,21 @@ fn io(path: &Path, e: impl std::fmt::Display) -> MomentError {
     MomentError::Output { path: path.display().to_string(), message: e.to_string() }
 }
 
+/// Through the one Parquet writer (`io::table::write`: ZSTD, checksum, temporary name,
+/// fsync, rename), so a moments file is written like every other file of ipva.
 fn write(path: &Path, table: Table, metadata: Vec<(String, String)>) -> Result<(), MomentError> {
-    let mut fields = Vec::new();
-    let mut arrays: Vec<ArrayRef> = Vec::new();
+    let mut t = crate::io::table::Table::default();
     for (name, col) in table.columns {
-        let (ty, array): (DataType, ArrayRef) = match col {
-            Column::U32(v) => (DataType::UInt32, Arc::new(UInt32Array::from(v))),
-            Column::F64(v) => (DataType::Float64, Arc::new(Float64Array::from(v))),
-            Column::Str(v) => (DataType::Utf8, Arc::new(StringArray::from(v))),
+        let array: ArrayRef = match col {
+            Column::U32(v) => Arc::new(UInt32Array::from(v)),
+            Column::F64(v) => Arc::new(Float64Array::from(v)),
+            Column::Str(v) => Arc::new(StringArray::from(v)),
         };
-        fields.push(Field::new(name, ty, false));
-        arrays.push(array);
+        t.push(&name, "", array, false);
     }
-    let schema = Arc::new(Schema::new(fields));
-    let batch = RecordBatch::try_new(schema.clone(), arrays).map_err(|e| io(path, e))?;
-    let props = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::default()))
-        .set_key_value_metadata(Some(metadata.into_iter().map(|(k, v)| KeyValue::new(k, v)).collect()))
-        .build();
-    let name = path.file_name().ok_or_else(|| io(path, "not a file name"))?;
-    let tmp = path.with_file_name(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
-    let result = (|| -> Result<(), MomentError> {
-        let file = std::fs::File::create(&tmp).map_err(|e| io(&tmp, e))?;
-        let mut w = ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| io(&tmp, e))?;
-        w.write(&batch).map_err(|e| io(&tmp, e))?;
-        w.close().map_err(|e| io(&tmp, e))?;
-        std::fs::rename(&tmp, path).map_err(|e| io(path, e))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    let batch = t.finish().map_err(|e| io(path, e))?;
+    let meta: crate::io::table::Meta = metadata.into_iter().collect();
+    crate::io::table::write(path, &batch, &meta).map_err(|e| io(path, format!("{e:#}")))
 }
 
 fn base_metadata(params: &ParamSet, method: &str) -> Vec<(String, String)> {
@@ -237,6 +216,7 @@ mod tests {
     use crate::detect::moments::{CurveSettings, limit_curves};
     use crate::model::ModelKind;
     use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+    use parquet::basic::Compression;
 
     /// A curve file reads back with its columns, ZSTD, metadata, and no temporary left over.
     #[test]
