@@ -14,6 +14,12 @@ set -euo pipefail
 DIR=${IPVA_SLURM_DIR:-/tmp/ipva-slurm}
 TIMEOUT=${IPVA_SLURM_TIMEOUT:-60}
 CPUS=${IPVA_SLURM_CPUS:-2}
+# Array indices 0..MAX_ARRAY-1: low, so that the tests submit sweeps with more shards than one
+# array may hold (ipva slurm submit then splits them into several array jobs).
+MAX_ARRAY=${IPVA_SLURM_MAX_ARRAY_SIZE:-4}
+# The node's memory as slurmd will find it (MB), declared so that `sbatch --mem` is accepted
+# (undeclared, RealMemory is 1 MB and any --mem is refused); half of it, as the machine is shared.
+MEM_MB=${IPVA_SLURM_MEM_MB:-$(awk '/^MemTotal:/ { print int($2 / 1024 / 2) }' /proc/meminfo)}
 PRINT_ENV=0
 [[ "${1:-}" == "--env" ]] && PRINT_ENV=1
 
@@ -128,8 +134,8 @@ SlurmdTimeout=30
 InactiveLimit=0
 KillWait=5
 MinJobAge=600
-MaxArraySize=10001
-NodeName=localhost NodeAddr=127.0.0.1 NodeHostname=localhost CPUs=$CPUS State=UNKNOWN
+MaxArraySize=$MAX_ARRAY
+NodeName=localhost NodeAddr=127.0.0.1 NodeHostname=localhost CPUs=$CPUS RealMemory=$MEM_MB State=UNKNOWN
 PartitionName=debug Nodes=localhost Default=YES MaxTime=INFINITE State=UP
 CONF
 mv "$CONF.new" "$CONF"

@@ -80,9 +80,15 @@ pub struct SubmitArgs {
     /// Memory per task (sbatch --mem), e.g. 4G.
     #[arg(long, value_name = "M")]
     pub mem: Option<String>,
-    /// At most K tasks at once (--array=0-(N-1)%K).
+    /// At most K tasks at once (--array=...%K; per array job).
     #[arg(long, value_name = "K")]
     pub max_concurrent: Option<u64>,
+    /// Each array task runs K shards in turn (fewer tasks: MaxArraySize, MaxJobCount).
+    #[arg(long, value_name = "K")]
+    pub shards_per_task: Option<u64>,
+    /// The jobs' name in squeue (at most 8 characters; default from the sweep's name).
+    #[arg(long, value_name = "NAME")]
+    pub job_name: Option<String>,
     /// Account to charge (sbatch --account).
     #[arg(long, value_name = "A")]
     pub account: Option<String>,
@@ -107,7 +113,7 @@ pub struct PlanArgs {
 pub struct RunArgs {
     /// The sweep spec (TOML).
     pub spec: PathBuf,
-    /// Run only shard I of N (I counted from 0, as SLURM's array task id), without merging.
+    /// Run only shard I of N (I counted from 0), or shards A to B in turn (A-B/N), without merging.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
     /// Worker threads (default: all cores).

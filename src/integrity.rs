@@ -107,6 +107,9 @@ pub fn non_finite_note(batch: &RecordBatch) -> String {
     }
 }
 
+/// The metadata key of a shard's non-finite count ([`NonFinite::to_meta`]).
+pub const NON_FINITE_KEY: &str = "ipva.non_finite";
+
 /// Non-finite realizations counted over rows (for `ipva status`): how many were dropped, of
 /// how many, at how many of the points.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -131,13 +134,37 @@ impl NonFinite {
         }
     }
 
-    /// The rows a shard holds so far: its file when done, else its checkpoints.
+    /// As stored in a shard's metadata ([`NON_FINITE_KEY`]): `realizations total points of_points`.
+    pub fn to_meta(&self) -> String {
+        format!("{} {} {} {}", self.realizations, self.total, self.points, self.of_points)
+    }
+
+    pub fn from_meta(text: &str) -> Option<NonFinite> {
+        let f: Vec<u64> = text.split_whitespace().map(str::parse).collect::<Result<_, _>>().ok()?;
+        let [realizations, total, points, of_points] = f[..] else {
+            return None;
+        };
+        Some(NonFinite { realizations, total, points: points as usize, of_points: of_points as usize })
+    }
+
+    /// The rows a shard holds so far: its file when done (the count in its footer, or for a
+    /// shard written before that, its two count columns), else its checkpoints.
     pub fn of_shard(plan: &Plan, id: ShardId, state: &crate::sweep::ShardState) -> NonFinite {
         let dir = plan.shards_dir();
         let mut sum = NonFinite::default();
         if *state == crate::sweep::ShardState::Done {
-            if let Ok((batch, _)) = table::read(&dir.join(id.file_name())) {
-                sum.add(&NonFinite::of_batch(&batch));
+            if let Some(marker) = crate::sweep::DoneMarker::current(plan, id) {
+                return marker.non_finite;
+            }
+            let path = dir.join(id.file_name());
+            let stored = crate::io::stream::footer(&path).ok().and_then(|(_, m)| m.get(NON_FINITE_KEY).cloned());
+            if let Some(nf) = stored.as_deref().and_then(NonFinite::from_meta) {
+                return nf;
+            }
+            if let Ok(batches) = crate::io::stream::batches(&path, &["non_finite", "realizations"]) {
+                for batch in batches.flatten() {
+                    sum.add(&NonFinite::of_batch(&batch));
+                }
             }
             return sum;
         }

@@ -103,7 +103,14 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
     non_finite(w, &batch, &sweep);
     let _ = writeln!(w, "| spec | `{}` (hash {}) |", get("ipva.spec_file"), get("ipva.spec_hash"));
     let _ = writeln!(w, "| engine | ipva {} at commit {} |", get("ipva.engine_version"), get("ipva.git_commit"));
-    let _ = writeln!(w, "| command | `ipva run {}` |\n", get("ipva.spec_file"));
+    // A SLURM run records the submissions that made it; a local one is `ipva run SPEC`.
+    let commands = crate::slurm::recorded_commands(dir);
+    let command = if commands.is_empty() {
+        format!("`ipva run {}`", get("ipva.spec_file"))
+    } else {
+        commands.iter().map(|c| format!("`{c}`")).collect::<Vec<_>>().join(", then ")
+    };
+    let _ = writeln!(w, "| command | {command} |\n");
 
     headlines(w, &sweep);
     bifurcation(w, &sweep);

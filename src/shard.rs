@@ -11,6 +11,8 @@
 //! shard-IIII-of-NNNN.stopped   why a run stopped early (SIGTERM: time limit, preemption,
 //!                              scancel); removed when the shard runs again
 //! shard-IIII-of-NNNN.lock      who runs the shard (PID, host, start), while it runs
+//! shard-IIII-of-NNNN.done      written with the shard file: its spec hash, rows, size and
+//!                              non-finite count, so that `ipva status` need not open it
 //! shard-IIII-of-NNNN.parquet.damaged   a shard file that failed its checks, set aside
 //! ```
 
@@ -44,6 +46,24 @@ impl ShardId {
         Ok(ShardId { index, count })
     }
 
+    /// Parse `I/N`, or `A-B/N` (shards A to B, 0 <= A <= B < N) as one SLURM task of
+    /// `--shards-per-task` runs them.
+    pub fn parse_range(text: &str) -> Result<Vec<ShardId>, String> {
+        let Some((range, n)) = text.split_once('/').filter(|(r, _)| r.contains('-')) else {
+            return ShardId::parse(text).map(|id| vec![id]);
+        };
+        let bad = || format!("--shard {text}: expected I/N or A-B/N with 0 <= A <= B < N, e.g. --shard 0-3/16");
+        let (a, b) = range.split_once('-').ok_or_else(bad)?;
+        let (first, last, count): (usize, usize, usize) = match (a.trim().parse(), b.trim().parse(), n.trim().parse()) {
+            (Ok(a), Ok(b), Ok(n)) => (a, b, n),
+            _ => return Err(bad()),
+        };
+        if count == 0 || first > last || last >= count {
+            return Err(bad());
+        }
+        Ok((first..=last).map(|index| ShardId { index, count }).collect())
+    }
+
     fn stem(&self) -> String {
         format!("shard-{:04}-of-{:04}", self.index, self.count)
     }
@@ -66,6 +86,11 @@ impl ShardId {
     /// The marker left when a run of the shard was stopped by a signal, holding why and when.
     pub fn stopped_marker(&self) -> String {
         format!("{}.stopped", self.stem())
+    }
+
+    /// The marker written beside a finished shard file ([`crate::sweep::DoneMarker`]).
+    pub fn done_marker(&self) -> String {
+        format!("{}.done", self.stem())
     }
 
     /// The lock file held while a run computes the shard ([`crate::lock`]).
@@ -118,18 +143,79 @@ pub fn partition(costs: &[f64], count: usize) -> Vec<Range<usize>> {
         let target = total * k as f64 / count as f64;
         let lo = bounds[k - 1] + 1;
         let hi = n - (count - k);
-        // The boundary whose prefix cost is closest to the target, ties to the left.
-        let best =
-            (lo..=hi).min_by(|&a, &b| (prefix[a] - target).abs().total_cmp(&(prefix[b] - target).abs())).unwrap_or(lo);
-        bounds.push(best);
+        bounds.push(closest(&prefix, lo, hi, target));
     }
     bounds.push(n);
     bounds.windows(2).map(|w| w[0]..w[1]).collect()
 }
 
+/// The boundary in `lo..=hi` whose prefix cost is closest to `target`, ties to the left: the
+/// first minimum of `|prefix[a] - target|`. The prefix is nondecreasing (costs are >= 0), so
+/// the distance falls to the first prefix at or above the target and rises after it; a binary
+/// search finds that place, and the run of equal prefixes before it gives the first minimum.
+/// O(log n) a boundary, so 10^6 points in 10^4 shards partition at once.
+fn closest(prefix: &[f64], lo: usize, hi: usize, target: f64) -> usize {
+    let distance = |a: usize| (prefix[a] - target).abs();
+    let above = lo + prefix[lo..=hi].partition_point(|&p| p < target);
+    let right = (above <= hi).then_some(above);
+    let left = (above > lo).then(|| {
+        let value = prefix[above - 1];
+        lo + prefix[lo..above].partition_point(|&p| p < value)
+    });
+    match (left, right) {
+        (Some(l), Some(r)) => {
+            if distance(r).total_cmp(&distance(l)).is_lt() {
+                r
+            } else {
+                l
+            }
+        }
+        (Some(l), None) => l,
+        (None, Some(r)) => r,
+        (None, None) => lo,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The partition as it was first written: a scan of every candidate boundary.
+    fn partition_by_scan(costs: &[f64], count: usize) -> Vec<Range<usize>> {
+        let n = costs.len();
+        let mut prefix = vec![0.0; n + 1];
+        for (i, c) in costs.iter().enumerate() {
+            prefix[i + 1] = prefix[i] + c;
+        }
+        let total = prefix[n];
+        let mut bounds = vec![0];
+        for k in 1..count {
+            let target = total * k as f64 / count as f64;
+            let (lo, hi) = (bounds[k - 1] + 1, n - (count - k));
+            let best = (lo..=hi)
+                .min_by(|&a, &b| (prefix[a] - target).abs().total_cmp(&(prefix[b] - target).abs()))
+                .unwrap_or(lo);
+            bounds.push(best);
+        }
+        bounds.push(n);
+        bounds.windows(2).map(|w| w[0]..w[1]).collect()
+    }
+
+    #[test]
+    fn the_binary_search_partition_is_the_scanning_one() {
+        let mut costs: Vec<f64> = Vec::new();
+        let mut x = 12345u64;
+        for _ in 0..400 {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            // Zero costs too, for runs of equal prefixes.
+            costs.push(((x >> 33) % 5) as f64 * 0.5);
+        }
+        for count in [1, 2, 3, 7, 40, 399, 400] {
+            assert_eq!(partition(&costs, count), partition_by_scan(&costs, count), "{count}");
+            assert_eq!(partition(&[1.0; 400], count), partition_by_scan(&[1.0; 400], count), "{count}");
+        }
+        assert_eq!(partition(&[0.0; 10], 4), partition_by_scan(&[0.0; 10], 4));
+    }
 
     #[test]
     fn names_round_trip() {

@@ -380,6 +380,35 @@ pub fn run_all_shards(plan: &Plan) -> Result<()> {
     )))
 }
 
+/// Run the shards `ids` in turn, as one SLURM task of `--shards-per-task` does: a shard that
+/// another run holds (an earlier task still running it) is left to that run; a failed shard does
+/// not stop the others, and the failures are reported together; a signal stops at once.
+pub fn run_shard_range(plan: &Plan, ids: &[ShardId]) -> Result<()> {
+    let mut failed = Vec::new();
+    for &id in ids {
+        match run_shard(plan, id) {
+            Ok(_) => {}
+            Err(e @ SweepError::Interrupted(_)) => return Err(e),
+            Err(SweepError::Busy { label, holder, .. }) => {
+                eprintln!("[ipva] {label}: left to the run that holds it ({holder})");
+            }
+            Err(e) => {
+                eprintln!("Error: {e:#}");
+                failed.push(id.to_string());
+            }
+        }
+    }
+    if failed.is_empty() {
+        return Ok(());
+    }
+    Err(SweepError::Io(anyhow::anyhow!(
+        "{} of {} shards of this range failed ({}); fix the cause, then rerun the same command (finished points are kept)",
+        failed.len(),
+        ids.len(),
+        failed.join(", ")
+    )))
+}
+
 /// Join a shard's checkpoints into its shard file, then remove them.
 fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
     let (file, ckpt, _) = paths(plan, id);
@@ -414,9 +443,52 @@ fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
         )));
     }
     let joined = arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
-    table::write(&file, &joined, &rows::meta(plan, "shard", Some(id), units))?;
+    let mut meta = rows::meta(plan, "shard", Some(id), units);
+    // For `ipva status`, which reads only the footer of a finished shard.
+    let non_finite = crate::integrity::NonFinite::of_batch(&joined);
+    meta.insert(crate::integrity::NON_FINITE_KEY.into(), non_finite.to_meta());
+    table::write(&file, &joined, &meta)?;
+    let size = std::fs::metadata(&file).with_context(|| format!("reading {}", file.display()))?.len();
+    let marker = DoneMarker { hash: plan.hash_hex(), rows: joined.num_rows() as u64, size, non_finite };
+    io::atomic::write(&plan.shards_dir().join(id.done_marker()), marker.to_text().as_bytes())?;
     std::fs::remove_dir_all(&ckpt).with_context(|| format!("removing {}", ckpt.display()))?;
     Ok(())
+}
+
+/// What `shard-IIII-of-NNNN.done` says of the shard file written with it: the spec hash, the
+/// rows, the file's size in bytes and the non-finite count. While the file has that size, a
+/// status scan takes it as done without opening it; run and merge still check every value.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DoneMarker {
+    pub hash: String,
+    pub rows: u64,
+    pub size: u64,
+    pub non_finite: crate::integrity::NonFinite,
+}
+
+impl DoneMarker {
+    pub fn to_text(&self) -> String {
+        format!("{} {} {} {}\n", self.hash, self.rows, self.size, self.non_finite.to_meta())
+    }
+
+    pub fn parse(text: &str) -> Option<DoneMarker> {
+        let mut f = text.split_whitespace();
+        let hash = f.next()?.to_string();
+        let rows = f.next()?.parse().ok()?;
+        let size = f.next()?.parse().ok()?;
+        let rest: Vec<&str> = f.collect();
+        let non_finite = crate::integrity::NonFinite::from_meta(&rest.join(" "))?;
+        Some(DoneMarker { hash, rows, size, non_finite })
+    }
+
+    /// The marker of shard `id` when it vouches for the shard file as it is now.
+    pub fn current(plan: &Plan, id: ShardId) -> Option<DoneMarker> {
+        let dir = plan.shards_dir();
+        let marker = DoneMarker::parse(&std::fs::read_to_string(dir.join(id.done_marker())).ok()?)?;
+        let size = std::fs::metadata(dir.join(id.file_name())).ok()?.len();
+        let whole = marker.hash == plan.hash_hex() && marker.rows == plan.shard_points(id).len() as u64;
+        (whole && marker.size == size).then_some(marker)
+    }
 }
 
 /// How far one shard has got, from the files in the results directory.
@@ -453,15 +525,19 @@ pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {
         }
         _ => {}
     }
+    if DoneMarker::current(plan, id).is_some() {
+        return ShardState::Done;
+    }
     if file.exists() {
-        return match verify::shard(plan, id, &file) {
-            Verdict::Good(..) => ShardState::Done,
-            Verdict::Foreign { hash, from } => ShardState::Failed(format!(
+        // The footer suffices here; run and merge check every value before using it.
+        return match verify::shard_footer(plan, id, &file) {
+            Ok(_) | Err(Verdict::Good(..)) => ShardState::Done,
+            Err(Verdict::Foreign { hash, from }) => ShardState::Failed(format!(
                 "{} was not written for this spec (it has hash {hash}, from {from}; this spec has {}); move it away",
                 file.display(),
                 plan.hash_hex()
             )),
-            Verdict::Damaged(why) => ShardState::Failed(format!(
+            Err(Verdict::Damaged(why)) => ShardState::Failed(format!(
                 "{} is damaged: {why}; rerunning the shard sets it aside and recomputes it",
                 file.display()
             )),

@@ -56,9 +56,11 @@ fn dry_run_shows_sbatch_lines_array_range_and_dependency() {
     let res = dir.join("res");
     let logs = res.join("slurm/logs");
     for line in [
-        "#SBATCH --job-name=ipva-dry".to_string(),
+        "#SBATCH --job-name=dry".to_string(),
         "#SBATCH --array=0-2%2".to_string(),
-        format!("#SBATCH --output={}/%x_%A_%a.out", logs.display()),
+        format!("#SBATCH --output={}/task_%A_%a.out", logs.display()),
+        "#SBATCH --signal=B:TERM@60".to_string(),
+        "#SBATCH --open-mode=append".to_string(),
         "#SBATCH --cpus-per-task=2".to_string(),
         "#SBATCH --partition=short".to_string(),
         "#SBATCH --account=lab".to_string(),
@@ -66,10 +68,11 @@ fn dry_run_shows_sbatch_lines_array_range_and_dependency() {
         "#SBATCH --mem=2G".to_string(),
         "#SBATCH --qos=low".to_string(),
         "module load gcc/12".to_string(),
-        "#SBATCH --job-name=ipva-dry-merge".to_string(),
-        format!("#SBATCH --output={}/%x_%j.out", logs.display()),
+        "#SBATCH --job-name=m.dry".to_string(),
+        format!("#SBATCH --output={}/merge_%j.out", logs.display()),
+        "TASK=$(( ${1:-0} + SLURM_ARRAY_TASK_ID ))".to_string(),
         format!(
-            "exec {} run {}/spec.toml --out {} --shard \"${{SLURM_ARRAY_TASK_ID}}/3\" --threads \"${{SLURM_CPUS_PER_TASK:-2}}\"",
+            "exec {} run {}/spec.toml --out {} --shard \"$FIRST-$LAST/3\" --threads \"${{SLURM_CPUS_PER_TASK:-2}}\"",
             env!("CARGO_BIN_EXE_ipva"),
             res.display(),
             res.display()
@@ -90,6 +93,32 @@ fn dry_run_shows_sbatch_lines_array_range_and_dependency() {
     assert!(array.starts_with("#!/bin/bash\n") && text.contains(&array), "the printed script is the written one");
     assert!(res.join("spec.toml").exists() && logs.is_dir());
     assert!(!res.join("slurm/jobs.tsv").exists(), "--dry-run submits nothing");
+    assert!(!res.join("slurm/options.json").exists(), "--dry-run keeps no options for --resume");
+}
+
+#[test]
+fn dry_run_splits_tasks_beyond_max_array_size_and_runs_ranges() {
+    let dir = temp_dir("slurm_dry_split");
+    write(&dir, "s.toml", &small_spec("split", "shards = 9"));
+    // No controller here: SLURM's default MaxArraySize (1001) holds 5 tasks of 2 shards in one array.
+    let empty = dir.join("empty-bin");
+    std::fs::create_dir_all(&empty).unwrap();
+    let args = ["slurm", "submit", "s.toml", "--dry-run", "--out", "res", "--shards-per-task", "2"];
+    let out = run_with_path(&dir, &empty.display().to_string(), &args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    assert!(text.contains("SLURM's default 1001 assumed"), "{text}");
+    assert!(text.contains("#SBATCH --array=0-4\n"), "{text}");
+    assert!(text.contains("FIRST=$(( TASK * 2 ))") && text.contains("if (( LAST > 8 )); then LAST=8; fi"), "{text}");
+    // A task's command runs its range of shards in turn; a range is checked like one shard.
+    let err = stderr(&run(&dir, &["run", "s.toml", "--out", "res", "--shard", "3-9/9"]));
+    assert!(err.contains("--shard 3-9/9") && err.contains("A-B/N"), "{err}");
+    let run_range = run_ok(&dir, &["run", "s.toml", "--out", "res", "--shard", "7-8/9"]);
+    assert!(stderr(&run_range).contains("shard 7-8/9: done"), "{}", stderr(&run_range));
+    assert!(dir.join("res/shards/shard-0007-of-0009.parquet").exists());
+    assert!(dir.join("res/shards/shard-0008-of-0009.parquet").exists());
+    let bad = stderr(&run(&dir, &["slurm", "submit", "s.toml", "--dry-run", "--job-name", "much-too-long"]));
+    assert!(bad.contains("--job-name") && bad.contains("at most 8 characters"), "{bad}");
 }
 
 /// A directory with fake `sbatch` and `squeue` that record their calls in `calls.log`.
@@ -164,6 +193,23 @@ fn refusals_come_before_anything_is_submitted() {
         "{text}"
     );
     assert!(text.contains("ipva slurm submit --resume"), "{text}");
+    assert!(dir.join("ok/slurm/options.json").exists(), "an accepted submission keeps its options");
+
+    // A submission that SLURM refuses (here `--mem` beyond the nodes) keeps no options that
+    // `--resume` would reuse.
+    let failing = dir.join("failing-bin");
+    std::fs::create_dir_all(&failing).unwrap();
+    let refuse = "echo 'sbatch: error: Memory specification can not be satisfied' >&2; exit 1";
+    for (tool, body) in [("sbatch", refuse), ("squeue", "exit 0")] {
+        let path = failing.join(tool);
+        std::fs::write(&path, format!("#!/bin/sh\n{body}\n")).unwrap();
+        Command::new("chmod").arg("+x").arg(&path).status().unwrap();
+    }
+    let args = ["slurm", "submit", "s.toml", "--out", "refused", "--mem", "64T"];
+    let out = run_with_path(&dir, &failing.display().to_string(), &args);
+    let err = stderr(&out);
+    assert!(!out.status.success() && err.contains("Memory specification"), "{err}");
+    assert!(dir.join("refused/slurm/array.sbatch").exists() && !dir.join("refused/slurm/options.json").exists());
 }
 
 fn checkpoints(dir: &Path) -> Vec<String> {
@@ -385,4 +431,98 @@ fn slurm_task_cancelled_mid_run_resubmits_to_the_same_result() {
 
     run_ok(&dir, &["run", "cancel.toml", "--out", "local"]);
     assert_same_values(&read(&dir.join("local/points.parquet")), &read(&cluster.join("points.parquet")));
+}
+
+/// Every `array job: ID` line of a submission's output.
+fn array_jobs(text: &str) -> Vec<String> {
+    text.lines()
+        .filter_map(|l| l.strip_prefix("array job: "))
+        .filter_map(|rest| rest.split_whitespace().next())
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn slurm_sweep_beyond_max_array_size_runs_as_several_arrays_identical_to_a_local_run() {
+    if !slurm_or_skip("slurm_sweep_beyond_max_array_size_runs_as_several_arrays_identical_to_a_local_run") {
+        return;
+    }
+    let _one = SLURM.lock().unwrap_or_else(|e| e.into_inner());
+    let config = stdout(&Command::new("scontrol").args(["show", "config"]).output().unwrap());
+    let max_array: usize = config
+        .lines()
+        .find_map(|l| l.split_once('=').filter(|(k, _)| k.trim() == "MaxArraySize").map(|(_, v)| v.trim().to_string()))
+        .and_then(|v| v.parse().ok())
+        .expect("MaxArraySize in scontrol show config");
+    assert!(max_array < 9, "slurm/ci-start.sh sets MaxArraySize low for this test; it is {max_array}");
+    let dir = temp_dir("slurm_split");
+    let spec = small_spec("split", "shards = 9").replace("realizations = 48", "realizations = 8");
+    write(&dir, "s.toml", &spec);
+    let started = Instant::now();
+    // 9 one-shard tasks need 9 array indices: more than MaxArraySize. Also --mem (the CI
+    // cluster declares its memory) and a job name squeue shows whole.
+    let out = run_ok(&dir, &["slurm", "submit", "s.toml", "--out", "cluster", "--mem", "1G", "--time", "10:00"]);
+    let text = stdout(&out);
+    eprintln!("{text}");
+    let arrays = array_jobs(&text);
+    assert_eq!(arrays.len(), 9usize.div_ceil(max_array), "{text}");
+    assert!(text.contains("accounting is off") || text.contains("sacct -j"), "{text}");
+    let merge = job_id(&text, "merge job: ");
+    let queued = stdout(&Command::new("squeue").args(["-h", "-o", "%j|%i", "-j", &merge]).output().unwrap());
+    let status = stdout(&run(&dir, &["status", "cluster"]));
+    assert!(status.contains(&format!("merge job {merge}: ")), "status shows the merge job:\n{status}");
+    for job in &arrays {
+        wait_gone(job, Duration::from_secs(600));
+    }
+    wait_gone(&merge, Duration::from_secs(120));
+    let cluster = dir.join("cluster");
+    assert!(cluster.join("points.parquet").exists(), "no merge:\n{}", logs(&cluster));
+    let script = std::fs::read_to_string(cluster.join("slurm/array.sbatch")).unwrap();
+    for line in ["#SBATCH --mem=1G", "#SBATCH --signal=B:TERM@60", "#SBATCH --open-mode=append"] {
+        assert!(script.lines().any(|l| l == line), "{line} missing:\n{script}");
+    }
+    if !queued.trim().is_empty() {
+        assert!(queued.trim().starts_with("m.split|"), "{queued}");
+    }
+    let status = stdout(&run_ok(&dir, &["status", "cluster"]));
+    assert!(status.contains("9 of 9 shards done") && status.contains(&format!("merge job {merge}: ")), "{status}");
+    let summary = std::fs::read_to_string(cluster.join("summary.md")).unwrap_or_default();
+    run_ok(&dir, &["report", "cluster"]);
+    let summary = std::fs::read_to_string(cluster.join("summary.md")).unwrap_or(summary);
+    assert!(summary.contains("`ipva slurm submit s.toml --out cluster --mem 1G"), "{summary}");
+
+    // Two shards per task: 5 tasks, again more than one array; then a resubmission of one shard.
+    let out = run_ok(&dir, &["slurm", "submit", "s.toml", "--out", "pairs", "--shards-per-task", "2"]);
+    let text = stdout(&out);
+    let arrays = array_jobs(&text);
+    assert_eq!(arrays.len(), 5usize.div_ceil(max_array), "{text}");
+    for job in &arrays {
+        wait_gone(job, Duration::from_secs(600));
+    }
+    wait_gone(&job_id(&text, "merge job: "), Duration::from_secs(120));
+    let pairs = dir.join("pairs");
+    assert!(pairs.join("points.parquet").exists(), "no merge:\n{}", logs(&pairs));
+    let log = logs(&pairs);
+    assert!(log.contains("(shards 8-8 of 9)") && log.contains("(shards 0-1 of 9)"), "{log}");
+    std::fs::remove_file(pairs.join("shards/shard-0008-of-0009.parquet")).unwrap();
+    std::fs::remove_file(pairs.join("points.parquet")).unwrap();
+    let status = stdout(&run(&dir, &["status", "pairs"]));
+    assert!(status.contains("shard 8/9: failed: SLURM task") || status.contains("shard 8/9: missing"), "{status}");
+    let out = run_ok(&dir, &["slurm", "submit", "--resume", "pairs"]);
+    let text = stdout(&out);
+    let arrays = array_jobs(&text);
+    assert_eq!(arrays.len(), 1, "{text}");
+    if max_array <= 4 {
+        assert!(text.contains("(shards 8, task ids + "), "the last task is in the second block:\n{text}");
+    }
+    wait_gone(&arrays[0], Duration::from_secs(600));
+    wait_gone(&job_id(&text, "merge job: "), Duration::from_secs(120));
+    eprintln!("SLURM: 9 shards as several arrays, twice, in {:.1} s", started.elapsed().as_secs_f64());
+
+    run_ok(&dir, &["run", "s.toml", "--out", "local"]);
+    for file in ["points.parquet", "bifurcation_map.parquet", "surfaces.parquet"] {
+        let local = read(&dir.join("local").join(file));
+        assert_same_values(&local, &read(&cluster.join(file)));
+        assert_same_values(&local, &read(&pairs.join(file)));
+    }
 }

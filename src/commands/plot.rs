@@ -53,9 +53,24 @@ pub fn run(args: PlotArgs) -> Result<()> {
     Ok(())
 }
 
+/// The most points whose pictures a merge draws by itself.
+pub const AUTO_PLOT_MAX_POINTS: u64 = 20_000;
+
 /// The default plots (PNG) after a merge. A failure is a warning: the merged Parquet is
 /// already written and complete, and `ipva plot DIR` can draw again.
 pub fn after_merge(dir: &Path) {
+    // The pictures read the whole points table; past this size a merge (e.g. a SLURM merge
+    // job sized for the streamed merge) leaves them to `ipva plot`.
+    let points = dir.join(crate::merge::POINTS_FILE);
+    if let Ok((rows, _)) = crate::io::stream::footer(&points)
+        && rows > AUTO_PLOT_MAX_POINTS
+    {
+        println!(
+            "plots not drawn after the merge for {rows} points (more than {AUTO_PLOT_MAX_POINTS}); draw them with: ipva plot {}",
+            dir.display()
+        );
+        return;
+    }
     match plot::plot_dir(dir, &PlotOptions::default()) {
         Ok(report) => {
             for path in &report.written {

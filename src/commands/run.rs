@@ -13,8 +13,8 @@ pub fn run(args: RunArgs) -> Result<()> {
     if let Some(out) = args.out {
         plan.out_dir = out;
     }
-    let shard = args.shard.as_deref().map(ShardId::parse).transpose().map_err(anyhow::Error::msg)?;
-    if let Some(id) = shard
+    let shards = args.shard.as_deref().map(ShardId::parse_range).transpose().map_err(anyhow::Error::msg)?;
+    if let Some(id) = shards.as_ref().and_then(|ids| ids.first())
         && id.count != plan.shards.len()
     {
         bail!(
@@ -25,7 +25,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             n = plan.shards.len()
         );
     }
-    if plan.prune.is_some() && shard.is_some() {
+    if plan.prune.is_some() && shards.is_some() {
         bail!(
             "--shard: {} is a pruned sweep ([prune]); its refine stage depends on the coarse stage's results, so it runs as one job: ipva run {}",
             args.spec.display(),
@@ -36,11 +36,18 @@ pub fn run(args: RunArgs) -> Result<()> {
     // SIGTERM (time limit, preemption, scancel) and SIGINT stop between points and chunks.
     crate::cancel::install().context("installing the SIGTERM/SIGINT handlers")?;
     sweep::prepare_out_dir(&plan)?;
-    if let Some(id) = shard {
-        sweep::run_shard(&plan, id).map_err(sweep::SweepError::into_anyhow)?;
+    if let Some(ids) = shards {
+        if let [id] = ids[..] {
+            sweep::run_shard(&plan, id).map_err(sweep::SweepError::into_anyhow)?;
+        } else {
+            sweep::run_shard_range(&plan, &ids).map_err(sweep::SweepError::into_anyhow)?;
+        }
+        let text =
+            ids.first().zip(ids.last()).map(|(a, b)| if a == b { a.to_string() } else { format!("{}-{b}", a.index) });
         eprintln!(
-            "[ipva] {} shard {id}: done; merge when all shards are: ipva merge {}",
+            "[ipva] {} shard {}: done; merge when all shards are: ipva merge {}",
             plan.name,
+            text.unwrap_or_default(),
             plan.out_dir.display()
         );
         return Ok(());

@@ -1,7 +1,8 @@
 //! `ipva slurm submit SPEC | --resume DIR`: write the array and merge scripts under
-//! `DIR/slurm/`, submit them with `sbatch --parsable`, record the job ids, and print how to
-//! watch them. Everything that can fail (spec, options, missing sbatch, unwritable directory)
-//! fails before anything is submitted.
+//! `DIR/slurm/`, submit them with `sbatch --parsable` (as several array jobs where the tasks
+//! exceed the cluster's `MaxArraySize`), record the job ids, and print how to watch them.
+//! Everything that can fail (spec, options, missing sbatch, unwritable directory) fails before
+//! anything is submitted, and the options are kept for `--resume` only once SLURM accepted them.
 
 use std::path::{Path, PathBuf};
 
@@ -9,7 +10,7 @@ use anyhow::{Context, Result, bail};
 
 use crate::cli::{SlurmArgs, SlurmCommand, SubmitArgs};
 use crate::merge::POINTS_FILE;
-use crate::slurm::{self, JobKind, JobRecord, ScriptInputs, SlurmError, SlurmOptions};
+use crate::slurm::{self, ArrayPart, ClusterConfig, JobKind, JobRecord, ScriptInputs, SlurmError, SlurmOptions};
 use crate::spec::Plan;
 use crate::sweep::{self, ShardState};
 
@@ -26,24 +27,27 @@ fn absolute(path: &Path) -> Result<PathBuf> {
     Ok(std::env::current_dir().context("reading the current directory")?.join(path))
 }
 
-fn submit(args: SubmitArgs) -> Result<()> {
+/// The plan and the resolved options: from the directory (`--resume`) or the spec, then the flags.
+fn plan_and_options(args: &SubmitArgs) -> Result<(Plan, SlurmOptions)> {
     let flags = SlurmOptions {
-        partition: args.partition,
-        time: args.time,
+        partition: args.partition.clone(),
+        time: args.time.clone(),
         cpus_per_task: args.cpus_per_task,
-        mem: args.mem,
+        mem: args.mem.clone(),
         max_concurrent: args.max_concurrent,
-        account: args.account,
-        extra: args.extra,
+        account: args.account.clone(),
+        shards_per_task: args.shards_per_task,
+        job_name: args.job_name.clone(),
+        extra: args.extra.clone(),
         modules: Vec::new(),
         setup: Vec::new(),
     };
     flags.validate()?;
-    let (mut plan, options) = match (&args.resume, &args.spec) {
+    match (&args.resume, &args.spec) {
         (Some(dir), _) => {
             let plan = sweep::stored_plan(dir)?;
             let base = slurm::stored_options(dir)?.unwrap_or_else(|| plan.slurm.clone());
-            (plan, base.overridden_by(&flags))
+            Ok((plan, base.overridden_by(&flags)))
         }
         (None, Some(spec)) => {
             let mut plan = Plan::from_file(spec)?;
@@ -51,10 +55,71 @@ fn submit(args: SubmitArgs) -> Result<()> {
                 plan.out_dir = out.clone();
             }
             let options = plan.slurm.overridden_by(&flags);
-            (plan, options)
+            Ok((plan, options))
         }
         (None, None) => bail!("ipva slurm submit: give a sweep spec, or --resume DIR"),
-    };
+    }
+}
+
+/// The shards to submit, and the earlier tasks (shard, `JOB_TASK`) still queued or running.
+struct Todo {
+    shards: Vec<usize>,
+    active: Vec<(usize, String)>,
+    states: std::collections::BTreeMap<String, slurm::TaskState>,
+    records: Vec<JobRecord>,
+}
+
+fn todo(plan: &Plan, args: &SubmitArgs) -> Result<Todo> {
+    let records = slurm::records(&plan.out_dir);
+    let jobs: Vec<String> = records.iter().map(|r| r.job.clone()).collect();
+    let states =
+        if args.dry_run || jobs.is_empty() { Default::default() } else { slurm::job_states(&jobs).unwrap_or_default() };
+    let active: Vec<(usize, String)> = slurm::latest_tasks(&plan.out_dir)
+        .iter()
+        .filter(|(_, (job, task))| states.get(&format!("{job}_{task}")).is_some_and(|s| s.active()))
+        .map(|(&shard, (job, task))| (shard, format!("{job}_{task}")))
+        .collect();
+    if args.resume.is_none() && !active.is_empty() {
+        let list: Vec<&str> = active.iter().map(|(_, t)| t.as_str()).collect();
+        bail!(
+            "{} already has SLURM tasks queued or running ({}); wait for them, or cancel them with scancel, or resubmit only what is missing with: {}",
+            plan.out_dir.display(),
+            list.join(", "),
+            slurm::resume_command(&plan.out_dir)
+        );
+    }
+    let shards = plan
+        .shard_ids()
+        .into_iter()
+        .filter(|id| sweep::shard_state(plan, *id) != ShardState::Done)
+        .filter(|id| !active.iter().any(|(s, _)| *s == id.index))
+        .map(|id| id.index)
+        .collect();
+    Ok(Todo { shards, active, states, records })
+}
+
+/// The `sbatch` arguments and script arguments of one array job. A fresh submission whose one
+/// array is the script's own `#SBATCH --array` line takes it as it is.
+fn array_args(inputs: &ScriptInputs, part: &ArrayPart, whole: bool) -> (Vec<String>, Vec<String>) {
+    let args = if whole { Vec::new() } else { vec![format!("--array={}", inputs.array_spec(&part.indices))] };
+    let script_args = if part.offset > 0 { vec![part.offset.to_string()] } else { Vec::new() };
+    (args, script_args)
+}
+
+fn merge_args(deps: &[String]) -> Vec<String> {
+    if deps.is_empty() {
+        Vec::new()
+    } else {
+        vec![format!("--dependency=afterok:{}", deps.join(":")), "--kill-on-invalid-dep=yes".to_string()]
+    }
+}
+
+fn command_line(args: &[String]) -> String {
+    args.iter().map(|a| format!("{a} ")).collect()
+}
+
+fn submit(args: SubmitArgs) -> Result<()> {
+    let (mut plan, options) = plan_and_options(&args)?;
     if plan.prune.is_some() {
         bail!(
             "{}: a pruned sweep ([prune]) is not submitted as an array job (its refine stage depends on the coarse stage); run it as one job, e.g. sbatch --wrap \"ipva run SPEC\"",
@@ -70,88 +135,54 @@ fn submit(args: SubmitArgs) -> Result<()> {
     }
     plan.out_dir = absolute(&plan.out_dir)?;
     sweep::prepare_out_dir(&plan)?;
-    let ipva = std::env::current_exe().context("finding the path of this ipva executable")?;
+    let cluster = ClusterConfig::read();
     let inputs = ScriptInputs {
         name: plan.name.clone(),
+        hash: plan.hash,
         shards: plan.shards.len(),
         points: plan.points.len(),
         out_dir: plan.out_dir.clone(),
-        ipva,
+        ipva: std::env::current_exe().context("finding the path of this ipva executable")?,
         options,
+        max_array_size: cluster.max_array_size,
     };
     let scripts = inputs.render();
     inputs.write(&scripts)?;
+    let todo = todo(&plan, &args)?;
+    let layout = inputs.layout();
+    let parts = layout.arrays(&todo.shards);
+    let whole = parts.len() == 1 && todo.shards.len() == plan.shards.len() && args.resume.is_none();
     let dir = inputs.slurm_dir();
     let (array_script, merge_script) = (dir.join(slurm::ARRAY_SCRIPT), dir.join(slurm::MERGE_SCRIPT));
-
-    // Which shards to submit, and which earlier tasks are still queued or running.
-    let records = slurm::records(&plan.out_dir);
-    let jobs: Vec<String> = records.iter().map(|r| r.job.clone()).collect();
-    let states =
-        if args.dry_run || jobs.is_empty() { Default::default() } else { slurm::job_states(&jobs).unwrap_or_default() };
-    let latest = slurm::latest_tasks(&plan.out_dir);
-    let active: Vec<(usize, String)> = latest
-        .iter()
-        .filter(|(_, (job, task))| states.get(&format!("{job}_{task}")).is_some_and(|s| s.active()))
-        .map(|(&shard, (job, task))| (shard, format!("{job}_{task}")))
-        .collect();
-    if args.resume.is_none() && !active.is_empty() {
-        let list: Vec<&str> = active.iter().map(|(_, t)| t.as_str()).collect();
-        bail!(
-            "{} already has SLURM tasks queued or running ({}); wait for them, or cancel them with scancel, or resubmit only what is missing with: {}",
-            plan.out_dir.display(),
-            list.join(", "),
-            slurm::resume_command(&plan.out_dir)
+    let tasks: usize = parts.iter().map(|p| p.indices.len()).sum();
+    if let Some(max) = cluster.max_job_count.filter(|&m| tasks > m) {
+        eprintln!(
+            "[ipva] warning: {tasks} array tasks, more than the cluster's MaxJobCount ({max}); tasks beyond it wait until others end. Fewer tasks: --shards-per-task {}",
+            layout.shards.div_ceil(max / 2).max(2)
         );
     }
-    let todo: Vec<usize> = plan
-        .shard_ids()
-        .into_iter()
-        .filter(|id| sweep::shard_state(&plan, *id) != ShardState::Done)
-        .filter(|id| args.resume.is_none() || !active.iter().any(|(s, _)| *s == id.index))
-        .map(|id| id.index)
-        .collect();
-
-    // The sbatch arguments: a fresh submission takes the script's own --array.
-    let all = todo.len() == plan.shards.len() && args.resume.is_none();
-    let mut array_args: Vec<String> = Vec::new();
-    if !all {
-        array_args.push(format!("--array={}", inputs.array_spec(&todo)));
-    }
-    let merge_waits_on = |array_job: Option<&str>| -> Vec<String> {
-        let mut deps: Vec<String> = array_job.map(|j| vec![j.to_string()]).unwrap_or_default();
-        deps.extend(active.iter().map(|(_, t)| t.clone()));
-        deps
-    };
-    let merge_args = |deps: &[String]| -> Vec<String> {
-        if deps.is_empty() {
-            Vec::new()
-        } else {
-            vec![format!("--dependency=afterok:{}", deps.join(":")), "--kill-on-invalid-dep=yes".to_string()]
-        }
-    };
 
     if args.dry_run {
         println!("# {} (written, not submitted)\n{}", array_script.display(), scripts.array);
         println!("# {} (written, not submitted)\n{}", merge_script.display(), scripts.merge);
-        println!("# would run:");
-        if !todo.is_empty() {
-            println!(
-                "sbatch --parsable {}{}",
-                array_args.iter().map(|a| format!("{a} ")).collect::<String>(),
-                array_script.display()
-            );
+        if !cluster.known {
+            println!("# MaxArraySize: no controller answers here; SLURM's default {} assumed", cluster.max_array_size);
         }
-        let deps = merge_waits_on((!todo.is_empty()).then_some("<array job id>"));
-        println!(
-            "sbatch --parsable {}{}",
-            merge_args(&deps).iter().map(|a| format!("{a} ")).collect::<String>(),
-            merge_script.display()
-        );
+        println!("# would run:");
+        for part in &parts {
+            let (a, s) = array_args(&inputs, part, whole);
+            let tail: String = s.iter().map(|x| format!(" {x}")).collect();
+            println!("sbatch --parsable {}{}{tail}", command_line(&a), array_script.display());
+        }
+        let mut deps: Vec<String> = (1..=parts.len())
+            .map(|i| if parts.len() == 1 { "<array job id>".into() } else { format!("<array job {i} id>") })
+            .collect();
+        deps.extend(todo.active.iter().map(|(_, t)| t.clone()));
+        println!("sbatch --parsable {}{}", command_line(&merge_args(&deps)), merge_script.display());
         return Ok(());
     }
 
-    if todo.is_empty() && active.is_empty() && plan.out_dir.join(POINTS_FILE).exists() {
+    if todo.shards.is_empty() && todo.active.is_empty() && plan.out_dir.join(POINTS_FILE).exists() {
         println!(
             "sweep {}: every shard is done and merged ({}); nothing to submit",
             plan.name,
@@ -160,57 +191,104 @@ fn submit(args: SubmitArgs) -> Result<()> {
         return Ok(());
     }
     // An earlier merge job still waiting would merge too early or never: replace it.
-    for rec in records.iter().filter(|r| r.kind == JobKind::Merge) {
-        if states.get(&rec.job).is_some_and(|s| s.active()) {
+    for rec in todo.records.iter().filter(|r| r.kind == JobKind::Merge) {
+        if todo.states.get(&rec.job).is_some_and(|s| s.active()) {
             slurm::scancel(&rec.job)?;
             eprintln!("[ipva] cancelled the earlier merge job {}; a new one follows", rec.job);
         }
     }
-    let array_job = if todo.is_empty() {
-        None
-    } else {
-        let job = slurm::sbatch(&array_args, &array_script)?;
-        slurm::record(&plan.out_dir, &JobRecord { kind: JobKind::Array, job: job.clone(), shards: todo.clone() })?;
-        Some(job)
-    };
-    let deps = merge_waits_on(array_job.as_deref());
-    let merge_job = slurm::sbatch(&merge_args(&deps), &merge_script).with_context(|| {
+    let mut array_jobs: Vec<(String, &ArrayPart)> = Vec::new();
+    for part in &parts {
+        let (a, s) = array_args(&inputs, part, whole);
+        let job = slurm::sbatch(&a, &array_script, &s).with_context(|| {
+            let done: Vec<&str> = array_jobs.iter().map(|(j, _)| j.as_str()).collect();
+            format!(
+                "array job {} of {} was refused{}; cancel those with scancel and submit again, or resubmit the rest with: {}",
+                array_jobs.len() + 1,
+                parts.len(),
+                if done.is_empty() { String::new() } else { format!(" (submitted before it: {})", done.join(", ")) },
+                slurm::resume_command(&plan.out_dir)
+            )
+        })?;
+        let rec = JobRecord {
+            kind: JobKind::Array,
+            job: job.clone(),
+            shards: part.shards.clone(),
+            offset: part.offset,
+            per_task: layout.per_task,
+        };
+        slurm::record(&plan.out_dir, &rec)?;
+        array_jobs.push((job, part));
+    }
+    inputs.write_options()?;
+    let mut deps: Vec<String> = array_jobs.iter().map(|(j, _)| j.clone()).collect();
+    deps.extend(todo.active.iter().map(|(_, t)| t.clone()));
+    let merge_job = slurm::sbatch(&merge_args(&deps), &merge_script, &[]).with_context(|| {
         format!(
-            "the array job {} was submitted, but the merge job was not; submit it with: sbatch {} {}",
-            array_job.as_deref().unwrap_or("-"),
-            merge_args(&deps).join(" "),
+            "the array jobs were submitted, but the merge job was not; submit it with: sbatch {}{}",
+            command_line(&merge_args(&deps)),
             merge_script.display()
         )
     })?;
-    slurm::record(&plan.out_dir, &JobRecord { kind: JobKind::Merge, job: merge_job.clone(), shards: Vec::new() })?;
+    let merge_rec =
+        JobRecord { kind: JobKind::Merge, job: merge_job.clone(), shards: Vec::new(), offset: 0, per_task: 1 };
+    slurm::record(&plan.out_dir, &merge_rec)?;
+    let argv: Vec<String> = std::env::args().skip(1).map(|a| slurm::shell_quote(&a)).collect();
+    slurm::record_command(&plan.out_dir, &format!("ipva {}", argv.join(" ")))?;
+    let submitted = Submitted { array_jobs: &array_jobs, merge_job: &merge_job, deps: &deps, cluster: &cluster };
+    print_submitted(&plan, &inputs, &todo, &submitted);
+    Ok(())
+}
 
+struct Submitted<'a> {
+    array_jobs: &'a [(String, &'a ArrayPart)],
+    merge_job: &'a str,
+    deps: &'a [String],
+    cluster: &'a ClusterConfig,
+}
+
+fn print_submitted(plan: &Plan, inputs: &ScriptInputs, todo: &Todo, s: &Submitted) {
+    let layout = inputs.layout();
+    let per_task = if layout.per_task > 1 { format!(", {} per task", layout.per_task) } else { String::new() };
     println!(
-        "sweep {}: {} points in {} shards -> {}",
+        "sweep {}: {} points in {} shards{per_task} -> {}",
         plan.name,
         plan.points.len(),
         plan.shards.len(),
         plan.out_dir.display()
     );
-    if let Some(job) = &array_job {
+    for (job, part) in s.array_jobs {
+        let offset = if part.offset > 0 { format!(", task ids + {}", part.offset) } else { String::new() };
         println!(
-            "array job: {job} (shards {}{})",
-            slurm::array_ranges(&todo),
+            "array job: {job} (shards {}{offset}{})",
+            slurm::array_ranges(&part.shards),
             inputs.options.max_concurrent.map(|k| format!(", at most {k} at once")).unwrap_or_default()
         );
     }
-    if !active.is_empty() {
-        let list: Vec<&str> = active.iter().map(|(_, t)| t.as_str()).collect();
+    if s.array_jobs.len() > 1 {
+        println!("({} array jobs: the cluster's MaxArraySize is {})", s.array_jobs.len(), s.cluster.max_array_size);
+    }
+    if !todo.active.is_empty() {
+        let list: Vec<&str> = todo.active.iter().map(|(_, t)| t.as_str()).collect();
         println!("still running from earlier: {}", list.join(", "));
     }
     println!(
-        "merge job: {merge_job} (starts when every task succeeded: {})",
-        if deps.is_empty() { "no dependency".to_string() } else { format!("afterok:{}", deps.join(":")) }
+        "merge job: {} (starts when every task succeeded: {})",
+        s.merge_job,
+        if s.deps.is_empty() { "no dependency".to_string() } else { format!("afterok:{}", s.deps.join(":")) }
     );
-    let ids: Vec<String> = array_job.iter().cloned().chain(std::iter::once(merge_job.clone())).collect();
+    let ids: Vec<String> =
+        s.array_jobs.iter().map(|(j, _)| j.clone()).chain(std::iter::once(s.merge_job.to_string())).collect();
     println!("watch:    squeue -j {}", ids.join(","));
-    println!("finished: sacct -j {} --format=JobID,JobName,State,ExitCode,Elapsed", ids.join(","));
+    if s.cluster.accounting {
+        println!("finished: sacct -j {} --format=JobID,JobName,State,ExitCode,Elapsed", ids.join(","));
+    } else {
+        println!(
+            "finished: scontrol show job {} (accounting is off on this cluster, so sacct cannot tell; ended jobs stay listed for MinJobAge)",
+            ids.join(",")
+        );
+    }
     println!("status:   ipva status {}", slurm::shell_quote(&plan.out_dir.display().to_string()));
-    println!("logs:     {}", dir.join(slurm::LOGS_DIR).display());
+    println!("logs:     {}", inputs.slurm_dir().join(slurm::LOGS_DIR).display());
     println!("if a task fails or is cancelled: {}", slurm::resume_command(&plan.out_dir));
-    Ok(())
 }

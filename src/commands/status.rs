@@ -79,9 +79,14 @@ fn report(args: &DirArgs) -> Result<u8> {
                 }
                 None => "no longer known to SLURM".to_string(),
             };
+            let log = slurm::task_log(&args.dir, &plan.name, job, t);
+            let log = if log.exists() {
+                format!("log {}", log.display())
+            } else {
+                "no log: the task never started (cancelled or failed while pending)".to_string()
+            };
             Some(format!(
-                "failed: SLURM task {name} ended ({how}) with {checkpointed} of {points} points checkpointed; log {}",
-                slurm::task_log(&args.dir, &plan.name, job, t).display()
+                "failed: SLURM task {name} ended ({how}) with {checkpointed} of {points} points checkpointed; {log}"
             ))
         };
         let text = match (&state, active) {
@@ -168,6 +173,9 @@ fn report(args: &DirArgs) -> Result<u8> {
     if dropped.realizations > 0 {
         println!("non-finite: {} so far", dropped.summary());
     }
+    if let Some(line) = merge_job_line(&args.dir, &plan.name, states.as_ref()) {
+        println!("{line}");
+    }
     let code = exit_code(done, plan.shards.len(), failed);
     if unfinished.is_empty() {
         let merged = args.dir.join(POINTS_FILE);
@@ -204,6 +212,25 @@ fn report(args: &DirArgs) -> Result<u8> {
     }
     println!("then: ipva merge {}", args.dir.display());
     Ok(code)
+}
+
+/// The last merge job submitted, as SLURM sees it: `merge job 12: PENDING (Dependency)`, or
+/// where it ended and its log.
+fn merge_job_line(
+    dir: &std::path::Path,
+    name: &str,
+    states: Option<&std::collections::BTreeMap<String, TaskState>>,
+) -> Option<String> {
+    let job = slurm::latest_merge(dir)?;
+    let log = slurm::merge_log(dir, name, &job);
+    let state = match states.map(|s| s.get(&job)) {
+        None => "state unknown here (no squeue)".to_string(),
+        Some(None) => "no longer known to SLURM".to_string(),
+        Some(Some(s)) if s.active() => return Some(format!("merge job {job}: {}", s.describe())),
+        Some(Some(s)) => s.describe(),
+    };
+    let log = if log.exists() { format!("log {}", log.display()) } else { "no log (it never started)".to_string() };
+    Some(format!("merge job {job}: {state}; {log}"))
 }
 
 /// A pruned sweep: the state of each stage's shards; it finishes with one command.

@@ -213,7 +213,29 @@ pub fn linear_modes<const N: usize, M: Sde<N>>(model: &M, y: &[f64; N]) -> Vec<(
             jac[(i, j)] = (dp[i] - dm[i]) / (2.0 * eps);
         }
     }
-    jac.complex_eigenvalues().iter().map(|l| (l.re, l.im)).collect()
+    // The eigenvalues are most of the cost of planning a sweep, and along a noise axis (d, D)
+    // the drift does not change: the same Jacobian, to the bit, has the same eigenvalues.
+    let bits: Vec<u64> = jac.iter().map(|v| v.to_bits()).collect();
+    MODES.with(|cache| {
+        let mut cache = cache.borrow_mut();
+        if let Some(modes) = cache.get(&bits) {
+            return modes.clone();
+        }
+        let modes: Vec<(f64, f64)> = jac.complex_eigenvalues().iter().map(|l| (l.re, l.im)).collect();
+        if cache.len() >= 4096 {
+            cache.clear();
+        }
+        cache.insert(bits, modes.clone());
+        modes
+    })
+}
+
+/// Eigenvalues (re, im) by the bits of the Jacobian they are of.
+type ModeCache = std::collections::HashMap<Vec<u64>, Vec<(f64, f64)>>;
+
+thread_local! {
+    /// [`linear_modes`] by the bits of the Jacobian.
+    static MODES: std::cell::RefCell<ModeCache> = std::cell::RefCell::new(ModeCache::new());
 }
 
 #[cfg(test)]

@@ -27,9 +27,58 @@ pub fn of(batch: &RecordBatch) -> String {
     format!("fnv1a64-values:{:016x}", h.finish())
 }
 
-/// Hash every value of an array in row order; a null is marked, not skipped.
+/// The prefix of the checksum of a table written a row group at a time ([`Streaming`]).
+pub const COLUMNS_PREFIX: &str = "fnv1a64-columns:";
+
+/// The checksum of a table whose rows arrive in batches (a merge writes row group by row
+/// group): one hash per column over its values in row order, then the row count and each
+/// column's name and hash. Like [`of`], it covers every value as decoded and does not depend on
+/// how the rows were cut into batches or pages; it is stored as `fnv1a64-columns:<hex>`.
+#[derive(Debug, Clone, Default)]
+pub struct Streaming {
+    names: Vec<String>,
+    columns: Vec<Fnv>,
+    rows: u64,
+}
+
+impl Streaming {
+    pub fn add(&mut self, batch: &RecordBatch) {
+        if self.names.is_empty() {
+            self.names = batch.schema().fields().iter().map(|f| f.name().clone()).collect();
+            self.columns = vec![Fnv::new(); self.names.len()];
+        }
+        self.rows += batch.num_rows() as u64;
+        for (h, column) in self.columns.iter_mut().zip(batch.columns()) {
+            rows(h, column.as_ref());
+        }
+    }
+
+    pub fn finish(&self) -> String {
+        let mut h = Fnv::new();
+        h.write(&self.rows.to_le_bytes());
+        for (name, column) in self.names.iter().zip(&self.columns) {
+            h.write(name.as_bytes());
+            h.write(&column.finish().to_le_bytes());
+        }
+        format!("{COLUMNS_PREFIX}{:016x}", h.finish())
+    }
+}
+
+/// [`Streaming`]'s checksum of a whole table.
+pub fn of_columns(batch: &RecordBatch) -> String {
+    let mut s = Streaming::default();
+    s.add(batch);
+    s.finish()
+}
+
+/// Hash every value of an array in row order, after its length; a null is marked, not skipped.
 fn values(h: &mut Fnv, array: &dyn Array) {
     h.write(&(array.len() as u64).to_le_bytes());
+    rows(h, array);
+}
+
+/// Hash every value of an array in row order (a list value with its length).
+fn rows(h: &mut Fnv, array: &dyn Array) {
     let any = array.as_any();
     for i in 0..array.len() {
         if array.is_null(i) {
@@ -70,7 +119,7 @@ pub enum Damage {
 /// Check a table read back against the checksum in its metadata.
 pub fn verify(batch: &RecordBatch, meta: &super::Meta) -> Result<(), Damage> {
     let stored = meta.get(KEY).ok_or(Damage::NoChecksum)?;
-    let computed = of(batch);
+    let computed = if stored.starts_with(COLUMNS_PREFIX) { of_columns(batch) } else { of(batch) };
     if *stored != computed {
         return Err(Damage::Mismatch { stored: stored.clone(), computed });
     }
@@ -98,5 +147,21 @@ mod tests {
         assert_ne!(of(&table(f64::from_bits(1.0f64.to_bits() ^ 1), &[1, 2])), base);
         assert_ne!(of(&table(1.0, &[1, 3])), base);
         assert_ne!(of(&table(1.0, &[1, 2, 0])), base);
+    }
+
+    #[test]
+    fn the_streamed_checksum_does_not_depend_on_the_batches() {
+        let whole =
+            arrow::compute::concat_batches(&table(1.0, &[1]).schema(), &[table(1.0, &[1]), table(2.0, &[2, 3])])
+                .unwrap();
+        let mut s = Streaming::default();
+        s.add(&whole.slice(0, 1));
+        s.add(&whole.slice(1, 1));
+        assert_eq!(s.finish(), of_columns(&whole));
+        assert!(of_columns(&whole).starts_with(COLUMNS_PREFIX));
+        assert_ne!(of_columns(&whole), of_columns(&table(1.0, &[1])));
+        let mut meta = crate::io::table::Meta::new();
+        meta.insert(KEY.into(), of_columns(&whole));
+        assert!(verify(&whole, &meta).is_ok());
     }
 }

@@ -6,11 +6,14 @@
 //!   `parquet` crates;
 //! - [`checksum`] and [`verify`] make sure a checkpoint or shard read back holds the values
 //!   that were written, for the points its name and metadata claim;
+//! - [`stream`] writes and reads Parquet a row group at a time, so that a merge's memory does
+//!   not grow with the rows, and reads a file's footer alone where that suffices;
 //! - [`rows`] turns a point's result into one row: parameters, metrics, PDF, provenance.
 
 pub mod atomic;
 pub mod checksum;
 pub mod rows;
+pub mod stream;
 pub mod table;
 pub mod verify;
 

@@ -149,22 +149,28 @@ pub fn write(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
     .with_context(|| format!("writing {}", path.display()))
 }
 
+/// The `ipva.*` entries of a file's key-value metadata.
+pub fn ipva_meta(kv: Option<&Vec<KeyValue>>) -> Meta {
+    kv.map(|kv| {
+        kv.iter()
+            .filter(|e| e.key.starts_with("ipva."))
+            .map(|e| (e.key.clone(), e.value.clone().unwrap_or_default()))
+            .collect()
+    })
+    .unwrap_or_default()
+}
+
+/// The positions of the fields of `schema` named in `names`, in schema order.
+pub fn positions(schema: &Schema, names: &[&str]) -> Vec<usize> {
+    schema.fields().iter().enumerate().filter(|(_, f)| names.contains(&f.name().as_str())).map(|(i, _)| i).collect()
+}
+
 /// Read a whole Parquet file: its rows as one batch and its key-value metadata.
 pub fn read(path: &Path) -> Result<(RecordBatch, Meta)> {
     let inner = || -> Result<(RecordBatch, Meta)> {
         let file = File::open(path)?;
         let builder = ParquetRecordBatchReaderBuilder::try_new(file)?;
-        let meta: Meta = builder
-            .metadata()
-            .file_metadata()
-            .key_value_metadata()
-            .map(|kv| {
-                kv.iter()
-                    .filter(|e| e.key.starts_with("ipva."))
-                    .map(|e| (e.key.clone(), e.value.clone().unwrap_or_default()))
-                    .collect()
-            })
-            .unwrap_or_default();
+        let meta = ipva_meta(builder.metadata().file_metadata().key_value_metadata());
         // The reader copies the file's key-value metadata into the schema; keep it only in
         // `Meta` so that schemas of files from different shards compare equal.
         let schema = Arc::new(Schema::new(builder.schema().fields().clone()));

@@ -71,3 +71,27 @@ pub fn shard(plan: &Plan, id: ShardId, path: &Path) -> Verdict {
     let points: Vec<&PlannedPoint> = plan.shard_points(id).iter().collect();
     check(plan, path, &points)
 }
+
+/// What the footer of shard `id`'s file says, without reading its values: cheap enough for
+/// `ipva status` over thousands of shards. It must be whole (a truncated file has no footer),
+/// written for this spec and hold one row per planned point; the values' checksum and the rows'
+/// keys are checked where the rows are used (`run`, `merge`). Its metadata, or the verdict.
+pub fn shard_footer(plan: &Plan, id: ShardId, path: &Path) -> Result<Meta, Verdict> {
+    let (rows, meta) = super::stream::footer(path).map_err(|e| {
+        let causes: Vec<String> = e.chain().skip(1).map(|c| c.to_string()).collect();
+        Verdict::Damaged(format!("it cannot be read ({})", causes.join(": ")))
+    })?;
+    let hash = meta.get("ipva.spec_hash").map_or("none", String::as_str);
+    if hash != plan.hash_hex() {
+        let from = meta.get("ipva.spec_file").cloned().unwrap_or_else(|| "?".into());
+        return Err(Verdict::Foreign { hash: hash.to_string(), from });
+    }
+    let planned = plan.shard_points(id).len() as u64;
+    if rows != planned {
+        return Err(Verdict::Damaged(format!("it holds {rows} rows for {planned} planned points")));
+    }
+    if !meta.contains_key(super::checksum::KEY) {
+        return Err(Verdict::Damaged(super::checksum::Damage::NoChecksum.to_string()));
+    }
+    Ok(meta)
+}

@@ -14,11 +14,13 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use arrow::array::{Array, Float64Array, StringArray, UInt32Array};
+use arrow::array::{Float64Array, StringArray};
 use arrow::record_batch::RecordBatch;
 
+use super::source::Points;
 use crate::ensemble::pdf::PdfClass;
 use crate::io::rows;
+use crate::io::stream::StreamWriter;
 use crate::io::table::{self, Table};
 use crate::spec::Plan;
 
@@ -52,10 +54,8 @@ fn class_code(name: &str) -> i8 {
 }
 
 /// The columns that locate a cell: identity, the axis columns (and the resolved key of a
-/// derived axis), the axis indices; each row `rows[i]` of `points`.
-fn cell_columns(plan: &Plan, points: &RecordBatch, rows: &[u32]) -> Result<Table> {
-    let take = UInt32Array::from(rows.to_vec());
-    let mut t = Table::default();
+/// derived axis).
+fn cell_names(plan: &Plan) -> Vec<String> {
     let mut names = vec!["point_index".to_string(), "key".to_string()];
     for axis in &plan.axes {
         names.push(axis.column());
@@ -63,35 +63,57 @@ fn cell_columns(plan: &Plan, points: &RecordBatch, rows: &[u32]) -> Result<Table
             names.push(crate::grid::value_column(&axis.key).to_string());
         }
     }
-    for name in &names {
-        let (i, field) = points
-            .schema()
-            .column_with_name(name)
-            .map(|(i, f)| (i, f.clone()))
-            .with_context(|| format!("column `{name}` missing from the points"))?;
-        let unit = field.metadata().get("unit").cloned().unwrap_or_default();
-        let taken = arrow::compute::take(points.column(i).as_ref(), &take, None)?;
-        t.push(name, &unit, taken, field.is_nullable());
+    names
+}
+
+/// The cell columns of `batch` (rows `start..` of the points, in plan order) and the axis
+/// indices (`<axis>_index`).
+fn cell_columns(plan: &Plan, batch: &RecordBatch, start: usize) -> Result<Table> {
+    let mut t = Table::default();
+    for name in &cell_names(plan) {
+        t.copy(batch, name).with_context(|| format!("column `{name}` missing from the points"))?;
     }
     for (a, axis) in plan.axes.iter().enumerate() {
-        let index = rows.iter().map(|&r| plan.points[r as usize].coords[a] as u64);
+        let index = (start..start + batch.num_rows()).map(|r| plan.points[r].coords[a] as u64);
         t.u64(&format!("{}_index", axis.column()), "", index);
     }
     Ok(t)
 }
 
-/// Write the bifurcation map and the surfaces of a 2-D sweep; `points` in plan order.
-pub fn write(plan: &Plan, points: &RecordBatch, dir: &Path) -> Result<Vec<PathBuf>> {
-    let n = points.num_rows();
-    let all: Vec<u32> = (0..n as u32).collect();
+/// The class of every cell, as an index into the distinct class names (a byte a cell, so that
+/// the neighbour test needs no other column in memory).
+struct Classes {
+    names: Vec<String>,
+    of_cell: Vec<u8>,
+}
 
-    let classes = table::column::<StringArray>(points, "pdf_class")?;
-    let class: Vec<&str> = (0..n).map(|i| classes.value(i)).collect();
-    let lengths = [plan.axes[0].values.len(), plan.axes[1].values.len()];
-    let cell = |i: usize, j: usize| i * lengths[1] + j;
-    let mut neighbours = Vec::with_capacity(n);
-    for p in &plan.points {
-        let (i, j) = (p.coords[0], p.coords[1]);
+impl Classes {
+    fn read(points: &Points) -> Result<Classes> {
+        let mut c = Classes { names: Vec::new(), of_cell: Vec::new() };
+        for batch in points.batches(&["pdf_class"])? {
+            let batch = batch?;
+            let classes = table::column::<StringArray>(&batch, "pdf_class")?;
+            for i in 0..batch.num_rows() {
+                let name = classes.value(i);
+                let code = match c.names.iter().position(|n| n == name) {
+                    Some(k) => k,
+                    None => {
+                        anyhow::ensure!(c.names.len() < 255, "more than 255 distinct pdf_class values");
+                        c.names.push(name.to_string());
+                        c.names.len() - 1
+                    }
+                };
+                c.of_cell.push(code as u8);
+            }
+        }
+        Ok(c)
+    }
+
+    /// The classes of the 4-neighbours of row `r` that differ from its own, sorted, comma-separated.
+    fn differing(&self, plan: &Plan, lengths: [usize; 2], r: usize) -> String {
+        let cell = |i: usize, j: usize| i * lengths[1] + j;
+        let (i, j) = (plan.points[r].coords[0], plan.points[r].coords[1]);
+        let own = self.of_cell[r];
         let mut differ: Vec<&str> = [
             (i > 0).then(|| cell(i - 1, j)),
             (i + 1 < lengths[0]).then(|| cell(i + 1, j)),
@@ -100,59 +122,111 @@ pub fn write(plan: &Plan, points: &RecordBatch, dir: &Path) -> Result<Vec<PathBu
         ]
         .into_iter()
         .flatten()
-        .map(|c| class[c])
-        .filter(|c| *c != class[p.index])
+        .filter(|&c| self.of_cell[c] != own)
+        .map(|c| self.names[self.of_cell[c] as usize].as_str())
         .collect();
         differ.sort_unstable();
         differ.dedup();
-        neighbours.push(differ.join(","));
+        differ.join(",")
     }
-    let mut map = cell_columns(plan, points, &all)?;
-    map.copy(points, "pdf_class")?;
-    map.i8("class_code", class.iter().map(|c| class_code(c)));
-    // Monte Carlo's evidence for the class; a moment-method sweep has none.
-    for name in ["curvature", "curvature_se", "density_at_zero", "full_turn_fraction"] {
-        if points.schema().column_with_name(name).is_some() {
-            map.copy(points, name)?;
-        }
-    }
-    if points.schema().column_with_name("class_source").is_some() {
-        map.copy(points, "class_source")?;
-    }
-    map.bool("boundary", neighbours.iter().map(|s| !s.is_empty()));
-    map.text("neighbour_classes", &neighbours);
-    let map_path = dir.join(MAP_FILE);
-    let units = map.units_json();
-    table::write(&map_path, &map.finish()?, &rows::meta(plan, "bifurcation_map", None, units))?;
+}
 
-    let schema = points.schema();
+/// Batches of rows to one streamed file, opened with the first (its schema and units).
+struct Output<'a> {
+    plan: &'a Plan,
+    path: PathBuf,
+    content: &'static str,
+    writer: Option<StreamWriter>,
+}
+
+impl<'a> Output<'a> {
+    fn new(plan: &'a Plan, path: PathBuf, content: &'static str) -> Output<'a> {
+        Output { plan, path, content, writer: None }
+    }
+
+    fn write(&mut self, t: Table) -> Result<()> {
+        let units = t.units_json();
+        let batch = t.finish()?;
+        if self.writer.is_none() {
+            let meta = rows::meta(self.plan, self.content, None, units);
+            self.writer = Some(StreamWriter::create(&self.path, &batch.schema(), &meta)?);
+        }
+        self.writer.as_mut().map_or(Ok(()), |w| w.write(&batch))
+    }
+
+    fn finish(self) -> Result<PathBuf> {
+        self.writer.context("no rows to write")?.finish()?;
+        Ok(self.path)
+    }
+}
+
+/// The columns of Monte Carlo's evidence for the class that the map carries where the points
+/// have them (a moment-method sweep has none), and where the class came from.
+const EVIDENCE: [&str; 5] = ["curvature", "curvature_se", "density_at_zero", "full_turn_fraction", "class_source"];
+
+/// Write the bifurcation map and the surfaces of a 2-D sweep from its points (in plan order),
+/// read a row group at a time.
+pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
+    let classes = Classes::read(points)?;
+    let lengths = [plan.axes[0].values.len(), plan.axes[1].values.len()];
+    let cells = cell_names(plan);
+    let mut wanted: Vec<&str> = cells.iter().map(String::as_str).collect();
+    wanted.push("pdf_class");
+    wanted.extend(EVIDENCE);
+    let mut map = Output::new(plan, dir.join(MAP_FILE), "bifurcation_map");
+    let mut start = 0;
+    for batch in points.batches(&wanted)? {
+        let batch = batch?;
+        let rows = start..start + batch.num_rows();
+        let mut t = cell_columns(plan, &batch, start)?;
+        t.copy(&batch, "pdf_class")?;
+        t.i8("class_code", rows.clone().map(|r| class_code(&classes.names[classes.of_cell[r] as usize])));
+        for name in EVIDENCE {
+            if batch.schema().column_with_name(name).is_some() {
+                t.copy(&batch, name)?;
+            }
+        }
+        let neighbours: Vec<String> = rows.map(|r| classes.differing(plan, lengths, r)).collect();
+        t.bool("boundary", neighbours.iter().map(|s| !s.is_empty()));
+        t.text("neighbour_classes", &neighbours);
+        map.write(t)?;
+        start += batch.num_rows();
+    }
+    let map_path = map.finish()?;
+
+    let schema = points.schema()?;
     let quantities = surface_quantities(&schema);
     if quantities.is_empty() {
         return Ok(vec![map_path]);
     }
-    let rows_taken: Vec<u32> = quantities.iter().flat_map(|_| all.iter().copied()).collect();
-    let mut s = cell_columns(plan, points, &rows_taken)?;
-    s.text("quantity", quantities.iter().flat_map(|q| std::iter::repeat_n(q.as_str(), n)));
-    let gather = |suffix: &str| -> Result<Vec<f64>> {
-        let mut out = Vec::with_capacity(rows_taken.len());
-        for q in &quantities {
-            let c = table::column::<Float64Array>(points, &format!("{q}{suffix}"))?;
-            out.extend(c.values().iter().copied());
-        }
-        Ok(out)
-    };
-    s.f64("value", "1", gather("_norm")?);
-    s.f64("se", "1", gather("_norm_se")?);
-    s.f64("raw_value", "", gather("")?);
-    s.f64("raw_se", "", gather("_se")?);
     let unit_of =
         |q: &str| schema.field_with_name(q).ok().and_then(|f| f.metadata().get("unit").cloned()).unwrap_or_default();
-    let units: Vec<String> = quantities.iter().map(|q| unit_of(q)).collect();
-    s.text("unit", units.iter().flat_map(|u| std::iter::repeat_n(u.as_str(), n)));
-    let surfaces_path = dir.join(SURFACES_FILE);
-    let units = s.units_json();
-    let batch = s.finish()?;
-    debug_assert_eq!(batch.column(0).len(), rows_taken.len());
-    table::write(&surfaces_path, &batch, &rows::meta(plan, "surfaces", None, units))?;
-    Ok(vec![map_path, surfaces_path])
+    let mut surfaces = Output::new(plan, dir.join(SURFACES_FILE), "surfaces");
+    // Long format, quantity after quantity: one pass over the points for each.
+    for q in &quantities {
+        let columns = [format!("{q}_norm"), format!("{q}_norm_se"), q.clone(), format!("{q}_se")];
+        let mut wanted: Vec<&str> = cells.iter().map(String::as_str).collect();
+        wanted.extend(columns.iter().map(String::as_str));
+        let unit = unit_of(q);
+        let mut start = 0;
+        for batch in points.batches(&wanted)? {
+            let batch = batch?;
+            let n = batch.num_rows();
+            let mut t = cell_columns(plan, &batch, start)?;
+            t.text("quantity", std::iter::repeat_n(q.as_str(), n));
+            for (name, column, unit) in [
+                ("value", &columns[0], "1"),
+                ("se", &columns[1], "1"),
+                ("raw_value", &columns[2], ""),
+                ("raw_se", &columns[3], ""),
+            ] {
+                let c = table::column::<Float64Array>(&batch, column)?;
+                t.f64(name, unit, c.values().iter().copied());
+            }
+            t.text("unit", std::iter::repeat_n(unit.as_str(), n));
+            surfaces.write(t)?;
+            start += n;
+        }
+    }
+    Ok(vec![map_path, surfaces.finish()?])
 }

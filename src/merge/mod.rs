@@ -8,13 +8,18 @@
 //! with the exact commands.
 
 pub mod maps;
+pub mod source;
 pub mod spectra;
 
-use std::collections::HashMap;
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
+use anyhow::Context;
 use arrow::array::UInt64Array;
 use arrow::record_batch::RecordBatch;
+
+use crate::io::stream::StreamWriter;
+pub use source::Points;
 
 use crate::detect::moments;
 use crate::io::table::{self, Meta};
@@ -94,13 +99,38 @@ pub struct Merged {
 pub const POINTS_FILE: &str = "points.parquet";
 
 /// Merge the shards of a plain (unpruned) sweep whose results are in `dir`; pruned sweeps are
-/// merged by [`crate::prune::merge`], which comes here for plain ones.
+/// merged by [`crate::prune::merge`], which comes here for plain ones. The shards are read one
+/// at a time and `points.parquet` is written row group by row group, and the maps, surfaces and
+/// spectra are computed from it read back the same way, so memory does not grow with the rows.
 pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
-    let (all, units, spec_file) = collect(&plan, dir).inspect_err(|_| retire_stale_points(dir))?;
-    if let Some(file) = spec_file {
+    let points = dir.join(POINTS_FILE);
+    // The spec file the shards were run from (not the copy in `dir`), for provenance.
+    let first = plan.shards_dir().join(plan.shard_ids()[0].file_name());
+    if let Some(file) = crate::io::stream::footer(&first).ok().and_then(|(_, m)| m.get("ipva.spec_file").cloned()) {
         plan.source.file = file;
     }
-    write_outputs(&plan, &all, units, dir)
+    let mut writer: Option<StreamWriter> = None;
+    let mut rows = 0;
+    let scanned = scan(&plan, dir, |batch, meta| {
+        if writer.is_none() {
+            let units = meta.get("ipva.units").cloned().unwrap_or_default();
+            let meta = crate::io::rows::meta(&plan, "points", None, units);
+            writer = Some(StreamWriter::create(&points, &batch.schema(), &meta)?);
+        }
+        rows += batch.num_rows();
+        writer.as_mut().map_or(Ok(()), |w| w.write(&batch))
+    });
+    if let Err(e) = scanned {
+        drop(writer);
+        retire_stale_points(dir);
+        return Err(e);
+    }
+    writer.context("a sweep without points")?.finish()?;
+    let source = Points::File(points.clone());
+    let mut outputs = if plan.axes.len() == 2 { maps::write(&plan, &source, dir)? } else { Vec::new() };
+    outputs.extend(limit_curves(&plan, dir)?);
+    outputs.extend(spectra::write(&plan, &source, dir)?);
+    Ok(Merged { points, rows, outputs })
 }
 
 /// After a refused merge, an earlier `points.parquet` no longer describes the shards: move it
@@ -126,20 +156,41 @@ pub fn write_outputs(plan: &Plan, all: &RecordBatch, units: String, dir: &Path) 
     let points = dir.join(POINTS_FILE);
     let meta = crate::io::rows::meta(plan, "points", None, units);
     table::write(&points, all, &meta)?;
-    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, all, dir)? } else { Vec::new() };
+    let source = Points::Memory(all);
+    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, &source, dir)? } else { Vec::new() };
     outputs.extend(limit_curves(plan, dir)?);
-    outputs.extend(spectra::write(plan, all, dir)?);
+    outputs.extend(spectra::write(plan, &source, dir)?);
     Ok(Merged { points, rows: all.num_rows(), outputs })
 }
 
 /// The rows of every shard of `plan` (a whole sweep, or one stage of a pruned one), checked
 /// and joined in plan order, with their units and the spec file they were run from.
 pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<String>)> {
+    let mut batches = Vec::new();
+    let (mut units, mut spec_file) = (String::new(), None);
+    scan(plan, dir, |batch, meta| {
+        if batches.is_empty() {
+            spec_file = meta.get("ipva.spec_file").cloned();
+        }
+        units = meta.get("ipva.units").cloned().unwrap_or_default();
+        batches.push(batch);
+        Ok(())
+    })?;
+    let schema = batches.first().map(RecordBatch::schema).context("a sweep without points")?;
+    let all = arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
+    Ok((all, units, spec_file))
+}
+
+/// Check every shard of `plan` in plan order and hand each good one's rows to `take`, until
+/// the first problem; then go on checking (reading nothing more into `take`) so that the
+/// refusal names every shard at fault: foreign files, damaged ones, missing ones, rows that are
+/// not the planned points, a column layout unlike the first shard's.
+fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> anyhow::Result<()>) -> Result<()> {
     let shards_dir = plan.shards_dir();
     let expected = plan.shard_ids();
-    let mut found: HashMap<ShardId, (RecordBatch, Meta)> = HashMap::new();
+    let wanted: HashSet<ShardId> = expected.iter().copied().collect();
+    let mut present: HashSet<ShardId> = HashSet::new();
     let mut foreign = Vec::new();
-    let mut damaged = Vec::new();
     let entries = std::fs::read_dir(&shards_dir).map_or_else(
         |_| Vec::new(),
         |d| d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect(),
@@ -148,20 +199,40 @@ pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<S
         entries.into_iter().filter(|n| n.ends_with(".parquet") && !n.starts_with(".tmp")).collect();
     names.sort();
     for name in names {
-        let path = shards_dir.join(&name);
         let Some(id) = ShardId::from_file_name(&name) else {
             continue;
         };
-        if !expected.contains(&id) {
-            let (_, meta) = table::read(&path)?;
-            let hash = meta.get("ipva.spec_hash").map_or("none", |h| h.as_str());
-            let from = meta.get("ipva.spec_file").map_or("?", |f| f.as_str());
-            foreign.push(format!("{} (spec hash {hash}, from spec file {from})", path.display()));
+        if wanted.contains(&id) {
+            present.insert(id);
             continue;
         }
+        let path = shards_dir.join(&name);
+        let (_, meta) = crate::io::stream::footer(&path)?;
+        let hash = meta.get("ipva.spec_hash").map_or("none", |h| h.as_str());
+        let from = meta.get("ipva.spec_file").map_or("?", |f| f.as_str());
+        foreign.push(format!("{} (spec hash {hash}, from spec file {from})", path.display()));
+    }
+    let mut damaged = Vec::new();
+    let mut wrong: Option<MergeError> = None;
+    let mut schema: Option<(ShardId, arrow::datatypes::SchemaRef)> = None;
+    for &id in expected.iter().filter(|id| present.contains(id)) {
+        let path = shards_dir.join(id.file_name());
         match verify::shard(plan, id, &path) {
             Verdict::Good(batch, meta) => {
-                found.insert(id, (batch, meta));
+                if let Err(e) = check_points(plan, id, &batch, dir) {
+                    wrong.get_or_insert(e);
+                }
+                match &schema {
+                    None => schema = Some((id, batch.schema())),
+                    Some((first, s)) if *s != batch.schema() => {
+                        let command = rerun_command(dir, id);
+                        wrong.get_or_insert(MergeError::Layout { shard: id, first: *first, command });
+                    }
+                    Some(_) => {}
+                }
+                if wrong.is_none() && damaged.is_empty() && foreign.is_empty() && present.len() == expected.len() {
+                    take(batch, &meta)?;
+                }
             }
             Verdict::Foreign { hash, from } => {
                 foreign.push(format!("{} (spec hash {hash}, from spec file {from})", path.display()));
@@ -184,7 +255,7 @@ pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<S
             files: foreign,
         });
     }
-    let missing: Vec<ShardId> = expected.iter().copied().filter(|id| !found.contains_key(id)).collect();
+    let missing: Vec<ShardId> = expected.iter().copied().filter(|id| !present.contains(id)).collect();
     if !missing.is_empty() {
         return Err(MergeError::MissingShards {
             dir: dir.display().to_string(),
@@ -193,26 +264,7 @@ pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<S
             missing,
         });
     }
-    // The spec file the shards were run from (not the copy in `dir`), for provenance.
-    let spec_file = found.get(&expected[0]).and_then(|(_, meta)| meta.get("ipva.spec_file")).cloned();
-    let mut batches = Vec::new();
-    let mut units = String::new();
-    for id in &expected {
-        let (batch, meta) = &found[id];
-        check_points(plan, *id, batch, dir)?;
-        units = meta.get("ipva.units").cloned().unwrap_or_default();
-        batches.push(batch.clone());
-    }
-    let schema = batches[0].schema();
-    if let Some(i) = batches.iter().position(|b| b.schema() != schema) {
-        return Err(MergeError::Layout {
-            shard: expected[i],
-            first: expected[0],
-            command: rerun_command(dir, expected[i]),
-        });
-    }
-    let all = arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
-    Ok((all, units, spec_file))
+    wrong.map_or(Ok(()), Err)
 }
 
 /// The file of the moment method's limit-point curves (eq. 2.17) in the plane of the axes.

@@ -11,6 +11,8 @@ use anyhow::{Context, Result};
 use arrow::array::{Array, Float64Array, ListArray, StringArray, UInt64Array};
 use arrow::record_batch::RecordBatch;
 
+use super::source::Points;
+use crate::io::stream::StreamWriter;
 use crate::io::table::{self, Table};
 use crate::spec::Plan;
 
@@ -20,9 +22,8 @@ pub const SPECTRA_FILE: &str = "spectra.parquet";
 const OMEGA: &str = "psd_omega_over_omega0";
 
 /// The signals with spectra in a points table, in column order.
-fn signals(batch: &RecordBatch) -> Vec<String> {
-    batch
-        .schema()
+fn signals(schema: &arrow::datatypes::Schema) -> Vec<String> {
+    schema
         .fields()
         .iter()
         .filter_map(|f| f.name().strip_prefix("psd_")?.strip_suffix("_linear").map(String::from))
@@ -39,52 +40,83 @@ fn row_values(list: &ListArray, row: usize) -> Result<Vec<f64>> {
     Ok(floats.values().to_vec())
 }
 
-/// Write `spectra.parquet` from the merged points, when the sweep computed spectra.
-pub fn write(plan: &Plan, points: &RecordBatch, dir: &Path) -> Result<Option<PathBuf>> {
-    if points.schema().column_with_name(OMEGA).is_none() {
-        return Ok(None);
-    }
-    let index = table::column::<UInt64Array>(points, "point_index")?;
-    let keys = table::column::<StringArray>(points, "key")?;
-    let omega = lists(points, OMEGA)?;
-    let (mut point, mut key, mut quantity) = (Vec::new(), Vec::new(), Vec::new());
+/// The long-format rows of one batch of points for one signal.
+fn signal_rows(batch: &RecordBatch, signal: &str) -> Result<Table> {
+    let index = table::column::<UInt64Array>(batch, "point_index")?;
+    let keys = table::column::<StringArray>(batch, "key")?;
+    let omega = lists(batch, OMEGA)?;
+    let (mut point, mut key) = (Vec::new(), Vec::new());
     let (mut w, mut psd, mut se, mut linear) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for signal in signals(points) {
-        let columns = [
-            lists(points, &format!("psd_{signal}"))?,
-            lists(points, &format!("psd_{signal}_se"))?,
-            lists(points, &format!("psd_{signal}_linear"))?,
-        ];
-        for r in 0..points.num_rows() {
-            let bins = row_values(omega, r)?;
-            let [p, s, l] = [row_values(columns[0], r)?, row_values(columns[1], r)?, row_values(columns[2], r)?];
-            anyhow::ensure!(
-                [p.len(), s.len(), l.len()].iter().all(|&n| n == bins.len()),
-                "point {}: psd_{signal} lists have different lengths",
-                index.value(r)
-            );
-            for b in 0..bins.len() {
-                point.push(index.value(r));
-                key.push(keys.value(r).to_string());
-                quantity.push(signal.clone());
-                w.push(bins[b]);
-                psd.push(p[b]);
-                se.push(s[b]);
-                linear.push(l[b]);
-            }
+    let columns = [
+        lists(batch, &format!("psd_{signal}"))?,
+        lists(batch, &format!("psd_{signal}_se"))?,
+        lists(batch, &format!("psd_{signal}_linear"))?,
+    ];
+    for r in 0..batch.num_rows() {
+        let bins = row_values(omega, r)?;
+        let [p, s, l] = [row_values(columns[0], r)?, row_values(columns[1], r)?, row_values(columns[2], r)?];
+        anyhow::ensure!(
+            [p.len(), s.len(), l.len()].iter().all(|&n| n == bins.len()),
+            "point {}: psd_{signal} lists have different lengths",
+            index.value(r)
+        );
+        for b in 0..bins.len() {
+            point.push(index.value(r));
+            key.push(keys.value(r).to_string());
+            w.push(bins[b]);
+            psd.push(p[b]);
+            se.push(s[b]);
+            linear.push(l[b]);
         }
     }
     let unit = "mean square per unit omega/omega0";
     let mut t = Table::default();
+    let n = point.len();
     t.u64("point_index", "", point);
     t.text("key", key);
-    t.text("quantity", quantity);
+    t.text("quantity", std::iter::repeat_n(signal, n));
     t.f64("omega_over_omega0", "1", w);
     t.f64("psd", unit, psd);
     t.f64("psd_se", unit, se);
     t.f64("psd_linear", unit, linear);
-    let meta = crate::io::rows::meta(plan, "spectra", None, t.units_json());
+    Ok(t)
+}
+
+/// Write `spectra.parquet` from the merged points, when the sweep computed spectra: signal
+/// after signal, a row group of points at a time.
+pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Option<PathBuf>> {
+    let schema = points.schema()?;
+    if schema.column_with_name(OMEGA).is_none() {
+        return Ok(None);
+    }
     let path = dir.join(SPECTRA_FILE);
-    table::write(&path, &t.finish()?, &meta)?;
-    Ok(Some(path))
+    let mut writer: Option<StreamWriter> = None;
+    for signal in signals(&schema) {
+        let names = [
+            "point_index".to_string(),
+            "key".to_string(),
+            OMEGA.to_string(),
+            format!("psd_{signal}"),
+            format!("psd_{signal}_se"),
+            format!("psd_{signal}_linear"),
+        ];
+        let wanted: Vec<&str> = names.iter().map(String::as_str).collect();
+        for batch in points.batches(&wanted)? {
+            let t = signal_rows(&batch?, &signal)?;
+            let units = t.units_json();
+            let batch = t.finish()?;
+            if writer.is_none() {
+                let meta = crate::io::rows::meta(plan, "spectra", None, units);
+                writer = Some(StreamWriter::create(&path, &batch.schema(), &meta)?);
+            }
+            writer.as_mut().map_or(Ok(()), |w| w.write(&batch))?;
+        }
+    }
+    match writer {
+        Some(w) => {
+            w.finish()?;
+            Ok(Some(path))
+        }
+        None => Ok(None),
+    }
 }

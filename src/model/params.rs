@@ -5,8 +5,6 @@
 //! here, once, so the integrators never see a negative damping or a pendulum that hits the ball
 //! screw (eta >= 1, ch. 3.4).
 
-use std::collections::BTreeMap;
-
 use super::ModelKind;
 
 /// The allowed range of a parameter: `min <= x` (or `min < x`) and `x < max` (or `x <= max`).
@@ -124,13 +122,15 @@ pub enum ParamError {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParamSet {
     kind: ModelKind,
-    values: BTreeMap<&'static str, f64>,
+    /// One value per parameter, in the model's table order ([`specs`]): a plan holds one set a
+    /// grid point, so a flat vector (not a map) keeps 10^6 points in memory.
+    values: Vec<f64>,
 }
 
 impl ParamSet {
     /// The model's defaults (the seed's base case).
     pub fn defaults(kind: ModelKind) -> ParamSet {
-        let values = specs(kind).iter().map(|s| (s.name, s.default)).collect();
+        let values = specs(kind).iter().map(|s| s.default).collect();
         ParamSet { kind, values }
     }
 
@@ -144,7 +144,8 @@ impl ParamSet {
         if !spec.range.contains(value) {
             return Err(ParamError::OutOfRange { key: key.to_string(), value, range: spec.range, doc: spec.doc });
         }
-        self.values.insert(spec.name, value);
+        let i = self.position(key).expect("spec() found it");
+        self.values[i] = value;
         Ok(())
     }
 
@@ -160,15 +161,19 @@ impl ParamSet {
     /// The value of a parameter; panics only on a name that is not in the model's table,
     /// which is a programming error caught by the unit tests.
     pub fn get(&self, key: &str) -> f64 {
-        match self.values.get(key) {
-            Some(v) => *v,
+        match self.position(key) {
+            Some(i) => self.values[i],
             None => panic!("model `{}` has no parameter `{key}`", self.kind.name()),
         }
     }
 
+    fn position(&self, key: &str) -> Option<usize> {
+        specs(self.kind).iter().position(|s| s.name == key)
+    }
+
     /// All (name, value) pairs in the model's table order.
     pub fn iter(&self) -> impl Iterator<Item = (&'static str, f64)> + '_ {
-        specs(self.kind).iter().map(|s| (s.name, self.values[s.name]))
+        specs(self.kind).iter().zip(&self.values).map(|(s, v)| (s.name, *v))
     }
 }
 

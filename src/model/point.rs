@@ -217,6 +217,7 @@ impl PointConfig {
 }
 
 /// FNV-1a, 64 bit: a fixed, documented hash (std's hashers may change between releases).
+#[derive(Debug, Clone)]
 pub struct Fnv(u64);
 
 impl Fnv {

@@ -79,6 +79,10 @@ pub struct SlurmSpec {
     pub mem: Option<Spanned<String>>,
     pub max_concurrent: Option<Spanned<u64>>,
     pub account: Option<Spanned<String>>,
+    /// Shards one array task runs in turn (fewer, longer tasks; `MaxArraySize`, `MaxJobCount`).
+    pub shards_per_task: Option<Spanned<u64>>,
+    /// The jobs' name in `squeue` (at most 8 characters).
+    pub job_name: Option<Spanned<String>>,
     /// Extra `#SBATCH ...` lines for both scripts.
     #[serde(default)]
     pub extra: Vec<Spanned<String>>,
@@ -319,7 +323,8 @@ fn minimum(key: &str) -> u64 {
         "realizations" => 2,
         "histogram_bins" => 8,
         "psd_segment" => 16,
-        "shards" | "points_per_shard" | "num" | "chunk" | "lanes" | "cpus_per_task" | "max_concurrent" => 1,
+        "shards" | "points_per_shard" | "num" | "chunk" | "lanes" | "cpus_per_task" | "max_concurrent"
+        | "shards_per_task" => 1,
         _ => 0,
     }
 }

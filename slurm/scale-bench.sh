@@ -1,0 +1,104 @@
+#!/usr/bin/env bash
+# Scale benchmark (not a test): how plan, run, merge and status grow with the points and the
+# shards of a sweep. Each case is a 2-D (d, xi_e) quarter-car sweep with a trivial ensemble
+# (2 realizations, t_end = 2), so what is measured is the engine around the Monte Carlo:
+# planning, checkpoints, shard files, the merge and the status scan.
+#
+#   slurm/scale-bench.sh                       the default cases (10^3 .. 10^5 points)
+#   slurm/scale-bench.sh 1000x10 4000x400      POINTSxSHARDS cases of your own
+#   IPVA=target/release/ipva IPVA_BENCH_DIR=/scratch/me slurm/scale-bench.sh
+#
+# Prints one table row per case: `ipva plan` wall and CPU time and peak RSS, run CPU overhead
+# per point (user + sys of `ipva run --shard` over all shards, divided by the points), `ipva
+# merge` wall and CPU time and peak RSS, `ipva status` wall and CPU time, and the CPU seconds of
+# merge and status per 1,000 shards. Times come from /usr/bin/time (the whole process; CPU =
+# user + sys, which a machine shared with other work inflates less than the wall clock). The
+# shards are run by JOBS processes at once (default: the number of CPUs), each a contiguous
+# range of shards (`--shard A-B/N`). Merging more than 20,000 points draws no pictures.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+IPVA=${IPVA:-target/release/ipva}
+BASE=${IPVA_BENCH_DIR:-$(mktemp -d /tmp/ipva-scale.XXXXXX)}
+JOBS=${JOBS:-$(nproc)}
+CASES=("$@")
+if ((${#CASES[@]} == 0)); then
+    CASES=(1000x10 1000x100 1000x1000 10000x100 10000x1000 10000x10000 100000x1000 100000x10000)
+fi
+[[ -x "$IPVA" ]] || { echo "no ipva executable at $IPVA (cargo build --release first, or set IPVA)" >&2; exit 1; }
+
+# measure OUT CMD...: run CMD under /usr/bin/time; OUT gets "wall_s user_s sys_s maxrss_kb".
+measure() {
+    local out=$1
+    shift
+    /usr/bin/time -f '%e %U %S %M' -o "$out" "$@" >/dev/null 2>"$out.log" || {
+        echo "failed: $* (see $out.log)" >&2
+        tail -n 5 "$out.log" >&2
+        return 1
+    }
+}
+
+printf '%7s %6s | %6s %6s %6s | %9s | %7s %7s %6s %9s | %7s %7s %9s\n' \
+    points shards "plan s" "cpu s" "MB" "run ms/pt" "merge s" "cpu s" "MB" "cpu/1k sh" "stat s" "cpu s" "cpu/1k sh"
+for case in "${CASES[@]}"; do
+    points=${case%x*}
+    shards=${case#*x}
+    # A near-square grid with exactly `points` cells: the largest divisor <= sqrt(points).
+    a=$(awk -v n="$points" 'BEGIN { a = int(sqrt(n)); while (n % a) a--; print a }')
+    b=$((points / a))
+    dir="$BASE/p${points}-s${shards}"
+    rm -rf "$dir"
+    mkdir -p "$dir"
+    spec="$dir/scale.toml"
+    cat >"$spec" <<SPEC
+name = "scale-p${points}-s${shards}"
+model = "quarter-car"
+seed = 7
+shards = $shards
+
+[fixed]
+eta = 0.97
+table = "table-3.3"
+
+[[axis]]
+key = "d"
+log = { start = 0.02, stop = 0.5, num = $a }
+
+[[axis]]
+key = "xi_e"
+linear = { start = 0.005, stop = 0.08, num = $b }
+
+[ensemble]
+realizations = 2
+t_end = 2.0
+burn_in = 1.0
+dt = 0.02
+histogram_bins = 36
+SPEC
+    measure "$dir/plan.t" "$IPVA" plan "$spec" --threads 1
+    # The shards: JOBS processes at once, each a contiguous range.
+    per=$(((shards + JOBS - 1) / JOBS))
+    pids=()
+    for ((j = 0; j < JOBS; j++)); do
+        first=$((j * per))
+        ((first < shards)) || break
+        last=$((first + per - 1))
+        ((last < shards)) || last=$((shards - 1))
+        measure "$dir/run$j.t" "$IPVA" run "$spec" --out "$dir/results" --threads 1 --shard "$first-$last/$shards" &
+        pids+=($!)
+    done
+    for pid in "${pids[@]}"; do wait "$pid"; done
+    run_cpu=$(cat "$dir"/run*.t | awk '{ s += $2 + $3 } END { print s }')
+    measure "$dir/merge.t" "$IPVA" merge "$dir/results"
+    measure "$dir/status.t" "$IPVA" status "$dir/results"
+    read -r plan_s plan_u plan_y plan_kb <"$dir/plan.t"
+    read -r merge_s merge_u merge_y merge_kb <"$dir/merge.t"
+    read -r status_s status_u status_y _ <"$dir/status.t"
+    awk -v p="$points" -v s="$shards" -v plan="$plan_s" -v pc="$plan_u" -v py="$plan_y" -v pkb="$plan_kb" \
+        -v cpu="$run_cpu" -v m="$merge_s" -v mu="$merge_u" -v my="$merge_y" -v kb="$merge_kb" \
+        -v st="$status_s" -v su="$status_u" -v sy="$status_y" 'BEGIN {
+        printf "%7d %6d | %6.2f %6.2f %6.0f | %9.2f | %7.2f %7.2f %6.0f %9.2f | %7.2f %7.2f %9.2f\n",
+            p, s, plan, pc + py, pkb / 1024, 1000 * cpu / p, m, mu + my, kb / 1024, 1000 * (mu + my) / s,
+            st, su + sy, 1000 * (su + sy) / s }'
+done
+echo "(results under $BASE; run ms/pt is CPU time of all shard processes per point, trivial ensembles)"

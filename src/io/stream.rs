@@ -1,0 +1,170 @@
+//! Parquet a row group at a time: [`StreamWriter`] writes batches as they come (atomically,
+//! with the [`Streaming`] checksum of their values), [`batches`] reads chosen columns back
+//! without loading the file, and [`footer`] reads only a file's row count and metadata.
+//!
+//! [`Streaming`]: super::checksum::Streaming
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use arrow::datatypes::{Schema, SchemaRef};
+use arrow::record_batch::RecordBatch;
+use parquet::arrow::ArrowWriter;
+use parquet::arrow::ProjectionMask;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+use parquet::file::reader::{FileReader, SerializedFileReader};
+
+use super::checksum::{self, Streaming};
+use super::table::Meta;
+
+/// Rows per row group of a streamed file, and per batch read back: a few MB of the widest
+/// rows (a 180-bin histogram and the spectra), so memory stays flat in the row count.
+pub const ROW_GROUP_ROWS: usize = 2048;
+
+/// A Parquet file written batch by batch under a temporary name, renamed into place by
+/// [`StreamWriter::finish`]; dropped unfinished, it leaves nothing behind.
+pub struct StreamWriter {
+    path: PathBuf,
+    tmp: PathBuf,
+    schema: SchemaRef,
+    writer: Option<ArrowWriter<File>>,
+    checksum: Streaming,
+}
+
+impl StreamWriter {
+    /// Start `path` with the columns of `schema` and ipva's metadata `meta` (the checksum is
+    /// added when it finishes).
+    pub fn create(path: &Path, schema: &Schema, meta: &Meta) -> Result<StreamWriter> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        let tmp = super::atomic::temp_path(path);
+        let kv = meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect();
+        let props = WriterProperties::builder()
+            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3)?))
+            .set_key_value_metadata(Some(kv))
+            .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
+            .build();
+        // Also in the Arrow schema, where pyarrow's `schema.metadata` looks for it.
+        let schema = Arc::new(Schema::new_with_metadata(
+            schema.fields().clone(),
+            meta.iter().map(|(k, v)| (k.clone(), v.clone())).collect::<HashMap<_, _>>(),
+        ));
+        let file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let writer = ArrowWriter::try_new(file, schema.clone(), Some(props))
+            .with_context(|| format!("writing {}", path.display()))?;
+        Ok(StreamWriter { path: path.to_path_buf(), tmp, schema, writer: Some(writer), checksum: Streaming::default() })
+    }
+
+    /// Append rows (their columns must be those the file was created with).
+    pub fn write(&mut self, batch: &RecordBatch) -> Result<()> {
+        let batch = batch.clone().with_schema(self.schema.clone())?;
+        self.checksum.add(&batch);
+        let writer = self.writer.as_mut().context("writing to a finished file")?;
+        writer.write(&batch).with_context(|| format!("writing {}", self.path.display()))
+    }
+
+    /// Add the checksum, close, flush to disk and rename into place.
+    pub fn finish(mut self) -> Result<()> {
+        let mut writer = self.writer.take().context("finishing a finished file")?;
+        writer.append_key_value_metadata(KeyValue::new(checksum::KEY.to_string(), self.checksum.finish()));
+        let inner = || -> Result<()> {
+            let mut file = writer.into_inner()?;
+            file.flush()?;
+            file.sync_all()?;
+            std::fs::rename(&self.tmp, &self.path)?;
+            Ok(())
+        };
+        inner().with_context(|| format!("writing {}", self.path.display()))
+    }
+}
+
+impl Drop for StreamWriter {
+    fn drop(&mut self) {
+        if self.tmp.exists() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// The row count and ipva metadata of a Parquet file, from its footer alone.
+pub fn footer(path: &Path) -> Result<(u64, Meta)> {
+    let inner = || -> Result<(u64, Meta)> {
+        let reader = SerializedFileReader::new(File::open(path)?)?;
+        let file = reader.metadata().file_metadata();
+        let meta = super::table::ipva_meta(file.key_value_metadata());
+        Ok((file.num_rows().max(0) as u64, meta))
+    };
+    inner().with_context(|| format!("reading the footer of {}", path.display()))
+}
+
+/// The columns `names` of a Parquet file (those it has, in file order), [`ROW_GROUP_ROWS`] rows
+/// at a time, without its metadata in the schema.
+pub fn batches(path: &Path, names: &[&str]) -> Result<impl Iterator<Item = Result<RecordBatch>> + use<>> {
+    let file = File::open(path).with_context(|| format!("reading {}", path.display()))?;
+    let builder =
+        ParquetRecordBatchReaderBuilder::try_new(file).with_context(|| format!("reading {}", path.display()))?;
+    let roots = super::table::positions(builder.schema(), names);
+    let mask = ProjectionMask::roots(builder.parquet_schema(), roots);
+    let reader = builder.with_projection(mask).with_batch_size(ROW_GROUP_ROWS).build()?;
+    let path = path.to_path_buf();
+    Ok(reader.map(move |b| {
+        let b = b.with_context(|| format!("reading {}", path.display()))?;
+        let plain = Arc::new(Schema::new(b.schema().fields().clone()));
+        Ok(b.with_schema(plain)?)
+    }))
+}
+
+/// The Arrow schema of a Parquet file, without its metadata.
+pub fn schema(path: &Path) -> Result<SchemaRef> {
+    let file = File::open(path).with_context(|| format!("reading {}", path.display()))?;
+    let builder =
+        ParquetRecordBatchReaderBuilder::try_new(file).with_context(|| format!("reading {}", path.display()))?;
+    Ok(Arc::new(Schema::new(builder.schema().fields().clone())))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::Table;
+
+    #[test]
+    fn streamed_files_read_back_whole_and_by_columns() {
+        let dir = std::env::temp_dir().join(format!("ipva-stream-{}", std::process::id()));
+        let path = dir.join("t.parquet");
+        let part = |from: u64, n: u64| {
+            let mut t = Table::default();
+            t.u64("i", "", from..from + n);
+            t.f64("x", "m", (from..from + n).map(|i| i as f64 / 3.0));
+            t.finish().unwrap()
+        };
+        let mut meta = Meta::new();
+        meta.insert("ipva.content".into(), "test".into());
+        let mut w = StreamWriter::create(&path, &part(0, 1).schema(), &meta).unwrap();
+        for k in 0..3 {
+            w.write(&part(k * 3000, 3000)).unwrap();
+        }
+        w.finish().unwrap();
+        let (batch, meta) = crate::io::table::read_verified(&path).unwrap();
+        assert_eq!(batch.num_rows(), 9000);
+        assert_eq!(crate::io::table::column::<arrow::array::UInt64Array>(&batch, "i").unwrap().value(8999), 8999);
+        let (rows, footer_meta) = footer(&path).unwrap();
+        assert_eq!((rows, footer_meta), (9000, meta));
+        let xs: Vec<RecordBatch> = batches(&path, &["x"]).unwrap().collect::<Result<_>>().unwrap();
+        assert!(xs.iter().all(|b| b.num_columns() == 1 && b.num_rows() <= ROW_GROUP_ROWS));
+        assert_eq!(xs.iter().map(RecordBatch::num_rows).sum::<usize>(), 9000);
+        // Dropped unfinished: no file, no temporary.
+        let other = dir.join("u.parquet");
+        drop(StreamWriter::create(&other, &part(0, 1).schema(), &Meta::new()).unwrap());
+        assert!(!other.exists());
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

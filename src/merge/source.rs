@@ -1,0 +1,50 @@
+//! The merged points as the maps, surfaces and spectra read them: chosen columns, a row group
+//! at a time, in plan order — from `points.parquet` (a plain merge, which never holds all rows)
+//! or from a table in memory (a pruned sweep's joined stages).
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::Result;
+use arrow::datatypes::{Schema, SchemaRef};
+use arrow::record_batch::RecordBatch;
+
+use crate::io::stream::{self, ROW_GROUP_ROWS};
+
+/// Where the merged points are.
+pub enum Points<'a> {
+    File(PathBuf),
+    Memory(&'a RecordBatch),
+}
+
+/// Batches of some columns of the points, first row first.
+pub type Batches<'a> = Box<dyn Iterator<Item = Result<RecordBatch>> + 'a>;
+
+impl Points<'_> {
+    /// The columns of the points (with their units in the field metadata).
+    pub fn schema(&self) -> Result<SchemaRef> {
+        match self {
+            Points::File(path) => stream::schema(path),
+            Points::Memory(batch) => Ok(Arc::new(Schema::new(batch.schema().fields().clone()))),
+        }
+    }
+
+    /// The columns `names` that the points have, in table order, [`ROW_GROUP_ROWS`] rows at a time.
+    pub fn batches(&self, names: &[&str]) -> Result<Batches<'_>> {
+        match self {
+            Points::File(path) => Ok(Box::new(stream::batches(path, names)?)),
+            Points::Memory(batch) => {
+                let keep = crate::io::table::positions(&batch.schema(), names);
+                let projected = batch.project(&keep)?;
+                let projected =
+                    projected.clone().with_schema(Arc::new(Schema::new(projected.schema().fields().clone())))?;
+                let n = projected.num_rows();
+                Ok(Box::new(
+                    (0..n)
+                        .step_by(ROW_GROUP_ROWS)
+                        .map(move |start| Ok(projected.slice(start, ROW_GROUP_ROWS.min(n - start)))),
+                ))
+            }
+        }
+    }
+}

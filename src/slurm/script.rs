@@ -1,0 +1,220 @@
+//! The array and merge scripts of a sweep, made from the templates `slurm/array.sbatch` and
+//! `slurm/merge.sbatch` (compiled in), and the records written beside them.
+
+use std::path::{Path, PathBuf};
+
+use super::layout::Layout;
+use super::{
+    ARRAY_SCRIPT, COMMAND_FILE, LOGS_DIR, MERGE_SCRIPT, OPTIONS_FILE, SLURM_DIR, SlurmError, SlurmOptions,
+    array_ranges, resume_command, shell_quote,
+};
+
+const ARRAY_TEMPLATE: &str = include_str!("../../slurm/array.sbatch");
+const MERGE_TEMPLATE: &str = include_str!("../../slurm/merge.sbatch");
+
+/// Seconds before its time limit that a task gets SIGTERM (`--signal=B:TERM@60`): the batch
+/// shell is `ipva` itself (`exec`), which stops within a few thousand steps and leaves its
+/// `.stopped` marker, well before SLURM's KILL.
+pub const SIGNAL_GRACE_SECONDS: u64 = 60;
+
+/// Everything the two scripts are made from.
+#[derive(Debug, Clone)]
+pub struct ScriptInputs {
+    pub name: String,
+    /// The spec hash, which tells apart two sweeps whose names begin alike in a job name.
+    pub hash: u64,
+    pub shards: usize,
+    pub points: usize,
+    /// Absolute results directory.
+    pub out_dir: PathBuf,
+    /// Absolute path of the `ipva` executable that the tasks run.
+    pub ipva: PathBuf,
+    pub options: SlurmOptions,
+    /// The cluster's `MaxArraySize`.
+    pub max_array_size: usize,
+}
+
+/// The array and merge scripts.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Scripts {
+    pub array: String,
+    pub merge: String,
+}
+
+impl ScriptInputs {
+    pub fn slurm_dir(&self) -> PathBuf {
+        self.out_dir.join(SLURM_DIR)
+    }
+
+    pub fn layout(&self) -> Layout {
+        Layout::new(self.shards, self.options.per_task(), self.max_array_size)
+    }
+
+    /// The array job's name, at most 8 characters so that `squeue`'s default width shows it
+    /// whole: `--job-name`, else the sweep's name when it is that short, else its first 5
+    /// characters and 2 hex digits of the spec hash (`ch5-full-scale` → `ch5-f-3a`).
+    pub fn job_name(&self) -> String {
+        if let Some(name) = &self.options.job_name {
+            return name.clone();
+        }
+        let clean: String =
+            self.name.chars().map(|c| if c.is_ascii_alphanumeric() || "_.-".contains(c) { c } else { '_' }).collect();
+        if clean.len() <= 8 {
+            return clean;
+        }
+        format!("{}-{:02x}", &clean[..5], self.hash & 0xff)
+    }
+
+    /// The merge job's name: `m.` and the first 6 characters of the array job's name.
+    pub fn merge_job_name(&self) -> String {
+        let name = self.job_name();
+        format!("m.{}", &name[..name.len().min(6)])
+    }
+
+    /// The `--array` value of these task ids, at most K at once.
+    pub fn array_spec(&self, indices: &[usize]) -> String {
+        let ranges = array_ranges(indices);
+        match self.options.max_concurrent {
+            Some(k) => format!("{ranges}%{k}"),
+            None => ranges,
+        }
+    }
+
+    fn resources(&self, cpus: u64) -> Vec<String> {
+        let o = &self.options;
+        let mut lines = vec![format!("#SBATCH --cpus-per-task={cpus}"), "#SBATCH --open-mode=append".to_string()];
+        for (flag, value) in [("partition", &o.partition), ("account", &o.account), ("time", &o.time), ("mem", &o.mem)]
+        {
+            if let Some(v) = value {
+                lines.push(format!("#SBATCH --{flag}={v}"));
+            }
+        }
+        lines.extend(o.extra.iter().cloned());
+        lines
+    }
+
+    fn setup(&self) -> String {
+        let mut lines: Vec<String> = Vec::new();
+        if !self.options.modules.is_empty() {
+            lines.push(format!("module load {}", self.options.modules.join(" ")));
+        }
+        lines.extend(self.options.setup.iter().cloned());
+        lines.join("\n")
+    }
+
+    pub fn render(&self) -> Scripts {
+        let logs = self.slurm_dir().join(LOGS_DIR);
+        let all: Vec<usize> = (0..self.shards).collect();
+        let first = self.layout().arrays(&all).into_iter().next().map(|p| p.indices).unwrap_or_default();
+        let mut array_lines = vec![
+            format!("#SBATCH --job-name={}", self.job_name()),
+            format!("#SBATCH --array={}", self.array_spec(&first)),
+            format!("#SBATCH --output={}/task_%A_%a.out", logs.display()),
+            format!("#SBATCH --signal=B:TERM@{SIGNAL_GRACE_SECONDS}"),
+        ];
+        array_lines.extend(self.resources(self.options.cpus()));
+        let mut merge_lines = vec![
+            format!("#SBATCH --job-name={}", self.merge_job_name()),
+            format!("#SBATCH --output={}/merge_%j.out", logs.display()),
+        ];
+        merge_lines.extend(self.resources(1));
+        let spec = self.out_dir.join(crate::sweep::SPEC_COPY);
+        let fill = |template: &str, sbatch: &[String]| {
+            template
+                .replace("{{name}}", &self.name)
+                .replace("{{shards}}", &self.shards.to_string())
+                .replace("{{last}}", &self.shards.saturating_sub(1).to_string())
+                .replace("{{per_task}}", &self.options.per_task().to_string())
+                .replace("{{points}}", &self.points.to_string())
+                .replace("{{sbatch}}", &sbatch.join("\n"))
+                .replace("{{setup}}", &self.setup())
+                .replace("{{ipva}}", &shell_quote(&self.ipva.display().to_string()))
+                .replace("{{spec}}", &shell_quote(&spec.display().to_string()))
+                .replace("{{out}}", &shell_quote(&self.out_dir.display().to_string()))
+                .replace("{{cpus}}", &self.options.cpus().to_string())
+                .replace("{{resume}}", &resume_command(&self.out_dir))
+        };
+        Scripts { array: fill(ARRAY_TEMPLATE, &array_lines), merge: fill(MERGE_TEMPLATE, &merge_lines) }
+    }
+
+    /// Write the scripts and the logs directory under `DIR/slurm/`. The options are written
+    /// only once a submission went through ([`ScriptInputs::write_options`]), so that a refused
+    /// one is not reused by `--resume`.
+    pub fn write(&self, scripts: &Scripts) -> Result<(), SlurmError> {
+        let dir = self.slurm_dir();
+        let logs = dir.join(LOGS_DIR);
+        std::fs::create_dir_all(&logs).map_err(|source| SlurmError::Io { what: "creating", path: logs, source })?;
+        for (name, text) in [(ARRAY_SCRIPT, &scripts.array), (MERGE_SCRIPT, &scripts.merge)] {
+            write_file(&dir.join(name), text)?;
+        }
+        Ok(())
+    }
+
+    /// Record the options of a submission that SLURM accepted, for `--resume`.
+    pub fn write_options(&self) -> Result<(), SlurmError> {
+        let options = serde_json::to_string_pretty(&self.options).unwrap_or_default();
+        write_file(&self.slurm_dir().join(OPTIONS_FILE), &options)
+    }
+}
+
+fn write_file(path: &Path, text: &str) -> Result<(), SlurmError> {
+    crate::io::atomic::write(path, text.as_bytes()).map_err(|e| SlurmError::Io {
+        what: "writing",
+        path: path.to_path_buf(),
+        source: std::io::Error::other(format!("{e:#}")),
+    })
+}
+
+/// Append the command line of a submission to `DIR/slurm/command.txt` (for `summary.md`).
+pub fn record_command(out_dir: &Path, command: &str) -> Result<(), SlurmError> {
+    use std::io::Write;
+    let path = out_dir.join(SLURM_DIR).join(COMMAND_FILE);
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .and_then(|mut f| writeln!(f, "{command}"))
+        .map_err(|source| SlurmError::Io { what: "appending to", path, source })
+}
+
+/// The submissions recorded in `DIR/slurm/command.txt`, first first; empty if none.
+pub fn recorded_commands(out_dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(out_dir.join(SLURM_DIR).join(COMMAND_FILE))
+        .map(|t| t.lines().filter(|l| !l.trim().is_empty()).map(String::from).collect())
+        .unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn inputs(name: &str, job_name: Option<&str>) -> ScriptInputs {
+        ScriptInputs {
+            name: name.into(),
+            hash: 0x1234_5678_9abc_def0,
+            shards: 3,
+            points: 9,
+            out_dir: "/r".into(),
+            ipva: "/bin/ipva".into(),
+            options: SlurmOptions { job_name: job_name.map(String::from), ..Default::default() },
+            max_array_size: 1001,
+        }
+    }
+
+    #[test]
+    fn job_names_fit_squeue_and_tell_sweeps_apart() {
+        assert_eq!(inputs("smoke", None).job_name(), "smoke");
+        assert_eq!(inputs("ch5-full-scale", None).job_name(), "ch5-f-f0");
+        assert_eq!(inputs("ch5-full-scale", None).merge_job_name(), "m.ch5-f-");
+        assert_eq!(inputs("ch5-full-scale", Some("c5")).job_name(), "c5");
+        assert!(inputs("a very long name", None).job_name().len() <= 8);
+    }
+
+    #[test]
+    fn scripts_carry_signal_append_and_the_task_range() {
+        let s = inputs("smoke", None).render();
+        assert!(s.array.contains("#SBATCH --signal=B:TERM@60\n") && s.array.contains("#SBATCH --open-mode=append\n"));
+        assert!(s.merge.contains("#SBATCH --open-mode=append\n") && !s.merge.contains("--signal"));
+        assert!(s.array.contains("#SBATCH --array=0-2\n"), "{}", s.array);
+    }
+}
