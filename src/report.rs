@@ -168,9 +168,9 @@ fn pruned(w: &mut String, batch: &arrow::record_batch::RecordBatch, sweep: &Swee
         );
         return;
     };
-    let why: Vec<String> = ["unconfident", "class-change", "audit"]
+    let why: Vec<String> = crate::spec::prune::ScreenReason::ALL
         .iter()
-        .map(|r| format!("{} {r}", reasons.iter().filter(|s| s.as_str() == *r).count()))
+        .map(|r| format!("{} {}", reasons.iter().filter(|s| s.as_str() == r.name()).count(), r.name()))
         .collect();
     let audit = crate::prune::screen::Audit::of(batch).map(|a| a.describe()).unwrap_or_default();
     let _ = writeln!(

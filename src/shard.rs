@@ -133,10 +133,7 @@ pub fn point_cost(settings: &EnsembleSettings) -> f64 {
 pub fn partition(costs: &[f64], count: usize) -> Vec<Range<usize>> {
     let n = costs.len();
     assert!(count >= 1 && count <= n, "partition of {n} points into {count}");
-    let mut prefix = vec![0.0; n + 1];
-    for (i, c) in costs.iter().enumerate() {
-        prefix[i + 1] = prefix[i] + c;
-    }
+    let prefix = prefix_sums(costs);
     let total = prefix[n];
     let mut bounds = vec![0];
     for k in 1..count {
@@ -147,6 +144,15 @@ pub fn partition(costs: &[f64], count: usize) -> Vec<Range<usize>> {
     }
     bounds.push(n);
     bounds.windows(2).map(|w| w[0]..w[1]).collect()
+}
+
+/// prefix[a] = the cost of points 0..a.
+fn prefix_sums(costs: &[f64]) -> Vec<f64> {
+    let mut prefix = vec![0.0; costs.len() + 1];
+    for (i, c) in costs.iter().enumerate() {
+        prefix[i + 1] = prefix[i] + c;
+    }
+    prefix
 }
 
 /// The boundary in `lo..=hi` whose prefix cost is closest to `target`, ties to the left: the
@@ -183,10 +189,7 @@ mod tests {
     /// The partition as it was first written: a scan of every candidate boundary.
     fn partition_by_scan(costs: &[f64], count: usize) -> Vec<Range<usize>> {
         let n = costs.len();
-        let mut prefix = vec![0.0; n + 1];
-        for (i, c) in costs.iter().enumerate() {
-            prefix[i + 1] = prefix[i] + c;
-        }
+        let prefix = prefix_sums(costs);
         let total = prefix[n];
         let mut bounds = vec![0];
         for k in 1..count {

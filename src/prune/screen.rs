@@ -73,6 +73,26 @@ fn selection(plan: &Plan, screen: &Screen, verdicts: &Verdicts) -> Vec<(usize, S
     screen.select(&plan.lengths(), &coords, &verdicts.as_verdicts(), &keys, plan.seed)
 }
 
+/// The screen stage's rows as merged (with their units and the spec file they were run
+/// from), the verdicts they hold, and the cells Monte Carlo runs on: what `run`, `stages`
+/// and `merge` all start from.
+struct Screened {
+    rows: RecordBatch,
+    units: String,
+    spec_file: Option<String>,
+    verdicts: Verdicts,
+    chosen: Vec<(usize, ScreenReason)>,
+}
+
+impl Screened {
+    fn read(plan: &Plan, screen: &Screen, dir: &Path) -> Result<Screened, MergeError> {
+        let (rows, units, spec_file) = merge::collect(&screen_stage(plan), dir)?;
+        let verdicts = Verdicts::read(plan, &rows)?;
+        let chosen = selection(plan, screen, &verdicts);
+        Ok(Screened { rows, units, spec_file, verdicts, chosen })
+    }
+}
+
 /// The monte-carlo stage's plan.
 fn monte_carlo_stage(plan: &Plan, chosen: &[(usize, ScreenReason)]) -> Plan {
     let indices: Vec<usize> = chosen.iter().map(|(k, _)| *k).collect();
@@ -82,12 +102,8 @@ fn monte_carlo_stage(plan: &Plan, chosen: &[(usize, ScreenReason)]) -> Plan {
 /// The stages whose points are known now: the screen, and the monte-carlo stage once the
 /// screen can be merged.
 pub fn stages(plan: &Plan, screen: &Screen) -> Vec<Plan> {
-    let first = screen_stage(plan);
-    let second = merge::collect(&first, &plan.out_dir)
-        .ok()
-        .and_then(|(rows, _, _)| Verdicts::read(plan, &rows).ok())
-        .map(|v| monte_carlo_stage(plan, &selection(plan, screen, &v)));
-    std::iter::once(first).chain(second).collect()
+    let second = Screened::read(plan, screen, &plan.out_dir).ok().map(|s| monte_carlo_stage(plan, &s.chosen));
+    std::iter::once(screen_stage(plan)).chain(second).collect()
 }
 
 /// Run a screened sweep to the end: screen, Monte Carlo where needed, merge.
@@ -95,9 +111,7 @@ pub fn run(plan: &Plan, screen: &Screen) -> anyhow::Result<Merged> {
     let first = screen_stage(plan);
     eprintln!("[ipva] {}: screen stage, the averaged detector on {} points", plan.name, plan.points.len());
     crate::sweep::run_all_shards(&first).map_err(SweepError::into_anyhow)?;
-    let (rows, _, _) = merge::collect(&first, &plan.out_dir)?;
-    let verdicts = Verdicts::read(plan, &rows)?;
-    let chosen = selection(plan, screen, &verdicts);
+    let chosen = Screened::read(plan, screen, &plan.out_dir)?.chosen;
     let count = |r: ScreenReason| chosen.iter().filter(|(_, x)| *x == r).count();
     eprintln!(
         "[ipva] {}: monte-carlo stage, {} of {} points ({} not confident, {} near a predicted class change, {} audit); {} filled from the detector",
@@ -140,10 +154,8 @@ pub fn preview(plan: &Plan, screen: &Screen) -> Vec<(usize, ScreenReason)> {
 /// Merge both stages into one row per grid cell, and report the audit.
 pub fn merge(plan: &Plan, screen: &Screen, dir: &Path) -> Result<Merged, MergeError> {
     let rerun = |e| super::unfinished(dir, e);
-    let first = screen_stage(plan);
-    let (screen_rows, screen_units, spec_file) = merge::collect(&first, dir).map_err(rerun)?;
-    let verdicts = Verdicts::read(plan, &screen_rows)?;
-    let chosen = selection(plan, screen, &verdicts);
+    let Screened { rows: screen_rows, units: screen_units, spec_file, verdicts, chosen } =
+        Screened::read(plan, screen, dir).map_err(rerun)?;
     let second = monte_carlo_stage(plan, &chosen);
     let mut plan = plan.clone();
     if let Some(file) = spec_file {

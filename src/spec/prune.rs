@@ -235,6 +235,8 @@ pub enum ScreenReason {
 }
 
 impl ScreenReason {
+    pub const ALL: [ScreenReason; 3] = [ScreenReason::Unconfident, ScreenReason::ClassChange, ScreenReason::Audit];
+
     pub fn name(self) -> &'static str {
         match self {
             ScreenReason::Unconfident => "unconfident",
