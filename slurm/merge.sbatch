@@ -1,5 +1,5 @@
 #!/bin/bash
-# ipva sweep "{{name}}": the merge job. `ipva slurm submit` submits it with
+# ipva sweep "{{name}}"{{stage_words}}: {{then_words}}. `ipva slurm submit` submits it with
 # --dependency=afterok:<array job> --kill-on-invalid-dep=yes, so it starts once every shard
 # task succeeded, and is cancelled (not left pending) when one fails. Resubmit with:
 #   {{resume}}
@@ -8,4 +8,4 @@
 set -euo pipefail
 {{setup}}
 echo "[ipva] merge job ${SLURM_JOB_ID:-?} of {{name}} on $(hostname) at $(date -u +%Y-%m-%dT%H:%M:%SZ)"
-exec {{ipva}} merge {{out}}
+exec {{ipva}} {{then}} {{out}}

@@ -116,6 +116,11 @@ pub struct RunArgs {
     /// Run only shard I of N (I counted from 0), or shards A to B in turn (A-B/N), without merging.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
+    /// A pruned sweep: the stage the shards belong to (`screen` or `monte-carlo` for
+    /// `[prune] method = "screen"`; `coarse` or `refine` for `mc-refine`). A later stage runs
+    /// once the stages before it are done, as `ipva slurm submit` arranges.
+    #[arg(long, value_name = "NAME", requires = "shard")]
+    pub stage: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,

@@ -93,7 +93,18 @@ pub fn value_column(key: &str) -> &str {
 }
 
 /// `num` values from `start` to `stop` inclusive, evenly spaced.
+///
+/// Where the spec's start and stop are decimals and the step is one too (0.005 to 0.08 in 4
+/// values: step 0.025), value i is start + i·step computed in decimal and then rounded once
+/// to the nearest f64, so that `xi_e = 0.055` in a query finds the row the spec meant
+/// (a binary start + i·(stop − start)/(num − 1) gives 0.05499999999999999). Otherwise (a
+/// step like 1/3) the binary formula, with `stop` exact.
 pub fn linear(start: f64, stop: f64, num: usize) -> Vec<f64> {
+    if num >= 2
+        && let Some(values) = decimal_linear(start, stop, num)
+    {
+        return values;
+    }
     match num {
         0 => Vec::new(),
         1 => vec![start],
@@ -101,6 +112,47 @@ pub fn linear(start: f64, stop: f64, num: usize) -> Vec<f64> {
             .map(|i| if i == num - 1 { stop } else { start + (stop - start) * i as f64 / (num - 1) as f64 })
             .collect(),
     }
+}
+
+/// The most fraction digits a decimal grid may need (beyond that, the binary formula).
+const MAX_DECIMALS: u32 = 15;
+
+/// The decimal grid of [`linear`], if start, stop and the step are all whole multiples of
+/// 10^−k for some k ≤ [`MAX_DECIMALS`].
+fn decimal_linear(start: f64, stop: f64, num: usize) -> Option<Vec<f64>> {
+    let (a, ka) = decimal(start)?;
+    let (b, kb) = decimal(stop)?;
+    let gaps = i128::try_from(num - 1).ok()?;
+    for k in ka.max(kb)..=MAX_DECIMALS {
+        let a = a.checked_mul(10i128.checked_pow(k - ka)?)?;
+        let b = b.checked_mul(10i128.checked_pow(k - kb)?)?;
+        let span = b.checked_sub(a)?;
+        if span % gaps != 0 {
+            continue;
+        }
+        let step = span / gaps;
+        return (0..gaps + 1)
+            .map(|i| {
+                let units = a.checked_add(step.checked_mul(i)?)?;
+                format!("{units}e-{k}").parse::<f64>().ok()
+            })
+            .collect();
+    }
+    None
+}
+
+/// `x` as an integer count of 10^−k (k the digits after the point of its shortest decimal
+/// form, which is how the spec wrote it), if that fits.
+fn decimal(x: f64) -> Option<(i128, u32)> {
+    // Rust's `Display` of an f64 is the shortest decimal that reads back as the same f64,
+    // and never uses an exponent.
+    let text = format!("{x}");
+    let (whole, fraction) = text.split_once('.').unwrap_or((&text, ""));
+    let k = u32::try_from(fraction.len()).ok()?;
+    if k > MAX_DECIMALS || whole.trim_start_matches('-').len() > 20 {
+        return None;
+    }
+    format!("{whole}{fraction}").parse::<i128>().ok().map(|units| (units, k))
 }
 
 /// `num` values from `start` to `stop` inclusive, evenly spaced in the logarithm.
@@ -209,6 +261,24 @@ mod tests {
         assert_eq!((l[0], l[2]), (0.01, 1.0));
         assert!((l[1] - 0.1).abs() < 1e-15);
         assert!(linear(0.0, 1.0, 0).is_empty());
+    }
+
+    #[test]
+    fn decimal_ranges_give_the_decimals_the_spec_meant() {
+        // The binary formula gives 0.05499999999999999 for the third value.
+        assert_eq!(linear(0.005, 0.08, 4), vec![0.005, 0.03, 0.055, 0.08]);
+        assert_eq!(linear(0.01, 0.19, 10)[4], 0.09);
+        assert_eq!(linear(0.0, 1.0, 5), vec![0.0, 0.25, 0.5, 0.75, 1.0]);
+        assert_eq!(linear(-0.3, 0.3, 3), vec![-0.3, 0.0, 0.3]);
+        assert_eq!(linear(0.002, 0.06, 30)[14], 0.03);
+        // No decimal step: the binary formula, both ends exact.
+        let thirds = linear(0.0, 1.0, 4);
+        assert_eq!((thirds[0], thirds[1], thirds[3]), (0.0, 1.0 / 3.0, 1.0));
+        let odd = linear(0.005, 0.08, 30);
+        assert_eq!((odd[0], odd[29]), (0.005, 0.08));
+        assert!((odd[1] - (0.005 + 0.075 / 29.0)).abs() < 1e-17);
+        // Digits beyond f64's reach fall back too.
+        assert_eq!(linear(1e-20, 2e-20, 2), vec![1e-20, 2e-20]);
     }
 
     #[test]

@@ -5,8 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
-use arrow::array::UInt64Array;
-use arrow::record_batch::RecordBatch;
+use crate::arrow::array::UInt64Array;
+use crate::arrow::record_batch::RecordBatch;
 
 use crate::io::table;
 use crate::io::verify::{self, Verdict};

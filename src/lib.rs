@@ -38,6 +38,7 @@
 //! - [`plot`] draws the merged outputs: bifurcation maps, performance surfaces, φ PDFs, PSDs;
 //! - [`report`] writes a sweep's `summary.md`: headline numbers ± SE and the P-bifurcation.
 
+pub mod arrow;
 pub mod cancel;
 pub mod cli;
 pub mod commands;

@@ -342,15 +342,10 @@ fn harvester_metrics(out: &mut Builder, point: &PointConfig) -> Result<(), Evalu
         xi_e * efficiency,
         Some(lin_harvested),
     );
+    // In watts without a `_norm`: its ratio to the benchmark is `power_*_norm`'s.
     let watts = point.table.map_or(f64::NAN, |t| t.watts(1.0));
-    out.scaled("power_electrical_watts", "W", "generator_velocity_sq", xi_e * watts, Some(lin_power * watts));
-    out.scaled(
-        "power_harvested_watts",
-        "W",
-        "generator_velocity_sq",
-        xi_e * efficiency * watts,
-        Some(lin_harvested * watts),
-    );
+    out.scaled("power_electrical_watts", "W", "generator_velocity_sq", xi_e * watts, None);
+    out.scaled("power_harvested_watts", "W", "generator_velocity_sq", xi_e * efficiency * watts, None);
     out.push("efficiency", "1", efficiency, 0.0, None);
     if !quarter_car {
         out.scaled("theta_ms", "1", "theta_sq", 1.0, None);
@@ -358,15 +353,16 @@ fn harvester_metrics(out: &mut Builder, point: &PointConfig) -> Result<(), Evalu
     }
 
     let (lin_acc, lin_tire, lin_us) = (lin("sprung_acceleration"), lin("tire_deflection"), lin("psi_us_dot"));
+    // Each in its metric's own measure: the RMS metrics' benchmarks are RMS values.
     out.benchmark.extend([
-        ("sprung_acceleration_ms", lin_acc),
-        ("tire_deflection_ms", lin_tire),
+        ("sprung_acceleration_rms", lin_acc.sqrt()),
+        ("tire_deflection_rms", lin_tire.sqrt()),
         ("psi_us_dot_ms", lin_us),
     ]);
     out.scaled("psi_us_dot_ms", "1", "psi_us_dot_sq", 1.0, Some(lin_us));
     out.rms("sprung_acceleration_rms", "R omega_0^2", "sprung_acceleration_sq", 1.0, Some(lin_acc.sqrt()));
     let accel = point.table.map_or(f64::NAN, |t| t.acceleration(1.0));
-    out.rms("sprung_acceleration_rms_si", "m/s^2", "sprung_acceleration_sq", accel, Some(lin_acc.sqrt() * accel));
+    out.rms("sprung_acceleration_rms_si", "m/s^2", "sprung_acceleration_sq", accel, None);
     out.rms("tire_deflection_rms", "R", "tire_deflection_sq", 1.0, Some(lin_tire.sqrt()));
     let rhi = point.table.and_then(|t| t.road_handling_index(1.0)).unwrap_or(f64::NAN);
     out.rms("road_handling_index", "1", "tire_deflection_sq", rhi, Some(lin_tire.sqrt() * rhi));

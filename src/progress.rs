@@ -9,13 +9,21 @@ use indicatif::{ProgressBar, ProgressStyle};
 use crate::ensemble::Progress;
 
 /// A bar over `total` realizations when stderr is a terminal; `None` means plain log lines.
-fn terminal_bar(total: u64) -> Option<ProgressBar> {
+/// `scope` says what the total counts (e.g. "of 3 points"), so that a point counter in the
+/// message is not read against the realization total. The rate is whole realizations a second.
+fn terminal_bar(total: u64, scope: &str) -> Option<ProgressBar> {
     std::io::stderr().is_terminal().then(|| {
         let bar = ProgressBar::new(total);
-        bar.set_style(
-            ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} realizations, {per_sec}, eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
+        let template =
+            format!("{{msg}} [{{bar:30}}] {{human_pos}}/{{human_len}} realizations{scope}, {{rate}}, eta {{eta}}");
+        let style = ProgressStyle::with_template(&template)
+            .map(|s| {
+                s.with_key("rate", |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                    let _ = write!(w, "{:.0}/s", state.per_sec());
+                })
+            })
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
+        bar.set_style(style);
         bar
     })
 }
@@ -31,7 +39,7 @@ pub struct Reporter {
 
 impl Reporter {
     pub fn new(label: &str, total: u64) -> Reporter {
-        let bar = terminal_bar(total);
+        let bar = terminal_bar(total, "");
         if let Some(bar) = &bar {
             bar.set_message(label.to_string());
         }
@@ -72,7 +80,7 @@ impl Progress for Reporter {
             state.1 = Instant::now();
             let secs = self.started.elapsed().as_secs_f64();
             eprintln!(
-                "[ipva] {}: {}/{} realizations, {:.1}/s, {:.0} s elapsed",
+                "[ipva] {}: {}/{} realizations, {:.0}/s, {:.0} s elapsed",
                 self.label,
                 state.0,
                 self.total,
@@ -107,7 +115,8 @@ impl SweepReporter {
     /// `points` to compute, each with `realizations_per_point` realizations.
     pub fn new(label: &str, points: u64, realizations_per_point: u64) -> SweepReporter {
         let total = points * realizations_per_point;
-        let bar = terminal_bar(total);
+        let scope = if points == 1 { String::new() } else { format!(" (all {points} points)") };
+        let bar = terminal_bar(total, &scope);
         let reporter = SweepReporter {
             bar,
             label: label.to_string(),
@@ -127,7 +136,7 @@ impl SweepReporter {
 
     fn set_message(&self, done: u64) {
         if let Some(bar) = &self.bar {
-            bar.set_message(format!("{}: point {}/{}", self.label, done, self.points));
+            bar.set_message(format!("{}: {done} of {} points done", self.label, self.points));
         }
     }
 
@@ -138,8 +147,11 @@ impl SweepReporter {
         };
         state.points_done += 1;
         self.set_message(state.points_done);
-        if self.bar.is_none() {
-            eprintln!("[ipva] {}: point {}/{} {line}", self.label, state.points_done, self.points);
+        // Above the bar on a terminal, so that the classes show there too.
+        let text = format!("[ipva] {}: point {}/{} {line}", self.label, state.points_done, self.points);
+        match &self.bar {
+            Some(bar) => bar.println(text),
+            None => eprintln!("{text}"),
         }
     }
 

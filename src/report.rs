@@ -9,7 +9,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use arrow::array::Array as _;
+use crate::arrow::array::Array as _;
 
 use crate::io::table;
 use crate::merge::POINTS_FILE;
@@ -32,7 +32,7 @@ struct Headline {
     larger_is_better: bool,
 }
 
-const HEADLINES: [Headline; 8] = [
+const HEADLINES: [Headline; 7] = [
     Headline { column: "power_harvested_watts", meaning: "harvested power [W]", larger_is_better: true },
     Headline { column: "power_harvested_norm", meaning: "harvested power / optimal linear", larger_is_better: true },
     Headline {
@@ -54,7 +54,6 @@ const HEADLINES: [Headline; 8] = [
     Headline {
         column: "theta_dot_ms_norm", meaning: "⟨θ'²⟩ / locked linear (ch. 2, 4)", larger_is_better: false
     },
-    Headline { column: "power_harvested_watts_norm", meaning: "(same, from watts)", larger_is_better: true },
 ];
 
 fn fmt_se(value: f64, se: f64) -> String {
@@ -154,7 +153,7 @@ fn sequential(w: &mut String, sweep: &Sweep) {
 
 /// A pruned sweep: how many cells Monte Carlo computed and where the others' classes come
 /// from; for a screened one, why each Monte Carlo cell was chosen and the audit.
-fn pruned(w: &mut String, batch: &arrow::record_batch::RecordBatch, sweep: &Sweep) {
+fn pruned(w: &mut String, batch: &crate::arrow::record_batch::RecordBatch, sweep: &Sweep) {
     use crate::spec::prune::{FILLED, FROM_AVERAGED, FROM_MONTE_CARLO};
     let Some(source) = sweep.text_column("class_source") else { return };
     let count = |what: &str| source.iter().filter(|s| s.as_str() == what).count();
@@ -184,12 +183,13 @@ fn pruned(w: &mut String, batch: &arrow::record_batch::RecordBatch, sweep: &Swee
 
 /// A row naming the non-finite realizations excluded from the statistics, where there are
 /// any: how many, at how many points, and the worst point.
-fn non_finite(w: &mut String, batch: &arrow::record_batch::RecordBatch, sweep: &Sweep) {
+fn non_finite(w: &mut String, batch: &crate::arrow::record_batch::RecordBatch, sweep: &Sweep) {
     let counts = crate::integrity::NonFinite::of_batch(batch);
     if counts.realizations == 0 {
         return;
     }
-    let column = |name: &str| table::column::<arrow::array::UInt64Array>(batch, name).map(|c| c.values().to_vec());
+    let column =
+        |name: &str| table::column::<crate::arrow::array::UInt64Array>(batch, name).map(|c| c.values().to_vec());
     let (Ok(nf), Ok(total)) = (column("non_finite"), column("realizations")) else { return };
     let worst = (0..nf.len()).max_by_key(|&k| nf[k]).unwrap_or(0);
     let at = if worst < sweep.points.len() { format!(" at {}", describe(sweep, worst)) } else { String::new() };
@@ -209,8 +209,7 @@ fn headlines(w: &mut String, sweep: &Sweep) {
     let mut rows = Vec::new();
     // ⟨θ'²⟩ is the performance measure of the SDOF absorber alone (ch. 2).
     let harvester = sweep.column("power_harvested").is_some();
-    let shown =
-        |h: &&Headline| h.column != "power_harvested_watts_norm" && !(harvester && h.column == "theta_dot_ms_norm");
+    let shown = |h: &&Headline| !(harvester && h.column == "theta_dot_ms_norm");
     for h in HEADLINES.iter().filter(shown) {
         let Some(values) = sweep.column(h.column) else { continue };
         let se = sweep.column(&format!("{}_se", h.column)).unwrap_or_else(|| vec![f64::NAN; values.len()]);
@@ -230,7 +229,8 @@ fn headlines(w: &mut String, sweep: &Sweep) {
             sweep.points[best].class
         );
         if h.column == "power_harvested_watts" {
-            let norm = sweep.column("power_harvested_watts_norm");
+            // The watts have the ratio of the nondimensional power to the benchmark.
+            let norm = sweep.column("power_harvested_norm");
             if let Some(n) = norm.filter(|n| n[best].is_finite() && n[best] != 0.0) {
                 line = format!(
                     "{line}\n| optimal linear benchmark [W] | {} | (exact, eq. 3.33) | |",
@@ -340,7 +340,7 @@ fn detectors(w: &mut String, sweep: &Sweep, dir: &Path) -> Result<(), ReportErro
             Ok(match batch.column_by_name(name) {
                 None => Vec::new(),
                 Some(_) => {
-                    let c = table::column::<arrow::array::BooleanArray>(&batch, name)?;
+                    let c = table::column::<crate::arrow::array::BooleanArray>(&batch, name)?;
                     (0..c.len()).map(|r| c.is_valid(r).then(|| c.value(r))).collect()
                 }
             })
@@ -373,7 +373,7 @@ fn detectors(w: &mut String, sweep: &Sweep, dir: &Path) -> Result<(), ReportErro
 fn point_table(w: &mut String, sweep: &Sweep) {
     let columns: Vec<&Headline> = HEADLINES
         .iter()
-        .filter(|h| !["power_harvested_watts_norm", "efficiency", "power_electrical_norm"].contains(&h.column))
+        .filter(|h| !["efficiency", "power_electrical_norm"].contains(&h.column))
         .filter(|h| sweep.column(h.column).is_some())
         .filter(|h| !(h.column == "theta_dot_ms_norm" && sweep.column("power_harvested").is_some()))
         .collect();

@@ -442,7 +442,7 @@ fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
             ckpt.display()
         )));
     }
-    let joined = arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
+    let joined = crate::arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
     let mut meta = rows::meta(plan, "shard", Some(id), units);
     // For `ipva status`, which reads only the footer of a finished shard.
     let non_finite = crate::integrity::NonFinite::of_batch(&joined);

@@ -8,9 +8,9 @@ use std::collections::HashMap;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use arrow::array::{Array, UInt64Array};
-use arrow::record_batch::RecordBatch;
 use common::*;
+use ipva::arrow::array::{Array, UInt64Array};
+use ipva::arrow::record_batch::RecordBatch;
 
 /// The 3 x 3 smoke-like grid with a cap of 512 realizations, looks at 32, 64, ..., 512.
 fn adaptive_spec(name: &str, extra: &str) -> String {
@@ -87,8 +87,9 @@ fn a_point_stopped_at_n_equals_a_fixed_run_of_n() {
             let other = fixed_keys.iter().position(|k| *k == keys[row]).expect("same keys");
             for field in fixed.schema().fields() {
                 let name = field.name();
-                // The class is decided at the per-look threshold, not the fixed run's z.
-                if name == "pdf_class" {
+                // The class is decided at the per-look threshold, not the fixed run's z; the
+                // run key and spec hash name the settings, which differ by design.
+                if ["pdf_class", "class_code", "run_key", "spec_hash"].contains(&name.as_str()) {
                     continue;
                 }
                 let a = seq.column_by_name(name).unwrap_or_else(|| panic!("no `{name}` in the sequential rows"));

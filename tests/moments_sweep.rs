@@ -3,9 +3,9 @@
 
 mod common;
 
-use arrow::array::UInt32Array;
-use arrow::record_batch::RecordBatch;
 use common::*;
+use ipva::arrow::array::UInt32Array;
+use ipva::arrow::record_batch::RecordBatch;
 
 /// The xi_p values where the polylines of `limit_curves.parquet` cross D = `level`.
 fn crossings(curves: &RecordBatch, level: f64) -> Vec<f64> {

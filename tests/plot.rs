@@ -79,7 +79,8 @@ fn two_dimensional_sweep_gets_map_surfaces_and_pdfs_in_png_and_svg() {
 
     // Chosen points: by key and by unique prefix; unknown keys are refused by name.
     let points = read(&results.join("points.parquet"));
-    let keys = points.column_by_name("key").unwrap().as_any().downcast_ref::<arrow::array::StringArray>().unwrap();
+    let keys =
+        points.column_by_name("key").unwrap().as_any().downcast_ref::<ipva::arrow::array::StringArray>().unwrap();
     let chosen = format!("{},{}", keys.value(0), &keys.value(4)[..8]);
     run_ok(&results, &["plot", ".", "--what", "pdf", "--points", &chosen]);
     assert!(std::fs::read_to_string(results.join("plots/phi_pdf.svg")).is_ok());

@@ -91,7 +91,7 @@ fn pruned_map_matches_the_full_map_for_less_work_with_identical_cells() {
 /// is confident about, away from predicted changes and outside the audit; Monte Carlo cells
 /// are bit-identical to the full map's; where the full map is determined, no filled cell
 /// contradicts it.
-fn screened_map_fills_only_confident_cells(dir: &std::path::Path, full: &arrow::record_batch::RecordBatch) {
+fn screened_map_fills_only_confident_cells(dir: &std::path::Path, full: &ipva::arrow::record_batch::RecordBatch) {
     let d = floats(full, "D");
     let mut columns: Vec<f64> = Vec::new();
     for x in d {
@@ -119,7 +119,7 @@ fn screened_map_fills_only_confident_cells(dir: &std::path::Path, full: &arrow::
     let (source, class, predicted) = (texts(&s, "class_source"), texts(&s, "pdf_class"), texts(&s, "averaged_class"));
     let reason = s.column_by_name("screen_reason").expect("screen_reason");
     let confident = s.column_by_name("averaged_confident").expect("averaged_confident");
-    let confident = confident.as_any().downcast_ref::<arrow::array::BooleanArray>().expect("bool");
+    let confident = confident.as_any().downcast_ref::<ipva::arrow::array::BooleanArray>().expect("bool");
     let (theta, full_theta, full_class) =
         (floats(&s, "theta_dot_ms"), floats(full, "theta_dot_ms"), texts(full, "pdf_class"));
     let (mut filled, mut computed, mut checked) = (0, 0, 0);
@@ -165,9 +165,14 @@ fn pruning_refuses_wpi_and_shards() {
     let err = stderr(&out);
     assert!(err.contains("wpi.toml:") && err.contains("prune.method") && err.contains("mc-refine"), "{err}");
     write(&dir, "p.toml", &spec("p", "[prune]\nmethod = \"mc-refine\""));
+    // The shards of a pruned sweep are those of a stage, and a later stage waits for the first.
     let out = run(&dir, &["run", "p.toml", "--shard", "0/3"]);
     assert!(!out.status.success());
-    assert!(stderr(&out).contains("runs as one job"), "{}", stderr(&out));
+    assert!(stderr(&out).contains("--stage coarse") && stderr(&out).contains("ipva run p.toml"), "{}", stderr(&out));
+    let out = run(&dir, &["run", "p.toml", "--stage", "refine", "--shard", "0/3"]);
+    assert!(!out.status.success() && stderr(&out).contains("not done yet"), "{}", stderr(&out));
+    let out = run(&dir, &["run", "p.toml", "--stage", "fine", "--shard", "0/3"]);
+    assert!(!out.status.success() && stderr(&out).contains("coarse, refine"), "{}", stderr(&out));
     // Bad screen keys: each refused with its line and the allowed range; nothing is run.
     for (extra, key, line, allowed) in [
         ("method = \"screen\"\naudit = 1.5", "prune.audit", 21, "allowed: 0 to 1"),

@@ -81,12 +81,12 @@ fn code(out: &Output) -> Option<i32> {
 }
 
 /// All rows of a Parquet file, or None where the parquet crate cannot decode it.
-fn try_read(path: &Path) -> Option<arrow::record_batch::RecordBatch> {
+fn try_read(path: &Path) -> Option<ipva::arrow::record_batch::RecordBatch> {
     use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
     let builder = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(path).ok()?).ok()?;
     let schema = builder.schema().clone();
     let batches: Vec<_> = builder.build().ok()?.collect::<Result<_, _>>().ok()?;
-    arrow::compute::concat_batches(&schema, &batches).ok()
+    ipva::arrow::compute::concat_batches(&schema, &batches).ok()
 }
 
 /// Flip one bit of `file` where the result still decodes but holds other values (a silent

@@ -526,3 +526,67 @@ fn slurm_sweep_beyond_max_array_size_runs_as_several_arrays_identical_to_a_local
         assert_same_values(&local, &read(&pairs.join(file)));
     }
 }
+
+/// A screened map (`[prune] method = "screen"`) on SLURM: the screen stage's array, then a job
+/// that submits the monte-carlo stage's array and its merge job, all from one `ipva slurm
+/// submit`; the merged map equals `ipva run` of the same spec to the bit, and `ipva status`
+/// follows both stages.
+#[test]
+fn slurm_screened_sweep_runs_its_stages_as_dependent_jobs_identical_to_a_local_run() {
+    if !slurm_or_skip("slurm_screened_sweep_runs_its_stages_as_dependent_jobs_identical_to_a_local_run") {
+        return;
+    }
+    let _one = SLURM.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = temp_dir("slurm_screen");
+    let spec = r#"name = "scr"
+model = "sdof"
+seed = 9
+shards = 2
+[fixed]
+eta = 0.6
+mu_r = 0.3
+xi = 0.02
+[[axis]]
+key = "xi_p"
+linear = { start = 0.015, stop = 0.08, num = 6 }
+[[axis]]
+key = "D"
+values = [0.02, 0.06]
+[ensemble]
+realizations = 96
+t_end = 300.0
+burn_in = 100.0
+[prune]
+method = "screen"
+audit = 0.5
+"#;
+    write(&dir, "s.toml", spec);
+    let out = run_ok(&dir, &["slurm", "submit", "s.toml", "--out", "cluster", "--time", "10:00"]);
+    let text = stdout(&out);
+    assert!(text.contains("stage screen:") && text.contains("next-stage job: "), "{text}");
+    let cluster = dir.join("cluster");
+    let started = Instant::now();
+    while !cluster.join("points.parquet").exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(600),
+            "no merged points after 600 s:\n{}\n{}",
+            std::fs::read_to_string(cluster.join("slurm/jobs.tsv")).unwrap_or_default(),
+            logs(&cluster)
+        );
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    // The merge job writes points.parquet before the maps: let it end.
+    let jobs = std::fs::read_to_string(cluster.join("slurm/jobs.tsv")).unwrap();
+    let last = jobs.lines().last().and_then(|l| l.split('\t').nth(1)).unwrap().to_string();
+    wait_gone(&last, Duration::from_secs(120));
+    let stages: Vec<&str> = jobs.lines().skip(1).filter_map(|l| l.split('\t').nth(6)).collect();
+    assert!(stages.contains(&"screen") && stages.contains(&"monte-carlo"), "{jobs}");
+    let log = logs(&cluster);
+    assert!(log.contains("stage monte-carlo:") && log.contains("rows ->"), "{log}");
+
+    run_ok(&dir, &["run", "s.toml", "--out", "local"]);
+    assert_same_values(&read(&dir.join("local/points.parquet")), &read(&cluster.join("points.parquet")));
+    let status = stdout(&run_ok(&dir, &["status", "cluster"]));
+    assert!(status.contains("stage screen:") && status.contains("stage monte-carlo:"), "{status}");
+    assert!(status.contains("merge job") && status.contains("merged:"), "{status}");
+}

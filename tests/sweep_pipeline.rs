@@ -8,8 +8,8 @@ use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use arrow::array::{Array, StringArray, UInt64Array};
 use common::*;
+use ipva::arrow::array::{Array, StringArray, UInt64Array};
 
 #[test]
 fn run_writes_one_row_per_point_and_maps() {
@@ -182,7 +182,7 @@ fn merge_refuses_shards_of_another_spec_naming_them() {
     let err = stderr(&out);
     assert!(!out.status.success());
     assert!(err.contains("different spec") && err.contains(name) && err.contains("b.toml"), "{err}");
-    let key = |t: &arrow::record_batch::RecordBatch| {
+    let key = |t: &ipva::arrow::record_batch::RecordBatch| {
         t.column_by_name("key_u64").unwrap().as_any().downcast_ref::<UInt64Array>().unwrap().len()
     };
     // The earlier merged table of a no longer describes its shards: it is moved aside, whole
@@ -215,9 +215,8 @@ fn smoke_sweep_runs_under_a_minute_with_a_class_boundary() {
     let points = read(&dir.join("smoke/points.parquet"));
     assert_eq!(points.num_rows(), 16);
     let map = read(&dir.join("smoke/bifurcation_map.parquet"));
-    let classes = map.column_by_name("pdf_class").unwrap();
-    let classes = classes.as_any().downcast_ref::<StringArray>().unwrap();
-    let set: BTreeSet<&str> = (0..16).map(|i| classes.value(i)).collect();
+    let classes = texts(&map, "pdf_class");
+    let set: BTreeSet<&str> = classes.iter().map(String::as_str).collect();
     for class in ["monomodal", "bimodal", "rotation-flat"] {
         assert!(set.contains(class), "smoke map lacks {class}: {set:?}");
     }
@@ -258,7 +257,7 @@ burn_in = 10.0
     let points = read(&dir.join("results/derived/points.parquet"));
     let f = |name: &str| {
         let c = points.column_by_name(name).unwrap_or_else(|| panic!("no `{name}`"));
-        c.as_any().downcast_ref::<arrow::array::Float64Array>().unwrap().values().to_vec()
+        c.as_any().downcast_ref::<ipva::arrow::array::Float64Array>().unwrap().values().to_vec()
     };
     assert_eq!(f("speed_m_s"), vec![2.0, 2.0, 5.0, 5.0]);
     assert_eq!(f("xi_e_fraction"), vec![0.5, 1.5, 0.5, 1.5]);
@@ -341,13 +340,17 @@ burn_in = 5.0
         .column_by_name("power_harvested_norm")
         .unwrap()
         .as_any()
-        .downcast_ref::<arrow::array::Float64Array>()
+        .downcast_ref::<ipva::arrow::array::Float64Array>()
         .unwrap();
-    let raw =
-        batch.column_by_name("power_harvested").unwrap().as_any().downcast_ref::<arrow::array::Float64Array>().unwrap();
+    let raw = batch
+        .column_by_name("power_harvested")
+        .unwrap()
+        .as_any()
+        .downcast_ref::<ipva::arrow::array::Float64Array>()
+        .unwrap();
     assert!(norm.value(0).is_finite() && norm.value(1).is_nan(), "{norm:?}");
     assert!(raw.value(1).is_finite() && raw.value(1) > 0.0);
-    let warnings = arrow::util::display::array_value_to_string(batch.column_by_name("warnings").unwrap(), 1).unwrap();
+    let warnings = texts(&batch, "warnings")[1].clone();
     assert!(warnings.contains("no optimal linear benchmark"), "{warnings}");
 }
 
@@ -357,7 +360,7 @@ burn_in = 5.0
 /// the benchmark's mean square (up to the tail beyond Nyquist, ω/ω0 = π/0.1 ≈ 31).
 #[test]
 fn spectra_reach_points_and_spectra_parquet_with_the_right_areas() {
-    use arrow::array::{Float64Array, ListArray};
+    use ipva::arrow::array::{Float64Array, ListArray};
     let dir = temp_dir("spectra");
     let spec = r#"name = "psd"
 model = "quarter-car"

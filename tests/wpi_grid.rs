@@ -4,8 +4,8 @@
 
 mod common;
 
-use arrow::array::{Array, BooleanArray, Int8Array};
 use common::*;
+use ipva::arrow::array::{Array, BooleanArray, Int8Array};
 
 const SPEC: &str = r#"name = "wpi"
 model = "quarter-car"

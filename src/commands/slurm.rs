@@ -69,12 +69,13 @@ struct Todo {
     records: Vec<JobRecord>,
 }
 
+/// The unfinished shards of `plan` (a whole sweep, or one stage of a pruned one).
 fn todo(plan: &Plan, args: &SubmitArgs) -> Result<Todo> {
     let records = slurm::records(&plan.out_dir);
     let jobs: Vec<String> = records.iter().map(|r| r.job.clone()).collect();
     let states =
         if args.dry_run || jobs.is_empty() { Default::default() } else { slurm::job_states(&jobs).unwrap_or_default() };
-    let active: Vec<(usize, String)> = slurm::latest_tasks(&plan.out_dir)
+    let active: Vec<(usize, String)> = slurm::latest_tasks(&plan.out_dir, plan.stage.unwrap_or(""))
         .iter()
         .filter(|(_, (job, task))| states.get(&format!("{job}_{task}")).is_some_and(|s| s.active()))
         .map(|(&shard, (job, task))| (shard, format!("{job}_{task}")))
@@ -120,12 +121,6 @@ fn command_line(args: &[String]) -> String {
 
 fn submit(args: SubmitArgs) -> Result<()> {
     let (mut plan, options) = plan_and_options(&args)?;
-    if plan.prune.is_some() {
-        bail!(
-            "{}: a pruned sweep ([prune]) is not submitted as an array job (its refine stage depends on the coarse stage); run it as one job, e.g. sbatch --wrap \"ipva run SPEC\"",
-            plan.name
-        );
-    }
     if !args.dry_run {
         for program in ["sbatch", "squeue"] {
             if !slurm::on_path(program) {
@@ -135,25 +130,33 @@ fn submit(args: SubmitArgs) -> Result<()> {
     }
     plan.out_dir = absolute(&plan.out_dir)?;
     sweep::prepare_out_dir(&plan)?;
+    let Some((stage, then)) = next_step(&plan)? else {
+        println!(
+            "sweep {}: every shard is done and merged ({}); nothing to submit",
+            plan.name,
+            plan.out_dir.join(POINTS_FILE).display()
+        );
+        return Ok(());
+    };
     let cluster = ClusterConfig::read();
     let inputs = ScriptInputs {
         name: plan.name.clone(),
         hash: plan.hash,
-        shards: plan.shards.len(),
-        points: plan.points.len(),
+        shards: stage.shards.len(),
+        points: stage.points.len(),
         out_dir: plan.out_dir.clone(),
         ipva: std::env::current_exe().context("finding the path of this ipva executable")?,
         options,
         max_array_size: cluster.max_array_size,
+        stage: stage.stage,
+        then,
     };
     let scripts = inputs.render();
     inputs.write(&scripts)?;
-    let todo = todo(&plan, &args)?;
+    let todo = todo(&stage, &args)?;
     let layout = inputs.layout();
     let parts = layout.arrays(&todo.shards);
-    let whole = parts.len() == 1 && todo.shards.len() == plan.shards.len() && args.resume.is_none();
-    let dir = inputs.slurm_dir();
-    let (array_script, merge_script) = (dir.join(slurm::ARRAY_SCRIPT), dir.join(slurm::MERGE_SCRIPT));
+    let whole = parts.len() == 1 && todo.shards.len() == stage.shards.len() && args.resume.is_none();
     let tasks: usize = parts.iter().map(|p| p.indices.len()).sum();
     if let Some(max) = cluster.max_job_count.filter(|&m| tasks > m) {
         eprintln!(
@@ -161,83 +164,147 @@ fn submit(args: SubmitArgs) -> Result<()> {
             layout.shards.div_ceil(max / 2).max(2)
         );
     }
-
+    let step = Step { plan: &plan, inputs: &inputs, todo: &todo, parts: &parts, whole, cluster: &cluster };
     if args.dry_run {
+        step.print_dry_run(&scripts);
+        return Ok(());
+    }
+    step.submit()
+}
+
+/// What to submit next: the first stage with unfinished shards (the whole sweep for a plain
+/// one) and what follows its array; `None` when everything is done and merged. A pruned
+/// sweep whose stages are all done gets a merge job alone (an empty array).
+fn next_step(plan: &Plan) -> Result<Option<(Plan, slurm::Then)>> {
+    let unfinished = |p: &Plan| p.shard_ids().into_iter().any(|id| sweep::shard_state(p, id) != ShardState::Done);
+    let merged = plan.out_dir.join(POINTS_FILE).exists();
+    if plan.prune.is_none() {
+        let busy = unfinished(plan) || !merged;
+        return Ok(busy.then(|| (plan.clone(), slurm::Then::Merge)));
+    }
+    let (known, names) = crate::prune::stages(plan);
+    for (i, stage) in known.iter().enumerate() {
+        if unfinished(stage) {
+            let then = if i + 1 == names.len() { slurm::Then::Merge } else { slurm::Then::NextStage };
+            return Ok(Some((stage.clone(), then)));
+        }
+    }
+    if known.len() < names.len() {
+        bail!(
+            "{}: the {} stage is done but its results cannot be read to choose the {} stage's points; see ipva status {}",
+            plan.out_dir.display(),
+            names[known.len() - 1],
+            names[known.len()],
+            plan.out_dir.display()
+        );
+    }
+    let last = known.last().cloned().unwrap_or_else(|| plan.clone());
+    Ok((!merged).then_some((Plan { shards: Vec::new(), ..last }, slurm::Then::Merge)))
+}
+
+/// One submission: the arrays of a stage's unfinished shards and the job after them.
+struct Step<'a> {
+    plan: &'a Plan,
+    inputs: &'a ScriptInputs,
+    todo: &'a Todo,
+    parts: &'a [ArrayPart],
+    whole: bool,
+    cluster: &'a ClusterConfig,
+}
+
+impl Step<'_> {
+    fn scripts(&self) -> (PathBuf, PathBuf) {
+        let (array, after) = self.inputs.script_names();
+        (self.inputs.slurm_dir().join(array), self.inputs.slurm_dir().join(after))
+    }
+
+    fn stage(&self) -> String {
+        self.inputs.stage.unwrap_or("").to_string()
+    }
+
+    fn print_dry_run(&self, scripts: &slurm::Scripts) {
+        let (array_script, merge_script) = self.scripts();
         println!("# {} (written, not submitted)\n{}", array_script.display(), scripts.array);
         println!("# {} (written, not submitted)\n{}", merge_script.display(), scripts.merge);
-        if !cluster.known {
-            println!("# MaxArraySize: no controller answers here; SLURM's default {} assumed", cluster.max_array_size);
+        if !self.cluster.known {
+            println!(
+                "# MaxArraySize: no controller answers here; SLURM's default {} assumed",
+                self.cluster.max_array_size
+            );
         }
         println!("# would run:");
-        for part in &parts {
-            let (a, s) = array_args(&inputs, part, whole);
+        for part in self.parts {
+            let (a, s) = array_args(self.inputs, part, self.whole);
             let tail: String = s.iter().map(|x| format!(" {x}")).collect();
             println!("sbatch --parsable {}{}{tail}", command_line(&a), array_script.display());
         }
-        let mut deps: Vec<String> = (1..=parts.len())
-            .map(|i| if parts.len() == 1 { "<array job id>".into() } else { format!("<array job {i} id>") })
-            .collect();
-        deps.extend(todo.active.iter().map(|(_, t)| t.clone()));
+        let n = self.parts.len();
+        let mut deps: Vec<String> =
+            (1..=n).map(|i| if n == 1 { "<array job id>".into() } else { format!("<array job {i} id>") }).collect();
+        deps.extend(self.todo.active.iter().map(|(_, t)| t.clone()));
         println!("sbatch --parsable {}{}", command_line(&merge_args(&deps)), merge_script.display());
-        return Ok(());
     }
 
-    if todo.shards.is_empty() && todo.active.is_empty() && plan.out_dir.join(POINTS_FILE).exists() {
-        println!(
-            "sweep {}: every shard is done and merged ({}); nothing to submit",
-            plan.name,
-            plan.out_dir.join(POINTS_FILE).display()
-        );
-        return Ok(());
-    }
-    // An earlier merge job still waiting would merge too early or never: replace it.
-    for rec in todo.records.iter().filter(|r| r.kind == JobKind::Merge) {
-        if todo.states.get(&rec.job).is_some_and(|s| s.active()) {
-            slurm::scancel(&rec.job)?;
-            eprintln!("[ipva] cancelled the earlier merge job {}; a new one follows", rec.job);
+    fn submit(&self) -> Result<()> {
+        let (array_script, merge_script) = self.scripts();
+        let out_dir = &self.plan.out_dir;
+        // An earlier merge job still waiting would merge too early or never: replace it (but
+        // not the job this runs in, which submits the next stage).
+        let own = std::env::var("SLURM_JOB_ID").ok();
+        for rec in self.todo.records.iter().filter(|r| r.kind == JobKind::Merge && Some(&r.job) != own.as_ref()) {
+            if self.todo.states.get(&rec.job).is_some_and(|s| s.active()) {
+                slurm::scancel(&rec.job)?;
+                eprintln!("[ipva] cancelled the earlier merge job {}; a new one follows", rec.job);
+            }
         }
-    }
-    let mut array_jobs: Vec<(String, &ArrayPart)> = Vec::new();
-    for part in &parts {
-        let (a, s) = array_args(&inputs, part, whole);
-        let job = slurm::sbatch(&a, &array_script, &s).with_context(|| {
-            let done: Vec<&str> = array_jobs.iter().map(|(j, _)| j.as_str()).collect();
+        let mut array_jobs: Vec<(String, &ArrayPart)> = Vec::new();
+        for part in self.parts {
+            let (a, s) = array_args(self.inputs, part, self.whole);
+            let job = slurm::sbatch(&a, &array_script, &s).with_context(|| {
+                let done: Vec<&str> = array_jobs.iter().map(|(j, _)| j.as_str()).collect();
+                format!(
+                    "array job {} of {} was refused{}; cancel those with scancel and submit again, or resubmit the rest with: {}",
+                    array_jobs.len() + 1,
+                    self.parts.len(),
+                    if done.is_empty() { String::new() } else { format!(" (submitted before it: {})", done.join(", ")) },
+                    slurm::resume_command(out_dir)
+                )
+            })?;
+            let per_task = self.inputs.layout().per_task;
+            let (shards, offset, stage) = (part.shards.clone(), part.offset, self.stage());
+            let rec = JobRecord { kind: JobKind::Array, job: job.clone(), shards, offset, per_task, stage };
+            slurm::record(out_dir, &rec)?;
+            array_jobs.push((job, part));
+        }
+        self.inputs.write_options()?;
+        let mut deps: Vec<String> = array_jobs.iter().map(|(j, _)| j.clone()).collect();
+        deps.extend(self.todo.active.iter().map(|(_, t)| t.clone()));
+        let merge_job = slurm::sbatch(&merge_args(&deps), &merge_script, &[]).with_context(|| {
             format!(
-                "array job {} of {} was refused{}; cancel those with scancel and submit again, or resubmit the rest with: {}",
-                array_jobs.len() + 1,
-                parts.len(),
-                if done.is_empty() { String::new() } else { format!(" (submitted before it: {})", done.join(", ")) },
-                slurm::resume_command(&plan.out_dir)
+                "the array jobs were submitted, but the job after them was not; submit it with: sbatch {}{}",
+                command_line(&merge_args(&deps)),
+                merge_script.display()
             )
         })?;
         let rec = JobRecord {
-            kind: JobKind::Array,
-            job: job.clone(),
-            shards: part.shards.clone(),
-            offset: part.offset,
-            per_task: layout.per_task,
+            kind: JobKind::Merge,
+            job: merge_job.clone(),
+            shards: Vec::new(),
+            offset: 0,
+            per_task: 1,
+            stage: self.stage(),
         };
-        slurm::record(&plan.out_dir, &rec)?;
-        array_jobs.push((job, part));
+        slurm::record(out_dir, &rec)?;
+        // The command a user typed (not the one a stage's job runs to submit the next).
+        if own.is_none() || self.todo.records.is_empty() {
+            let argv: Vec<String> = std::env::args().skip(1).map(|a| slurm::shell_quote(&a)).collect();
+            slurm::record_command(out_dir, &format!("ipva {}", argv.join(" ")))?;
+        }
+        let submitted =
+            Submitted { array_jobs: &array_jobs, merge_job: &merge_job, deps: &deps, cluster: self.cluster };
+        print_submitted(self.plan, self.inputs, self.todo, &submitted);
+        Ok(())
     }
-    inputs.write_options()?;
-    let mut deps: Vec<String> = array_jobs.iter().map(|(j, _)| j.clone()).collect();
-    deps.extend(todo.active.iter().map(|(_, t)| t.clone()));
-    let merge_job = slurm::sbatch(&merge_args(&deps), &merge_script, &[]).with_context(|| {
-        format!(
-            "the array jobs were submitted, but the merge job was not; submit it with: sbatch {}{}",
-            command_line(&merge_args(&deps)),
-            merge_script.display()
-        )
-    })?;
-    let merge_rec =
-        JobRecord { kind: JobKind::Merge, job: merge_job.clone(), shards: Vec::new(), offset: 0, per_task: 1 };
-    slurm::record(&plan.out_dir, &merge_rec)?;
-    let argv: Vec<String> = std::env::args().skip(1).map(|a| slurm::shell_quote(&a)).collect();
-    slurm::record_command(&plan.out_dir, &format!("ipva {}", argv.join(" ")))?;
-    let submitted = Submitted { array_jobs: &array_jobs, merge_job: &merge_job, deps: &deps, cluster: &cluster };
-    print_submitted(&plan, &inputs, &todo, &submitted);
-    Ok(())
 }
 
 struct Submitted<'a> {
@@ -257,6 +324,9 @@ fn print_submitted(plan: &Plan, inputs: &ScriptInputs, todo: &Todo, s: &Submitte
         plan.shards.len(),
         plan.out_dir.display()
     );
+    if let Some(stage) = inputs.stage {
+        println!("stage {stage}: {} points in {} shards", inputs.points, inputs.shards);
+    }
     for (job, part) in s.array_jobs {
         let offset = if part.offset > 0 { format!(", task ids + {}", part.offset) } else { String::new() };
         println!(
@@ -272,8 +342,12 @@ fn print_submitted(plan: &Plan, inputs: &ScriptInputs, todo: &Todo, s: &Submitte
         let list: Vec<&str> = todo.active.iter().map(|(_, t)| t.as_str()).collect();
         println!("still running from earlier: {}", list.join(", "));
     }
+    let (after, does) = match inputs.then {
+        slurm::Then::Merge => ("merge job", "starts"),
+        slurm::Then::NextStage => ("next-stage job", "submits the next stage's array and merge"),
+    };
     println!(
-        "merge job: {} (starts when every task succeeded: {})",
+        "{after}: {} ({does} when every task succeeded: {})",
         s.merge_job,
         if s.deps.is_empty() { "no dependency".to_string() } else { format!("afterok:{}", s.deps.join(":")) }
     );

@@ -45,7 +45,7 @@ fn report(args: &DirArgs) -> Result<u8> {
     }
     let mut dropped = crate::integrity::NonFinite::default();
     // The SLURM task last submitted for each shard, and what SLURM says about it.
-    let tasks = slurm::latest_tasks(&args.dir);
+    let tasks = slurm::latest_tasks(&args.dir, "");
     let records = slurm::records(&args.dir);
     let jobs: Vec<String> = records.iter().map(|r| r.job.clone()).collect();
     let states = if jobs.is_empty() { None } else { slurm::job_states(&jobs) };
@@ -173,7 +173,7 @@ fn report(args: &DirArgs) -> Result<u8> {
     if dropped.realizations > 0 {
         println!("non-finite: {} so far", dropped.summary());
     }
-    if let Some(line) = merge_job_line(&args.dir, &plan.name, states.as_ref()) {
+    if let Some(line) = merge_job_line(&args.dir, &plan.name, "", states.as_ref()) {
         println!("{line}");
     }
     let code = exit_code(done, plan.shards.len(), failed);
@@ -219,25 +219,43 @@ fn report(args: &DirArgs) -> Result<u8> {
 fn merge_job_line(
     dir: &std::path::Path,
     name: &str,
+    last_stage: &str,
     states: Option<&std::collections::BTreeMap<String, TaskState>>,
 ) -> Option<String> {
-    let job = slurm::latest_merge(dir)?;
+    let rec = slurm::latest_merge(dir)?;
+    let job = rec.job;
     let log = slurm::merge_log(dir, name, &job);
+    // After a stage that is not the last, the job submits the next stage.
+    let what = if rec.stage.is_empty() || rec.stage == last_stage { "merge job" } else { "next-stage job" };
     let state = match states.map(|s| s.get(&job)) {
         None => "state unknown here (no squeue)".to_string(),
         Some(None) => "no longer known to SLURM".to_string(),
-        Some(Some(s)) if s.active() => return Some(format!("merge job {job}: {}", s.describe())),
+        Some(Some(s)) if s.active() => return Some(format!("{what} {job}: {}", s.describe())),
         Some(Some(s)) => s.describe(),
     };
     let log = if log.exists() { format!("log {}", log.display()) } else { "no log (it never started)".to_string() };
-    Some(format!("merge job {job}: {state}; {log}"))
+    Some(format!("{what} {job}: {state}; {log}"))
 }
 
 /// A pruned sweep: the state of each stage's shards; it finishes with one command.
 fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<u8> {
     let (stages, names) = crate::prune::stages(plan);
     let (mut done_all, mut total, mut failed) = (0, 0, 0);
+    // Submitted with `ipva slurm submit`: each stage's tasks and the job after them.
+    let records = slurm::records(dir);
+    let jobs: Vec<String> = records.iter().map(|r| r.job.clone()).collect();
+    let states = if jobs.is_empty() { None } else { slurm::job_states(&jobs) };
     for stage in &stages {
+        let tasks = slurm::latest_tasks(dir, stage.stage.unwrap_or(""));
+        let task_state = |index: usize| -> String {
+            let Some((job, task)) = tasks.get(&index) else { return String::new() };
+            let name = format!("{job}_{task}");
+            match states.as_ref().map(|s| s.get(&name)) {
+                Some(Some(s)) => format!(" (SLURM task {name}: {})", s.state.to_lowercase()),
+                Some(None) => format!(" (SLURM task {name}: no longer known to SLURM)"),
+                None => format!(" (SLURM task {name})"),
+            }
+        };
         let states: Vec<ShardState> = stage.shard_ids().into_iter().map(|id| sweep::shard_state(stage, id)).collect();
         let done = states.iter().filter(|s| matches!(s, ShardState::Done)).count();
         done_all += done;
@@ -262,15 +280,20 @@ fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<u8> {
                 }
                 ShardState::Missing => "not started".to_string(),
             };
-            println!("  shard {id}: {text}");
+            println!("  shard {id}: {text}{}", task_state(id.index));
         }
     }
     if stages.len() < 2 {
         println!("stage {}: waits for the {} stage", names[1], names[0]);
         total += 1;
     }
+    if let Some(line) = merge_job_line(dir, &plan.name, names[1], states.as_ref()) {
+        println!("{line}");
+    }
     if dir.join(POINTS_FILE).exists() {
         println!("merged: {}", dir.join(POINTS_FILE).display());
+    } else if !records.is_empty() {
+        println!("to finish on SLURM (finished points are kept), resubmit: {}", slurm::resume_command(dir));
     } else {
         println!("to finish: ipva run {} --out {}", dir.join(sweep::SPEC_COPY).display(), dir.display());
     }

@@ -71,6 +71,18 @@ impl PdfClass {
         }
     }
 
+    /// The class as a small integer, the same in every file (`class_code` in the points and
+    /// the map): 0 monomodal, 1 bimodal, 2 rotation-flat, −1 undetermined (or a name ipva
+    /// does not know).
+    pub fn code_of(name: &str) -> i8 {
+        match PdfClass::from_name(name) {
+            Some(PdfClass::Monomodal) => 0,
+            Some(PdfClass::Bimodal) => 1,
+            Some(PdfClass::RotationFlat) => 2,
+            _ => -1,
+        }
+    }
+
     pub fn from_name(name: &str) -> Option<PdfClass> {
         [PdfClass::Monomodal, PdfClass::Bimodal, PdfClass::RotationFlat, PdfClass::Undetermined]
             .into_iter()

@@ -7,9 +7,11 @@
 //! their bits, nulls marked), not the encoded bytes: it is the same whatever compression or
 //! page layout wrote the file, and it changes with any value.
 
-use arrow::array::{Array, BooleanArray, Float64Array, Int8Array, Int64Array, ListArray, StringArray, UInt64Array};
-use arrow::datatypes::DataType;
-use arrow::record_batch::RecordBatch;
+use crate::arrow::array::{
+    Array, AsArray, BooleanArray, Float64Array, Int8Array, Int64Array, ListArray, StringArray, UInt64Array,
+};
+use crate::arrow::datatypes::DataType;
+use crate::arrow::record_batch::RecordBatch;
 
 use crate::model::point::Fnv;
 
@@ -95,12 +97,18 @@ fn rows(h: &mut Fnv, array: &dyn Array) {
             DataType::Boolean => any.downcast_ref::<BooleanArray>().map(|a| h.write(&[u8::from(a.value(i))])),
             DataType::Utf8 => any.downcast_ref::<StringArray>().map(|a| h.write(a.value(i).as_bytes())),
             DataType::List(_) => any.downcast_ref::<ListArray>().map(|a| values(h, a.value(i).as_ref())),
+            // A dictionary value as the value itself, so that it hashes as the plain column would.
+            DataType::Dictionary(..) => {
+                let dict = array.as_any_dictionary();
+                let key = dict.normalized_keys()[i];
+                rows(h, dict.values().slice(key, 1).as_ref());
+                Some(())
+            }
             _ => None,
         };
         if hashed.is_none() {
-            // Types ipva does not write: their text form, which is exact for what it shows.
-            let text = arrow::util::display::array_value_to_string(array, i).unwrap_or_else(|e| e.to_string());
-            h.write(text.as_bytes());
+            // Types ipva does not write: their debug form, which shows every value.
+            h.write(format!("{:?}", array.slice(i, 1)).as_bytes());
         }
     }
 }
@@ -152,7 +160,7 @@ mod tests {
     #[test]
     fn the_streamed_checksum_does_not_depend_on_the_batches() {
         let whole =
-            arrow::compute::concat_batches(&table(1.0, &[1]).schema(), &[table(1.0, &[1]), table(2.0, &[2, 3])])
+            crate::arrow::compute::concat_batches(&table(1.0, &[1]).schema(), &[table(1.0, &[1]), table(2.0, &[2, 3])])
                 .unwrap();
         let mut s = Streaming::default();
         s.add(&whole.slice(0, 1));

@@ -2,19 +2,27 @@
 //!
 //! Columns, in order (units in `ipva.units` and in each field's metadata):
 //!
-//! - `point_index` (grid position), `key` (16 hex digits), `key_u64`, `model`;
+//! - `point_index` (grid position), `<axis>_index` for each axis (the position along it),
+//!   `key` (16 hex digits, from the point's resolved parameters only), `key_u64`, `run_key`
+//!   (16 hex digits: the key with the model, seed, ensemble settings and method, so that two
+//!   sweeps share a run key exactly when their rows hold the same statistics), `sweep` (the
+//!   spec's `name`), `spec_hash` (everything in the spec that changes a value: equal for any
+//!   shard or thread count and for every stage of a pruned sweep), `model`;
 //! - for each derived axis `<key>_fraction` and `<key>_reference` (the per-point value it is
 //!   a fraction of);
 //! - every model parameter, swept or fixed, under its own name (dimensionless);
 //! - `physical_table` (the table used for watts etc.), `table_explicit` (whether the spec
 //!   named it, so that it derived parameters), `road_class`, `speed_m_s`,
-//!   `load_resistance_ohm`, `xi_e_max`, `derived_from_table` (comma-separated names);
-//! - every metric `<m>`, `<m>_se`, and where a benchmark exists `<m>_norm`, `<m>_norm_se`;
-//! - `bench_<name>`: the exact linear-benchmark values used to normalize;
+//!   `load_resistance_ohm`, `xi_e_max`, `derived_from_table` (list of the parameter names);
+//! - every metric `<m>`, `<m>_se`, and where a benchmark exists `<m>_norm`, `<m>_norm_se`
+//!   (only for the nondimensional metric: its `_watts` / `_si` twin has the same ratio);
+//! - `bench_<m>`: the exact linear-benchmark value of metric `<m>` in `<m>`'s unit (so
+//!   `<m>_norm = <m> / bench_<m>`), and `bench_xi_e_opt`, `bench_xi_e_max`;
 //! - `realizations`, `valid`, `non_finite`, `samples_per_realization`;
 //! - for a sequential sweep (`adaptive`): `realizations_used`, `realizations_cap`,
 //!   `stop_reason`, `looks`, `z_threshold`, `curvature_z`;
-//! - `pdf_class`, `curvature` (∂²p/∂φ² at 0), `curvature_se`, `density_at_zero`,
+//! - `pdf_class` (dictionary-encoded text), `class_code` (0 monomodal, 1 bimodal,
+//!   2 rotation-flat, −1 undetermined), `curvature` (∂²p/∂φ² at 0), `curvature_se`, `density_at_zero`,
 //!   `full_turn_fraction`, `turn_rate`, `turn_rate_se`, `phi_histogram` (counts over
 //!   [−π, π), edges in `ipva.histogram`);
 //! - where the spec asks for spectra (`psd_segment`): `psd_omega_over_omega0` (the bins'
@@ -22,7 +30,7 @@
 //!   (the benchmark's exact PSD), all list columns; the merge also writes them in long
 //!   format as `spectra.parquet`;
 //! - `engine_version`, `scheme`, `dt`, `t_end`, `burn_in`, `histogram_bins`,
-//!   `curvature_window`, `seed`, `warnings` (joined with " | ").
+//!   `curvature_window`, `seed`, `warnings` (joined with " | "; null where there are none).
 //!
 //! Nothing here depends on timing or thread count, so rows compare bit for bit.
 
@@ -63,7 +71,8 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
         }
     }
     for (i, (name, _)) in first.benchmark.iter().enumerate() {
-        t.f64(&format!("bench_{name}"), "", results().map(|r| r.benchmark.get(i).map_or(f64::NAN, |b| b.1)));
+        let unit = first.metrics.iter().find(|m| m.name == *name).map_or("1", |m| m.unit);
+        t.f64(&format!("bench_{name}"), unit, results().map(|r| r.benchmark.get(i).map_or(f64::NAN, |b| b.1)));
     }
     t.u64("realizations", "", results().map(|r| r.stats.realizations));
     t.u64("valid", "", results().map(|r| r.stats.valid));
@@ -72,7 +81,7 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
     if plan.settings.adaptive.is_some() {
         sequential_columns(&mut t, rows);
     }
-    t.text("pdf_class", results().map(|r| r.curvature.class.name()));
+    class_columns(&mut t, results().map(|r| r.curvature.class));
     t.f64("curvature", "1/rad^3", results().map(|r| r.curvature.second_derivative));
     t.f64("curvature_se", "1/rad^3", results().map(|r| r.curvature.second_derivative_se));
     t.f64("density_at_zero", "1/rad", results().map(|r| r.curvature.density_at_zero));
@@ -92,8 +101,15 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
     t.u64("histogram_bins", "", std::iter::repeat_n(s.histogram_bins as u64, n));
     t.f64("curvature_window", "rad", std::iter::repeat_n(s.curvature_window, n));
     t.u64("seed", "", std::iter::repeat_n(plan.seed, n));
-    t.text("warnings", results().map(|r| r.warnings.join(" | ")));
+    let warnings = |r: &PointResult| (!r.warnings.is_empty()).then(|| r.warnings.join(" | "));
+    t.opt_text("warnings", results().map(warnings));
     Ok(t)
+}
+
+/// `pdf_class` (dictionary-encoded) and `class_code`.
+fn class_columns(t: &mut Table, classes: impl Iterator<Item = PdfClass> + Clone) {
+    t.dictionary("pdf_class", classes.clone().map(PdfClass::name));
+    t.i8("class_code", classes.map(|c| PdfClass::code_of(c.name())));
 }
 
 /// The identity, axis, parameter and physical-key columns of `points` (what a row has
@@ -108,8 +124,14 @@ pub fn identity_table(plan: &Plan, points: &[&PlannedPoint]) -> Table {
 /// physical keys.
 fn identity_columns(t: &mut Table, plan: &Plan, points: &[&PlannedPoint]) {
     t.u64("point_index", "", points.iter().copied().map(|p| p.index as u64));
+    for (a, axis) in plan.axes.iter().enumerate() {
+        t.u64(&format!("{}_index", axis.column()), "", points.iter().copied().map(|p| p.coords[a] as u64));
+    }
     t.text("key", points.iter().copied().map(|p| format!("{:016x}", p.key)));
     t.u64("key_u64", "", points.iter().copied().map(|p| p.key));
+    t.text("run_key", points.iter().copied().map(|p| format!("{:016x}", plan.run_key(p))));
+    t.text("sweep", points.iter().copied().map(|_| plan.name.as_str()));
+    t.text("spec_hash", points.iter().copied().map(|_| plan.spec_hash_hex()));
     t.text("model", points.iter().copied().map(|_| plan.kind.name()));
     for (a, axis) in plan.axes.iter().enumerate() {
         let Some(reference) = &axis.fraction_of else {
@@ -135,7 +157,8 @@ fn identity_columns(t: &mut Table, plan: &Plan, points: &[&PlannedPoint]) {
     t.opt_f64(value_column("V"), "m/s", points.iter().copied().map(|p| p.config.speed));
     t.opt_f64(value_column("R_l"), "ohm", points.iter().copied().map(|p| p.config.load_resistance));
     t.opt_f64("xi_e_max", "1", points.iter().copied().map(|p| p.config.xi_e_max()));
-    t.text("derived_from_table", points.iter().copied().map(|p| p.config.derived.join(",")));
+    let derived: Vec<&[_]> = points.iter().map(|p| p.config.derived.as_slice()).collect();
+    t.text_lists("derived_from_table", &derived);
 }
 
 /// A sequential sweep's columns: `realizations_used` (= `realizations`, the count in the
@@ -167,7 +190,7 @@ pub fn moment_rows(plan: &Plan, rows: &[(&PlannedPoint, &Prediction)]) -> Result
     identity_columns(&mut t, plan, &points);
     let predictions = || rows.iter().map(|(_, r)| *r);
     let class = |r: &Prediction| if r.bimodal { PdfClass::Bimodal } else { PdfClass::Monomodal };
-    t.text("pdf_class", predictions().map(|r| class(r).name()));
+    class_columns(&mut t, predictions().map(class));
     let crossings: Vec<&[f64]> = predictions().map(|r| r.crossings.as_slice()).collect();
     t.f64_lists("limit_points", param, &crossings);
     let second = |r: &Prediction| moments_of(&r.trivial).second;
@@ -199,7 +222,7 @@ pub fn averaged_rows(plan: &Plan, rows: &[(&PlannedPoint, &crate::detect::averag
     let points: Vec<&PlannedPoint> = rows.iter().map(|(p, _)| *p).collect();
     identity_columns(&mut t, plan, &points);
     let r = || rows.iter().map(|(_, r)| *r);
-    t.text("pdf_class", r().map(|r| r.class.name()));
+    class_columns(&mut t, r().map(|r| r.class));
     t.f64("curvature", "1/rad^3", r().map(|r| r.curvature));
     t.f64("curvature_stationary", "1/rad^3", r().map(|r| r.curvature_stationary));
     t.f64("density_at_zero", "1/rad", r().map(|r| r.density_at_zero));
@@ -251,10 +274,12 @@ fn spectra_columns(t: &mut Table, rows: &[(&PlannedPoint, &PointResult)]) -> Res
 }
 
 /// The PDF class of every row of a points table, by point key (`key_u64` → `pdf_class`).
-pub fn classes_by_key(batch: &arrow::record_batch::RecordBatch) -> Result<std::collections::HashMap<u64, String>> {
-    let keys = crate::io::table::column::<arrow::array::UInt64Array>(batch, "key_u64")?;
-    let classes = crate::io::table::column::<arrow::array::StringArray>(batch, "pdf_class")?;
-    Ok((0..batch.num_rows()).map(|r| (keys.value(r), classes.value(r).to_string())).collect())
+pub fn classes_by_key(
+    batch: &crate::arrow::record_batch::RecordBatch,
+) -> Result<std::collections::HashMap<u64, String>> {
+    let keys = crate::io::table::column::<crate::arrow::array::UInt64Array>(batch, "key_u64")?;
+    let classes = crate::io::table::strings(batch, "pdf_class")?;
+    Ok(keys.values().iter().copied().zip(classes).collect())
 }
 
 /// The metadata every file of a sweep carries.

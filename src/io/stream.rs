@@ -10,9 +10,9 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use crate::arrow::datatypes::{Schema, SchemaRef};
+use crate::arrow::record_batch::RecordBatch;
 use anyhow::{Context, Result};
-use arrow::datatypes::{Schema, SchemaRef};
-use arrow::record_batch::RecordBatch;
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -154,7 +154,10 @@ mod tests {
         w.finish().unwrap();
         let (batch, meta) = crate::io::table::read_verified(&path).unwrap();
         assert_eq!(batch.num_rows(), 9000);
-        assert_eq!(crate::io::table::column::<arrow::array::UInt64Array>(&batch, "i").unwrap().value(8999), 8999);
+        assert_eq!(
+            crate::io::table::column::<crate::arrow::array::UInt64Array>(&batch, "i").unwrap().value(8999),
+            8999
+        );
         let (rows, footer_meta) = footer(&path).unwrap();
         assert_eq!((rows, footer_meta), (9000, meta));
         let xs: Vec<RecordBatch> = batches(&path, &["x"]).unwrap().collect::<Result<_>>().unwrap();

@@ -11,11 +11,14 @@ use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
+use crate::arrow::array::{
+    Array, ArrayRef, AsArray, BooleanArray, DictionaryArray, Float64Array, Int8Array, ListArray, StringArray,
+    UInt32Array, UInt64Array,
+};
+use crate::arrow::buffer::OffsetBuffer;
+use crate::arrow::datatypes::{DataType, Field, Int8Type, Schema};
+use crate::arrow::record_batch::RecordBatch;
 use anyhow::{Context, Result, bail};
-use arrow::array::{Array, ArrayRef, BooleanArray, Float64Array, Int8Array, ListArray, StringArray, UInt64Array};
-use arrow::buffer::OffsetBuffer;
-use arrow::datatypes::{DataType, Field, Schema};
-use arrow::record_batch::RecordBatch;
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::{Compression, ZstdLevel};
@@ -78,6 +81,22 @@ impl Table {
     pub fn opt_text<S: AsRef<str>>(&mut self, name: &str, values: impl IntoIterator<Item = Option<S>>) {
         let a: StringArray = values.into_iter().collect();
         self.push(name, "", Arc::new(a), true);
+    }
+
+    /// A text column of few distinct values (a class), dictionary-encoded: pandas reads it
+    /// as a categorical, polars as `Categorical`, DuckDB as text.
+    pub fn dictionary<'a>(&mut self, name: &str, values: impl IntoIterator<Item = &'a str>) {
+        let a: DictionaryArray<Int8Type> = values.into_iter().collect();
+        self.push(name, "", Arc::new(a), false);
+    }
+
+    /// A list column of text, one list per row (possibly empty).
+    pub fn text_lists<S: AsRef<str>>(&mut self, name: &str, rows: &[&[S]]) {
+        let values = StringArray::from_iter_values(rows.iter().flat_map(|r| r.iter().map(|s| s.as_ref())));
+        let offsets = OffsetBuffer::from_lengths(rows.iter().map(|r| r.len()));
+        let item = Arc::new(Field::new("item", DataType::Utf8, false));
+        let a = ListArray::new(item, offsets, Arc::new(values), None);
+        self.push(name, "", Arc::new(a), false);
     }
 
     /// A list column of unsigned counts, one list per row.
@@ -175,7 +194,7 @@ pub fn read(path: &Path) -> Result<(RecordBatch, Meta)> {
         // `Meta` so that schemas of files from different shards compare equal.
         let schema = Arc::new(Schema::new(builder.schema().fields().clone()));
         let batches = builder.build()?.collect::<Result<Vec<_>, _>>()?;
-        Ok((arrow::compute::concat_batches(&schema, &batches)?, meta))
+        Ok((crate::arrow::compute::concat_batches(&schema, &batches)?, meta))
     };
     inner().with_context(|| format!("reading {}", path.display()))
 }
@@ -201,6 +220,23 @@ pub fn require<'a>(meta: &'a Meta, key: &str, path: &Path) -> Result<&'a str> {
         Some(v) => Ok(v),
         None => bail!("{}: not an ipva file (metadata `{key}` missing)", path.display()),
     }
+}
+
+/// A text column by name, stored plain or dictionary-encoded (`pdf_class` is a dictionary;
+/// files of engines before 0.2 hold it plain); a null reads as "".
+pub fn strings(batch: &RecordBatch, name: &str) -> Result<Vec<String>> {
+    let c = batch.column_by_name(name).with_context(|| format!("column `{name}` missing"))?;
+    let plain = match c.data_type() {
+        DataType::Utf8 => c.clone(),
+        DataType::Dictionary(_, value) if **value == DataType::Utf8 => {
+            let dict = c.as_any_dictionary();
+            let keys = UInt32Array::from_iter_values(dict.normalized_keys().into_iter().map(|k| k as u32));
+            crate::arrow::compute::take(dict.values().as_ref(), &keys, None)?
+        }
+        other => bail!("column `{name}` is {other}, not text"),
+    };
+    let a = plain.as_any().downcast_ref::<StringArray>().with_context(|| format!("column `{name}` is not text"))?;
+    Ok((0..a.len()).map(|i| if c.is_null(i) { String::new() } else { a.value(i).to_string() }).collect())
 }
 
 /// A column by name, downcast to its array type.

@@ -7,8 +7,8 @@
 
 use std::path::Path;
 
-use arrow::array::UInt64Array;
-use arrow::record_batch::RecordBatch;
+use crate::arrow::array::UInt64Array;
+use crate::arrow::record_batch::RecordBatch;
 
 use super::table::{self, Meta};
 use crate::shard::ShardId;

@@ -13,9 +13,9 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::arrow::array::Float64Array;
+use crate::arrow::record_batch::RecordBatch;
 use anyhow::{Context, Result};
-use arrow::array::{Float64Array, StringArray};
-use arrow::record_batch::RecordBatch;
 
 use super::source::Points;
 use crate::ensemble::pdf::PdfClass;
@@ -32,7 +32,7 @@ const SURFACES: [&str; 3] = ["power_harvested", "sprung_acceleration_rms", "road
 
 /// The quantities of the surfaces of a points table: those of [`SURFACES`] it has normalized
 /// (`<q>_norm`), else every normalized metric (the sdof model's `theta_dot_ms`).
-pub fn surface_quantities(schema: &arrow::datatypes::Schema) -> Vec<String> {
+pub fn surface_quantities(schema: &crate::arrow::datatypes::Schema) -> Vec<String> {
     let quantities: Vec<String> = SURFACES
         .iter()
         .filter(|q| schema.column_with_name(&format!("{q}_norm")).is_some())
@@ -42,15 +42,6 @@ pub fn surface_quantities(schema: &arrow::datatypes::Schema) -> Vec<String> {
         return quantities;
     }
     schema.fields().iter().filter_map(|f| f.name().strip_suffix("_norm").map(String::from)).collect()
-}
-
-fn class_code(name: &str) -> i8 {
-    match PdfClass::from_name(name) {
-        Some(PdfClass::Monomodal) => 0,
-        Some(PdfClass::Bimodal) => 1,
-        Some(PdfClass::RotationFlat) => 2,
-        _ => -1,
-    }
 }
 
 /// The columns that locate a cell: identity, the axis columns (and the resolved key of a
@@ -92,9 +83,8 @@ impl Classes {
         let mut c = Classes { names: Vec::new(), of_cell: Vec::new() };
         for batch in points.batches(&["pdf_class"])? {
             let batch = batch?;
-            let classes = table::column::<StringArray>(&batch, "pdf_class")?;
-            for i in 0..batch.num_rows() {
-                let name = classes.value(i);
+            let classes = table::strings(&batch, "pdf_class")?;
+            for name in &classes {
                 let code = match c.names.iter().position(|n| n == name) {
                     Some(k) => k,
                     None => {
@@ -180,7 +170,7 @@ pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
         let rows = start..start + batch.num_rows();
         let mut t = cell_columns(plan, &batch, start)?;
         t.copy(&batch, "pdf_class")?;
-        t.i8("class_code", rows.clone().map(|r| class_code(&classes.names[classes.of_cell[r] as usize])));
+        t.i8("class_code", rows.clone().map(|r| PdfClass::code_of(&classes.names[classes.of_cell[r] as usize])));
         for name in EVIDENCE {
             if batch.schema().column_with_name(name).is_some() {
                 t.copy(&batch, name)?;

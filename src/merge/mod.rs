@@ -14,9 +14,9 @@ pub mod spectra;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
+use crate::arrow::array::UInt64Array;
+use crate::arrow::record_batch::RecordBatch;
 use anyhow::Context;
-use arrow::array::UInt64Array;
-use arrow::record_batch::RecordBatch;
 
 use crate::io::stream::StreamWriter;
 pub use source::Points;
@@ -177,7 +177,7 @@ pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<S
         Ok(())
     })?;
     let schema = batches.first().map(RecordBatch::schema).context("a sweep without points")?;
-    let all = arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
+    let all = crate::arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
     Ok((all, units, spec_file))
 }
 
@@ -214,7 +214,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
     }
     let mut damaged = Vec::new();
     let mut wrong: Option<MergeError> = None;
-    let mut schema: Option<(ShardId, arrow::datatypes::SchemaRef)> = None;
+    let mut schema: Option<(ShardId, crate::arrow::datatypes::SchemaRef)> = None;
     for &id in expected.iter().filter(|id| present.contains(id)) {
         let path = shards_dir.join(id.file_name());
         match verify::shard(plan, id, &path) {

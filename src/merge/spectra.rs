@@ -7,9 +7,9 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::arrow::array::{Array, Float64Array, ListArray, StringArray, UInt64Array};
+use crate::arrow::record_batch::RecordBatch;
 use anyhow::{Context, Result};
-use arrow::array::{Array, Float64Array, ListArray, StringArray, UInt64Array};
-use arrow::record_batch::RecordBatch;
 
 use super::source::Points;
 use crate::io::stream::StreamWriter;
@@ -22,7 +22,7 @@ pub const SPECTRA_FILE: &str = "spectra.parquet";
 const OMEGA: &str = "psd_omega_over_omega0";
 
 /// The signals with spectra in a points table, in column order.
-fn signals(schema: &arrow::datatypes::Schema) -> Vec<String> {
+fn signals(schema: &crate::arrow::datatypes::Schema) -> Vec<String> {
     schema
         .fields()
         .iter()

@@ -5,8 +5,8 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use arrow::array::{Array, BooleanArray, Float64Array, ListArray, StringArray, UInt64Array};
-use arrow::record_batch::RecordBatch;
+use crate::arrow::array::{Array, BooleanArray, Float64Array, ListArray, StringArray, UInt64Array};
+use crate::arrow::record_batch::RecordBatch;
 
 use super::PlotError;
 use super::style::{self, Scale};
@@ -129,8 +129,7 @@ fn floats(batch: &RecordBatch, name: &str, path: &Path) -> Result<Vec<f64>, Plot
 }
 
 fn texts(batch: &RecordBatch, name: &str, path: &Path) -> Result<Vec<String>, PlotError> {
-    let c = table::column::<StringArray>(batch, name).map_err(|e| input(path, e.to_string()))?;
-    Ok((0..c.len()).map(|i| if c.is_null(i) { String::new() } else { c.value(i).to_string() }).collect())
+    table::strings(batch, name).map_err(|e| input(path, e.to_string()))
 }
 
 impl Sweep {
@@ -419,8 +418,8 @@ impl Sweep {
             return Ok(None);
         }
         let (batch, _) = read(&path)?;
-        let curve =
-            table::column::<arrow::array::UInt32Array>(&batch, "curve").map_err(|e| input(&path, e.to_string()))?;
+        let curve = table::column::<crate::arrow::array::UInt32Array>(&batch, "curve")
+            .map_err(|e| input(&path, e.to_string()))?;
         let (x, y) = (floats(&batch, "x", &path)?, floats(&batch, "y", &path)?);
         let mut out: Vec<Polyline> = Vec::new();
         for r in 0..batch.num_rows() {

@@ -350,14 +350,61 @@ pub fn padded(lo: f64, hi: f64, pad: f64) -> (f64, f64) {
     (lo - pad * w, hi + pad * w)
 }
 
-/// A float axis that draws exactly the ticks of its [`Frame`] and labels them by its scale.
+/// A float axis that draws exactly the ticks of its [`Frame`] and labels them by its scale,
+/// every numeric tick with the same significant digits ([`shared_labels`]).
 #[derive(Debug, Clone)]
-pub struct Ticked(Frame);
+pub struct Ticked(Frame, Vec<(f64, String)>);
 
 impl Ticked {
     pub fn new(frame: Frame) -> Ticked {
-        Ticked(frame)
+        let labels = shared_labels(&frame.scale, &frame.ticks);
+        Ticked(frame, labels)
     }
+}
+
+/// A number in `digits` significant digits, without trailing zeros.
+pub fn significant(v: f64, digits: usize) -> String {
+    if !v.is_finite() {
+        return "–".into();
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    let magnitude = v.abs().log10().floor();
+    let text = if (-3.0..5.0).contains(&magnitude) {
+        let decimals = (digits as f64 - 1.0 - magnitude).max(0.0) as usize;
+        let t = format!("{v:.decimals$}");
+        if t.contains('.') { t.trim_end_matches('0').trim_end_matches('.').to_string() } else { t }
+    } else {
+        format!("{v:.*e}", digits.saturating_sub(1))
+    };
+    text.replace('-', "−")
+}
+
+/// Tick labels of one axis in one precision: the fewest significant digits (1 to 4) that keep
+/// the labels distinct and each within 0.5 % of its value, so that a log grid reads
+/// 0.02, 0.0585, 0.171, 0.5 rather than 0.02, 0.05848, 0.171, 0.5. Category, angle and
+/// power-of-ten labels are left to the scale.
+fn shared_labels(scale: &Scale, ticks: &[f64]) -> Vec<(f64, String)> {
+    if !matches!(scale, Scale::Linear | Scale::Log) {
+        return Vec::new();
+    }
+    let own = |p: f64| scale.label(p).chars().any(|c| "⁰¹²³⁴⁵⁶⁷⁸⁹⁻".contains(c));
+    let numeric: Vec<f64> = ticks.iter().copied().filter(|&p| !own(p)).collect();
+    let close = |v: f64, text: &str| {
+        let parsed: f64 = text.replace('−', "-").parse().unwrap_or(f64::NAN);
+        v == 0.0 || ((parsed - v) / v).abs() < 0.005
+    };
+    let labels =
+        |digits: usize| -> Vec<String> { numeric.iter().map(|&p| significant(scale.value(p), digits)).collect() };
+    let digits = (1..=4)
+        .find(|&k| {
+            let l = labels(k);
+            let distinct = l.iter().collect::<std::collections::BTreeSet<_>>().len() == l.len();
+            distinct && numeric.iter().zip(&l).all(|(&p, t)| close(scale.value(p), t))
+        })
+        .unwrap_or(4);
+    numeric.iter().copied().zip(labels(digits)).collect()
 }
 
 impl Ranged for Ticked {
@@ -383,7 +430,10 @@ impl Ranged for Ticked {
 
 impl ValueFormatter<f64> for Ticked {
     fn format_ext(&self, value: &f64) -> String {
-        self.0.scale.label(*value)
+        match self.1.iter().find(|(p, _)| (p - value).abs() <= 1e-12 * p.abs().max(1.0)) {
+            Some((_, label)) => label.clone(),
+            None => self.0.scale.label(*value),
+        }
     }
 }
 
@@ -407,7 +457,7 @@ where
         .margin_bottom(8)
         .x_label_area_size(LABEL + TICK + 22)
         .y_label_area_size(LABEL + 6 * TICK / 2 + 40)
-        .build_cartesian_2d(Ticked(x.clone()), Ticked(y.clone()))?;
+        .build_cartesian_2d(Ticked::new(x.clone()), Ticked::new(y.clone()))?;
     let mut mesh = chart.configure_mesh();
     mesh.x_desc(x.label.as_str())
         .y_desc(y.label.as_str())
@@ -446,8 +496,7 @@ where
     let row_height = SMALL as i32 + 12;
     let (mut x, mut y) = (10i32, 6i32);
     for (swatch, label) in entries {
-        let text_width = area.estimate_text_size(label, &style)?.0 as i32;
-        let entry_width = 52 + text_width + 28;
+        let entry_width = legend_entry_width(label) as i32;
         if x > 10 && x + entry_width > width as i32 {
             x = 10;
             y += row_height;
@@ -485,13 +534,20 @@ where
     Ok(())
 }
 
+/// The width of a legend entry (swatch, gap, text, spacing): one estimate for both the
+/// layout and [`legend_height`], so that they wrap alike. DejaVu Sans averages about 0.55 em
+/// a character; 0.6 keeps the longest labels inside the picture (the measured width of the
+/// backend ran short of the drawn one, and "(region I)" was cut off at the right edge).
+fn legend_entry_width(label: &str) -> u32 {
+    52 + (label.chars().count() as f64 * SMALL as f64 * 0.6) as u32 + 28
+}
+
 /// Height a legend of these entries needs in a strip `width` pixels wide.
 pub fn legend_height(entries: &[(Swatch, String)], width: u32) -> u32 {
-    // An estimate without a backend: DejaVu Sans averages about 0.55 em per character.
     let row_height = SMALL + 12;
     let (mut x, mut rows) = (10u32, 1u32);
     for (_, label) in entries {
-        let w = 52 + (label.chars().count() as f64 * SMALL as f64 * 0.56) as u32 + 28;
+        let w = legend_entry_width(label);
         if x > 10 && x + w > width {
             x = 10;
             rows += 1;
@@ -565,6 +621,14 @@ mod tests {
 
     #[test]
     fn numbers_are_short_and_ticks_round() {
+        assert_eq!(significant(0.058480, 3), "0.0585");
+        assert_eq!(significant(2.5e-5, 2), "2.5e−5");
+        let log = [0.02f64, 0.05848, 0.171, 0.5].map(f64::log10);
+        let labels: Vec<String> = shared_labels(&Scale::Log, &log).into_iter().map(|(_, l)| l).collect();
+        assert_eq!(labels, ["0.02", "0.0585", "0.171", "0.5"]);
+        let linear: Vec<String> =
+            shared_labels(&Scale::Linear, &[0.0, 0.25, 0.5, 1.0]).into_iter().map(|(_, l)| l).collect();
+        assert_eq!(linear, ["0", "0.25", "0.5", "1"]);
         assert_eq!(number(0.043089), "0.04309");
         assert_eq!(number(0.2), "0.2");
         assert_eq!(number(-1.5), "−1.5");

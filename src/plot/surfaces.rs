@@ -119,35 +119,43 @@ where
     let mut chart = style::chart(&plot, &cell_frame(x), &cell_frame(y), false)?;
     let cells = cells(sweep);
     let small = cells.len() <= 10 && cells.first().is_some_and(|r| r.len() <= 10);
+    let value = |cell: &Option<usize>| cell.map_or(f64::NAN, |k| q.value[k]);
     for (i, row) in cells.iter().enumerate() {
         for (j, cell) in row.iter().enumerate() {
-            let v = cell.map_or(f64::NAN, |k| q.value[k]);
+            let rect = [(xe[j], ye[i]), (xe[j + 1], ye[i + 1])];
+            chart.draw_series(std::iter::once(Rectangle::new(rect, scale.color(value(cell)).filled())))?;
+        }
+    }
+    let grid: Vec<Vec<f64>> = cells.iter().map(|row| row.iter().map(value).collect()).collect();
+    let segments = contour(&x.grid, &y.grid, &grid, 1.0);
+    chart.draw_series(segments.into_iter().map(|s| PathElement::new(s.to_vec(), BLACK.stroke_width(3))))?;
+    // The labels after the contour, each on a patch of its cell's colour, so that the line
+    // at 1 stops short of the numbers instead of crossing them.
+    for (i, row) in cells.iter().enumerate() {
+        for (j, cell) in row.iter().enumerate().filter(|_| small) {
+            let (v, se) = (value(cell), cell.map_or(f64::NAN, |k| q.se[k]));
+            let text = if se.is_finite() { format!("{}\n± {}", short(v, 3), short(se, 2)) } else { short(v, 3) };
             let color = scale.color(v);
-            chart.draw_series(std::iter::once(Rectangle::new(
-                [(xe[j], ye[i]), (xe[j + 1], ye[i + 1])],
-                color.filled(),
-            )))?;
-            if small {
-                let se = cell.map_or(f64::NAN, |k| q.se[k]);
-                let text = if se.is_finite() { format!("{}\n± {}", short(v, 3), short(se, 2)) } else { short(v, 3) };
-                let ink = style::text_on(color);
-                let style = style::font(style::SMALL).color(&ink);
-                let centre = (x.grid[j], y.grid[i]);
-                let lines: Vec<&str> = text.lines().collect();
-                for (line, text) in lines.iter().enumerate() {
-                    let dy = ((line as f64 - (lines.len() - 1) as f64 / 2.0) * (style::SMALL as f64 + 6.0)) as i32;
-                    let anchored = style.pos(Pos::new(HPos::Center, VPos::Center));
-                    chart.draw_series(std::iter::once(
-                        EmptyElement::at(centre) + Text::new(text.to_string(), (0, dy), anchored),
-                    ))?;
-                }
+            let ink = style::text_on(color);
+            let style = style::font(style::SMALL).color(&ink);
+            let lines: Vec<&str> = text.lines().collect();
+            let line_height = style::SMALL as i32 + 6;
+            let half_height = line_height * lines.len() as i32 / 2 + 2;
+            // DejaVu Sans averages about 0.56 em a character.
+            let longest = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64;
+            let half_width = (longest * style::SMALL as f64 * 0.56 / 2.0) as i32 + 5;
+            let centre = (x.grid[j], y.grid[i]);
+            let patch = Rectangle::new([(-half_width, -half_height), (half_width, half_height)], color.filled());
+            chart.draw_series(std::iter::once(EmptyElement::at(centre) + patch))?;
+            for (line, text) in lines.iter().enumerate() {
+                let dy = ((line as f64 - (lines.len() - 1) as f64 / 2.0) * line_height as f64) as i32;
+                let anchored = style.pos(Pos::new(HPos::Center, VPos::Center));
+                chart.draw_series(std::iter::once(
+                    EmptyElement::at(centre) + Text::new(text.to_string(), (0, dy), anchored),
+                ))?;
             }
         }
     }
-    let grid: Vec<Vec<f64>> =
-        cells.iter().map(|row| row.iter().map(|c| c.map_or(f64::NAN, |k| q.value[k])).collect()).collect();
-    let segments = contour(&x.grid, &y.grid, &grid, 1.0);
-    chart.draw_series(segments.into_iter().map(|s| PathElement::new(s.to_vec(), BLACK.stroke_width(3))))?;
     colour_bar(&bar, &scale, &symbol)?;
     style::legend(&legend, &entries)
 }
@@ -181,10 +189,21 @@ where
         scale: style::Scale::Linear,
         label: String::new(),
     };
-    let (head, body) = area.split_vertically(style::TICK + 30);
-    let anchored = style::font(style::SMALL).pos(Pos::new(HPos::Center, VPos::Top));
-    let (w, _) = head.dim_in_pixel();
-    head.draw(&Text::new(symbol.to_string(), (w as i32 / 2, 8), anchored))?;
+    // A title wider than the strip goes on two lines, broken before its " / ".
+    let font = style::font(style::SMALL);
+    let (w, _) = area.dim_in_pixel();
+    // With a margin: the estimate runs short of the drawn width for subscripts.
+    let fits = (area.estimate_text_size(symbol, &font)?.0 as f64 * 1.15) as u32 + 16 <= w;
+    let lines: Vec<String> = match symbol.split_once(" / ") {
+        Some((top, bottom)) if !fits => vec![top.to_string(), format!("/ {bottom}")],
+        _ => vec![symbol.to_string()],
+    };
+    let line_height = style::SMALL + 6;
+    let (head, body) = area.split_vertically(style::TICK + 18 + line_height * lines.len() as u32);
+    let anchored = font.pos(Pos::new(HPos::Center, VPos::Top));
+    for (k, line) in lines.iter().enumerate() {
+        head.draw(&Text::new(line.clone(), (w as i32 / 2, 8 + (k as u32 * line_height) as i32), anchored.clone()))?;
+    }
     let mut chart = ChartBuilder::on(&body)
         .margin_top(4)
         .margin_bottom(style::LABEL as i32 + style::TICK as i32 + 26)

@@ -6,11 +6,12 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 
+use crate::arrow::array::{Array, ArrayRef, DictionaryArray, Float64Array, Int8Array, UInt32Array, UInt64Array};
+use crate::arrow::datatypes::{DataType, Field, Int8Type, Schema};
+use crate::arrow::record_batch::RecordBatch;
 use anyhow::Context;
-use arrow::array::{Array, ArrayRef, Float64Array, StringArray, UInt32Array, UInt64Array};
-use arrow::datatypes::{DataType, Field, Schema};
-use arrow::record_batch::RecordBatch;
 
+use crate::ensemble::pdf::PdfClass;
 use crate::io::table::{self, Table};
 use crate::merge::MergeError;
 use crate::spec::Plan;
@@ -24,12 +25,9 @@ pub fn computed_rows(plan: &Plan, computed: &RecordBatch) -> Result<Vec<Option<u
 }
 
 /// The computed class of each grid cell, `None` where it was not computed.
-pub fn computed_classes<'a>(
-    computed: &'a RecordBatch,
-    rows: &[Option<u32>],
-) -> Result<Vec<Option<&'a str>>, MergeError> {
-    let classes = table::column::<StringArray>(computed, "pdf_class")?;
-    Ok(rows.iter().map(|r| r.map(|r| classes.value(r as usize))).collect())
+pub fn computed_classes(computed: &RecordBatch, rows: &[Option<u32>]) -> Result<Vec<Option<String>>, MergeError> {
+    let classes = table::strings(computed, "pdf_class")?;
+    Ok(rows.iter().map(|r| r.map(|r| classes[r as usize].clone())).collect())
 }
 
 /// Every grid cell's row: `filled[k]` is the class of an uncomputed cell k (ignored for
@@ -44,7 +42,7 @@ pub fn every_cell(
     extra: Option<Table>,
 ) -> Result<RecordBatch, MergeError> {
     let computed_class = computed_classes(computed, rows)?;
-    let class: Vec<&str> = (0..rows.len()).map(|k| computed_class[k].unwrap_or(filled[k])).collect();
+    let class: Vec<&str> = (0..rows.len()).map(|k| computed_class[k].as_deref().unwrap_or(filled[k])).collect();
     let points: Vec<&crate::spec::PlannedPoint> = plan.points.iter().collect();
     let identity = crate::io::rows::identity_table(plan, &points).finish()?;
     let take = UInt32Array::from(rows.to_vec());
@@ -55,10 +53,12 @@ pub fn every_cell(
         let array: ArrayRef = if let Some(column) = identity.column_by_name(name) {
             column.clone()
         } else if name == "pdf_class" {
-            Arc::new(StringArray::from(class.clone()))
+            Arc::new(class.iter().copied().collect::<DictionaryArray<Int8Type>>())
+        } else if name == "class_code" {
+            Arc::new(Int8Array::from_iter_values(class.iter().map(|c| PdfClass::code_of(c))))
         } else {
             let column = computed.column_by_name(name).context("column vanished")?;
-            let taken = arrow::compute::take(column.as_ref(), &take, None).map_err(anyhow::Error::from)?;
+            let taken = crate::arrow::compute::take(column.as_ref(), &take, None).map_err(anyhow::Error::from)?;
             match taken.data_type() {
                 // Uncomputed cells have no Monte Carlo numbers: NaN, so that float readers and
                 // the maps see "no value" without null handling.

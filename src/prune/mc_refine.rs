@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use arrow::record_batch::RecordBatch;
+use crate::arrow::record_batch::RecordBatch;
 
 use super::cells;
 use crate::merge::{self, MergeError, Merged};
@@ -68,7 +68,7 @@ pub fn merge(plan: &Plan, prune: &Lattice, dir: &Path) -> Result<Merged, MergeEr
         coarse_rows
     } else {
         let (refine_rows, _, _) = merge::collect(&refine, dir).map_err(rerun)?;
-        arrow::compute::concat_batches(&coarse_rows.schema(), &[coarse_rows, refine_rows])
+        crate::arrow::compute::concat_batches(&coarse_rows.schema(), &[coarse_rows, refine_rows])
             .map_err(|e| anyhow::anyhow!("the two stages' rows differ in layout: {e}"))?
     };
     let mut plan = plan.clone();
@@ -77,6 +77,7 @@ pub fn merge(plan: &Plan, prune: &Lattice, dir: &Path) -> Result<Merged, MergeEr
     }
     let rows = cells::computed_rows(&plan, &computed)?;
     let class = cells::computed_classes(&computed, &rows)?;
+    let class: Vec<Option<&str>> = class.iter().map(|c| c.as_deref()).collect();
     let coords: Vec<Vec<usize>> = plan.points.iter().map(|p| p.coords.clone()).collect();
     let source = Lattice::fill(&coords, &class);
     let filled: Vec<&str> =

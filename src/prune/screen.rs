@@ -16,8 +16,8 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use arrow::array::{Array, BooleanArray, Float64Array, StringArray, UInt64Array};
-use arrow::record_batch::RecordBatch;
+use crate::arrow::array::{Array, BooleanArray, Float64Array, StringArray, UInt64Array};
+use crate::arrow::record_batch::RecordBatch;
 
 use super::cells;
 use crate::io::table::{self, Table};
@@ -45,13 +45,13 @@ struct Verdicts {
 impl Verdicts {
     fn read(plan: &Plan, rows: &RecordBatch) -> Result<Verdicts, MergeError> {
         let keys = table::column::<UInt64Array>(rows, "key_u64")?;
-        let class = table::column::<StringArray>(rows, "pdf_class")?;
+        let class = table::strings(rows, "pdf_class")?;
         let confident = table::column::<BooleanArray>(rows, "confident")?;
         let curvature = table::column::<Float64Array>(rows, "curvature")?;
         let row_of: HashMap<u64, usize> = (0..rows.num_rows()).map(|r| (keys.value(r), r)).collect();
         let row: Vec<Option<usize>> = plan.points.iter().map(|p| row_of.get(&p.key).copied()).collect();
         Ok(Verdicts {
-            class: row.iter().map(|r| r.map(|r| class.value(r).to_string())).collect(),
+            class: row.iter().map(|r| r.map(|r| class[r].clone())).collect(),
             confident: row.iter().map(|r| r.is_some_and(|r| confident.value(r))).collect(),
             curvature: row.iter().map(|r| r.map_or(f64::NAN, |r| curvature.value(r))).collect(),
         })
@@ -204,7 +204,7 @@ impl Audit {
     pub fn of(points: &RecordBatch) -> Result<Audit, MergeError> {
         let reason = table::column::<StringArray>(points, "screen_reason")?;
         let predicted = table::column::<StringArray>(points, "averaged_class")?;
-        let class = table::column::<StringArray>(points, "pdf_class")?;
+        let class = table::strings(points, "pdf_class")?;
         let source = table::column::<StringArray>(points, "class_source")?;
         let mut a = Audit::default();
         for r in 0..points.num_rows() {
@@ -215,9 +215,9 @@ impl Audit {
                 continue;
             }
             a.audited += 1;
-            if class.value(r) != "undetermined" {
+            if class[r] != "undetermined" {
                 a.determined += 1;
-                a.agree += usize::from(!predicted.is_null(r) && predicted.value(r) == class.value(r));
+                a.agree += usize::from(!predicted.is_null(r) && predicted.value(r) == class[r]);
             }
         }
         Ok(a)

@@ -85,6 +85,9 @@ pub struct JobRecord {
     pub offset: usize,
     /// Array jobs: shards per task.
     pub per_task: usize,
+    /// The stage of a pruned sweep the job belongs to ("" for a plain sweep). A merge job of
+    /// a stage that is not the last submits the next stage (`ipva slurm submit --resume`).
+    pub stage: String,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -93,7 +96,10 @@ pub enum JobKind {
     Merge,
 }
 
-/// Append a submission to `DIR/slurm/jobs.tsv`.
+/// The first line of `jobs.tsv`, so that pandas, DuckDB or `column -t` read it by name.
+pub const JOBS_HEADER: &str = "kind\tjob\tshards\tsubmitted_unix\toffset\tshards_per_task\tstage\n";
+
+/// Append a submission to `DIR/slurm/jobs.tsv` (after [`JOBS_HEADER`] in a new file).
 pub fn record(out_dir: &Path, rec: &JobRecord) -> Result<(), SlurmError> {
     use std::io::Write;
     let path = out_dir.join(SLURM_DIR).join(JOBS_FILE);
@@ -102,8 +108,17 @@ pub fn record(out_dir: &Path, rec: &JobRecord) -> Result<(), SlurmError> {
         JobKind::Merge => "merge",
     };
     let since = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
-    let line =
-        format!("{kind}\t{}\t{}\t{since}\t{}\t{}\n", rec.job, array_ranges(&rec.shards), rec.offset, rec.per_task);
+    let mut line = format!(
+        "{kind}\t{}\t{}\t{since}\t{}\t{}\t{}\n",
+        rec.job,
+        array_ranges(&rec.shards),
+        rec.offset,
+        rec.per_task,
+        rec.stage
+    );
+    if std::fs::metadata(&path).map_or(true, |m| m.len() == 0) {
+        line.insert_str(0, JOBS_HEADER);
+    }
     std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -132,15 +147,17 @@ pub fn records(out_dir: &Path) -> Vec<JobRecord> {
             let _since = fields.next();
             let offset = fields.next().and_then(|f| f.parse().ok()).unwrap_or(0);
             let per_task = fields.next().and_then(|f| f.parse().ok()).filter(|&k| k >= 1).unwrap_or(1);
-            Some(JobRecord { kind, job, shards, offset, per_task })
+            let stage = fields.next().unwrap_or("").to_string();
+            Some(JobRecord { kind, job, shards, offset, per_task, stage })
         })
         .collect()
 }
 
-/// The SLURM task last submitted for each shard: `(job, array index)`, from `jobs.tsv`.
-pub fn latest_tasks(out_dir: &Path) -> BTreeMap<usize, (String, String)> {
+/// The SLURM task last submitted for each shard of `stage` ("" for a plain sweep):
+/// `(job, array index)`, from `jobs.tsv`.
+pub fn latest_tasks(out_dir: &Path, stage: &str) -> BTreeMap<usize, (String, String)> {
     let mut map = BTreeMap::new();
-    for rec in records(out_dir).into_iter().filter(|r| r.kind == JobKind::Array) {
+    for rec in records(out_dir).into_iter().filter(|r| r.kind == JobKind::Array && r.stage == stage) {
         let layout = Layout::new(usize::MAX, rec.per_task, usize::MAX);
         for &s in &rec.shards {
             let index = layout.task_of(s).saturating_sub(rec.offset);
@@ -150,9 +167,10 @@ pub fn latest_tasks(out_dir: &Path) -> BTreeMap<usize, (String, String)> {
     map
 }
 
-/// The last merge job recorded, if any.
-pub fn latest_merge(out_dir: &Path) -> Option<String> {
-    records(out_dir).into_iter().rev().find(|r| r.kind == JobKind::Merge).map(|r| r.job)
+/// The last merge job recorded, if any (for a pruned sweep: of any stage; its `stage` says
+/// which stage it follows).
+pub fn latest_merge(out_dir: &Path) -> Option<JobRecord> {
+    records(out_dir).into_iter().rev().find(|r| r.kind == JobKind::Merge)
 }
 
 #[cfg(test)]
@@ -175,17 +193,48 @@ mod tests {
         let _ = std::fs::remove_file(dir.join(SLURM_DIR).join(JOBS_FILE));
         // An old-style line (no offset, no shards per task), then a second block of 2-shard tasks.
         std::fs::write(dir.join(SLURM_DIR).join(JOBS_FILE), "array\t10\t0-3\t0\n").unwrap();
-        let rec = JobRecord { kind: JobKind::Array, job: "11".into(), shards: vec![8, 9, 10], offset: 4, per_task: 2 };
+        let rec = JobRecord {
+            kind: JobKind::Array,
+            job: "11".into(),
+            shards: vec![8, 9, 10],
+            offset: 4,
+            per_task: 2,
+            stage: String::new(),
+        };
         record(&dir, &rec).unwrap();
-        record(&dir, &JobRecord { kind: JobKind::Merge, job: "12".into(), shards: vec![], offset: 0, per_task: 1 })
-            .unwrap();
+        let merge = JobRecord {
+            kind: JobKind::Merge,
+            job: "12".into(),
+            shards: vec![],
+            offset: 0,
+            per_task: 1,
+            stage: String::new(),
+        };
+        record(&dir, &merge).unwrap();
+        // A stage's tasks are apart from the plain sweep's.
+        let staged = JobRecord {
+            job: "13".into(),
+            shards: vec![3],
+            offset: 0,
+            per_task: 1,
+            stage: "screen".into(),
+            ..rec.clone()
+        };
+        record(&dir, &staged).unwrap();
+        assert_eq!(latest_tasks(&dir, "screen")[&3], ("13".to_string(), "3".to_string()));
         let recs = records(&dir);
         assert_eq!(recs[1], rec);
-        let tasks = latest_tasks(&dir);
+        let tasks = latest_tasks(&dir, "");
         assert_eq!(tasks[&3], ("10".to_string(), "3".to_string()));
         assert_eq!(tasks[&9], ("11".to_string(), "0".to_string()));
         assert_eq!(tasks[&10], ("11".to_string(), "1".to_string()));
-        assert_eq!(latest_merge(&dir).as_deref(), Some("12"));
+        assert_eq!(latest_merge(&dir).map(|r| r.job).as_deref(), Some("12"));
+        // A new file starts with the header, which reading skips.
+        std::fs::remove_file(dir.join(SLURM_DIR).join(JOBS_FILE)).unwrap();
+        record(&dir, &rec).unwrap();
+        let text = std::fs::read_to_string(dir.join(SLURM_DIR).join(JOBS_FILE)).unwrap();
+        assert!(text.starts_with(JOBS_HEADER), "{text}");
+        assert_eq!(records(&dir), vec![rec]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -30,7 +30,7 @@ use std::process::Command;
 pub use jobs::{ClusterConfig, JobKind, JobRecord, latest_merge, latest_tasks, record, records, sbatch, scancel};
 pub use layout::{ArrayPart, Layout};
 pub use options::{SlurmOptions, check_extra, check_mem, check_time};
-pub use script::{ScriptInputs, Scripts, record_command, recorded_commands};
+pub use script::{ScriptInputs, Scripts, Then, record_command, recorded_commands};
 pub use state::{TaskState, job_states, merge_log, task_log};
 
 /// The sub-directory of a results directory that holds the scripts, records and logs.

@@ -32,6 +32,20 @@ pub struct ScriptInputs {
     pub options: SlurmOptions,
     /// The cluster's `MaxArraySize`.
     pub max_array_size: usize,
+    /// The stage of a pruned sweep these scripts run (its shards), if any.
+    pub stage: Option<&'static str>,
+    /// What the job after the array does: merge, or submit the next stage.
+    pub then: Then,
+}
+
+/// The job that follows an array job.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Then {
+    /// `ipva merge DIR`: the last (or only) stage is done.
+    Merge,
+    /// `ipva slurm submit --resume DIR`: a stage of a pruned sweep is done, and the next
+    /// stage's points follow from its results, so its array is submitted from here.
+    NextStage,
 }
 
 /// The array and merge scripts.
@@ -65,10 +79,26 @@ impl ScriptInputs {
         format!("{}-{:02x}", &clean[..5], self.hash & 0xff)
     }
 
-    /// The merge job's name: `m.` and the first 6 characters of the array job's name.
+    /// The merge job's name: `m.` (`n.` where it submits the next stage) and the first 6
+    /// characters of the array job's name.
     pub fn merge_job_name(&self) -> String {
         let name = self.job_name();
-        format!("m.{}", &name[..name.len().min(6)])
+        let prefix = if self.then == Then::NextStage { "n." } else { "m." };
+        format!("{prefix}{}", &name[..name.len().min(6)])
+    }
+
+    /// The file names of the array script and of the script after it under `DIR/slurm/`:
+    /// `array.sbatch` and `merge.sbatch`, or per stage `array-<stage>.sbatch` and
+    /// `next-<stage>.sbatch` (or `merge.sbatch` after the last stage).
+    pub fn script_names(&self) -> (String, String) {
+        let after = match (self.stage, self.then) {
+            (Some(stage), Then::NextStage) => format!("next-{stage}.sbatch"),
+            _ => MERGE_SCRIPT.to_string(),
+        };
+        match self.stage {
+            Some(stage) => (format!("array-{stage}.sbatch"), after),
+            None => (ARRAY_SCRIPT.to_string(), after),
+        }
     }
 
     /// The `--array` value of these task ids, at most K at once.
@@ -133,6 +163,22 @@ impl ScriptInputs {
                 .replace("{{out}}", &shell_quote(&self.out_dir.display().to_string()))
                 .replace("{{cpus}}", &self.options.cpus().to_string())
                 .replace("{{resume}}", &resume_command(&self.out_dir))
+                .replace("{{stage_words}}", &self.stage.map(|s| format!(", stage {s}")).unwrap_or_default())
+                .replace("{{stage_arg}}", &self.stage.map(|s| format!(" --stage {s}")).unwrap_or_default())
+                .replace(
+                    "{{then_words}}",
+                    match self.then {
+                        Then::Merge => "the merge job",
+                        Then::NextStage => "the job that submits the next stage",
+                    },
+                )
+                .replace(
+                    "{{then}}",
+                    match self.then {
+                        Then::Merge => "merge",
+                        Then::NextStage => "slurm submit --resume",
+                    },
+                )
         };
         Scripts { array: fill(ARRAY_TEMPLATE, &array_lines), merge: fill(MERGE_TEMPLATE, &merge_lines) }
     }
@@ -144,7 +190,8 @@ impl ScriptInputs {
         let dir = self.slurm_dir();
         let logs = dir.join(LOGS_DIR);
         std::fs::create_dir_all(&logs).map_err(|source| SlurmError::Io { what: "creating", path: logs, source })?;
-        for (name, text) in [(ARRAY_SCRIPT, &scripts.array), (MERGE_SCRIPT, &scripts.merge)] {
+        let (array, after) = self.script_names();
+        for (name, text) in [(array, &scripts.array), (after, &scripts.merge)] {
             write_file(&dir.join(name), text)?;
         }
         Ok(())
@@ -198,6 +245,8 @@ mod tests {
             ipva: "/bin/ipva".into(),
             options: SlurmOptions { job_name: job_name.map(String::from), ..Default::default() },
             max_array_size: 1001,
+            stage: None,
+            then: Then::Merge,
         }
     }
 
@@ -216,5 +265,19 @@ mod tests {
         assert!(s.array.contains("#SBATCH --signal=B:TERM@60\n") && s.array.contains("#SBATCH --open-mode=append\n"));
         assert!(s.merge.contains("#SBATCH --open-mode=append\n") && !s.merge.contains("--signal"));
         assert!(s.array.contains("#SBATCH --array=0-2\n"), "{}", s.array);
+        assert!(s.merge.contains("exec /bin/ipva merge /r"), "{}", s.merge);
+    }
+
+    #[test]
+    fn a_stage_runs_its_own_shards_and_then_submits_the_next() {
+        let staged = ScriptInputs { stage: Some("screen"), then: Then::NextStage, ..inputs("map", None) };
+        let s = staged.render();
+        assert!(s.array.contains("--out /r --stage screen --shard \"$FIRST-$LAST/3\""), "{}", s.array);
+        assert!(s.merge.contains("exec /bin/ipva slurm submit --resume /r"), "{}", s.merge);
+        assert_eq!(staged.script_names(), ("array-screen.sbatch".to_string(), "next-screen.sbatch".to_string()));
+        assert!(staged.merge_job_name().starts_with("n."));
+        let last = ScriptInputs { stage: Some("monte-carlo"), then: Then::Merge, ..inputs("map", None) };
+        assert_eq!(last.script_names().1, "merge.sbatch");
+        assert!(last.render().merge.contains("ipva merge /r"));
     }
 }

@@ -54,6 +54,9 @@ pub struct Plan {
     /// Hash of everything that determines the results and their layout (not comments, not
     /// the output directory, not the chunk size).
     pub hash: u64,
+    /// Hash of everything that changes a value (the `hash` without the shard layout and the
+    /// stage): the `spec_hash` column, the same for every stage of a pruned sweep.
+    pub spec_hash: u64,
     pub out_dir: PathBuf,
     /// `[method]`: how points are evaluated, and the limit-point curves to trace.
     pub method: super::Method,
@@ -203,6 +206,7 @@ impl Plan {
             points,
             shards,
             hash: 0,
+            spec_hash: 0,
             out_dir,
             method,
             prune,
@@ -212,6 +216,7 @@ impl Plan {
             max_non_finite,
         };
         plan.hash = plan.compute_hash();
+        plan.spec_hash = plan.values_hash();
         Ok(plan)
     }
 
@@ -221,8 +226,76 @@ impl Plan {
         h.write(self.name.as_bytes());
         h.write(self.kind.name().as_bytes());
         h.write(&self.seed.to_le_bytes());
-        // Every setting that changes a value, spelled out (Debug output is not a stable
-        // format); the chunk size changes speed only, so it is left out.
+        self.write_settings(&mut h);
+        for axis in &self.axes {
+            h.write(axis.column().as_bytes());
+        }
+        for p in &self.points {
+            h.write(&p.key.to_le_bytes());
+        }
+        for s in &self.shards {
+            h.write(&(s.start as u64).to_le_bytes());
+        }
+        h.write(&(self.shards.len() as u64).to_le_bytes());
+        if let Some(p) = &self.prune {
+            h.write(p.fingerprint().as_bytes());
+        }
+        if let Some(stage) = self.stage {
+            h.write(stage.as_bytes());
+        }
+        self.write_method(&mut h);
+        h.finish()
+    }
+
+    /// The hash of what changes a value (see `spec_hash`).
+    fn values_hash(&self) -> u64 {
+        let mut h = Fnv::new();
+        h.write(b"ipva-values-1");
+        h.write(self.name.as_bytes());
+        h.write(self.kind.name().as_bytes());
+        h.write(&self.seed.to_le_bytes());
+        self.write_settings(&mut h);
+        for axis in &self.axes {
+            h.write(axis.column().as_bytes());
+        }
+        for p in &self.points {
+            h.write(&p.key.to_le_bytes());
+        }
+        if let Some(p) = &self.prune {
+            h.write(p.fingerprint().as_bytes());
+        }
+        self.write_method(&mut h);
+        h.finish()
+    }
+
+    /// A point's run key: its key with everything else that determines its statistics (model,
+    /// seed, ensemble settings, method), so that rows of two sweeps share a run key exactly
+    /// when they hold the same numbers.
+    pub fn run_key(&self, point: &PlannedPoint) -> u64 {
+        let mut h = Fnv::new();
+        h.write(b"ipva-run-1");
+        h.write(&point.key.to_le_bytes());
+        h.write(self.kind.name().as_bytes());
+        h.write(&self.seed.to_le_bytes());
+        self.write_settings(&mut h);
+        self.write_method(&mut h);
+        h.finish()
+    }
+
+    pub fn spec_hash_hex(&self) -> String {
+        format!("{:016x}", self.spec_hash)
+    }
+
+    fn write_method(&self, h: &mut Fnv) {
+        // Left out for Monte Carlo, the default, so that earlier results keep their hash.
+        if self.method != super::Method::MONTE_CARLO {
+            h.write(self.method.fingerprint().as_bytes());
+        }
+    }
+
+    /// Every ensemble setting that changes a value, spelled out (Debug output is not a
+    /// stable format); the chunk size changes speed only, so it is left out.
+    fn write_settings(&self, h: &mut Fnv) {
         let s = &self.settings;
         h.write(&s.realizations.to_le_bytes());
         for x in [s.t_end, s.burn_in, s.dt, s.curvature_window] {
@@ -253,27 +326,6 @@ impl Plan {
                 h.write(&f.to_bits().to_le_bytes());
             }
         }
-        for axis in &self.axes {
-            h.write(axis.column().as_bytes());
-        }
-        for p in &self.points {
-            h.write(&p.key.to_le_bytes());
-        }
-        for s in &self.shards {
-            h.write(&(s.start as u64).to_le_bytes());
-        }
-        h.write(&(self.shards.len() as u64).to_le_bytes());
-        if let Some(p) = &self.prune {
-            h.write(p.fingerprint().as_bytes());
-        }
-        if let Some(stage) = self.stage {
-            h.write(stage.as_bytes());
-        }
-        // Left out for Monte Carlo, the default, so that earlier results keep their hash.
-        if self.method != super::Method::MONTE_CARLO {
-            h.write(self.method.fingerprint().as_bytes());
-        }
-        h.finish()
     }
 
     pub fn hash_hex(&self) -> String {
@@ -608,6 +660,24 @@ mod tests {
         assert_eq!(sharded.shards, vec![0..1, 1..2]);
         // Same points, same keys, whatever the layout.
         assert_eq!(sharded.points[1].key, base.points[1].key);
+    }
+
+    #[test]
+    fn spec_hash_and_run_key_follow_the_values_not_the_layout() {
+        let base = Plan::from_text("a.toml", SPEC).unwrap();
+        let plan = |text: String| Plan::from_text("a.toml", &text).unwrap();
+        let sharded = plan(format!("shards = 2\n{SPEC}"));
+        assert_eq!(sharded.spec_hash, base.spec_hash);
+        assert_eq!(sharded.run_key(&sharded.points[1]), base.run_key(&base.points[1]));
+        let stage = base.stage("monte-carlo", &[1]);
+        assert_eq!((stage.spec_hash, stage.run_key(&stage.points[0])), (base.spec_hash, base.run_key(&base.points[1])));
+        // Another seed or horizon: same keys, other run keys and spec hash.
+        for other in [plan(format!("seed = 2\n{SPEC}")), plan(format!("{SPEC}[ensemble]\nt_end = 500.0\n"))] {
+            assert_eq!(other.points[0].key, base.points[0].key);
+            assert_ne!(other.run_key(&other.points[0]), base.run_key(&base.points[0]));
+            assert_ne!(other.spec_hash, base.spec_hash);
+        }
+        assert_ne!(base.run_key(&base.points[0]), base.run_key(&base.points[1]));
     }
 
     #[test]

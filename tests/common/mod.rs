@@ -7,8 +7,8 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use arrow::array::{Array, Float64Array, StringArray};
-use arrow::record_batch::RecordBatch;
+use ipva::arrow::array::{Array, Float64Array};
+use ipva::arrow::record_batch::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 /// A fresh, empty directory for one test under cargo's per-target temp directory.
@@ -80,7 +80,7 @@ pub fn read(path: &Path) -> RecordBatch {
     let builder = ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
     let schema = builder.schema().clone();
     let batches: Vec<_> = builder.build().unwrap().map(|b| b.unwrap()).collect();
-    arrow::compute::concat_batches(&schema, &batches).unwrap()
+    ipva::arrow::compute::concat_batches(&schema, &batches).unwrap()
 }
 
 /// Every column of `a` equals the same column of `b`, floats compared bit for bit.
@@ -121,9 +121,7 @@ pub fn floats(batch: &RecordBatch, name: &str) -> Vec<f64> {
     c.as_any().downcast_ref::<Float64Array>().unwrap_or_else(|| panic!("`{name}` is not f64")).values().to_vec()
 }
 
-/// A text column by name.
+/// A text column by name (plain or dictionary-encoded, as `pdf_class`).
 pub fn texts(batch: &RecordBatch, name: &str) -> Vec<String> {
-    let c = batch.column_by_name(name).unwrap_or_else(|| panic!("no column `{name}`"));
-    let a = c.as_any().downcast_ref::<StringArray>().unwrap_or_else(|| panic!("`{name}` is not text"));
-    (0..a.len()).map(|i| a.value(i).to_string()).collect()
+    ipva::io::table::strings(batch, name).unwrap_or_else(|e| panic!("`{name}`: {e:#}"))
 }

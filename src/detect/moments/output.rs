@@ -11,7 +11,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow::array::{ArrayRef, Float64Array, StringArray, UInt32Array};
+use crate::arrow::array::{ArrayRef, Float64Array, StringArray, UInt32Array};
 use nalgebra::DVector;
 
 use super::cumulant::BranchMeanSquares;

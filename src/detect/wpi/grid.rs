@@ -143,7 +143,7 @@ pub fn write(plan: &Plan, settings: &WpiSettings, results: &[WpiCell]) -> Result
             .collect();
         compared = agrees.iter().flatten().count();
         agree = agrees.iter().flatten().filter(|a| **a).count();
-        let a = arrow::array::BooleanArray::from(agrees);
+        let a = crate::arrow::array::BooleanArray::from(agrees);
         t.push("agrees", "", std::sync::Arc::new(a), true);
     }
     let path = dir.join(WPI_FILE);
