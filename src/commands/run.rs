@@ -84,7 +84,7 @@ pub fn run(args: RunArgs) -> Result<()> {
 /// The stage `name` of a pruned sweep, once the stages before it are done.
 fn stage_plan(plan: &Plan, name: &str, spec: &std::path::Path) -> Result<Plan> {
     let (known, names) = crate::prune::stages(plan);
-    if !names.iter().any(|n| *n == name) {
+    if !names.contains(&name) {
         bail!("--stage {name}: {} has the stages {}; allowed: one of them", spec.display(), names.join(", "));
     }
     match known.into_iter().find(|s| s.stage == Some(name)) {

@@ -233,7 +233,7 @@ where
 }
 
 /// The segments between 4-neighbouring cells (i, j) that `differ`.
-fn cell_edges(
+pub(super) fn cell_edges(
     cells: &[Vec<Option<usize>>],
     xe: &[f64],
     ye: &[f64],

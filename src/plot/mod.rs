@@ -17,6 +17,7 @@
 //! Text is set in the embedded DejaVu Sans ([`style`]), so no system font or fontconfig is
 //! needed at run time.
 
+pub mod axes;
 pub mod data;
 pub mod map;
 pub mod pdf;

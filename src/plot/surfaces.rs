@@ -8,7 +8,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::data::{Quantity, Sweep};
-use super::map::{cell_frame, cells, class_changes};
+use super::map::{cell_edges, cell_frame, cells, class_changes};
 use super::style::{self, Frame, Swatch};
 use super::{DrawResult, Figure, PlotError};
 
@@ -127,26 +127,35 @@ where
         }
     }
     let grid: Vec<Vec<f64>> = cells.iter().map(|row| row.iter().map(value).collect()).collect();
-    let segments = contour(&x.grid, &y.grid, &grid, 1.0);
-    chart.draw_series(segments.into_iter().map(|s| PathElement::new(s.to_vec(), BLACK.stroke_width(3))))?;
-    // The labels after the contour, each on a patch of its cell's colour, so that the line
-    // at 1 stops short of the numbers instead of crossing them.
+    if small {
+        // Labelled cells: the line at 1 runs along the edges between cells above and below it,
+        // so that it never crosses their numbers.
+        let straddles = |(i, j): (usize, usize), (k, l): (usize, usize)| {
+            let (a, b) = (grid[i][j], grid[k][l]);
+            a.is_finite() && b.is_finite() && (a - 1.0) * (b - 1.0) < 0.0
+        };
+        let edges = cell_edges(&cells, &xe, &ye, straddles);
+        chart.draw_series(edges.into_iter().map(|e| PathElement::new(e, BLACK.stroke_width(3))))?;
+    } else {
+        let segments = contour(&x.grid, &y.grid, &grid, 1.0);
+        chart.draw_series(segments.into_iter().map(|s| PathElement::new(s.to_vec(), BLACK.stroke_width(3))))?;
+    }
     for (i, row) in cells.iter().enumerate() {
         for (j, cell) in row.iter().enumerate().filter(|_| small) {
             let (v, se) = (value(cell), cell.map_or(f64::NAN, |k| q.se[k]));
             let text = if se.is_finite() { format!("{}\n± {}", short(v, 3), short(se, 2)) } else { short(v, 3) };
-            let color = scale.color(v);
-            let ink = style::text_on(color);
-            let style = style::font(style::SMALL).color(&ink);
+            let ink = style::text_on(scale.color(v));
             let lines: Vec<&str> = text.lines().collect();
-            let line_height = style::SMALL as i32 + 6;
-            let half_height = line_height * lines.len() as i32 / 2 + 2;
-            // DejaVu Sans averages about 0.56 em a character.
+            // The text shrinks to fit its cell (DejaVu Sans averages about 0.56 em a character).
+            let (a, b) = (chart.backend_coord(&(xe[j], ye[i])), chart.backend_coord(&(xe[j + 1], ye[i + 1])));
+            let (cell_w, cell_h) = ((b.0 - a.0).abs(), (b.1 - a.1).abs());
             let longest = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64;
-            let half_width = (longest * style::SMALL as f64 * 0.56 / 2.0) as i32 + 5;
+            let fit_w = f64::from(cell_w - 8) / (longest * 0.56).max(1.0);
+            let fit_h = f64::from(cell_h - 4) / (lines.len() as f64 * 1.3);
+            let size = (style::SMALL as f64).min(fit_w).min(fit_h).max(11.0) as u32;
+            let style = style::font(size).color(&ink);
+            let line_height = size as i32 + 6;
             let centre = (x.grid[j], y.grid[i]);
-            let patch = Rectangle::new([(-half_width, -half_height), (half_width, half_height)], color.filled());
-            chart.draw_series(std::iter::once(EmptyElement::at(centre) + patch))?;
             for (line, text) in lines.iter().enumerate() {
                 let dy = ((line as f64 - (lines.len() - 1) as f64 / 2.0) * line_height as f64) as i32;
                 let anchored = style.pos(Pos::new(HPos::Center, VPos::Center));
@@ -189,14 +198,13 @@ where
         scale: style::Scale::Linear,
         label: String::new(),
     };
-    // A title wider than the strip goes on two lines, broken before its " / ".
+    // On two lines, broken before its " / ": the strip is narrow, and on one line the title
+    // ran past the picture's right edge.
     let font = style::font(style::SMALL);
     let (w, _) = area.dim_in_pixel();
-    // With a margin: the estimate runs short of the drawn width for subscripts.
-    let fits = (area.estimate_text_size(symbol, &font)?.0 as f64 * 1.15) as u32 + 16 <= w;
     let lines: Vec<String> = match symbol.split_once(" / ") {
-        Some((top, bottom)) if !fits => vec![top.to_string(), format!("/ {bottom}")],
-        _ => vec![symbol.to_string()],
+        Some((top, bottom)) => vec![top.to_string(), format!("/ {bottom}")],
+        None => vec![symbol.to_string()],
     };
     let line_height = style::SMALL + 6;
     let (head, body) = area.split_vertically(style::TICK + 18 + line_height * lines.len() as u32);

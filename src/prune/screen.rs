@@ -207,7 +207,7 @@ impl Audit {
         let class = table::strings(points, "pdf_class")?;
         let source = table::column::<StringArray>(points, "class_source")?;
         let mut a = Audit::default();
-        for r in 0..points.num_rows() {
+        for (r, class) in class.iter().enumerate() {
             if source.value(r) == FROM_AVERAGED {
                 a.filled += 1;
             }
@@ -215,9 +215,9 @@ impl Audit {
                 continue;
             }
             a.audited += 1;
-            if class[r] != "undetermined" {
+            if class != "undetermined" {
                 a.determined += 1;
-                a.agree += usize::from(!predicted.is_null(r) && predicted.value(r) == class[r]);
+                a.agree += usize::from(!predicted.is_null(r) && predicted.value(r) == class);
             }
         }
         Ok(a)

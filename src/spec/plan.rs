@@ -221,36 +221,19 @@ impl Plan {
     }
 
     fn compute_hash(&self) -> u64 {
-        let mut h = Fnv::new();
-        h.write(b"ipva-plan-1");
-        h.write(self.name.as_bytes());
-        h.write(self.kind.name().as_bytes());
-        h.write(&self.seed.to_le_bytes());
-        self.write_settings(&mut h);
-        for axis in &self.axes {
-            h.write(axis.column().as_bytes());
-        }
-        for p in &self.points {
-            h.write(&p.key.to_le_bytes());
-        }
-        for s in &self.shards {
-            h.write(&(s.start as u64).to_le_bytes());
-        }
-        h.write(&(self.shards.len() as u64).to_le_bytes());
-        if let Some(p) = &self.prune {
-            h.write(p.fingerprint().as_bytes());
-        }
-        if let Some(stage) = self.stage {
-            h.write(stage.as_bytes());
-        }
-        self.write_method(&mut h);
-        h.finish()
+        self.hash_of(b"ipva-plan-1", true)
     }
 
     /// The hash of what changes a value (see `spec_hash`).
     fn values_hash(&self) -> u64 {
+        self.hash_of(b"ipva-values-1", false)
+    }
+
+    /// The plan's hash under `prefix`, with the shard layout and the stage where `layout`
+    /// (in the order the earlier engines wrote, so that their results keep their hash).
+    fn hash_of(&self, prefix: &[u8], layout: bool) -> u64 {
         let mut h = Fnv::new();
-        h.write(b"ipva-values-1");
+        h.write(prefix);
         h.write(self.name.as_bytes());
         h.write(self.kind.name().as_bytes());
         h.write(&self.seed.to_le_bytes());
@@ -261,8 +244,17 @@ impl Plan {
         for p in &self.points {
             h.write(&p.key.to_le_bytes());
         }
+        if layout {
+            for s in &self.shards {
+                h.write(&(s.start as u64).to_le_bytes());
+            }
+            h.write(&(self.shards.len() as u64).to_le_bytes());
+        }
         if let Some(p) = &self.prune {
             h.write(p.fingerprint().as_bytes());
+        }
+        if let (true, Some(stage)) = (layout, self.stage) {
+            h.write(stage.as_bytes());
         }
         self.write_method(&mut h);
         h.finish()

@@ -152,7 +152,7 @@ pub fn resolve(src: &Source, spec: Option<&Spanned<PruneSpec>>, lengths: &[usize
         "wpi" => Err(src.error(
             p.method.span(),
             "prune.method",
-            "\"wpi\" is not offered: on fig. 3.7a (results/ch3-class-f-map/wpi_map.parquet) the first-order WPI sign agrees with Monte Carlo in 42 of 87 cells and costs 1.8 s per point against 1.2 s for the Monte Carlo it would replace; use \"screen\" (the averaged detector) or \"mc-refine\"",
+            "\"wpi\" is not offered: on fig. 3.7a (results/ch3-class-f-map/wpi_map.parquet) the first-order WPI sign agrees with Monte Carlo in 42 of 88 cells and costs 1.8 s per point against 1.2 s for the Monte Carlo it would replace; use \"screen\" (the averaged detector) or \"mc-refine\"",
         )),
         other => Err(src.error(p.method.span(), "prune.method", format!("unknown method {other:?}; allowed: mc-refine, screen"))),
     }

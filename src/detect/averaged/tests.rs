@@ -117,8 +117,8 @@ fn predict_default(params: &ParamSet) -> Prediction {
 }
 
 /// Committed Monte Carlo points of `results/ch3-class-f-map` with a clear class (curvature
-/// beyond 20 SE): d = 0.02, xi_e = 0.15 monomodal with curvature −25.2 ± 0.05; d = 0.0305,
-/// xi_e = 0.03 bimodal (+0.55 ± 0.006). The reduction is asymptotic in d, so at these small d
+/// beyond 20 SE): d = 0.02, xi_e = 0.15 monomodal with curvature −25.2 ± 0.2; d = 0.0305,
+/// xi_e = 0.03 bimodal (+0.53 ± 0.02), both after 250 realizations of the sequential map. The reduction is asymptotic in d, so at these small d
 /// the monomodal curvature must agree within 10 % and the class must agree, confidently.
 #[test]
 fn agrees_with_committed_monte_carlo_points() {
