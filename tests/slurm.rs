@@ -538,29 +538,8 @@ fn slurm_screened_sweep_runs_its_stages_as_dependent_jobs_identical_to_a_local_r
     }
     let _one = SLURM.lock().unwrap_or_else(|e| e.into_inner());
     let dir = temp_dir("slurm_screen");
-    let spec = r#"name = "scr"
-model = "sdof"
-seed = 9
-shards = 2
-[fixed]
-eta = 0.6
-mu_r = 0.3
-xi = 0.02
-[[axis]]
-key = "xi_p"
-linear = { start = 0.015, stop = 0.08, num = 6 }
-[[axis]]
-key = "D"
-values = [0.02, 0.06]
-[ensemble]
-realizations = 96
-t_end = 300.0
-burn_in = 100.0
-[prune]
-method = "screen"
-audit = 0.5
-"#;
-    write(&dir, "s.toml", spec);
+    let spec = screened_spec("scr", 96, 300.0);
+    write(&dir, "s.toml", &spec);
     let out = run_ok(&dir, &["slurm", "submit", "s.toml", "--out", "cluster", "--time", "10:00"]);
     let text = stdout(&out);
     assert!(text.contains("stage screen:") && text.contains("next-stage job: "), "{text}");
@@ -589,4 +568,96 @@ audit = 0.5
     let status = stdout(&run_ok(&dir, &["status", "cluster"]));
     assert!(status.contains("stage screen:") && status.contains("stage monte-carlo:"), "{status}");
     assert!(status.contains("merge job") && status.contains("merged:"), "{status}");
+}
+
+/// A screened SDOF map (12 cells, 2 shards, audit 0.5) with a fixed ensemble.
+fn screened_spec(name: &str, realizations: u64, t_end: f64) -> String {
+    format!(
+        r#"name = "{name}"
+model = "sdof"
+seed = 9
+shards = 2
+[fixed]
+eta = 0.6
+mu_r = 0.3
+xi = 0.02
+[[axis]]
+key = "xi_p"
+linear = {{ start = 0.015, stop = 0.08, num = 6 }}
+[[axis]]
+key = "D"
+values = [0.02, 0.06]
+[ensemble]
+realizations = {realizations}
+t_end = {t_end:.1}
+burn_in = 100.0
+[prune]
+method = "screen"
+audit = 0.5
+"#
+    )
+}
+
+/// The job id of the last `kind` job of `stage` in `DIR/slurm/jobs.tsv`, once there is one.
+fn staged_job(cluster: &Path, kind: &str, stage: &str) -> Option<String> {
+    let jobs = std::fs::read_to_string(cluster.join("slurm/jobs.tsv")).ok()?;
+    jobs.lines()
+        .rev()
+        .map(|l| l.split('\t').collect::<Vec<_>>())
+        .find(|f| f.first() == Some(&kind) && f.get(6) == Some(&stage))
+        .map(|f| f[1].to_string())
+}
+
+/// A task of a screened sweep's second stage cancelled mid-run: `ipva status` shows the stage's
+/// stopped shard and the resubmission; `--resume` submits only that stage's unfinished shard and
+/// the merge, and the result equals `ipva run` of the spec to the bit.
+#[test]
+fn slurm_second_stage_task_cancelled_resumes_per_stage_to_the_same_result() {
+    if !slurm_or_skip("slurm_second_stage_task_cancelled_resumes_per_stage_to_the_same_result") {
+        return;
+    }
+    let _one = SLURM.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = temp_dir("slurm_stage_cancel");
+    // Monte Carlo points of about a second: long enough to cancel the stage's first task mid-run.
+    write(&dir, "s.toml", &screened_spec("scrc", 384, 1500.0));
+    let args = ["slurm", "submit", "s.toml", "--out", "cluster", "--max-concurrent", "1"];
+    run_ok(&dir, &args);
+    let cluster = dir.join("cluster");
+    let started = Instant::now();
+    let ckpt = cluster.join("shards/monte-carlo/shard-0000-of-0002.ckpt");
+    while !checkpoints(&ckpt).iter().any(|n| n.starts_with("point-")) {
+        assert!(started.elapsed() < Duration::from_secs(300), "no monte-carlo checkpoint:\n{}", logs(&cluster));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let array = staged_job(&cluster, "array", "monte-carlo").expect("the monte-carlo array job is recorded");
+    let merge = staged_job(&cluster, "merge", "monte-carlo").expect("its merge job is recorded");
+    assert!(Command::new("scancel").arg(format!("{array}_0")).status().unwrap().success());
+    wait_gone(&array, Duration::from_secs(600));
+    wait_gone(&merge, Duration::from_secs(60));
+    assert!(!cluster.join("points.parquet").exists(), "no merge after a cancelled task:\n{}", logs(&cluster));
+
+    let status = run(&dir, &["status", "cluster"]);
+    assert_eq!(status.status.code(), Some(2), "a stopped shard is a failed one");
+    let status = stdout(&status);
+    assert!(status.contains("stage screen:") && status.contains("2 of 2 shards done"), "{status}");
+    assert!(status.contains("stopped with") && status.contains(&format!("(SLURM task {array}_0")), "{status}");
+    let resume = status
+        .lines()
+        .find_map(|l| l.split_once("resubmit: ").map(|(_, c)| c.trim().to_string()))
+        .unwrap_or_else(|| panic!("no resubmission command in:\n{status}"));
+    let resume: Vec<&str> = resume.split_whitespace().skip(1).collect();
+    let text = stdout(&run_ok(&dir, &resume));
+    assert!(
+        text.contains("stage monte-carlo:")
+            && (text.contains("(shards 0,") || text.contains("(shards 0)"))
+            && text.contains("merge job: "),
+        "{text}"
+    );
+    let merge2 = job_id(&text, "merge job: ");
+    wait_gone(&merge2, Duration::from_secs(600));
+    assert!(cluster.join("points.parquet").exists(), "no merge after resubmission:\n{}", logs(&cluster));
+    assert!(logs(&cluster).contains("resuming: "), "the shard kept its checkpointed points");
+
+    run_ok(&dir, &["run", "s.toml", "--out", "local"]);
+    assert_same_values(&read(&dir.join("local/points.parquet")), &read(&cluster.join("points.parquet")));
 }
