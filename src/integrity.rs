@@ -147,37 +147,6 @@ impl NonFinite {
         Some(NonFinite { realizations, total, points: points as usize, of_points: of_points as usize })
     }
 
-    /// The rows a shard holds so far: its file when done (the count in its footer, or for a
-    /// shard written before that, its two count columns), else its checkpoints.
-    pub fn of_shard(plan: &Plan, id: ShardId, state: &crate::sweep::ShardState) -> NonFinite {
-        let dir = plan.shards_dir();
-        let mut sum = NonFinite::default();
-        if *state == crate::sweep::ShardState::Done {
-            if let Some(marker) = crate::sweep::DoneMarker::current(plan, id) {
-                return marker.non_finite;
-            }
-            let path = dir.join(id.file_name());
-            let stored = crate::io::stream::footer(&path).ok().and_then(|(_, m)| m.get(NON_FINITE_KEY).cloned());
-            if let Some(nf) = stored.as_deref().and_then(NonFinite::from_meta) {
-                return nf;
-            }
-            if let Ok(batches) = crate::io::stream::batches(&path, &["non_finite", "realizations"]) {
-                for batch in batches.flatten() {
-                    sum.add(&NonFinite::of_batch(&batch));
-                }
-            }
-            return sum;
-        }
-        let ckpt = dir.join(id.checkpoint_dir());
-        for p in plan.shard_points(id) {
-            let path = ckpt.join(crate::shard::checkpoint_file(p.index, p.key));
-            if let Ok((batch, _)) = table::read(&path) {
-                sum.add(&NonFinite::of_batch(&batch));
-            }
-        }
-        sum
-    }
-
     pub fn add(&mut self, other: &NonFinite) {
         self.realizations += other.realizations;
         self.total += other.total;

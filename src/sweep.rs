@@ -15,6 +15,7 @@ use anyhow::Context;
 
 use crate::ensemble::sequential::{Outcome, StopReason};
 use crate::evaluate::{self, Failure};
+use crate::integrity::{NON_FINITE_KEY, NonFinite};
 use crate::io::verify::{self, Verdict};
 use crate::io::{self, rows, table};
 use crate::progress::SweepReporter;
@@ -445,7 +446,7 @@ fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
     let joined = crate::arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
     let mut meta = rows::meta(plan, "shard", Some(id), units);
     // For `ipva status`, which reads only the footer of a finished shard.
-    let non_finite = crate::integrity::NonFinite::of_batch(&joined);
+    let non_finite = NonFinite::of_batch(&joined);
     meta.insert(crate::integrity::NON_FINITE_KEY.into(), non_finite.to_meta());
     table::write(&file, &joined, &meta)?;
     let size = std::fs::metadata(&file).with_context(|| format!("reading {}", file.display()))?.len();
@@ -463,7 +464,7 @@ pub struct DoneMarker {
     pub hash: String,
     pub rows: u64,
     pub size: u64,
-    pub non_finite: crate::integrity::NonFinite,
+    pub non_finite: NonFinite,
 }
 
 impl DoneMarker {
@@ -477,7 +478,7 @@ impl DoneMarker {
         let rows = f.next()?.parse().ok()?;
         let size = f.next()?.parse().ok()?;
         let rest: Vec<&str> = f.collect();
-        let non_finite = crate::integrity::NonFinite::from_meta(&rest.join(" "))?;
+        let non_finite = NonFinite::from_meta(&rest.join(" "))?;
         Some(DoneMarker { hash, rows, size, non_finite })
     }
 
@@ -508,6 +509,37 @@ pub enum ShardState {
     /// Checkpointed points, no run holding the shard (interrupted).
     Partial(usize),
     Missing,
+}
+
+/// The non-finite count of the rows a shard holds so far (for `ipva status`): its file when done (the count in its footer, or for a
+/// shard written before that, its two count columns), else its checkpoints.
+pub fn non_finite_of_shard(plan: &Plan, id: ShardId, state: &ShardState) -> NonFinite {
+    let dir = plan.shards_dir();
+    let mut sum = NonFinite::default();
+    if *state == ShardState::Done {
+        if let Some(marker) = DoneMarker::current(plan, id) {
+            return marker.non_finite;
+        }
+        let path = dir.join(id.file_name());
+        let stored = crate::io::stream::footer(&path).ok().and_then(|(_, m)| m.get(NON_FINITE_KEY).cloned());
+        if let Some(nf) = stored.as_deref().and_then(NonFinite::from_meta) {
+            return nf;
+        }
+        if let Ok(batches) = crate::io::stream::batches(&path, &["non_finite", "realizations"]) {
+            for batch in batches.flatten() {
+                sum.add(&NonFinite::of_batch(&batch));
+            }
+        }
+        return sum;
+    }
+    let ckpt = dir.join(id.checkpoint_dir());
+    for p in plan.shard_points(id) {
+        let path = ckpt.join(crate::shard::checkpoint_file(p.index, p.key));
+        if let Ok((batch, _)) = table::read(&path) {
+            sum.add(&NonFinite::of_batch(&batch));
+        }
+    }
+    sum
 }
 
 pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {

@@ -64,7 +64,7 @@ fn report(args: &DirArgs) -> Result<u8> {
     for id in plan.shard_ids() {
         let points = plan.shard_points(id).len();
         let state = sweep::shard_state(&plan, id);
-        let shard_dropped = crate::integrity::NonFinite::of_shard(&plan, id, &state);
+        let shard_dropped = sweep::non_finite_of_shard(&plan, id, &state);
         dropped.add(&shard_dropped);
         let task = task_of(id.index);
         let active = task.as_ref().and_then(|(name, s)| s.as_ref().filter(|s| s.active()).map(|s| (name, s)));
