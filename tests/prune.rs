@@ -9,28 +9,8 @@ use common::*;
 /// Fig. 2.7a's plane (sdof, eta = 0.6) above the rotation region: bimodal at moderate pivot
 /// damping, monomodal above ξp ≈ 0.05 — one class boundary across a 14 x 9 grid.
 fn spec(name: &str, prune: &str) -> String {
-    format!(
-        r#"name = "{name}"
-model = "sdof"
-seed = 9
-shards = 3
-[fixed]
-eta = 0.6
-mu_r = 0.3
-xi = 0.02
-[[axis]]
-key = "xi_p"
-linear = {{ start = 0.015, stop = 0.08, num = 14 }}
-[[axis]]
-key = "D"
-linear = {{ start = 0.02, stop = 0.06, num = 9 }}
-[ensemble]
-realizations = 384
-t_end = 500.0
-burn_in = 200.0
-{prune}
-"#
-    )
+    let d = "linear = { start = 0.02, stop = 0.06, num = 9 }";
+    sdof_plane_spec(name, 3, 14, d, (384, 500.0, 200.0), prune)
 }
 
 #[test]

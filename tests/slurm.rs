@@ -572,30 +572,8 @@ fn slurm_screened_sweep_runs_its_stages_as_dependent_jobs_identical_to_a_local_r
 
 /// A screened SDOF map (12 cells, 2 shards, audit 0.5) with a fixed ensemble.
 fn screened_spec(name: &str, realizations: u64, t_end: f64) -> String {
-    format!(
-        r#"name = "{name}"
-model = "sdof"
-seed = 9
-shards = 2
-[fixed]
-eta = 0.6
-mu_r = 0.3
-xi = 0.02
-[[axis]]
-key = "xi_p"
-linear = {{ start = 0.015, stop = 0.08, num = 6 }}
-[[axis]]
-key = "D"
-values = [0.02, 0.06]
-[ensemble]
-realizations = {realizations}
-t_end = {t_end:.1}
-burn_in = 100.0
-[prune]
-method = "screen"
-audit = 0.5
-"#
-    )
+    let screen = "[prune]\nmethod = \"screen\"\naudit = 0.5";
+    sdof_plane_spec(name, 2, 6, "values = [0.02, 0.06]", (realizations, t_end, 100.0), screen)
 }
 
 /// The job id of the last `kind` job of `stage` in `DIR/slurm/jobs.tsv`, once there is one.

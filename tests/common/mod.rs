@@ -74,6 +74,43 @@ dt = 0.02
     )
 }
 
+/// Fig. 2.7a's plane (sdof, eta = 0.6, mu_r = 0.3, xi = 0.02, seed 9) over `xi_p` in
+/// [0.015, 0.08] with `xi_p_values` values and the `D` axis given as its TOML value (`linear =
+/// {...}` or `values = [...]`), with an `[ensemble]` of `realizations`, `t_end` and `burn_in`,
+/// then `extra` (a `[prune]` section, say).
+pub fn sdof_plane_spec(
+    name: &str,
+    shards: usize,
+    xi_p_values: usize,
+    d_axis: &str,
+    ensemble: (u64, f64, f64),
+    extra: &str,
+) -> String {
+    let (realizations, t_end, burn_in) = ensemble;
+    format!(
+        r#"name = "{name}"
+model = "sdof"
+seed = 9
+shards = {shards}
+[fixed]
+eta = 0.6
+mu_r = 0.3
+xi = 0.02
+[[axis]]
+key = "xi_p"
+linear = {{ start = 0.015, stop = 0.08, num = {xi_p_values} }}
+[[axis]]
+key = "D"
+{d_axis}
+[ensemble]
+realizations = {realizations}
+t_end = {t_end:.1}
+burn_in = {burn_in:.1}
+{extra}
+"#
+    )
+}
+
 /// All rows of a Parquet file, read with the parquet crate.
 pub fn read(path: &Path) -> RecordBatch {
     let file = File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
