@@ -51,9 +51,10 @@ pub fn stages(plan: &Plan) -> (Vec<Plan>, [&'static str; 2]) {
 fn unfinished(dir: &Path, e: MergeError) -> MergeError {
     match e {
         MergeError::MissingShards { .. } => MergeError::Io(anyhow::anyhow!(
-            "{}: a stage of this pruned sweep is unfinished ({e}); pruned sweeps run as one job: ipva run {} --out {}",
+            "{}: a stage of this pruned sweep is unfinished ({e}); finish it here with ipva run {} --out {}, or on SLURM with ipva slurm submit --resume {}",
             dir.display(),
             dir.join(sweep::SPEC_COPY).display(),
+            dir.display(),
             dir.display()
         )),
         other => other,
