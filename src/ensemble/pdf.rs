@@ -75,11 +75,16 @@ impl PdfClass {
     /// the map): 0 monomodal, 1 bimodal, 2 rotation-flat, −1 undetermined (or a name ipva
     /// does not know).
     pub fn code_of(name: &str) -> i8 {
-        match PdfClass::from_name(name) {
-            Some(PdfClass::Monomodal) => 0,
-            Some(PdfClass::Bimodal) => 1,
-            Some(PdfClass::RotationFlat) => 2,
-            _ => -1,
+        PdfClass::from_name(name).map_or(-1, PdfClass::code)
+    }
+
+    /// This class's code (see [`PdfClass::code_of`]).
+    pub fn code(self) -> i8 {
+        match self {
+            PdfClass::Monomodal => 0,
+            PdfClass::Bimodal => 1,
+            PdfClass::RotationFlat => 2,
+            PdfClass::Undetermined => -1,
         }
     }
 

@@ -109,7 +109,7 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
 /// `pdf_class` (dictionary-encoded) and `class_code`.
 fn class_columns(t: &mut Table, classes: impl Iterator<Item = PdfClass> + Clone) {
     t.dictionary("pdf_class", classes.clone().map(PdfClass::name));
-    t.i8("class_code", classes.map(|c| PdfClass::code_of(c.name())));
+    t.i8("class_code", classes.map(PdfClass::code));
 }
 
 /// The identity, axis, parameter and physical-key columns of `points` (what a row has
@@ -131,7 +131,8 @@ fn identity_columns(t: &mut Table, plan: &Plan, points: &[&PlannedPoint]) {
     t.u64("key_u64", "", points.iter().copied().map(|p| p.key));
     t.text("run_key", points.iter().copied().map(|p| format!("{:016x}", plan.run_key(p))));
     t.text("sweep", points.iter().copied().map(|_| plan.name.as_str()));
-    t.text("spec_hash", points.iter().copied().map(|_| plan.spec_hash_hex()));
+    let spec_hash = plan.spec_hash_hex();
+    t.text("spec_hash", points.iter().map(|_| spec_hash.as_str()));
     t.text("model", points.iter().copied().map(|_| plan.kind.name()));
     for (a, axis) in plan.axes.iter().enumerate() {
         let Some(reference) = &axis.fraction_of else {
