@@ -9,7 +9,7 @@ use crate::arrow::array::UInt64Array;
 use crate::arrow::record_batch::RecordBatch;
 
 use crate::io::table;
-use crate::io::verify::{self, Verdict};
+use crate::io::verify::{self, FileVerdict};
 use crate::shard::ShardId;
 use crate::spec::{Plan, PlannedPoint};
 
@@ -20,9 +20,9 @@ pub fn checkpoint_usable(plan: &Plan, path: &Path, point: &PlannedPoint, label: 
         return false;
     }
     let why = match verify::checkpoint(plan, path, point) {
-        Verdict::Good(..) => return true,
-        Verdict::Foreign { hash, .. } => format!("it was written for spec hash {hash}, not {}", plan.hash_hex()),
-        Verdict::Damaged(why) => why,
+        FileVerdict::Good(..) => return true,
+        FileVerdict::Foreign { hash, .. } => format!("it was written for spec hash {hash}, not {}", plan.hash_hex()),
+        FileVerdict::Damaged(why) => why,
     };
     eprintln!(
         "[ipva] {label}: warning: checkpoint {} is unusable: {why}; recomputing point {}",

@@ -46,6 +46,7 @@ pub mod detect;
 pub mod ensemble;
 pub mod evaluate;
 pub mod grid;
+pub mod hash;
 pub mod integrate;
 pub mod integrity;
 pub mod io;

@@ -16,7 +16,7 @@ use anyhow::Context;
 use crate::ensemble::sequential::{Outcome, StopReason};
 use crate::evaluate::{self, Failure};
 use crate::integrity::{NON_FINITE_KEY, NonFinite};
-use crate::io::verify::{self, Verdict};
+use crate::io::verify::{self, FileVerdict};
 use crate::io::{self, rows, table};
 use crate::progress::SweepReporter;
 use crate::shard::{self, ShardId};
@@ -218,14 +218,14 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
     let (file, ckpt, failed) = paths(plan, id);
     if file.exists() {
         match verify::shard(plan, id, &file) {
-            Verdict::Good(..) => {
+            FileVerdict::Good(..) => {
                 eprintln!("[ipva] {label}: already complete ({})", file.display());
                 return Ok(ShardRun { id, already_done: true, resumed: 0, computed: 0 });
             }
-            Verdict::Foreign { .. } => {
+            FileVerdict::Foreign { .. } => {
                 return Err(SweepError::ForeignFile { file: file.display().to_string(), hash: plan.hash_hex() });
             }
-            Verdict::Damaged(why) => crate::integrity::set_aside(&file, &label, &why)?,
+            FileVerdict::Damaged(why) => crate::integrity::set_aside(&file, &label, &why)?,
         }
     }
     std::fs::create_dir_all(&ckpt).with_context(|| format!("creating {}", ckpt.display()))?;
@@ -418,14 +418,14 @@ fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
     for p in plan.shard_points(id) {
         let path = ckpt.join(shard::checkpoint_file(p.index, p.key));
         let (batch, meta) = match verify::checkpoint(plan, &path, p) {
-            Verdict::Good(batch, meta) => (batch, meta),
-            Verdict::Foreign { hash, .. } => {
+            FileVerdict::Good(batch, meta) => (batch, meta),
+            FileVerdict::Foreign { hash, .. } => {
                 return Err(SweepError::Io(anyhow::anyhow!(
                     "{} was written for spec hash {hash}, not this one; rerun the same command to recompute it",
                     path.display()
                 )));
             }
-            Verdict::Damaged(why) => {
+            FileVerdict::Damaged(why) => {
                 return Err(SweepError::Io(anyhow::anyhow!(
                     "{} was damaged after it was written: {why}; rerun the same command to recompute it",
                     path.display()
@@ -563,13 +563,13 @@ pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {
     if file.exists() {
         // The footer suffices here; run and merge check every value before using it.
         return match verify::shard_footer(plan, id, &file) {
-            Ok(_) | Err(Verdict::Good(..)) => ShardState::Done,
-            Err(Verdict::Foreign { hash, from }) => ShardState::Failed(format!(
+            Ok(_) | Err(FileVerdict::Good(..)) => ShardState::Done,
+            Err(FileVerdict::Foreign { hash, from }) => ShardState::Failed(format!(
                 "{} was not written for this spec (it has hash {hash}, from {from}; this spec has {}); move it away",
                 file.display(),
                 plan.hash_hex()
             )),
-            Err(Verdict::Damaged(why)) => ShardState::Failed(format!(
+            Err(FileVerdict::Damaged(why)) => ShardState::Failed(format!(
                 "{} is damaged: {why}; rerunning the shard sets it aside and recomputes it",
                 file.display()
             )),

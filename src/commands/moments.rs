@@ -4,7 +4,7 @@
 use anyhow::{Result, anyhow};
 
 use crate::cli::{BranchArgs, CurveArgs, MomentModelArgs, MomentsCommand};
-use crate::detect::moments::continuation::{Branch, Settings};
+use crate::detect::moments::continuation::{Branch, ContinuationSettings};
 use crate::detect::moments::{self, CurveSettings, cumulant, moments_of, output};
 use crate::model::ParamSet;
 
@@ -48,7 +48,7 @@ fn print_branch(name: &str, param: &str, b: &Branch, cn: Option<&[Option<(f64, f
 
 fn branch(args: BranchArgs) -> Result<()> {
     let params = resolve(&args.model)?;
-    let s = Settings { step: args.step, max_step: 5.0 * args.step, ..Settings::default() };
+    let s = ContinuationSettings { step: args.step, max_step: 5.0 * args.step, ..ContinuationSettings::default() };
     let r = moments::branch(&params, &args.param, args.from, args.to, &s)
         .map_err(|e| anyhow!("--param {}: {e}", args.param))?;
     let cn = if args.cumulant {

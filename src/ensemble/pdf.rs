@@ -40,7 +40,7 @@ impl CurvatureKernel {
     pub fn observe(&self, phi: f64, out: &mut crate::model::Channels) {
         let w = self.window;
         let inside = if phi.abs() < w { 1.0 } else { 0.0 };
-        let (_, cos) = crate::integrate::trig::sin_cos(phi);
+        let (_, cos) = crate::model::trig::sin_cos(phi);
         out[Self::SLOTS[0]] = inside;
         out[Self::SLOTS[1]] = inside * (phi * phi - w * w / 3.0);
         out[Self::SLOTS[2]] = cos;

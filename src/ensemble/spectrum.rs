@@ -21,8 +21,7 @@ use std::sync::Arc;
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 
-/// The most signals a model may offer for spectra.
-pub const MAX_SIGNALS: usize = 4;
+pub use crate::model::MAX_SIGNALS;
 
 /// Realizations per fixed reduction group.
 pub const GROUP: u64 = 64;

@@ -7,17 +7,9 @@
 //! sharding or restart (DESIGN.md invariant 1).
 
 use rand_xoshiro::Xoshiro256PlusPlus;
+
+use crate::hash::{GOLDEN_GAMMA, splitmix64};
 use rand_xoshiro::rand_core::SeedableRng;
-
-const GOLDEN_GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
-
-/// The SplitMix64 finalizer of Steele, Lea and Flood (2014), applied to `x + γ`.
-pub fn splitmix64(x: u64) -> u64 {
-    let mut z = x.wrapping_add(GOLDEN_GAMMA);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
 
 /// The 64-bit origin of one realization's stream.
 pub fn stream_origin(seed: u64, point_key: u64, realization: u64) -> u64 {

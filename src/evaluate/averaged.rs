@@ -4,7 +4,7 @@
 //! in the screen stage of a pruned sweep a point the reduction refuses is a row that is not.
 
 use super::{Evaluated, Evaluator, Failure};
-use crate::detect::averaged::{self, Horizon, Settings};
+use crate::detect::averaged::{self, Horizon, AveragedSettings};
 use crate::ensemble::Progress;
 use crate::io::rows;
 use crate::spec::{Plan, PlannedPoint};
@@ -14,11 +14,11 @@ pub struct Averaged;
 impl Evaluator for Averaged {
     fn evaluate(&self, plan: &Plan, point: &PlannedPoint, _progress: &dyn Progress) -> Result<Evaluated, Failure> {
         let horizon = Horizon::of(&plan.settings);
-        let (r, refusal) = match averaged::predict(&point.config.params, &horizon, &Settings::default()) {
+        let (r, refusal) = match averaged::predict(&point.config.params, &horizon, &AveragedSettings::default()) {
             Ok(r) => (r, None),
             // A screen sends the points the reduction refuses to Monte Carlo.
             Err(e) if plan.stage == Some(crate::spec::prune::SCREEN_STAGES[0]) => {
-                (averaged::Prediction::refused(), Some(e))
+                (averaged::AveragedPrediction::refused(), Some(e))
             }
             Err(e) => return Err(Failure::Point(format!("averaged pendulum dynamics: {e}"))),
         };

@@ -47,7 +47,7 @@ pub enum Failure {
 pub fn for_plan(plan: &Plan) -> Box<dyn Evaluator> {
     match plan.method.evaluation {
         Evaluation::MonteCarlo => Box::new(monte_carlo::MonteCarlo),
-        Evaluation::Moments { param, reference } => Box::new(moments::Moments { param, reference }),
+        Evaluation::Moments { param, reference } => Box::new(moments::MomentMethod { param, reference }),
         Evaluation::Averaged => Box::new(averaged::Averaged),
     }
 }

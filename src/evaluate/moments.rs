@@ -7,13 +7,13 @@ use crate::ensemble::Progress;
 use crate::io::rows;
 use crate::spec::{Plan, PlannedPoint};
 
-pub struct Moments {
+pub struct MomentMethod {
     /// The parameter continued in, and its reference value (where the trivial branch is known).
     pub param: &'static str,
     pub reference: f64,
 }
 
-impl Evaluator for Moments {
+impl Evaluator for MomentMethod {
     fn evaluate(&self, plan: &Plan, point: &PlannedPoint, _progress: &dyn Progress) -> Result<Evaluated, Failure> {
         let (param, reference) = (self.param, self.reference);
         let r = moments::predict(&point.config.params, param, reference)

@@ -14,7 +14,6 @@
 //!   moments by the ½ h ∇a·b ΔW and ½ h ∇b·a ΔW that the corrector produces.
 
 pub mod noise;
-pub mod trig;
 
 use std::f64::consts::PI;
 

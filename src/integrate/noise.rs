@@ -13,7 +13,7 @@
 
 #![allow(clippy::excessive_precision)] // the published fdlibm/musl constants, digit for digit
 
-use super::trig::sin_cos;
+use crate::model::trig::sin_cos;
 
 /// Which increment distribution a run uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

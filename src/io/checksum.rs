@@ -13,7 +13,7 @@ use crate::arrow::array::{
 use crate::arrow::datatypes::DataType;
 use crate::arrow::record_batch::RecordBatch;
 
-use crate::model::point::Fnv;
+use crate::hash::Fnv;
 
 /// The metadata key of the checksum.
 pub const KEY: &str = "ipva.checksum";

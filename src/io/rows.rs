@@ -37,7 +37,7 @@
 use anyhow::{Result, bail};
 
 use super::table::{Meta, Table};
-use crate::detect::moments::{Prediction, moments_of};
+use crate::detect::moments::{MomentPrediction, moments_of};
 use crate::ensemble::pdf::PdfClass;
 use crate::grid::value_column;
 use crate::metrics::PointResult;
@@ -182,7 +182,7 @@ fn sequential_columns(t: &mut Table, rows: &[(&PlannedPoint, &PointResult)]) {
 /// pitchforks of eq. 2.16 met on the way from the reference), the trivial branch's Gaussian-
 /// closure mean squares `theta_ms`, `phi_ms`, `theta_dot_ms`, `phi_dot_ms` (eq. 2.13) and the
 /// provenance.
-pub fn moment_rows(plan: &Plan, rows: &[(&PlannedPoint, &Prediction)]) -> Result<Table> {
+pub fn moment_rows(plan: &Plan, rows: &[(&PlannedPoint, &MomentPrediction)]) -> Result<Table> {
     let Evaluation::Moments { param, reference } = plan.method.evaluation else {
         bail!("moment rows for a sweep that is not evaluated by the moment method");
     };
@@ -190,11 +190,11 @@ pub fn moment_rows(plan: &Plan, rows: &[(&PlannedPoint, &Prediction)]) -> Result
     let points: Vec<&PlannedPoint> = rows.iter().map(|(p, _)| *p).collect();
     identity_columns(&mut t, plan, &points);
     let predictions = || rows.iter().map(|(_, r)| *r);
-    let class = |r: &Prediction| if r.bimodal { PdfClass::Bimodal } else { PdfClass::Monomodal };
+    let class = |r: &MomentPrediction| if r.bimodal { PdfClass::Bimodal } else { PdfClass::Monomodal };
     class_columns(&mut t, predictions().map(class));
     let crossings: Vec<&[f64]> = predictions().map(|r| r.crossings.as_slice()).collect();
     t.f64_lists("limit_points", param, &crossings);
-    let second = |r: &Prediction| moments_of(&r.trivial).second;
+    let second = |r: &MomentPrediction| moments_of(&r.trivial).second;
     let unit = "1 (nondimensional, eq. 2.13)";
     t.f64("theta_ms", unit, predictions().map(|r| second(r)[0][0]));
     t.f64("phi_ms", unit, predictions().map(|r| second(r)[1][1]));
@@ -215,7 +215,7 @@ pub fn moment_rows(plan: &Plan, rows: &[(&PlannedPoint, &Prediction)]) -> Result
 /// `curvature_stationary`, `density_at_zero`, `peak_angles` (rad), `cos_phi`, `cos_2phi`,
 /// `confident` and the quantities it is decided on (`fast_angle_variance`, `separation`,
 /// `drift_margin`, `relative_curvature`); the provenance.
-pub fn averaged_rows(plan: &Plan, rows: &[(&PlannedPoint, &crate::detect::averaged::Prediction)]) -> Result<Table> {
+pub fn averaged_rows(plan: &Plan, rows: &[(&PlannedPoint, &crate::detect::averaged::AveragedPrediction)]) -> Result<Table> {
     if plan.method.evaluation != Evaluation::Averaged {
         bail!("averaged rows for a sweep that is not evaluated by the averaged dynamics");
     }

@@ -16,7 +16,7 @@ use crate::spec::{Plan, PlannedPoint};
 
 /// What a checkpoint or shard file turned out to be.
 #[derive(Debug)]
-pub enum Verdict {
+pub enum FileVerdict {
     /// Whole, for this spec and exactly these points.
     Good(RecordBatch, Meta),
     /// Whole, but written for another spec (its hash and the spec file it names).
@@ -25,49 +25,49 @@ pub enum Verdict {
     Damaged(String),
 }
 
-impl Verdict {
+impl FileVerdict {
     pub fn is_good(&self) -> bool {
-        matches!(self, Verdict::Good(..))
+        matches!(self, FileVerdict::Good(..))
     }
 }
 
 /// Check a file against the plan and the points it should hold, in order.
-fn check(plan: &Plan, path: &Path, points: &[&PlannedPoint]) -> Verdict {
+fn check(plan: &Plan, path: &Path, points: &[&PlannedPoint]) -> FileVerdict {
     let (batch, meta) = match table::read_verified(path) {
         Ok(read) => read,
-        Err(damage) => return Verdict::Damaged(damage.to_string()),
+        Err(damage) => return FileVerdict::Damaged(damage.to_string()),
     };
     let hash = meta.get("ipva.spec_hash").map_or("none", String::as_str);
     if hash != plan.hash_hex() {
         let from = meta.get("ipva.spec_file").cloned().unwrap_or_else(|| "?".into());
-        return Verdict::Foreign { hash: hash.to_string(), from };
+        return FileVerdict::Foreign { hash: hash.to_string(), from };
     }
     let column = |name: &str| table::column::<UInt64Array>(&batch, name).map(|c| c.values().to_vec());
     let (Ok(keys), Ok(indices)) = (column("key_u64"), column("point_index")) else {
-        return Verdict::Damaged("it has no `key_u64` and `point_index` columns".into());
+        return FileVerdict::Damaged("it has no `key_u64` and `point_index` columns".into());
     };
     let want_keys: Vec<u64> = points.iter().map(|p| p.key).collect();
     let want_indices: Vec<u64> = points.iter().map(|p| p.index as u64).collect();
     if keys.len() != want_keys.len() {
-        return Verdict::Damaged(format!("it holds {} rows for {} planned points", keys.len(), want_keys.len()));
+        return FileVerdict::Damaged(format!("it holds {} rows for {} planned points", keys.len(), want_keys.len()));
     }
     let wrong = (0..keys.len()).find(|&r| keys[r] != want_keys[r] || indices[r] != want_indices[r]);
     if let Some(r) = wrong {
-        return Verdict::Damaged(format!(
+        return FileVerdict::Damaged(format!(
             "row {r} holds point {} (key {:016x}) where its name and the plan say point {} (key {:016x})",
             indices[r], keys[r], want_indices[r], want_keys[r]
         ));
     }
-    Verdict::Good(batch, meta)
+    FileVerdict::Good(batch, meta)
 }
 
 /// The checkpoint of one point (`point-IIIIII-KKKKKKKKKKKKKKKK.parquet`).
-pub fn checkpoint(plan: &Plan, path: &Path, point: &PlannedPoint) -> Verdict {
+pub fn checkpoint(plan: &Plan, path: &Path, point: &PlannedPoint) -> FileVerdict {
     check(plan, path, &[point])
 }
 
 /// The shard file of shard `id`.
-pub fn shard(plan: &Plan, id: ShardId, path: &Path) -> Verdict {
+pub fn shard(plan: &Plan, id: ShardId, path: &Path) -> FileVerdict {
     let points: Vec<&PlannedPoint> = plan.shard_points(id).iter().collect();
     check(plan, path, &points)
 }
@@ -76,22 +76,22 @@ pub fn shard(plan: &Plan, id: ShardId, path: &Path) -> Verdict {
 /// `ipva status` over thousands of shards. It must be whole (a truncated file has no footer),
 /// written for this spec and hold one row per planned point; the values' checksum and the rows'
 /// keys are checked where the rows are used (`run`, `merge`). Its metadata, or the verdict.
-pub fn shard_footer(plan: &Plan, id: ShardId, path: &Path) -> Result<Meta, Verdict> {
+pub fn shard_footer(plan: &Plan, id: ShardId, path: &Path) -> Result<Meta, FileVerdict> {
     let (rows, meta) = super::stream::footer(path).map_err(|e| {
         let causes: Vec<String> = e.chain().skip(1).map(|c| c.to_string()).collect();
-        Verdict::Damaged(format!("it cannot be read ({})", causes.join(": ")))
+        FileVerdict::Damaged(format!("it cannot be read ({})", causes.join(": ")))
     })?;
     let hash = meta.get("ipva.spec_hash").map_or("none", String::as_str);
     if hash != plan.hash_hex() {
         let from = meta.get("ipva.spec_file").cloned().unwrap_or_else(|| "?".into());
-        return Err(Verdict::Foreign { hash: hash.to_string(), from });
+        return Err(FileVerdict::Foreign { hash: hash.to_string(), from });
     }
     let planned = plan.shard_points(id).len() as u64;
     if rows != planned {
-        return Err(Verdict::Damaged(format!("it holds {rows} rows for {planned} planned points")));
+        return Err(FileVerdict::Damaged(format!("it holds {rows} rows for {planned} planned points")));
     }
     if !meta.contains_key(super::checksum::KEY) {
-        return Err(Verdict::Damaged(super::checksum::Damage::NoChecksum.to_string()));
+        return Err(FileVerdict::Damaged(super::checksum::Damage::NoChecksum.to_string()));
     }
     Ok(meta)
 }

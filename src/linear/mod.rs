@@ -153,10 +153,10 @@ impl<const N: usize> Sde<N> for LinearSde<N> {
 
     #[inline(always)]
     fn signals(&self) -> Vec<&'static str> {
-        self.outputs.iter().take(crate::ensemble::spectrum::MAX_SIGNALS).map(|(n, _)| *n).collect()
+        self.outputs.iter().take(crate::model::MAX_SIGNALS).map(|(n, _)| *n).collect()
     }
 
-    fn signal(&self, y: &[f64; N], _d: &Deriv<N>, out: &mut [f64; crate::ensemble::spectrum::MAX_SIGNALS]) {
+    fn signal(&self, y: &[f64; N], _d: &Deriv<N>, out: &mut [f64; crate::model::MAX_SIGNALS]) {
         for (o, (_, c)) in out.iter_mut().zip(&self.outputs) {
             *o = c.iter().zip(y).map(|(c, y)| c * y).sum();
         }

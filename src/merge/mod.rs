@@ -23,7 +23,7 @@ pub use source::Points;
 
 use crate::detect::moments;
 use crate::io::table::{self, Meta};
-use crate::io::verify::{self, Verdict};
+use crate::io::verify::{self, FileVerdict};
 use crate::shard::ShardId;
 use crate::spec::Plan;
 use crate::sweep::{self, rerun_command};
@@ -218,7 +218,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
     for &id in expected.iter().filter(|id| present.contains(id)) {
         let path = shards_dir.join(id.file_name());
         match verify::shard(plan, id, &path) {
-            Verdict::Good(batch, meta) => {
+            FileVerdict::Good(batch, meta) => {
                 if let Err(e) = check_points(plan, id, &batch, dir) {
                     wrong.get_or_insert(e);
                 }
@@ -234,10 +234,10 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
                     take(batch, &meta)?;
                 }
             }
-            Verdict::Foreign { hash, from } => {
+            FileVerdict::Foreign { hash, from } => {
                 foreign.push(format!("{} (spec hash {hash}, from spec file {from})", path.display()));
             }
-            Verdict::Damaged(why) => damaged.push((id, format!("{}: {why}", path.display()))),
+            FileVerdict::Damaged(why) => damaged.push((id, format!("{}: {why}", path.display()))),
         }
     }
     if !damaged.is_empty() && foreign.is_empty() {

@@ -29,6 +29,7 @@ pub mod physical;
 pub mod point;
 pub mod quarter_car;
 pub mod sdof;
+pub mod trig;
 
 pub use params::{ParamError, ParamSet};
 pub use point::{PointConfig, Value};
@@ -89,6 +90,9 @@ pub struct Deriv<const N: usize> {
 
 /// An SDE with one scalar noise source, dy = a(y) dτ + b(y) dW with E[dW²] = q dτ.
 ///
+/// The most signals a model may offer for spectra ([`Sde::signal`]).
+pub const MAX_SIGNALS: usize = 4;
+
 /// `observe` writes the per-step quantities whose stationary means the ensemble estimates
 /// (squared velocities, powers, ...); it receives the `Deriv` already computed for the step so
 /// accelerations cost nothing extra.
@@ -113,5 +117,5 @@ pub trait Sde<const N: usize>: Sync {
         Vec::new()
     }
     /// Write one sample of every signal into `out[..signals().len()]`.
-    fn signal(&self, _y: &[f64; N], _d: &Deriv<N>, _out: &mut [f64; crate::ensemble::spectrum::MAX_SIGNALS]) {}
+    fn signal(&self, _y: &[f64; N], _d: &Deriv<N>, _out: &mut [f64; MAX_SIGNALS]) {}
 }

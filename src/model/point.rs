@@ -200,7 +200,7 @@ impl PointConfig {
     /// the physical assignments). The same point has the same key whatever grid it sits in,
     /// so its random streams do not change when an axis gains a value.
     pub fn key(&self) -> u64 {
-        let mut h = Fnv::new();
+        let mut h = crate::hash::Fnv::new();
         h.write(self.kind().name().as_bytes());
         for (name, value) in self.params.iter() {
             h.write(name.as_bytes());
@@ -212,35 +212,7 @@ impl PointConfig {
                 h.write(value.to_string().as_bytes());
             }
         }
-        crate::ensemble::stream::splitmix64(h.finish())
-    }
-}
-
-/// FNV-1a, 64 bit: a fixed, documented hash (std's hashers may change between releases).
-#[derive(Debug, Clone)]
-pub struct Fnv(u64);
-
-impl Fnv {
-    pub fn new() -> Fnv {
-        Fnv(0xcbf2_9ce4_8422_2325)
-    }
-    pub fn write(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.0 ^= u64::from(*b);
-            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
-        }
-        // A separator so that ("ab", "c") and ("a", "bc") differ.
-        self.0 ^= 0xff;
-        self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
-    }
-    pub fn finish(&self) -> u64 {
-        self.0
-    }
-}
-
-impl Default for Fnv {
-    fn default() -> Self {
-        Fnv::new()
+        crate::hash::splitmix64(h.finish())
     }
 }
 

@@ -129,7 +129,7 @@ impl QuarterCar {
     #[inline(always)]
     fn accelerations(&self, y: &[f64; 7]) -> [f64; 3] {
         let (theta, theta_dot, phi_dot) = (y[THETA], y[THETA_DOT], y[PHI_DOT]);
-        let (sin, cos) = crate::integrate::trig::sin_cos(y[PHI]);
+        let (sin, cos) = crate::model::trig::sin_cos(y[PHI]);
         let m11 = self.coef.m11_const + 2.0 * self.coef.coupling * cos;
         let m12 = self.coef.m12_const + self.coef.coupling * cos;
         let f1 = self.coef.coupling * (2.0 * phi_dot * theta_dot + phi_dot * phi_dot) * sin
@@ -190,7 +190,7 @@ impl Sde<7> for QuarterCar {
     }
 
     #[inline(always)]
-    fn signal(&self, y: &[f64; 7], d: &Deriv<7>, out: &mut [f64; crate::ensemble::spectrum::MAX_SIGNALS]) {
+    fn signal(&self, y: &[f64; 7], d: &Deriv<7>, out: &mut [f64; crate::model::MAX_SIGNALS]) {
         out[0] = y[THETA_DOT] - y[PHI_DOT];
         out[1] = d.drift[THETA_DOT] + d.drift[PSI_US_DOT];
     }
@@ -205,7 +205,7 @@ impl Sde<7> for QuarterCar {
         let (ta, pa, ua) = (d.drift[THETA_DOT], d.drift[PHI_DOT], d.drift[PSI_US_DOT]);
         let generator_velocity = td - pd;
         let sprung_acceleration = ta + ua;
-        let (sin, cos) = crate::integrate::trig::sin_cos(phi);
+        let (sin, cos) = crate::model::trig::sin_cos(phi);
         let (abs_vel, abs_acc) = (td + pd, ta + pa);
         let eta = self.eta;
         out[0] = td * td;

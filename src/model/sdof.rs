@@ -83,7 +83,7 @@ impl Sde<4> for Sdof {
     #[inline(always)]
     fn deriv(&self, y: &[f64; 4]) -> Deriv<4> {
         let [theta, psi, theta_dot, psi_dot] = *y;
-        let (sin, cos) = crate::integrate::trig::sin_cos(psi);
+        let (sin, cos) = crate::model::trig::sin_cos(psi);
         let m11 = self.m11_const + 2.0 * self.coupling * cos;
         let m12 = self.m12_const + self.coupling * cos;
         let det = m11 * self.m22 - m12 * m12;
@@ -111,7 +111,7 @@ impl Sde<4> for Sdof {
     }
 
     #[inline(always)]
-    fn signal(&self, y: &[f64; 4], _d: &Deriv<4>, out: &mut [f64; crate::ensemble::spectrum::MAX_SIGNALS]) {
+    fn signal(&self, y: &[f64; 4], _d: &Deriv<4>, out: &mut [f64; crate::model::MAX_SIGNALS]) {
         out[0] = y[THETA_DOT];
         out[1] = y[THETA_DOT] - y[PSI_DOT];
     }

@@ -22,7 +22,7 @@ use crate::arrow::record_batch::RecordBatch;
 use super::cells;
 use crate::io::table::{self, Table};
 use crate::merge::{self, MergeError, Merged};
-use crate::spec::prune::{FROM_AVERAGED, SCREEN_STAGES, Screen, ScreenReason, Verdict};
+use crate::spec::prune::{FROM_AVERAGED, SCREEN_STAGES, Screen, ScreenReason, CellVerdict};
 use crate::spec::{Evaluation, Method, Plan};
 use crate::sweep::SweepError;
 
@@ -57,11 +57,11 @@ impl Verdicts {
         })
     }
 
-    fn as_verdicts(&self) -> Vec<Option<Verdict<'_>>> {
+    fn as_verdicts(&self) -> Vec<Option<CellVerdict<'_>>> {
         self.class
             .iter()
             .zip(&self.confident)
-            .map(|(c, &confident)| c.as_deref().map(|class| Verdict { class, confident }))
+            .map(|(c, &confident)| c.as_deref().map(|class| CellVerdict { class, confident }))
             .collect()
     }
 }
@@ -132,15 +132,15 @@ pub fn run(plan: &Plan, screen: &Screen) -> anyhow::Result<Merged> {
 /// detector on every point in parallel, nothing written. A point the reduction refuses is
 /// not confident, as in the screen stage.
 pub fn preview(plan: &Plan, screen: &Screen) -> Vec<(usize, ScreenReason)> {
-    use crate::detect::averaged::{self, Horizon, Settings};
+    use crate::detect::averaged::{self, Horizon, AveragedSettings};
     use rayon::prelude::*;
     let horizon = Horizon::of(&plan.settings);
-    let predictions: Vec<averaged::Prediction> = plan
+    let predictions: Vec<averaged::AveragedPrediction> = plan
         .points
         .par_iter()
         .map(|p| {
-            averaged::predict(&p.config.params, &horizon, &Settings::default())
-                .unwrap_or_else(|_| averaged::Prediction::refused())
+            averaged::predict(&p.config.params, &horizon, &AveragedSettings::default())
+                .unwrap_or_else(|_| averaged::AveragedPrediction::refused())
         })
         .collect();
     let verdicts = Verdicts {

@@ -12,7 +12,7 @@ use crate::ensemble::EnsembleSettings;
 use crate::ensemble::sequential::{Adaptive, MetricTarget};
 use crate::grid::{self, Axis, Reference};
 use crate::integrate::Scheme;
-use crate::model::point::Fnv;
+use crate::hash::Fnv;
 use crate::model::{ModelKind, PointConfig, Value};
 use crate::shard::{self, ShardId};
 

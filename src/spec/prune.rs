@@ -248,7 +248,7 @@ impl ScreenReason {
 
 /// A screened cell's verdict, as the screen stage wrote it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Verdict<'a> {
+pub struct CellVerdict<'a> {
     pub class: &'a str,
     pub confident: bool,
 }
@@ -262,7 +262,7 @@ impl Screen {
         &self,
         lengths: &[usize],
         coords: &[Vec<usize>],
-        verdict: &[Option<Verdict>],
+        verdict: &[Option<CellVerdict>],
         keys: &[u64],
         seed: u64,
     ) -> Vec<(usize, ScreenReason)> {
@@ -363,8 +363,8 @@ mod tests {
         assert!(pruned_fraction(33, 13, Lattice { stride: 4, band: 1 }) < 0.35);
     }
 
-    fn verdicts(coords: &[Vec<usize>], f: impl Fn(&[usize]) -> (&'static str, bool)) -> Vec<Option<Verdict<'static>>> {
-        coords.iter().map(|c| f(c)).map(|(class, confident)| Some(Verdict { class, confident })).collect()
+    fn verdicts(coords: &[Vec<usize>], f: impl Fn(&[usize]) -> (&'static str, bool)) -> Vec<Option<CellVerdict<'static>>> {
+        coords.iter().map(|c| f(c)).map(|(class, confident)| Some(CellVerdict { class, confident })).collect()
     }
 
     /// A straight predicted boundary after column 4 of a 10 × 10 grid, one unconfident cell:

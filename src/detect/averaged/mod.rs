@@ -64,7 +64,7 @@ pub enum AveragedError {
 
 /// Numerical settings of the reduction.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Settings {
+pub struct AveragedSettings {
     /// Frozen angles Φ_j = jπ/(nodes − 1) at which the fast process is averaged.
     pub nodes: usize,
     /// Cells of the Fokker–Planck grid on the circle.
@@ -75,9 +75,9 @@ pub struct Settings {
     pub confidence: Confidence,
 }
 
-impl Default for Settings {
+impl Default for AveragedSettings {
     fn default() -> Self {
-        Settings { nodes: 17, cells: 256, dt: 0.5, lags: LagGrid::default(), confidence: Confidence::default() }
+        AveragedSettings { nodes: 17, cells: 256, dt: 0.5, lags: LagGrid::default(), confidence: Confidence::default() }
     }
 }
 
@@ -146,7 +146,7 @@ pub struct Diagnostics {
 
 /// One point's verdict.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Prediction {
+pub struct AveragedPrediction {
     pub class: PdfClass,
     /// ∂²p/∂φ² at 0 by the Monte Carlo's window fit, of the density Monte Carlo observes over
     /// [burn_in, t_end] from rest.
@@ -162,12 +162,12 @@ pub struct Prediction {
     pub diagnostics: Diagnostics,
 }
 
-impl Prediction {
+impl AveragedPrediction {
     /// No verdict: the point cannot be reduced (the screen stage of a pruned sweep sends it to
     /// Monte Carlo). Not confident, every number NaN.
-    pub fn refused() -> Prediction {
+    pub fn refused() -> AveragedPrediction {
         let nan = f64::NAN;
-        Prediction {
+        AveragedPrediction {
             class: PdfClass::Undetermined,
             curvature: nan,
             curvature_stationary: nan,
@@ -193,7 +193,7 @@ impl Prediction {
 }
 
 /// The slow coefficients at the nodes Φ_j = jπ/(m − 1).
-pub fn node_coefficients(reduction: &Reduction, settings: &Settings) -> Result<Vec<SlowCoefficients>, AveragedError> {
+pub fn node_coefficients(reduction: &Reduction, settings: &AveragedSettings) -> Result<Vec<SlowCoefficients>, AveragedError> {
     let m = settings.nodes;
     (0..m)
         .map(|j| {
@@ -203,7 +203,7 @@ pub fn node_coefficients(reduction: &Reduction, settings: &Settings) -> Result<V
 }
 
 /// The averaged verdict at one point.
-pub fn predict(params: &ParamSet, horizon: &Horizon, settings: &Settings) -> Result<Prediction, AveragedError> {
+pub fn predict(params: &ParamSet, horizon: &Horizon, settings: &AveragedSettings) -> Result<AveragedPrediction, AveragedError> {
     let reduction = Reduction::new(params)?;
     let nodes = node_coefficients(&reduction, settings)?;
     let profile = SlowProfile::new(reduction.gain(), &nodes);
@@ -251,7 +251,7 @@ pub fn predict(params: &ParamSet, horizon: &Horizon, settings: &Settings) -> Res
             _ => diagnostics.drift_margin >= c.monomodal_margin,
         }
         && (flat || diagnostics.relative_curvature.abs() >= c.min_relative_curvature);
-    Ok(Prediction {
+    Ok(AveragedPrediction {
         class,
         curvature,
         curvature_stationary,

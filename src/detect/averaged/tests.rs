@@ -111,9 +111,9 @@ fn time_average_tends_to_the_stationary_density() {
     assert!(worst < 2e-3 * s[128], "worst {worst} of p(0) {}", s[128]);
 }
 
-fn predict_default(params: &ParamSet) -> Prediction {
+fn predict_default(params: &ParamSet) -> AveragedPrediction {
     let horizon = Horizon { burn_in: 100.0, t_end: 600.0, window: 0.4 };
-    predict(params, &horizon, &Settings::default()).unwrap()
+    predict(params, &horizon, &AveragedSettings::default()).unwrap()
 }
 
 /// Committed Monte Carlo points of `results/ch3-class-f-map` with a clear class (curvature

@@ -21,7 +21,7 @@ pub trait ContinuationProblem {
 
 /// Tolerances and step sizes.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Settings {
+pub struct ContinuationSettings {
     /// Initial, smallest and largest arc-length step.
     pub step: f64,
     pub min_step: f64,
@@ -36,9 +36,9 @@ pub struct Settings {
     pub max_iter: usize,
 }
 
-impl Default for Settings {
+impl Default for ContinuationSettings {
     fn default() -> Self {
-        Settings { step: 0.01, min_step: 1e-6, max_step: 0.05, max_points: 400, tol: 1e-11, rtol: 1e-14, max_iter: 25 }
+        ContinuationSettings { step: 0.01, min_step: 1e-6, max_step: 0.05, max_points: 400, tol: 1e-11, rtol: 1e-14, max_iter: 25 }
     }
 }
 
@@ -85,7 +85,7 @@ pub fn newton(
     p: &dyn ContinuationProblem,
     z0: &DVector<f64>,
     lambda: f64,
-    s: &Settings,
+    s: &ContinuationSettings,
 ) -> Result<DVector<f64>, MomentError> {
     let mut z = z0.clone();
     for it in 0..s.max_iter {
@@ -158,7 +158,7 @@ fn correct(
     x0: &DVector<f64>,
     normal: &DVector<f64>,
     sigma: f64,
-    s: &Settings,
+    s: &ContinuationSettings,
 ) -> Result<DVector<f64>, MomentError> {
     let mut x = guess.clone();
     let n = x.len() - 1;
@@ -201,7 +201,7 @@ fn locate(
     t: &DVector<f64>,
     det0: f64,
     sigma1: f64,
-    s: &Settings,
+    s: &ContinuationSettings,
 ) -> Result<BranchPoint, MomentError> {
     let (mut lo, mut hi) = (0.0, sigma1);
     let mut best = point(p, x0)?;
@@ -232,7 +232,7 @@ pub fn trace(
     z0: &DVector<f64>,
     lambda0: f64,
     direction: &DVector<f64>,
-    s: &Settings,
+    s: &ContinuationSettings,
     keep: &dyn Fn(&BranchPoint) -> bool,
 ) -> Result<Branch, MomentError> {
     let mut x = join(z0, lambda0);
@@ -286,7 +286,7 @@ pub fn switch_branch(
     bp: &BranchPoint,
     sign_index: usize,
     delta: f64,
-    s: &Settings,
+    s: &ContinuationSettings,
 ) -> Result<(DVector<f64>, f64, DVector<f64>), MomentError> {
     let jz = jacobian_z(p, &bp.z, bp.lambda)?;
     let svd = jz.svd(false, true);
@@ -322,13 +322,13 @@ mod tests {
 
     #[test]
     fn newton_converges_quadratically_enough() {
-        let z = newton(&NormalForm, &DVector::from_vec(vec![0.9, 0.0]), 1.0, &Settings::default()).unwrap();
+        let z = newton(&NormalForm, &DVector::from_vec(vec![0.9, 0.0]), 1.0, &ContinuationSettings::default()).unwrap();
         assert!((z[0] - 1.0).abs() < 1e-12 && (z[1] - 2.0).abs() < 1e-12, "{z}");
     }
 
     #[test]
     fn continuation_passes_and_locates_the_pitchfork_then_switches() {
-        let s = Settings::default();
+        let s = ContinuationSettings::default();
         let z0 = DVector::from_vec(vec![0.0, -0.5]);
         let dir = DVector::from_vec(vec![0.0, 0.0, 1.0]);
         let b = trace(&NormalForm, &z0, -0.5, &dir, &s, &|p| p.lambda < 0.5).unwrap();

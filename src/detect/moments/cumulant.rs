@@ -315,7 +315,7 @@ pub struct Cumulants(pub Vec<f64>);
 
 impl Cumulants {
     /// From the Gaussian-closure moments: its means and covariance, higher cumulants zero.
-    pub fn gaussian(m: &super::equations::Moments) -> Cumulants {
+    pub fn gaussian(m: &super::equations::RawMoments) -> Cumulants {
         let mut k = vec![0.0; UNKNOWNS];
         for (idx, e) in poly::EXPONENTS.iter().enumerate().skip(1) {
             let vars: Vec<usize> = (0..VARS).flat_map(|i| std::iter::repeat_n(i, e[i] as usize)).collect();
@@ -420,7 +420,7 @@ pub fn branch_mean_squares(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::detect::moments::continuation::Settings;
+    use crate::detect::moments::continuation::ContinuationSettings;
     use crate::detect::moments::{MomentSystem, branch, moments_of, trivial_solution};
     use crate::linear::benchmark;
     use crate::model::{ModelKind, ParamSet};
@@ -474,7 +474,7 @@ mod tests {
         let p = sys.stationary_covariance().unwrap();
         let sde = sys.as_sde::<4>().unwrap();
         let eq = CumulantEquations::new(&sde, 0.0);
-        let exact = super::super::equations::Moments {
+        let exact = super::super::equations::RawMoments {
             mean: [0.0; 4],
             second: std::array::from_fn(|i| std::array::from_fn(|j| p[(i, j)])),
         };
@@ -495,7 +495,7 @@ mod tests {
         let mut params = ParamSet::defaults(ModelKind::Sdof);
         params.set("eta", eta).unwrap();
         let sys = MomentSystem::new(&params, "eta").unwrap();
-        let z = trivial_solution(&sys, eta, None, &Settings::default()).unwrap();
+        let z = trivial_solution(&sys, eta, None, &ContinuationSettings::default()).unwrap();
         let (cn, _) = solve_at(&params, &z, None).unwrap().velocity_mean_squares();
         let gc = moments_of(&z).second[2][2];
         let point = crate::model::PointConfig::resolve(
@@ -518,7 +518,7 @@ mod tests {
     #[test]
     fn converges_along_the_bifurcated_branch() {
         let params = ParamSet::defaults(ModelKind::Sdof);
-        let r = branch(&params, "eta", 0.6, 0.76, &Settings::default()).unwrap();
+        let r = branch(&params, "eta", 0.6, 0.76, &ContinuationSettings::default()).unwrap();
         let sys = MomentSystem::new(&params, "eta").unwrap();
         let c = &r.critical[0];
         let at_c = sys.params_at(c.value).unwrap();

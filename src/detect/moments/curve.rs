@@ -13,7 +13,7 @@ use std::cell::RefCell;
 
 use nalgebra::{DVector, Matrix2, Vector2};
 
-use super::continuation::{self, Settings};
+use super::continuation::{self, ContinuationSettings};
 use super::{MomentError, MomentSystem, check_model, trivial_solution};
 use crate::model::ParamSet;
 
@@ -81,7 +81,7 @@ impl Plane {
         let mut params = self.base.clone();
         params.set(self.y, y)?;
         let sys = MomentSystem::new(&params, self.x)?;
-        let s = Settings::default();
+        let s = ContinuationSettings::default();
         let warm = self.warm.borrow().clone();
         let z = match trivial_solution(&sys, x, warm.as_ref(), &s) {
             Ok(z) => z,

@@ -164,7 +164,7 @@ pub struct MomentEquations(pub [Poly; MOMENTS]);
 
 impl MomentEquations {
     /// ĥ of eq. 2.13 at the given moments (Gaussian closure, app. B.1).
-    pub fn residual(&self, m: &Moments) -> [f64; MOMENTS] {
+    pub fn residual(&self, m: &RawMoments) -> [f64; MOMENTS] {
         let g = GaussMoments::new(&m.mean, &m.second);
         self.0.map(|p| p.expect(&g))
     }
@@ -172,14 +172,14 @@ impl MomentEquations {
 
 /// First and raw second moments, m_pqrs of order 1 and 2.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Moments {
+pub struct RawMoments {
     pub mean: [f64; VARS],
     pub second: [[f64; VARS]; VARS],
 }
 
-impl Moments {
+impl RawMoments {
     /// From the 14 moments in monomial order (4 means, then 2000, 1100, ..., 0002).
-    pub fn from_vector(v: &[f64; MOMENTS]) -> Moments {
+    pub fn from_vector(v: &[f64; MOMENTS]) -> RawMoments {
         let exps = &super::poly::EXPONENTS;
         let mut second = [[0.0; VARS]; VARS];
         for k in 4..MOMENTS {
@@ -188,7 +188,7 @@ impl Moments {
             second[vars[0]][vars[1]] = v[k];
             second[vars[1]][vars[0]] = v[k];
         }
-        Moments { mean: [v[0], v[1], v[2], v[3]], second }
+        RawMoments { mean: [v[0], v[1], v[2], v[3]], second }
     }
 
     pub fn to_vector(&self) -> [f64; MOMENTS] {
@@ -267,7 +267,7 @@ mod tests {
         let p = sys.stationary_covariance().unwrap();
         let sde = PolySde::from_linear(&sys).unwrap();
         let eqs = sde.moment_equations();
-        let exact = Moments { mean: [0.0; 4], second: std::array::from_fn(|i| std::array::from_fn(|j| p[(i, j)])) };
+        let exact = RawMoments { mean: [0.0; 4], second: std::array::from_fn(|i| std::array::from_fn(|j| p[(i, j)])) };
         let r = eqs.residual(&exact);
         let scale = p.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         assert!(r.iter().all(|x| x.abs() < 1e-10 * scale.max(1.0)), "{r:?}");
@@ -280,7 +280,7 @@ mod tests {
     #[test]
     fn moment_vector_round_trips() {
         let v: [f64; MOMENTS] = std::array::from_fn(|k| 0.1 * k as f64 + 0.05);
-        let m = Moments::from_vector(&v);
+        let m = RawMoments::from_vector(&v);
         let back = m.to_vector();
         assert!(v.iter().zip(&back).all(|(a, b)| (a - b).abs() < 1e-15));
         assert_eq!(moment_names()[5], "m_1100");

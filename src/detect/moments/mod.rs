@@ -45,8 +45,8 @@ use nalgebra::DVector;
 
 use crate::model::sdof::Sdof;
 use crate::model::{ModelKind, ParamError, ParamSet};
-use continuation::{Branch, BranchPoint, ContinuationProblem, Settings};
-use equations::{MOMENTS, MomentEquations, Moments, PolySde};
+use continuation::{Branch, BranchPoint, ContinuationProblem, ContinuationSettings};
+use equations::{MOMENTS, MomentEquations, RawMoments, PolySde};
 
 /// Why a moment computation failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -87,13 +87,13 @@ fn check_model(params: &ParamSet) -> Result<(), MomentError> {
 }
 
 /// The 14 moments (m_0100 = 0) of a z vector.
-pub fn moments_of(z: &DVector<f64>) -> Moments {
+pub fn moments_of(z: &DVector<f64>) -> RawMoments {
     let mut v = [0.0; MOMENTS];
     v[0] = z[1];
     v[2] = z[2];
     v[3] = z[3];
     v[4..].copy_from_slice(&z.as_slice()[4..MOMENTS]);
-    Moments::from_vector(&v)
+    RawMoments::from_vector(&v)
 }
 
 /// h(z) = ĥ(m_0100 = 0) of eq. 2.14 for one model, with one free parameter λ.
@@ -198,7 +198,7 @@ pub fn trivial_solution(
     sys: &MomentSystem,
     lambda: f64,
     warm: Option<&DVector<f64>>,
-    s: &Settings,
+    s: &ContinuationSettings,
 ) -> Result<DVector<f64>, MomentError> {
     let reduced = TrivialSystem(sys);
     let starts: Vec<DVector<f64>> = match warm {
@@ -264,7 +264,7 @@ pub fn critical_values(
     let sys = MomentSystem::new(params, param)?;
     sys.params_at(from)?;
     sys.params_at(to)?;
-    let s = Settings::default();
+    let s = ContinuationSettings::default();
     let det = |l: f64, warm: &DVector<f64>| -> Result<(f64, DVector<f64>), MomentError> {
         let z = trivial_solution(&sys, l, Some(warm), &s)?;
         Ok((continuation::det_jz(&sys, &z, l)?, z))
@@ -309,7 +309,7 @@ pub fn critical_value(params: &ParamSet, param: &str, from: f64, to: f64) -> Res
 /// The moment method's verdict on one parameter point (for a sweep's `[method] kind =
 /// "moments"`).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Prediction {
+pub struct MomentPrediction {
     /// The limit points met on the trivial branch going from the reference to the point.
     pub crossings: Vec<f64>,
     /// Bimodal (a pair ±φ0 exists) when an odd number of pitchforks separate the point from a
@@ -322,7 +322,7 @@ pub struct Prediction {
 /// Classify the point `params` by continuing its trivial branch in `param` from `reference`
 /// (a value known to be monomodal, e.g. a short pendulum eta = 0.3 or a weak coupling) to the
 /// point's own value, counting pitchforks (eq. 2.16) on the way.
-pub fn predict(params: &ParamSet, param: &str, reference: f64) -> Result<Prediction, MomentError> {
+pub fn predict(params: &ParamSet, param: &str, reference: f64) -> Result<MomentPrediction, MomentError> {
     let sys = MomentSystem::new(params, param)?;
     let value = params.get(sys.param());
     // At the reference itself there is nothing to cross.
@@ -331,8 +331,8 @@ pub fn predict(params: &ParamSet, param: &str, reference: f64) -> Result<Predict
     } else {
         critical_values(params, param, reference, value, 20)?.iter().map(|c| c.value).collect()
     };
-    let trivial = trivial_solution(&sys, value, None, &Settings::default())?;
-    Ok(Prediction { bimodal: crossings.len() % 2 == 1, crossings, trivial })
+    let trivial = trivial_solution(&sys, value, None, &ContinuationSettings::default())?;
+    Ok(MomentPrediction { bimodal: crossings.len() % 2 == 1, crossings, trivial })
 }
 
 /// Both branches of φ0(λ) over [from, to].
@@ -351,7 +351,7 @@ pub struct BranchReport {
 /// switch at the first one onto the bifurcated branch φ0 > 0, traced while λ stays in the
 /// range and 0 < φ0 < π. Reaching φ0 = 0 again means the branch closed on another pitchfork
 /// (the ch. 4 harvester's branch in ξ_e is such a loop between the two edges of fig. 4.6).
-pub fn branch(params: &ParamSet, param: &str, from: f64, to: f64, s: &Settings) -> Result<BranchReport, MomentError> {
+pub fn branch(params: &ParamSet, param: &str, from: f64, to: f64, s: &ContinuationSettings) -> Result<BranchReport, MomentError> {
     check_range(param, from, to)?;
     let sys = MomentSystem::new(params, param)?;
     sys.params_at(from)?;

@@ -26,7 +26,7 @@ enum Column {
     Str(Vec<String>),
 }
 
-struct Table {
+struct CurveTable {
     columns: Vec<(String, Column)>,
 }
 
@@ -39,14 +39,14 @@ enum Kind {
 }
 use Kind::{F64, Str, U32};
 
-impl Table {
-    fn new(names: &[(&str, Kind)]) -> Table {
+impl CurveTable {
+    fn new(names: &[(&str, Kind)]) -> CurveTable {
         let column = |k: Kind| match k {
             U32 => Column::U32(Vec::new()),
             F64 => Column::F64(Vec::new()),
             Str => Column::Str(Vec::new()),
         };
-        Table { columns: names.iter().map(|(n, k)| (n.to_string(), column(*k))).collect() }
+        CurveTable { columns: names.iter().map(|(n, k)| (n.to_string(), column(*k))).collect() }
     }
 }
 
@@ -57,7 +57,7 @@ enum Cell {
     S(String),
 }
 
-impl Table {
+impl CurveTable {
     fn push(&mut self, row: Vec<Cell>) {
         for ((_, col), cell) in self.columns.iter_mut().zip(row) {
             match (col, cell) {
@@ -76,7 +76,7 @@ fn io(path: &Path, e: impl std::fmt::Display) -> MomentError {
 
 /// Through the one Parquet writer (`io::table::write`: ZSTD, checksum, temporary name,
 /// fsync, rename), so a moments file is written like every other file of ipva.
-fn write(path: &Path, table: Table, metadata: Vec<(String, String)>) -> Result<(), MomentError> {
+fn write(path: &Path, table: CurveTable, metadata: Vec<(String, String)>) -> Result<(), MomentError> {
     let mut t = crate::io::table::Table::default();
     for (name, col) in table.columns {
         let array: ArrayRef = match col {
@@ -118,8 +118,8 @@ fn moment_columns() -> Vec<String> {
     (0..MOMENTS).filter(|&k| k != 1).map(|k| names[k].clone()).collect()
 }
 
-fn with_moments(head: &[(&str, Kind)]) -> Table {
-    let mut t = Table::new(head);
+fn with_moments(head: &[(&str, Kind)]) -> CurveTable {
+    let mut t = CurveTable::new(head);
     for name in moment_columns() {
         t.columns.push((name, Column::F64(Vec::new())));
     }

@@ -29,7 +29,7 @@ fn fig_2_2b_critical_mu_r() {
 fn limit_point_is_a_located_sign_change_of_det_j() {
     let c = critical_value(&sdof(), "eta", 0.4, 0.9).unwrap();
     let sys = MomentSystem::new(&sdof(), "eta").unwrap();
-    let s = Settings::default();
+    let s = ContinuationSettings::default();
     let det_at = |eta: f64| {
         let z = trivial_solution(&sys, eta, Some(&c.z), &s).unwrap();
         det_jz(&sys, &z, eta).unwrap()
@@ -45,7 +45,7 @@ fn limit_point_is_a_located_sign_change_of_det_j() {
 /// system, and the switched branch is a genuine solution with φ0 > 0 beyond λ*.
 #[test]
 fn continuation_passes_the_pitchfork_and_switches_branch() {
-    let s = Settings::default();
+    let s = ContinuationSettings::default();
     let r = branch(&sdof(), "eta", 0.5, 0.8, &s).unwrap();
     let last = r.trivial.points.last().unwrap();
     assert!(last.lambda >= 0.8, "stopped at {}: {}", last.lambda, r.trivial.stop);
@@ -72,7 +72,7 @@ fn continuation_passes_the_pitchfork_and_switches_branch() {
 /// guess, and the mirror image −φ0 (all states negated) is a solution too (the symmetry).
 #[test]
 fn newton_converges_on_the_bifurcated_branch_and_its_mirror() {
-    let s = Settings::default();
+    let s = ContinuationSettings::default();
     let r = branch(&sdof(), "eta", 0.6, 0.76, &s).unwrap();
     let b = r.bifurcated.unwrap();
     let p = b.points.iter().rev().find(|p| p.z[0] > 0.3).unwrap();
@@ -137,7 +137,7 @@ fn fig_2_7a_limit_points_in_xi_p() {
         // step away along xi_p.
         let s0 = sys(q);
         let d0 = det_jz(&s0, &q.z, q.x).unwrap();
-        let z1 = trivial_solution(&s0, q.x * 1.1, Some(&q.z), &Settings::default()).unwrap();
+        let z1 = trivial_solution(&s0, q.x * 1.1, Some(&q.z), &ContinuationSettings::default()).unwrap();
         let d1 = det_jz(&s0, &z1, q.x * 1.1).unwrap();
         assert!(d0.abs() < 1e-4 * d1.abs(), "{} {}: {d0} vs {d1}", q.x, q.y);
     }
@@ -187,7 +187,7 @@ fn spurious_roots_are_refused() {
     let mut p = ParamSet::defaults(ModelKind::SdofHarvester);
     p.set("D", 0.2).unwrap();
     let sys = MomentSystem::new(&p, "xi_e").unwrap();
-    let s = Settings::default();
+    let s = ContinuationSettings::default();
     let reduced = TrivialSystem(&sys);
     let g = sys.guess(0.0075).unwrap().rows(4, MOMENTS - 4).into_owned();
     let spurious = TrivialSystem::full(&continuation::newton(&reduced, &g, 0.0075, &s).unwrap());
@@ -225,7 +225,7 @@ fn monte_carlo_classes_on_both_sides_of_the_critical_eta() {
 #[test]
 fn harvester_branch_closes_on_the_second_pitchfork() {
     let p = ParamSet::defaults(ModelKind::SdofHarvester);
-    let r = branch(&p, "xi_e", 0.0, 0.1, &Settings::default()).unwrap();
+    let r = branch(&p, "xi_e", 0.0, 0.1, &ContinuationSettings::default()).unwrap();
     assert_eq!(r.critical.len(), 2);
     let b = r.bifurcated.unwrap();
     let last = b.points.last().unwrap();
