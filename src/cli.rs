@@ -68,36 +68,12 @@ pub struct SubmitArgs {
     /// Write the scripts and print them and the sbatch commands; submit nothing.
     #[arg(long)]
     pub dry_run: bool,
-    /// SLURM partition (sbatch --partition).
-    #[arg(long, value_name = "P")]
-    pub partition: Option<String>,
-    /// Time limit per task (sbatch --time), e.g. 2:00:00 or 1-00:00:00.
-    #[arg(long, value_name = "T")]
-    pub time: Option<String>,
-    /// CPUs per task (sbatch --cpus-per-task); each task runs that many threads.
-    #[arg(long, value_name = "C")]
-    pub cpus_per_task: Option<u64>,
-    /// Memory per task (sbatch --mem), e.g. 4G.
-    #[arg(long, value_name = "M")]
-    pub mem: Option<String>,
-    /// At most K tasks at once (--array=...%K; per array job).
-    #[arg(long, value_name = "K")]
-    pub max_concurrent: Option<u64>,
-    /// Each array task runs K shards in turn (fewer tasks: MaxArraySize, MaxJobCount).
-    #[arg(long, value_name = "K")]
-    pub shards_per_task: Option<u64>,
-    /// The jobs' name in squeue (at most 8 characters; default from the sweep's name).
-    #[arg(long, value_name = "NAME")]
-    pub job_name: Option<String>,
-    /// Account to charge (sbatch --account).
-    #[arg(long, value_name = "A")]
-    pub account: Option<String>,
+    /// Resources and environment, over the spec's `[slurm]` section.
+    #[command(flatten)]
+    pub slurm: crate::spec::SlurmOptions,
     /// Results directory (default: the spec's `output`, else results/<name>).
     #[arg(long, value_name = "DIR", conflicts_with = "resume")]
     pub out: Option<PathBuf>,
-    /// An extra line for both scripts, e.g. "#SBATCH --qos=long" (repeatable).
-    #[arg(long, value_name = "#SBATCH ...")]
-    pub extra: Vec<String>,
 }
 
 #[derive(Debug, Args)]
@@ -245,61 +221,11 @@ pub enum PlotFormat {
 /// Ensemble settings shared by every command that runs Monte Carlo.
 #[derive(Debug, Clone, Args)]
 pub struct EnsembleArgs {
-    /// Realizations in the ensemble.
-    #[arg(long)]
-    pub realizations: Option<u64>,
-    /// End time of each realization, dimensionless (burn-in included).
-    #[arg(long)]
-    pub t_end: Option<f64>,
-    /// Dimensionless time discarded before averaging.
-    #[arg(long)]
-    pub burn_in: Option<f64>,
-    /// Dimensionless time step.
-    #[arg(long)]
-    pub dt: Option<f64>,
-    /// Integration scheme: heun (weak order 2) or em (Euler-Maruyama, the seed's).
-    #[arg(long)]
-    pub scheme: Option<String>,
-    /// Bins of the pendulum-angle histogram over [-pi, pi).
-    #[arg(long)]
-    pub bins: Option<usize>,
-    /// Half-width (rad) of the window in which the PDF curvature at 0 is fitted.
-    #[arg(long)]
-    pub curvature_window: Option<f64>,
-    /// Seed of the random streams.
+    #[command(flatten)]
+    pub options: crate::ensemble::options::EnsembleOptions,
+    /// Seed of the random streams (a spec's top-level `seed`).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Wiener increments: three-point (default; weak order 2 needs no more) or gaussian.
-    #[arg(long)]
-    pub noise: Option<String>,
-    /// Realizations stepped together in SIMD lanes: 1, 2, 4, 8 or 16 (speed only).
-    #[arg(long)]
-    pub lanes: Option<usize>,
-    /// Instruction set for the lanes: auto, portable, avx2, avx512 (speed only).
-    #[arg(long)]
-    pub simd: Option<String>,
-    /// Estimate power spectral densities (Welch) with segments of this many samples.
-    #[arg(long)]
-    pub psd_segment: Option<usize>,
-    /// Time between PSD samples, dimensionless (default 0.1).
-    #[arg(long)]
-    pub psd_interval: Option<f64>,
-    /// Sequential ensemble: the first batch (then 2x, 4x, ... up to --realizations, the cap).
-    #[arg(long, value_name = "N")]
-    pub adaptive_first: Option<u64>,
-    /// Sequential ensemble: stop once the PDF class is decided at this significance (SEs).
-    #[arg(long, value_name = "Z")]
-    pub adaptive_z: Option<f64>,
-    /// Sequential ensemble: stop only once this metric is known to --adaptive-rel-se.
-    #[arg(long, value_name = "METRIC")]
-    pub adaptive_metric: Option<String>,
-    /// Sequential ensemble: the relative standard error --adaptive-metric must reach.
-    #[arg(long, value_name = "REL_SE")]
-    pub adaptive_rel_se: Option<f64>,
-    /// Sequential ensemble: stop as futile once the chance of deciding the class by the cap is
-    /// below this probability.
-    #[arg(long, value_name = "P")]
-    pub adaptive_futility: Option<f64>,
 }
 
 #[derive(Debug, Args)]

@@ -9,7 +9,7 @@ use crate::arrow::array::UInt64Array;
 use crate::arrow::record_batch::RecordBatch;
 
 use crate::io::table;
-use crate::io::verify::{self, FileVerdict};
+use crate::results::verify::{self, FileVerdict};
 use crate::shard::ShardId;
 use crate::spec::{Plan, PlannedPoint};
 
@@ -56,7 +56,7 @@ pub fn set_aside(file: &Path, label: &str, why: &str) -> anyhow::Result<()> {
 /// its checkpoint directory and those of its own files in the shard directory. Called with
 /// the shard's lock held, so no live run is writing them.
 pub fn remove_stale_temps(plan: &Plan, id: ShardId, label: &str) {
-    let dir = plan.shards_dir();
+    let dir = crate::results::shards_of(plan);
     let own = [id.file_name(), id.failed_marker(), id.stopped_marker()].map(|n| format!(".tmp-{n}-"));
     let mut removed = Vec::new();
     let mut sweep = |dir: &Path, keep: &dyn Fn(&str) -> bool| {
@@ -68,7 +68,7 @@ pub fn remove_stale_temps(plan: &Plan, id: ShardId, label: &str) {
             }
         }
     };
-    sweep(&dir.join(id.checkpoint_dir()), &|_| false);
+    sweep(&dir.checkpoints(id), &|_| false);
     sweep(&dir, &|name| !own.iter().any(|p| name.starts_with(p.as_str())));
     if !removed.is_empty() {
         let names: Vec<String> = removed.iter().map(|p| p.display().to_string()).collect();

@@ -59,6 +59,7 @@ pub mod plot;
 pub mod progress;
 pub mod prune;
 pub mod report;
+pub mod results;
 pub mod shard;
 pub mod slurm;
 pub mod spec;

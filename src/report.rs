@@ -12,7 +12,7 @@ use std::path::Path;
 use crate::arrow::array::Array as _;
 
 use crate::io::table;
-use crate::merge::POINTS_FILE;
+use crate::results::POINTS_FILE;
 use crate::plot::data::Sweep;
 use crate::plot::style;
 
@@ -327,7 +327,7 @@ fn zero_crossing(
 /// What the detectors without Monte Carlo say beside it: the WPI map (`ipva wpi SPEC`) and
 /// the moment method's limit-point curves, where the directory has them.
 fn detectors(w: &mut String, sweep: &Sweep, dir: &Path) -> Result<(), ReportError> {
-    let wpi_file = dir.join(crate::detect::wpi::grid::WPI_FILE);
+    let wpi_file = dir.join(crate::results::WPI_FILE);
     let curves = sweep.limit_curves()?;
     if !wpi_file.exists() && curves.is_none() {
         return Ok(());

@@ -8,6 +8,7 @@
 //! `status` need nothing but the directory, and so that a second spec cannot silently write
 //! into another's results.
 
+use crate::results::SPEC_COPY;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -16,8 +17,9 @@ use anyhow::Context;
 use crate::ensemble::sequential::{Outcome, StopReason};
 use crate::evaluate::{self, Failure};
 use crate::integrity::{NON_FINITE_KEY, NonFinite};
-use crate::io::verify::{self, FileVerdict};
-use crate::io::{self, rows, table};
+use crate::results::verify::{self, FileVerdict};
+use crate::io::{self, table};
+use crate::results::rows;
 use crate::progress::SweepReporter;
 use crate::shard::{self, ShardId};
 use crate::spec::Plan;
@@ -57,8 +59,6 @@ pub enum SweepError {
 
 type Result<T> = std::result::Result<T, SweepError>;
 
-/// The copy of the spec inside a results directory.
-pub const SPEC_COPY: &str = "spec.toml";
 
 /// The command that (re)runs one shard of the sweep whose results are in `out_dir`.
 pub fn rerun_command(out_dir: &Path, id: ShardId) -> String {
@@ -69,7 +69,7 @@ pub fn rerun_command(out_dir: &Path, id: ShardId) -> String {
 /// there is the same sweep (same hash).
 pub fn prepare_out_dir(plan: &Plan) -> Result<()> {
     let dir = &plan.out_dir;
-    std::fs::create_dir_all(plan.shards_dir())
+    std::fs::create_dir_all(crate::results::shards_of(plan).path())
         .with_context(|| format!("creating the results directory {}", dir.display()))?;
     let copy = dir.join(SPEC_COPY);
     if copy.exists() {
@@ -114,8 +114,8 @@ pub struct ShardRun {
 }
 
 fn paths(plan: &Plan, id: ShardId) -> (PathBuf, PathBuf, PathBuf) {
-    let dir = plan.shards_dir();
-    (dir.join(id.file_name()), dir.join(id.checkpoint_dir()), dir.join(id.failed_marker()))
+    let dir = crate::results::shards_of(plan);
+    (dir.file(id), dir.checkpoints(id), dir.failed_marker(id))
 }
 
 /// A shard run stopped by a signal between points or chunks: every checkpoint is whole, the
@@ -163,7 +163,7 @@ fn interrupted(plan: &Plan, id: ShardId, label: &str, checkpointed: usize) -> Sw
         crate::cancel::signal_name(signal),
         utc_now()
     );
-    let marker = plan.shards_dir().join(id.stopped_marker());
+    let marker = crate::results::shards_of(plan).stopped_marker(id);
     if let Err(e) = io::atomic::write(&marker, text.as_bytes()) {
         eprintln!("[ipva] {label}: could not write {}: {e:#}", marker.display());
     }
@@ -186,9 +186,9 @@ impl SweepError {
 /// reading or writing (a full disk, a file size limit) leaves the `.failed` marker.
 pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
     let label = format!("{} shard {id}", plan.name);
-    let dir = plan.shards_dir();
+    let dir = crate::results::shards_of(plan);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let lock_file = dir.join(id.lock_file());
+    let lock_file = dir.lock(id);
     let _lock = crate::lock::acquire(&lock_file, &utc_now()).map_err(|e| match e {
         crate::lock::LockError::Held { file, holder, .. } => SweepError::Busy {
             label: label.clone(),
@@ -199,12 +199,12 @@ pub fn run_shard(plan: &Plan, id: ShardId) -> Result<ShardRun> {
         crate::lock::LockError::Io(e) => SweepError::Io(e),
     })?;
     crate::integrity::remove_stale_temps(plan, id, &label);
-    let marker = dir.join(id.stopped_marker());
+    let marker = dir.stopped_marker(id);
     crate::cancel::on_second_signal(Some(crate::cancel::LastWords { marker, remove: vec![lock_file.clone()] }));
     let result = run_locked(plan, id, &label);
     crate::cancel::on_second_signal(None);
     if let Err(SweepError::Io(e)) = &result {
-        let failed = dir.join(id.failed_marker());
+        let failed = dir.failed_marker(id);
         let text = format!("{label}: stopped by an error at {}: {e:#}\n", utc_now());
         if let Err(w) = io::atomic::write(&failed, text.as_bytes()) {
             eprintln!("[ipva] {label}: could not write {}: {w:#}", failed.display());
@@ -230,7 +230,7 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
     }
     std::fs::create_dir_all(&ckpt).with_context(|| format!("creating {}", ckpt.display()))?;
     // Running again: an earlier stop no longer describes the shard.
-    let _ = std::fs::remove_file(plan.shards_dir().join(id.stopped_marker()));
+    let _ = std::fs::remove_file(crate::results::shards_of(plan).stopped_marker(id));
     let points = plan.shard_points(id);
     let checkpoint = |p: &crate::spec::PlannedPoint| ckpt.join(shard::checkpoint_file(p.index, p.key));
     let todo: Vec<_> =
@@ -451,7 +451,7 @@ fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
     table::write(&file, &joined, &meta)?;
     let size = std::fs::metadata(&file).with_context(|| format!("reading {}", file.display()))?.len();
     let marker = DoneMarker { hash: plan.hash_hex(), rows: joined.num_rows() as u64, size, non_finite };
-    io::atomic::write(&plan.shards_dir().join(id.done_marker()), marker.to_text().as_bytes())?;
+    io::atomic::write(&crate::results::shards_of(plan).done_marker(id), marker.to_text().as_bytes())?;
     std::fs::remove_dir_all(&ckpt).with_context(|| format!("removing {}", ckpt.display()))?;
     Ok(())
 }
@@ -484,9 +484,9 @@ impl DoneMarker {
 
     /// The marker of shard `id` when it vouches for the shard file as it is now.
     pub fn current(plan: &Plan, id: ShardId) -> Option<DoneMarker> {
-        let dir = plan.shards_dir();
-        let marker = DoneMarker::parse(&std::fs::read_to_string(dir.join(id.done_marker())).ok()?)?;
-        let size = std::fs::metadata(dir.join(id.file_name())).ok()?.len();
+        let dir = crate::results::shards_of(plan);
+        let marker = DoneMarker::parse(&std::fs::read_to_string(dir.done_marker(id)).ok()?)?;
+        let size = std::fs::metadata(dir.file(id)).ok()?.len();
         let whole = marker.hash == plan.hash_hex() && marker.rows == plan.shard_points(id).len() as u64;
         (whole && marker.size == size).then_some(marker)
     }
@@ -514,13 +514,13 @@ pub enum ShardState {
 /// The non-finite count of the rows a shard holds so far (for `ipva status`): its file when done (the count in its footer, or for a
 /// shard written before that, its two count columns), else its checkpoints.
 pub fn non_finite_of_shard(plan: &Plan, id: ShardId, state: &ShardState) -> NonFinite {
-    let dir = plan.shards_dir();
+    let dir = crate::results::shards_of(plan);
     let mut sum = NonFinite::default();
     if *state == ShardState::Done {
         if let Some(marker) = DoneMarker::current(plan, id) {
             return marker.non_finite;
         }
-        let path = dir.join(id.file_name());
+        let path = dir.file(id);
         let stored = crate::io::stream::footer(&path).ok().and_then(|(_, m)| m.get(NON_FINITE_KEY).cloned());
         if let Some(nf) = stored.as_deref().and_then(NonFinite::from_meta) {
             return nf;
@@ -532,7 +532,7 @@ pub fn non_finite_of_shard(plan: &Plan, id: ShardId, state: &ShardState) -> NonF
         }
         return sum;
     }
-    let ckpt = dir.join(id.checkpoint_dir());
+    let ckpt = dir.checkpoints(id);
     for p in plan.shard_points(id) {
         let path = ckpt.join(crate::shard::checkpoint_file(p.index, p.key));
         if let Ok((batch, _)) = table::read(&path) {
@@ -546,7 +546,7 @@ pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {
     let (file, ckpt, failed) = paths(plan, id);
     let done =
         || plan.shard_points(id).iter().filter(|p| ckpt.join(shard::checkpoint_file(p.index, p.key)).exists()).count();
-    let lock = plan.shards_dir().join(id.lock_file());
+    let lock = crate::results::shards_of(plan).lock(id);
     match crate::lock::state(&lock) {
         Some((holder, crate::lock::Liveness::Alive)) => return ShardState::Running(holder.to_string(), done()),
         Some((holder, crate::lock::Liveness::OtherHost)) => {
@@ -579,7 +579,7 @@ pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {
         return ShardState::Failed(message);
     }
     let done = done();
-    if let Ok(message) = std::fs::read_to_string(plan.shards_dir().join(id.stopped_marker())) {
+    if let Ok(message) = std::fs::read_to_string(crate::results::shards_of(plan).stopped_marker(id)) {
         return ShardState::Stopped(message.trim().to_string(), done);
     }
     if ckpt.exists() { ShardState::Partial(done) } else { ShardState::Missing }

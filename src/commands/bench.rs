@@ -16,7 +16,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let base = super::ensemble_settings(&args.ensemble)?;
     super::set_threads(args.threads)?;
     let threads = rayon::current_num_threads();
-    let configs: Vec<(usize, Simd)> = match (args.ensemble.lanes, &args.ensemble.simd) {
+    let configs: Vec<(usize, Simd)> = match (args.ensemble.options.lanes.map(|l| l as usize), &args.ensemble.options.simd) {
         (Some(l), Some(_)) => vec![(l, base.simd)],
         (Some(l), None) => vec![(1, Simd::Portable), (l, Simd::Auto)],
         (None, _) => {

@@ -35,7 +35,7 @@ pub fn run(args: ConvergeArgs) -> Result<()> {
     for name in args.schemes.split(',').map(str::trim) {
         let scheme = Scheme::from_name(name).with_context(|| format!("--schemes {name}: allowed heun, em"))?;
         let mut flags = args.ensemble.clone();
-        flags.scheme = Some(name.to_string());
+        flags.options.scheme = Some(name.to_string());
         let mut levels = Vec::new();
         for k in 0..args.levels {
             let mut settings = super::ensemble_settings(&flags)?;

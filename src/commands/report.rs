@@ -1,14 +1,14 @@
 //! `ipva report DIR`: `summary.md` for a merged sweep, or for every merged sweep directly
 //! under DIR (e.g. `ipva report results`).
 
+use crate::results::SUMMARY_FILE;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 
 use crate::cli::DirArgs;
-use crate::merge::POINTS_FILE;
+use crate::results::POINTS_FILE;
 
-pub const SUMMARY_FILE: &str = "summary.md";
 
 fn write_one(dir: &Path) -> Result<PathBuf> {
     let text = crate::report::summary(dir).with_context(|| format!("summarizing {}", dir.display()))?;

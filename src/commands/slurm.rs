@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 
 use crate::cli::{SlurmArgs, SlurmCommand, SubmitArgs};
-use crate::merge::POINTS_FILE;
+use crate::results::POINTS_FILE;
 use crate::slurm::{self, ArrayPart, ClusterConfig, JobKind, JobRecord, ScriptInputs, SlurmError, SlurmOptions};
 use crate::spec::Plan;
 use crate::sweep::{self, ShardState};
@@ -29,20 +29,8 @@ fn absolute(path: &Path) -> Result<PathBuf> {
 
 /// The plan and the resolved options: from the directory (`--resume`) or the spec, then the flags.
 fn plan_and_options(args: &SubmitArgs) -> Result<(Plan, SlurmOptions)> {
-    let flags = SlurmOptions {
-        partition: args.partition.clone(),
-        time: args.time.clone(),
-        cpus_per_task: args.cpus_per_task,
-        mem: args.mem.clone(),
-        max_concurrent: args.max_concurrent,
-        account: args.account.clone(),
-        shards_per_task: args.shards_per_task,
-        job_name: args.job_name.clone(),
-        extra: args.extra.clone(),
-        modules: Vec::new(),
-        setup: Vec::new(),
-    };
-    flags.validate()?;
+    let flags = args.slurm.clone();
+    flags.validate().map_err(|e| slurm::option_error(&e.flag(), &e.value, &e.allowed))?;
     match (&args.resume, &args.spec) {
         (Some(dir), _) => {
             let plan = sweep::stored_plan(dir)?;

@@ -10,7 +10,7 @@
 use anyhow::Result;
 
 use crate::cli::DirArgs;
-use crate::merge::POINTS_FILE;
+use crate::results::POINTS_FILE;
 use crate::slurm::{self, TaskState};
 use crate::sweep::{self, ShardState, rerun_command};
 
@@ -114,7 +114,7 @@ fn report(args: &DirArgs) -> Result<u8> {
                     _ => format!(
                         "failed: {first} (and {} more, see {})",
                         count - 1,
-                        plan.shards_dir().join(id.failed_marker()).display()
+                        crate::results::shards_of(&plan).failed_marker(id).display()
                     ),
                 }
             }
@@ -190,7 +190,7 @@ fn report(args: &DirArgs) -> Result<u8> {
     }
     let ids: Vec<usize> = unfinished.iter().map(|id| id.index).collect();
     if !records.is_empty() {
-        let dir = args.dir.join(slurm::SLURM_DIR);
+        let dir = args.dir.join(crate::results::SLURM_DIR);
         println!("to finish on SLURM (finished points are kept), resubmit:");
         println!("  {}", slurm::resume_command(&args.dir));
         println!("or by hand:");
@@ -295,7 +295,7 @@ fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<u8> {
     } else if !records.is_empty() {
         println!("to finish on SLURM (finished points are kept), resubmit: {}", slurm::resume_command(dir));
     } else {
-        println!("to finish: ipva run {} --out {}", dir.join(sweep::SPEC_COPY).display(), dir.display());
+        println!("to finish: ipva run {} --out {}", dir.join(crate::results::SPEC_COPY).display(), dir.display());
     }
     Ok(exit_code(done_all, total, failed))
 }

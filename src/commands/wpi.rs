@@ -78,9 +78,9 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
     let settings = flags(common, plan.wpi.clone())?;
     header_settings(&settings);
     let started = std::time::Instant::now();
-    let results = wpi::grid::run(&plan, &settings);
+    let results = crate::evaluate::wpi_grid::run(&plan, &settings);
     let wall = started.elapsed().as_secs_f64();
-    let s = wpi::grid::write(&plan, &settings, &results)?;
+    let s = crate::evaluate::wpi_grid::write(&plan, &settings, &results)?;
     for g in &results {
         let p = &plan.points[g.index];
         print!("{:>5}{} ", p.index, plan.describe(p));
@@ -103,7 +103,7 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
         };
         println!(
             "agreement with Monte Carlo ({}): {} of {} points with a kept WPI sign and a determined Monte Carlo class{rate}",
-            plan.out_dir.join(crate::merge::POINTS_FILE).display(),
+            plan.out_dir.join(crate::results::POINTS_FILE).display(),
             s.agree,
             s.compared,
         );

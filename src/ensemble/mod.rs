@@ -12,6 +12,7 @@
 //! every number is bit-identical for any thread count and chunk size.
 
 mod block;
+pub mod options;
 pub mod pdf;
 pub mod sequential;
 pub mod spectrum;

@@ -6,7 +6,7 @@
 use super::{Evaluated, Evaluator, Failure};
 use crate::detect::averaged::{self, Horizon, AveragedSettings};
 use crate::ensemble::Progress;
-use crate::io::rows;
+use crate::results::rows;
 use crate::spec::{Plan, PlannedPoint};
 
 pub struct Averaged;

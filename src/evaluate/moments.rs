@@ -4,7 +4,7 @@
 use super::{Evaluated, Evaluator, Failure};
 use crate::detect::moments;
 use crate::ensemble::Progress;
-use crate::io::rows;
+use crate::results::rows;
 use crate::spec::{Plan, PlannedPoint};
 
 pub struct MomentMethod {

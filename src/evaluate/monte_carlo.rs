@@ -3,7 +3,7 @@
 
 use super::{Evaluated, Evaluator, Failure};
 use crate::ensemble::{EnsembleError, Progress};
-use crate::io::rows;
+use crate::results::rows;
 use crate::metrics::{self, EvaluateError};
 use crate::spec::{Plan, PlannedPoint};
 

@@ -1,21 +1,18 @@
-//! Files: atomic writes, Parquet tables with ipva's metadata, and the row layout of a point.
+//! Files: atomic writes, Parquet tables with ipva's metadata, checksums and streamed reads (no knowledge of what the rows mean: that is [`crate::results`]).
 //!
 //! - [`atomic`] writes every file under a temporary name in the target directory and renames
 //!   it into place, so no partial file ever carries a final name;
 //! - [`table`] writes and reads Parquet (ZSTD, key-value metadata) with the Apache `arrow` and
 //!   `parquet` crates;
-//! - [`checksum`] and [`verify`] make sure a checkpoint or shard read back holds the values
+//! - [`checksum`] makes sure a checkpoint or shard read back holds the values
 //!   that were written, for the points its name and metadata claim;
 //! - [`stream`] writes and reads Parquet a row group at a time, so that a merge's memory does
 //!   not grow with the rows, and reads a file's footer alone where that suffices;
-//! - [`rows`] turns a point's result into one row: parameters, metrics, PDF, provenance.
 
 pub mod atomic;
 pub mod checksum;
-pub mod rows;
 pub mod stream;
 pub mod table;
-pub mod verify;
 
 pub use table::{Meta, Table};
 

@@ -11,6 +11,7 @@
 //!   the sdof model's theta_dot_ms), `value` ± `se` normalized by the optimal linear
 //!   benchmark, and `raw_value` ± `raw_se` in `unit`.
 
+use crate::results::{MAP_FILE, SURFACES_FILE};
 use std::path::{Path, PathBuf};
 
 use crate::arrow::array::Float64Array;
@@ -19,13 +20,11 @@ use anyhow::{Context, Result};
 
 use super::source::Points;
 use crate::ensemble::pdf::PdfClass;
-use crate::io::rows;
+use crate::results::rows;
 use crate::io::stream::StreamWriter;
 use crate::io::table::{self, Table};
 use crate::spec::Plan;
 
-pub const MAP_FILE: &str = "bifurcation_map.parquet";
-pub const SURFACES_FILE: &str = "surfaces.parquet";
 
 /// The quantities of the performance surfaces, in order of preference.
 const SURFACES: [&str; 3] = ["power_harvested", "sprung_acceleration_rms", "road_handling_index"];

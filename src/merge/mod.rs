@@ -11,6 +11,7 @@ pub mod maps;
 pub mod source;
 pub mod spectra;
 
+use crate::results::{POINTS_FILE, CURVES_FILE};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
@@ -23,10 +24,10 @@ pub use source::Points;
 
 use crate::detect::moments;
 use crate::io::table::{self, Meta};
-use crate::io::verify::{self, FileVerdict};
+use crate::results::verify::{self, FileVerdict};
 use crate::shard::ShardId;
 use crate::spec::Plan;
-use crate::sweep::{self, rerun_command};
+use crate::sweep::rerun_command;
 
 /// Why a merge was refused. Each message names the shards and the commands to rerun, and
 /// the fields let a caller (a SLURM resubmission, say) act on them.
@@ -96,7 +97,6 @@ pub struct Merged {
     pub outputs: Vec<PathBuf>,
 }
 
-pub const POINTS_FILE: &str = "points.parquet";
 
 /// Merge the shards of a plain (unpruned) sweep whose results are in `dir`; pruned sweeps are
 /// merged by [`crate::prune::merge`], which comes here for plain ones. The shards are read one
@@ -105,7 +105,7 @@ pub const POINTS_FILE: &str = "points.parquet";
 pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
     let points = dir.join(POINTS_FILE);
     // The spec file the shards were run from (not the copy in `dir`), for provenance.
-    let first = plan.shards_dir().join(plan.shard_ids()[0].file_name());
+    let first = crate::results::shards_of(&plan).file(plan.shard_ids()[0]);
     if let Some(file) = crate::io::stream::footer(&first).ok().and_then(|(_, m)| m.get("ipva.spec_file").cloned()) {
         plan.source.file = file;
     }
@@ -114,7 +114,7 @@ pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
     let scanned = scan(&plan, dir, |batch, meta| {
         if writer.is_none() {
             let units = meta.get("ipva.units").cloned().unwrap_or_default();
-            let meta = crate::io::rows::meta(&plan, "points", None, units);
+            let meta = crate::results::rows::meta(&plan, "points", None, units);
             writer = Some(StreamWriter::create(&points, &batch.schema(), &meta)?);
         }
         rows += batch.num_rows();
@@ -154,7 +154,7 @@ pub fn retire_stale_points(dir: &Path) {
 /// Everything a merge writes from the final points table (one row per grid point).
 pub fn write_outputs(plan: &Plan, all: &RecordBatch, units: String, dir: &Path) -> Result<Merged> {
     let points = dir.join(POINTS_FILE);
-    let meta = crate::io::rows::meta(plan, "points", None, units);
+    let meta = crate::results::rows::meta(plan, "points", None, units);
     table::write(&points, all, &meta)?;
     let source = Points::Memory(all);
     let mut outputs = if plan.axes.len() == 2 { maps::write(plan, &source, dir)? } else { Vec::new() };
@@ -186,7 +186,7 @@ pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<S
 /// refusal names every shard at fault: foreign files, damaged ones, missing ones, rows that are
 /// not the planned points, a column layout unlike the first shard's.
 fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> anyhow::Result<()>) -> Result<()> {
-    let shards_dir = plan.shards_dir();
+    let shards_dir = crate::results::shards_of(&plan);
     let expected = plan.shard_ids();
     let wanted: HashSet<ShardId> = expected.iter().copied().collect();
     let mut present: HashSet<ShardId> = HashSet::new();
@@ -216,7 +216,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
     let mut wrong: Option<MergeError> = None;
     let mut schema: Option<(ShardId, crate::arrow::datatypes::SchemaRef)> = None;
     for &id in expected.iter().filter(|id| present.contains(id)) {
-        let path = shards_dir.join(id.file_name());
+        let path = shards_dir.file(id);
         match verify::shard(plan, id, &path) {
             FileVerdict::Good(batch, meta) => {
                 if let Err(e) = check_points(plan, id, &batch, dir) {
@@ -250,7 +250,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
     if !foreign.is_empty() {
         return Err(MergeError::ForeignShards {
             dir: dir.display().to_string(),
-            spec: dir.join(sweep::SPEC_COPY).display().to_string(),
+            spec: dir.join(crate::results::SPEC_COPY).display().to_string(),
             hash: plan.hash_hex(),
             files: foreign,
         });
@@ -267,8 +267,6 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
     wrong.map_or(Ok(()), Err)
 }
 
-/// The file of the moment method's limit-point curves (eq. 2.17) in the plane of the axes.
-pub const CURVES_FILE: &str = "limit_curves.parquet";
 
 /// Trace and write the limit-point curves when `[method]` asks for them.
 fn limit_curves(plan: &Plan, dir: &Path) -> Result<Option<PathBuf>> {
@@ -303,7 +301,7 @@ fn check_points(plan: &Plan, id: ShardId, batch: &RecordBatch, dir: &Path) -> Re
             planned: want.len(),
             missing,
             duplicated: got.len() - sorted.len(),
-            file: plan.shards_dir().join(id.file_name()).display().to_string(),
+            file: crate::results::shards_of(&plan).file(id).display().to_string(),
             command: rerun_command(dir, id),
         });
     }

@@ -5,6 +5,7 @@
 //! and `psd_linear` (the optimal linear benchmark's exact PSD, eq. 3.30's transfer function).
 //! Long format so that one filter in pandas, polars or DuckDB selects a curve.
 
+use crate::results::SPECTRA_FILE;
 use std::path::{Path, PathBuf};
 
 use crate::arrow::array::{Array, Float64Array, ListArray, StringArray, UInt64Array};
@@ -16,7 +17,6 @@ use crate::io::stream::StreamWriter;
 use crate::io::table::{self, Table};
 use crate::spec::Plan;
 
-pub const SPECTRA_FILE: &str = "spectra.parquet";
 
 /// The column holding the bins' ω/ω0.
 const OMEGA: &str = "psd_omega_over_omega0";
@@ -106,7 +106,7 @@ pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Option<PathBuf>
             let units = t.units_json();
             let batch = t.finish()?;
             if writer.is_none() {
-                let meta = crate::io::rows::meta(plan, "spectra", None, units);
+                let meta = crate::results::rows::meta(plan, "spectra", None, units);
                 writer = Some(StreamWriter::create(&path, &batch.schema(), &meta)?);
             }
             writer.as_mut().map_or(Ok(()), |w| w.write(&batch))?;

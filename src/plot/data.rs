@@ -11,9 +11,10 @@ use crate::arrow::record_batch::RecordBatch;
 use super::PlotError;
 use super::style::{self, Scale};
 use crate::io::table::{self, Meta};
-use crate::merge::{POINTS_FILE, maps};
+use crate::merge::maps;
+use crate::results::POINTS_FILE;
 
-pub use crate::merge::spectra::SPECTRA_FILE;
+use crate::results::SPECTRA_FILE;
 
 /// A curve in the plane of a 2-D sweep: (first-axis value, second-axis value) per vertex.
 pub type Polyline = Vec<(f64, f64)>;
@@ -336,7 +337,7 @@ impl Sweep {
     /// The normalized performance metrics, read from `surfaces.parquet` where the merge wrote
     /// it (2-D sweeps), else from the `<m>_norm` columns of the points.
     pub fn quantities(&self) -> Result<Vec<Quantity>, PlotError> {
-        let path = self.dir.join(maps::SURFACES_FILE);
+        let path = self.dir.join(crate::results::SURFACES_FILE);
         if self.axes.len() == 2 && path.exists() {
             let (batch, _) = read(&path)?;
             let names = texts(&batch, "quantity", &path)?;
@@ -371,7 +372,7 @@ impl Sweep {
 
     /// `boundary` per point from `bifurcation_map.parquet` (2-D sweeps).
     pub fn boundary(&self) -> Result<Vec<bool>, PlotError> {
-        let path = self.dir.join(maps::MAP_FILE);
+        let path = self.dir.join(crate::results::MAP_FILE);
         if !path.exists() {
             return Err(input(&path, "not found; it is written by the merge of a 2-D sweep: ipva merge DIR"));
         }
@@ -391,7 +392,7 @@ impl Sweep {
     /// The WPI class of each point (`wpi_map.parquet` of `ipva wpi SPEC`; `None` where the
     /// detector failed or the β filter dropped it); `None` when the detector was not run.
     pub fn wpi_classes(&self) -> Result<Option<Vec<Option<String>>>, PlotError> {
-        let path = self.dir.join(crate::detect::wpi::grid::WPI_FILE);
+        let path = self.dir.join(crate::results::WPI_FILE);
         if !path.exists() {
             return Ok(None);
         }
@@ -413,7 +414,7 @@ impl Sweep {
     /// The moment method's limit-point curves (`limit_curves.parquet`, eq. 2.17) as polylines
     /// of (first-axis value, second-axis value); `None` when the sweep traced none.
     pub fn limit_curves(&self) -> Result<Option<Vec<Polyline>>, PlotError> {
-        let path = self.dir.join(crate::merge::CURVES_FILE);
+        let path = self.dir.join(crate::results::CURVES_FILE);
         if !path.exists() {
             return Ok(None);
         }

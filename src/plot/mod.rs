@@ -25,6 +25,7 @@ pub mod psd;
 pub mod style;
 pub mod surfaces;
 
+use crate::results::PLOTS_DIR;
 use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
@@ -33,8 +34,6 @@ use plotters::prelude::*;
 pub use data::Sweep;
 pub use style::SIZE;
 
-/// The folder under a results directory that holds the pictures.
-pub const PLOTS_DIR: &str = "plots";
 
 /// Why a plot could not be drawn.
 #[derive(Debug, thiserror::Error)]

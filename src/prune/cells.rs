@@ -44,7 +44,7 @@ pub fn every_cell(
     let computed_class = computed_classes(computed, rows)?;
     let class: Vec<&str> = (0..rows.len()).map(|k| computed_class[k].as_deref().unwrap_or(filled[k])).collect();
     let points: Vec<&crate::spec::PlannedPoint> = plan.points.iter().collect();
-    let identity = crate::io::rows::identity_table(plan, &points).finish()?;
+    let identity = crate::results::rows::identity_table(plan, &points).finish()?;
     let take = UInt32Array::from(rows.to_vec());
     let mut fields = Vec::new();
     let mut arrays: Vec<ArrayRef> = Vec::new();

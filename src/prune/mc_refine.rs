@@ -25,7 +25,7 @@ fn coarse_stage(plan: &Plan, prune: &Lattice) -> Plan {
 
 /// The refine stage's plan, from the coarse stage's rows.
 fn refine_stage(plan: &Plan, prune: &Lattice, coarse: &RecordBatch) -> Result<Plan, MergeError> {
-    let classes = crate::io::rows::classes_by_key(coarse)?;
+    let classes = crate::results::rows::classes_by_key(coarse)?;
     let class: Vec<Option<&str>> = plan.points.iter().map(|p| classes.get(&p.key).map(String::as_str)).collect();
     let coords: Vec<Vec<usize>> = plan.points.iter().map(|p| p.coords.clone()).collect();
     Ok(plan.stage(STAGES[1], &prune.refine(&plan.lengths(), &coords, &class)))

@@ -20,21 +20,19 @@
 
 pub mod jobs;
 pub mod layout;
-pub mod options;
 pub mod script;
 pub mod state;
 
+use crate::results::SLURM_DIR;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 pub use jobs::{ClusterConfig, JobKind, JobRecord, latest_merge, latest_tasks, record, records, sbatch, scancel};
 pub use layout::{ArrayPart, Layout};
-pub use options::{SlurmOptions, check_extra, check_mem, check_time};
+pub use crate::spec::SlurmOptions;
 pub use script::{ScriptInputs, Scripts, Then, record_command, recorded_commands};
 pub use state::{TaskState, job_states, merge_log, task_log};
 
-/// The sub-directory of a results directory that holds the scripts, records and logs.
-pub const SLURM_DIR: &str = "slurm";
 pub const ARRAY_SCRIPT: &str = "array.sbatch";
 pub const MERGE_SCRIPT: &str = "merge.sbatch";
 pub const OPTIONS_FILE: &str = "options.json";

@@ -148,7 +148,7 @@ impl ScriptInputs {
             format!("#SBATCH --output={}/merge_%j.out", logs.display()),
         ];
         merge_lines.extend(self.resources(1));
-        let spec = self.out_dir.join(crate::sweep::SPEC_COPY);
+        let spec = self.out_dir.join(crate::results::SPEC_COPY);
         let fill = |template: &str, sbatch: &[String]| {
             template
                 .replace("{{name}}", &self.name)

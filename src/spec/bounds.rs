@@ -1,11 +1,12 @@
 //! Limits checked while resolving a spec, each before it could cost anything: a range's count
-//! before its values are made, the steps per realization before a step count saturates, the
-//! non-finite fraction a point may have, and an `output` that stays in the working directory.
+//! before its values are made, the steps per realization before a step count saturates, and an `output` that
+//! stays in the working directory.
 
 use std::path::PathBuf;
 
-use super::plan::{MAX_POINTS, MAX_STEPS, ensemble_span};
-use super::{EnsembleSpec, Source, SpecError};
+use super::plan::{MAX_POINTS, MAX_STEPS};
+use super::{Source, SpecError};
+use crate::ensemble::options::EnsembleOptions;
 use crate::ensemble::EnsembleSettings;
 
 /// A range's ends are finite and its count is one a sweep can hold, checked before any value
@@ -21,12 +22,12 @@ pub(super) fn check_range(r: &super::RangeSpec) -> Result<(), String> {
 }
 
 /// `t_end / dt` steps per realization, at most [`MAX_STEPS`].
-pub(super) fn check_steps(src: &Source, e: &EnsembleSpec, s: &EnsembleSettings) -> Result<(), SpecError> {
+pub(super) fn check_steps(src: &Source, e: &EnsembleOptions, s: &EnsembleSettings) -> Result<(), SpecError> {
     let steps = s.t_end / s.dt;
     if s.dt > 0.0 && s.t_end.is_finite() && steps > MAX_STEPS {
         let key = if e.t_end.is_some() || e.dt.is_none() { "t_end" } else { "dt" };
         return Err(src.error(
-            ensemble_span(e, key),
+            src.key_span(&format!("ensemble.{key}")),
             key,
             format!(
                 "t_end = {} with dt = {} is {steps:.3e} steps per realization; allowed: at most {MAX_STEPS:.0e} (t_end <= {:.4e})",
@@ -37,23 +38,6 @@ pub(super) fn check_steps(src: &Source, e: &EnsembleSpec, s: &EnsembleSettings) 
         ));
     }
     Ok(())
-}
-
-/// `[ensemble] max_non_finite`: a fraction in [0, 1], 0 by default (any non-finite
-/// realization fails its point).
-pub(super) fn max_non_finite(src: &Source, e: &EnsembleSpec) -> Result<f64, SpecError> {
-    let Some(v) = &e.max_non_finite else {
-        return Ok(0.0);
-    };
-    let x = *v.get_ref();
-    if !(0.0..=1.0).contains(&x) {
-        return Err(src.error(
-            v.span(),
-            "max_non_finite",
-            format!("{x}: allowed: a fraction of the realizations in [0, 1]"),
-        ));
-    }
-    Ok(x)
 }
 
 /// The spec's `output`: a relative path that stays inside the working directory, like `name`

@@ -9,10 +9,12 @@ mod bounds;
 mod method;
 mod plan;
 pub mod prune;
+mod slurm;
 
 pub use method::{Evaluation, LimitCurves, Method, MethodSpec};
 
-pub use plan::{DEFAULT_FIRST_BATCH, Plan, PlannedPoint};
+pub use plan::{Plan, PlannedPoint};
+pub use slurm::{OptionError, SlurmOptions};
 
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -44,7 +46,7 @@ pub struct SweepSpec {
     #[serde(default)]
     pub reference: BTreeMap<String, Spanned<ReferenceSpec>>,
     #[serde(default)]
-    pub ensemble: EnsembleSpec,
+    pub ensemble: crate::ensemble::options::EnsembleOptions,
     /// `[method]`: Monte Carlo (default) or the moment method, and limit-point curves.
     #[serde(default)]
     pub method: Option<Spanned<MethodSpec>>,
@@ -65,33 +67,7 @@ pub struct SweepSpec {
     pub output: Option<Spanned<String>>,
     /// `[slurm]`: defaults for `ipva slurm submit` (resources only: never part of the results).
     #[serde(default)]
-    pub slurm: Option<Spanned<SlurmSpec>>,
-}
-
-/// `[slurm]`: defaults for `ipva slurm submit`; its flags override them. Checked by
-/// [`crate::slurm::SlurmOptions::from_spec`].
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SlurmSpec {
-    pub partition: Option<Spanned<String>>,
-    pub time: Option<Spanned<String>>,
-    pub cpus_per_task: Option<Spanned<u64>>,
-    pub mem: Option<Spanned<String>>,
-    pub max_concurrent: Option<Spanned<u64>>,
-    pub account: Option<Spanned<String>>,
-    /// Shards one array task runs in turn (fewer, longer tasks; `MaxArraySize`, `MaxJobCount`).
-    pub shards_per_task: Option<Spanned<u64>>,
-    /// The jobs' name in `squeue` (at most 8 characters).
-    pub job_name: Option<Spanned<String>>,
-    /// Extra `#SBATCH ...` lines for both scripts.
-    #[serde(default)]
-    pub extra: Vec<Spanned<String>>,
-    /// Environment modules to `module load` before running.
-    #[serde(default)]
-    pub modules: Vec<Spanned<String>>,
-    /// Shell lines run before ipva (e.g. `export PATH=...`).
-    #[serde(default)]
-    pub setup: Vec<Spanned<String>>,
+    pub slurm: Option<SlurmOptions>,
 }
 
 fn default_seed() -> u64 {
@@ -148,43 +124,6 @@ pub struct ReferenceSpec {
     pub by: String,
     pub at: Vec<f64>,
     pub values: Vec<f64>,
-}
-
-/// `[ensemble]`: how each point's Monte Carlo ensemble runs. Missing keys take the engine's
-/// defaults (`ensemble::EnsembleSettings::default()`).
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EnsembleSpec {
-    pub realizations: Option<Spanned<u64>>,
-    pub t_end: Option<Spanned<f64>>,
-    pub burn_in: Option<Spanned<f64>>,
-    pub dt: Option<Spanned<f64>>,
-    pub scheme: Option<Spanned<String>>,
-    pub histogram_bins: Option<Spanned<u64>>,
-    pub curvature_window: Option<Spanned<f64>>,
-    pub chunk: Option<Spanned<u64>>,
-    pub noise: Option<Spanned<String>>,
-    pub lanes: Option<Spanned<u64>>,
-    pub sample_interval: Option<Spanned<f64>>,
-    pub psd_segment: Option<Spanned<u64>>,
-    pub psd_interval: Option<Spanned<f64>>,
-    pub psd_overlap: Option<Spanned<f64>>,
-    /// The largest fraction of a point's realizations that may go non-finite (default 0).
-    pub max_non_finite: Option<Spanned<f64>>,
-    /// A sequential ensemble: `realizations` becomes the cap.
-    pub adaptive: Option<Spanned<AdaptiveSpec>>,
-}
-
-/// `adaptive = { first = 250, z = 3.0, metric = "power_harvested", rel_se = 0.005 }`: stop a
-/// point once its class is decided at z (and, where given, the metric is known to rel_se).
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AdaptiveSpec {
-    pub first: Option<Spanned<u64>>,
-    pub z: Option<Spanned<f64>>,
-    pub metric: Option<Spanned<String>>,
-    pub rel_se: Option<Spanned<f64>>,
-    pub futility: Option<Spanned<f64>>,
 }
 
 /// A refused spec: where, which key, and what is wrong or allowed.
@@ -274,6 +213,26 @@ impl Source {
             message: printable(&message, 4 * SNIPPET_CHARS),
             snippet: snippet_around(self.line_text(line), column),
         }
+    }
+
+    /// The span of a dotted key (`ensemble.adaptive.first`), else of the nearest table that
+    /// holds it, else the file's start. Errors found after parsing (ranges, rules between keys)
+    /// are located by their key this way, so the options types need no spans of their own.
+    pub fn key_span(&self, dotted: &str) -> Range<usize> {
+        let Ok(root) = toml::de::DeTable::parse(&self.text) else {
+            return 0..0;
+        };
+        let mut table = root.get_ref();
+        let mut span = 0..0;
+        for part in dotted.split('.') {
+            let Some(value) = table.get(part) else { break };
+            span = value.span();
+            match value.get_ref() {
+                toml::de::DeValue::Table(t) => table = t,
+                _ => break,
+            }
+        }
+        span
     }
 
     /// An error about a key that is missing or has no span: points at the file's start.

@@ -7,11 +7,9 @@ use std::collections::HashMap;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use super::{AxisSpec, EnsembleSpec, Source, SpecError, SweepSpec, bounds};
+use super::{AxisSpec, Source, SpecError, SweepSpec, bounds};
 use crate::ensemble::EnsembleSettings;
-use crate::ensemble::sequential::{Adaptive, MetricTarget};
 use crate::grid::{self, Axis, Reference};
-use crate::integrate::Scheme;
 use crate::hash::Fnv;
 use crate::model::{ModelKind, PointConfig, Value};
 use crate::shard::{self, ShardId};
@@ -70,7 +68,7 @@ pub struct Plan {
     /// result; `wpi_map.parquet` records them).
     pub wpi: crate::detect::wpi::WpiSettings,
     /// Defaults for `ipva slurm submit` from the `[slurm]` section (not part of the hash).
-    pub slurm: crate::slurm::SlurmOptions,
+    pub slurm: super::SlurmOptions,
     /// `[ensemble] max_non_finite`: the largest fraction of a point's realizations that may go
     /// non-finite (they are excluded) before the point fails. Not part of the hash: it
     /// changes no value, only whether a point is accepted.
@@ -111,11 +109,14 @@ impl Plan {
                 format!("unknown model {:?}; allowed: {}", spec.model.get_ref(), ModelKind::names()),
             )
         })?;
-        let settings = settings(src, &spec.ensemble)?;
-        crate::metrics::validate_adaptive(kind, &settings)
-            .map_err(|e| src.error(ensemble_span(&spec.ensemble, e.key()), e.key(), e.to_string()))?;
+        let at_key = |e: crate::ensemble::EnsembleError| {
+            let key = e.key();
+            src.error(src.key_span(&format!("ensemble.{key}")), key, e.to_string())
+        };
+        let settings = spec.ensemble.settings().map_err(at_key)?;
+        crate::metrics::validate_adaptive(kind, &settings).map_err(at_key)?;
         bounds::check_steps(src, &spec.ensemble, &settings)?;
-        let max_non_finite = bounds::max_non_finite(src, &spec.ensemble)?;
+        let max_non_finite = spec.ensemble.max_non_finite().map_err(at_key)?;
         let fixed: Vec<(String, Value)> = spec.fixed.iter().map(|(k, v)| (k.clone(), v.get_ref().to_value())).collect();
         let axes = axes(src, &spec)?;
         let method = super::method::resolve(src, spec.method.as_ref(), kind, &axes)?;
@@ -171,7 +172,7 @@ impl Plan {
                 let key = e.key();
                 // Only the step's stability depends on the point; the rest hold for all.
                 let at = if key == "dt" { at(&coords) } else { String::new() };
-                src.error(ensemble_span(&spec.ensemble, key), key, format!("{e}{at}"))
+                src.error(src.key_span(&format!("ensemble.{key}")), key, format!("{e}{at}"))
             })?;
             let key = point.config.key();
             if let Some(other) = seen.insert(key, index) {
@@ -194,7 +195,11 @@ impl Plan {
             None => Path::new("results").join(&name),
             Some(output) => bounds::output_dir(src, output)?,
         };
-        let slurm = crate::slurm::SlurmOptions::from_spec(src, spec.slurm.as_ref())?;
+        let slurm = spec.slurm.clone().unwrap_or_default();
+        slurm.validate().map_err(|e| {
+            let span = src.key_span(&format!("slurm.{}", e.key));
+            src.error(span, e.key, format!("{:?} in [slurm]: {}", e.value, e.allowed))
+        })?;
         let mut plan = Plan {
             source,
             name,
@@ -334,13 +339,6 @@ impl Plan {
         &self.points[self.shards[id.index].clone()]
     }
 
-    pub fn shards_dir(&self) -> PathBuf {
-        match self.stage {
-            None => self.out_dir.join("shards"),
-            Some(stage) => self.out_dir.join("shards").join(stage),
-        }
-    }
-
     /// One stage of a pruned sweep: the points `indices` (keys and grid positions unchanged,
     /// so their results are those of the whole sweep), in at most as many shards as the
     /// sweep has (none for no points), balanced by count; its own hash and shard directory.
@@ -389,130 +387,6 @@ fn values_span(a: &AxisSpec) -> Range<usize> {
         [a.values.as_ref().map(|v| v.span()), a.linear.as_ref().map(|v| v.span()), a.log.as_ref().map(|v| v.span())];
     spans.into_iter().flatten().next().unwrap_or_else(|| a.key.span())
 }
-
-pub(super) fn ensemble_span(e: &EnsembleSpec, key: &str) -> Range<usize> {
-    let span = match key {
-        "realizations" => e.realizations.as_ref().map(|s| s.span()),
-        "t_end" => e.t_end.as_ref().map(|s| s.span()),
-        "burn_in" => e.burn_in.as_ref().map(|s| s.span()),
-        "dt" => e.dt.as_ref().map(|s| s.span()),
-        "histogram_bins" => e.histogram_bins.as_ref().map(|s| s.span()),
-        "curvature_window" => e.curvature_window.as_ref().map(|s| s.span()),
-        "chunk" => e.chunk.as_ref().map(|s| s.span()),
-        "lanes" => e.lanes.as_ref().map(|s| s.span()),
-        "sample_interval" => e.sample_interval.as_ref().map(|s| s.span()),
-        "psd_segment" => e.psd_segment.as_ref().map(|s| s.span()),
-        "psd_interval" => e.psd_interval.as_ref().map(|s| s.span()),
-        "psd_overlap" => e.psd_overlap.as_ref().map(|s| s.span()),
-        "adaptive" => e.adaptive.as_ref().map(|s| s.span()),
-        "adaptive.first" | "adaptive.z" | "adaptive.metric" | "adaptive.rel_se" | "adaptive.futility" => {
-            let a = e.adaptive.as_ref();
-            let inner = a.map(|a| a.get_ref());
-            let sub = inner.and_then(|a| match key {
-                "adaptive.first" => a.first.as_ref().map(|s| s.span()),
-                "adaptive.z" => a.z.as_ref().map(|s| s.span()),
-                "adaptive.metric" => a.metric.as_ref().map(|s| s.span()),
-                "adaptive.futility" => a.futility.as_ref().map(|s| s.span()),
-                _ => a.rel_se.as_ref().map(|s| s.span()),
-            });
-            sub.or_else(|| a.map(|a| a.span()))
-        }
-        "max_non_finite" => e.max_non_finite.as_ref().map(|s| s.span()),
-        _ => None,
-    };
-    span.unwrap_or(0..0)
-}
-
-fn settings(src: &Source, e: &EnsembleSpec) -> Result<EnsembleSettings, SpecError> {
-    let mut s = EnsembleSettings::default();
-    if let Some(v) = &e.realizations {
-        s.realizations = *v.get_ref();
-    }
-    if let Some(v) = &e.t_end {
-        s.t_end = *v.get_ref();
-    }
-    if let Some(v) = &e.burn_in {
-        s.burn_in = *v.get_ref();
-    }
-    if let Some(v) = &e.dt {
-        s.dt = *v.get_ref();
-    }
-    if let Some(v) = &e.scheme {
-        s.scheme = Scheme::from_name(v.get_ref()).ok_or_else(|| {
-            let names: Vec<_> = Scheme::ALL.iter().map(|s| s.name()).collect();
-            src.error(v.span(), "scheme", format!("unknown scheme {:?}; allowed: {}", v.get_ref(), names.join(", ")))
-        })?;
-    }
-    if let Some(v) = &e.histogram_bins {
-        s.histogram_bins = *v.get_ref() as usize;
-    }
-    if let Some(v) = &e.curvature_window {
-        s.curvature_window = *v.get_ref();
-    }
-    if let Some(v) = &e.chunk {
-        s.chunk = *v.get_ref() as usize;
-    }
-    s.noise = s.scheme.default_noise();
-    if let Some(v) = &e.noise {
-        s.noise = crate::integrate::noise::Noise::from_name(v.get_ref()).ok_or_else(|| {
-            src.error(v.span(), "noise", format!("unknown noise {:?}; allowed: three-point, gaussian", v.get_ref()))
-        })?;
-    }
-    if let Some(v) = &e.lanes {
-        s.lanes = *v.get_ref() as usize;
-    }
-    if let Some(v) = &e.sample_interval {
-        s.sample_interval = *v.get_ref();
-    }
-    if e.psd_segment.is_some() || e.psd_interval.is_some() || e.psd_overlap.is_some() {
-        let mut sp = crate::ensemble::spectrum::SpectrumSettings::default();
-        if let Some(v) = &e.psd_segment {
-            sp.segment = *v.get_ref() as usize;
-        }
-        if let Some(v) = &e.psd_interval {
-            sp.interval = *v.get_ref();
-        }
-        if let Some(v) = &e.psd_overlap {
-            sp.overlap = *v.get_ref();
-        }
-        s.spectrum = Some(sp);
-    }
-    if let Some(a) = &e.adaptive {
-        s.adaptive = Some(adaptive(src, a)?);
-    }
-    Ok(s)
-}
-
-/// `adaptive = { ... }`: the keys' shapes (ranges are checked with the other settings).
-fn adaptive(src: &Source, a: &toml::Spanned<super::AdaptiveSpec>) -> Result<Adaptive, SpecError> {
-    let spec = a.get_ref();
-    let metric = match (&spec.metric, &spec.rel_se) {
-        (Some(m), Some(r)) => Some(MetricTarget { name: m.get_ref().clone(), rel_se: *r.get_ref() }),
-        (None, None) => None,
-        (Some(m), None) => {
-            return Err(src.error(m.span(), "adaptive.metric", "needs `rel_se` beside it (the relative SE to reach)"));
-        }
-        (None, Some(r)) => {
-            return Err(src.error(r.span(), "adaptive.rel_se", "needs `metric` beside it (which metric's SE)"));
-        }
-    };
-    if spec.z.is_none() && metric.is_none() {
-        return Err(src.error(
-            a.span(),
-            "adaptive",
-            "no stopping rule; allowed: z = ... (class decided), metric = \"...\" with rel_se = ..., or both",
-        ));
-    }
-    Ok(Adaptive {
-        first: spec.first.as_ref().map_or(DEFAULT_FIRST_BATCH, |f| *f.get_ref()),
-        z: spec.z.as_ref().map(|z| *z.get_ref()),
-        metric,
-        futility: spec.futility.as_ref().map(|f| *f.get_ref()),
-    })
-}
-
-/// The first batch of a sequential ensemble when `adaptive.first` is not given.
-pub const DEFAULT_FIRST_BATCH: u64 = 250;
 
 fn axes(src: &Source, spec: &SweepSpec) -> Result<Vec<Axis>, SpecError> {
     let mut out: Vec<Axis> = Vec::new();

@@ -42,7 +42,6 @@
 
 mod algorithm;
 pub mod dynamics;
-pub mod grid;
 #[cfg(test)]
 mod tests;
 pub mod transcription;

@@ -36,7 +36,7 @@
 
 use anyhow::{Result, bail};
 
-use super::table::{Meta, Table};
+use crate::io::table::{Meta, Table};
 use crate::detect::moments::{MomentPrediction, moments_of};
 use crate::ensemble::pdf::PdfClass;
 use crate::grid::value_column;
@@ -93,7 +93,7 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
     spectra_columns(&mut t, rows)?;
     let s = &plan.settings;
     let n = rows.len();
-    t.text("engine_version", std::iter::repeat_n(super::ENGINE_VERSION, n));
+    t.text("engine_version", std::iter::repeat_n(crate::io::ENGINE_VERSION, n));
     t.text("scheme", std::iter::repeat_n(s.scheme.name(), n));
     t.f64("dt", "tau", std::iter::repeat_n(s.dt, n));
     t.f64("t_end", "tau", std::iter::repeat_n(s.t_end, n));
@@ -201,7 +201,7 @@ pub fn moment_rows(plan: &Plan, rows: &[(&PlannedPoint, &MomentPrediction)]) -> 
     t.f64("theta_dot_ms", unit, predictions().map(|r| second(r)[2][2]));
     t.f64("phi_dot_ms", unit, predictions().map(|r| second(r)[3][3]));
     let n = rows.len();
-    t.text("engine_version", std::iter::repeat_n(super::ENGINE_VERSION, n));
+    t.text("engine_version", std::iter::repeat_n(crate::io::ENGINE_VERSION, n));
     t.text("method", std::iter::repeat_n(plan.method.name(), n));
     t.text("reference_param", std::iter::repeat_n(param, n));
     t.f64("reference_value", "1", std::iter::repeat_n(reference, n));
@@ -237,7 +237,7 @@ pub fn averaged_rows(plan: &Plan, rows: &[(&PlannedPoint, &crate::detect::averag
     t.f64("drift_margin", "1", r().map(|r| r.diagnostics.drift_margin));
     t.f64("relative_curvature", "1", r().map(|r| r.diagnostics.relative_curvature));
     let (s, n) = (&plan.settings, rows.len());
-    t.text("engine_version", std::iter::repeat_n(super::ENGINE_VERSION, n));
+    t.text("engine_version", std::iter::repeat_n(crate::io::ENGINE_VERSION, n));
     t.text("method", std::iter::repeat_n(plan.method.name(), n));
     t.f64("t_end", "tau", std::iter::repeat_n(s.t_end, n));
     t.f64("burn_in", "tau", std::iter::repeat_n(s.burn_in, n));
@@ -302,8 +302,8 @@ pub fn meta(plan: &Plan, content: &str, shard: Option<ShardId>, units_json: Stri
     m.insert("ipva.spec".into(), plan.source.text.clone());
     m.insert("ipva.spec_file".into(), plan.source.file.clone());
     m.insert("ipva.spec_hash".into(), plan.hash_hex());
-    m.insert("ipva.git_commit".into(), super::git_commit().into());
-    m.insert("ipva.engine_version".into(), super::ENGINE_VERSION.into());
+    m.insert("ipva.git_commit".into(), crate::io::git_commit().into());
+    m.insert("ipva.engine_version".into(), crate::io::ENGINE_VERSION.into());
     m.insert("ipva.units".into(), units_json);
     m.insert("ipva.histogram".into(), histogram.to_string());
     m.insert("ipva.axes".into(), serde_json::json!(axes).to_string());

@@ -1,34 +1,70 @@
-//! The options of a SLURM submission: the spec's `[slurm]` section, then the flags, each
-//! checked with an error that names the key or flag and what is allowed.
+//! `[slurm]`: the resources and environment of a sweep's SLURM jobs, one type for the spec's
+//! section (serde) and the flags of `ipva slurm submit` (clap), checked by one validator whose
+//! errors name the key; the spec reports it at its `file:line:column`, the CLI as its flag.
+//! Never part of the results (not hashed).
 
 use serde::{Deserialize, Serialize};
-use toml::Spanned;
-
-use super::{SlurmError, option_error};
-use crate::spec::{SlurmSpec, Source, SpecError};
 
 /// Resources and environment of the jobs: the spec's `[slurm]` section, then the flags.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize, clap::Args)]
 #[serde(deny_unknown_fields)]
 pub struct SlurmOptions {
+    /// SLURM partition (sbatch --partition).
+    #[arg(long, value_name = "P")]
     pub partition: Option<String>,
+    /// Time limit per task (sbatch --time), e.g. 2:00:00 or 1-00:00:00.
+    #[arg(long, value_name = "T")]
     pub time: Option<String>,
+    /// CPUs per task (sbatch --cpus-per-task); each task runs that many threads.
+    #[arg(long, value_name = "C")]
     pub cpus_per_task: Option<u64>,
+    /// Memory per task (sbatch --mem), e.g. 4G.
+    #[arg(long, value_name = "M")]
     pub mem: Option<String>,
+    /// At most K tasks at once (--array=...%K; per array job).
+    #[arg(long, value_name = "K")]
     pub max_concurrent: Option<u64>,
+    /// Account to charge (sbatch --account).
+    #[arg(long, value_name = "A")]
     pub account: Option<String>,
-    /// Shards one array task runs, one after the other (`--shards-per-task`); 1 if unset.
+    /// Each array task runs K shards in turn (fewer tasks: MaxArraySize, MaxJobCount); 1 if unset.
+    #[arg(long, value_name = "K")]
     #[serde(default)]
     pub shards_per_task: Option<u64>,
-    /// The jobs' name (`--job-name`); by default [`super::ScriptInputs::job_name`].
+    /// The jobs' name in squeue (at most 8 characters; default from the sweep's name).
+    #[arg(long, value_name = "NAME")]
     #[serde(default)]
     pub job_name: Option<String>,
+    /// An extra line for both scripts, e.g. "#SBATCH --qos=long" (repeatable).
+    #[arg(long, value_name = "#SBATCH ...")]
     #[serde(default)]
     pub extra: Vec<String>,
+    /// An environment module to `module load` before running (repeatable).
+    #[arg(long = "module", value_name = "MODULE")]
     #[serde(default)]
     pub modules: Vec<String>,
+    /// A shell line run before ipva, e.g. "export PATH=..." (repeatable).
+    #[arg(long, value_name = "LINE")]
     #[serde(default)]
     pub setup: Vec<String>,
+}
+
+/// An option that is not allowed: its key (as the spec writes it), value and what is allowed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct OptionError {
+    pub key: &'static str,
+    pub value: String,
+    pub allowed: String,
+}
+
+impl OptionError {
+    /// The flag of `ipva slurm submit` that sets the key.
+    pub fn flag(&self) -> String {
+        match self.key {
+            "modules" => "--module".to_string(),
+            key => format!("--{}", key.replace('_', "-")),
+        }
+    }
 }
 
 /// `--time`: minutes, MM:SS, HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS (SLURM's forms).
@@ -98,85 +134,35 @@ fn check_positive(value: u64) -> Result<(), String> {
 }
 
 impl SlurmOptions {
-    /// Check every option given as a flag; errors name the flag and what is allowed.
-    pub fn validate(&self) -> Result<(), SlurmError> {
-        let check = |key: &str, value: Option<&String>, f: &dyn Fn(&str) -> Result<(), String>| {
-            value.map_or(Ok(()), |v| f(v).map_err(|allowed| option_error(key, v, &allowed)))
+    /// Check every option; an error names the key, the value and what is allowed.
+    pub fn validate(&self) -> Result<(), OptionError> {
+        let bad = |key: &'static str, value: &str, allowed: String| OptionError { key, value: value.into(), allowed };
+        let text = |key: &'static str, value: &Option<String>, f: &dyn Fn(&str) -> Result<(), String>| {
+            value.as_ref().map_or(Ok(()), |v| f(v).map_err(|allowed| bad(key, v, allowed)))
         };
-        check("--partition", self.partition.as_ref(), &|v| check_word(v, ","))?;
-        check("--account", self.account.as_ref(), &|v| check_word(v, ""))?;
-        check("--time", self.time.as_ref(), &check_time)?;
-        check("--mem", self.mem.as_ref(), &check_mem)?;
-        check("--job-name", self.job_name.as_ref(), &check_job_name)?;
+        text("partition", &self.partition, &|v| check_word(v, ","))?;
+        text("account", &self.account, &|v| check_word(v, ""))?;
+        text("time", &self.time, &check_time)?;
+        text("mem", &self.mem, &check_mem)?;
+        text("job_name", &self.job_name, &check_job_name)?;
         for (key, value) in [
-            ("--cpus-per-task", self.cpus_per_task),
-            ("--max-concurrent", self.max_concurrent),
-            ("--shards-per-task", self.shards_per_task),
+            ("cpus_per_task", self.cpus_per_task),
+            ("max_concurrent", self.max_concurrent),
+            ("shards_per_task", self.shards_per_task),
         ] {
             if let Some(v) = value {
-                check_positive(v).map_err(|allowed| option_error(key, &v.to_string(), &allowed))?;
+                check_positive(v).map_err(|allowed| bad(key, &v.to_string(), allowed))?;
             }
         }
-        for line in &self.extra {
-            check_extra(line).map_err(|allowed| option_error("--extra", line, &allowed))?;
-        }
-        for m in &self.modules {
-            check_word(m, "/+").map_err(|allowed| option_error("modules", m, &allowed))?;
-        }
+        let lines = |key: &'static str, lines: &[String], f: &dyn Fn(&str) -> Result<(), String>| {
+            lines.iter().try_for_each(|l| f(l).map_err(|allowed| bad(key, l, allowed)))
+        };
+        lines("extra", &self.extra, &check_extra)?;
+        lines("modules", &self.modules, &|v| check_word(v, "/+"))?;
+        lines("setup", &self.setup, &|v| {
+            if v.contains('\n') { Err("allowed: one shell line per entry".into()) } else { Ok(()) }
+        })?;
         Ok(())
-    }
-
-    /// The `[slurm]` section of a spec, checked, with errors at its `file:line:column`.
-    pub fn from_spec(src: &Source, spec: Option<&Spanned<SlurmSpec>>) -> Result<SlurmOptions, SpecError> {
-        let Some(spec) = spec else {
-            return Ok(SlurmOptions::default());
-        };
-        let s = spec.get_ref();
-        let text = |v: &Option<Spanned<String>>, key: &str, f: &dyn Fn(&str) -> Result<(), String>| {
-            v.as_ref()
-                .map(|v| {
-                    f(v.get_ref()).map_err(|allowed| {
-                        src.error(v.span(), key, format!("{:?} in [slurm]: {allowed}", v.get_ref()))
-                    })?;
-                    Ok(v.get_ref().clone())
-                })
-                .transpose()
-        };
-        let number = |v: &Option<Spanned<u64>>, key: &str| {
-            v.as_ref()
-                .map(|v| {
-                    check_positive(*v.get_ref()).map_err(|allowed| {
-                        src.error(v.span(), key, format!("{} in [slurm]: {allowed}", v.get_ref()))
-                    })?;
-                    Ok(*v.get_ref())
-                })
-                .transpose()
-        };
-        let lines = |v: &[Spanned<String>], key: &str, f: &dyn Fn(&str) -> Result<(), String>| {
-            v.iter()
-                .map(|l| {
-                    f(l.get_ref()).map_err(|allowed| {
-                        src.error(l.span(), key, format!("{:?} in [slurm]: {allowed}", l.get_ref()))
-                    })?;
-                    Ok(l.get_ref().clone())
-                })
-                .collect::<Result<Vec<_>, SpecError>>()
-        };
-        Ok(SlurmOptions {
-            partition: text(&s.partition, "partition", &|v| check_word(v, ","))?,
-            time: text(&s.time, "time", &check_time)?,
-            cpus_per_task: number(&s.cpus_per_task, "cpus_per_task")?,
-            mem: text(&s.mem, "mem", &check_mem)?,
-            max_concurrent: number(&s.max_concurrent, "max_concurrent")?,
-            account: text(&s.account, "account", &|v| check_word(v, ""))?,
-            shards_per_task: number(&s.shards_per_task, "shards_per_task")?,
-            job_name: text(&s.job_name, "job_name", &check_job_name)?,
-            extra: lines(&s.extra, "extra", &check_extra)?,
-            modules: lines(&s.modules, "modules", &|v| check_word(v, "/+"))?,
-            setup: lines(&s.setup, "setup", &|v| {
-                if v.contains('\n') { Err("allowed: one shell line per entry".into()) } else { Ok(()) }
-            })?,
-        })
     }
 
     /// These options with every option that `over` sets replacing ours (extra lines add up).

@@ -6,18 +6,18 @@
 //! horizon and Newton iterations used and the time — and, where the Monte Carlo results are
 //! there (`points.parquet`), the Monte Carlo class beside it and whether they agree.
 
+use crate::results::WPI_FILE;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use rayon::prelude::*;
 
-use super::{WpiError, WpiPoint, WpiSettings, scan_sets};
+use crate::detect::wpi::{WpiError, WpiPoint, WpiSettings, scan_sets};
 use crate::io::table::{self, Table};
-use crate::merge::POINTS_FILE;
+use crate::results::POINTS_FILE;
 use crate::spec::{Plan, PlannedPoint};
 
-pub const WPI_FILE: &str = "wpi_map.parquet";
 
 /// One grid point's detector result.
 #[derive(Debug, Clone)]
@@ -74,7 +74,7 @@ fn monte_carlo_classes(dir: &Path) -> Result<Option<HashMap<u64, String>>> {
         return Ok(None);
     }
     let (batch, _) = table::read(&path)?;
-    Ok(Some(crate::io::rows::classes_by_key(&batch)?))
+    Ok(Some(crate::results::rows::classes_by_key(&batch)?))
 }
 
 /// What [`write`] found.
@@ -147,7 +147,7 @@ pub fn write(plan: &Plan, settings: &WpiSettings, results: &[WpiCell]) -> Result
         t.push("agrees", "", std::sync::Arc::new(a), true);
     }
     let path = dir.join(WPI_FILE);
-    let mut meta = crate::io::rows::meta(plan, "wpi_map", None, t.units_json());
+    let mut meta = crate::results::rows::meta(plan, "wpi_map", None, t.units_json());
     meta.insert(
         "ipva.wpi".into(),
         serde_json::json!({

@@ -10,7 +10,7 @@ use std::path::Path;
 use crate::arrow::array::UInt64Array;
 use crate::arrow::record_batch::RecordBatch;
 
-use super::table::{self, Meta};
+use crate::io::table::{self, Meta};
 use crate::shard::ShardId;
 use crate::spec::{Plan, PlannedPoint};
 
@@ -77,7 +77,7 @@ pub fn shard(plan: &Plan, id: ShardId, path: &Path) -> FileVerdict {
 /// written for this spec and hold one row per planned point; the values' checksum and the rows'
 /// keys are checked where the rows are used (`run`, `merge`). Its metadata, or the verdict.
 pub fn shard_footer(plan: &Plan, id: ShardId, path: &Path) -> Result<Meta, FileVerdict> {
-    let (rows, meta) = super::stream::footer(path).map_err(|e| {
+    let (rows, meta) = crate::io::stream::footer(path).map_err(|e| {
         let causes: Vec<String> = e.chain().skip(1).map(|c| c.to_string()).collect();
         FileVerdict::Damaged(format!("it cannot be read ({})", causes.join(": ")))
     })?;
@@ -90,8 +90,8 @@ pub fn shard_footer(plan: &Plan, id: ShardId, path: &Path) -> Result<Meta, FileV
     if rows != planned {
         return Err(FileVerdict::Damaged(format!("it holds {rows} rows for {planned} planned points")));
     }
-    if !meta.contains_key(super::checksum::KEY) {
-        return Err(FileVerdict::Damaged(super::checksum::Damage::NoChecksum.to_string()));
+    if !meta.contains_key(crate::io::checksum::KEY) {
+        return Err(FileVerdict::Damaged(crate::io::checksum::Damage::NoChecksum.to_string()));
     }
     Ok(meta)
 }
