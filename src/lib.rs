@@ -63,4 +63,5 @@ pub mod results;
 pub mod shard;
 pub mod slurm;
 pub mod spec;
+pub mod status;
 pub mod sweep;

@@ -73,11 +73,11 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
     let sweep = Sweep::read(dir)?;
     let (batch, meta) = table::read(&dir.join(POINTS_FILE))?;
     let get = |k: &str| meta.get(k).cloned().unwrap_or_else(|| "?".into());
-    let spec = crate::spec::Source { file: "spec".into(), text: get("ipva.spec") }.parse().ok();
+    let stored = crate::results::stored::StoredSweep::read(&meta, |_| None).ok();
     let mut out = String::new();
     let w = &mut out;
     let _ = writeln!(w, "# {} — summary\n", sweep.name);
-    if let Some(d) = spec.as_ref().and_then(|s| s.description.clone()) {
+    if let Some(d) = stored.and_then(|s| s.description) {
         let _ = writeln!(w, "{d}\n");
     }
     let _ = writeln!(w, "| | |\n|---|---|");

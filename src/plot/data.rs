@@ -1,5 +1,5 @@
-//! A results directory read for plotting: the axes of the sweep (from `ipva.axes` and the
-//! spec stored in the metadata), one [`Point`] per row of `points.parquet`, and typed access
+//! A results directory read for plotting: the axes of the sweep (as the metadata stores
+//! them, [`crate::results::stored`]), one [`Point`] per row of `points.parquet`, and typed access
 //! to metric columns, the bifurcation map, the surfaces and the spectra.
 
 use std::collections::HashMap;
@@ -13,6 +13,7 @@ use super::style::{self, Scale};
 use crate::io::table::{self, Meta};
 use crate::merge::maps;
 use crate::results::POINTS_FILE;
+use crate::results::stored::{StoredAxis, StoredSweep};
 
 use crate::results::SPECTRA_FILE;
 
@@ -144,26 +145,15 @@ impl Sweep {
         if batch.num_rows() == 0 {
             return Err(input(&path, "holds no points"));
         }
-        let columns: Vec<String> = match meta.get("ipva.axes") {
-            Some(text) => serde_json::from_str(text).map_err(|e| input(&path, format!("metadata ipva.axes: {e}")))?,
-            None => return Err(input(&path, "not an ipva points file (metadata `ipva.axes` missing)")),
-        };
-        let spec = meta
-            .get("ipva.spec")
-            .and_then(|text| crate::spec::Source { file: "ipva.spec".into(), text: text.clone() }.parse().ok());
+        let stored = StoredSweep::read(&meta, |column| floats(&batch, column, &path).ok()).map_err(|e| input(&path, e))?;
         let mut axes = Vec::new();
         let mut positions = Vec::new();
-        for (a, column) in columns.iter().enumerate() {
-            let axis_spec = spec.as_ref().and_then(|s| s.axis.get(a)).map(|s| s.get_ref());
-            let fraction_of = axis_spec.and_then(|s| s.fraction_of.as_ref()).map(|f| f.get_ref().clone());
+        for StoredAxis { column, log, fraction_of } in stored.axes {
+            let column = &column;
             let (axis, at) = if let Ok(values) = floats(&batch, column, &path) {
                 if let Some(bad) = values.iter().find(|v| !v.is_finite()) {
                     return Err(input(&path, format!("axis column `{column}` holds {bad}")));
                 }
-                let log = match axis_spec {
-                    Some(s) => s.log.is_some(),
-                    None => looks_logarithmic(&values),
-                };
                 let scale = if log && values.iter().all(|v| *v > 0.0) { Scale::Log } else { Scale::Linear };
                 let at: Vec<f64> = values.iter().map(|v| scale.position(*v)).collect();
                 let mut grid = at.clone();
@@ -501,33 +491,9 @@ impl Sweep {
     }
 }
 
-/// Values evenly spaced in the logarithm rather than linearly (for files without a spec).
-fn looks_logarithmic(values: &[f64]) -> bool {
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    v.dedup();
-    if v.len() < 3 || v[0] <= 0.0 {
-        return false;
-    }
-    let even = |w: &[f64]| {
-        let steps: Vec<f64> = w.windows(2).map(|p| p[1] - p[0]).collect();
-        let mean = steps.iter().sum::<f64>() / steps.len() as f64;
-        steps.iter().all(|s| (s - mean).abs() <= 1e-6 * mean.abs())
-    };
-    let logs: Vec<f64> = v.iter().map(|x| x.ln()).collect();
-    even(&logs) && !even(&v)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn log_spacing_is_recognised() {
-        assert!(looks_logarithmic(&crate::grid::log(0.02, 0.2, 4)));
-        assert!(!looks_logarithmic(&crate::grid::linear(0.02, 0.08, 4)));
-        assert!(!looks_logarithmic(&[0.1, 0.2]));
-    }
 
     #[test]
     fn edges_enclose_the_grid() {

@@ -17,6 +17,7 @@
 //! ```
 
 pub mod rows;
+pub mod stored;
 pub mod verify;
 
 use std::path::{Path, PathBuf};
