@@ -12,9 +12,9 @@ use std::path::Path;
 use crate::arrow::array::Array as _;
 
 use crate::io::table;
-use crate::results::POINTS_FILE;
 use crate::plot::data::Sweep;
 use crate::plot::style;
+use crate::results::POINTS_FILE;
 
 /// Why no summary could be written.
 #[derive(Debug, thiserror::Error)]

@@ -135,7 +135,9 @@ fn judge(dir: &Path, plan: &Plan, id: ShardId, state: &ShardState, task: Option<
     let ended = |checkpointed: usize| -> Option<String> {
         let task = task.filter(|t| t.known)?;
         let how = match &task.state {
-            Some(s) => format!("{}{}", s.state, s.exit_code.as_ref().map(|c| format!(", exit {c}")).unwrap_or_default()),
+            Some(s) => {
+                format!("{}{}", s.state, s.exit_code.as_ref().map(|c| format!(", exit {c}")).unwrap_or_default())
+            }
             None => "no longer known to SLURM".to_string(),
         };
         let log = slurm::task_log(dir, &plan.name, &task.job, &task.task);
@@ -157,10 +159,14 @@ fn judge(dir: &Path, plan: &Plan, id: ShardId, state: &ShardState, task: Option<
         (ShardState::Done, _) => (Standing::Done, "done".to_string()),
         (_, Some((t, s))) => {
             let k = match state {
-                ShardState::Partial(k) | ShardState::Stopped(_, k) | ShardState::Running(_, k) | ShardState::Died(_, k) => *k,
+                ShardState::Partial(k)
+                | ShardState::Stopped(_, k)
+                | ShardState::Running(_, k)
+                | ShardState::Died(_, k) => *k,
                 _ => 0,
             };
-            let text = format!("{} (SLURM task {}, {k} of {points} points checkpointed)", s.state.to_lowercase(), t.name());
+            let text =
+                format!("{} (SLURM task {}, {k} of {points} points checkpointed)", s.state.to_lowercase(), t.name());
             (Standing::Running, text)
         }
         (ShardState::Failed(message), _) => {

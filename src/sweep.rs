@@ -17,10 +17,10 @@ use anyhow::Context;
 use crate::ensemble::sequential::{Outcome, StopReason};
 use crate::evaluate::{self, Failure};
 use crate::integrity::{NON_FINITE_KEY, NonFinite};
-use crate::results::verify::{self, FileVerdict};
 use crate::io::{self, table};
-use crate::results::rows;
 use crate::progress::SweepReporter;
+use crate::results::rows;
+use crate::results::verify::{self, FileVerdict};
 use crate::shard::{self, ShardId};
 use crate::spec::Plan;
 
@@ -58,7 +58,6 @@ pub enum SweepError {
 }
 
 type Result<T> = std::result::Result<T, SweepError>;
-
 
 /// The command that (re)runs one shard of the sweep whose results are in `out_dir`.
 pub fn rerun_command(out_dir: &Path, id: ShardId) -> String {

@@ -16,13 +16,14 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let base = super::ensemble_settings(&args.ensemble)?;
     super::set_threads(args.threads)?;
     let threads = rayon::current_num_threads();
-    let configs: Vec<(usize, Simd)> = match (args.ensemble.options.lanes.map(|l| l as usize), &args.ensemble.options.simd) {
-        (Some(l), Some(_)) => vec![(l, base.simd)],
-        (Some(l), None) => vec![(1, Simd::Portable), (l, Simd::Auto)],
-        (None, _) => {
-            vec![(1, Simd::Portable), (8, Simd::Portable), (4, Simd::Avx2), (8, Simd::Avx2), (8, Simd::Avx512)]
-        }
-    };
+    let configs: Vec<(usize, Simd)> =
+        match (args.ensemble.options.lanes.map(|l| l as usize), &args.ensemble.options.simd) {
+            (Some(l), Some(_)) => vec![(l, base.simd)],
+            (Some(l), None) => vec![(1, Simd::Portable), (l, Simd::Auto)],
+            (None, _) => {
+                vec![(1, Simd::Portable), (8, Simd::Portable), (4, Simd::Avx2), (8, Simd::Avx2), (8, Simd::Avx512)]
+            }
+        };
     println!(
         "model {kind}, scheme {}, noise {}, dt {}, {threads} threads; {:.0} s per configuration",
         base.scheme, base.noise, base.dt, args.seconds

@@ -97,10 +97,13 @@ fn pruned_plan(plan: &Plan, prune: &crate::spec::prune::Prune, seconds_per_point
             );
         }
         Prune::Screen(screen) => {
-            use crate::detect::averaged::{self, Horizon, AveragedSettings};
+            use crate::detect::averaged::{self, AveragedSettings, Horizon};
             let started = Instant::now();
-            let _ =
-                averaged::predict(&plan.points[0].config.params, &Horizon::of(&plan.settings), &AveragedSettings::default());
+            let _ = averaged::predict(
+                &plan.points[0].config.params,
+                &Horizon::of(&plan.settings),
+                &AveragedSettings::default(),
+            );
             let screen_secs = started.elapsed().as_secs_f64() * n as f64 / rayon::current_num_threads() as f64;
             // The preview is the whole screen stage, without files: skip it where that is long.
             if screen_secs > 120.0 {
@@ -214,7 +217,7 @@ fn moments_plan(plan: &Plan, param: &str, reference: f64) -> Result<()> {
 
 /// An averaged-dynamics sweep: no Monte Carlo; the estimate is the first point's cost.
 fn averaged_plan(plan: &Plan) -> Result<()> {
-    use crate::detect::averaged::{self, Horizon, AveragedSettings};
+    use crate::detect::averaged::{self, AveragedSettings, Horizon};
     println!("method: averaged pendulum dynamics (1-D Fokker-Planck of the slow angle, docs/averaged.md)");
     let started = Instant::now();
     averaged::predict(&plan.points[0].config.params, &Horizon::of(&plan.settings), &AveragedSettings::default())

@@ -9,7 +9,6 @@ use anyhow::{Context, Result, bail};
 use crate::cli::DirArgs;
 use crate::results::POINTS_FILE;
 
-
 fn write_one(dir: &Path) -> Result<PathBuf> {
     let text = crate::report::summary(dir).with_context(|| format!("summarizing {}", dir.display()))?;
     let path = dir.join(SUMMARY_FILE);

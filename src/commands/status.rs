@@ -71,7 +71,10 @@ fn report(args: &DirArgs) -> Result<u8> {
         println!("or by hand:");
         let script = |name: &str| dir.slurm().join(name).display().to_string();
         println!("  sbatch --parsable --array={} {}", slurm::array_ranges(&ids), script(slurm::ARRAY_SCRIPT));
-        println!("  sbatch --dependency=afterok:<that job id> --kill-on-invalid-dep=yes {}", script(slurm::MERGE_SCRIPT));
+        println!(
+            "  sbatch --dependency=afterok:<that job id> --kill-on-invalid-dep=yes {}",
+            script(slurm::MERGE_SCRIPT)
+        );
         println!("or here, one shard at a time:");
     } else {
         println!("to finish, run (finished points are kept):");

@@ -215,7 +215,8 @@ mod tests {
         assert_eq!(EnsembleOptions::default().settings().unwrap(), EnsembleSettings::default());
         let em = EnsembleOptions { scheme: Some("em".into()), ..Default::default() }.settings().unwrap();
         assert_eq!(em.noise, Scheme::EulerMaruyama.default_noise());
-        let given = EnsembleOptions { scheme: Some("em".into()), noise: Some("three-point".into()), ..Default::default() };
+        let given =
+            EnsembleOptions { scheme: Some("em".into()), noise: Some("three-point".into()), ..Default::default() };
         assert_eq!(given.settings().unwrap().noise, Noise::ThreePoint);
     }
 

@@ -4,7 +4,7 @@
 //! in the screen stage of a pruned sweep a point the reduction refuses is a row that is not.
 
 use super::{Evaluated, Evaluator, Failure};
-use crate::detect::averaged::{self, Horizon, AveragedSettings};
+use crate::detect::averaged::{self, AveragedSettings, Horizon};
 use crate::ensemble::Progress;
 use crate::results::rows;
 use crate::spec::{Plan, PlannedPoint};

@@ -5,9 +5,9 @@
 //! evaluator for one point at a time, so a new way to classify points is one `impl` here.
 
 mod averaged;
-pub mod wpi_grid;
 mod moments;
 mod monte_carlo;
+pub mod wpi_grid;
 
 use crate::ensemble::Progress;
 use crate::ensemble::sequential::Outcome;

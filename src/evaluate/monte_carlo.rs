@@ -3,8 +3,8 @@
 
 use super::{Evaluated, Evaluator, Failure};
 use crate::ensemble::{EnsembleError, Progress};
-use crate::results::rows;
 use crate::metrics::{self, EvaluateError};
+use crate::results::rows;
 use crate::spec::{Plan, PlannedPoint};
 
 pub struct MonteCarlo;

@@ -18,7 +18,6 @@ use crate::io::table::{self, Table};
 use crate::results::POINTS_FILE;
 use crate::spec::{Plan, PlannedPoint};
 
-
 /// One grid point's detector result.
 #[derive(Debug, Clone)]
 pub struct WpiCell {

@@ -11,7 +11,7 @@ pub mod maps;
 pub mod source;
 pub mod spectra;
 
-use crate::results::{POINTS_FILE, CURVES_FILE};
+use crate::results::{CURVES_FILE, POINTS_FILE};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
@@ -96,7 +96,6 @@ pub struct Merged {
     /// `spectra.parquet` when the sweep computed spectra.
     pub outputs: Vec<PathBuf>,
 }
-
 
 /// Merge the shards of a plain (unpruned) sweep whose results are in `dir`; pruned sweeps are
 /// merged by [`crate::prune::merge`], which comes here for plain ones. The shards are read one
@@ -266,7 +265,6 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
     }
     wrong.map_or(Ok(()), Err)
 }
-
 
 /// Trace and write the limit-point curves when `[method]` asks for them.
 fn limit_curves(plan: &Plan, dir: &Path) -> Result<Option<PathBuf>> {

@@ -17,7 +17,6 @@ use crate::io::stream::StreamWriter;
 use crate::io::table::{self, Table};
 use crate::spec::Plan;
 
-
 /// The column holding the bins' ω/ω0.
 const OMEGA: &str = "psd_omega_over_omega0";
 

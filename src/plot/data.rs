@@ -145,7 +145,8 @@ impl Sweep {
         if batch.num_rows() == 0 {
             return Err(input(&path, "holds no points"));
         }
-        let stored = StoredSweep::read(&meta, |column| floats(&batch, column, &path).ok()).map_err(|e| input(&path, e))?;
+        let stored =
+            StoredSweep::read(&meta, |column| floats(&batch, column, &path).ok()).map_err(|e| input(&path, e))?;
         let mut axes = Vec::new();
         let mut positions = Vec::new();
         for StoredAxis { column, log, fraction_of } in stored.axes {

@@ -34,7 +34,6 @@ use plotters::prelude::*;
 pub use data::Sweep;
 pub use style::SIZE;
 
-
 /// Why a plot could not be drawn.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]

@@ -22,7 +22,7 @@ use crate::arrow::record_batch::RecordBatch;
 use super::cells;
 use crate::io::table::{self, Table};
 use crate::merge::{self, MergeError, Merged};
-use crate::spec::prune::{FROM_AVERAGED, SCREEN_STAGES, Screen, ScreenReason, CellVerdict};
+use crate::spec::prune::{CellVerdict, FROM_AVERAGED, SCREEN_STAGES, Screen, ScreenReason};
 use crate::spec::{Evaluation, Method, Plan};
 use crate::sweep::SweepError;
 
@@ -132,7 +132,7 @@ pub fn run(plan: &Plan, screen: &Screen) -> anyhow::Result<Merged> {
 /// detector on every point in parallel, nothing written. A point the reduction refuses is
 /// not confident, as in the screen stage.
 pub fn preview(plan: &Plan, screen: &Screen) -> Vec<(usize, ScreenReason)> {
-    use crate::detect::averaged::{self, Horizon, AveragedSettings};
+    use crate::detect::averaged::{self, AveragedSettings, Horizon};
     use rayon::prelude::*;
     let horizon = Horizon::of(&plan.settings);
     let predictions: Vec<averaged::AveragedPrediction> = plan

@@ -36,10 +36,10 @@
 
 use anyhow::{Result, bail};
 
-use crate::io::table::{Meta, Table};
 use crate::detect::moments::{MomentPrediction, moments_of};
 use crate::ensemble::pdf::PdfClass;
 use crate::grid::value_column;
+use crate::io::table::{Meta, Table};
 use crate::metrics::PointResult;
 use crate::model::{Value, params};
 use crate::shard::ShardId;
@@ -215,7 +215,10 @@ pub fn moment_rows(plan: &Plan, rows: &[(&PlannedPoint, &MomentPrediction)]) -> 
 /// `curvature_stationary`, `density_at_zero`, `peak_angles` (rad), `cos_phi`, `cos_2phi`,
 /// `confident` and the quantities it is decided on (`fast_angle_variance`, `separation`,
 /// `drift_margin`, `relative_curvature`); the provenance.
-pub fn averaged_rows(plan: &Plan, rows: &[(&PlannedPoint, &crate::detect::averaged::AveragedPrediction)]) -> Result<Table> {
+pub fn averaged_rows(
+    plan: &Plan,
+    rows: &[(&PlannedPoint, &crate::detect::averaged::AveragedPrediction)],
+) -> Result<Table> {
     if plan.method.evaluation != Evaluation::Averaged {
         bail!("averaged rows for a sweep that is not evaluated by the averaged dynamics");
     }

@@ -27,9 +27,9 @@ use crate::results::SLURM_DIR;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+pub use crate::spec::SlurmOptions;
 pub use jobs::{ClusterConfig, JobKind, JobRecord, latest_merge, latest_tasks, record, records, sbatch, scancel};
 pub use layout::{ArrayPart, Layout};
-pub use crate::spec::SlurmOptions;
 pub use script::{ScriptInputs, Scripts, Then, record_command, recorded_commands};
 pub use state::{TaskState, job_states, merge_log, task_log};
 

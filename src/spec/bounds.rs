@@ -6,8 +6,8 @@ use std::path::PathBuf;
 
 use super::plan::{MAX_POINTS, MAX_STEPS};
 use super::{Source, SpecError};
-use crate::ensemble::options::EnsembleOptions;
 use crate::ensemble::EnsembleSettings;
+use crate::ensemble::options::EnsembleOptions;
 
 /// A range's ends are finite and its count is one a sweep can hold, checked before any value
 /// is made (a `num` of 10^9 would otherwise allocate gigabytes before the grid is refused).

@@ -363,7 +363,10 @@ mod tests {
         assert!(pruned_fraction(33, 13, Lattice { stride: 4, band: 1 }) < 0.35);
     }
 
-    fn verdicts(coords: &[Vec<usize>], f: impl Fn(&[usize]) -> (&'static str, bool)) -> Vec<Option<CellVerdict<'static>>> {
+    fn verdicts(
+        coords: &[Vec<usize>],
+        f: impl Fn(&[usize]) -> (&'static str, bool),
+    ) -> Vec<Option<CellVerdict<'static>>> {
         coords.iter().map(|c| f(c)).map(|(class, confident)| Some(CellVerdict { class, confident })).collect()
     }
 

@@ -193,7 +193,10 @@ impl AveragedPrediction {
 }
 
 /// The slow coefficients at the nodes Φ_j = jπ/(m − 1).
-pub fn node_coefficients(reduction: &Reduction, settings: &AveragedSettings) -> Result<Vec<SlowCoefficients>, AveragedError> {
+pub fn node_coefficients(
+    reduction: &Reduction,
+    settings: &AveragedSettings,
+) -> Result<Vec<SlowCoefficients>, AveragedError> {
     let m = settings.nodes;
     (0..m)
         .map(|j| {
@@ -203,7 +206,11 @@ pub fn node_coefficients(reduction: &Reduction, settings: &AveragedSettings) -> 
 }
 
 /// The averaged verdict at one point.
-pub fn predict(params: &ParamSet, horizon: &Horizon, settings: &AveragedSettings) -> Result<AveragedPrediction, AveragedError> {
+pub fn predict(
+    params: &ParamSet,
+    horizon: &Horizon,
+    settings: &AveragedSettings,
+) -> Result<AveragedPrediction, AveragedError> {
     let reduction = Reduction::new(params)?;
     let nodes = node_coefficients(&reduction, settings)?;
     let profile = SlowProfile::new(reduction.gain(), &nodes);

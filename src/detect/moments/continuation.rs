@@ -38,7 +38,15 @@ pub struct ContinuationSettings {
 
 impl Default for ContinuationSettings {
     fn default() -> Self {
-        ContinuationSettings { step: 0.01, min_step: 1e-6, max_step: 0.05, max_points: 400, tol: 1e-11, rtol: 1e-14, max_iter: 25 }
+        ContinuationSettings {
+            step: 0.01,
+            min_step: 1e-6,
+            max_step: 0.05,
+            max_points: 400,
+            tol: 1e-11,
+            rtol: 1e-14,
+            max_iter: 25,
+        }
     }
 }
 

@@ -46,7 +46,7 @@ use nalgebra::DVector;
 use crate::model::sdof::Sdof;
 use crate::model::{ModelKind, ParamError, ParamSet};
 use continuation::{Branch, BranchPoint, ContinuationProblem, ContinuationSettings};
-use equations::{MOMENTS, MomentEquations, RawMoments, PolySde};
+use equations::{MOMENTS, MomentEquations, PolySde, RawMoments};
 
 /// Why a moment computation failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -351,7 +351,13 @@ pub struct BranchReport {
 /// switch at the first one onto the bifurcated branch φ0 > 0, traced while λ stays in the
 /// range and 0 < φ0 < π. Reaching φ0 = 0 again means the branch closed on another pitchfork
 /// (the ch. 4 harvester's branch in ξ_e is such a loop between the two edges of fig. 4.6).
-pub fn branch(params: &ParamSet, param: &str, from: f64, to: f64, s: &ContinuationSettings) -> Result<BranchReport, MomentError> {
+pub fn branch(
+    params: &ParamSet,
+    param: &str,
+    from: f64,
+    to: f64,
+    s: &ContinuationSettings,
+) -> Result<BranchReport, MomentError> {
     check_range(param, from, to)?;
     let sys = MomentSystem::new(params, param)?;
     sys.params_at(from)?;
