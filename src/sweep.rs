@@ -246,13 +246,19 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
         ));
     }
     let mut failures = Vec::new();
+    // Points that depend on each other (a WPI line) are evaluated together first.
+    let mut together = evaluator.evaluate_lines(plan, points, &todo, &reporter);
     for (done, p) in todo.iter().enumerate() {
         if crate::cancel::requested() {
             reporter.finish();
             return Err(interrupted(plan, id, &label, resumed + done));
         }
         let started = Instant::now();
-        let evaluated = match evaluator.evaluate(plan, p, &reporter) {
+        let result = match together.as_mut().and_then(|t| t.remove(&p.index)) {
+            Some(result) => result,
+            None => evaluator.evaluate(plan, p, &reporter),
+        };
+        let evaluated = match result {
             Ok(evaluated) => evaluated,
             Err(Failure::Cancelled) => {
                 reporter.finish();

@@ -58,7 +58,9 @@ fn flags(common: &WpiCommon, mut s: WpiSettings) -> Result<WpiSettings> {
     Ok(s)
 }
 
-/// `ipva wpi SPEC`: the detector over the sweep's grid, into DIR/wpi_map.parquet.
+/// `ipva wpi SPEC`: the detector over the sweep's grid, run by the executor as the sweep's
+/// `wpi` stage (`DIR/shards/wpi/`: checkpointed, resumable), then joined into
+/// DIR/wpi_map.parquet beside the Monte Carlo classes.
 fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommon) -> Result<()> {
     if !common.set.is_empty() {
         bail!("--set is for one point; with a spec, put fixed values in its [fixed] table");
@@ -75,26 +77,26 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
         plan.out_dir = dir.to_path_buf();
     }
     crate::sweep::prepare_out_dir(&plan).map_err(|e| e.into_anyhow())?;
-    let settings = flags(common, plan.wpi.clone())?;
-    header_settings(&settings);
+    plan.wpi = flags(common, plan.wpi.clone())?;
+    header_settings(&plan.wpi);
+    let all: Vec<usize> = (0..plan.points.len()).collect();
+    let stage = plan.stage_evaluated_by("wpi", &all, crate::spec::Method::WPI);
+    let shards = crate::evaluate::wpi::line_shards(&stage, rayon::current_num_threads());
+    let stage = stage.with_shards(shards);
     let started = std::time::Instant::now();
-    let results = crate::evaluate::wpi_grid::run(&plan, &settings);
+    crate::sweep::run_all_shards(&stage).map_err(|e| e.into_anyhow())?;
     let wall = started.elapsed().as_secs_f64();
-    let s = crate::evaluate::wpi_grid::write(&plan, &settings, &results)?;
-    for g in &results {
-        let p = &plan.points[g.index];
-        print!("{:>5}{} ", p.index, plan.describe(p));
-        print_row(None, &g.result);
-    }
+    let s = crate::merge::wpi::write_map(&stage, &plan.out_dir)?;
     println!(
         "{} points: {} converged, {} kept by the beta filter; {:.1} s of detector time, {wall:.1} s wall with {} threads ({:.2} s per point)",
-        results.len(),
+        s.points,
         s.converged,
         s.kept,
         s.seconds,
         rayon::current_num_threads(),
-        wall / results.len().max(1) as f64
+        wall / s.points.max(1) as f64
     );
+    let points = crate::results::ResultsDir::new(&plan.out_dir).points();
     if s.monte_carlo {
         let rate = if s.compared > 0 {
             format!(" ({:.0} %)", 100.0 * s.agree as f64 / s.compared as f64)
@@ -103,7 +105,7 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
         };
         println!(
             "agreement with Monte Carlo ({}): {} of {} points with a kept WPI sign and a determined Monte Carlo class{rate}",
-            plan.out_dir.join(crate::results::POINTS_FILE).display(),
+            points.display(),
             s.agree,
             s.compared,
         );

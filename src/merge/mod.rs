@@ -10,6 +10,7 @@
 pub mod maps;
 pub mod source;
 pub mod spectra;
+pub mod wpi;
 
 use crate::results::{CURVES_FILE, POINTS_FILE};
 use std::collections::HashSet;

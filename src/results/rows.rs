@@ -248,6 +248,44 @@ pub fn averaged_rows(
     Ok(t)
 }
 
+/// One point's row of the WPI detector (`[wpi]`, eq. 3.17–3.25): the sign of ∂²p/∂φ_f², the
+/// plotted value, β and whether the seed's β filter keeps it, the horizon and Newton iterations
+/// used, or why the continuation gave no answer. `merge` adds the Monte Carlo class beside it.
+pub fn wpi_row(
+    plan: &Plan,
+    point: &PlannedPoint,
+    result: &std::result::Result<crate::detect::wpi::WpiPoint, crate::detect::wpi::WpiError>,
+) -> Result<Table> {
+    if plan.method.evaluation != Evaluation::Wpi {
+        bail!("WPI rows for a plan that is not evaluated by the WPI detector");
+    }
+    let mut t = Table::default();
+    identity_columns(&mut t, plan, &[point]);
+    let ok = result.as_ref().ok();
+    let number = |f: fn(&crate::detect::wpi::WpiPoint) -> f64| [ok.map_or(f64::NAN, f)];
+    t.bool("converged", [ok.is_some()]);
+    t.opt_text("error", [result.as_ref().err().map(|e| e.to_string())]);
+    t.i8("wpi_sign", [ok.map_or(0, |r| r.sign)]);
+    let class = ok.filter(|r| r.kept).map(|r| match r.sign {
+        1 => PdfClass::Bimodal.name(),
+        -1 => PdfClass::Monomodal.name(),
+        _ => PdfClass::RotationFlat.name(),
+    });
+    t.opt_text("wpi_class", [class]);
+    t.f64("wpi_value", "1", number(|r| r.value));
+    t.f64("beta", "1", number(|r| r.beta));
+    t.f64("curvature_over_p", "1/rad^2", number(|r| r.curvature));
+    t.f64("action", "1", number(|r| r.action));
+    t.bool("kept", [ok.is_some_and(|r| r.kept)]);
+    t.f64("horizon", "tau", number(|r| r.horizon));
+    t.u64("newton_iterations", "", [ok.map_or(0, |r| r.newton_iterations as u64)]);
+    t.f64("seconds", "s", number(|r| r.seconds));
+    t.text("bc", [plan.wpi.boundary.name()]);
+    t.text("engine_version", [crate::io::ENGINE_VERSION]);
+    t.text("method", [plan.method.name()]);
+    Ok(t)
+}
+
 /// The per-point spectra as list columns (none when the sweep computes no spectra).
 fn spectra_columns(t: &mut Table, rows: &[(&PlannedPoint, &PointResult)]) -> Result<()> {
     let signals = |r: &PointResult| r.spectra.iter().map(|s| s.spectrum.signal).collect::<Vec<_>>();

@@ -43,6 +43,10 @@ pub enum Evaluation {
     /// Fokker–Planck density over the `[ensemble]` observation window, its curvature class and
     /// its own confidence.
     Averaged,
+    /// The WPI sign-of-curvature detector (ch. 3.2.2–3.2.3, eq. 3.17–3.25) with the plan's
+    /// `[wpi]` settings; its points are continued along lines of the last axis (fig. 3.2), so
+    /// they are evaluated a line at a time (`ipva wpi SPEC`).
+    Wpi,
 }
 
 /// The limit-point curves of eq. 2.17 in the plane of a 2-D sweep's axes.
@@ -65,12 +69,14 @@ pub struct Method {
 
 impl Method {
     pub const MONTE_CARLO: Method = Method { evaluation: Evaluation::MonteCarlo, limit_curves: None };
+    pub const WPI: Method = Method { evaluation: Evaluation::Wpi, limit_curves: None };
 
     pub fn name(&self) -> &'static str {
         match self.evaluation {
             Evaluation::MonteCarlo => "monte-carlo",
             Evaluation::Moments { .. } => "moments",
             Evaluation::Averaged => "averaged",
+            Evaluation::Wpi => "wpi",
         }
     }
 
@@ -80,6 +86,7 @@ impl Method {
             Evaluation::MonteCarlo => "monte-carlo".to_string(),
             Evaluation::Moments { param, reference } => format!("moments {param} {:016x}", reference.to_bits()),
             Evaluation::Averaged => "averaged v1".to_string(),
+            Evaluation::Wpi => "wpi v1".to_string(),
         };
         match self.limit_curves {
             None => evaluation,

@@ -288,6 +288,11 @@ impl Plan {
         if self.method != super::Method::MONTE_CARLO {
             h.write(self.method.fingerprint().as_bytes());
         }
+        // The detector's settings change its values (they are not hashed otherwise, since a
+        // Monte Carlo sweep's results do not depend on them).
+        if self.method.evaluation == super::Evaluation::Wpi {
+            h.write(format!("{:?}", self.wpi).as_bytes());
+        }
     }
 
     /// Every ensemble setting that changes a value, spelled out (Debug output is not a
@@ -355,6 +360,14 @@ impl Plan {
 
     /// A stage of a pruned sweep evaluated by another `[method]` than the sweep's own (the
     /// screen stage runs the averaged detector on a Monte Carlo sweep's grid).
+    /// This plan with its points in the shards `shards` (contiguous, covering every point), e.g.
+    /// whole WPI continuation lines; its hash follows the layout.
+    pub fn with_shards(self, shards: Vec<Range<usize>>) -> Plan {
+        let mut plan = Plan { shards, ..self };
+        plan.hash = plan.compute_hash();
+        plan
+    }
+
     pub fn stage_evaluated_by(&self, stage: &'static str, indices: &[usize], method: super::Method) -> Plan {
         let mut plan = Plan { method, ..self.stage(stage, indices) };
         plan.hash = plan.compute_hash();
