@@ -10,18 +10,29 @@ fn sdof() -> ParamSet {
 /// Fig. 2.2a: mu_r = 0.3, xi = 0.02, xi_p = 0.07, D = 0.02 (the `sdof` defaults). The seed
 /// reads the pitchfork "around eta = 0.65" off the figure and its Monte Carlo turns bimodal
 /// between 0.65 and 0.75, so ±0.05 is the seed's resolution.
+///
+/// The value itself is pinned: eta* = 0.672124391095713, printed by this test
+/// (`cargo test --release --lib fig_2_2a -- --nocapture` with the value logged) at commit
+/// 9f79ab2. The bisection stops at a bracket of 1e-10 (1 + |eta|) around a det J_z whose
+/// Newton solves converge to 1e-11, so 1e-9 leaves a margin of 5 over the method's own error.
+/// (The arc-length continuation of the full system locates the same sign change within 1e-7,
+/// `continuation_passes_the_pitchfork_and_switches_branch`.)
 #[test]
 fn fig_2_2a_critical_eta() {
     let c = critical_value(&sdof(), "eta", 0.4, 0.9).unwrap();
     assert!((c.value - 0.65).abs() < 0.05, "eta* = {}", c.value);
+    assert!((c.value - 0.672124391095713).abs() < 1e-9, "eta* = {:.15} moved from 0.672124391095713", c.value);
     assert_eq!(c.z[0], 0.0);
 }
 
 /// Fig. 2.2b: eta = 0.65, the pitchfork in mu_r "around mu_r = 0.3" (same resolution).
+/// Pinned as fig. 2.2a is: mu_r* = 0.316874773846939 (this test's value at commit 9f79ab2),
+/// to 1e-9 (the bisection's 1e-10 bracket).
 #[test]
 fn fig_2_2b_critical_mu_r() {
     let c = critical_value(&sdof(), "mu_r", 0.1, 0.6).unwrap();
     assert!((c.value - 0.3).abs() < 0.05, "mu_r* = {}", c.value);
+    assert!((c.value - 0.316874773846939).abs() < 1e-9, "mu_r* = {:.15} moved from 0.316874773846939", c.value);
 }
 
 /// Eq. 2.16: the located value is a sign change of det J_z on the trivial branch, to 1e-7.
@@ -54,7 +65,13 @@ fn continuation_passes_the_pitchfork_and_switches_branch() {
     assert_eq!(r.critical.len(), 1);
     let critical = r.critical[0].value;
     let bisected = critical_value(&sdof(), "eta", 0.4, 0.9).unwrap().value;
-    assert!((located - bisected).abs() < 1e-4, "{located} vs {bisected}");
+    // Two solvers of the same point: the arc-length bisection on the 14-equation system
+    // (`continuation::locate`) and the bisection in eta on the symmetric one. At commit 9f79ab2
+    // they differ by 9.1e-9: the arc-length bisection brackets to 1e-10, but its corrector
+    // works on a bordered system that turns singular at the pitchfork, so the last accepted
+    // point is only as good as a Newton solve of a nearly singular system. 1e-7 (was 1e-4) is
+    // ten times the measured difference.
+    assert!((located - bisected).abs() < 1e-7, "{located} vs {bisected}");
     assert!((critical - bisected).abs() < 1e-8, "{critical} vs {bisected}");
     let b = r.bifurcated.as_ref().unwrap();
     assert!(b.points.len() > 10, "{}", b.stop);
@@ -113,7 +130,10 @@ fn harvester_with_ch2_parameters_matches_sdof() {
 }
 
 /// Fig. 2.7a: for mu_r = 0.3, eta = 0.6, D = 0.05 the seed reads xi_p ≈ 0.01 and ≈ 0.04 on
-/// the limit-point curve; and the traced curve passes through those points.
+/// the limit-point curve; and the traced curve passes through those points. The two values
+/// are pinned too: 0.00996480870743593 and 0.0385250152458747, this test's at commit 9f79ab2,
+/// to 1e-9 (the bisection's 1e-10 bracket); `tests/moments_sweep.rs` checks the sweep's
+/// polyline against them.
 #[test]
 fn fig_2_7a_limit_points_in_xi_p() {
     let mut p = sdof();
@@ -123,6 +143,7 @@ fn fig_2_7a_limit_points_in_xi_p() {
     assert_eq!(xs.len(), 2, "{xs:?}");
     assert!((xs[0] - 0.01).abs() < 0.005, "{xs:?}");
     assert!((xs[1] - 0.04).abs() < 0.005, "{xs:?}");
+    assert!((xs[0] - 0.00996480870743593).abs() < 1e-9 && (xs[1] - 0.0385250152458747).abs() < 1e-9, "{xs:?}");
     let s = CurveSettings { x_range: (0.002, 0.1), y_range: (0.01, 0.09), step: 0.02, ..CurveSettings::default() };
     let curves = limit_curves(&p, "xi_p", "D", &s).unwrap();
     assert_eq!(curves.len(), 1);
@@ -169,7 +190,8 @@ fn bad_input_gives_clear_errors() {
 /// xi_e holds the 10 ohm and 3.9 ohm markers (0.02, 0.037, table 4.1), leaves the open
 /// circuit (0) on its left and the short circuit on its right, and its right edge sits at
 /// the 1 ohm marker (0.0637) — the seed's "right bifurcation boundary predicted reasonably
-/// well".
+/// well". Both edges are pinned too, 0.00883605908602476 and 0.0646354286000133 (this
+/// test's values at commit 9f79ab2), to 1e-9 (the bisection's 1e-10 bracket).
 #[test]
 fn fig_4_6_harvester_region_in_xi_e() {
     let p = ParamSet::defaults(ModelKind::SdofHarvester);
@@ -178,6 +200,7 @@ fn fig_4_6_harvester_region_in_xi_e() {
     assert!(0.0 < xs[0] && xs[0] < 0.02, "{xs:?}");
     assert!(0.037 < xs[1] && xs[1] < 0.073, "{xs:?}");
     assert!((xs[1] - 0.0637).abs() < 0.005, "{xs:?}");
+    assert!((xs[0] - 0.00883605908602476).abs() < 1e-9 && (xs[1] - 0.0646354286000133).abs() < 1e-9, "{xs:?}");
 }
 
 /// The closed equations are polynomial and have spurious roots; a cold start that lands on
@@ -231,6 +254,16 @@ fn harvester_branch_closes_on_the_second_pitchfork() {
     let last = b.points.last().unwrap();
     assert!(last.z[0] <= 0.0, "{}", b.stop);
     assert!((last.lambda - r.critical[1].value).abs() < 1e-3);
+    // Where the branch crosses φ0 = 0, from its last two points (one each side): by the
+    // mirror symmetry λ(φ0) is even, λ = λ* − φ0²/a + O(φ0⁴), so the parabola through the two
+    // points gives λ* up to the φ0⁴ term; with |φ0| < 0.04 there it is 2.7e-9 off the bisected
+    // pitchfork at commit 9f79ab2. 1e-7 is the bound, against a continuation step of 4.6e-5
+    // that the last point alone (the check above) is off by.
+    let prev = &b.points[b.points.len() - 2];
+    assert!(prev.z[0] > 0.0, "the last two points straddle the pitchfork: {} {}", prev.z[0], last.z[0]);
+    let (zp, zl) = (prev.z[0].powi(2), last.z[0].powi(2));
+    let crossing = (prev.lambda * zl - last.lambda * zp) / (zl - zp);
+    assert!((crossing - r.critical[1].value).abs() < 1e-7, "{crossing} vs {}", r.critical[1].value);
     assert!(b.points.iter().any(|p| p.z[0] > 0.9));
 }
 
