@@ -527,9 +527,35 @@ mod tests {
         let sols = along_branch(&sys, &b.points, Some(first));
         let ok: Vec<_> = sols.iter().flatten().collect();
         assert!(ok.len() * 3 >= sols.len() * 2, "{} of {}", ok.len(), sols.len());
-        for s in ok {
+        for s in &ok {
             let (t, f) = s.velocity_mean_squares();
             assert!(t > 0.0 && f > 0.0 && t < 0.2 && f < 0.3, "{t} {f}");
+        }
+        // The physical bounds above say little; the values are pinned at the branch's first
+        // and last points, as this test printed them at commit 9f79ab2 (22 branch points, 16
+        // converged): (<θ'²>, <φ'²>) at eta = 0.672135493221211 and 0.764177908714782. To 1e-8
+        // relative: Newton stops at steps below 1e-12 of |κ|, and the residual's Taylor
+        // samples carry rounding amplified to ~1e-12 of its size (`taylor`), far inside that.
+        assert_eq!((sols.len(), ok.len()), (22, 16));
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-8 * b.abs();
+        for (p, s, want) in [
+            (
+                b.points.first().unwrap(),
+                sols.first().unwrap(),
+                (0.672135493221211, 0.04392755270341015, 0.1246281943134389),
+            ),
+            (
+                b.points.last().unwrap(),
+                sols.last().unwrap(),
+                (0.764177908714782, 0.053033462999229126, 0.11000816815117977),
+            ),
+        ] {
+            let (t, f) = s.as_ref().unwrap().velocity_mean_squares();
+            assert!(
+                close(p.lambda, want.0) && close(t, want.1) && close(f, want.2),
+                "eta {}: {t} {f}, pinned {want:?}",
+                p.lambda
+            );
         }
     }
 }
