@@ -78,7 +78,10 @@ fn flat_nodes(mean_g: f64, i: f64) -> Vec<SlowCoefficients> {
 }
 
 /// Constant E[g] and I₁ = I₂ = I: B = 2k²I constant, A₀ = −k E[g] sin Φ, so the stationary
-/// law is von Mises with concentration κ = E[g]/(k I): p(0)/p(π) = e^{2κ}.
+/// law is von Mises with concentration κ = E[g]/(k I): p(0)/p(π) = e^{2κ}. The cell scheme is
+/// second order: at commit 9f79ab2 the relative error of ln(p(0)/p(π)) was 1.0e-4, 2.5e-5,
+/// 6.3e-6 and 1.6e-6 on 128, 256, 512 and 1024 cells (a quarter per halving), so on 512
+/// cells it is bounded by 1e-5 (was 2e-3).
 #[test]
 fn stationary_density_is_von_mises_in_the_closed_form_limit() {
     let (k, g, i) = (1.5, 0.02, 0.01);
@@ -88,7 +91,7 @@ fn stationary_density_is_von_mises_in_the_closed_form_limit() {
     assert!((total - 1.0).abs() < 1e-12, "integral {total}");
     let kappa = g / (k * i);
     let ratio = p[256] / p[0];
-    assert!((ratio.ln() - 2.0 * kappa).abs() < 2e-3 * 2.0 * kappa, "ln ratio {} vs {}", ratio.ln(), 2.0 * kappa);
+    assert!((ratio.ln() - 2.0 * kappa).abs() < 1e-5 * 2.0 * kappa, "ln ratio {} vs {}", ratio.ln(), 2.0 * kappa);
     let flux = fpe.fluxes(&p);
     let scale = p.iter().copied().fold(0.0, f64::max);
     assert!(
@@ -120,6 +123,14 @@ fn predict_default(params: &ParamSet) -> Prediction {
 /// beyond 20 SE): d = 0.02, xi_e = 0.15 monomodal with curvature −25.2 ± 0.2; d = 0.0305,
 /// xi_e = 0.03 bimodal (+0.53 ± 0.02), both after 250 realizations of the sequential map. The reduction is asymptotic in d, so at these small d
 /// the monomodal curvature must agree within 10 % and the class must agree, confidently.
+///
+/// The detector's own numbers are pinned besides: the curvatures −26.2484918234202 and
+/// 0.263082964416178 and the peaks (0; ±1.18682389135614, the 68° point of the 2° peak grid),
+/// as this test printed them at commit 9f79ab2. The computation is direct (quadrature, linear
+/// solves, a fixed implicit Euler march), so 1e-9 relative is rounding plus margin. Against a
+/// finer mesh of the same reduction (512 cells, 33 nodes, dt 0.25) the curvatures moved by
+/// 2.0e-4 and 3.8e-4 relative, nearly all from the cells (second order, so the 256-cell value is
+/// within ~1.3 × that of the converged one): they must stay within 1e-3.
 #[test]
 fn agrees_with_committed_monte_carlo_points() {
     let mono = predict_default(&class_f_point(0.02, 0.15));
@@ -132,6 +143,27 @@ fn agrees_with_committed_monte_carlo_points() {
     assert_eq!(bi.class, PdfClass::Bimodal);
     assert!(bi.confident, "{bi:?}");
     assert!(bi.peaks.iter().all(|p| p.abs() > 0.5), "peaks {:?}", bi.peaks);
+    let close = |a: f64, b: f64, rel: f64| (a - b).abs() <= rel * b.abs();
+    assert!(close(mono.curvature, -26.2484918234202, 1e-9), "monomodal curvature {} moved", mono.curvature);
+    assert!(close(bi.curvature, 0.263082964416178, 1e-9), "bimodal curvature {} moved", bi.curvature);
+    assert!(mono.peaks[0].abs() < 1e-12, "{:?}", mono.peaks);
+    assert_eq!(bi.peaks.len(), 2);
+    assert!(
+        bi.peaks.iter().zip([-1.18682389135614, 1.18682389135614]).all(|(p, q)| close(*p, q, 1e-12)),
+        "{:?}",
+        bi.peaks
+    );
+    let horizon = Horizon { burn_in: 100.0, t_end: 600.0, window: 0.4 };
+    let fine = Settings { nodes: 33, cells: 512, dt: 0.25, ..Settings::default() };
+    for (point, coarse) in [((0.02, 0.15), &mono), ((0.030530, 0.03), &bi)] {
+        let f = predict(&class_f_point(point.0, point.1), &horizon, &fine).unwrap();
+        assert!(
+            close(coarse.curvature, f.curvature, 1e-3),
+            "{point:?}: {} vs fine mesh {}",
+            coarse.curvature,
+            f.curvature
+        );
+    }
 }
 
 /// A point without pendulum damping has no slow angle Q/c22: a typed error, not a number.
