@@ -92,11 +92,16 @@ fn oscillator_action_converges_at_second_order_to_the_gaussian_exponent() {
     let order = (errors[0] / errors[1]).log2();
     let order2 = (errors[1] / errors[2]).log2();
     assert!(order > 1.8 && order2 > 1.8, "orders {order} {order2}, errors {errors:?}");
-    assert!(errors[2] < 1e-3 * exact);
+    // At commit 9f79ab2 the errors were 4.4e-8, 1.0e-8 and 2.6e-9 (3.0e-9 relative) on 150,
+    // 300 and 600 intervals: second order, so 600 intervals are within 1e-8 (was 1e-3).
+    assert!(errors[2] < 1e-8 * exact, "{errors:?} of {exact}");
 }
 
 /// A Gaussian stationary start makes S(x_f) = ½ x_fᵀ P⁻¹ x_f at any horizon (the stationary
-/// density propagates to itself), and the terminal multiplier is its gradient.
+/// density propagates to itself), and the terminal multiplier is its gradient. The
+/// transcription reproduces this quadratic exactly (at commit 9f79ab2 S and S' were off by
+/// 3e-14 and S'' by 6.6e-9 relative on 400 intervals), so what is left is the Newton residual
+/// (1e-10) and rounding: 1e-10 for S and S', 1e-7 for S'' (was 1e-3 for all three).
 #[test]
 fn stationary_start_reproduces_the_stationary_density_at_any_horizon() {
     let o = Oscillator { zeta: 0.15, d: 0.2 };
@@ -112,10 +117,10 @@ fn stationary_start_reproduces_the_stationary_density_at_any_horizon() {
     let path = p.solve(Vec::new(), &NewtonSettings::default()).unwrap();
     let sens = p.sensitivity(&path, 0, true).unwrap();
     let exact = 0.5 * w * (xf[0] * xf[0] + xf[1] * xf[1]);
-    assert!((sens.s - exact).abs() < 1e-3 * exact, "{} vs {exact}", sens.s);
-    assert!((sens.ds - w * xf[0]).abs() < 1e-3 * w, "{} vs {}", sens.ds, w * xf[0]);
+    assert!((sens.s - exact).abs() < 1e-10 * exact, "{} vs {exact}", sens.s);
+    assert!((sens.ds - w * xf[0]).abs() < 1e-10 * w, "{} vs {}", sens.ds, w * xf[0]);
     assert!((sens.multiplier - sens.ds).abs() < 1e-8);
-    assert!((sens.d2s - w).abs() < 1e-3 * w, "{} vs {w}", sens.d2s);
+    assert!((sens.d2s - w).abs() < 1e-7 * w, "{} vs {w}", sens.d2s);
 }
 
 /// S' and S'' of the action alone (eq. 3.23–3.24, from the path sensitivities) and of the
@@ -187,12 +192,22 @@ fn rest_path_is_singular_because_the_linear_pendulum_momentum_is_conserved() {
     }
 }
 
-/// The seed's procedure converges from its backward integration and gives a finite β.
+/// The seed's procedure converges from its backward integration and gives a finite β. Its
+/// numbers are pinned as this test printed them at commit 9f79ab2 (there is no reference to
+/// hold them to; see `seed_boundary_answer_depends_on_the_continuation_history`): the horizon
+/// shortened to 6.5536 on 400 intervals, p''/p = 0.00204926787613341 and β = −1.10793676468571,
+/// to 1e-6 relative (the Newton residual tolerance is 1e-10 against an action of 1.1e-3).
 #[test]
 fn seed_procedure_converges() {
     let settings = WpiSettings { horizon: 20.0, ..WpiSettings::default() };
     let r = evaluate(&quarter_car(0.9), &settings).unwrap();
     assert!(r.beta.is_finite() && r.sign != 0, "{r:?}");
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs();
+    assert_eq!((r.sign, r.intervals), (1, 400), "{r:?}");
+    assert!(
+        close(r.horizon, 6.5536) && close(r.curvature, 0.00204926787613341) && close(r.beta, -1.10793676468571),
+        "{r:?}"
+    );
     let _ = r.max_state;
     let _: &dyn ControlledSystem<6> = &QuarterCarPath::new(&quarter_car(0.9));
 }
@@ -203,7 +218,10 @@ fn seed_procedure_converges() {
 /// solution, and eta = 0.9 bimodal when it is reached by continuation from eta = 0.5: the
 /// answer depends on the continuation history (through the fixed τ = 0 costate and the
 /// shortened horizon), so it is not a property of the parameter point. Pinned here as
-/// measured, so that a change in the solver that alters it is noticed.
+/// measured, so that a change in the solver that alters it is noticed, with the curvatures
+/// p''/p (−0.00790591213182162, −0.0659728379544093, +0.0134673840205150, this test's at
+/// commit 9f79ab2) to 1e-6 relative (the Newton residual tolerance 1e-10 against actions of
+/// 3e-3 to 4e-3).
 #[test]
 fn seed_boundary_answer_depends_on_the_continuation_history() {
     let settings = WpiSettings { horizon: 10.0, ..WpiSettings::default() };
@@ -213,6 +231,10 @@ fn seed_boundary_answer_depends_on_the_continuation_history() {
     let line = super::scan(&quarter_car(0.5), "eta", &[0.5, 0.6, 0.7, 0.8, 0.9], &settings).unwrap();
     let continued = line.last().unwrap().result.as_ref().unwrap();
     assert_eq!(continued.sign, 1, "{continued:?}");
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs();
+    for (r, want) in [(&low, -0.00790591213182162), (&high, -0.0659728379544093), (continued, 0.0134673840205150)] {
+        assert!(close(r.curvature, want), "p''/p {} moved from {want}: {r:?}", r.curvature);
+    }
 }
 
 /// A grid line of resolved parameter sets is the same continuation as a scan in the one
