@@ -288,7 +288,15 @@ mod tests {
         };
         let reference = run(1, 64, 1, Simd::Portable);
         assert!(!reference.is_empty());
-        assert_eq!(run(2, 10, 16, Simd::Avx2), reference);
+        // Only the instruction sets this CPU has (the others resolve to the portable path, and
+        // comparing that with itself would say nothing); the missing ones are named.
+        for simd in [Simd::Avx2, Simd::Avx512] {
+            if simd.resolve() == simd {
+                assert_eq!(run(2, 10, 16, simd), reference, "{simd:?}");
+            } else {
+                eprintln!("SKIPPED: {} spectrum bit-identity (this CPU lacks it)", simd.name());
+            }
+        }
         assert_eq!(run(2, 200, 4, Simd::Auto), reference);
     }
 }
