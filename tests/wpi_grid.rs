@@ -5,7 +5,7 @@
 mod common;
 
 use common::*;
-use ipva::arrow::array::{Array, BooleanArray, Int8Array};
+use ipva::arrow::array::{Array, BooleanArray, Int8Array, StringArray, UInt64Array};
 
 const SPEC: &str = r#"name = "wpi"
 model = "quarter-car"
@@ -19,7 +19,7 @@ mu_r = 0.1521
 key = "eta"
 values = [0.5, 0.7, 0.9]
 [ensemble]
-realizations = 256
+realizations = 1024
 t_end = 300.0
 [wpi]
 tau_f = 40.0
@@ -45,9 +45,91 @@ fn wpi_over_a_grid_writes_one_row_per_point_beside_monte_carlo() {
         assert_eq!(i8::from(*c > 0.0) - i8::from(*c < 0.0), sign.value(i));
     }
     assert_eq!(texts(&map, "bc"), vec!["seed"; 3]);
-    assert_eq!(texts(&map, "mc_class").len(), 3);
     assert!(floats(&map, "horizon").iter().all(|h| *h > 0.0 && *h <= 40.0), "[wpi] tau_f = 40 is used");
-    assert!(map.column_by_name("agrees").is_some());
+    assert_agreement_is_recounted(&map, &read(&dir.join("results/wpi/points.parquet")), &text);
+}
+
+/// A nullable text column as `Option`s (`texts` reads a null as "").
+fn opt_texts(batch: &ipva::arrow::record_batch::RecordBatch, name: &str) -> Vec<Option<String>> {
+    let c = batch.column_by_name(name).unwrap_or_else(|| panic!("no column `{name}`"));
+    let a = c.as_any().downcast_ref::<StringArray>().unwrap_or_else(|| panic!("`{name}` is not plain text"));
+    (0..a.len()).map(|i| (!a.is_null(i)).then(|| a.value(i).to_string())).collect()
+}
+
+/// `agrees` recounted from each row's own columns, as `wpi::grid::write` defines it: the WPI
+/// class is the kept sign's class (+1 bimodal, −1 monomodal, 0 rotation-flat; null unless the
+/// point converged and the β filter kept it), `mc_class` is the Monte Carlo class of the row's
+/// key, and `agrees` is whether the two are equal, null where either is undetermined (no kept
+/// sign, or no Monte Carlo class or "undetermined"). The summary line on stdout must give the
+/// same count. Whether WPI and Monte Carlo agree physically is not asserted.
+fn assert_agreement_is_recounted(
+    map: &ipva::arrow::record_batch::RecordBatch,
+    points: &ipva::arrow::record_batch::RecordBatch,
+    stdout: &str,
+) {
+    let n = map.num_rows();
+    let bools = |name: &str| {
+        let c = map.column_by_name(name).unwrap_or_else(|| panic!("no column `{name}`"));
+        let a = c.as_any().downcast_ref::<BooleanArray>().unwrap_or_else(|| panic!("`{name}` is not bool"));
+        (0..n).map(|i| (!a.is_null(i)).then(|| a.value(i))).collect::<Vec<_>>()
+    };
+    let (converged, kept) = (bools("converged"), bools("kept"));
+    let sign = map.column_by_name("wpi_sign").unwrap().as_any().downcast_ref::<Int8Array>().unwrap();
+    let wpi_class = opt_texts(map, "wpi_class");
+    let mc_class = opt_texts(map, "mc_class");
+    for i in 0..n {
+        let want = (converged[i] == Some(true) && kept[i] == Some(true)).then(|| match sign.value(i) {
+            1 => "bimodal",
+            -1 => "monomodal",
+            0 => "rotation-flat",
+            s => panic!("row {i}: wpi_sign {s}"),
+        });
+        assert_eq!(
+            wpi_class[i].as_deref(),
+            want,
+            "row {i}: wpi_class vs sign {} and kept {:?}",
+            sign.value(i),
+            kept[i]
+        );
+    }
+    // mc_class is the class of the same key in the sweep's points.parquet.
+    let key = |b: &ipva::arrow::record_batch::RecordBatch| {
+        b.column_by_name("key_u64").unwrap().as_any().downcast_ref::<UInt64Array>().unwrap().values().to_vec()
+    };
+    let (map_keys, point_keys, pdf_class) = (key(map), key(points), texts(points, "pdf_class"));
+    for i in 0..n {
+        let j =
+            point_keys.iter().position(|k| *k == map_keys[i]).unwrap_or_else(|| panic!("row {i}: key not in points"));
+        assert_eq!(mc_class[i].as_deref(), Some(pdf_class[j].as_str()), "row {i}: mc_class");
+    }
+    let recount: Vec<Option<bool>> = (0..n)
+        .map(|i| match (&wpi_class[i], &mc_class[i]) {
+            (Some(w), Some(m)) if m != "undetermined" => Some(w == m),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        bools("agrees"),
+        recount,
+        "agrees vs the recount from wpi_class {wpi_class:?} and mc_class {mc_class:?}"
+    );
+    let compared = recount.iter().flatten().count();
+    let agree = recount.iter().flatten().filter(|a| **a).count();
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("agreement with Monte Carlo ("))
+        .unwrap_or_else(|| panic!("no agreement line: {stdout}"));
+    // 1024 realizations (not 256) so that Monte Carlo determines the class of the point the
+    // β filter keeps: without one compared row the count would be vacuous.
+    assert!(compared > 0, "no row compared, the recount says nothing: {line}");
+    let counts: Vec<&str> = line.rsplit_once("): ").expect(line).1.split_whitespace().take(3).collect();
+    assert_eq!(counts, [agree.to_string().as_str(), "of", compared.to_string().as_str()], "{line}");
+    if compared > 0 {
+        let rate = format!("({:.0} %)", 100.0 * agree as f64 / compared as f64);
+        assert!(line.ends_with(&rate), "{line} should end with {rate}");
+    } else {
+        assert!(!line.contains('%'), "{line}");
+    }
 }
 
 #[test]
