@@ -189,10 +189,14 @@ mod tests {
             }
         }
         // Table 3.1/3.2 at d = 0.0806: the seed's optimal linear harvested power, 21.0932 W.
+        // The closed form here gives 21.1168501697382 W (this test's value at commit 9f79ab2),
+        // 0.11 % above the seed's figure: the seed's number stays the physical check within
+        // 0.05 W, and the closed form is pinned to 1e-12 relative (rounding only).
         let xi_m = 0.02;
         let x = optimal_xi_e(xi_m, TABLE_3_2.xi_e_max());
         let watts = TABLE_3_2.watts(eq_3_31(x, xi_m, d, u, v, efficiency(x, TABLE_3_2.xi_e_max())));
         assert!((watts - 21.09).abs() < 0.05, "P_opt = {watts} W");
+        assert!((watts - 21.1168501697382).abs() < 1e-12 * 21.12, "P_opt = {watts} W moved from 21.1168501697382");
     }
 
     #[test]
