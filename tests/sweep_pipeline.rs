@@ -411,5 +411,15 @@ psd_interval = 0.1
         let exact: Vec<f64> = rows.iter().map(|&r| linear[r]).collect();
         let bench = ms[row] / ms_norm[row];
         assert!((area(&exact) / bench - 1.0).abs() < 0.02, "point {key}: exact PSD area {} vs {bench}", area(&exact));
+        // That 2 % is the quadrature of the exact PSD on the segment's 513 bins (width 0.061 ω0,
+        // cut at Nyquist, 31.4 ω0), which misses the Lyapunov mean square by +1.41 % at eta =
+        // 0.5 and −0.92 % at 0.9 (this test at commit 9f79ab2). Both are deterministic (no
+        // Monte Carlo in them): pinned to 1e-9 relative of the ratio.
+        let pinned = [1.0140957071992829, 0.9908083933216139][row];
+        assert!(
+            (area(&exact) / bench / pinned - 1.0).abs() < 1e-9,
+            "point {key}: exact PSD area / benchmark {} moved from {pinned}",
+            area(&exact) / bench
+        );
     }
 }
