@@ -154,7 +154,7 @@ fn agrees_with_committed_monte_carlo_points() {
         bi.peaks
     );
     let horizon = Horizon { burn_in: 100.0, t_end: 600.0, window: 0.4 };
-    let fine = Settings { nodes: 33, cells: 512, dt: 0.25, ..Settings::default() };
+    let fine = AveragedSettings { nodes: 33, cells: 512, dt: 0.25, ..AveragedSettings::default() };
     for (point, coarse) in [((0.02, 0.15), &mono), ((0.030530, 0.03), &bi)] {
         let f = predict(&class_f_point(point.0, point.1), &horizon, &fine).unwrap();
         assert!(
