@@ -254,9 +254,12 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
             return Err(interrupted(plan, id, &label, resumed + done));
         }
         let started = Instant::now();
-        let result = match together.as_mut().and_then(|t| t.remove(&p.index)) {
-            Some(result) => result,
-            None => evaluator.evaluate(plan, p, &reporter),
+        let (result, how) = match together.as_mut().and_then(|t| t.remove(&p.index)) {
+            Some(result) => (result, "computed with its line".to_string()),
+            None => {
+                let result = evaluator.evaluate(plan, p, &reporter);
+                (result, format!("computed in {:.2} s", started.elapsed().as_secs_f64()))
+            }
         };
         let evaluated = match result {
             Ok(evaluated) => evaluated,
@@ -289,10 +292,9 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
             tally.add(used, &outcome);
         }
         reporter.point_done(&format!(
-            "index {} key {:016x} computed in {:.2} s: {}{}",
+            "index {} key {:016x} {how}: {}{}",
             p.index,
             p.key,
-            started.elapsed().as_secs_f64(),
             evaluated.summary,
             crate::integrity::non_finite_note(&batch),
         ));

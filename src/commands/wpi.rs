@@ -81,7 +81,7 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
     header_settings(&plan.wpi);
     let all: Vec<usize> = (0..plan.points.len()).collect();
     let stage = plan.stage_evaluated_by("wpi", &all, crate::spec::Method::WPI);
-    let shards = crate::evaluate::wpi::line_shards(&stage, rayon::current_num_threads());
+    let shards = crate::evaluate::wpi::line_shards(&stage, 4 * rayon::current_num_threads());
     let stage = stage.with_shards(shards);
     let started = std::time::Instant::now();
     crate::sweep::run_all_shards(&stage).map_err(|e| e.into_anyhow())?;

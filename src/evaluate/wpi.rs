@@ -35,8 +35,10 @@ fn line_of(plan: &Plan, p: &PlannedPoint) -> Vec<usize> {
 }
 
 /// Shards of whole lines for `plan`'s points (in grid order, where a line's points are
-/// consecutive): about `threads` lines each, so that a shard's lines fill the cores.
-pub fn line_shards(plan: &Plan, threads: usize) -> Vec<Range<usize>> {
+/// consecutive), `lines_per_shard` lines each. A shard's lines run in parallel and its points
+/// are checkpointed when they are done, so a few lines per core keep the cores busy (lines
+/// differ in cost) while an interrupted run loses at most one shard's work.
+pub fn line_shards(plan: &Plan, lines_per_shard: usize) -> Vec<Range<usize>> {
     let mut starts: Vec<usize> = Vec::new();
     let mut previous: Option<Vec<usize>> = None;
     for (i, p) in plan.points.iter().enumerate() {
@@ -47,7 +49,7 @@ pub fn line_shards(plan: &Plan, threads: usize) -> Vec<Range<usize>> {
         }
     }
     starts.push(plan.points.len());
-    let per_shard = threads.max(1);
+    let per_shard = lines_per_shard.max(1);
     let bounds: Vec<usize> = starts.iter().step_by(per_shard).copied().chain([plan.points.len()]).collect();
     let mut shards: Vec<Range<usize>> = bounds.windows(2).map(|w| w[0]..w[1]).filter(|r| !r.is_empty()).collect();
     if shards.is_empty() {

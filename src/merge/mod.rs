@@ -186,7 +186,7 @@ pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<S
 /// refusal names every shard at fault: foreign files, damaged ones, missing ones, rows that are
 /// not the planned points, a column layout unlike the first shard's.
 fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> anyhow::Result<()>) -> Result<()> {
-    let shards_dir = crate::results::shards_of(&plan);
+    let shards_dir = crate::results::shards_of(plan);
     let expected = plan.shard_ids();
     let wanted: HashSet<ShardId> = expected.iter().copied().collect();
     let mut present: HashSet<ShardId> = HashSet::new();
@@ -300,7 +300,7 @@ fn check_points(plan: &Plan, id: ShardId, batch: &RecordBatch, dir: &Path) -> Re
             planned: want.len(),
             missing,
             duplicated: got.len() - sorted.len(),
-            file: crate::results::shards_of(&plan).file(id).display().to_string(),
+            file: crate::results::shards_of(plan).file(id).display().to_string(),
             command: rerun_command(dir, id),
         });
     }

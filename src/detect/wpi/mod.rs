@@ -14,8 +14,9 @@
 //!   Newton fails or a state exceeds σ, the β_ub filter) and the public entry points
 //!   [`evaluate`] (one resolved point), [`scan`] (a continuation line) and [`scan_sets`] (a
 //!   line of resolved points);
-//! - [`grid`]: the detector over a sweep's grid (`ipva wpi SPEC`), line by line in parallel,
-//!   written as `wpi_map.parquet` beside the Monte Carlo results and compared with them.
+//! - the detector over a sweep's grid (`ipva wpi SPEC`) is [`crate::evaluate::wpi`], run by the
+//!   executor a line at a time; `crate::merge::wpi` writes `wpi_map.parquet` beside the Monte
+//!   Carlo results and compares them.
 //!
 //! **Boundary conditions** ([`Boundary`]) — DESIGN.md, WPI caution (b):
 //! - `seed`: true states fixed at τ_f, pseudo-states (costates) fixed at τ = 0 to the values
