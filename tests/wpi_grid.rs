@@ -148,3 +148,33 @@ fn wpi_keys_are_checked_with_their_location() {
     let err = stderr(&run(&dir, &["wpi", "u.toml"]));
     assert!(err.contains("for the quarter car"), "{err}");
 }
+
+/// The WPI stage runs in the executor: shards of whole lines, so a rerun from scratch with one
+/// thread, and a resume of a finished stage, give the same values (all but wall `seconds`).
+#[test]
+fn wpi_lines_give_the_same_values_for_any_threads_and_after_a_rerun() {
+    let dir = temp_dir("wpi_lines");
+    let spec = SPEC
+        .replace("values = [0.5, 0.7, 0.9]", "values = [0.6, 0.8]")
+        .replace("[[axis]]\nkey = \"eta\"", "[[axis]]\nkey = \"d\"\nvalues = [0.75, 0.8]\n[[axis]]\nkey = \"eta\"")
+        .replace("tau_f = 40.0", "tau_f = 10.0");
+    write(&dir, "s.toml", &spec);
+    run_ok(&dir, &["wpi", "s.toml"]);
+    let path = dir.join("results/wpi/wpi_map.parquet");
+    let columns = ["wpi_value", "beta", "curvature_over_p", "action", "horizon"];
+    let first: Vec<Vec<f64>> = columns.iter().map(|c| floats(&read(&path), c)).collect();
+    assert_eq!(read(&path).num_rows(), 4);
+    // Resumed with every point done: nothing is recomputed, and the map is written again.
+    let out = run_ok(&dir, &["wpi", "s.toml"]);
+    assert!(stderr(&out).contains("already complete"), "{}", stderr(&out));
+    // From scratch, on one thread.
+    std::fs::remove_dir_all(dir.join("results/wpi/shards/wpi")).unwrap();
+    let out = ipva().current_dir(&dir).args(["wpi", "s.toml"]).env("RAYON_NUM_THREADS", "1").output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let again: Vec<Vec<f64>> = columns.iter().map(|c| floats(&read(&path), c)).collect();
+    for (c, (a, b)) in columns.iter().zip(first.iter().zip(&again)) {
+        let same = a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(same, "{c}: {a:?} vs {b:?}");
+    }
+    assert_eq!(texts(&read(&path), "key").len(), 4);
+}
