@@ -68,8 +68,17 @@ pub fn resolve_point(model: &str, set: &[String]) -> Result<PointConfig> {
 
 /// Ensemble settings from the defaults and the flags given; an error names the flag.
 pub fn ensemble_settings(args: &EnsembleArgs) -> Result<EnsembleSettings> {
+    use crate::ensemble::EnsembleError;
     use crate::ensemble::options::EnsembleOptions;
-    args.options.settings().map_err(|e| anyhow::anyhow!("{}: {e}", EnsembleOptions::flag(e.key())))
+    args.options.settings().map_err(|e| match e {
+        EnsembleError::Setting { key: "adaptive", .. } => anyhow::anyhow!(
+            "--adaptive-*: no stopping rule; allowed: --adaptive-z Z, or --adaptive-metric M with --adaptive-rel-se X, or both"
+        ),
+        EnsembleError::Setting { key, value, allowed } => {
+            anyhow::anyhow!("{} {value}: {allowed}", EnsembleOptions::flag(key))
+        }
+        other => anyhow::anyhow!("{other}"),
+    })
 }
 
 /// Use `threads` worker threads for rayon (default: all cores).
