@@ -16,9 +16,12 @@
 //! - [`spec`] reads the TOML (`SweepSpec`, located errors) and resolves it into a `Plan`;
 //! - [`grid`] knows axes (lists, ranges, derived fractions) and their Cartesian product;
 //! - [`shard`] splits points into contiguous, cost-balanced shards and names their files;
+//! - [`results`] names every path of a results directory ([`results::ResultsDir`]) and holds
+//!   the points table's schema: the rows written, the metadata read back;
 //! - [`sweep`] is the executor: it runs a shard point by point with atomic checkpoints, and
 //!   resumes one, whatever the evaluator;
-//! - [`evaluate`] turns one point into its row: fixed or sequential Monte Carlo, moments;
+//! - [`evaluate`] turns one point into its row: fixed or sequential Monte Carlo, moments, the
+//!   averaged dynamics, or WPI (a line of points at a time);
 //! - [`prune`] runs and merges pruned sweeps: a coarse stage, then a refine stage near class
 //!   changes (merge never calls back into it);
 //! - [`lock`] and [`integrity`] keep a shared or damaged results directory from giving a wrong
@@ -26,8 +29,10 @@
 //!   realizations fail a point;
 //! - [`cancel`] turns SIGTERM/SIGINT into a flag checked between points and chunks;
 //! - [`slurm`] writes the array and merge batch scripts and submits them with `sbatch`;
-//! - [`io`] writes and reads Parquet (rows, metadata, atomic renames);
-//! - [`merge`] checks and joins shards and derives the 2-D maps and surfaces;
+//! - [`io`] writes and reads Parquet (tables, metadata, checksums, atomic renames), knowing
+//!   nothing of what the rows mean; [`hash`] holds the fixed hashes behind keys and streams;
+//! - [`merge`] checks and joins shards and derives the 2-D maps, surfaces and the WPI map;
+//! - [`status`] says where each shard of a results directory stands, with SLURM's view;
 //! - [`model`] knows the seed's equations, parameters and physical tables;
 //! - [`integrate`] knows how to advance one state by one step (Euler–Maruyama, stochastic Heun);
 //! - [`ensemble`] knows realizations, random streams, lanes and fixed-order reductions;
@@ -37,6 +42,11 @@
 //! - [`metrics`] runs one point end to end and names its statistics;
 //! - [`plot`] draws the merged outputs: bifurcation maps, performance surfaces, φ PDFs, PSDs;
 //! - [`report`] writes a sweep's `summary.md`: headline numbers ± SE and the P-bifurcation.
+//!
+//! The modules form layers, bottom to top, and an import only goes down (checked by
+//! `tests/layers.rs`): arrow, hash, io, lock, cancel; model; integrate; ensemble; linear,
+//! metrics; detect; grid, shard; spec; results; integrity, progress, evaluate; sweep; slurm,
+//! merge; prune; status, plot, report; cli; commands.
 
 pub mod arrow;
 pub mod cancel;
