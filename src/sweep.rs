@@ -286,7 +286,7 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
             failures.push((p.index, message));
             continue;
         }
-        table::write(&checkpoint(p), &batch, &meta)?;
+        table::write_uncompressed(&checkpoint(p), &batch, &meta)?;
         if let Some((used, outcome)) = evaluated.sequential {
             reporter.realizations_skipped(outcome.cap - used);
             tally.add(used, &outcome);
@@ -455,7 +455,7 @@ fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
     // For `ipva status`, which reads only the footer of a finished shard.
     let non_finite = NonFinite::of_batch(&joined);
     meta.insert(crate::integrity::NON_FINITE_KEY.into(), non_finite.to_meta());
-    table::write(&file, &joined, &meta)?;
+    table::write_uncompressed(&file, &joined, &meta)?;
     let size = std::fs::metadata(&file).with_context(|| format!("reading {}", file.display()))?.len();
     let marker = DoneMarker { hash: plan.hash_hex(), rows: joined.num_rows() as u64, size, non_finite };
     io::atomic::write(&crate::results::shards_of(plan).done_marker(id), marker.to_text().as_bytes())?;

@@ -143,14 +143,27 @@ impl Table {
 }
 
 /// Write one batch as a ZSTD-compressed Parquet file, atomically, with metadata and the
-/// checksum of its values ([`super::checksum`]).
+/// checksum of its values ([`super::checksum`]): the files a user reads.
 pub fn write(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
+    write_with(path, batch, meta, Compression::ZSTD(ZstdLevel::try_new(3)?))
+}
+
+/// [`write`] without compression, for the files only ipva reads back (checkpoints and shard
+/// files, each read once by the merge). A ZSTD column chunk costs a decoder context to read,
+/// which for small shards of wide rows is most of the merge's time per shard: uncompressed,
+/// `ipva merge` of 4,000 trivial points in 400 shards took 1.25 CPU-s instead of 2.05 in one
+/// run of `slurm/scale-bench.sh 4000x400` (the issue 20 note).
+pub fn write_uncompressed(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
+    write_with(path, batch, meta, Compression::UNCOMPRESSED)
+}
+
+fn write_with(path: &Path, batch: &RecordBatch, meta: &Meta, compression: Compression) -> Result<()> {
     let mut meta = meta.clone();
     meta.insert(super::checksum::KEY.into(), super::checksum::of(batch));
     let meta = &meta;
     let kv = meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect();
     let props = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3)?))
+        .set_compression(compression)
         .set_key_value_metadata(Some(kv))
         .build();
     // Also in the Arrow schema, where pyarrow's `schema.metadata` looks for it.
