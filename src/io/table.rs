@@ -162,10 +162,7 @@ fn write_with(path: &Path, batch: &RecordBatch, meta: &Meta, compression: Compre
     meta.insert(super::checksum::KEY.into(), super::checksum::of(batch));
     let meta = &meta;
     let kv = meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect();
-    let props = WriterProperties::builder()
-        .set_compression(compression)
-        .set_key_value_metadata(Some(kv))
-        .build();
+    let props = WriterProperties::builder().set_compression(compression).set_key_value_metadata(Some(kv)).build();
     // Also in the Arrow schema, where pyarrow's `schema.metadata` looks for it.
     let schema = Arc::new(Schema::new_with_metadata(
         batch.schema().fields().clone(),
