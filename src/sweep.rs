@@ -8,7 +8,6 @@
 //! `status` need nothing but the directory, and so that a second spec cannot silently write
 //! into another's results.
 
-use crate::results::SPEC_COPY;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -61,7 +60,11 @@ type Result<T> = std::result::Result<T, SweepError>;
 
 /// The command that (re)runs one shard of the sweep whose results are in `out_dir`.
 pub fn rerun_command(out_dir: &Path, id: ShardId) -> String {
-    format!("ipva run {} --out {} --shard {id}", out_dir.join(SPEC_COPY).display(), out_dir.display())
+    format!(
+        "ipva run {} --out {} --shard {id}",
+        crate::results::ResultsDir::new(&out_dir).spec_copy().display(),
+        out_dir.display()
+    )
 }
 
 /// Create the results directory and store the spec in it, or check that the one stored
@@ -70,7 +73,7 @@ pub fn prepare_out_dir(plan: &Plan) -> Result<()> {
     let dir = &plan.out_dir;
     std::fs::create_dir_all(crate::results::shards_of(plan).path())
         .with_context(|| format!("creating the results directory {}", dir.display()))?;
-    let copy = dir.join(SPEC_COPY);
+    let copy = crate::results::ResultsDir::new(&dir).spec_copy();
     if copy.exists() {
         let stored = stored_plan(dir)?;
         if stored.hash != plan.hash {
@@ -89,7 +92,7 @@ pub fn prepare_out_dir(plan: &Plan) -> Result<()> {
 
 /// The plan stored in a results directory, with its output directory set to it.
 pub fn stored_plan(dir: &Path) -> Result<Plan> {
-    let copy = dir.join(SPEC_COPY);
+    let copy = crate::results::ResultsDir::new(&dir).spec_copy();
     let text = std::fs::read_to_string(&copy).map_err(|e| {
         let (dir, copy) = (dir.display().to_string(), copy.display().to_string());
         match e.kind() {

@@ -1,24 +1,22 @@
 //! `ipva report DIR`: `summary.md` for a merged sweep, or for every merged sweep directly
 //! under DIR (e.g. `ipva report results`).
 
-use crate::results::SUMMARY_FILE;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 
 use crate::cli::DirArgs;
-use crate::results::POINTS_FILE;
 
 fn write_one(dir: &Path) -> Result<PathBuf> {
     let text = crate::report::summary(dir).with_context(|| format!("summarizing {}", dir.display()))?;
-    let path = dir.join(SUMMARY_FILE);
+    let path = crate::results::ResultsDir::new(&dir).summary();
     crate::io::atomic::write(&path, text.as_bytes())?;
     Ok(path)
 }
 
 pub fn run(args: DirArgs) -> Result<()> {
     let dir = &args.dir;
-    if dir.join(POINTS_FILE).exists() {
+    if crate::results::ResultsDir::new(&dir).points().exists() {
         let path = write_one(dir)?;
         print!("{}", std::fs::read_to_string(&path)?);
         eprintln!("wrote {}", path.display());
@@ -27,13 +25,14 @@ pub fn run(args: DirArgs) -> Result<()> {
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("reading {}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.join(POINTS_FILE).exists())
+        .filter(|p| crate::results::ResultsDir::new(&p).points().exists())
         .collect();
     dirs.sort();
     if dirs.is_empty() {
         bail!(
-            "{}: no {POINTS_FILE} there or in its subdirectories; merge a sweep first (ipva run SPEC, or ipva merge DIR)",
-            dir.display()
+            "{}: no {} there or in its subdirectories; merge a sweep first (ipva run SPEC, or ipva merge DIR)",
+            dir.display(),
+            crate::results::POINTS_FILE
         );
     }
     for d in dirs {

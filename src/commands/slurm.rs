@@ -9,7 +9,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 
 use crate::cli::{SlurmArgs, SlurmCommand, SubmitArgs};
-use crate::results::POINTS_FILE;
 use crate::slurm::{self, ArrayPart, ClusterConfig, JobKind, JobRecord, ScriptInputs, SlurmError, SlurmOptions};
 use crate::spec::Plan;
 use crate::sweep::{self, ShardState};
@@ -122,7 +121,7 @@ fn submit(args: SubmitArgs) -> Result<()> {
         println!(
             "sweep {}: every shard is done and merged ({}); nothing to submit",
             plan.name,
-            plan.out_dir.join(POINTS_FILE).display()
+            crate::results::ResultsDir::new(&plan.out_dir).points().display()
         );
         return Ok(());
     };
@@ -165,7 +164,7 @@ fn submit(args: SubmitArgs) -> Result<()> {
 /// sweep whose stages are all done gets a merge job alone (an empty array).
 fn next_step(plan: &Plan) -> Result<Option<(Plan, slurm::Then)>> {
     let unfinished = |p: &Plan| p.shard_ids().into_iter().any(|id| sweep::shard_state(p, id) != ShardState::Done);
-    let merged = plan.out_dir.join(POINTS_FILE).exists();
+    let merged = crate::results::ResultsDir::new(&plan.out_dir).points().exists();
     if plan.prune.is_none() {
         let busy = unfinished(plan) || !merged;
         return Ok(busy.then(|| (plan.clone(), slurm::Then::Merge)));

@@ -12,21 +12,12 @@ use std::ops::Range;
 use rayon::prelude::*;
 
 use super::{Evaluated, Evaluator, Failure};
-use crate::detect::wpi::{WpiError, WpiPoint, scan_sets};
+use crate::detect::wpi::{WpiError, WpiPoint, class_of, scan_sets};
 use crate::ensemble::Progress;
 use crate::results::rows;
 use crate::spec::{Plan, PlannedPoint};
 
 pub struct Wpi;
-
-/// The WPI class a sign stands for, in the Monte Carlo class names.
-pub fn class_of(sign: i8) -> &'static str {
-    match sign {
-        1 => "bimodal",
-        -1 => "monomodal",
-        _ => "rotation-flat",
-    }
-}
 
 /// The line a point sits on: its grid position without the last axis.
 fn line_of(plan: &Plan, p: &PlannedPoint) -> Vec<usize> {

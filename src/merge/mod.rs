@@ -12,7 +12,6 @@ pub mod source;
 pub mod spectra;
 pub mod wpi;
 
-use crate::results::{CURVES_FILE, POINTS_FILE};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
@@ -103,7 +102,7 @@ pub struct Merged {
 /// at a time and `points.parquet` is written row group by row group, and the maps, surfaces and
 /// spectra are computed from it read back the same way, so memory does not grow with the rows.
 pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
-    let points = dir.join(POINTS_FILE);
+    let points = crate::results::ResultsDir::new(&dir).points();
     // The spec file the shards were run from (not the copy in `dir`), for provenance.
     let first = crate::results::shards_of(&plan).file(plan.shard_ids()[0]);
     if let Some(file) = crate::io::stream::footer(&first).ok().and_then(|(_, m)| m.get("ipva.spec_file").cloned()) {
@@ -136,11 +135,11 @@ pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
 /// After a refused merge, an earlier `points.parquet` no longer describes the shards: move it
 /// to `points.parquet.stale` (no reader takes it for results) and say so.
 pub fn retire_stale_points(dir: &Path) {
-    let points = dir.join(POINTS_FILE);
+    let points = crate::results::ResultsDir::new(&dir).points();
     if !points.exists() {
         return;
     }
-    let stale = dir.join(format!("{POINTS_FILE}.stale"));
+    let stale = crate::results::ResultsDir::new(dir).stale_points();
     match std::fs::rename(&points, &stale) {
         Ok(()) => eprintln!(
             "[ipva] the earlier {} does not match the shards any more: moved it to {}",
@@ -153,7 +152,7 @@ pub fn retire_stale_points(dir: &Path) {
 
 /// Everything a merge writes from the final points table (one row per grid point).
 pub fn write_outputs(plan: &Plan, all: &RecordBatch, units: String, dir: &Path) -> Result<Merged> {
-    let points = dir.join(POINTS_FILE);
+    let points = crate::results::ResultsDir::new(&dir).points();
     let meta = crate::results::rows::meta(plan, "points", None, units);
     table::write(&points, all, &meta)?;
     let source = Points::Memory(all);
@@ -250,7 +249,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
     if !foreign.is_empty() {
         return Err(MergeError::ForeignShards {
             dir: dir.display().to_string(),
-            spec: dir.join(crate::results::SPEC_COPY).display().to_string(),
+            spec: crate::results::ResultsDir::new(&dir).spec_copy().display().to_string(),
             hash: plan.hash_hex(),
             files: foreign,
         });
@@ -278,7 +277,7 @@ fn limit_curves(plan: &Plan, dir: &Path) -> Result<Option<PathBuf>> {
         moments::CurveSettings { x_range: c.x_range, y_range: c.y_range, step: c.step, ..Default::default() };
     let what = |e: moments::MomentError| anyhow::anyhow!("limit curves of {} and {}: {e}", c.x, c.y);
     let curves = moments::limit_curves(base, c.x, c.y, &settings).map_err(what)?;
-    let path = dir.join(CURVES_FILE);
+    let path = crate::results::ResultsDir::new(&dir).limit_curves();
     moments::output::write_curves(&path, base, &curves).map_err(what)?;
     Ok(Some(path))
 }

@@ -5,7 +5,6 @@
 //! and `psd_linear` (the optimal linear benchmark's exact PSD, eq. 3.30's transfer function).
 //! Long format so that one filter in pandas, polars or DuckDB selects a curve.
 
-use crate::results::SPECTRA_FILE;
 use std::path::{Path, PathBuf};
 
 use crate::arrow::array::{Array, Float64Array, ListArray, StringArray, UInt64Array};
@@ -88,7 +87,7 @@ pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Option<PathBuf>
     if schema.column_with_name(OMEGA).is_none() {
         return Ok(None);
     }
-    let path = dir.join(SPECTRA_FILE);
+    let path = crate::results::ResultsDir::new(&dir).spectra();
     let mut writer: Option<StreamWriter> = None;
     for signal in signals(&schema) {
         let names = [

@@ -12,10 +12,7 @@ use super::PlotError;
 use super::style::{self, Scale};
 use crate::io::table::{self, Meta};
 use crate::merge::maps;
-use crate::results::POINTS_FILE;
 use crate::results::stored::{StoredAxis, StoredSweep};
-
-use crate::results::SPECTRA_FILE;
 
 /// A curve in the plane of a 2-D sweep: (first-axis value, second-axis value) per vertex.
 pub type Polyline = Vec<(f64, f64)>;
@@ -137,7 +134,7 @@ fn texts(batch: &RecordBatch, name: &str, path: &Path) -> Result<Vec<String>, Pl
 impl Sweep {
     /// Read `dir/points.parquet` (written by `ipva run` or `ipva merge`).
     pub fn read(dir: &Path) -> Result<Sweep, PlotError> {
-        let path = dir.join(POINTS_FILE);
+        let path = crate::results::ResultsDir::new(&dir).points();
         if !path.exists() {
             return Err(input(&path, "not found; merge the sweep first: ipva merge DIR (or ipva run SPEC)"));
         }
@@ -328,7 +325,7 @@ impl Sweep {
     /// The normalized performance metrics, read from `surfaces.parquet` where the merge wrote
     /// it (2-D sweeps), else from the `<m>_norm` columns of the points.
     pub fn quantities(&self) -> Result<Vec<Quantity>, PlotError> {
-        let path = self.dir.join(crate::results::SURFACES_FILE);
+        let path = crate::results::ResultsDir::new(&self.dir).surfaces();
         if self.axes.len() == 2 && path.exists() {
             let (batch, _) = read(&path)?;
             let names = texts(&batch, "quantity", &path)?;
@@ -363,7 +360,7 @@ impl Sweep {
 
     /// `boundary` per point from `bifurcation_map.parquet` (2-D sweeps).
     pub fn boundary(&self) -> Result<Vec<bool>, PlotError> {
-        let path = self.dir.join(crate::results::MAP_FILE);
+        let path = crate::results::ResultsDir::new(&self.dir).map();
         if !path.exists() {
             return Err(input(&path, "not found; it is written by the merge of a 2-D sweep: ipva merge DIR"));
         }
@@ -383,7 +380,7 @@ impl Sweep {
     /// The WPI class of each point (`wpi_map.parquet` of `ipva wpi SPEC`; `None` where the
     /// detector failed or the β filter dropped it); `None` when the detector was not run.
     pub fn wpi_classes(&self) -> Result<Option<Vec<Option<String>>>, PlotError> {
-        let path = self.dir.join(crate::results::WPI_FILE);
+        let path = crate::results::ResultsDir::new(&self.dir).wpi_map();
         if !path.exists() {
             return Ok(None);
         }
@@ -405,7 +402,7 @@ impl Sweep {
     /// The moment method's limit-point curves (`limit_curves.parquet`, eq. 2.17) as polylines
     /// of (first-axis value, second-axis value); `None` when the sweep traced none.
     pub fn limit_curves(&self) -> Result<Option<Vec<Polyline>>, PlotError> {
-        let path = self.dir.join(crate::results::CURVES_FILE);
+        let path = crate::results::ResultsDir::new(&self.dir).limit_curves();
         if !path.exists() {
             return Ok(None);
         }
@@ -427,7 +424,7 @@ impl Sweep {
     /// The spectra of `spectra.parquet`, grouped by (quantity, key) in file order; `None`
     /// when the sweep has none.
     pub fn spectra(&self) -> Result<Option<Vec<StoredSpectrum>>, PlotError> {
-        let path = self.dir.join(SPECTRA_FILE);
+        let path = crate::results::ResultsDir::new(&self.dir).spectra();
         if !path.exists() {
             return Ok(None);
         }

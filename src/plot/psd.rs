@@ -24,7 +24,7 @@ pub fn figures<'a>(sweep: &'a Sweep, selected: &[usize]) -> Result<Vec<PsdFigure
     let Some(all) = sweep.spectra()? else {
         return Err(PlotError::NotApplicable(format!(
             "no spectra in this sweep ({} not found)",
-            sweep.dir.join(crate::results::SPECTRA_FILE).display()
+            crate::results::ResultsDir::new(&sweep.dir).spectra().display()
         )));
     };
     if all.is_empty() {

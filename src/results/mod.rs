@@ -26,27 +26,27 @@ use crate::shard::ShardId;
 use crate::spec::Plan;
 
 /// The copy of the spec a results directory was made from.
-pub const SPEC_COPY: &str = "spec.toml";
+const SPEC_COPY: &str = "spec.toml";
 /// Every point of the sweep, one row each.
 pub const POINTS_FILE: &str = "points.parquet";
 /// The 2-D bifurcation map (class per cell of the last two axes).
-pub const MAP_FILE: &str = "bifurcation_map.parquet";
+const MAP_FILE: &str = "bifurcation_map.parquet";
 /// The performance surfaces over the last two axes.
-pub const SURFACES_FILE: &str = "surfaces.parquet";
+const SURFACES_FILE: &str = "surfaces.parquet";
 /// Power spectral densities, one row per point and signal.
-pub const SPECTRA_FILE: &str = "spectra.parquet";
+const SPECTRA_FILE: &str = "spectra.parquet";
 /// The moment method's limit-point curves.
-pub const CURVES_FILE: &str = "limit_curves.parquet";
+const CURVES_FILE: &str = "limit_curves.parquet";
 /// The WPI detector over the grid (`ipva wpi SPEC`).
-pub const WPI_FILE: &str = "wpi_map.parquet";
+const WPI_FILE: &str = "wpi_map.parquet";
 /// `ipva report`'s summary.
-pub const SUMMARY_FILE: &str = "summary.md";
+const SUMMARY_FILE: &str = "summary.md";
 /// `ipva plot`'s figures.
-pub const PLOTS_DIR: &str = "plots";
+const PLOTS_DIR: &str = "plots";
 /// The shards of every stage.
-pub const SHARDS_DIR: &str = "shards";
+const SHARDS_DIR: &str = "shards";
 /// The SLURM scripts, options, job records and logs.
-pub const SLURM_DIR: &str = "slurm";
+const SLURM_DIR: &str = "slurm";
 
 /// A results directory: every path in it, by what it holds.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -69,6 +69,11 @@ impl ResultsDir {
 
     pub fn points(&self) -> PathBuf {
         self.root.join(POINTS_FILE)
+    }
+
+    /// Where a merge that was refused moves an earlier `points.parquet`.
+    pub fn stale_points(&self) -> PathBuf {
+        self.root.join(format!("{POINTS_FILE}.stale"))
     }
 
     pub fn map(&self) -> PathBuf {

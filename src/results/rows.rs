@@ -266,11 +266,7 @@ pub fn wpi_row(
     t.bool("converged", [ok.is_some()]);
     t.opt_text("error", [result.as_ref().err().map(|e| e.to_string())]);
     t.i8("wpi_sign", [ok.map_or(0, |r| r.sign)]);
-    let class = ok.filter(|r| r.kept).map(|r| match r.sign {
-        1 => PdfClass::Bimodal.name(),
-        -1 => PdfClass::Monomodal.name(),
-        _ => PdfClass::RotationFlat.name(),
-    });
+    let class = ok.filter(|r| r.kept).map(|r| crate::detect::wpi::class_of(r.sign));
     t.opt_text("wpi_class", [class]);
     t.f64("wpi_value", "1", number(|r| r.value));
     t.f64("beta", "1", number(|r| r.beta));

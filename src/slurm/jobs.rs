@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::layout::{DEFAULT_MAX_ARRAY_SIZE, Layout};
-use super::{JOBS_FILE, SLURM_DIR, SlurmError, array_ranges, on_path, parse_ranges, run};
+use super::{JOBS_FILE, SlurmError, array_ranges, on_path, parse_ranges, run};
 
 /// `sbatch --parsable ARGS SCRIPT SCRIPT_ARGS`: the job id.
 pub fn sbatch(args: &[String], script: &Path, script_args: &[String]) -> Result<String, SlurmError> {
@@ -102,7 +102,7 @@ pub const JOBS_HEADER: &str = "kind\tjob\tshards\tsubmitted_unix\toffset\tshards
 /// Append a submission to `DIR/slurm/jobs.tsv` (after [`JOBS_HEADER`] in a new file).
 pub fn record(out_dir: &Path, rec: &JobRecord) -> Result<(), SlurmError> {
     use std::io::Write;
-    let path = out_dir.join(SLURM_DIR).join(JOBS_FILE);
+    let path = crate::results::ResultsDir::new(&out_dir).slurm().join(JOBS_FILE);
     let kind = match rec.kind {
         JobKind::Array => "array",
         JobKind::Merge => "merge",
@@ -130,7 +130,7 @@ pub fn record(out_dir: &Path, rec: &JobRecord) -> Result<(), SlurmError> {
 /// Every recorded submission, oldest first (none if nothing was submitted). Records written
 /// before offsets existed read as offset 0, one shard per task.
 pub fn records(out_dir: &Path) -> Vec<JobRecord> {
-    let path: PathBuf = out_dir.join(SLURM_DIR).join(JOBS_FILE);
+    let path: PathBuf = crate::results::ResultsDir::new(&out_dir).slurm().join(JOBS_FILE);
     let Ok(text) = std::fs::read_to_string(path) else {
         return Vec::new();
     };
@@ -189,10 +189,10 @@ mod tests {
     #[test]
     fn records_round_trip_with_offsets() {
         let dir = std::env::temp_dir().join(format!("ipva-jobs-{}", std::process::id()));
-        std::fs::create_dir_all(dir.join(SLURM_DIR)).unwrap();
-        let _ = std::fs::remove_file(dir.join(SLURM_DIR).join(JOBS_FILE));
+        std::fs::create_dir_all(crate::results::ResultsDir::new(&dir).slurm()).unwrap();
+        let _ = std::fs::remove_file(crate::results::ResultsDir::new(&dir).slurm().join(JOBS_FILE));
         // An old-style line (no offset, no shards per task), then a second block of 2-shard tasks.
-        std::fs::write(dir.join(SLURM_DIR).join(JOBS_FILE), "array\t10\t0-3\t0\n").unwrap();
+        std::fs::write(crate::results::ResultsDir::new(&dir).slurm().join(JOBS_FILE), "array\t10\t0-3\t0\n").unwrap();
         let rec = JobRecord {
             kind: JobKind::Array,
             job: "11".into(),
@@ -230,9 +230,9 @@ mod tests {
         assert_eq!(tasks[&10], ("11".to_string(), "1".to_string()));
         assert_eq!(latest_merge(&dir).map(|r| r.job).as_deref(), Some("12"));
         // A new file starts with the header, which reading skips.
-        std::fs::remove_file(dir.join(SLURM_DIR).join(JOBS_FILE)).unwrap();
+        std::fs::remove_file(crate::results::ResultsDir::new(&dir).slurm().join(JOBS_FILE)).unwrap();
         record(&dir, &rec).unwrap();
-        let text = std::fs::read_to_string(dir.join(SLURM_DIR).join(JOBS_FILE)).unwrap();
+        let text = std::fs::read_to_string(crate::results::ResultsDir::new(&dir).slurm().join(JOBS_FILE)).unwrap();
         assert!(text.starts_with(JOBS_HEADER), "{text}");
         assert_eq!(records(&dir), vec![rec]);
         let _ = std::fs::remove_dir_all(&dir);

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use super::layout::Layout;
 use super::{
-    ARRAY_SCRIPT, COMMAND_FILE, LOGS_DIR, MERGE_SCRIPT, OPTIONS_FILE, SLURM_DIR, SlurmError, SlurmOptions,
-    array_ranges, resume_command, shell_quote,
+    ARRAY_SCRIPT, COMMAND_FILE, LOGS_DIR, MERGE_SCRIPT, OPTIONS_FILE, SlurmError, SlurmOptions, array_ranges,
+    resume_command, shell_quote,
 };
 
 const ARRAY_TEMPLATE: &str = include_str!("../../slurm/array.sbatch");
@@ -57,7 +57,7 @@ pub struct Scripts {
 
 impl ScriptInputs {
     pub fn slurm_dir(&self) -> PathBuf {
-        self.out_dir.join(SLURM_DIR)
+        crate::results::ResultsDir::new(&self.out_dir).slurm()
     }
 
     pub fn layout(&self) -> Layout {
@@ -148,7 +148,7 @@ impl ScriptInputs {
             format!("#SBATCH --output={}/merge_%j.out", logs.display()),
         ];
         merge_lines.extend(self.resources(1));
-        let spec = self.out_dir.join(crate::results::SPEC_COPY);
+        let spec = crate::results::ResultsDir::new(&self.out_dir).spec_copy();
         let fill = |template: &str, sbatch: &[String]| {
             template
                 .replace("{{name}}", &self.name)
@@ -215,7 +215,7 @@ fn write_file(path: &Path, text: &str) -> Result<(), SlurmError> {
 /// Append the command line of a submission to `DIR/slurm/command.txt` (for `summary.md`).
 pub fn record_command(out_dir: &Path, command: &str) -> Result<(), SlurmError> {
     use std::io::Write;
-    let path = out_dir.join(SLURM_DIR).join(COMMAND_FILE);
+    let path = crate::results::ResultsDir::new(&out_dir).slurm().join(COMMAND_FILE);
     std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -226,7 +226,7 @@ pub fn record_command(out_dir: &Path, command: &str) -> Result<(), SlurmError> {
 
 /// The submissions recorded in `DIR/slurm/command.txt`, first first; empty if none.
 pub fn recorded_commands(out_dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(out_dir.join(SLURM_DIR).join(COMMAND_FILE))
+    std::fs::read_to_string(crate::results::ResultsDir::new(&out_dir).slurm().join(COMMAND_FILE))
         .map(|t| t.lines().filter(|l| !l.trim().is_empty()).map(String::from).collect())
         .unwrap_or_default()
 }

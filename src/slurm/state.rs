@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::{LOGS_DIR, SLURM_DIR, on_path, parse_ranges, run};
+use super::{LOGS_DIR, on_path, parse_ranges, run};
 
 /// The state SLURM reports for a task or job, e.g. `PENDING`, `RUNNING`, `COMPLETED`, `FAILED`,
 /// `CANCELLED`, `TIMEOUT`, with the exit code where known and, for a queued job, why it waits.
@@ -98,14 +98,14 @@ fn scontrol_states(out: &str, states: &mut BTreeMap<String, TaskState>) {
 /// The log file of one array task: `task_<job>_<index>.out`, or the name of submissions made
 /// before it (`ipva-<name>_<job>_<index>.out`) where that is the one that exists.
 pub fn task_log(out_dir: &Path, name: &str, job: &str, task: &str) -> PathBuf {
-    let logs = out_dir.join(SLURM_DIR).join(LOGS_DIR);
+    let logs = crate::results::ResultsDir::new(&out_dir).slurm().join(LOGS_DIR);
     let old = logs.join(format!("ipva-{name}_{job}_{task}.out"));
     if old.exists() { old } else { logs.join(format!("task_{job}_{task}.out")) }
 }
 
 /// The log file of a merge job.
 pub fn merge_log(out_dir: &Path, name: &str, job: &str) -> PathBuf {
-    let logs = out_dir.join(SLURM_DIR).join(LOGS_DIR);
+    let logs = crate::results::ResultsDir::new(&out_dir).slurm().join(LOGS_DIR);
     let old = logs.join(format!("ipva-{name}-merge_{job}.out"));
     if old.exists() { old } else { logs.join(format!("merge_{job}.out")) }
 }

@@ -26,8 +26,8 @@ pub(super) fn check_steps(src: &Source, e: &EnsembleOptions, s: &EnsembleSetting
     let steps = s.t_end / s.dt;
     if s.dt > 0.0 && s.t_end.is_finite() && steps > MAX_STEPS {
         let key = if e.t_end.is_some() || e.dt.is_none() { "t_end" } else { "dt" };
-        return Err(src.error(
-            src.key_span(&format!("ensemble.{key}")),
+        return Err(src.error_at_key(
+            "ensemble",
             key,
             format!(
                 "t_end = {} with dt = {} is {steps:.3e} steps per realization; allowed: at most {MAX_STEPS:.0e} (t_end <= {:.4e})",

@@ -235,6 +235,12 @@ impl Source {
         span
     }
 
+    /// An error at the place of `key` in `[section]` ([`Source::key_span`]; `key` may be dotted,
+    /// e.g. `adaptive.first`).
+    pub fn error_at_key(&self, section: &str, key: &str, message: impl Into<String>) -> SpecError {
+        self.error(self.key_span(&format!("{section}.{key}")), key, message)
+    }
+
     /// An error about a key that is missing or has no span: points at the file's start.
     pub fn error_at_top(&self, key: &str, message: impl Into<String>) -> SpecError {
         self.error(0..0, key, message)

@@ -111,7 +111,7 @@ impl Plan {
         })?;
         let at_key = |e: crate::ensemble::EnsembleError| {
             let key = e.key();
-            src.error(src.key_span(&format!("ensemble.{key}")), key, e.to_string())
+            src.error_at_key("ensemble", key, e.to_string())
         };
         let settings = spec.ensemble.settings().map_err(at_key)?;
         crate::metrics::validate_adaptive(kind, &settings).map_err(at_key)?;
@@ -172,7 +172,7 @@ impl Plan {
                 let key = e.key();
                 // Only the step's stability depends on the point; the rest hold for all.
                 let at = if key == "dt" { at(&coords) } else { String::new() };
-                src.error(src.key_span(&format!("ensemble.{key}")), key, format!("{e}{at}"))
+                src.error_at_key("ensemble", key, format!("{e}{at}"))
             })?;
             let key = point.config.key();
             if let Some(other) = seen.insert(key, index) {
@@ -196,10 +196,9 @@ impl Plan {
             Some(output) => bounds::output_dir(src, output)?,
         };
         let slurm = spec.slurm.clone().unwrap_or_default();
-        slurm.validate().map_err(|e| {
-            let span = src.key_span(&format!("slurm.{}", e.key));
-            src.error(span, e.key, format!("{:?} in [slurm]: {}", e.value, e.allowed))
-        })?;
+        slurm
+            .validate()
+            .map_err(|e| src.error_at_key("slurm", e.key, format!("{:?} in [slurm]: {}", e.value, e.allowed)))?;
         let mut plan = Plan {
             source,
             name,

@@ -50,6 +50,17 @@ pub mod transcription;
 pub use algorithm::{Boundary, ScanPoint, WpiPoint, WpiSettings, evaluate, scan, scan_sets};
 
 /// Why the detector produced no value.
+/// The Monte Carlo class name a kept WPI sign stands for (eq. 3.24): +1 bimodal, −1 monomodal,
+/// 0 (a flat density at φ_f = 0) rotation-flat.
+pub fn class_of(sign: i8) -> &'static str {
+    use crate::ensemble::pdf::PdfClass;
+    match sign {
+        1 => PdfClass::Bimodal.name(),
+        -1 => PdfClass::Monomodal.name(),
+        _ => PdfClass::RotationFlat.name(),
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum WpiError {
     #[error("the KKT matrix could not be factored: {0}")]
