@@ -70,7 +70,7 @@ fn fmt_se(value: f64, se: f64) -> String {
 /// The markdown summary of the merged sweep in `dir`.
 pub fn summary(dir: &Path) -> Result<String, ReportError> {
     let sweep = Sweep::read(dir)?;
-    let (batch, meta) = table::read(&crate::results::ResultsDir::new(&dir).points())?;
+    let (batch, meta) = table::read(&crate::results::ResultsDir::new(dir).points())?;
     let get = |k: &str| meta.get(k).cloned().unwrap_or_else(|| "?".into());
     let stored = crate::results::stored::StoredSweep::read(&meta, |_| None).ok();
     let mut out = String::new();
@@ -326,7 +326,7 @@ fn zero_crossing(
 /// What the detectors without Monte Carlo say beside it: the WPI map (`ipva wpi SPEC`) and
 /// the moment method's limit-point curves, where the directory has them.
 fn detectors(w: &mut String, sweep: &Sweep, dir: &Path) -> Result<(), ReportError> {
-    let wpi_file = crate::results::ResultsDir::new(&dir).wpi_map();
+    let wpi_file = crate::results::ResultsDir::new(dir).wpi_map();
     let curves = sweep.limit_curves()?;
     if !wpi_file.exists() && curves.is_none() {
         return Ok(());

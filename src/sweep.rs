@@ -62,7 +62,7 @@ type Result<T> = std::result::Result<T, SweepError>;
 pub fn rerun_command(out_dir: &Path, id: ShardId) -> String {
     format!(
         "ipva run {} --out {} --shard {id}",
-        crate::results::ResultsDir::new(&out_dir).spec_copy().display(),
+        crate::results::ResultsDir::new(out_dir).spec_copy().display(),
         out_dir.display()
     )
 }
@@ -73,7 +73,7 @@ pub fn prepare_out_dir(plan: &Plan) -> Result<()> {
     let dir = &plan.out_dir;
     std::fs::create_dir_all(crate::results::shards_of(plan).path())
         .with_context(|| format!("creating the results directory {}", dir.display()))?;
-    let copy = crate::results::ResultsDir::new(&dir).spec_copy();
+    let copy = crate::results::ResultsDir::new(dir).spec_copy();
     if copy.exists() {
         let stored = stored_plan(dir)?;
         if stored.hash != plan.hash {
@@ -92,7 +92,7 @@ pub fn prepare_out_dir(plan: &Plan) -> Result<()> {
 
 /// The plan stored in a results directory, with its output directory set to it.
 pub fn stored_plan(dir: &Path) -> Result<Plan> {
-    let copy = crate::results::ResultsDir::new(&dir).spec_copy();
+    let copy = crate::results::ResultsDir::new(dir).spec_copy();
     let text = std::fs::read_to_string(&copy).map_err(|e| {
         let (dir, copy) = (dir.display().to_string(), copy.display().to_string());
         match e.kind() {

@@ -61,7 +61,7 @@ pub const AUTO_PLOT_MAX_POINTS: u64 = 20_000;
 pub fn after_merge(dir: &Path) {
     // The pictures read the whole points table; past this size a merge (e.g. a SLURM merge
     // job sized for the streamed merge) leaves them to `ipva plot`.
-    let points = crate::results::ResultsDir::new(&dir).points();
+    let points = crate::results::ResultsDir::new(dir).points();
     if let Ok((rows, _)) = crate::io::stream::footer(&points)
         && rows > AUTO_PLOT_MAX_POINTS
     {

@@ -9,14 +9,14 @@ use crate::cli::DirArgs;
 
 fn write_one(dir: &Path) -> Result<PathBuf> {
     let text = crate::report::summary(dir).with_context(|| format!("summarizing {}", dir.display()))?;
-    let path = crate::results::ResultsDir::new(&dir).summary();
+    let path = crate::results::ResultsDir::new(dir).summary();
     crate::io::atomic::write(&path, text.as_bytes())?;
     Ok(path)
 }
 
 pub fn run(args: DirArgs) -> Result<()> {
     let dir = &args.dir;
-    if crate::results::ResultsDir::new(&dir).points().exists() {
+    if crate::results::ResultsDir::new(dir).points().exists() {
         let path = write_one(dir)?;
         print!("{}", std::fs::read_to_string(&path)?);
         eprintln!("wrote {}", path.display());
@@ -25,7 +25,7 @@ pub fn run(args: DirArgs) -> Result<()> {
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("reading {}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| crate::results::ResultsDir::new(&p).points().exists())
+        .filter(|p| crate::results::ResultsDir::new(p).points().exists())
         .collect();
     dirs.sort();
     if dirs.is_empty() {

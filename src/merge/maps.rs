@@ -160,7 +160,7 @@ pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
     let mut wanted: Vec<&str> = cells.iter().map(String::as_str).collect();
     wanted.push("pdf_class");
     wanted.extend(EVIDENCE);
-    let mut map = Output::new(plan, crate::results::ResultsDir::new(&dir).map(), "bifurcation_map");
+    let mut map = Output::new(plan, crate::results::ResultsDir::new(dir).map(), "bifurcation_map");
     let mut start = 0;
     for batch in points.batches(&wanted)? {
         let batch = batch?;
@@ -188,7 +188,7 @@ pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
     }
     let unit_of =
         |q: &str| schema.field_with_name(q).ok().and_then(|f| f.metadata().get("unit").cloned()).unwrap_or_default();
-    let mut surfaces = Output::new(plan, crate::results::ResultsDir::new(&dir).surfaces(), "surfaces");
+    let mut surfaces = Output::new(plan, crate::results::ResultsDir::new(dir).surfaces(), "surfaces");
     // Long format, quantity after quantity: one pass over the points for each.
     for q in &quantities {
         let columns = [format!("{q}_norm"), format!("{q}_norm_se"), q.clone(), format!("{q}_se")];

@@ -102,7 +102,7 @@ pub struct Merged {
 /// at a time and `points.parquet` is written row group by row group, and the maps, surfaces and
 /// spectra are computed from it read back the same way, so memory does not grow with the rows.
 pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
-    let points = crate::results::ResultsDir::new(&dir).points();
+    let points = crate::results::ResultsDir::new(dir).points();
     // The spec file the shards were run from (not the copy in `dir`), for provenance.
     let first = crate::results::shards_of(&plan).file(plan.shard_ids()[0]);
     if let Some(file) = crate::io::stream::footer(&first).ok().and_then(|(_, m)| m.get("ipva.spec_file").cloned()) {
@@ -135,7 +135,7 @@ pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
 /// After a refused merge, an earlier `points.parquet` no longer describes the shards: move it
 /// to `points.parquet.stale` (no reader takes it for results) and say so.
 pub fn retire_stale_points(dir: &Path) {
-    let points = crate::results::ResultsDir::new(&dir).points();
+    let points = crate::results::ResultsDir::new(dir).points();
     if !points.exists() {
         return;
     }
@@ -152,7 +152,7 @@ pub fn retire_stale_points(dir: &Path) {
 
 /// Everything a merge writes from the final points table (one row per grid point).
 pub fn write_outputs(plan: &Plan, all: &RecordBatch, units: String, dir: &Path) -> Result<Merged> {
-    let points = crate::results::ResultsDir::new(&dir).points();
+    let points = crate::results::ResultsDir::new(dir).points();
     let meta = crate::results::rows::meta(plan, "points", None, units);
     table::write(&points, all, &meta)?;
     let source = Points::Memory(all);
@@ -249,7 +249,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
     if !foreign.is_empty() {
         return Err(MergeError::ForeignShards {
             dir: dir.display().to_string(),
-            spec: crate::results::ResultsDir::new(&dir).spec_copy().display().to_string(),
+            spec: crate::results::ResultsDir::new(dir).spec_copy().display().to_string(),
             hash: plan.hash_hex(),
             files: foreign,
         });
@@ -277,7 +277,7 @@ fn limit_curves(plan: &Plan, dir: &Path) -> Result<Option<PathBuf>> {
         moments::CurveSettings { x_range: c.x_range, y_range: c.y_range, step: c.step, ..Default::default() };
     let what = |e: moments::MomentError| anyhow::anyhow!("limit curves of {} and {}: {e}", c.x, c.y);
     let curves = moments::limit_curves(base, c.x, c.y, &settings).map_err(what)?;
-    let path = crate::results::ResultsDir::new(&dir).limit_curves();
+    let path = crate::results::ResultsDir::new(dir).limit_curves();
     moments::output::write_curves(&path, base, &curves).map_err(what)?;
     Ok(Some(path))
 }

@@ -87,7 +87,7 @@ pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Option<PathBuf>
     if schema.column_with_name(OMEGA).is_none() {
         return Ok(None);
     }
-    let path = crate::results::ResultsDir::new(&dir).spectra();
+    let path = crate::results::ResultsDir::new(dir).spectra();
     let mut writer: Option<StreamWriter> = None;
     for signal in signals(&schema) {
         let names = [

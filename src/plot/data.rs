@@ -134,7 +134,7 @@ fn texts(batch: &RecordBatch, name: &str, path: &Path) -> Result<Vec<String>, Pl
 impl Sweep {
     /// Read `dir/points.parquet` (written by `ipva run` or `ipva merge`).
     pub fn read(dir: &Path) -> Result<Sweep, PlotError> {
-        let path = crate::results::ResultsDir::new(&dir).points();
+        let path = crate::results::ResultsDir::new(dir).points();
         if !path.exists() {
             return Err(input(&path, "not found; merge the sweep first: ipva merge DIR (or ipva run SPEC)"));
         }

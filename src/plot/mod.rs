@@ -127,7 +127,7 @@ pub fn plot_dir(dir: &Path, options: &PlotOptions) -> Result<PlotReport, PlotErr
     style::register_font()?;
     let sweep = Sweep::read(dir)?;
     let selected = sweep.select_points(&options.points)?;
-    let out = crate::results::ResultsDir::new(&dir).plots();
+    let out = crate::results::ResultsDir::new(dir).plots();
     let mut report = PlotReport::default();
     for &what in &options.what {
         let result = match what {

@@ -53,7 +53,7 @@ fn unfinished(dir: &Path, e: MergeError) -> MergeError {
         MergeError::MissingShards { .. } => MergeError::Io(anyhow::anyhow!(
             "{}: a stage of this pruned sweep is unfinished ({e}); finish it here with ipva run {} --out {}, or on SLURM with ipva slurm submit --resume {}",
             dir.display(),
-            crate::results::ResultsDir::new(&dir).spec_copy().display(),
+            crate::results::ResultsDir::new(dir).spec_copy().display(),
             dir.display(),
             dir.display()
         )),

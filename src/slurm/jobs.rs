@@ -102,7 +102,7 @@ pub const JOBS_HEADER: &str = "kind\tjob\tshards\tsubmitted_unix\toffset\tshards
 /// Append a submission to `DIR/slurm/jobs.tsv` (after [`JOBS_HEADER`] in a new file).
 pub fn record(out_dir: &Path, rec: &JobRecord) -> Result<(), SlurmError> {
     use std::io::Write;
-    let path = crate::results::ResultsDir::new(&out_dir).slurm().join(JOBS_FILE);
+    let path = crate::results::ResultsDir::new(out_dir).slurm().join(JOBS_FILE);
     let kind = match rec.kind {
         JobKind::Array => "array",
         JobKind::Merge => "merge",
@@ -130,7 +130,7 @@ pub fn record(out_dir: &Path, rec: &JobRecord) -> Result<(), SlurmError> {
 /// Every recorded submission, oldest first (none if nothing was submitted). Records written
 /// before offsets existed read as offset 0, one shard per task.
 pub fn records(out_dir: &Path) -> Vec<JobRecord> {
-    let path: PathBuf = crate::results::ResultsDir::new(&out_dir).slurm().join(JOBS_FILE);
+    let path: PathBuf = crate::results::ResultsDir::new(out_dir).slurm().join(JOBS_FILE);
     let Ok(text) = std::fs::read_to_string(path) else {
         return Vec::new();
     };

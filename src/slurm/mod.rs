@@ -94,7 +94,7 @@ pub fn resume_command(out_dir: &Path) -> String {
 
 /// The options stored by an earlier submission into `out_dir`, if any.
 pub fn stored_options(out_dir: &Path) -> Result<Option<SlurmOptions>, SlurmError> {
-    let path = crate::results::ResultsDir::new(&out_dir).slurm().join(OPTIONS_FILE);
+    let path = crate::results::ResultsDir::new(out_dir).slurm().join(OPTIONS_FILE);
     match std::fs::read_to_string(&path) {
         Ok(text) => serde_json::from_str(&text)
             .map(Some)

@@ -215,7 +215,7 @@ fn write_file(path: &Path, text: &str) -> Result<(), SlurmError> {
 /// Append the command line of a submission to `DIR/slurm/command.txt` (for `summary.md`).
 pub fn record_command(out_dir: &Path, command: &str) -> Result<(), SlurmError> {
     use std::io::Write;
-    let path = crate::results::ResultsDir::new(&out_dir).slurm().join(COMMAND_FILE);
+    let path = crate::results::ResultsDir::new(out_dir).slurm().join(COMMAND_FILE);
     std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -226,7 +226,7 @@ pub fn record_command(out_dir: &Path, command: &str) -> Result<(), SlurmError> {
 
 /// The submissions recorded in `DIR/slurm/command.txt`, first first; empty if none.
 pub fn recorded_commands(out_dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(crate::results::ResultsDir::new(&out_dir).slurm().join(COMMAND_FILE))
+    std::fs::read_to_string(crate::results::ResultsDir::new(out_dir).slurm().join(COMMAND_FILE))
         .map(|t| t.lines().filter(|l| !l.trim().is_empty()).map(String::from).collect())
         .unwrap_or_default()
 }

@@ -98,14 +98,14 @@ fn scontrol_states(out: &str, states: &mut BTreeMap<String, TaskState>) {
 /// The log file of one array task: `task_<job>_<index>.out`, or the name of submissions made
 /// before it (`ipva-<name>_<job>_<index>.out`) where that is the one that exists.
 pub fn task_log(out_dir: &Path, name: &str, job: &str, task: &str) -> PathBuf {
-    let logs = crate::results::ResultsDir::new(&out_dir).slurm().join(LOGS_DIR);
+    let logs = crate::results::ResultsDir::new(out_dir).slurm().join(LOGS_DIR);
     let old = logs.join(format!("ipva-{name}_{job}_{task}.out"));
     if old.exists() { old } else { logs.join(format!("task_{job}_{task}.out")) }
 }
 
 /// The log file of a merge job.
 pub fn merge_log(out_dir: &Path, name: &str, job: &str) -> PathBuf {
-    let logs = crate::results::ResultsDir::new(&out_dir).slurm().join(LOGS_DIR);
+    let logs = crate::results::ResultsDir::new(out_dir).slurm().join(LOGS_DIR);
     let old = logs.join(format!("ipva-{name}-merge_{job}.out"));
     if old.exists() { old } else { logs.join(format!("merge_{job}.out")) }
 }
