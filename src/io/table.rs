@@ -7,7 +7,6 @@
 //! the φ histogram's bin edges). Units are also in each field's own metadata under `unit`.
 
 use std::collections::{BTreeMap, HashMap};
-use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -194,11 +193,17 @@ pub fn positions(schema: &Schema, names: &[&str]) -> Vec<usize> {
     schema.fields().iter().enumerate().filter(|(_, f)| names.contains(&f.name().as_str())).map(|(i, _)| i).collect()
 }
 
+/// A file's bytes, read in one call. A Parquet reader on a `File` clones the descriptor, seeks
+/// and reads once per column chunk (about 150 of them in a wide row), which made those system
+/// calls the larger part of merging thousands of small shard files.
+pub fn whole_file(path: &Path) -> std::io::Result<bytes::Bytes> {
+    std::fs::read(path).map(bytes::Bytes::from)
+}
+
 /// Read a whole Parquet file: its rows as one batch and its key-value metadata.
 pub fn read(path: &Path) -> Result<(RecordBatch, Meta)> {
     let inner = || -> Result<(RecordBatch, Meta)> {
-        let file = File::open(path)?;
-        let builder = ParquetRecordBatchReaderBuilder::try_new(file)?;
+        let builder = ParquetRecordBatchReaderBuilder::try_new(whole_file(path)?)?;
         let meta = ipva_meta(builder.metadata().file_metadata().key_value_metadata());
         // The reader copies the file's key-value metadata into the schema; keep it only in
         // `Meta` so that schemas of files from different shards compare equal.

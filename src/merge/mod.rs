@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 use crate::arrow::array::UInt64Array;
 use crate::arrow::record_batch::RecordBatch;
 use anyhow::Context;
+use rayon::prelude::*;
 
 use crate::io::stream::StreamWriter;
 pub use source::Points;
@@ -214,29 +215,42 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
     let mut damaged = Vec::new();
     let mut wrong: Option<MergeError> = None;
     let mut schema: Option<(ShardId, crate::arrow::datatypes::SchemaRef)> = None;
-    for &id in expected.iter().filter(|id| present.contains(id)) {
-        let path = shards_dir.file(id);
-        match verify::shard(plan, id, &path) {
-            FileVerdict::Good(batch, meta) => {
-                if let Err(e) = check_points(plan, id, &batch, dir) {
-                    wrong.get_or_insert(e);
-                }
-                match &schema {
-                    None => schema = Some((id, batch.schema())),
-                    Some((first, s)) if *s != batch.schema() => {
-                        let command = rerun_command(dir, id);
-                        wrong.get_or_insert(MergeError::Layout { shard: id, first: *first, command });
+    let to_read: Vec<ShardId> = expected.iter().copied().filter(|id| present.contains(id)).collect();
+    for window in read_windows(plan, &to_read) {
+        // Read and verify a window of shards in parallel, then take them in plan order: the
+        // output is the same as one shard at a time, and the window bounds the rows held at
+        // once. (Taking one window while reading the next gained nothing on two cores.)
+        let verdicts: Vec<(ShardId, PathBuf, FileVerdict)> = window
+            .par_iter()
+            .map(|&id| {
+                let path = shards_dir.file(id);
+                let verdict = verify::shard(plan, id, &path);
+                (id, path, verdict)
+            })
+            .collect();
+        for (id, path, verdict) in verdicts {
+            match verdict {
+                FileVerdict::Good(batch, meta) => {
+                    if let Err(e) = check_points(plan, id, &batch, dir) {
+                        wrong.get_or_insert(e);
                     }
-                    Some(_) => {}
+                    match &schema {
+                        None => schema = Some((id, batch.schema())),
+                        Some((first, s)) if *s != batch.schema() => {
+                            let command = rerun_command(dir, id);
+                            wrong.get_or_insert(MergeError::Layout { shard: id, first: *first, command });
+                        }
+                        Some(_) => {}
+                    }
+                    if wrong.is_none() && damaged.is_empty() && foreign.is_empty() && present.len() == expected.len() {
+                        take(batch, &meta)?;
+                    }
                 }
-                if wrong.is_none() && damaged.is_empty() && foreign.is_empty() && present.len() == expected.len() {
-                    take(batch, &meta)?;
+                FileVerdict::Foreign { hash, from } => {
+                    foreign.push(format!("{} (spec hash {hash}, from spec file {from})", path.display()));
                 }
+                FileVerdict::Damaged(why) => damaged.push((id, format!("{}: {why}", path.display()))),
             }
-            FileVerdict::Foreign { hash, from } => {
-                foreign.push(format!("{} (spec hash {hash}, from spec file {from})", path.display()));
-            }
-            FileVerdict::Damaged(why) => damaged.push((id, format!("{}: {why}", path.display()))),
         }
     }
     if !damaged.is_empty() && foreign.is_empty() {
@@ -264,6 +278,31 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
         });
     }
     wrong.map_or(Ok(()), Err)
+}
+
+/// Rows a merge reads ahead at most (the shards of one parallel window), unless a single shard
+/// holds more: a few tens of MB of the widest rows.
+const READ_AHEAD_ROWS: usize = 4096;
+/// Shards per parallel window at most, so that a window of tiny shards stays short too.
+const READ_AHEAD_SHARDS: usize = 64;
+
+/// `ids` cut into consecutive windows of at most [`READ_AHEAD_SHARDS`] shards and (unless one
+/// shard alone is larger) [`READ_AHEAD_ROWS`] planned rows.
+fn read_windows<'a>(plan: &Plan, ids: &'a [ShardId]) -> Vec<&'a [ShardId]> {
+    let mut windows = Vec::new();
+    let (mut start, mut rows) = (0, 0);
+    for (k, &id) in ids.iter().enumerate() {
+        let n = plan.shard_points(id).len();
+        if k > start && (rows + n > READ_AHEAD_ROWS || k - start >= READ_AHEAD_SHARDS) {
+            windows.push(&ids[start..k]);
+            (start, rows) = (k, 0);
+        }
+        rows += n;
+    }
+    if start < ids.len() {
+        windows.push(&ids[start..]);
+    }
+    windows
 }
 
 /// Trace and write the limit-point curves when `[method]` asks for them.
