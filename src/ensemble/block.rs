@@ -55,37 +55,31 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
     let mut y: [[f64; L]; N] = std::array::from_fn(|i| [initial[i]; L]);
     let mut sums = [[0.0f64; L]; MAX_CHANNELS];
     let mut lane_histogram = vec![[0u64; L]; bins];
-    let mut turns = [0i64; L];
+    // Whole turns, counted in a float (exact to 2^53) so that the unwrapped angle is lane
+    // arithmetic: an i64 → f64 conversion is not a vector instruction on AVX2.
+    let mut turns = [0.0f64; L];
     let mut finite = [true; L];
     let (mut start, mut lowest, mut highest) = ([0.0; L], [f64::INFINITY; L], [f64::NEG_INFINITY; L]);
     let mut spare = [0.0f64; L];
-    let unwrapped = |y: f64, turns: i64| y + 2.0 * PI * turns as f64;
+    let unwrapped = |y: f64, turns: f64| y + 2.0 * PI * turns;
     let mut welch = job.spectrum.map(Welch::<L>::new);
 
     for n in 0..steps {
         let d0 = integrate::deriv_lanes(model, &y);
         if n >= burn && (n - burn) % every == 0 {
-            // Channel sums first, in a loop the compiler can vectorize across lanes ...
-            for l in 0..L {
-                let yl = gather(&y, l);
-                let dl = Deriv { drift: gather(&d0.drift, l), gain: gather(&d0.gain, l) };
-                let mut sample = [0.0f64; MAX_CHANNELS];
-                model.observe(&yl, &dl, &mut sample);
-                if let (Some(a), Some(k)) = (angle, job.kernel) {
-                    k.observe(yl[a], &mut sample);
-                }
-                // All slots, used or not: a fixed trip count the compiler vectorizes.
-                for c in 0..MAX_CHANNELS {
-                    sums[c][l] += sample[c];
-                }
-            }
-            // ... then the scattered histogram and the rotation extremes, lane by lane.
+            observe_lanes(model, job.kernel.filter(|_| angle.is_some()), &y, &d0, &mut sums);
             if let Some(a) = angle {
+                // The bin of every lane first (arithmetic across lanes; f64 → i32 is a vector
+                // instruction on AVX2, f64 → usize is not), then the scattered counts.
+                let mut bin = [0i32; L];
                 for l in 0..L {
-                    let phi = y[a][l];
-                    let bin = ((phi + PI) * bin_scale) as usize;
-                    lane_histogram[bin.min(bins - 1)][l] += 1;
-                    let u = unwrapped(phi, turns[l]);
+                    bin[l] = ((y[a][l] + PI) * bin_scale) as i32;
+                }
+                for l in 0..L {
+                    lane_histogram[(bin[l].max(0) as usize).min(bins - 1)][l] += 1;
+                }
+                for l in 0..L {
+                    let u = unwrapped(y[a][l], turns[l]);
                     if n == burn {
                         start[l] = u;
                     }
@@ -172,5 +166,46 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
             full_turn: angle.is_some() && highest[l] - lowest[l] >= 2.0 * PI,
             turn_rate: net.abs() / observed_time,
         }));
+    }
+}
+
+/// Add one observation of every lane to the channel sums: the model's channels and, where the
+/// model has an angle, the curvature kernel's. Each lane's sample is computed by the scalar
+/// `observe` (so every lane gets exactly the scalar result) and written to structure-of-arrays
+/// form, then summed in a separate loop: the shape `deriv_lanes` has, which the compiler turns
+/// into SIMD across lanes. Summing inside the per-lane loop (as before) kept it scalar.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
+fn observe_lanes<const N: usize, const L: usize, M: Sde<N>>(
+    model: &M,
+    kernel: Option<&CurvatureKernel>,
+    y: &[[f64; L]; N],
+    d: &integrate::LaneDeriv<N, L>,
+    sums: &mut [[f64; L]; MAX_CHANNELS],
+) {
+    let mut samples = [[0.0f64; L]; MAX_CHANNELS];
+    for l in 0..L {
+        let dl = Deriv { drift: gather(&d.drift, l), gain: gather(&d.gain, l) };
+        let mut sample = [0.0f64; MAX_CHANNELS];
+        model.observe(&gather(y, l), &dl, &mut sample);
+        for c in 0..MAX_CHANNELS {
+            samples[c][l] = sample[c];
+        }
+    }
+    // The kernel in a loop of its own: inside the loop above, its branch and the angle's
+    // runtime index kept the whole loop scalar.
+    if let Some((a, k)) = model.angle().zip(kernel) {
+        for l in 0..L {
+            let terms = k.terms(y[a][l]);
+            for (slot, term) in CurvatureKernel::SLOTS.iter().zip(terms) {
+                samples[*slot][l] = term;
+            }
+        }
+    }
+    // All slots, used or not: a fixed trip count.
+    for c in 0..MAX_CHANNELS {
+        for l in 0..L {
+            sums[c][l] += samples[c][l];
+        }
     }
 }

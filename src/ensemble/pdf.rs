@@ -36,15 +36,13 @@ impl CurvatureKernel {
         CurvatureKernel { window }
     }
 
+    /// The four kernel terms at one angle, in the order of [`CurvatureKernel::CHANNELS`].
     #[inline(always)]
-    pub fn observe(&self, phi: f64, out: &mut crate::model::Channels) {
+    pub fn terms(&self, phi: f64) -> [f64; 4] {
         let w = self.window;
         let inside = if phi.abs() < w { 1.0 } else { 0.0 };
         let (_, cos) = crate::model::trig::sin_cos(phi);
-        out[Self::SLOTS[0]] = inside;
-        out[Self::SLOTS[1]] = inside * (phi * phi - w * w / 3.0);
-        out[Self::SLOTS[2]] = cos;
-        out[Self::SLOTS[3]] = 2.0 * cos * cos - 1.0;
+        [inside, inside * (phi * phi - w * w / 3.0), cos, 2.0 * cos * cos - 1.0]
     }
 }
 

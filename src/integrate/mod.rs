@@ -184,7 +184,7 @@ pub fn step<const N: usize, const L: usize, M: Sde<N>>(
 /// more than a turn, so one branch-free correction suffices. Returns false for a non-finite
 /// angle (which it leaves alone).
 #[inline(always)]
-pub fn wrap_angle(angle: &mut f64, turns: &mut i64) -> bool {
+pub fn wrap_angle(angle: &mut f64, turns: &mut f64) -> bool {
     let up = *angle >= PI;
     let down = *angle < -PI;
     *angle -= if up {
@@ -194,7 +194,7 @@ pub fn wrap_angle(angle: &mut f64, turns: &mut i64) -> bool {
     } else {
         0.0
     };
-    *turns += i64::from(up) - i64::from(down);
+    *turns += f64::from(u8::from(up)) - f64::from(u8::from(down));
     angle.is_finite()
 }
 
@@ -268,9 +268,9 @@ mod tests {
 
     #[test]
     fn wrapping_counts_turns() {
-        let (mut a, mut t) = (3.5, 0);
+        let (mut a, mut t) = (3.5, 0.0);
         assert!(wrap_angle(&mut a, &mut t));
-        assert!((a - (3.5 - 2.0 * PI)).abs() < 1e-15 && t == 1);
+        assert!((a - (3.5 - 2.0 * PI)).abs() < 1e-15 && t == 1.0);
         let mut b = f64::NAN;
         assert!(!wrap_angle(&mut b, &mut t));
     }
