@@ -36,7 +36,14 @@ pub struct StreamWriter {
     schema: SchemaRef,
     writer: Option<ArrowWriter<File>>,
     checksum: Streaming,
+    /// Small batches held back and written as one: a merge of one-row shards would otherwise
+    /// pay the writer's per-call cost (about 150 column writers) for every row.
+    pending: Vec<RecordBatch>,
+    pending_rows: usize,
 }
+
+/// Rows [`StreamWriter`] collects before it hands them to the Parquet writer.
+const PENDING_ROWS: usize = 256;
 
 impl StreamWriter {
     /// Start `path` with the columns of `schema` and ipva's metadata `meta` (the checksum is
@@ -60,12 +67,32 @@ impl StreamWriter {
         let file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
         let writer = ArrowWriter::try_new(file, schema.clone(), Some(props))
             .with_context(|| format!("writing {}", path.display()))?;
-        Ok(StreamWriter { path: path.to_path_buf(), tmp, schema, writer: Some(writer), checksum: Streaming::default() })
+        Ok(StreamWriter {
+            path: path.to_path_buf(),
+            tmp,
+            schema,
+            writer: Some(writer),
+            checksum: Streaming::default(),
+            pending: Vec::new(),
+            pending_rows: 0,
+        })
     }
 
     /// Append rows (their columns must be those the file was created with).
     pub fn write(&mut self, batch: &RecordBatch) -> Result<()> {
-        let batch = batch.clone().with_schema(self.schema.clone())?;
+        self.pending.push(batch.clone().with_schema(self.schema.clone())?);
+        self.pending_rows += batch.num_rows();
+        if self.pending_rows >= PENDING_ROWS { self.flush() } else { Ok(()) }
+    }
+
+    /// Write the batches held back, as one.
+    fn flush(&mut self) -> Result<()> {
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        let batch = crate::arrow::compute::concat_batches(&self.schema, &self.pending)?;
+        self.pending.clear();
+        self.pending_rows = 0;
         self.checksum.add(&batch);
         let writer = self.writer.as_mut().context("writing to a finished file")?;
         writer.write(&batch).with_context(|| format!("writing {}", self.path.display()))
@@ -73,6 +100,7 @@ impl StreamWriter {
 
     /// Add the checksum, close, flush to disk and rename into place.
     pub fn finish(mut self) -> Result<()> {
+        self.flush()?;
         let mut writer = self.writer.take().context("finishing a finished file")?;
         writer.append_key_value_metadata(KeyValue::new(checksum::KEY.to_string(), self.checksum.finish()));
         let inner = || -> Result<()> {
