@@ -249,6 +249,9 @@ pub struct PointArgs {
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
+    /// A sweep spec: add its path as the `sweep` row (its point 0 with its model and `[ensemble]`,
+    /// as `ipva plan` calibrates).
+    pub spec: Option<PathBuf>,
     /// Model: sdof, sdof-harvester or quarter-car.
     #[arg(long, default_value = "quarter-car")]
     pub model: String,

@@ -423,3 +423,25 @@ psd_interval = 0.1
         );
     }
 }
+
+/// `ipva bench SPEC` prints the spec's own path as the `sweep` row (the rate `ipva plan`
+/// estimates from), described by its scheme, noise, step and observation interval.
+#[test]
+fn bench_prints_the_sweep_path_of_a_spec() {
+    let dir = common::temp_dir("bench-sweep");
+    common::write(
+        &dir,
+        "s.toml",
+        &common::small_spec("bench-sweep", "").replace("dt = 0.02", "dt = 0.02\nsample_interval = 0.1"),
+    );
+    let out = common::run_ok(&dir, &["bench", "s.toml", "--seconds", "0.05", "--lanes", "4", "--simd", "portable"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let row =
+        text.lines().find(|l| l.trim_start().starts_with("sweep ")).unwrap_or_else(|| panic!("no sweep row:\n{text}"));
+    let rate: f64 = row.split_whitespace().nth(2).and_then(|r| r.parse().ok()).expect("a rate in the sweep row");
+    assert!(rate.is_finite() && rate > 0.0, "{row}");
+    assert!(
+        text.contains("scheme heun, noise three-point, dt 0.02, 16 lanes, observed every 5 steps, 180 bins"),
+        "{text}"
+    );
+}

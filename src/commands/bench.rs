@@ -20,16 +20,21 @@ pub fn run(args: BenchArgs) -> Result<()> {
         match (args.ensemble.options.lanes.map(|l| l as usize), &args.ensemble.options.simd) {
             (Some(l), Some(_)) => vec![(l, base.simd)],
             (Some(l), None) => vec![(1, Simd::Portable), (l, Simd::Auto)],
-            (None, _) => {
-                vec![(1, Simd::Portable), (8, Simd::Portable), (4, Simd::Avx2), (8, Simd::Avx2), (8, Simd::Avx512)]
-            }
+            (None, _) => vec![
+                (1, Simd::Portable),
+                (16, Simd::Portable),
+                (8, Simd::Avx2),
+                (16, Simd::Avx2),
+                (16, Simd::Avx512),
+                (16, Simd::Auto),
+            ],
         };
     println!(
         "model {kind}, scheme {}, noise {}, dt {}, {threads} threads; {:.0} s per configuration",
         base.scheme, base.noise, base.dt, args.seconds
     );
     println!(
-        "{:>6} {:>9} {:>16} {:>16} {:>14} {:>8}",
+        "{:>6} {:>12} {:>16} {:>16} {:>14} {:>8}",
         "lanes", "simd", "steps/s", "steps/s/core", "ns/step/core", "ratio"
     );
     let mut baseline = None;
@@ -46,13 +51,33 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let t = Instant::now();
         metrics::evaluate(&point, &settings, 1, &Silent).map_err(|e| anyhow::anyhow!("{e}"))?;
         let rate = (settings.realizations * steps) as f64 / t.elapsed().as_secs_f64();
-        let per_core = rate / threads as f64;
-        let ratio = rate / *baseline.get_or_insert(rate);
+        // What was asked for, and what this CPU runs instead where that differs.
+        let name =
+            if resolved == simd { simd.name().to_string() } else { format!("{}:{}", simd.name(), resolved.name()) };
+        print_row(&lanes.to_string(), &name, rate, threads, *baseline.get_or_insert(rate));
+    }
+    if let Some(spec) = &args.spec {
+        let plan = crate::spec::Plan::from_file(spec)?;
+        let s = &plan.settings;
+        let rate = super::sweep_rate(&plan)?;
+        print_row("sweep", s.simd.resolve().name(), rate, threads, baseline.unwrap_or(rate));
         println!(
-            "{lanes:>6} {:>9} {rate:>16.4e} {per_core:>16.4e} {:>14.2} {ratio:>8.2}",
-            resolved.name(),
-            1e9 / per_core
+            "sweep: {} point 0, model {}, scheme {}, noise {}, dt {}, {} lanes, observed every {} steps, {} bins{}",
+            spec.display(),
+            plan.kind,
+            s.scheme,
+            s.noise,
+            s.dt,
+            s.lanes,
+            s.observe_every(),
+            s.histogram_bins,
+            if s.spectrum.is_some() { ", spectra" } else { "" }
         );
     }
     Ok(())
+}
+
+fn print_row(lanes: &str, simd: &str, rate: f64, threads: usize, baseline: f64) {
+    let per_core = rate / threads as f64;
+    println!("{lanes:>6} {simd:>12} {rate:>16.4e} {per_core:>16.4e} {:>14.2} {:>8.2}", 1e9 / per_core, rate / baseline);
 }

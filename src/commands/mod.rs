@@ -91,3 +91,32 @@ pub fn set_threads(threads: Option<usize>) -> Result<()> {
     }
     Ok(())
 }
+
+/// Realization-steps per second of the sweep path: the first point, run briefly with the
+/// sweep's model, scheme, noise, step, lanes, instruction set, observation interval,
+/// histogram, spectra and burn-in fraction (results discarded). `ipva plan` estimates from it
+/// and `ipva bench SPEC` prints it as the `sweep` row. The run is
+/// doubled until it lasts a third of a second, so that start-up costs do not dominate.
+pub fn sweep_rate(plan: &crate::spec::Plan) -> Result<f64> {
+    let s = &plan.settings;
+    let all = (s.t_end / s.dt).round() as u64;
+    let burn_fraction = s.burn_in / s.t_end;
+    // At least one whole spectral segment after the burn-in, or the PSD has nothing to average.
+    let segment = s.spectrum.as_ref().map_or(0, |sp| (sp.segment as f64 * sp.interval / s.dt).ceil() as u64 + 1);
+    let observed_needed = (segment as f64 / (1.0 - burn_fraction)).ceil() as u64;
+    let steps = all.min(4000).max(observed_needed.min(all));
+    let t_end = steps as f64 * s.dt;
+    let burn_in = ((t_end * burn_fraction / s.dt).floor() * s.dt).min(t_end - s.dt);
+    let mut realizations = (4 * rayon::current_num_threads() * s.chunk).max(32) as u64;
+    loop {
+        let settings = crate::ensemble::EnsembleSettings { realizations, burn_in, t_end, ..s.clone() };
+        let started = std::time::Instant::now();
+        crate::metrics::evaluate(&plan.points[0].config, &settings, plan.seed, &crate::ensemble::Silent)
+            .map_err(|e| anyhow::anyhow!("calibration run: {e}"))?;
+        let secs = started.elapsed().as_secs_f64().max(1e-6);
+        if secs >= 0.33 || realizations >= s.realizations {
+            return Ok(realizations as f64 * steps as f64 / secs);
+        }
+        realizations = (realizations * 2).min(s.realizations);
+    }
+}

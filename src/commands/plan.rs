@@ -52,7 +52,7 @@ pub fn run(args: PlanArgs) -> Result<()> {
     }
     let per_point = s.realizations as f64 * steps as f64;
     let total = per_point * plan.points.len() as f64;
-    let rate = calibrate(&plan)?;
+    let rate = super::sweep_rate(&plan)?;
     println!("points: {}, shards: {}, total {total:.3e} realization-steps", plan.points.len(), plan.shards.len());
     for (id, range) in plan.shard_ids().into_iter().zip(&plan.shards) {
         let work = per_point * range.len() as f64;
@@ -169,33 +169,6 @@ fn adaptive_plan(plan: &Plan, adaptive: &crate::ensemble::sequential::Adaptive, 
         duration(total / rate)
     );
     Ok(())
-}
-
-/// Realization-steps per second of the first point, from a short run with the sweep's
-/// scheme, step, observation interval and burn-in fraction (results discarded). The run is
-/// doubled until it lasts a third of a second, so that start-up costs do not dominate.
-fn calibrate(plan: &Plan) -> Result<f64> {
-    let s = &plan.settings;
-    let all = (s.t_end / s.dt).round() as u64;
-    let burn_fraction = s.burn_in / s.t_end;
-    // At least one whole spectral segment after the burn-in, or the PSD has nothing to average.
-    let segment = s.spectrum.as_ref().map_or(0, |sp| (sp.segment as f64 * sp.interval / s.dt).ceil() as u64 + 1);
-    let observed_needed = (segment as f64 / (1.0 - burn_fraction)).ceil() as u64;
-    let steps = all.min(4000).max(observed_needed.min(all));
-    let t_end = steps as f64 * s.dt;
-    let burn_in = ((t_end * burn_fraction / s.dt).floor() * s.dt).min(t_end - s.dt);
-    let mut realizations = (4 * rayon::current_num_threads() * s.chunk).max(32) as u64;
-    loop {
-        let settings = EnsembleSettings { realizations, burn_in, t_end, ..s.clone() };
-        let started = Instant::now();
-        metrics::evaluate(&plan.points[0].config, &settings, plan.seed, &Silent)
-            .map_err(|e| anyhow::anyhow!("calibration run: {e}"))?;
-        let secs = started.elapsed().as_secs_f64().max(1e-6);
-        if secs >= 0.33 || realizations >= s.realizations {
-            return Ok(realizations as f64 * steps as f64 / secs);
-        }
-        realizations = (realizations * 2).min(s.realizations);
-    }
 }
 
 /// A moment-method sweep: no Monte Carlo; the estimate is the first point's cost.
