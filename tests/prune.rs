@@ -153,6 +153,16 @@ fn pruning_refuses_wpi_and_shards() {
     assert!(!out.status.success() && stderr(&out).contains("not done yet"), "{}", stderr(&out));
     let out = run(&dir, &["run", "p.toml", "--stage", "fine", "--shard", "0/3"]);
     assert!(!out.status.success() && stderr(&out).contains("coarse, refine"), "{}", stderr(&out));
+    // Stage by stage with --threads, as SLURM tasks run them: choosing the second stage reads
+    // the first on the worker threads, so --threads must be applied before that read.
+    for i in 0..3 {
+        run_ok(&dir, &["run", "p.toml", "--stage", "coarse", "--shard", &format!("{i}/3"), "--threads", "1"]);
+    }
+    let refine: Vec<_> = (1..=3)
+        .map(|n| run(&dir, &["run", "p.toml", "--stage", "refine", "--shard", &format!("0/{n}"), "--threads", "1"]))
+        .collect();
+    assert!(refine.iter().all(|o| !stderr(o).contains("thread pool")), "{}", stderr(&refine[0]));
+    assert!(refine.iter().any(|o| o.status.success()), "{}", stderr(&refine[2]));
     // Bad screen keys: each refused with its line and the allowed range; nothing is run.
     for (extra, key, line, allowed) in [
         ("method = \"screen\"\naudit = 1.5", "prune.audit", 21, "allowed: 0 to 1"),

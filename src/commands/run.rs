@@ -9,6 +9,9 @@ use crate::spec::Plan;
 use crate::{merge, sweep};
 
 pub fn run(args: RunArgs) -> Result<()> {
+    // First: choosing a stage reads the stage before it, and that read already runs on the
+    // worker threads.
+    super::set_threads(args.threads)?;
     let mut plan = Plan::from_file(&args.spec)?;
     if let Some(out) = args.out {
         plan.out_dir = out;
@@ -45,7 +48,6 @@ pub fn run(args: RunArgs) -> Result<()> {
             n = plan.shards.len()
         );
     }
-    super::set_threads(args.threads)?;
     // SIGTERM (time limit, preemption, scancel) and SIGINT stop between points and chunks.
     crate::cancel::install().context("installing the SIGTERM/SIGINT handlers")?;
     sweep::prepare_out_dir(&whole)?;
