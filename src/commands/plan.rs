@@ -1,5 +1,5 @@
 //! `ipva plan SPEC`: the grid, the shards, the estimated realization-steps and the wall
-//! time on this machine, measured by a short calibration run of the first point.
+//! time on this machine, from calibration runs of the first point ([`super::sweep_rate`]).
 
 use std::time::Instant;
 
@@ -65,7 +65,7 @@ pub fn run(args: PlanArgs) -> Result<()> {
         );
     }
     println!(
-        "calibrated on this machine: {rate:.3e} realization-steps/s with {} threads (a short run of point 0)",
+        "calibrated on this machine: {rate:.3e} realization-steps/s with {} threads (point 0 run at two lengths, for its cost per step and per realization)",
         rayon::current_num_threads()
     );
     println!("estimated wall time: {} for all shards on this machine", duration(total / rate));
