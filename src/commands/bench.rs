@@ -59,7 +59,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     if let Some(spec) = &args.spec {
         let plan = crate::spec::Plan::from_file(spec)?;
         let s = &plan.settings;
-        let rate = super::sweep_rate(&plan)?;
+        let rate = super::plan::sweep_rate(&plan)?;
         print_row("sweep", s.simd.resolve().name(), rate, threads, baseline.unwrap_or(rate));
         println!(
             "sweep: {} point 0, model {}, scheme {}, noise {}, dt {}, {} lanes, observed every {} steps, {} bins{}",

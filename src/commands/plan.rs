@@ -1,5 +1,5 @@
 //! `ipva plan SPEC`: the grid, the shards, the estimated realization-steps and the wall
-//! time on this machine, from calibration runs of the first point ([`super::sweep_rate`]).
+//! time on this machine, from calibration runs of the first point ([`sweep_rate`]).
 
 use std::time::Instant;
 
@@ -52,7 +52,7 @@ pub fn run(args: PlanArgs) -> Result<()> {
     }
     let per_point = s.realizations as f64 * steps as f64;
     let total = per_point * plan.points.len() as f64;
-    let rate = super::sweep_rate(&plan)?;
+    let rate = sweep_rate(&plan)?;
     println!("points: {}, shards: {}, total {total:.3e} realization-steps", plan.points.len(), plan.shards.len());
     for (id, range) in plan.shard_ids().into_iter().zip(&plan.shards) {
         let work = per_point * range.len() as f64;
@@ -208,5 +208,58 @@ fn duration(secs: f64) -> String {
         format!("{:.1} min", secs / 60.0)
     } else {
         format!("{:.1} h", secs / 3600.0)
+    }
+}
+
+/// Realization-steps per second of the sweep path: the first point, run briefly with the
+/// sweep's model, scheme, noise, step, lanes, instruction set, observation interval,
+/// histogram, spectra and burn-in fraction (results discarded). `ipva plan` estimates from it
+/// and `ipva bench SPEC` prints it as the `sweep` row.
+///
+/// A realization costs a fixed part (its streams, its block's buffers, its reduction) and a
+/// part per step; a short run alone would charge the fixed part to every step and overestimate
+/// long runs (by 27 % on `ch2-sdof-mu-r`). So the same realizations are timed at a short length
+/// and at twice it, the difference gives the cost per step, and the rate is that of a
+/// realization of the sweep's full length. Each run is doubled in realizations until it lasts a
+/// third of a second, so that start-up costs do not dominate.
+pub(super) fn sweep_rate(plan: &crate::spec::Plan) -> Result<f64> {
+    let s = &plan.settings;
+    let all = (s.t_end / s.dt).round() as u64;
+    // At least one whole spectral segment after the burn-in, or the PSD has nothing to average.
+    let segment = s.spectrum.as_ref().map_or(0, |sp| (sp.segment as f64 * sp.interval / s.dt).ceil() as u64 + 1);
+    let burn_fraction = s.burn_in / s.t_end;
+    let observed_needed = (segment as f64 / (1.0 - burn_fraction)).ceil() as u64;
+    let short = all.min(4000).max(observed_needed.min(all));
+    let (realizations, short_secs) = timed_run(plan, short, None)?;
+    let long = (2 * short).min(all);
+    if long == short {
+        return Ok(realizations as f64 * short as f64 / short_secs);
+    }
+    let (_, long_secs) = timed_run(plan, long, Some(realizations))?;
+    // Seconds per realization-step, and per realization; noise can make the fixed part come
+    // out negative, which is then taken as none.
+    let per_step = ((long_secs - short_secs) / (realizations as f64 * (long - short) as f64)).max(1e-15);
+    let fixed = (short_secs / realizations as f64 - per_step * short as f64).max(0.0);
+    Ok(all as f64 / (fixed + per_step * all as f64))
+}
+
+/// A calibration run of point 0 over `steps` steps (the sweep's burn-in fraction) with
+/// `realizations`, or with as many as make it last a third of a second: the realizations and
+/// the seconds.
+fn timed_run(plan: &crate::spec::Plan, steps: u64, realizations: Option<u64>) -> Result<(u64, f64)> {
+    let s = &plan.settings;
+    let t_end = steps as f64 * s.dt;
+    let burn_in = ((t_end * s.burn_in / s.t_end / s.dt).floor() * s.dt).min(t_end - s.dt);
+    let mut n = realizations.unwrap_or((4 * rayon::current_num_threads() * s.chunk).max(32) as u64);
+    loop {
+        let settings = crate::ensemble::EnsembleSettings { realizations: n, burn_in, t_end, ..s.clone() };
+        let started = std::time::Instant::now();
+        crate::metrics::evaluate(&plan.points[0].config, &settings, plan.seed, &crate::ensemble::Silent)
+            .map_err(|e| anyhow::anyhow!("calibration run: {e}"))?;
+        let secs = started.elapsed().as_secs_f64().max(1e-6);
+        if realizations.is_some() || secs >= 0.33 || n >= s.realizations {
+            return Ok((n, secs));
+        }
+        n = (n * 2).min(s.realizations);
     }
 }

@@ -67,7 +67,7 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
     for n in 0..steps {
         let d0 = integrate::deriv_lanes(model, &y);
         if n >= burn && (n - burn) % every == 0 {
-            observe_lanes(model, job.kernel.filter(|_| angle.is_some()), &y, &d0, &mut sums);
+            observe_lanes(model, job.kernel, &y, &d0, &mut sums);
             if let Some(a) = angle {
                 // The bin of every lane first (arithmetic across lanes; f64 → i32 is a vector
                 // instruction on AVX2, f64 → usize is not), then the scattered counts.
