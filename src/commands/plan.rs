@@ -222,7 +222,7 @@ fn duration(secs: f64) -> String {
 /// and at twice it, the difference gives the cost per step, and the rate is that of a
 /// realization of the sweep's full length. Each run is doubled in realizations until it lasts a
 /// third of a second, so that start-up costs do not dominate.
-pub(super) fn sweep_rate(plan: &crate::spec::Plan) -> Result<f64> {
+pub(super) fn sweep_rate(plan: &Plan) -> Result<f64> {
     let s = &plan.settings;
     let all = (s.t_end / s.dt).round() as u64;
     // At least one whole spectral segment after the burn-in, or the PSD has nothing to average.
@@ -246,15 +246,15 @@ pub(super) fn sweep_rate(plan: &crate::spec::Plan) -> Result<f64> {
 /// A calibration run of point 0 over `steps` steps (the sweep's burn-in fraction) with
 /// `realizations`, or with as many as make it last a third of a second: the realizations and
 /// the seconds.
-fn timed_run(plan: &crate::spec::Plan, steps: u64, realizations: Option<u64>) -> Result<(u64, f64)> {
+fn timed_run(plan: &Plan, steps: u64, realizations: Option<u64>) -> Result<(u64, f64)> {
     let s = &plan.settings;
     let t_end = steps as f64 * s.dt;
     let burn_in = ((t_end * s.burn_in / s.t_end / s.dt).floor() * s.dt).min(t_end - s.dt);
     let mut n = realizations.unwrap_or((4 * rayon::current_num_threads() * s.chunk).max(32) as u64);
     loop {
-        let settings = crate::ensemble::EnsembleSettings { realizations: n, burn_in, t_end, ..s.clone() };
-        let started = std::time::Instant::now();
-        crate::metrics::evaluate(&plan.points[0].config, &settings, plan.seed, &crate::ensemble::Silent)
+        let settings = EnsembleSettings { realizations: n, burn_in, t_end, ..s.clone() };
+        let started = Instant::now();
+        metrics::evaluate(&plan.points[0].config, &settings, plan.seed, &Silent)
             .map_err(|e| anyhow::anyhow!("calibration run: {e}"))?;
         let secs = started.elapsed().as_secs_f64().max(1e-6);
         if realizations.is_some() || secs >= 0.33 || n >= s.realizations {

@@ -39,7 +39,6 @@ pub struct StreamWriter {
     /// Small batches held back and written as one: a merge of one-row shards would otherwise
     /// pay the writer's per-call cost (about 150 column writers) for every row.
     pending: Vec<RecordBatch>,
-    pending_rows: usize,
 }
 
 /// Rows [`StreamWriter`] collects before it hands them to the Parquet writer.
@@ -74,15 +73,14 @@ impl StreamWriter {
             writer: Some(writer),
             checksum: Streaming::default(),
             pending: Vec::new(),
-            pending_rows: 0,
         })
     }
 
     /// Append rows (their columns must be those the file was created with).
     pub fn write(&mut self, batch: &RecordBatch) -> Result<()> {
         self.pending.push(batch.clone().with_schema(self.schema.clone())?);
-        self.pending_rows += batch.num_rows();
-        if self.pending_rows >= PENDING_ROWS { self.flush() } else { Ok(()) }
+        let held: usize = self.pending.iter().map(RecordBatch::num_rows).sum();
+        if held >= PENDING_ROWS { self.flush() } else { Ok(()) }
     }
 
     /// Write the batches held back, as one.
@@ -92,7 +90,6 @@ impl StreamWriter {
         }
         let batch = crate::arrow::compute::concat_batches(&self.schema, &self.pending)?;
         self.pending.clear();
-        self.pending_rows = 0;
         self.checksum.add(&batch);
         let writer = self.writer.as_mut().context("writing to a finished file")?;
         writer.write(&batch).with_context(|| format!("writing {}", self.path.display()))
