@@ -340,8 +340,22 @@ pub struct WpiCommon {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Horizon tau_f (dimensionless).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "horizon_s")]
     pub tau_f: Option<f64>,
+    /// Horizon in physical seconds (tau_f = omega_0 t; the seed's fig. 3.3: 50).
+    #[arg(long)]
+    pub horizon_s: Option<f64>,
+    /// S' and S'': bvp (differentiate the boundary-value problem) or seed (the
+    /// terminal-value variational equations, eq. 3.17-3.22).
+    #[arg(long)]
+    pub sensitivity: Option<String>,
+    /// Terminal conditions: joint (every state at rest) or marginal (only phi pinned).
+    #[arg(long)]
+    pub terminal: Option<String>,
+    /// On a solver failure: halving (halve the parameter step first) or seed (shorten the
+    /// horizon by N at once, fig. 3.2).
+    #[arg(long)]
+    pub horizon_rule: Option<String>,
     /// Boundary conditions: seed, rest or stationary.
     #[arg(long)]
     pub bc: Option<String>,

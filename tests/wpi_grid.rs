@@ -45,6 +45,9 @@ fn wpi_over_a_grid_writes_one_row_per_point_beside_monte_carlo() {
         assert_eq!(i8::from(*c > 0.0) - i8::from(*c < 0.0), sign.value(i));
     }
     assert_eq!(texts(&map, "bc"), vec!["seed"; 3]);
+    for (column, value) in [("sensitivity", "bvp"), ("terminal", "joint"), ("horizon_rule", "halving")] {
+        assert_eq!(texts(&map, column), vec![value; 3], "each choice is named in the map");
+    }
     assert!(floats(&map, "horizon").iter().all(|h| *h > 0.0 && *h <= 40.0), "[wpi] tau_f = 40 is used");
     assert_agreement_is_recounted(&map, &read(&dir.join("results/wpi/points.parquet")), &text);
 }
@@ -143,6 +146,20 @@ fn wpi_keys_are_checked_with_their_location() {
     write(&dir, "t.toml", &SPEC.replace("tau_f = 40.0", "tauf = 40.0"));
     let err = stderr(&run(&dir, &["plan", "t.toml"]));
     assert!(err.contains("wpi.tauf") && err.contains("allowed: bc, tau_f"), "{err}");
+    // Each new key, wrong, is refused at its line (the [wpi] table starts on line 16).
+    for (bad, line, key, allowed) in [
+        ("sensitivity = \"adjoint\"", 16, "wpi.sensitivity", "one of bvp, seed"),
+        ("terminal = \"free\"", 16, "wpi.terminal", "one of joint, marginal"),
+        ("horizon_rule = 2", 16, "wpi.horizon_rule", "one of halving, seed"),
+        ("horizon_s = 0", 16, "wpi.horizon_s", "a horizon > 0 in seconds"),
+        ("tau_f = 40.0\nhorizon_s = 50", 17, "wpi.horizon_s", "either tau_f"),
+        ("bc = \"rest\"\nsensitivity = \"seed\"", 17, "wpi.sensitivity", "needs bc = \"seed\""),
+        ("sensitivity = \"seed\"\nterminal = \"marginal\"", 16, "wpi.sensitivity", "needs terminal = \"joint\""),
+    ] {
+        write(&dir, "k.toml", &SPEC.replace("tau_f = 40.0", bad));
+        let err = stderr(&run(&dir, &["wpi", "k.toml"]));
+        assert!(err.contains(&format!("k.toml:{line}:")) && err.contains(key) && err.contains(allowed), "{bad}: {err}");
+    }
     let sdof = "name = \"s\"\nmodel = \"sdof\"\n[[axis]]\nkey = \"eta\"\nvalues = [0.5]\n";
     write(&dir, "u.toml", sdof);
     let err = stderr(&run(&dir, &["wpi", "u.toml"]));
@@ -177,4 +194,32 @@ fn wpi_lines_give_the_same_values_for_any_threads_and_after_a_rerun() {
         assert!(same, "{c}: {a:?} vs {b:?}");
     }
     assert_eq!(texts(&read(&path), "key").len(), 4);
+}
+
+/// `horizon_s` and the seed's sensitivity over a grid: the horizon is τ_f = ω₀ t of table 3.2
+/// (ω₀ = 15.5955 rad/s) before any shortening, the map names the choices, and S' and S'' are
+/// written beside β so that a reader can recompute the curvature S'² − S''.
+#[test]
+fn seed_sensitivity_and_a_horizon_in_seconds_over_a_grid() {
+    let dir = temp_dir("wpi_seconds");
+    let spec = SPEC
+        .replace("tau_f = 40.0", "horizon_s = 0.5\nsensitivity = \"seed\"\nhorizon_rule = \"seed\"")
+        .replace("values = [0.5, 0.7, 0.9]", "values = [0.7, 0.9]");
+    write(&dir, "s.toml", &spec);
+    let out = run_ok(&dir, &["wpi", "s.toml"]);
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(text.contains("no Monte Carlo results"), "{text}");
+    let map = read(&dir.join("results/wpi/wpi_map.parquet"));
+    assert_eq!(texts(&map, "sensitivity"), vec!["seed"; 2]);
+    assert_eq!(texts(&map, "horizon_rule"), vec!["seed"; 2]);
+    assert_eq!(floats(&map, "horizon_s"), vec![0.5; 2]);
+    let tau = 0.5 * (90963.0f64 / 374.0).sqrt();
+    let horizons = floats(&map, "horizon");
+    assert!(horizons.iter().all(|h| *h > 0.0 && *h <= tau + 1e-9), "{horizons:?} against {tau}");
+    assert!((horizons[0] - tau).abs() < 1e-9, "a short horizon needs no shortening: {horizons:?}");
+    let (ds, d2s, curvature) = (floats(&map, "ds"), floats(&map, "d2s"), floats(&map, "curvature_over_p"));
+    for i in 0..2 {
+        let recomputed = ds[i] * ds[i] - d2s[i];
+        assert!((recomputed - curvature[i]).abs() <= 1e-12 * curvature[i].abs().max(1e-300), "{i}");
+    }
 }

@@ -34,7 +34,10 @@ pub fn run(args: WpiArgs) -> Result<()> {
 fn resolve(common: &WpiCommon) -> Result<(ParamSet, WpiSettings)> {
     let assignments = common.set.iter().map(|s| super::parse_assignment(s)).collect::<Result<Vec<_>>>()?;
     let point = PointConfig::resolve(ModelKind::QuarterCar, &assignments).map_err(|e| anyhow::anyhow!("--set: {e}"))?;
-    Ok((point.params, flags(common, WpiSettings::default())?))
+    let settings = flags(common, WpiSettings::default())?
+        .for_table(point.table.map(|t| t.omega_0()))
+        .map_err(|e| anyhow::anyhow!("--horizon-s: {e}"))?;
+    Ok((point.params, settings))
 }
 
 /// The detector flags given on the command line, over `s`.
@@ -45,6 +48,10 @@ fn flags(common: &WpiCommon, mut s: WpiSettings) -> Result<WpiSettings> {
     let given = [
         common.bc.clone().map(|b| ("bc", Value::Text(b))),
         number("tau_f", common.tau_f),
+        number("horizon_s", common.horizon_s),
+        common.sensitivity.clone().map(|v| ("sensitivity", Value::Text(v))),
+        common.terminal.clone().map(|v| ("terminal", Value::Text(v))),
+        common.horizon_rule.clone().map(|v| ("horizon_rule", Value::Text(v))),
         number("step", common.step),
         number("shrink", common.shrink),
         number("sigma", common.sigma),
@@ -55,6 +62,10 @@ fn flags(common: &WpiCommon, mut s: WpiSettings) -> Result<WpiSettings> {
     for (key, value) in given.into_iter().flatten() {
         s.set(key, &value).map_err(|e| anyhow::anyhow!("--{}: {e}", key.replace('_', "-")))?;
     }
+    if common.tau_f.is_some() {
+        s.horizon_seconds = None;
+    }
+    s.check().map_err(|e| anyhow::anyhow!("--sensitivity: {e}"))?;
     Ok(s)
 }
 
@@ -164,10 +175,16 @@ fn header(params: &ParamSet, s: &WpiSettings) {
 }
 
 fn header_settings(s: &WpiSettings) {
+    let horizon = match s.horizon_seconds {
+        Some(seconds) => format!("{seconds} s"),
+        None => format!("{}", s.horizon),
+    };
     println!(
-        "wpi: bc {} tau_f {} step {} N {} sigma {} beta_ub {} perturbed {} = {}",
+        "wpi: bc {} sensitivity {} terminal {} horizon rule {} tau_f {horizon} step {} N {} sigma {} beta_ub {} perturbed {} = {}",
         s.boundary.name(),
-        s.horizon,
+        s.sensitivity.name(),
+        s.terminal.name(),
+        s.horizon_rule.name(),
         s.step,
         s.shrink,
         s.sigma,

@@ -49,6 +49,11 @@ pub fn line_shards(plan: &Plan, lines_per_shard: usize) -> Vec<Range<usize>> {
     shards
 }
 
+/// The plan's `[wpi]` settings at a point: `horizon_s` in the point's physical time scale.
+fn settings_at(plan: &Plan, point: &PlannedPoint) -> Result<crate::detect::wpi::WpiSettings, WpiError> {
+    plan.wpi.for_table(point.config.table.map(|t| t.omega_0()))
+}
+
 /// One point's row: the detector's answer, or the reason it has none (still a row: a
 /// point where the continuation fails is a result, not a failed shard).
 fn row(plan: &Plan, point: &PlannedPoint, result: &Result<WpiPoint, WpiError>) -> Result<Evaluated, Failure> {
@@ -64,7 +69,9 @@ fn row(plan: &Plan, point: &PlannedPoint, result: &Result<WpiPoint, WpiError>) -
 impl Evaluator for Wpi {
     /// A point on its own: a line of one (the grid path evaluates whole lines).
     fn evaluate(&self, plan: &Plan, point: &PlannedPoint, _progress: &dyn Progress) -> Result<Evaluated, Failure> {
-        let result = match scan_sets(std::slice::from_ref(&point.config.params), &plan.wpi) {
+        let result = match settings_at(plan, point)
+            .and_then(|settings| scan_sets(std::slice::from_ref(&point.config.params), &settings))
+        {
             Ok(mut r) => r.pop().unwrap_or_else(|| Err(WpiError::Unsupported("no point to continue".into()))),
             Err(e) => Err(e),
         };
@@ -97,7 +104,9 @@ impl Evaluator for Wpi {
             .flat_map_iter(|line| {
                 let sets: Vec<_> = line.iter().map(|p| p.config.params.clone()).collect();
                 // A line whose first solution fails gives that error at each of its points.
-                let results = scan_sets(&sets, &plan.wpi).unwrap_or_else(|e| vec![Err(e); line.len()]);
+                let results = settings_at(plan, line[0])
+                    .and_then(|settings| scan_sets(&sets, &settings))
+                    .unwrap_or_else(|e| vec![Err(e); line.len()]);
                 line.iter().zip(results).map(|(p, r)| (p.index, row(plan, p, &r))).collect::<Vec<_>>()
             })
             .filter(|(index, _)| todo.contains(index))

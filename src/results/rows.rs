@@ -272,11 +272,17 @@ pub fn wpi_row(
     t.f64("beta", "1", number(|r| r.beta));
     t.f64("curvature_over_p", "1/rad^2", number(|r| r.curvature));
     t.f64("action", "1", number(|r| r.action));
+    t.f64("ds", "1/rad", number(|r| r.ds));
+    t.f64("d2s", "1/rad^2", number(|r| r.d2s));
     t.bool("kept", [ok.is_some_and(|r| r.kept)]);
     t.f64("horizon", "tau", number(|r| r.horizon));
     t.u64("newton_iterations", "", [ok.map_or(0, |r| r.newton_iterations as u64)]);
     t.f64("seconds", "s", number(|r| r.seconds));
     t.text("bc", [plan.wpi.boundary.name()]);
+    t.text("sensitivity", [plan.wpi.sensitivity.name()]);
+    t.text("terminal", [plan.wpi.terminal.name()]);
+    t.text("horizon_rule", [plan.wpi.horizon_rule.name()]);
+    t.f64("horizon_s", "s", [plan.wpi.horizon_seconds.unwrap_or(f64::NAN)]);
     t.text("engine_version", [crate::io::ENGINE_VERSION]);
     t.text("method", [plan.method.name()]);
     Ok(t)

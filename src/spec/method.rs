@@ -234,5 +234,16 @@ pub fn resolve_wpi(
             .set(key, &value.get_ref().to_value())
             .map_err(|e| src.error(value.span(), &format!("wpi.{key}"), e.to_string()))?;
     }
+    if let (Some(_), Some(seconds)) = (table.get("tau_f"), table.get("horizon_s")) {
+        return Err(src.error(
+            seconds.span(),
+            "wpi.horizon_s",
+            "give the horizon once: either tau_f (dimensionless) or horizon_s (seconds)".to_string(),
+        ));
+    }
+    if let Err(e) = settings.check() {
+        let at = table.get("sensitivity").or_else(|| table.values().next()).map(|v| v.span()).unwrap_or(0..0);
+        return Err(src.error(at, "wpi.sensitivity", e.to_string()));
+    }
     Ok(settings)
 }

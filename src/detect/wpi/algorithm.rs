@@ -34,6 +34,59 @@ impl Boundary {
     }
 }
 
+/// How S' and S'' (eq. 3.23–3.24) are computed from the converged path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SensitivityMethod {
+    /// Differentiate the boundary-value problem's solution family: the τ = 0 conditions are
+    /// held while φ_f moves (one back-solve with the factored KKT matrix).
+    Bvp,
+    /// The seed's variational equations (eq. 3.17–3.22) as a terminal-value problem along the
+    /// converged path: v(τ_f) = e_φ, ŵ(τ_f) = 0, so every other terminal state and the
+    /// terminal costates are held while φ_f moves, and nothing is imposed at τ = 0.
+    Seed,
+}
+
+/// Which density the terminal conditions describe.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Terminal {
+    /// Every state pinned at τ_f: the joint density at (rest, φ_f) (eq. 3.14).
+    Joint,
+    /// Only φ pinned at τ_f, the other states free (natural condition, zero terminal
+    /// costate): the first-order marginal density of φ (Petromichelakis & Kougioumtzoglou,
+    /// Proc. R. Soc. A 2020, free boundaries), which is what Monte Carlo measures.
+    Marginal,
+}
+
+/// What happens when Newton fails during a continuation step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HorizonRule {
+    /// ipva's: halve the parameter step first; shorten the horizon by N only when the step
+    /// has fallen below 1/8 of the distance.
+    Halving,
+    /// Fig. 3.2 l. 19–21: shorten the horizon by N on every failure, keeping the step.
+    Seed,
+}
+
+macro_rules! named {
+    ($ty:ident { $($variant:ident => $name:literal),+ $(,)? }) => {
+        impl $ty {
+            pub const ALL: &'static [$ty] = &[$($ty::$variant),+];
+            pub fn name(self) -> &'static str {
+                match self { $($ty::$variant => $name),+ }
+            }
+            pub fn from_name(name: &str) -> Option<$ty> {
+                Self::ALL.iter().copied().find(|v| v.name() == name)
+            }
+            fn names() -> String {
+                Self::ALL.iter().map(|v| v.name()).collect::<Vec<_>>().join(", ")
+            }
+        }
+    };
+}
+named!(SensitivityMethod { Bvp => "bvp", Seed => "seed" });
+named!(Terminal { Joint => "joint", Marginal => "marginal" });
+named!(HorizonRule { Halving => "halving", Seed => "seed" });
+
 /// The algorithm's settings; the seed gives τ_f (fig. 3.3: "50 seconds"; read here as
 /// τ_f = 50 in the seed's dimensionless time — 50 physical seconds would be τ_f ≈ 780), and
 /// names N, σ, β_ub and the perturbed pseudo-state without values; those defaults are ipva's.
@@ -42,6 +95,13 @@ pub struct WpiSettings {
     pub boundary: Boundary,
     /// τ_f, dimensionless.
     pub horizon: f64,
+    /// τ_f given in physical seconds instead (`horizon_s`): τ_f = ω₀ t_f with ω₀ = √(k_s/M_s)
+    /// of the point's physical table (eq. 3.1; table 3.2: ω₀ = 15.6 rad/s, so the seed's
+    /// "50 seconds" is τ_f ≈ 780). Resolved per point by [`WpiSettings::for_table`].
+    pub horizon_seconds: Option<f64>,
+    pub sensitivity: SensitivityMethod,
+    pub terminal: Terminal,
+    pub horizon_rule: HorizonRule,
     /// Mesh step h = τ_f/N_intervals on the first solution (kept in intervals when shrinking).
     pub step: f64,
     /// N < 1: the horizon factor when Newton fails or a state exceeds σ (fig. 3.2 l. 20, 26).
@@ -67,6 +127,10 @@ impl Default for WpiSettings {
         WpiSettings {
             boundary: Boundary::Seed,
             horizon: 50.0,
+            horizon_seconds: None,
+            sensitivity: SensitivityMethod::Bvp,
+            terminal: Terminal::Joint,
+            horizon_rule: HorizonRule::Halving,
             step: 0.05,
             shrink: 0.8,
             sigma: 100.0,
@@ -82,8 +146,20 @@ impl Default for WpiSettings {
 
 impl WpiSettings {
     /// The setting keys, as a sweep spec's `[wpi]` table or the CLI name them.
-    pub const KEYS: [&'static str; 8] =
-        ["bc", "tau_f", "step", "shrink", "sigma", "beta_ub", "perturbed", "perturbation"];
+    pub const KEYS: [&'static str; 12] = [
+        "bc",
+        "tau_f",
+        "horizon_s",
+        "sensitivity",
+        "terminal",
+        "horizon_rule",
+        "step",
+        "shrink",
+        "sigma",
+        "beta_ub",
+        "perturbed",
+        "perturbation",
+    ];
 
     /// Set one setting by key, validated: `bc` takes a name, the others numbers.
     pub fn set(&mut self, key: &str, value: &crate::model::Value) -> Result<(), WpiError> {
@@ -97,6 +173,12 @@ impl WpiSettings {
             _ => Err(bad(allowed)),
         };
         let positive = |allowed: &str| number(allowed).and_then(|x| if x > 0.0 { Ok(x) } else { Err(bad(allowed)) });
+        fn named<T>(value: &Value, parse: fn(&str) -> Option<T>, names: &str) -> Result<T, String> {
+            match value {
+                Value::Text(name) => parse(name).ok_or_else(|| format!("one of {names}")),
+                _ => Err(format!("one of {names}")),
+            }
+        }
         match key {
             "bc" => {
                 let Value::Text(name) = value else {
@@ -105,6 +187,15 @@ impl WpiSettings {
                 self.boundary = Boundary::from_name(name).ok_or_else(|| bad("one of seed, rest, stationary"))?;
             }
             "tau_f" => self.horizon = positive("a horizon > 0")?,
+            "horizon_s" => self.horizon_seconds = Some(positive("a horizon > 0 in seconds")?),
+            "sensitivity" => {
+                self.sensitivity =
+                    named(value, SensitivityMethod::from_name, &SensitivityMethod::names()).map_err(|a| bad(&a))?
+            }
+            "terminal" => self.terminal = named(value, Terminal::from_name, &Terminal::names()).map_err(|a| bad(&a))?,
+            "horizon_rule" => {
+                self.horizon_rule = named(value, HorizonRule::from_name, &HorizonRule::names()).map_err(|a| bad(&a))?
+            }
             "step" => self.step = positive("a mesh step > 0")?,
             "shrink" => {
                 let x = number("N in (0, 1)")?;
@@ -131,6 +222,45 @@ impl WpiSettings {
             }
         }
         Ok(())
+    }
+
+    /// The combinations the detector cannot compute, refused before any point runs: the
+    /// seed's terminal-value sensitivity needs the seed's boundary conditions (x(0) free, the
+    /// τ = 0 costates fixed: the flow backward from τ_f is then the whole path) and every
+    /// terminal state pinned (a free terminal state has no terminal value to hold).
+    pub fn check(&self) -> Result<(), WpiError> {
+        if self.sensitivity == SensitivityMethod::Seed {
+            if self.boundary != Boundary::Seed {
+                return Err(WpiError::Setting {
+                    key: "sensitivity".into(),
+                    message: format!(
+                        "\"seed\" (the terminal-value variational equations) needs bc = \"seed\", not \"{}\"",
+                        self.boundary.name()
+                    ),
+                });
+            }
+            if self.terminal != Terminal::Joint {
+                return Err(WpiError::Setting {
+                    key: "sensitivity".into(),
+                    message: "\"seed\" needs terminal = \"joint\": with free terminal states there is no terminal value to hold; use sensitivity = \"bvp\"".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// These settings at a point whose physical table has characteristic frequency
+    /// `omega_0` (rad/s): `horizon_s` becomes τ_f = ω₀ t_f.
+    pub fn for_table(&self, omega_0: Option<f64>) -> Result<WpiSettings, WpiError> {
+        let mut s = self.clone();
+        if let Some(seconds) = self.horizon_seconds {
+            let omega_0 = omega_0.ok_or_else(|| WpiError::Setting {
+                key: "horizon_s".into(),
+                message: "needs a physical table (ω₀ = √(k_s/M_s)); give tau_f instead".into(),
+            })?;
+            s.horizon = seconds * omega_0;
+        }
+        Ok(s)
     }
 }
 
@@ -220,7 +350,7 @@ fn backward_guess(
     horizon: f64,
     intervals: usize,
     settings: &WpiSettings,
-) -> Result<(Vec<f64>, [f64; 6]), WpiError> {
+) -> Result<(Vec<f64>, [f64; 6], f64), WpiError> {
     let d = system.intensity();
     let b = system.gain();
     let mut p_f = [0.0; 6];
@@ -246,6 +376,7 @@ fn backward_guess(
     let mut q = [0.0; 12];
     q[6..].copy_from_slice(&p_f);
     let mut nodes = vec![q; intervals + 1];
+    let mut max_state = 0.0f64;
     for k in (0..intervals).rev() {
         let add = |a: &[f64; 12], s: f64, k: &[f64; 12]| -> [f64; 12] { std::array::from_fn(|i| a[i] + s * k[i]) };
         let k1 = rhs(&q);
@@ -256,9 +387,17 @@ fn backward_guess(
         if q.iter().any(|v| !v.is_finite()) {
             return Err(WpiError::NonFinite);
         }
+        max_state = q[..6].iter().fold(max_state, |m, v| m.max(v.abs()));
         nodes[k] = q;
     }
-    let problem = Problem { system, horizon, intervals, initial: Initial::Linear([0.0; 6]), terminal: [0.0; 6] };
+    let problem = Problem {
+        system,
+        horizon,
+        intervals,
+        initial: Initial::Linear([0.0; 6]),
+        terminal: [0.0; 6],
+        free_terminal: [false; 6],
+    };
     let mut z = vec![0.0; problem.unknowns()];
     for (k, node) in nodes.iter().enumerate() {
         let xi = problem.x_index(k);
@@ -279,7 +418,7 @@ fn backward_guess(
     let (_, j) = system.drift_jacobian(&m);
     let mi = problem.mu_index(0);
     let c = std::array::from_fn(|i| z[mi + i] + 0.5 * hh * (0..6).map(|l| j[l][i] * z[mi + l]).sum::<f64>());
-    Ok((z, c))
+    Ok((z, c, max_state))
 }
 
 fn initial_for(settings: &WpiSettings, system: &QuarterCarPath, carry: &Carry) -> Result<Initial<6>, WpiError> {
@@ -287,6 +426,24 @@ fn initial_for(settings: &WpiSettings, system: &QuarterCarPath, carry: &Carry) -
         Boundary::Seed => Initial::Linear(carry.initial_cost.unwrap_or([0.0; 6])),
         Boundary::Rest => Initial::Fixed([0.0; 6]),
         Boundary::Stationary => Initial::Quadratic(stationary_weight(system)?),
+    })
+}
+
+/// The transcribed problem at the carried horizon and mesh: terminal rest at φ_f = 0, every
+/// state pinned (joint) or only φ (marginal).
+fn problem<'a>(
+    system: &'a QuarterCarPath,
+    settings: &WpiSettings,
+    carry: &Carry,
+) -> Result<Problem<'a, QuarterCarPath, 6>, WpiError> {
+    let free_terminal = std::array::from_fn(|i| settings.terminal == Terminal::Marginal && i != PHI);
+    Ok(Problem {
+        system,
+        horizon: carry.horizon,
+        intervals: carry.intervals,
+        initial: initial_for(settings, system, carry)?,
+        terminal: [0.0; 6],
+        free_terminal,
     })
 }
 
@@ -301,13 +458,7 @@ fn attempt(
     carry: &mut Carry,
 ) -> Result<(Transcribed, QuarterCarPath), WpiError> {
     let system = QuarterCarPath::new(params);
-    let problem = Problem {
-        system: &system,
-        horizon: carry.horizon,
-        intervals: carry.intervals,
-        initial: initial_for(settings, &system, carry)?,
-        terminal: [0.0; 6],
-    };
+    let problem = problem(&system, settings, carry)?;
     let result = problem.solve(carry.z.clone(), &settings.newton);
     if trace() {
         let state = result.as_ref().map(|p| (p.iterations, problem.max_state(&p.z)));
@@ -327,12 +478,14 @@ fn attempt(
 /// Continuation of `key` from its value in `params` to `to` with the previous path as the
 /// guess (fig. 3.2 l. 13–18). The parameter step adapts (halved on failure, grown by 1.5 on
 /// success); when it falls below 1/8 of the distance, the horizon is shortened by N instead
-/// (fig. 3.2 l. 19–21), until `min_horizon`.
+/// (fig. 3.2 l. 19–21), until `min_horizon`. With [`HorizonRule::Seed`] every failure
+/// shortens the horizon and the step stays the whole distance, as in fig. 3.2.
 fn advance(
     params: &mut ParamSet,
     key: &str,
     to: f64,
     settings: &WpiSettings,
+    rule: HorizonRule,
     carry: &mut Carry,
 ) -> Result<(Transcribed, QuarterCarPath), WpiError> {
     let mut current = params.get(key);
@@ -352,7 +505,7 @@ fn advance(
                 *carry = saved;
                 params.set(key, current)?;
                 step *= 0.5;
-                if step.abs() < total / 8.0 || total == 0.0 {
+                if rule == HorizonRule::Seed || step.abs() < total / 8.0 || total == 0.0 {
                     carry.horizon *= settings.shrink;
                     step = to - current;
                     if trace() {
@@ -374,7 +527,7 @@ fn solve_point(
     carry: &mut Carry,
 ) -> Result<(Transcribed, QuarterCarPath), WpiError> {
     let mut p = params.clone();
-    advance(&mut p, "xi_e", params.get("xi_e"), settings, carry)
+    advance(&mut p, "xi_e", params.get("xi_e"), settings, settings.horizon_rule, carry)
 }
 
 fn finish(
@@ -386,15 +539,11 @@ fn finish(
     started: std::time::Instant,
 ) -> Result<WpiPoint, WpiError> {
     let _ = params;
-    let problem = Problem {
-        system,
-        horizon: carry.horizon,
-        intervals: carry.intervals,
-        initial: initial_for(settings, system, carry)?,
-        terminal: [0.0; 6],
+    let problem = problem(system, settings, carry)?;
+    let sens = match settings.sensitivity {
+        SensitivityMethod::Bvp => problem.sensitivity(path, PHI, settings.boundary == Boundary::Stationary)?,
+        SensitivityMethod::Seed => problem.terminal_value_sensitivity(path, PHI)?,
     };
-    let with_cost = settings.boundary == Boundary::Stationary;
-    let sens = problem.sensitivity(path, PHI, with_cost)?;
     let curvature = sens.ds * sens.ds - sens.d2s;
     let sign = if curvature.abs() < settings.flat_tolerance {
         0
@@ -439,11 +588,37 @@ fn first_solution(params: &ParamSet, settings: &WpiSettings) -> Result<Carry, Wp
             let mut p = params.clone();
             let target = params.get("xi_e");
             p.set("xi_e", 0.0)?;
-            let (z, c) = backward_guess(&QuarterCarPath::new(&p), carry.horizon, intervals, settings)?;
-            carry.z = z;
-            carry.initial_cost = Some(c);
-            attempt(&p, settings, &mut carry)?;
-            advance(&mut p, "xi_e", target, settings, &mut carry)?;
+            // Fig. 3.2 l. 25–26 on the first backward integration too: its states grow like the
+            // unstable half of the state–costate spectrum, so a long horizon (the seed's
+            // "50 seconds" read as τ_f ≈ 780) leaves [−σ, σ] or overflows; shorten it by N
+            // (the mesh step kept) until the backward path stays within σ.
+            // And as l. 19–20 on a failed solve: a shorter horizon, the first solution again.
+            let system = QuarterCarPath::new(&p);
+            loop {
+                carry.intervals = ((carry.horizon / settings.step).round() as usize).max(4);
+                let solved = match backward_guess(&system, carry.horizon, carry.intervals, settings) {
+                    Ok((z, c, max_state)) if max_state <= settings.sigma => {
+                        carry.z = z;
+                        carry.initial_cost = Some(c);
+                        attempt(&p, settings, &mut carry)
+                    }
+                    Ok(_) => Err(WpiError::NonFinite),
+                    Err(e) => Err(e),
+                };
+                match solved {
+                    Ok(_) => break,
+                    Err(WpiError::NonFinite | WpiError::NotConverged { .. }) => {
+                        carry.horizon *= settings.shrink;
+                        if carry.horizon < settings.min_horizon {
+                            return Err(WpiError::HorizonExhausted { min: settings.min_horizon });
+                        }
+                    }
+                    Err(e) => return Err(e),
+                }
+            }
+            // The seed continues its first solution to ξ_e "in small perturbations" (ch. 3.2.3):
+            // step halving, whichever rule the line uses.
+            advance(&mut p, "xi_e", target, settings, HorizonRule::Halving, &mut carry)?;
         }
         Boundary::Rest | Boundary::Stationary => {}
     }
@@ -495,7 +670,7 @@ pub fn scan_sets(sets: &[ParamSet], settings: &WpiSettings) -> Result<Vec<Result
         let mut step = |p: &mut ParamSet| -> Result<(Transcribed, QuarterCarPath), WpiError> {
             let mut last = None;
             for key in &changed {
-                last = Some(advance(p, key, target.get(key), settings, &mut carry)?);
+                last = Some(advance(p, key, target.get(key), settings, settings.horizon_rule, &mut carry)?);
             }
             match last {
                 Some(done) => Ok(done),
@@ -537,7 +712,7 @@ pub fn scan(base: &ParamSet, key: &str, values: &[f64], settings: &WpiSettings) 
     for (i, &v) in values.iter().enumerate() {
         let started = std::time::Instant::now();
         let saved = carry.clone();
-        let result = advance(&mut params, key, v, settings, &mut carry)
+        let result = advance(&mut params, key, v, settings, settings.horizon_rule, &mut carry)
             .and_then(|(path, system)| finish(&path, &system, &params, settings, &mut carry, started));
         let result = result.map(|mut p| {
             if i == 0 {

@@ -18,28 +18,23 @@
 //!   executor a line at a time; `crate::merge::wpi` writes `wpi_map.parquet` beside the Monte
 //!   Carlo results and compares them.
 //!
-//! **Boundary conditions** ([`Boundary`]) — DESIGN.md, WPI caution (b):
-//! - `seed`: true states fixed at τ_f, pseudo-states (costates) fixed at τ = 0 to the values
-//!   of the first backward integration (fig. 3.2, lines 6–12). The fixed costate is a linear
-//!   initial cost cᵀx(0) that breaks the y → −y symmetry of eq. 3.2 (the symmetry is the
-//!   reflection of the whole state, not of φ alone), which is where β ≠ 0 comes from.
-//!   ipva holds the Pontryagin costates fixed; the seed holds (Ψ_r', λ, λ'), which differ
-//!   from them by a state-dependent linear map (see [`dynamics`]).
-//! - `rest`: x(0) = rest (both ends pinned): S ≥ 0 = S(φ_f = 0), so φ_f = 0 is always the
-//!   density's maximum. Worse, the linearization at rest conserves the pendulum momentum
-//!   Q = M12(0) θ' + M22 φ' + c12 θ + c22 φ (row 2 of eq. 3.2 has no stiffness and no road
-//!   input), so no first-order path reaches (rest, φ_f ≠ 0): the KKT matrix of the rest path
-//!   is singular and the detector returns [`WpiError::Singular`] rather than a number.
-//! - `stationary`: x(0) free with the Gaussian stationary density of the linearization at rest
-//!   (φ is cyclic there, so φ(0) is free). The rest path at any φ_f has S = 0, so S ≡ 0 along
-//!   φ_f: the first-order density is flat and the sign is 0.
+//! **Variants** (`[wpi]` keys, each named in `wpi_map.parquet`; `docs/wpi.md` says what each
+//! computes and how it compares with Monte Carlo):
+//! - `bc` ([`Boundary`]): `seed` (true states at τ_f, the τ = 0 costates fixed to the first
+//!   backward solution's, fig. 3.2 l. 12), `rest` (both ends pinned), `stationary` (Gaussian
+//!   start of the linearization at rest);
+//! - `sensitivity` ([`SensitivityMethod`]): `bvp` differentiates the boundary-value problem's
+//!   solution family, `seed` integrates the variational equations from τ_f (eq. 3.17–3.22);
+//! - `terminal` ([`Terminal`]): `joint` (every state at rest, eq. 3.14) or `marginal` (only φ
+//!   pinned: the first-order marginal density);
+//! - `tau_f` or `horizon_s` (seconds, τ_f = ω₀ t) and `horizon_rule` ([`HorizonRule`]).
 //!
-//! **What this means** (measured against `ipva point`; numbers in the tests and the branch
-//! report): at the rest terminal state the first-order WPI exponent is degenerate along φ —
-//! every rest state at any angle is an attractor of the noise-free system — so the shape of
-//! the φ marginal is a fluctuation (prefactor) effect that no first-order boundary condition
-//! sees. The seed's BC gives a sign, but one that depends on the perturbed pseudo-state, the
-//! horizon and the continuation history, and that does not follow Monte Carlo along eta.
+//! **What it means**: at the rest terminal state the first-order exponent is degenerate along
+//! φ — every rest state at any angle is an equilibrium of the noise-free system, and the
+//! linearization at rest conserves a pendulum momentum — so the shape of the φ marginal is a
+//! fluctuation (prefactor) effect. Pinned or Gaussian starts give S(φ_f) ≥ S(0) or S ≡ 0; only
+//! the seed's fixed τ = 0 costate breaks the symmetry, and the sign it gives depends on the
+//! horizon and the continuation history, not on the parameter point (`docs/wpi.md`).
 
 mod algorithm;
 pub mod dynamics;
@@ -47,7 +42,9 @@ pub mod dynamics;
 mod tests;
 pub mod transcription;
 
-pub use algorithm::{Boundary, ScanPoint, WpiPoint, WpiSettings, evaluate, scan, scan_sets};
+pub use algorithm::{
+    Boundary, HorizonRule, ScanPoint, SensitivityMethod, Terminal, WpiPoint, WpiSettings, evaluate, scan, scan_sets,
+};
 
 /// Why the detector produced no value.
 /// The Monte Carlo class name a kept WPI sign stands for (eq. 3.24): +1 bimodal, −1 monomodal,

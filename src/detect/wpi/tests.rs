@@ -19,8 +19,14 @@ fn kkt_matrix_is_the_exact_jacobian_of_the_euler_lagrange_residual() {
     for initial in
         [Initial::Fixed([0.1, -0.2, 0.0, 0.3, 0.0, 0.1]), Initial::Linear([0.01, 0.02, -0.03, 0.0, 0.01, 0.0])]
     {
-        let p =
-            Problem { system: &system, horizon: 2.0, intervals: 8, initial, terminal: [0.0, 0.4, 0.0, 0.0, 0.0, 0.0] };
+        let p = Problem {
+            system: &system,
+            horizon: 2.0,
+            intervals: 8,
+            initial,
+            terminal: [0.0, 0.4, 0.0, 0.0, 0.0, 0.0],
+            free_terminal: [false; 6],
+        };
         let n = p.unknowns();
         let z: Vec<f64> = (0..n).map(|i| 0.3 * ((i as f64) * 0.77).sin()).collect();
         let v: Vec<f64> = (0..n).map(|i| ((i as f64) * 1.31).cos()).collect();
@@ -84,7 +90,14 @@ fn oscillator_action_converges_at_second_order_to_the_gaussian_exponent() {
     assert!((exact - stationary).abs() < 1e-5 * stationary, "{exact} vs {stationary}");
     let mut errors = Vec::new();
     for intervals in [150, 300, 600] {
-        let p = Problem { system: &o, horizon, intervals, initial: Initial::Fixed([0.0; 2]), terminal: xf };
+        let p = Problem {
+            system: &o,
+            horizon,
+            intervals,
+            initial: Initial::Fixed([0.0; 2]),
+            terminal: xf,
+            free_terminal: [false; 2],
+        };
         let path = p.solve(Vec::new(), &NewtonSettings::default()).unwrap();
         assert!(path.iterations <= 2, "linear problem: one Newton step");
         errors.push((p.action(&path.z) - exact).abs());
@@ -113,6 +126,7 @@ fn stationary_start_reproduces_the_stationary_density_at_any_horizon() {
         intervals: 400,
         initial: Initial::Quadratic([[w, 0.0], [0.0, w]]),
         terminal: xf,
+        free_terminal: [false; 2],
     };
     let path = p.solve(Vec::new(), &NewtonSettings::default()).unwrap();
     let sens = p.sensitivity(&path, 0, true).unwrap();
@@ -139,6 +153,7 @@ fn terminal_sensitivities_match_finite_differences_of_the_action() {
             intervals,
             initial: Initial::Linear(c),
             terminal: [0.0, phi_f, 0.0, 0.0, 0.0, 0.0],
+            free_terminal: [false; 6],
         };
         let path = p.solve(z.clone(), &NewtonSettings::default()).unwrap();
         p.sensitivity(&path, PHI, with_cost).unwrap()
@@ -260,4 +275,122 @@ fn scan_over_parameter_sets_is_the_scan_in_the_parameter_that_differs() {
     }
     let both = super::scan_sets(&two, &settings).unwrap();
     assert!(both.iter().all(|r| r.as_ref().is_ok_and(|p| p.curvature.is_finite())), "{both:?}");
+}
+
+/// The seed's sensitivities (eq. 3.17–3.22, `sensitivity = "seed"`) are derivatives of the
+/// terminal-value flow: integrate the Pontryagin system x' = f − d b bᵀp, p' = −Jᵀp backward
+/// from x(τ_f) = δ e_φ with the converged path's terminal costate held (p(τ_f) = ν), by RK4 on
+/// a mesh 8 times finer than the transcription's, take S(δ) = ∫ n²/(2d) (n = −d bᵀp), and
+/// difference in δ. Both are second-order discretizations of one flow (h = 0.005 against
+/// 0.000625 over τ_f ≈ 2), so they agree to O(h²) relative; the boundary-value sensitivity
+/// of the same path (τ = 0 costates held instead) is a different number, and the test checks
+/// that it is told apart.
+#[test]
+fn seed_sensitivity_is_the_derivative_of_the_terminal_value_flow() {
+    let params = quarter_car(0.9);
+    let settings = WpiSettings { horizon: 2.0, step: 0.005, ..WpiSettings::default() };
+    let (z, c, horizon, intervals) = super::algorithm::seed_path(&params, &settings).unwrap();
+    let system = QuarterCarPath::new(&params);
+    let problem = Problem {
+        system: &system,
+        horizon,
+        intervals,
+        initial: Initial::Linear(c),
+        terminal: [0.0; 6],
+        free_terminal: [false; 6],
+    };
+    let path = super::transcription::Transcribed { z: z.clone(), iterations: 0, residual: 0.0 };
+    let seed = problem.terminal_value_sensitivity(&path, PHI).unwrap();
+    let bvp = problem.sensitivity(&path, PHI, false).unwrap();
+    let p_f = problem.terminal_multiplier(&z);
+    let (d, b) = (system.intensity(), system.gain());
+    let flow_action = |delta: f64| -> f64 {
+        let rhs = |q: &[f64; 12]| -> [f64; 12] {
+            let x: [f64; 6] = std::array::from_fn(|i| q[i]);
+            let (f, j) = system.drift_jacobian(&x);
+            let bp: f64 = (0..6).map(|i| b[i] * q[6 + i]).sum();
+            std::array::from_fn(|i| {
+                if i < 6 { f[i] - d * b[i] * bp } else { -(0..6).map(|l| j[l][i - 6] * q[6 + l]).sum::<f64>() }
+            })
+        };
+        let lagrangian = |q: &[f64; 12]| {
+            let n = -d * (0..6).map(|i| b[i] * q[6 + i]).sum::<f64>();
+            n * n / (2.0 * d)
+        };
+        let steps = 8 * intervals;
+        let h = -horizon / steps as f64;
+        let mut q = [0.0; 12];
+        q[PHI] = delta;
+        q[6..].copy_from_slice(&p_f);
+        // Simpson's rule over the RK4 nodes (steps is even).
+        let mut integral = lagrangian(&q);
+        for k in 1..=steps {
+            let add = |a: &[f64; 12], s: f64, k: &[f64; 12]| -> [f64; 12] { std::array::from_fn(|i| a[i] + s * k[i]) };
+            let k1 = rhs(&q);
+            let k2 = rhs(&add(&q, 0.5 * h, &k1));
+            let k3 = rhs(&add(&q, 0.5 * h, &k2));
+            let k4 = rhs(&add(&q, h, &k3));
+            q = std::array::from_fn(|i| q[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+            let weight = if k == steps {
+                1.0
+            } else if k % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            integral += weight * lagrangian(&q);
+        }
+        integral * horizon / steps as f64 / 3.0
+    };
+    let delta = 1e-3;
+    let (s0, sp, sm) = (flow_action(0.0), flow_action(delta), flow_action(-delta));
+    let fd1 = (sp - sm) / (2.0 * delta);
+    let fd2 = (sp + sm - 2.0 * s0) / (delta * delta);
+    eprintln!(
+        "S {} vs {s0}; S' {} vs {fd1} (bvp {}); S'' {} vs {fd2} (bvp {})",
+        seed.s, seed.ds, bvp.ds, seed.d2s, bvp.d2s
+    );
+    let close = |a: f64, b: f64, tol: f64| (a - b).abs() <= tol * b.abs();
+    assert!(close(seed.s, s0, 1e-4), "S {} vs the flow's {s0}", seed.s);
+    assert!(close(seed.ds, fd1, 1e-3), "S' {} vs {fd1}", seed.ds);
+    assert!(close(seed.d2s, fd2, 1e-3), "S'' {} vs {fd2}", seed.d2s);
+    assert!(!close(bvp.d2s, fd2, 1e-2), "the BVP sensitivity {} should differ from the flow's {fd2}", bvp.d2s);
+}
+
+/// `horizon_s` is physical time: τ_f = ω₀ t with ω₀ = √(k_s/M_s) of the point's table
+/// (eq. 3.1; table 3.2: √(90963/374) = 15.5955 rad/s, so the seed's "50 seconds" is τ_f = 779.8);
+/// without a table it is refused, and `tau_f` stays as given.
+#[test]
+fn horizon_in_seconds_is_omega_0_times_t() {
+    let table = crate::model::physical::TABLE_3_2;
+    let omega_0 = (90963.0f64 / 374.0).sqrt();
+    assert!((table.omega_0() - omega_0).abs() < 1e-12);
+    let mut s = WpiSettings::default();
+    s.set("horizon_s", &crate::model::Value::Number(50.0)).unwrap();
+    let at = s.for_table(Some(table.omega_0())).unwrap();
+    assert!((at.horizon - 50.0 * omega_0).abs() < 1e-9 && (at.horizon - 779.77).abs() < 0.01, "{}", at.horizon);
+    assert!(matches!(s.for_table(None), Err(super::WpiError::Setting { .. })));
+    let plain = WpiSettings::default().for_table(Some(omega_0)).unwrap();
+    assert_eq!(plain.horizon, 50.0);
+}
+
+/// The marginal variant (only φ pinned at τ_f): from a pinned rest start the exponent has its
+/// minimum S = 0 at φ_f = 0 whatever the parameters (the rest path itself), so it can only say
+/// monomodal; from the Gaussian stationary start the rest path at φ_f costs nothing, so S ≡ 0
+/// and the sign is 0 (flat); and with the seed's linear initial cost the problem has no
+/// minimum (a free start and a free end make cᵀx(0) unbounded), so Newton fails.
+#[test]
+fn marginal_variant_is_degenerate_along_phi() {
+    use super::Terminal;
+    let base = WpiSettings { horizon: 10.0, terminal: Terminal::Marginal, ..WpiSettings::default() };
+    for eta in [0.5, 0.9] {
+        let rest = evaluate(&quarter_car(eta), &WpiSettings { boundary: Boundary::Rest, ..base.clone() }).unwrap();
+        assert!(rest.action.abs() < 1e-12 && rest.ds.abs() < 1e-9, "{rest:?}");
+        assert!(rest.d2s > 0.0 && rest.sign == -1, "eta {eta}: {rest:?}");
+        let flat =
+            evaluate(&quarter_car(eta), &WpiSettings { boundary: Boundary::Stationary, ..base.clone() }).unwrap();
+        assert_eq!(flat.sign, 0, "eta {eta}: {flat:?}");
+        assert!(flat.action.abs() < 1e-12 && flat.d2s.abs() < 1e-8, "{flat:?}");
+    }
+    assert!(evaluate(&quarter_car(0.9), &base).is_err(), "seed BC with free terminal states has no minimum");
 }

@@ -46,6 +46,9 @@ pub struct Problem<'a, S, const D: usize> {
     pub intervals: usize,
     pub initial: Initial<D>,
     pub terminal: [f64; D],
+    /// Terminal states left free (natural condition: their terminal multiplier is 0), for the
+    /// marginal density of the pinned ones; the value in `terminal` is then unused.
+    pub free_terminal: [bool; D],
 }
 
 /// Newton settings.
@@ -211,9 +214,14 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
         let (x0, xn, nu) = (self.x_index(0), self.x_index(self.intervals), self.nu_index());
         for i in 0..D {
             r[xn + i] += z[nu + i];
-            r[nu + i] = z[xn + i] - self.terminal[i];
             push(&mut t, xn + i, nu + i, 1.0);
-            push(&mut t, nu + i, xn + i, 1.0);
+            if self.free_terminal[i] {
+                r[nu + i] = z[nu + i];
+                push(&mut t, nu + i, nu + i, 1.0);
+            } else {
+                r[nu + i] = z[xn + i] - self.terminal[i];
+                push(&mut t, nu + i, xn + i, 1.0);
+            }
         }
         match &self.initial {
             Initial::Fixed(x_i) => {
@@ -242,6 +250,14 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
     /// ordering, elimination tree) depends only on the pattern and is computed once.
     fn factor(&self, z: &[f64], symbolic: &mut Option<SymbolicLu<usize>>) -> Result<(Vec<f64>, Factored), WpiError> {
         let (r, triplets) = self.assemble(z, true);
+        Ok((r, self.factor_triplets(triplets, symbolic)?))
+    }
+
+    fn factor_triplets(
+        &self,
+        triplets: Vec<Triplet<usize, usize, f64>>,
+        symbolic: &mut Option<SymbolicLu<usize>>,
+    ) -> Result<Factored, WpiError> {
         let n = self.unknowns();
         let k = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
             .map_err(|e| WpiError::Singular(format!("{e:?}")))?;
@@ -254,7 +270,7 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
             }
         };
         let lu = Lu::try_new_with_symbolic(sym, k.as_ref()).map_err(|e| WpiError::Singular(format!("{e:?}")))?;
-        Ok((r, Factored { lu, triplets }))
+        Ok(Factored { lu, triplets })
     }
 
     /// Damped Newton on the KKT system from the guess `z` (backtracking on ‖r‖₂).
@@ -306,17 +322,66 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
     }
 
     /// The density exponent S and its first two derivatives with respect to terminal state
-    /// `index` at the converged path (eq. 3.21–3.24). `with_initial_cost` adds g(x_0) to S
-    /// (a Gaussian initial density is part of the path's probability; the seed's linear cost
-    /// is a device to fix the costate, not a density, so eq. 3.14 leaves it out).
+    /// `index` at the converged path (eq. 3.21–3.24), differentiating the boundary-value
+    /// problem's solution family: the τ = 0 conditions hold while x_f moves.
+    /// `with_initial_cost` adds g(x_0) to S (a Gaussian initial density is part of the path's
+    /// probability; the seed's linear cost is a device to fix the costate, not a density, so
+    /// eq. 3.14 leaves it out).
     pub fn sensitivity(
         &self,
         path: &Transcribed,
         index: usize,
         with_initial_cost: bool,
     ) -> Result<Sensitivity, WpiError> {
-        let z = &path.z;
-        let (r0, lu) = self.factor(z, &mut None)?;
+        self.check_pinned(index)?;
+        let (r0, lu) = self.factor(&path.z, &mut None)?;
+        let (dz, d2z) = self.variations(&path.z, &r0, &lu, index, None)?;
+        Ok(self.exponent(&path.z, &dz, &d2z, index, with_initial_cost))
+    }
+
+    /// The seed's sensitivities (eq. 3.17–3.22): the variational equations v' = (∂g/∂q) v and
+    /// ŵ' = ∂²g[v, v] + (∂g/∂q) ŵ along the converged path as a terminal-value problem,
+    /// v(τ_f) = e_index and ŵ(τ_f) = 0 for every state and costate, integrated back to τ = 0
+    /// with nothing imposed there. Discretely: the linearized Euler–Lagrange rows of the
+    /// transcription, with the D rows of the τ = 0 condition replaced by "terminal multiplier
+    /// ν held" (ν is the discrete terminal costate), so v and ŵ are exact variations of the
+    /// discrete terminal-value flow. S', S'' then follow from eq. 3.23–3.24 (the action only).
+    /// Needs x(0) free ([`Initial::Linear`]) and every terminal state pinned.
+    pub fn terminal_value_sensitivity(&self, path: &Transcribed, index: usize) -> Result<Sensitivity, WpiError> {
+        self.check_pinned(index)?;
+        if !matches!(self.initial, Initial::Linear(_)) || self.free_terminal.iter().any(|&f| f) {
+            return Err(WpiError::Unsupported(
+                "the terminal-value sensitivity needs x(0) free and every terminal state pinned".into(),
+            ));
+        }
+        let (r0, triplets) = self.assemble(&path.z, true);
+        let (x0, nu) = (self.x_index(0), self.nu_index());
+        let held = x0..x0 + D;
+        let mut flow: Vec<_> = triplets.into_iter().filter(|t| !held.contains(&t.row)).collect();
+        flow.extend((0..D).map(|i| Triplet::new(x0 + i, nu + i, 1.0)));
+        let lu = self.factor_triplets(flow, &mut None)?;
+        let (dz, d2z) = self.variations(&path.z, &r0, &lu, index, Some(held))?;
+        Ok(self.exponent(&path.z, &dz, &d2z, index, false))
+    }
+
+    fn check_pinned(&self, index: usize) -> Result<(), WpiError> {
+        if index >= D || self.free_terminal[index] {
+            return Err(WpiError::Unsupported(format!("terminal state {index} is not pinned")));
+        }
+        Ok(())
+    }
+
+    /// dz = K⁻¹ e (the first variation for a unit change of terminal state `index`) and
+    /// d²z = −K⁻¹ D²r[dz, dz] (the second, D²r by a central difference along dz), with the
+    /// rows in `held` (conditions replaced by "this stays fixed") given zero second variation.
+    fn variations(
+        &self,
+        z: &[f64],
+        r0: &[f64],
+        lu: &Factored,
+        index: usize,
+        held: Option<std::ops::Range<usize>>,
+    ) -> Result<(Vec<f64>, Vec<f64>), WpiError> {
         let mut e = vec![0.0; self.unknowns()];
         e[self.nu_index() + index] = 1.0;
         let dz = lu.solve(&e)?;
@@ -327,13 +392,21 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
             self.residual(&zz)
         };
         let (rp, rm) = (shifted(eps), shifted(-eps));
-        let curv: Vec<f64> = (0..r0.len()).map(|i| -(rp[i] + rm[i] - 2.0 * r0[i]) / (eps * eps)).collect();
+        let mut curv: Vec<f64> = (0..r0.len()).map(|i| -(rp[i] + rm[i] - 2.0 * r0[i]) / (eps * eps)).collect();
+        for i in held.into_iter().flatten() {
+            curv[i] = 0.0;
+        }
         let d2z = lu.solve(&curv)?;
+        Ok((dz, d2z))
+    }
+
+    /// S, S', S'' from the path and its variations (eq. 3.23–3.24: dL/dφ_f = n/d dn/dφ_f,
+    /// d²L = (dn)²/d + n/d d²n), with the initial cost when asked.
+    fn exponent(&self, z: &[f64], dz: &[f64], d2z: &[f64], index: usize, with_initial_cost: bool) -> Sensitivity {
         let (h, d) = (self.step(), self.system.intensity());
         let (mut s, mut ds, mut d2s) = (0.0, 0.0, 0.0);
         for k in 0..self.intervals {
             let i = self.n_index(k);
-            // eq. 3.23-3.24: dL/dphi_f = n/d dn/dphi_f, d2L = (dn)^2/d + n/d d2n.
             s += h * z[i] * z[i] / (2.0 * d);
             ds += h * z[i] * dz[i] / d;
             d2s += h * (dz[i] * dz[i] + z[i] * d2z[i]) / d;
@@ -361,7 +434,14 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
                 }
             }
         }
-        Ok(Sensitivity { s, ds, d2s, multiplier: -z[self.nu_index() + index] })
+        Sensitivity { s, ds, d2s, multiplier: -z[self.nu_index() + index] }
+    }
+
+    /// The discrete terminal costate ν at the converged path (the multipliers of x_N = x_f;
+    /// ν ≈ p(τ_f), the Pontryagin costate of [`super::dynamics`]).
+    pub fn terminal_multiplier(&self, z: &[f64]) -> [f64; D] {
+        let nu = self.nu_index();
+        std::array::from_fn(|i| z[nu + i])
     }
 
     /// K·v with the assembled KKT matrix (for the derivation test).
