@@ -349,6 +349,10 @@ pub struct WpiCommon {
     /// terminal-value variational equations, eq. 3.17-3.22).
     #[arg(long)]
     pub sensitivity: Option<String>,
+    /// With --bc seed, the pseudo-states held at tau = 0: pontryagin (ipva's costates) or
+    /// seed (the seed's lambda, lambda' of eq. 3.12).
+    #[arg(long)]
+    pub pseudo_states: Option<String>,
     /// Terminal conditions: joint (every state at rest) or marginal (only phi pinned).
     #[arg(long)]
     pub terminal: Option<String>,

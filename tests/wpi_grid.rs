@@ -45,7 +45,9 @@ fn wpi_over_a_grid_writes_one_row_per_point_beside_monte_carlo() {
         assert_eq!(i8::from(*c > 0.0) - i8::from(*c < 0.0), sign.value(i));
     }
     assert_eq!(texts(&map, "bc"), vec!["seed"; 3]);
-    for (column, value) in [("sensitivity", "bvp"), ("terminal", "joint"), ("horizon_rule", "halving")] {
+    for (column, value) in
+        [("sensitivity", "bvp"), ("terminal", "joint"), ("horizon_rule", "halving"), ("pseudo_states", "pontryagin")]
+    {
         assert_eq!(texts(&map, column), vec![value; 3], "each choice is named in the map");
     }
     assert!(floats(&map, "horizon").iter().all(|h| *h > 0.0 && *h <= 40.0), "[wpi] tau_f = 40 is used");
@@ -155,6 +157,8 @@ fn wpi_keys_are_checked_with_their_location() {
         ("tau_f = 40.0\nhorizon_s = 50", 17, "wpi.horizon_s", "either tau_f"),
         ("bc = \"rest\"\nsensitivity = \"seed\"", 17, "wpi.sensitivity", "needs bc = \"seed\""),
         ("sensitivity = \"seed\"\nterminal = \"marginal\"", 16, "wpi.sensitivity", "needs terminal = \"joint\""),
+        ("pseudo_states = \"lambda\"", 16, "wpi.pseudo_states", "one of pontryagin, seed"),
+        ("bc = \"stationary\"\npseudo_states = \"seed\"", 17, "wpi.pseudo_states", "needs bc = \"seed\""),
     ] {
         write(&dir, "k.toml", &SPEC.replace("tau_f = 40.0", bad));
         let err = stderr(&run(&dir, &["wpi", "k.toml"]));

@@ -51,6 +51,7 @@ fn flags(common: &WpiCommon, mut s: WpiSettings) -> Result<WpiSettings> {
         number("horizon_s", common.horizon_s),
         common.sensitivity.clone().map(|v| ("sensitivity", Value::Text(v))),
         common.terminal.clone().map(|v| ("terminal", Value::Text(v))),
+        common.pseudo_states.clone().map(|v| ("pseudo_states", Value::Text(v))),
         common.horizon_rule.clone().map(|v| ("horizon_rule", Value::Text(v))),
         number("step", common.step),
         number("shrink", common.shrink),
@@ -65,7 +66,7 @@ fn flags(common: &WpiCommon, mut s: WpiSettings) -> Result<WpiSettings> {
     if common.tau_f.is_some() {
         s.horizon_seconds = None;
     }
-    s.check().map_err(|e| anyhow::anyhow!("--sensitivity: {e}"))?;
+    s.check().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(s)
 }
 
@@ -180,8 +181,9 @@ fn header_settings(s: &WpiSettings) {
         None => format!("{}", s.horizon),
     };
     println!(
-        "wpi: bc {} sensitivity {} terminal {} horizon rule {} tau_f {horizon} step {} N {} sigma {} beta_ub {} perturbed {} = {}",
+        "wpi: bc {} (held at 0: {}) sensitivity {} terminal {} horizon rule {} tau_f {horizon} step {} N {} sigma {} beta_ub {} perturbed {} = {}",
         s.boundary.name(),
+        s.pseudo_states.name(),
         s.sensitivity.name(),
         s.terminal.name(),
         s.horizon_rule.name(),

@@ -279,6 +279,7 @@ pub fn wpi_row(
     t.u64("newton_iterations", "", [ok.map_or(0, |r| r.newton_iterations as u64)]);
     t.f64("seconds", "s", number(|r| r.seconds));
     t.text("bc", [plan.wpi.boundary.name()]);
+    t.text("pseudo_states", [plan.wpi.pseudo_states.name()]);
     t.text("sensitivity", [plan.wpi.sensitivity.name()]);
     t.text("terminal", [plan.wpi.terminal.name()]);
     t.text("horizon_rule", [plan.wpi.horizon_rule.name()]);

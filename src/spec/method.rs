@@ -242,8 +242,12 @@ pub fn resolve_wpi(
         ));
     }
     if let Err(e) = settings.check() {
-        let at = table.get("sensitivity").or_else(|| table.values().next()).map(|v| v.span()).unwrap_or(0..0);
-        return Err(src.error(at, "wpi.sensitivity", e.to_string()));
+        let key = match &e {
+            crate::detect::wpi::WpiError::Setting { key, .. } => key.clone(),
+            _ => "sensitivity".to_string(),
+        };
+        let at = table.get(&key).or_else(|| table.values().next()).map(|v| v.span()).unwrap_or(0..0);
+        return Err(src.error(at, &format!("wpi.{key}"), e.to_string()));
     }
     Ok(settings)
 }

@@ -86,6 +86,18 @@ macro_rules! named {
 named!(SensitivityMethod { Bvp => "bvp", Seed => "seed" });
 named!(Terminal { Joint => "joint", Marginal => "marginal" });
 named!(HorizonRule { Halving => "halving", Seed => "seed" });
+named!(PseudoStates { Pontryagin => "pontryagin", Seed => "seed" });
+
+/// Which pseudo-states `bc = "seed"` holds at τ = 0 (fig. 3.2 l. 12).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PseudoStates {
+    /// ipva's Pontryagin costates p(0) (a linear initial cost).
+    Pontryagin,
+    /// The seed's (λ, λ') of eq. 3.12: the costate p(0) = −P(x(0); λ, λ') then moves with
+    /// x(0) (through M(φ(0)), ∂F/∂z' and φ'(0); see
+    /// [`super::dynamics::QuarterCarPath::costate_from_pseudo`]).
+    Seed,
+}
 
 /// The algorithm's settings; the seed gives τ_f (fig. 3.3: "50 seconds"; read here as
 /// τ_f = 50 in the seed's dimensionless time — 50 physical seconds would be τ_f ≈ 780), and
@@ -102,6 +114,7 @@ pub struct WpiSettings {
     pub sensitivity: SensitivityMethod,
     pub terminal: Terminal,
     pub horizon_rule: HorizonRule,
+    pub pseudo_states: PseudoStates,
     /// Mesh step h = τ_f/N_intervals on the first solution (kept in intervals when shrinking).
     pub step: f64,
     /// N < 1: the horizon factor when Newton fails or a state exceeds σ (fig. 3.2 l. 20, 26).
@@ -131,6 +144,7 @@ impl Default for WpiSettings {
             sensitivity: SensitivityMethod::Bvp,
             terminal: Terminal::Joint,
             horizon_rule: HorizonRule::Halving,
+            pseudo_states: PseudoStates::Pontryagin,
             step: 0.05,
             shrink: 0.8,
             sigma: 100.0,
@@ -146,8 +160,9 @@ impl Default for WpiSettings {
 
 impl WpiSettings {
     /// The setting keys, as a sweep spec's `[wpi]` table or the CLI name them.
-    pub const KEYS: [&'static str; 12] = [
+    pub const KEYS: [&'static str; 13] = [
         "bc",
+        "pseudo_states",
         "tau_f",
         "horizon_s",
         "sensitivity",
@@ -193,6 +208,10 @@ impl WpiSettings {
                     named(value, SensitivityMethod::from_name, &SensitivityMethod::names()).map_err(|a| bad(&a))?
             }
             "terminal" => self.terminal = named(value, Terminal::from_name, &Terminal::names()).map_err(|a| bad(&a))?,
+            "pseudo_states" => {
+                self.pseudo_states =
+                    named(value, PseudoStates::from_name, &PseudoStates::names()).map_err(|a| bad(&a))?
+            }
             "horizon_rule" => {
                 self.horizon_rule = named(value, HorizonRule::from_name, &HorizonRule::names()).map_err(|a| bad(&a))?
             }
@@ -229,6 +248,15 @@ impl WpiSettings {
     /// τ = 0 costates fixed: the flow backward from τ_f is then the whole path) and every
     /// terminal state pinned (a free terminal state has no terminal value to hold).
     pub fn check(&self) -> Result<(), WpiError> {
+        if self.pseudo_states == PseudoStates::Seed && self.boundary != Boundary::Seed {
+            return Err(WpiError::Setting {
+                key: "pseudo_states".into(),
+                message: format!(
+                    "\"seed\" holds the seed's (lambda, lambda') at tau = 0 and needs bc = \"seed\", not \"{}\"",
+                    self.boundary.name()
+                ),
+            });
+        }
         if self.sensitivity == SensitivityMethod::Seed {
             if self.boundary != Boundary::Seed {
                 return Err(WpiError::Setting {
@@ -307,6 +335,8 @@ struct Carry {
     intervals: usize,
     /// The seed's fixed pseudo-states at τ = 0, as the linear initial cost c.
     initial_cost: Option<[f64; 6]>,
+    /// The same as the seed's (λ, λ') at the first solution's x(0), when those are held.
+    initial_pseudo: Option<[f64; 6]>,
 }
 
 fn check(params: &ParamSet) -> Result<(), WpiError> {
@@ -423,7 +453,10 @@ fn backward_guess(
 
 fn initial_for(settings: &WpiSettings, system: &QuarterCarPath, carry: &Carry) -> Result<Initial<6>, WpiError> {
     Ok(match settings.boundary {
-        Boundary::Seed => Initial::Linear(carry.initial_cost.unwrap_or([0.0; 6])),
+        Boundary::Seed => match carry.initial_pseudo {
+            Some(pseudo) if settings.pseudo_states == PseudoStates::Seed => Initial::Pseudo(pseudo),
+            _ => Initial::Linear(carry.initial_cost.unwrap_or([0.0; 6])),
+        },
         Boundary::Rest => Initial::Fixed([0.0; 6]),
         Boundary::Stationary => Initial::Quadratic(stationary_weight(system)?),
     })
@@ -582,7 +615,8 @@ fn finish(
 /// The seed's first solution (fig. 3.2 l. 6–11) at ξ_e = 0, continued in ξ_e to `params`.
 fn first_solution(params: &ParamSet, settings: &WpiSettings) -> Result<Carry, WpiError> {
     let intervals = ((settings.horizon / settings.step).round() as usize).max(4);
-    let mut carry = Carry { z: Vec::new(), horizon: settings.horizon, intervals, initial_cost: None };
+    let mut carry =
+        Carry { z: Vec::new(), horizon: settings.horizon, intervals, initial_cost: None, initial_pseudo: None };
     match settings.boundary {
         Boundary::Seed => {
             let mut p = params.clone();
@@ -606,7 +640,16 @@ fn first_solution(params: &ParamSet, settings: &WpiSettings) -> Result<Carry, Wp
                     Err(e) => Err(e),
                 };
                 match solved {
-                    Ok(_) => break,
+                    Ok(_) => {
+                        if settings.pseudo_states == PseudoStates::Seed {
+                            let x0 = std::array::from_fn(|i| carry.z[i]);
+                            let c = carry.initial_cost.unwrap_or([0.0; 6]);
+                            carry.initial_pseudo = Some(system.pseudo_from_costate(&x0, &c).ok_or_else(|| {
+                                WpiError::Singular("the mass matrix at the first solution's x(0)".into())
+                            })?);
+                        }
+                        break;
+                    }
                     Err(WpiError::NonFinite | WpiError::NotConverged { .. }) => {
                         carry.horizon *= settings.shrink;
                         if carry.horizon < settings.min_horizon {

@@ -37,6 +37,11 @@ pub trait ControlledSystem<const D: usize> {
     fn drift_jacobian(&self, x: &[f64; D]) -> ([f64; D], [[f64; D]; D]);
     /// ∇²(μᵀ f)(x), symmetric.
     fn costate_hessian(&self, x: &[f64; D], mu: &[f64; D]) -> [[f64; D]; D];
+    /// The costate μ at x of held pseudo-states in the system's own coordinates (the seed's
+    /// (λ, λ') for the quarter car), with ∂μ/∂x; `None` where the system has no such map.
+    fn costate_of_pseudo(&self, _x: &[f64; D], _pseudo: &[f64; D]) -> Option<([f64; D], [[f64; D]; D])> {
+        None
+    }
 }
 
 /// State indices of the path.
@@ -89,7 +94,90 @@ impl QuarterCarPath {
     }
 }
 
+impl QuarterCarPath {
+    /// M(φ) of eq. 3.2 in z = (θ, φ, ψ_us), the rows the drift solves: row 1 has ψ_us'' with
+    /// coefficient 1, row 3 is θ'' + (1 + u) ψ_us'' = f3 (symmetric).
+    fn mass<T: DualNum<Primitive = f64>>(&self, phi: &T) -> [[T; 3]; 3] {
+        let k = self.coef.coupling;
+        let cos = phi.cos();
+        let c = |v: f64| T::from(v);
+        [
+            [cos.clone() * (2.0 * k) + self.coef.m11_const, cos * k + self.coef.m12_const, c(1.0)],
+            [phi.cos() * k + self.coef.m12_const, c(self.coef.m22), c(0.0)],
+            [c(1.0), c(0.0), c(1.0 / self.coef.inv_1pu)],
+        ]
+    }
+
+    /// The seed's pseudo-states → ipva's costate. With L* = n²/(2d) + λᵀ(M z'' − F(z, z'))
+    /// (eq. 3.10–3.12), the momenta of the second-order Lagrangian are P₂ = ∂L*/∂z'' = Mλ and
+    /// P₁ = ∂L*/∂z' − (∂L*/∂z'')' = −(∂F/∂z')ᵀλ − Mλ' − (∂M/∂φ) φ' λ; the Pontryagin costate is
+    /// p = −P (conjugate to x = (z, z')), and the transcription's μ ≈ −p = P. The costate of
+    /// s is that of ψ_us (s = ψ_us − Ψ_r). `pseudo` = (λ_θ, λ_φ, λ_ψus, λ'_θ, λ'_φ, λ'_ψus).
+    pub fn costate_from_pseudo<T: DualNum<Primitive = f64>>(&self, x: &[T; 6], pseudo: &[f64; 6]) -> [T; 6] {
+        let k = self.coef.coupling;
+        let (theta_dot, phi_dot) = (x[THETA_DOT].clone(), x[PHI_DOT].clone());
+        let sin = x[PHI].sin();
+        let m = self.mass(&x[PHI]);
+        // ∂M/∂φ (only the cos φ entries depend on φ).
+        let dm = [[sin.clone() * (-2.0 * k), sin.clone() * (-k)], [sin.clone() * (-k), T::from(0.0)]];
+        // ∂F/∂z' (rows f1, f2, f3; columns θ', φ', ψ_us'), from the drift's f1, f2, f3.
+        let df = [
+            [
+                phi_dot.clone() * sin.clone() * (2.0 * k) - self.coef.c11,
+                (theta_dot.clone() + phi_dot.clone()) * sin.clone() * (2.0 * k) - self.coef.c12,
+            ],
+            [theta_dot.clone() * sin * (-2.0 * k) - self.coef.c12, T::from(-self.coef.c22)],
+        ];
+        let (lambda, lambda_dot) = (&pseudo[..3], &pseudo[3..]);
+        let mut mu: [T; 6] = std::array::from_fn(|_| T::from(0.0));
+        for i in 0..3 {
+            let mut momentum = T::from(0.0);
+            let mut position = T::from(0.0);
+            for j in 0..3 {
+                momentum += m[i][j].clone() * lambda[j];
+                position -= m[i][j].clone() * lambda_dot[j];
+            }
+            if i < 2 {
+                for j in 0..2 {
+                    // −(∂F/∂z')ᵀλ: column i of ∂F/∂z' (F has no ψ_us' dependence).
+                    position -= df[j][i].clone() * lambda[j];
+                    position -= dm[i][j].clone() * phi_dot.clone() * lambda[j];
+                }
+            }
+            mu[3 + i] = momentum;
+            mu[i] = position;
+        }
+        mu
+    }
+
+    /// The inverse of [`QuarterCarPath::costate_from_pseudo`] at x (the map is linear in the
+    /// pseudo-states and invertible because M is).
+    pub fn pseudo_from_costate(&self, x: &[f64; 6], mu: &[f64; 6]) -> Option<[f64; 6]> {
+        let columns: Vec<[f64; 6]> = (0..6)
+            .map(|j| {
+                let mut e = [0.0; 6];
+                e[j] = 1.0;
+                self.costate_from_pseudo(x, &e)
+            })
+            .collect();
+        let t = nalgebra::SMatrix::<f64, 6, 6>::from_fn(|r, c| columns[c][r]);
+        let solved = t.lu().solve(&nalgebra::SVector::<f64, 6>::from(*mu))?;
+        Some(std::array::from_fn(|i| solved[i]))
+    }
+}
+
 impl ControlledSystem<6> for QuarterCarPath {
+    fn costate_of_pseudo(&self, x: &[f64; 6], pseudo: &[f64; 6]) -> Option<([f64; 6], [[f64; 6]; 6])> {
+        let (mu, j) = jacobian(
+            |v: SVector<DualSVec64<6>, 6>| {
+                let arr: [DualSVec64<6>; 6] = std::array::from_fn(|i| v[i]);
+                SVector::from(self.costate_from_pseudo(&arr, pseudo))
+            },
+            &SVector::from(*x),
+        );
+        Some((std::array::from_fn(|i| mu[i]), std::array::from_fn(|i| std::array::from_fn(|k| j[(i, k)]))))
+    }
+
     fn intensity(&self) -> f64 {
         self.coef.d
     }

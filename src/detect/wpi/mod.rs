@@ -43,7 +43,8 @@ mod tests;
 pub mod transcription;
 
 pub use algorithm::{
-    Boundary, HorizonRule, ScanPoint, SensitivityMethod, Terminal, WpiPoint, WpiSettings, evaluate, scan, scan_sets,
+    Boundary, HorizonRule, PseudoStates, ScanPoint, SensitivityMethod, Terminal, WpiPoint, WpiSettings, evaluate, scan,
+    scan_sets,
 };
 
 /// Why the detector produced no value.

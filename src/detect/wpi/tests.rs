@@ -16,9 +16,11 @@ fn quarter_car(eta: f64) -> ParamSet {
 #[test]
 fn kkt_matrix_is_the_exact_jacobian_of_the_euler_lagrange_residual() {
     let system = QuarterCarPath::new(&quarter_car(0.9));
-    for initial in
-        [Initial::Fixed([0.1, -0.2, 0.0, 0.3, 0.0, 0.1]), Initial::Linear([0.01, 0.02, -0.03, 0.0, 0.01, 0.0])]
-    {
+    for initial in [
+        Initial::Fixed([0.1, -0.2, 0.0, 0.3, 0.0, 0.1]),
+        Initial::Linear([0.01, 0.02, -0.03, 0.0, 0.01, 0.0]),
+        Initial::Pseudo([0.02, -0.01, 0.03, 0.01, 0.0, -0.02]),
+    ] {
         let p = Problem {
             system: &system,
             horizon: 2.0,
@@ -393,4 +395,61 @@ fn marginal_variant_is_degenerate_along_phi() {
         assert!(flat.action.abs() < 1e-12 && flat.d2s.abs() < 1e-8, "{flat:?}");
     }
     assert!(evaluate(&quarter_car(0.9), &base).is_err(), "seed BC with free terminal states has no minimum");
+}
+
+/// The map from the seed's pseudo-states (λ, λ') to ipva's costate
+/// (`QuarterCarPath::costate_from_pseudo`) is the Ostrogradsky relation of eq. 3.12, so along
+/// any converged path the λ' it recovers from the position costates must be the time derivative
+/// of the λ it recovers from the velocity costates. Checked on the seed's path at eta = 0.9
+/// (τ_f = 4, h = 0.01) with central differences of λ between interval midpoints: O(h²), and
+/// at 1e-3 of max|λ'| (a wrong sign or a missing term in the map is an O(1) error). Also: the
+/// inverse map recovers the pseudo-states, and holding them (`pseudo_states = "seed"`) solves
+/// the first solution (ξ_e = 0) to the same path as holding the costate (they agree at its
+/// x(0)), and a different one once the continuation moves x(0).
+#[test]
+fn seed_pseudo_states_are_the_ostrogradsky_momenta_along_the_path() {
+    let params = quarter_car(0.9);
+    let settings = WpiSettings { horizon: 4.0, step: 0.01, ..WpiSettings::default() };
+    let (z, c, horizon, intervals) = super::algorithm::seed_path(&params, &settings).unwrap();
+    let system = QuarterCarPath::new(&params);
+    let problem = Problem {
+        system: &system,
+        horizon,
+        intervals,
+        initial: Initial::Linear(c),
+        terminal: [0.0; 6],
+        free_terminal: [false; 6],
+    };
+    let h = problem.step();
+    let pseudo: Vec<[f64; 6]> = (0..intervals)
+        .map(|k| {
+            let (a, b) = (problem.state(&z, k), problem.state(&z, k + 1));
+            let mid: [f64; 6] = std::array::from_fn(|i| 0.5 * (a[i] + b[i]));
+            let mi = problem.mu_index(k);
+            let mu: [f64; 6] = std::array::from_fn(|i| z[mi + i]);
+            let p = system.pseudo_from_costate(&mid, &mu).unwrap();
+            let back = system.costate_from_pseudo(&mid, &p);
+            assert!(back.iter().zip(&mu).all(|(x, y)| (x - y).abs() < 1e-12 * (1.0 + y.abs())));
+            p
+        })
+        .collect();
+    let scale = pseudo.iter().flat_map(|p| p[3..].iter()).fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(scale > 0.0);
+    let mut worst = 0.0f64;
+    for k in 1..intervals - 1 {
+        for j in 0..3 {
+            let derivative = (pseudo[k + 1][j] - pseudo[k - 1][j]) / (2.0 * h);
+            worst = worst.max((derivative - pseudo[k][3 + j]).abs());
+        }
+    }
+    assert!(worst < 1e-3 * scale, "lambda' from the costates vs d lambda/dtau: {worst:e} of {scale:e}");
+    let held = WpiSettings { pseudo_states: super::PseudoStates::Seed, ..settings.clone() };
+    let mut first = params.clone();
+    first.set("xi_e", 0.0).unwrap();
+    let (a, b) = (evaluate(&first, &settings).unwrap(), evaluate(&first, &held).unwrap());
+    assert!((a.action - b.action).abs() < 1e-9 * a.action.abs(), "{a:?} {b:?}");
+    // Continued to xi_e = 0.0337, x(0) moves and the two choices are different problems
+    // (at this commit S = 2.89e-4 holding the costate, 3.82e-4 holding (λ, λ')).
+    let (a, b) = (evaluate(&params, &settings).unwrap(), evaluate(&params, &held).unwrap());
+    assert!((a.action - b.action).abs() > 0.1 * a.action.abs(), "{a:?} {b:?}");
 }

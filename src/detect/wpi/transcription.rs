@@ -36,6 +36,11 @@ pub enum Initial<const D: usize> {
     Linear([f64; D]),
     /// x(0) free with the cost ½ x(0)ᵀ W x(0): a Gaussian initial density.
     Quadratic([[f64; D]; D]),
+    /// x(0) free and the system's pseudo-states held at τ = 0 (the seed's (λ, λ'), fig. 3.2
+    /// l. 12): the costate there is the state-dependent μ(x(0)) of
+    /// [`ControlledSystem::costate_of_pseudo`], which differs from a fixed costate once x(0)
+    /// moves.
+    Pseudo([f64; D]),
 }
 
 /// One transcribed problem.
@@ -234,6 +239,16 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
                 }
             }
             Initial::Linear(c) => (0..D).for_each(|i| r[x0 + i] += c[i]),
+            Initial::Pseudo(pseudo) => {
+                let x = self.state(z, 0);
+                let (c, dc) = self.system.costate_of_pseudo(&x, pseudo).unwrap_or(([f64::NAN; D], [[f64::NAN; D]; D]));
+                for (i, (ci, row)) in c.iter().zip(&dc).enumerate() {
+                    r[x0 + i] += ci;
+                    for (j, &v) in row.iter().enumerate() {
+                        push(&mut t, x0 + i, x0 + j, v);
+                    }
+                }
+            }
             Initial::Quadratic(w) => {
                 for i in 0..D {
                     for j in 0..D {
@@ -349,7 +364,7 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
     /// Needs x(0) free ([`Initial::Linear`]) and every terminal state pinned.
     pub fn terminal_value_sensitivity(&self, path: &Transcribed, index: usize) -> Result<Sensitivity, WpiError> {
         self.check_pinned(index)?;
-        if !matches!(self.initial, Initial::Linear(_)) || self.free_terminal.iter().any(|&f| f) {
+        if !matches!(self.initial, Initial::Linear(_) | Initial::Pseudo(_)) || self.free_terminal.iter().any(|&f| f) {
             return Err(WpiError::Unsupported(
                 "the terminal-value sensitivity needs x(0) free and every terminal state pinned".into(),
             ));
@@ -414,7 +429,7 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
         if with_initial_cost {
             let x0 = self.x_index(0);
             match &self.initial {
-                Initial::Fixed(_) => {}
+                Initial::Fixed(_) | Initial::Pseudo(_) => {}
                 Initial::Linear(c) => {
                     for i in 0..D {
                         s += c[i] * z[x0 + i];
