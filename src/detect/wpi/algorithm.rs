@@ -162,12 +162,12 @@ impl WpiSettings {
     /// The setting keys, as a sweep spec's `[wpi]` table or the CLI name them.
     pub const KEYS: [&'static str; 13] = [
         "bc",
-        "pseudo_states",
         "tau_f",
         "horizon_s",
         "sensitivity",
         "terminal",
         "horizon_rule",
+        "pseudo_states",
         "step",
         "shrink",
         "sigma",
