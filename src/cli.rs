@@ -382,6 +382,9 @@ pub struct WpiCommon {
     /// Its value.
     #[arg(long)]
     pub perturbation: Option<f64>,
+    /// Newton iterations per solve before it counts as a failure (fig. 3.2 l. 19).
+    #[arg(long)]
+    pub newton_iterations: Option<usize>,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,

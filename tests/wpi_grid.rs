@@ -158,6 +158,7 @@ fn wpi_keys_are_checked_with_their_location() {
         ("bc = \"rest\"\nsensitivity = \"seed\"", 17, "wpi.sensitivity", "needs bc = \"seed\""),
         ("sensitivity = \"seed\"\nterminal = \"marginal\"", 16, "wpi.sensitivity", "needs terminal = \"joint\""),
         ("pseudo_states = \"lambda\"", 16, "wpi.pseudo_states", "one of pontryagin, seed"),
+        ("newton_iterations = 2.5", 16, "wpi.newton_iterations", "a whole number 1..=1000"),
         ("bc = \"stationary\"\npseudo_states = \"seed\"", 17, "wpi.pseudo_states", "needs bc = \"seed\""),
     ] {
         write(&dir, "k.toml", &SPEC.replace("tau_f = 40.0", bad));

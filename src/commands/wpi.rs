@@ -59,6 +59,7 @@ fn flags(common: &WpiCommon, mut s: WpiSettings) -> Result<WpiSettings> {
         number("beta_ub", common.beta_ub),
         number("perturbed", common.perturbed.map(|i| i as f64)),
         number("perturbation", common.perturbation),
+        number("newton_iterations", common.newton_iterations.map(|i| i as f64)),
     ];
     for (key, value) in given.into_iter().flatten() {
         s.set(key, &value).map_err(|e| anyhow::anyhow!("--{}: {e}", key.replace('_', "-")))?;

@@ -24,9 +24,8 @@
 //! Only confident, unaudited cells far from a predicted change keep the detector's class
 //! (`class_source = "averaged"`); the detector never fills a cell it is not confident about.
 //!
-//! `method = "wpi"` is refused: measured on fig. 3.7a, the first-order WPI sign agrees with
-//! Monte Carlo at about chance level and costs more per point than the Monte Carlo it would
-//! save (see `detect::wpi`).
+//! `method = "wpi"` is refused: measured on fig. 3.7a, no WPI variant agrees with Monte Carlo
+//! on 90 % of the cells (the best, 73 %, against 64 % for "always monomodal"; `docs/wpi.md`).
 
 use std::ops::Range;
 
@@ -152,7 +151,7 @@ pub fn resolve(src: &Source, spec: Option<&Spanned<PruneSpec>>, lengths: &[usize
         "wpi" => Err(src.error(
             p.method.span(),
             "prune.method",
-            "\"wpi\" is not offered: on fig. 3.7a (results/ch3-class-f-map/wpi_map.parquet) the first-order WPI sign agrees with Monte Carlo in 42 of 88 cells and costs 1.8 s per point against 1.2 s for the Monte Carlo it would replace; use \"screen\" (the averaged detector) or \"mc-refine\"",
+            "\"wpi\" is not offered: no WPI variant reaches the 90 % agreement with Monte Carlo that pruning needs. On fig. 3.7a (ch3-class-f-map), cells where both are determined: the best variant, sensitivity = \"seed\", agrees in 64 of 88 (73 %; calling every cell monomodal agrees in 56), the default in 42 of 88 (48 %), the seed's full reading (sensitivity and pseudo_states \"seed\") in 28 of 58 (docs/wpi.md, section 6); use \"screen\" (the averaged detector) or \"mc-refine\"",
         )),
         other => Err(src.error(p.method.span(), "prune.method", format!("unknown method {other:?}; allowed: mc-refine, screen"))),
     }

@@ -4,7 +4,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::WpiError;
-use super::dynamics::{ControlledSystem, PHI, QuarterCarPath};
+use super::dynamics::{ControlledSystem, PHI, QuarterCarPath, pontryagin_rhs, rk4_step};
 use super::transcription::{Initial, NewtonSettings, Problem, Transcribed};
 use crate::linear::LinearSystem;
 use crate::model::ParamSet;
@@ -160,7 +160,7 @@ impl Default for WpiSettings {
 
 impl WpiSettings {
     /// The setting keys, as a sweep spec's `[wpi]` table or the CLI name them.
-    pub const KEYS: [&'static str; 13] = [
+    pub const KEYS: [&'static str; 14] = [
         "bc",
         "tau_f",
         "horizon_s",
@@ -174,6 +174,7 @@ impl WpiSettings {
         "beta_ub",
         "perturbed",
         "perturbation",
+        "newton_iterations",
     ];
 
     /// Set one setting by key, validated: `bc` takes a name, the others numbers.
@@ -233,6 +234,15 @@ impl WpiSettings {
                 self.perturbed = x as usize;
             }
             "perturbation" => self.perturbation = number("a number")?,
+            "newton_iterations" => {
+                let x = number("a whole number 1..=1000")?;
+                if !(1.0..=1000.0).contains(&x) || x.fract() != 0.0 {
+                    return Err(bad(
+                        "a whole number 1..=1000 (Newton iterations per solve before it counts as failed)",
+                    ));
+                }
+                self.newton.max_iterations = x as usize;
+            }
             _ => {
                 return Err(WpiError::Setting {
                     key: key.to_string(),
@@ -394,26 +404,13 @@ fn backward_guess(
             )));
         }
     }
-    let rhs = |q: &[f64; 12]| -> [f64; 12] {
-        let x: [f64; 6] = std::array::from_fn(|i| q[i]);
-        let (f, j) = system.drift_jacobian(&x);
-        let bp: f64 = (0..6).map(|i| b[i] * q[6 + i]).sum();
-        std::array::from_fn(|i| {
-            if i < 6 { f[i] - d * b[i] * bp } else { -(0..6).map(|l| j[l][i - 6] * q[6 + l]).sum::<f64>() }
-        })
-    };
     let h = -horizon / intervals as f64;
     let mut q = [0.0; 12];
     q[6..].copy_from_slice(&p_f);
     let mut nodes = vec![q; intervals + 1];
     let mut max_state = 0.0f64;
     for k in (0..intervals).rev() {
-        let add = |a: &[f64; 12], s: f64, k: &[f64; 12]| -> [f64; 12] { std::array::from_fn(|i| a[i] + s * k[i]) };
-        let k1 = rhs(&q);
-        let k2 = rhs(&add(&q, 0.5 * h, &k1));
-        let k3 = rhs(&add(&q, 0.5 * h, &k2));
-        let k4 = rhs(&add(&q, h, &k3));
-        q = std::array::from_fn(|i| q[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        q = rk4_step(&q, h, |q| pontryagin_rhs(system, q));
         if q.iter().any(|v| !v.is_finite()) {
             return Err(WpiError::NonFinite);
         }

@@ -211,6 +211,30 @@ impl ControlledSystem<6> for QuarterCarPath {
     }
 }
 
+/// The Pontryagin system q = (x, p): x' = f − d b bᵀp, p' = −Jᵀp (n = −d bᵀp), the flow the
+/// first backward solution and the terminal-value tests integrate.
+pub(crate) fn pontryagin_rhs(system: &QuarterCarPath, q: &[f64; 12]) -> [f64; 12] {
+    let (d, b) = (system.intensity(), system.gain());
+    let x: [f64; 6] = std::array::from_fn(|i| q[i]);
+    let (f, j) = system.drift_jacobian(&x);
+    let bp: f64 = (0..6).map(|i| b[i] * q[6 + i]).sum();
+    std::array::from_fn(
+        |i| {
+            if i < 6 { f[i] - d * b[i] * bp } else { -(0..6).map(|l| j[l][i - 6] * q[6 + l]).sum::<f64>() }
+        },
+    )
+}
+
+/// One classical RK4 step of size h (negative: backward) of q' = rhs(q).
+pub(crate) fn rk4_step(q: &[f64; 12], h: f64, rhs: impl Fn(&[f64; 12]) -> [f64; 12]) -> [f64; 12] {
+    let add = |a: &[f64; 12], s: f64, k: &[f64; 12]| -> [f64; 12] { std::array::from_fn(|i| a[i] + s * k[i]) };
+    let k1 = rhs(q);
+    let k2 = rhs(&add(q, 0.5 * h, &k1));
+    let k3 = rhs(&add(q, 0.5 * h, &k2));
+    let k4 = rhs(&add(q, h, &k3));
+    std::array::from_fn(|i| q[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+}
+
 /// The unit oscillator x'' + 2ζ x' + x = n, E[n n] = d δ: a linear system whose stationary
 /// density (covariance d/(4ζ) I) and long-horizon optimal action ½ yᵀP⁻¹y are known exactly.
 #[derive(Debug, Clone, Copy, PartialEq)]

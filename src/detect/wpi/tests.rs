@@ -279,6 +279,25 @@ fn scan_over_parameter_sets_is_the_scan_in_the_parameter_that_differs() {
     assert!(both.iter().all(|r| r.as_ref().is_ok_and(|p| p.curvature.is_finite())), "{both:?}");
 }
 
+/// The seed's converged path at eta = 0.9 on a short horizon: the system, the unknowns, the
+/// linear initial cost, the horizon and the intervals.
+fn seed_fixture(horizon: f64, step: f64) -> (QuarterCarPath, Vec<f64>, [f64; 6], f64, usize) {
+    let params = quarter_car(0.9);
+    let settings = WpiSettings { horizon, step, ..WpiSettings::default() };
+    let (z, c, horizon, intervals) = super::algorithm::seed_path(&params, &settings).unwrap();
+    (QuarterCarPath::new(&params), z, c, horizon, intervals)
+}
+
+/// The seed's problem on that path: the costate held at τ = 0, every state pinned at rest.
+fn joint_problem(
+    system: &QuarterCarPath,
+    c: [f64; 6],
+    horizon: f64,
+    intervals: usize,
+) -> Problem<'_, QuarterCarPath, 6> {
+    Problem { system, horizon, intervals, initial: Initial::Linear(c), terminal: [0.0; 6], free_terminal: [false; 6] }
+}
+
 /// The seed's sensitivities (eq. 3.17–3.22, `sensitivity = "seed"`) are derivatives of the
 /// terminal-value flow: integrate the Pontryagin system x' = f − d b bᵀp, p' = −Jᵀp backward
 /// from x(τ_f) = δ e_φ with the converged path's terminal costate held (p(τ_f) = ν), by RK4 on
@@ -289,32 +308,14 @@ fn scan_over_parameter_sets_is_the_scan_in_the_parameter_that_differs() {
 /// that it is told apart.
 #[test]
 fn seed_sensitivity_is_the_derivative_of_the_terminal_value_flow() {
-    let params = quarter_car(0.9);
-    let settings = WpiSettings { horizon: 2.0, step: 0.005, ..WpiSettings::default() };
-    let (z, c, horizon, intervals) = super::algorithm::seed_path(&params, &settings).unwrap();
-    let system = QuarterCarPath::new(&params);
-    let problem = Problem {
-        system: &system,
-        horizon,
-        intervals,
-        initial: Initial::Linear(c),
-        terminal: [0.0; 6],
-        free_terminal: [false; 6],
-    };
+    let (system, z, c, horizon, intervals) = seed_fixture(2.0, 0.005);
+    let problem = joint_problem(&system, c, horizon, intervals);
     let path = super::transcription::Transcribed { z: z.clone(), iterations: 0, residual: 0.0 };
     let seed = problem.terminal_value_sensitivity(&path, PHI).unwrap();
     let bvp = problem.sensitivity(&path, PHI, false).unwrap();
     let p_f = problem.terminal_multiplier(&z);
     let (d, b) = (system.intensity(), system.gain());
     let flow_action = |delta: f64| -> f64 {
-        let rhs = |q: &[f64; 12]| -> [f64; 12] {
-            let x: [f64; 6] = std::array::from_fn(|i| q[i]);
-            let (f, j) = system.drift_jacobian(&x);
-            let bp: f64 = (0..6).map(|i| b[i] * q[6 + i]).sum();
-            std::array::from_fn(|i| {
-                if i < 6 { f[i] - d * b[i] * bp } else { -(0..6).map(|l| j[l][i - 6] * q[6 + l]).sum::<f64>() }
-            })
-        };
         let lagrangian = |q: &[f64; 12]| {
             let n = -d * (0..6).map(|i| b[i] * q[6 + i]).sum::<f64>();
             n * n / (2.0 * d)
@@ -327,12 +328,7 @@ fn seed_sensitivity_is_the_derivative_of_the_terminal_value_flow() {
         // Simpson's rule over the RK4 nodes (steps is even).
         let mut integral = lagrangian(&q);
         for k in 1..=steps {
-            let add = |a: &[f64; 12], s: f64, k: &[f64; 12]| -> [f64; 12] { std::array::from_fn(|i| a[i] + s * k[i]) };
-            let k1 = rhs(&q);
-            let k2 = rhs(&add(&q, 0.5 * h, &k1));
-            let k3 = rhs(&add(&q, 0.5 * h, &k2));
-            let k4 = rhs(&add(&q, h, &k3));
-            q = std::array::from_fn(|i| q[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+            q = super::dynamics::rk4_step(&q, h, |q| super::dynamics::pontryagin_rhs(&system, q));
             let weight = if k == steps {
                 1.0
             } else if k % 2 == 1 {
@@ -408,18 +404,10 @@ fn marginal_variant_is_degenerate_along_phi() {
 /// x(0)), and a different one once the continuation moves x(0).
 #[test]
 fn seed_pseudo_states_are_the_ostrogradsky_momenta_along_the_path() {
+    let (system, z, c, horizon, intervals) = seed_fixture(4.0, 0.01);
+    let problem = joint_problem(&system, c, horizon, intervals);
     let params = quarter_car(0.9);
     let settings = WpiSettings { horizon: 4.0, step: 0.01, ..WpiSettings::default() };
-    let (z, c, horizon, intervals) = super::algorithm::seed_path(&params, &settings).unwrap();
-    let system = QuarterCarPath::new(&params);
-    let problem = Problem {
-        system: &system,
-        horizon,
-        intervals,
-        initial: Initial::Linear(c),
-        terminal: [0.0; 6],
-        free_terminal: [false; 6],
-    };
     let h = problem.step();
     let pseudo: Vec<[f64; 6]> = (0..intervals)
         .map(|k| {
