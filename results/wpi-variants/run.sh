@@ -19,20 +19,22 @@ run() {
 s="--sensitivity seed"
 for study in ch3-eta ch3-class-f-map; do
     run $study bvp
+    run $study bvp-s --horizon-s 50
     run $study bvprule --horizon-rule seed
     run $study seed $s
+    run $study seed-s $s --horizon-s 50
     run $study seedrule $s --horizon-rule seed
+    run $study bvpps --pseudo-states seed
+    run $study seedps $s --pseudo-states seed
     run $study full $full
     run $study full-s $full --horizon-s 50
+    run $study marginal-rest --terminal marginal --bc rest
+    run $study marginal-stationary --terminal marginal --bc stationary
 done
 run ch3-class-f-map seed-p2 $s --perturbed 2
 run ch3-class-f-map seed-p5 $s --perturbed 5
-run ch3-eta bvp-s --horizon-s 50
 run ch3-eta bvprule-s --horizon-rule seed --horizon-s 50
-run ch3-eta seed-s $s --horizon-s 50
 run ch3-eta seedrule-s $s --horizon-rule seed --horizon-s 50
-run ch3-eta bvpps --pseudo-states seed
-run ch3-eta seedps $s --pseudo-states seed
 run ch3-eta seedps-s $s --pseudo-states seed --horizon-s 50
 run ch3-eta full-sigma6 $full --sigma 1e6
 run ch3-eta full-s-sigma6 $full --sigma 1e6 --horizon-s 50
@@ -41,6 +43,4 @@ run ch3-eta seed-p5-e2 $s --perturbed 5 --perturbation 1e-2
 run ch3-eta seed-p5-e4 $s --perturbed 5 --perturbation 1e-4
 run ch3-eta bvp-p5 --perturbed 5
 run ch3-eta seedps-p5 $s --pseudo-states seed --perturbed 5
-run ch3-eta marginal-rest --terminal marginal --bc rest
-run ch3-eta marginal-stationary --terminal marginal --bc stationary
 run ch3-eta marginal-seed --terminal marginal

@@ -9,7 +9,8 @@
 //! - [`dynamics`]: the controlled quarter car (eq. 3.2–3.5) with exact (dual-number) derivatives;
 //! - [`transcription`]: direct transcription, damped Newton on the sparse KKT system, and
 //!   the terminal sensitivities S', S'';
-//! - this module: the boundary conditions, the seed's algorithm (fig. 3.2: a first solution
+//! - `settings`: the `[wpi]` keys (the variants below) and fig. 3.2's constants;
+//! - `algorithm`: the boundary conditions, the seed's algorithm (fig. 3.2: a first solution
 //!   from a backward integration with ξ_e = 0, continuation, horizon shortening by N when
 //!   Newton fails or a state exceeds σ, the β_ub filter) and the public entry points
 //!   [`evaluate`] (one resolved point), [`scan`] (a continuation line) and [`scan_sets`] (a
@@ -38,14 +39,13 @@
 
 mod algorithm;
 pub mod dynamics;
+mod settings;
 #[cfg(test)]
 mod tests;
 pub mod transcription;
 
-pub use algorithm::{
-    Boundary, HorizonRule, PseudoStates, ScanPoint, SensitivityMethod, Terminal, WpiPoint, WpiSettings, evaluate, scan,
-    scan_sets,
-};
+pub use algorithm::{ScanPoint, WpiPoint, evaluate, scan, scan_sets};
+pub use settings::{Boundary, HorizonRule, PseudoStates, SensitivityMethod, Terminal, WpiSettings};
 
 /// Why the detector produced no value.
 /// The Monte Carlo class name a kept WPI sign stands for (eq. 3.24): +1 bimodal, −1 monomodal,
