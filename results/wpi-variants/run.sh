@@ -2,7 +2,7 @@
 # Every WPI variant of docs/wpi.md section 6 on the ch. 3 base case (ch3-eta) and the class-F
 # map (ch3-class-f-map), each beside the committed Monte Carlo classes, then one table:
 #   results/wpi-variants/run.sh [SCRATCH]      # about 30 min on 2 cores
-#   python3 results/wpi-variants/collect.py SCRATCH > results/wpi-variants/variants.csv
+#   python3 results/wpi-variants/collect.py SCRATCH results/wpi-variants/variants.parquet
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 scratch=${1:-/tmp/ipva-wpi-variants}
