@@ -15,20 +15,6 @@ pub enum Boundary {
     Stationary,
 }
 
-impl Boundary {
-    pub const ALL: [Boundary; 3] = [Boundary::Seed, Boundary::Rest, Boundary::Stationary];
-    pub fn name(self) -> &'static str {
-        match self {
-            Boundary::Seed => "seed",
-            Boundary::Rest => "rest",
-            Boundary::Stationary => "stationary",
-        }
-    }
-    pub fn from_name(name: &str) -> Option<Boundary> {
-        Boundary::ALL.into_iter().find(|b| b.name() == name)
-    }
-}
-
 /// How S' and S'' (eq. 3.23–3.24) are computed from the converged path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SensitivityMethod {
@@ -78,6 +64,7 @@ macro_rules! named {
         }
     };
 }
+named!(Boundary { Seed => "seed", Rest => "rest", Stationary => "stationary" });
 named!(SensitivityMethod { Bvp => "bvp", Seed => "seed" });
 named!(Terminal { Joint => "joint", Marginal => "marginal" });
 named!(HorizonRule { Halving => "halving", Seed => "seed" });
@@ -191,12 +178,7 @@ impl WpiSettings {
             }
         }
         match key {
-            "bc" => {
-                let Value::Text(name) = value else {
-                    return Err(bad("one of seed, rest, stationary"));
-                };
-                self.boundary = Boundary::from_name(name).ok_or_else(|| bad("one of seed, rest, stationary"))?;
-            }
+            "bc" => self.boundary = named(value, Boundary::from_name, &Boundary::names()).map_err(|a| bad(&a))?,
             "tau_f" => self.horizon = positive("a horizon > 0")?,
             "horizon_s" => self.horizon_seconds = Some(positive("a horizon > 0 in seconds")?),
             "sensitivity" => {

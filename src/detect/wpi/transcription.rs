@@ -240,6 +240,8 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
             }
             Initial::Linear(c) => (0..D).for_each(|i| r[x0 + i] += c[i]),
             Initial::Pseudo(pseudo) => {
+                // A system without the map (only the test oscillator) gives a non-finite
+                // residual, which Newton reports.
                 let x = self.state(z, 0);
                 let (c, dc) = self.system.costate_of_pseudo(&x, pseudo).unwrap_or(([f64::NAN; D], [[f64::NAN; D]; D]));
                 for (i, (ci, row)) in c.iter().zip(&dc).enumerate() {
@@ -361,7 +363,8 @@ impl<S: ControlledSystem<D>, const D: usize> Problem<'_, S, D> {
     /// transcription, with the D rows of the τ = 0 condition replaced by "terminal multiplier
     /// ν held" (ν is the discrete terminal costate), so v and ŵ are exact variations of the
     /// discrete terminal-value flow. S', S'' then follow from eq. 3.23–3.24 (the action only).
-    /// Needs x(0) free ([`Initial::Linear`]) and every terminal state pinned.
+    /// Needs x(0) free ([`Initial::Linear`] or [`Initial::Pseudo`]) and every terminal state
+    /// pinned.
     pub fn terminal_value_sensitivity(&self, path: &Transcribed, index: usize) -> Result<Sensitivity, WpiError> {
         self.check_pinned(index)?;
         if !matches!(self.initial, Initial::Linear(_) | Initial::Pseudo(_)) || self.free_terminal.iter().any(|&f| f) {
