@@ -310,6 +310,32 @@ fn job_id(text: &str, label: &str) -> String {
         .to_string()
 }
 
+/// Wait until `done()` holds for a sweep on the real cluster, failing as soon as it cannot any
+/// more: when every job recorded in `DIR/slurm/jobs.tsv` has left the queue, on two looks a
+/// second apart (a next-stage job appends the jobs it submits before it ends), the outputs
+/// those jobs would have written will not come, and the logs say why at once instead of after
+/// `limit`.
+fn wait_for(cluster: &Path, what: &str, limit: Duration, done: impl Fn() -> bool) {
+    let started = Instant::now();
+    let mut idle_looks = 0;
+    let mut last_look = Instant::now();
+    while !done() {
+        let jobs = std::fs::read_to_string(cluster.join("slurm/jobs.tsv")).unwrap_or_default();
+        assert!(started.elapsed() < limit, "{what} after {limit:?}:\n{jobs}\n{}", logs(cluster));
+        if last_look.elapsed() >= Duration::from_secs(1) {
+            last_look = Instant::now();
+            let ids: Vec<&str> = jobs.lines().skip(1).filter_map(|l| l.split('\t').nth(1)).collect();
+            // Every queued job's (array) id, rather than `squeue -j IDS`, whose answer for a list
+            // with an id the controller no longer knows is not a list of the others.
+            let all = stdout(&Command::new("squeue").args(["-h", "-r", "-o", "%F"]).output().unwrap());
+            let queued = all.lines().any(|id| ids.contains(&id.trim()));
+            idle_looks = if ids.is_empty() || queued { 0 } else { idle_looks + 1 };
+            assert!(idle_looks < 2 || done(), "{what}: every job has left the queue:\n{jobs}\n{}", logs(cluster));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 /// Wait until `job` (all its tasks) has left the queue.
 fn wait_gone(job: &str, limit: Duration) {
     let started = Instant::now();
@@ -388,10 +414,9 @@ fn slurm_task_cancelled_mid_run_resubmits_to_the_same_result() {
     let (array, merge) = submit(&dir, &["slurm", "submit", "cancel.toml", "--out", "cluster", "--max-concurrent", "1"]);
     let cluster = dir.join("cluster");
     let ckpt = cluster.join("shards/shard-0000-of-0002.ckpt");
-    while !checkpoints(&ckpt).iter().any(|n| n.starts_with("point-")) {
-        assert!(started.elapsed() < Duration::from_secs(300), "task 0 wrote no checkpoint:\n{}", logs(&cluster));
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for(&cluster, "task 0 wrote no checkpoint", Duration::from_secs(300), || {
+        checkpoints(&ckpt).iter().any(|n| n.starts_with("point-"))
+    });
     let task = format!("{array}_0");
     // While it runs, status names the SLURM tasks (the second waits: --max-concurrent 1).
     let status = run(&dir, &["status", "cluster"]);
@@ -544,16 +569,7 @@ fn slurm_screened_sweep_runs_its_stages_as_dependent_jobs_identical_to_a_local_r
     let text = stdout(&out);
     assert!(text.contains("stage screen:") && text.contains("next-stage job: "), "{text}");
     let cluster = dir.join("cluster");
-    let started = Instant::now();
-    while !cluster.join("points.parquet").exists() {
-        assert!(
-            started.elapsed() < Duration::from_secs(600),
-            "no merged points after 600 s:\n{}\n{}",
-            std::fs::read_to_string(cluster.join("slurm/jobs.tsv")).unwrap_or_default(),
-            logs(&cluster)
-        );
-        std::thread::sleep(Duration::from_millis(500));
-    }
+    wait_for(&cluster, "no merged points", Duration::from_secs(600), || cluster.join("points.parquet").exists());
     // The merge job writes points.parquet before the maps: let it end.
     let jobs = std::fs::read_to_string(cluster.join("slurm/jobs.tsv")).unwrap();
     let last = jobs.lines().last().and_then(|l| l.split('\t').nth(1)).unwrap().to_string();
@@ -601,12 +617,10 @@ fn slurm_second_stage_task_cancelled_resumes_per_stage_to_the_same_result() {
     let args = ["slurm", "submit", "s.toml", "--out", "cluster", "--max-concurrent", "1"];
     run_ok(&dir, &args);
     let cluster = dir.join("cluster");
-    let started = Instant::now();
     let ckpt = cluster.join("shards/monte-carlo/shard-0000-of-0002.ckpt");
-    while !checkpoints(&ckpt).iter().any(|n| n.starts_with("point-")) {
-        assert!(started.elapsed() < Duration::from_secs(300), "no monte-carlo checkpoint:\n{}", logs(&cluster));
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for(&cluster, "no monte-carlo checkpoint", Duration::from_secs(300), || {
+        checkpoints(&ckpt).iter().any(|n| n.starts_with("point-"))
+    });
     let array = staged_job(&cluster, "array", "monte-carlo").expect("the monte-carlo array job is recorded");
     let merge = staged_job(&cluster, "merge", "monte-carlo").expect("its merge job is recorded");
     assert!(Command::new("scancel").arg(format!("{array}_0")).status().unwrap().success());
