@@ -72,10 +72,9 @@ impl QuarterCarPath {
     pub fn drift<T: DualNum<Primitive = f64>>(&self, x: &[T; 6]) -> [T; 6] {
         let c = |i: usize| x[i].clone();
         let (theta, theta_dot, phi_dot) = (c(THETA), c(THETA_DOT), c(PHI_DOT));
-        let (sin, cos) = x[PHI].sin_cos();
+        let sin = x[PHI].sin();
         let k = self.coef.coupling;
-        let m11 = cos.clone() * (2.0 * k) + self.coef.m11_const;
-        let m12 = cos * k + self.coef.m12_const;
+        let [[m11, m12, _], ..] = self.mass(&x[PHI]);
         let f1 = (theta_dot.clone() * phi_dot.clone() * 2.0 + phi_dot.clone() * phi_dot.clone()) * sin.clone() * k
             - theta_dot.clone() * self.coef.c11
             - phi_dot.clone() * self.coef.c12
@@ -95,15 +94,16 @@ impl QuarterCarPath {
 }
 
 impl QuarterCarPath {
-    /// M(φ) of eq. 3.2 in z = (θ, φ, ψ_us), the rows the drift solves: row 1 has ψ_us'' with
-    /// coefficient 1, row 3 is θ'' + (1 + u) ψ_us'' = f3 (symmetric).
+    /// M(φ) of eq. 3.2 in z = (θ, φ, ψ_us), the rows [`QuarterCarPath::drift`] solves: row 1
+    /// has ψ_us'' with coefficient 1, row 3 is θ'' + (1 + u) ψ_us'' = f3 (symmetric).
     fn mass<T: DualNum<Primitive = f64>>(&self, phi: &T) -> [[T; 3]; 3] {
         let k = self.coef.coupling;
         let cos = phi.cos();
         let c = |v: f64| T::from(v);
+        let m12 = cos.clone() * k + self.coef.m12_const;
         [
-            [cos.clone() * (2.0 * k) + self.coef.m11_const, cos * k + self.coef.m12_const, c(1.0)],
-            [phi.cos() * k + self.coef.m12_const, c(self.coef.m22), c(0.0)],
+            [cos * (2.0 * k) + self.coef.m11_const, m12.clone(), c(1.0)],
+            [m12, c(self.coef.m22), c(0.0)],
             [c(1.0), c(0.0), c(1.0 / self.coef.inv_1pu)],
         ]
     }

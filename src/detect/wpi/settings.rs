@@ -61,6 +61,14 @@ macro_rules! named {
             fn names() -> String {
                 Self::ALL.iter().map(|v| v.name()).collect::<Vec<_>>().join(", ")
             }
+            /// The choice a `[wpi]` value names, or what was expected.
+            fn from_value(value: &crate::model::Value) -> Result<$ty, String> {
+                match value {
+                    crate::model::Value::Text(name) => Self::from_name(name),
+                    _ => None,
+                }
+                .ok_or_else(|| format!("one of {}", Self::names()))
+            }
         }
     };
 }
@@ -105,8 +113,10 @@ pub struct WpiSettings {
     pub sigma: f64,
     /// β_ub: a value is kept only where |β| < β_ub (eq. 3.25, fig. 3.2 l. 29).
     pub beta_ub: f64,
-    /// Which pseudo-state is non-zero at τ_f in the first backward integration: 0 is
-    /// Ψ_r'(τ_f), i ≥ 1 the costate of path state i − 1 ([`super::dynamics::NAMES`]).
+    /// Which pseudo-state is non-zero at τ_f in the first backward integration: 0 is the
+    /// costate of s set so that n(τ_f) = Ψ_r'(τ_f) = `perturbation` (the seed's literal
+    /// Ψ_r' perturbation would give S' = S'' = 0; docs/wpi.md §7), i ≥ 1 the costate of path
+    /// state i − 1 ([`super::dynamics::NAMES`]).
     pub perturbed: usize,
     /// Its value.
     pub perturbation: f64,
@@ -159,7 +169,7 @@ impl WpiSettings {
         "newton_iterations",
     ];
 
-    /// Set one setting by key, validated: `bc` takes a name, the others numbers.
+    /// Set one setting by key, validated: the choices take a name, the others numbers.
     pub fn set(&mut self, key: &str, value: &crate::model::Value) -> Result<(), WpiError> {
         use crate::model::Value;
         let bad = |allowed: &str| WpiError::Setting {
@@ -171,28 +181,18 @@ impl WpiSettings {
             _ => Err(bad(allowed)),
         };
         let positive = |allowed: &str| number(allowed).and_then(|x| if x > 0.0 { Ok(x) } else { Err(bad(allowed)) });
-        fn named<T>(value: &Value, parse: fn(&str) -> Option<T>, names: &str) -> Result<T, String> {
-            match value {
-                Value::Text(name) => parse(name).ok_or_else(|| format!("one of {names}")),
-                _ => Err(format!("one of {names}")),
-            }
-        }
+        let whole = |range: std::ops::RangeInclusive<f64>, allowed: &str| {
+            number(allowed)
+                .and_then(|x| if range.contains(&x) && x.fract() == 0.0 { Ok(x as usize) } else { Err(bad(allowed)) })
+        };
         match key {
-            "bc" => self.boundary = named(value, Boundary::from_name, &Boundary::names()).map_err(|a| bad(&a))?,
+            "bc" => self.boundary = Boundary::from_value(value).map_err(|a| bad(&a))?,
             "tau_f" => self.horizon = positive("a horizon > 0")?,
             "horizon_s" => self.horizon_seconds = Some(positive("a horizon > 0 in seconds")?),
-            "sensitivity" => {
-                self.sensitivity =
-                    named(value, SensitivityMethod::from_name, &SensitivityMethod::names()).map_err(|a| bad(&a))?
-            }
-            "terminal" => self.terminal = named(value, Terminal::from_name, &Terminal::names()).map_err(|a| bad(&a))?,
-            "pseudo_states" => {
-                self.pseudo_states =
-                    named(value, PseudoStates::from_name, &PseudoStates::names()).map_err(|a| bad(&a))?
-            }
-            "horizon_rule" => {
-                self.horizon_rule = named(value, HorizonRule::from_name, &HorizonRule::names()).map_err(|a| bad(&a))?
-            }
+            "sensitivity" => self.sensitivity = SensitivityMethod::from_value(value).map_err(|a| bad(&a))?,
+            "terminal" => self.terminal = Terminal::from_value(value).map_err(|a| bad(&a))?,
+            "pseudo_states" => self.pseudo_states = PseudoStates::from_value(value).map_err(|a| bad(&a))?,
+            "horizon_rule" => self.horizon_rule = HorizonRule::from_value(value).map_err(|a| bad(&a))?,
             "step" => self.step = positive("a mesh step > 0")?,
             "shrink" => {
                 let x = number("N in (0, 1)")?;
@@ -204,21 +204,14 @@ impl WpiSettings {
             "sigma" => self.sigma = positive("sigma > 0")?,
             "beta_ub" => self.beta_ub = positive("beta_ub > 0")?,
             "perturbed" => {
-                let x = number("an index 0..=6")?;
-                if !(0.0..=6.0).contains(&x) || x.fract() != 0.0 {
-                    return Err(bad("an index 0..=6 (0 = Psi_r', i = costate of path state i-1)"));
-                }
-                self.perturbed = x as usize;
+                self.perturbed = whole(0.0..=6.0, "an index 0..=6 (0 = Psi_r', i = costate of path state i-1)")?
             }
             "perturbation" => self.perturbation = number("a number")?,
             "newton_iterations" => {
-                let x = number("a whole number 1..=1000")?;
-                if !(1.0..=1000.0).contains(&x) || x.fract() != 0.0 {
-                    return Err(bad(
-                        "a whole number 1..=1000 (Newton iterations per solve before it counts as failed)",
-                    ));
-                }
-                self.newton.max_iterations = x as usize;
+                self.newton.max_iterations = whole(
+                    1.0..=1000.0,
+                    "a whole number 1..=1000 (Newton iterations per solve before it counts as failed)",
+                )?
             }
             _ => {
                 return Err(WpiError::Setting {
@@ -230,10 +223,10 @@ impl WpiSettings {
         Ok(())
     }
 
-    /// The combinations the detector cannot compute, refused before any point runs: the
-    /// seed's terminal-value sensitivity needs the seed's boundary conditions (x(0) free, the
-    /// τ = 0 costates fixed: the flow backward from τ_f is then the whole path) and every
-    /// terminal state pinned (a free terminal state has no terminal value to hold).
+    /// The combinations the detector cannot compute, refused before any point runs: holding
+    /// the seed's pseudo-states needs its boundary conditions; so does its terminal-value
+    /// sensitivity (x(0) free: the flow backward from τ_f is then the whole path), which also
+    /// needs every terminal state pinned (a free terminal state has no terminal value to hold).
     pub fn check(&self) -> Result<(), WpiError> {
         if self.pseudo_states == PseudoStates::Seed && self.boundary != Boundary::Seed {
             return Err(WpiError::Setting {
