@@ -140,6 +140,10 @@ pub fn classify(
     let class = if !(c.is_finite() && c_se.is_finite()) {
         PdfClass::Undetermined
     } else if full_turn_fraction >= rule.rotating_fraction && flat {
+        // Region I before the curvature's sign: its "∂²p/∂φ² ≈ 0" is a statement of size. A
+        // rotating pendulum passes φ = 0 fastest, so its density always dips there and the
+        // dip is resolved once n is large enough; the shape-first order would make this label
+        // depend on n (results/REPRODUCTION.md, "Rotation-flat cells whose curvature is decided").
         PdfClass::RotationFlat
     } else if c > rule.significance * c_se {
         PdfClass::Bimodal
@@ -219,6 +223,13 @@ mod tests {
         let uniform = (2.0 * w / (2.0 * std::f64::consts::PI), 1e-6);
         let flat = classify(w, uniform, (1e-9, 1e-9), (0.01, -0.02), 0.9, &ClassRule::default());
         assert_eq!(flat.class, PdfClass::RotationFlat);
+        // The same rotating, flat PDF with its shallow dip at 0 resolved (ch. 5 at ξe = 0.08:
+        // 82 SE, harmonics 0.078 and −0.070) stays rotation-flat: region I is decided by size.
+        let dip = classify(w, uniform, (1e-6, 1e-8), (0.078, -0.070), 1.0, &ClassRule::default());
+        assert_eq!(dip.class, PdfClass::RotationFlat);
+        // Without rotation the dip is a bimodal PDF.
+        let still = classify(w, uniform, (1e-6, 1e-8), (0.078, -0.070), 0.2, &ClassRule::default());
+        assert_eq!(still.class, PdfClass::Bimodal);
         // A wide monomodal PDF that rotates is not flat: its circular moment is large.
         let wide = classify(w, uniform, (-1e-4, 1e-6), (0.43, 0.03), 0.9, &ClassRule::default());
         assert_eq!(wide.class, PdfClass::Monomodal);
