@@ -252,7 +252,9 @@ fn timed_run(plan: &Plan, steps: u64, realizations: Option<u64>) -> Result<(u64,
     let burn_in = ((t_end * s.burn_in / s.t_end / s.dt).floor() * s.dt).min(t_end - s.dt);
     let mut n = realizations.unwrap_or((4 * rayon::current_num_threads() * s.chunk).max(32) as u64);
     loop {
-        let settings = EnsembleSettings { realizations: n, burn_in, t_end, ..s.clone() };
+        // A fixed ensemble: a sequential one could stop after its first look and leave the
+        // rest of the n realizations unrun, and the rate would come out n/first times too high.
+        let settings = EnsembleSettings { realizations: n, burn_in, t_end, adaptive: None, ..s.clone() };
         let started = Instant::now();
         metrics::evaluate(&plan.points[0].config, &settings, plan.seed, &Silent)
             .map_err(|e| anyhow::anyhow!("calibration run: {e}"))?;
