@@ -26,7 +26,7 @@ def main():
     ap.add_argument("--realizations", type=int, default=4096)
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--dt", type=float, default=1e-3)
-    ap.add_argument("--sample-interval", type=float, default=0.02)
+    ap.add_argument("--sample-interval", type=float, default=0.1)
     ap.add_argument("--bins", type=int, default=180)
     args = ap.parse_args()
 

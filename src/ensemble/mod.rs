@@ -48,8 +48,11 @@ pub struct EnsembleSettings {
     /// Instruction set for the lanes. Speed only: every choice gives the same bits.
     pub simd: Simd,
     /// Time between observations, τ (rounded to a whole number of steps, at least one). The
-    /// response decorrelates over τ ~ 1–50, so sampling every 0.02 τ loses nothing measurable,
-    /// while observing each of the 20 steps per 0.02 τ at dt = 1e-3 would double the cost.
+    /// response decorrelates over τ ~ 1–50, so sampling every 0.1 τ (the default, and every
+    /// study's setting) loses nothing measurable: the SEs of the default point are within 1 %
+    /// of those observed every step, except the two energy rates dT/dt, whose SE grows from a
+    /// telescoped ΔT/T to a still negligible value (`tests::sample_interval_changes_no_standard_error`).
+    /// Yet observing every step at dt = 0.02 costs a third of the default path's time.
     pub sample_interval: f64,
     /// Streaming Welch spectra of the model's signals, where asked for.
     pub spectrum: Option<spectrum::SpectrumSettings>,
@@ -121,7 +124,7 @@ impl Default for EnsembleSettings {
             noise: Noise::ThreePoint,
             lanes: 16,
             simd: Simd::Auto,
-            sample_interval: 0.02,
+            sample_interval: 0.1,
             spectrum: None,
             adaptive: None,
         }

@@ -147,3 +147,38 @@ fn non_finite_realizations_are_counted_and_excluded() {
     assert_eq!(stats.valid + stats.non_finite, 20);
     assert!(stats.mean.iter().all(|m| m.is_finite() || stats.valid < 2));
 }
+
+/// The default observation interval (0.1, every 5th step at dt = 0.02) against observing every
+/// step, on the default quarter car with the same streams: every channel's mean agrees within
+/// 3 SE and every SE within 2 % (measured: 0.3 % at most, 0.8 % for the curvature kernel). The
+/// channels decorrelate over τ ~ 1–50, so the samples left out carry almost no information.
+/// The exceptions are the two energy rates, `power_pendulum` and `power_rotor` (dT/dt, mean zero
+/// in stationarity): observed every step their time average telescopes to ΔT/T, so subsampling
+/// raises their SE (measured 1.6× and 2.4×), yet it stays below 1e-4 of the power into the IPVA.
+#[test]
+fn sample_interval_changes_no_standard_error() {
+    let qc = QuarterCar::new(&ParamSet::defaults(ModelKind::QuarterCar));
+    let at = |sample_interval: f64| {
+        let settings = EnsembleSettings {
+            realizations: 2000,
+            t_end: 400.0,
+            burn_in: 100.0,
+            sample_interval,
+            ..Default::default()
+        };
+        run(&qc, &settings, 7, 0x5a3, &Silent).unwrap()
+    };
+    let (every_step, default) = (at(0.0), at(EnsembleSettings::default().sample_interval));
+    assert_eq!(default.samples_per_realization * 5, every_step.samples_per_realization);
+    let power_ipva = default.channel("power_ipva").0;
+    for (i, name) in default.channels.iter().enumerate() {
+        let (m0, s0) = (every_step.mean[i], every_step.se[i]);
+        let (m1, s1) = (default.mean[i], default.se[i]);
+        if ["power_pendulum", "power_rotor"].contains(name) {
+            assert!(s1 < 1e-4 * power_ipva, "{name}: SE {s1} against the power into the IPVA {power_ipva}");
+            continue;
+        }
+        assert!((m1 - m0).abs() < 3.0 * s0, "{name}: mean {m1} against {m0} ± {s0}");
+        assert!((s1 / s0 - 1.0).abs() < 0.02, "{name}: SE {s1} against {s0} ({:+.2} %)", 100.0 * (s1 / s0 - 1.0));
+    }
+}
