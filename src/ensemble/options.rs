@@ -53,7 +53,7 @@ pub struct EnsembleOptions {
     /// Instruction set for the lanes: auto, portable, avx2, avx512 (speed only).
     #[arg(long)]
     pub simd: Option<String>,
-    /// Time between observations, dimensionless (0: every step).
+    /// Time between observations, dimensionless (default 0.1; 0: every step).
     #[arg(long)]
     pub sample_interval: Option<f64>,
     /// Estimate power spectral densities (Welch) with segments of this many samples.

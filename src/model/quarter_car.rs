@@ -149,7 +149,7 @@ impl QuarterCar {
     }
 }
 
-/// The channels the quarter car records every step; see `observe`.
+/// The channels the quarter car records at every observation; see `observe`.
 pub const CHANNELS: [&str; 9] = [
     "theta_dot_sq",
     "phi_dot_sq",
