@@ -265,28 +265,3 @@ fn libm_erfc(x: f64) -> f64 {
     let r = poly * (-z * z).exp();
     if x >= 0.0 { r } else { 2.0 - r }
 }
-
-/// `ipva plan` calibrates a sequential sweep on a fixed ensemble of point 0. Calibrating with
-/// the stopping rule let the run stop after its first look (here 32 of 2,048 realizations, at a
-/// lenient z = 0.5) while the rate was computed for all of them: the estimate came out up to
-/// 64× too fast. The two rates are measured one after the other on the same machine, so a
-/// factor of 3 leaves room for its noise and none for that error.
-#[test]
-fn plan_calibrates_a_sequential_sweep_on_a_fixed_ensemble() {
-    let dir = temp_dir("adaptive_plan");
-    let fixed = small_spec("calibrated", "").replace("realizations = 48", "realizations = 2048");
-    let sequential = fixed.replace("realizations = 2048", "realizations = 2048\nadaptive = { first = 32, z = 0.5 }");
-    write(&dir, "fixed.toml", &fixed);
-    write(&dir, "sequential.toml", &sequential);
-    let rate = |spec: &str| -> f64 {
-        let text = String::from_utf8_lossy(&run_ok(&dir, &["plan", spec]).stdout).into_owned();
-        let line = text.lines().find(|l| l.starts_with("calibrated on this machine:")).expect("calibration line");
-        line.split_whitespace().nth(4).and_then(|v| v.parse().ok()).unwrap_or_else(|| panic!("rate in {line:?}"))
-    };
-    let (fixed_rate, sequential_rate) = (rate("fixed.toml"), rate("sequential.toml"));
-    let ratio = sequential_rate / fixed_rate;
-    assert!(
-        (1.0 / 3.0..3.0).contains(&ratio),
-        "sequential {sequential_rate:.3e} against fixed {fixed_rate:.3e} steps/s"
-    );
-}

@@ -243,6 +243,13 @@ pub(super) fn sweep_rate(plan: &Plan) -> Result<f64> {
     Ok(all as f64 / (fixed + per_step * all as f64))
 }
 
+/// The sweep's ensemble shortened for a calibration run of `realizations`, fixed: a sequential
+/// one could stop after its first look and leave the rest unrun, and the rate, counted for all
+/// of them, would come out up to cap/first times too high.
+fn calibration_settings(s: &EnsembleSettings, realizations: u64, burn_in: f64, t_end: f64) -> EnsembleSettings {
+    EnsembleSettings { realizations, burn_in, t_end, adaptive: None, ..s.clone() }
+}
+
 /// A calibration run of point 0 over `steps` steps (the sweep's burn-in fraction) with
 /// `realizations`, or with as many as make it last a third of a second: the realizations and
 /// the seconds.
@@ -252,9 +259,7 @@ fn timed_run(plan: &Plan, steps: u64, realizations: Option<u64>) -> Result<(u64,
     let burn_in = ((t_end * s.burn_in / s.t_end / s.dt).floor() * s.dt).min(t_end - s.dt);
     let mut n = realizations.unwrap_or((4 * rayon::current_num_threads() * s.chunk).max(32) as u64);
     loop {
-        // A fixed ensemble: a sequential one could stop after its first look and leave the
-        // rest of the n realizations unrun, and the rate would come out n/first times too high.
-        let settings = EnsembleSettings { realizations: n, burn_in, t_end, adaptive: None, ..s.clone() };
+        let settings = calibration_settings(s, n, burn_in, t_end);
         let started = Instant::now();
         metrics::evaluate(&plan.points[0].config, &settings, plan.seed, &Silent)
             .map_err(|e| anyhow::anyhow!("calibration run: {e}"))?;
@@ -263,5 +268,27 @@ fn timed_run(plan: &Plan, steps: u64, realizations: Option<u64>) -> Result<(u64,
             return Ok((n, secs));
         }
         n = (n * 2).min(s.realizations);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ensemble::sequential::Adaptive;
+    use crate::model::{ModelKind, PointConfig};
+
+    /// A sequential sweep's calibration runs every realization it counts: at a lenient z = 0.5
+    /// the stopping rule alone would end the run after its first look (32 of 256).
+    #[test]
+    fn calibration_runs_every_realization_it_counts() {
+        let point = PointConfig::resolve(ModelKind::QuarterCar, &[]).unwrap();
+        let adaptive = Adaptive { first: 32, z: Some(0.5), metric: None, futility: None };
+        let sweep = EnsembleSettings { realizations: 2048, adaptive: Some(adaptive), ..Default::default() };
+        let sequential = EnsembleSettings { realizations: 256, t_end: 20.0, burn_in: 5.0, ..sweep.clone() };
+        let stopped = metrics::evaluate(&point, &sequential, 1, &Silent).unwrap();
+        assert!(stopped.stats.realizations < 256, "the rule should stop early here: {}", stopped.stats.realizations);
+        let calibration = metrics::evaluate(&point, &calibration_settings(&sweep, 256, 5.0, 20.0), 1, &Silent).unwrap();
+        assert_eq!(calibration.stats.realizations, 256);
+        assert!(calibration.sequential.is_none());
     }
 }
