@@ -64,9 +64,6 @@ fn flags(common: &WpiCommon, mut s: WpiSettings) -> Result<WpiSettings> {
     for (key, value) in given.into_iter().flatten() {
         s.set(key, &value).map_err(|e| anyhow::anyhow!("--{}: {e}", key.replace('_', "-")))?;
     }
-    if common.tau_f.is_some() {
-        s.horizon_seconds = None;
-    }
     s.check().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(s)
 }

@@ -187,7 +187,12 @@ impl WpiSettings {
         };
         match key {
             "bc" => self.boundary = Boundary::from_value(value).map_err(|a| bad(&a))?,
-            "tau_f" => self.horizon = positive("a horizon > 0")?,
+            // One horizon, in either unit: a dimensionless τ_f replaces one given in seconds
+            // (a flag over a spec's `horizon_s`; a `[wpi]` table that gives both is refused).
+            "tau_f" => {
+                self.horizon = positive("a horizon > 0")?;
+                self.horizon_seconds = None;
+            }
             "horizon_s" => self.horizon_seconds = Some(positive("a horizon > 0 in seconds")?),
             "sensitivity" => self.sensitivity = SensitivityMethod::from_value(value).map_err(|a| bad(&a))?,
             "terminal" => self.terminal = Terminal::from_value(value).map_err(|a| bad(&a))?,

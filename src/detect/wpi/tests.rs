@@ -370,6 +370,11 @@ fn horizon_in_seconds_is_omega_0_times_t() {
     assert!(matches!(s.for_table(None), Err(super::WpiError::Setting { .. })));
     let plain = WpiSettings::default().for_table(Some(omega_0)).unwrap();
     assert_eq!(plain.horizon, 50.0);
+    // A dimensionless tau_f given after it (`ipva wpi SPEC --tau-f` over the spec's horizon_s)
+    // replaces the horizon in seconds.
+    s.set("tau_f", &crate::model::Value::Number(12.0)).unwrap();
+    assert_eq!(s.horizon_seconds, None);
+    assert_eq!(s.for_table(Some(omega_0)).unwrap().horizon, 12.0);
 }
 
 /// The marginal variant (only φ pinned at τ_f): from a pinned rest start the exponent has its
