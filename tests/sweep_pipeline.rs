@@ -441,7 +441,7 @@ fn bench_prints_the_sweep_path_of_a_spec() {
     let rate: f64 = row.split_whitespace().nth(2).and_then(|r| r.parse().ok()).expect("a rate in the sweep row");
     assert!(rate.is_finite() && rate > 0.0, "{row}");
     assert!(
-        text.contains("scheme heun, noise three-point, dt 0.02, 16 lanes, observed every 5 steps, 180 bins"),
+        text.contains("scheme heun, noise three-point, dt 0.02, 8 lanes, observed every 5 steps, 180 bins"),
         "{text}"
     );
 }

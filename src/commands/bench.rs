@@ -5,7 +5,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 use crate::cli::BenchArgs;
-use crate::ensemble::{EnsembleSettings, Silent, Simd};
+use crate::ensemble::{EnsembleSettings, Silent, Simd, default_lanes};
 use crate::metrics;
 use crate::model::{ModelKind, PointConfig};
 
@@ -16,19 +16,20 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let base = super::ensemble_settings(&args.ensemble)?;
     super::set_threads(args.threads)?;
     let threads = rayon::current_num_threads();
-    let configs: Vec<(usize, Simd)> =
-        match (args.ensemble.options.lanes.map(|l| l as usize), &args.ensemble.options.simd) {
-            (Some(l), Some(_)) => vec![(l, base.simd)],
-            (Some(l), None) => vec![(1, Simd::Portable), (l, Simd::Auto)],
-            (None, _) => vec![
-                (1, Simd::Portable),
-                (16, Simd::Portable),
-                (8, Simd::Avx2),
-                (16, Simd::Avx2),
-                (16, Simd::Avx512),
-                (16, Simd::Auto),
-            ],
-        };
+    // The default width (what a sweep runs) is the auto row's; the widths around it beside it.
+    let lanes = base.lanes.unwrap_or(default_lanes(kind.states()));
+    let configs: Vec<(usize, Simd)> = match (args.ensemble.options.lanes, &args.ensemble.options.simd) {
+        (Some(_), Some(_)) => vec![(lanes, base.simd)],
+        (Some(_), None) => vec![(1, Simd::Portable), (lanes, Simd::Auto)],
+        (None, _) => vec![
+            (1, Simd::Portable),
+            (lanes, Simd::Portable),
+            (8, Simd::Avx2),
+            (16, Simd::Avx2),
+            (lanes, Simd::Avx512),
+            (lanes, Simd::Auto),
+        ],
+    };
     println!(
         "model {kind}, scheme {}, noise {}, dt {}, {threads} threads; {:.0} s per configuration",
         base.scheme, base.noise, base.dt, args.seconds
@@ -40,7 +41,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let mut baseline = None;
     for (lanes, simd) in configs {
         let resolved = simd.resolve();
-        let mut settings = EnsembleSettings { lanes, simd, burn_in: 0.0, t_end: 200.0, ..base.clone() };
+        let mut settings = EnsembleSettings { lanes: Some(lanes), simd, burn_in: 0.0, t_end: 200.0, ..base.clone() };
         let (steps, _) = settings.steps();
         // Calibrate the ensemble size to the time budget with a short run.
         settings.realizations = (threads as u64 * 16).max(64);
@@ -68,7 +69,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             s.scheme,
             s.noise,
             s.dt,
-            s.lanes,
+            s.lanes.unwrap_or(default_lanes(plan.kind.states())),
             s.observe_every(),
             s.histogram_bins,
             if s.spectrum.is_some() { ", spectra" } else { "" }

@@ -8,9 +8,8 @@ use std::f64::consts::PI;
 
 use super::pdf::CurvatureKernel;
 use super::spectrum::{self, GroupSum, MAX_SIGNALS, Welch};
-use super::stream::LaneRng;
+use super::stream::{Increments, LaneRng};
 use super::{EnsembleSettings, Realization};
-use crate::integrate::noise::{self, Noise};
 use crate::integrate::{self, gather};
 use crate::model::{Deriv, MAX_CHANNELS, Sde};
 
@@ -46,7 +45,7 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
     let (steps, burn) = settings.steps();
     let every = settings.observe_every();
     let h = settings.dt;
-    let noise_scale = (model.noise_intensity() * h).sqrt();
+    let mut increments = Increments::<L>::new(settings.noise, (model.noise_intensity() * h).sqrt());
     let angle = model.angle();
     let bins = histogram.len();
     let bin_scale = bins as f64 / (2.0 * PI);
@@ -60,7 +59,6 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
     let mut turns = [0.0f64; L];
     let mut finite = [true; L];
     let (mut start, mut lowest, mut highest) = ([0.0; L], [f64::INFINITY; L], [f64::NEG_INFINITY; L]);
-    let mut spare = [0.0f64; L];
     let unwrapped = |y: f64, turns: f64| y + 2.0 * PI * turns;
     let mut welch = job.spectrum.map(Welch::<L>::new);
 
@@ -103,29 +101,8 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
             }
             w.push(plan, &sample);
         }
-        let mut dw = [0.0f64; L];
-        match settings.noise {
-            Noise::ThreePoint => {
-                let bits = rng.next_u64s();
-                for l in 0..L {
-                    dw[l] = noise_scale * noise::three_point(bits[l]);
-                }
-            }
-            Noise::Gaussian if n % 2 == 0 => {
-                let (a, b) = (rng.next_u64s(), rng.next_u64s());
-                for l in 0..L {
-                    let (z1, z2) = noise::box_muller(a[l], b[l]);
-                    spare[l] = z2;
-                    dw[l] = noise_scale * z1;
-                }
-            }
-            Noise::Gaussian => {
-                for l in 0..L {
-                    dw[l] = noise_scale * spare[l];
-                }
-            }
-        }
-        integrate::step(settings.scheme, model, &mut y, &d0, h, &dw);
+        let dw = increments.next(&mut rng);
+        integrate::step(settings.scheme, model, &mut y, &d0, h, dw);
         if let Some(a) = angle {
             for l in 0..L {
                 finite[l] &= integrate::wrap_angle(&mut y[a][l], &mut turns[l]);

@@ -43,8 +43,9 @@ pub struct EnsembleSettings {
     pub chunk: usize,
     /// Wiener increments: Gaussian, or three-point variables (weak order 2 suffices).
     pub noise: Noise,
-    /// Realizations stepped together in SIMD lanes (1, 2, 4, 8 or 16). Speed only.
-    pub lanes: usize,
+    /// Realizations stepped together in SIMD lanes (1, 2, 4, 8 or 16); `None`: the model's
+    /// [`default_lanes`]. Speed only.
+    pub lanes: Option<usize>,
     /// Instruction set for the lanes. Speed only: every choice gives the same bits.
     pub simd: Simd,
     /// Time between observations, τ (rounded to a whole number of steps, at least one). The
@@ -122,7 +123,7 @@ impl Default for EnsembleSettings {
             curvature_window: 0.4,
             chunk: 64,
             noise: Noise::ThreePoint,
-            lanes: 16,
+            lanes: None,
             simd: Simd::Auto,
             sample_interval: 0.1,
             spectrum: None,
@@ -267,8 +268,8 @@ impl EnsembleSettings {
                 ));
             }
         }
-        if ![1, 2, 4, 8, 16].contains(&self.lanes) {
-            return Err(setting("lanes", self.lanes, "1, 2, 4, 8 or 16"));
+        if let Some(lanes) = self.lanes.filter(|l| ![1, 2, 4, 8, 16].contains(l)) {
+            return Err(setting("lanes", lanes, "1, 2, 4, 8 or 16"));
         }
         let modes = integrate::linear_modes(model, &model.initial_state());
         if !self.scheme.is_stable(&modes, self.dt) {
@@ -450,7 +451,7 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
                 }
                 let range = start + c * chunk..(start + (c + 1) * chunk).min(n);
                 let wanted = range.end - range.start;
-                let r = match settings.lanes {
+                let r = match settings.lanes.unwrap_or(default_lanes(N)) {
                     1 => run_chunk::<N, 1, M>(model, &job, range, simd),
                     2 => run_chunk::<N, 2, M>(model, &job, range, simd),
                     4 => run_chunk::<N, 4, M>(model, &job, range, simd),
@@ -482,6 +483,16 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
 }
 
 type ChunkResult = (Vec<Option<Realization>>, Vec<u64>, Vec<spectrum::GroupSum>);
+
+/// The lane width for a model of `states` states: the widest whose state array (`states × L`
+/// doubles) fits AVX2's sixteen 4-wide registers, so that a step keeps its state in registers
+/// instead of spilling it. Measured side by side on an AVX2 machine (whole-process wall time of
+/// `ipva point` at 4,096 realizations, median of 5 pairs): the quarter car (7 states) runs 8
+/// lanes in 0.70× the time of 16 and 0.75× that of 4; the SDOF models (4 states) run 16 lanes
+/// in 0.86× the time of 8.
+pub fn default_lanes(states: usize) -> usize {
+    if states * 16 <= 64 { 16 } else { 8 }
+}
 
 /// One chunk of realizations in blocks of L lanes, on the chosen instruction set.
 fn run_chunk<const N: usize, const L: usize, M: Sde<N>>(

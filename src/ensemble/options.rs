@@ -47,7 +47,7 @@ pub struct EnsembleOptions {
     /// Wiener increments: three-point (default for heun; weak order 2 needs no more) or gaussian.
     #[arg(long)]
     pub noise: Option<String>,
-    /// Realizations stepped together in SIMD lanes: 1, 2, 4, 8 or 16 (speed only).
+    /// Realizations stepped together in SIMD lanes: 1, 2, 4, 8 or 16 (speed only; default: 8 for the quarter car, 16 for the SDOF models).
     #[arg(long)]
     pub lanes: Option<u64>,
     /// Instruction set for the lanes: auto, portable, avx2, avx512 (speed only).
@@ -143,7 +143,7 @@ impl EnsembleOptions {
             s.chunk = whole(v);
         }
         if let Some(v) = self.lanes {
-            s.lanes = whole(v);
+            s.lanes = Some(whole(v));
         }
         if self.psd_segment.is_some() || self.psd_interval.is_some() || self.psd_overlap.is_some() {
             let mut sp = SpectrumSettings::default();

@@ -276,7 +276,7 @@ mod tests {
                 t_end: 120.0,
                 burn_in: 10.0,
                 chunk,
-                lanes,
+                lanes: Some(lanes),
                 simd,
                 spectrum: Some(SpectrumSettings { segment: 256, interval: 0.1, overlap: 0.5 }),
                 ..Default::default()

@@ -8,6 +8,8 @@
 
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+use crate::integrate::noise::{self, Noise};
+
 use crate::hash::{GOLDEN_GAMMA, splitmix64};
 use rand_xoshiro::rand_core::SeedableRng;
 
@@ -50,6 +52,12 @@ mod tests {
 #[derive(Debug, Clone)]
 pub struct LaneRng<const L: usize> {
     s: [[u64; L]; 4],
+    /// The rotations of xoshiro256++ (23 and 45 bits) as a pair of shift counts each, hidden
+    /// from the optimizer: x86 has no 64-bit vector rotate below AVX-512, and LLVM, seeing a
+    /// rotate by a constant, steps the lanes with scalar `rol` and moves every word between
+    /// vector and integer registers (the EM kernel ran 1.15× faster without that). Two shifts
+    /// and an or by counts it cannot see are the same bits and stay in vector registers.
+    shifts: [u32; 4],
 }
 
 impl<const L: usize> LaneRng<L> {
@@ -62,7 +70,7 @@ impl<const L: usize> LaneRng<L> {
                 word[l] = splitmix64(state);
             }
         }
-        LaneRng { s }
+        LaneRng { s, shifts: std::hint::black_box([23, 64 - 23, 45, 64 - 45]) }
     }
 
     /// The next 64-bit output of every lane.
@@ -70,16 +78,18 @@ impl<const L: usize> LaneRng<L> {
     #[allow(clippy::needless_range_loop)]
     pub fn next_u64s(&mut self) -> [u64; L] {
         let [s0, s1, s2, s3] = &mut self.s;
+        let [left_out, right_out, left_s3, right_s3] = self.shifts;
         let mut out = [0u64; L];
         for l in 0..L {
-            out[l] = s0[l].wrapping_add(s3[l]).rotate_left(23).wrapping_add(s0[l]);
+            let sum = s0[l].wrapping_add(s3[l]);
+            out[l] = ((sum << left_out) | (sum >> right_out)).wrapping_add(s0[l]);
             let t = s1[l] << 17;
             s2[l] ^= s0[l];
             s3[l] ^= s1[l];
             s1[l] ^= s2[l];
             s0[l] ^= s3[l];
             s2[l] ^= t;
-            s3[l] = s3[l].rotate_left(45);
+            s3[l] = (s3[l] << left_s3) | (s3[l] >> right_s3);
         }
         out
     }
@@ -98,6 +108,109 @@ mod lane_tests {
             let v = lanes.next_u64s();
             for (l, rng) in scalar.iter_mut().enumerate() {
                 assert_eq!(v[l], rng.next_u64());
+            }
+        }
+    }
+}
+
+/// The Wiener increments of L lanes, drawn `BATCH` steps ahead.
+///
+/// Drawing an increment (a logarithm, a square root and a sine for Box–Muller) does not depend
+/// on the state, but inside the step it sits on the same chain of dependent instructions as the
+/// drift. Drawn in a loop of its own, the draws of consecutive steps overlap in the pipeline.
+/// Each lane still takes its own stream's numbers in the same order, so the increments, and
+/// everything after them, are the same bits as when they were drawn step by step.
+#[derive(Debug, Clone)]
+pub struct Increments<const L: usize> {
+    noise: Noise,
+    scale: f64,
+    buffer: Box<[[f64; L]; BATCH]>,
+    next: usize,
+}
+
+/// Steps drawn at a time: even, so that both halves of every Box–Muller pair land in one batch.
+const BATCH: usize = 32;
+
+impl<const L: usize> Increments<L> {
+    /// Increments of standard deviation `scale` (= √(2D h) or √(d h)).
+    pub fn new(noise: Noise, scale: f64) -> Increments<L> {
+        Increments { noise, scale, buffer: Box::new([[0.0; L]; BATCH]), next: BATCH }
+    }
+
+    /// The increments of the next step, every lane.
+    #[inline(always)]
+    pub fn next(&mut self, rng: &mut LaneRng<L>) -> &[f64; L] {
+        if self.next == BATCH {
+            self.refill(rng);
+            self.next = 0;
+        }
+        self.next += 1;
+        &self.buffer[self.next - 1]
+    }
+
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)]
+    fn refill(&mut self, rng: &mut LaneRng<L>) {
+        let scale = self.scale;
+        match self.noise {
+            Noise::ThreePoint => {
+                for step in self.buffer.iter_mut() {
+                    let bits = rng.next_u64s();
+                    for l in 0..L {
+                        step[l] = scale * noise::three_point(bits[l]);
+                    }
+                }
+            }
+            Noise::Gaussian => {
+                for pair in self.buffer.chunks_exact_mut(2) {
+                    let (a, b) = (rng.next_u64s(), rng.next_u64s());
+                    for l in 0..L {
+                        let (z1, z2) = noise::box_muller(a[l], b[l]);
+                        pair[0][l] = scale * z1;
+                        pair[1][l] = scale * z2;
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod increment_tests {
+    use super::*;
+
+    /// The batch changes when a lane's numbers are drawn, never which numbers it gets: over
+    /// several batches the increments equal those drawn step by step from the same streams
+    /// (Box–Muller's two halves on consecutive steps, one three-point draw a step).
+    #[test]
+    fn batched_increments_equal_step_by_step_draws() {
+        let scale = 0.3;
+        for noise in [Noise::Gaussian, Noise::ThreePoint] {
+            let mut batched_rng = LaneRng::<4>::new(5, 11, 40);
+            let mut increments = Increments::<4>::new(noise, scale);
+            let mut rng = LaneRng::<4>::new(5, 11, 40);
+            let mut spare = [0.0; 4];
+            for step in 0..3 * BATCH + 3 {
+                let mut expected = [0.0; 4];
+                match noise {
+                    Noise::ThreePoint => {
+                        let bits = rng.next_u64s();
+                        for l in 0..4 {
+                            expected[l] = scale * noise::three_point(bits[l]);
+                        }
+                    }
+                    Noise::Gaussian if step % 2 == 0 => {
+                        let (a, b) = (rng.next_u64s(), rng.next_u64s());
+                        for l in 0..4 {
+                            let (z1, z2) = noise::box_muller(a[l], b[l]);
+                            expected[l] = scale * z1;
+                            spare[l] = scale * z2;
+                        }
+                    }
+                    Noise::Gaussian => expected = spare,
+                }
+                let got = increments.next(&mut batched_rng);
+                assert_eq!(got.map(f64::to_bits), expected.map(f64::to_bits), "{noise}, step {step}");
             }
         }
     }

@@ -35,7 +35,7 @@ fn run_full<const N: usize, M: Sde<N>>(
         t_end: 60.0,
         burn_in: 10.0,
         chunk,
-        lanes,
+        lanes: Some(lanes),
         simd,
         noise,
         ..Default::default()
