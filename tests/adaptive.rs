@@ -265,3 +265,26 @@ fn libm_erfc(x: f64) -> f64 {
     let r = poly * (-z * z).exp();
     if x >= 0.0 { r } else { 2.0 - r }
 }
+
+/// `ipva plan` on a sequential spec projects the expected cost from a pilot of every point's
+/// first batch. The projection is an expectation and each point's stop is random, so it can
+/// only be held to the run within a factor; point 0's first batch alone (the estimate before)
+/// was off by 5x on the class-F map.
+#[test]
+fn plan_projects_a_sequential_sweep_from_every_points_first_batch() {
+    let dir = temp_dir("adaptive_plan_pilot");
+    write(&dir, "s.toml", &adaptive_spec("pilot", ""));
+    let plan = String::from_utf8_lossy(&run_ok(&dir, &["plan", "s.toml"]).stdout).to_string();
+    let line =
+        plan.lines().find(|l| l.contains("expected, from the first batch of")).unwrap_or_else(|| panic!("{plan}"));
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let at = |w: &str| words.iter().position(|x| *x == w).unwrap_or_else(|| panic!("no `{w}` in {line}"));
+    let (sampled, points) = (words[at("of") + 1], words[at("points") - 1]);
+    assert_eq!(sampled, points, "a small grid is piloted whole: {line}");
+    let projected: f64 = words[at("realizations") - 1].parse().unwrap_or_else(|_| panic!("{line}"));
+    assert!((32.0..=512.0).contains(&projected), "between the first batch and the cap: {line}");
+    run_ok(&dir, &["run", "s.toml", "--out", "out"]);
+    let spent = counts(&read(&dir.join("out/points.parquet")), "realizations");
+    let mean = spent.iter().sum::<u64>() as f64 / spent.len() as f64;
+    assert!(projected / mean < 3.0 && mean / projected < 3.0, "projected {projected}, spent {mean} per point");
+}

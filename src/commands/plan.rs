@@ -6,7 +6,8 @@ use std::time::Instant;
 use anyhow::Result;
 
 use crate::cli::PlanArgs;
-use crate::ensemble::{EnsembleSettings, Silent};
+use crate::ensemble::pdf::{self, ClassRule};
+use crate::ensemble::{EnsembleSettings, Silent, sequential};
 use crate::metrics;
 use crate::spec::Plan;
 
@@ -135,11 +136,15 @@ fn pruned_plan(plan: &Plan, prune: &crate::spec::prune::Prune, seconds_per_point
     }
 }
 
-/// A sequential sweep: the figures above are the worst case (every point at the cap); the
-/// expected cost is projected from the first batch of point 0 at the sweep's full settings:
-/// a curvature at z₁ SE after n₁ realizations reaches the per-look threshold z_K near
-/// n₁ (z_K / z₁)², i.e. at the first look past that.
-fn adaptive_plan(plan: &Plan, adaptive: &crate::ensemble::sequential::Adaptive, rate: f64) -> Result<()> {
+/// A sequential sweep: the figures above are the worst case (every point at the cap). The
+/// expected cost comes from a pilot: the first batch (the first look's realizations) of as many
+/// points, spread evenly over the grid, as fit in [`PILOT_SECONDS`] (every point of the study
+/// maps), each run with the sweep's rule. A point the rule stops there (decided, or given up by
+/// futility) costs the first batch; for the others the later looks are simulated from their
+/// curvature's z-score ([`sequential::expected_stop`]). The mean over the pilot, times the
+/// points, is the expected cost. A map's cost sits in its few cells near the class boundary,
+/// so a pilot of only some points says little (hence the standard error printed then).
+fn adaptive_plan(plan: &Plan, adaptive: &sequential::Adaptive, rate: f64) -> Result<()> {
     let s = &plan.settings;
     let looks = adaptive.looks(s.realizations, s.spectrum.map(|_| crate::ensemble::spectrum::GROUP));
     let threshold = adaptive.z_threshold(looks.len());
@@ -152,23 +157,83 @@ fn adaptive_plan(plan: &Plan, adaptive: &crate::ensemble::sequential::Adaptive, 
     let shown: Vec<String> = looks.iter().map(|n| n.to_string()).collect();
     println!("sequential: looks at {} realizations; {rule}{metric}", shown.join(", "));
     println!("  worst case (every point at the cap): as estimated above");
-    let first = EnsembleSettings { realizations: looks[0], adaptive: None, ..s.clone() };
-    let r = metrics::evaluate(&plan.points[0].config, &first, plan.seed, &Silent)
-        .map_err(|e| anyhow::anyhow!("first batch of point 0: {e}"))?;
-    let z1 = (r.curvature.second_derivative / r.curvature.second_derivative_se).abs();
-    let needed = match threshold {
-        Some(zk) if z1.is_finite() && z1 > 0.0 => looks[0] as f64 * (zk / z1).powi(2),
-        _ => s.realizations as f64,
+    let Some(z_k) = threshold else {
+        println!("  expected: not projected for a metric rule alone (its SE falls as 1/sqrt(n) from the first look)");
+        return Ok(());
     };
-    let expected = looks.iter().copied().find(|&n| n as f64 >= needed).unwrap_or(s.realizations);
+    // The first look alone, at the sweep's per-look threshold (a run of one look would
+    // otherwise apply the nominal z); futility is applied below, against the real cap.
+    let first = EnsembleSettings {
+        realizations: looks[0],
+        adaptive: Some(sequential::Adaptive { futility: None, z: Some(z_k), ..adaptive.clone() }),
+        ..s.clone()
+    };
+    let class_rule = ClassRule { significance: z_k, ..ClassRule::default() };
     let (steps, _) = s.steps();
-    let total = expected as f64 * steps as f64 * plan.points.len() as f64;
+    let seconds_each = looks[0] as f64 * steps as f64 / rate;
+    let count = ((PILOT_SECONDS / seconds_each) as usize).clamp(1, plan.points.len());
+    let pilot = spread_points(plan.points.len(), count);
+    let mut projected = Vec::with_capacity(pilot.len());
+    let started = Instant::now();
+    for &i in &pilot {
+        let r = metrics::evaluate(&plan.points[i].config, &first, plan.seed, &Silent)
+            .map_err(|e| anyhow::anyhow!("first batch of point {i}: {e}"))?;
+        let decided = r.sequential.is_some_and(|o| o.reason != sequential::StopReason::Cap);
+        let z1 = r.curvature.second_derivative / r.curvature.second_derivative_se;
+        // Futility needs rotation-flat excluded; taken as the first look has it.
+        let futility = adaptive.futility.filter(|_| pdf::flat_excluded(&r.stats, &class_rule));
+        let given_up =
+            futility.is_some_and(|level| sequential::decision_chance(z1, looks[0], s.realizations, z_k) < level);
+        let mut n = if decided || given_up || !z1.is_finite() {
+            looks[0] as f64
+        } else {
+            sequential::expected_stop(z1, &looks, z_k, futility, PILOT_PATHS)
+        };
+        // A metric target as well: its relative SE falls as 1/sqrt(n) (the later of the two).
+        if let Some(target) = &adaptive.metric
+            && let Some(m) = r.metric(&target.name)
+        {
+            let needed = looks[0] as f64 * (m.se / m.value.abs() / target.rel_se).powi(2);
+            n = n.max(needed.min(s.realizations as f64));
+        }
+        projected.push(n);
+    }
+    // The pilot ran whole realizations of the sweep's path on many points, which times the
+    // path far better than the short calibration runs above (those scatter by ±30 % here).
+    let pilot_rate = pilot.len() as f64 * looks[0] as f64 * steps as f64 / started.elapsed().as_secs_f64();
+    let k = projected.len() as f64;
+    let mean = projected.iter().sum::<f64>() / k;
+    let total = mean * steps as f64 * plan.points.len() as f64;
+    let sampled = if pilot.len() < plan.points.len() {
+        // The standard error of the mean over a sample of the grid (finite population).
+        let var = projected.iter().map(|n| (n - mean).powi(2)).sum::<f64>() / (k - 1.0).max(1.0);
+        let se = (var / k * (1.0 - k / plan.points.len() as f64)).sqrt() * steps as f64 * plan.points.len() as f64;
+        format!(" (± {} from sampling {} of {} points)", duration(se / pilot_rate), pilot.len(), plan.points.len())
+    } else {
+        String::new()
+    };
     println!(
-        "  expected, if every point were like point 0 (curvature at {z1:.2} SE after {} realizations): {expected} realizations per point, {total:.3e} realization-steps, {}",
-        looks[0],
-        duration(total / rate)
+        "  expected, from the first batch of {} of {} points and their later looks projected: {mean:.0} realizations per point on average, {total:.3e} realization-steps, {}{sampled} at the pilot's {pilot_rate:.3e} realization-steps/s",
+        pilot.len(),
+        plan.points.len(),
+        duration(total / pilot_rate)
     );
     Ok(())
+}
+
+/// The longest a sequential plan's pilot runs (first batches), estimated from the calibration.
+const PILOT_SECONDS: f64 = 20.0;
+
+/// Simulated paths per pilot point ([`sequential::expected_stop`]).
+const PILOT_PATHS: u32 = 4000;
+
+/// `count` point indices spread evenly over `0..n`, both ends included.
+fn spread_points(n: usize, count: usize) -> Vec<usize> {
+    let k = count.min(n);
+    if k <= 1 {
+        return vec![0; k];
+    }
+    (0..k).map(|j| (j * (n - 1) + (k - 1) / 2) / (k - 1)).collect()
 }
 
 /// A moment-method sweep: no Monte Carlo; the estimate is the first point's cost.

@@ -126,6 +126,46 @@ pub fn decision_chance(z_now: f64, n: u64, cap: u64, threshold: f64) -> f64 {
     upper_tail((threshold - mean) / sd) + upper_tail((threshold + mean) / sd)
 }
 
+/// The expected number of realizations at which a point stops, given that it did not stop at
+/// the first look (`looks[0]` realizations) with its curvature at `z_now` standard errors: the
+/// later looks simulated under the same predictive law as [`decision_chance`] (a flat prior on
+/// the curvature, so the effect per realization is δ ~ N(z_now/√n₁, 1/n₁), and the z-score's
+/// numerator a random walk with drift δ). A path stops at the first look where |z| reaches
+/// `threshold`, or where `futility` gives it up, else at the cap (the last look). `paths`
+/// paths from a fixed stream, so the figure is reproducible. `ipva plan` projects a sweep's
+/// expected cost with it; a point to plan is what it serves, not the run itself.
+pub fn expected_stop(z_now: f64, looks: &[u64], threshold: f64, futility: Option<f64>, paths: u32) -> f64 {
+    let (first, cap) = (looks[0] as f64, looks[looks.len() - 1]);
+    if looks.len() == 1 {
+        return first;
+    }
+    let mut counter = 0u64;
+    let mut normal = || {
+        counter += 2;
+        let (a, b) = (crate::hash::splitmix64(counter), crate::hash::splitmix64(counter + 1));
+        crate::integrate::noise::box_muller(a, b).0
+    };
+    let mut total = 0.0;
+    for _ in 0..paths {
+        let delta = (z_now + normal()) / first.sqrt();
+        let (mut sum, mut before) = (z_now * first.sqrt(), first);
+        let mut stop = cap as f64;
+        for &n in &looks[1..] {
+            let at = n as f64;
+            sum += delta * (at - before) + (at - before).sqrt() * normal();
+            before = at;
+            let z = sum / at.sqrt();
+            let given_up = futility.is_some_and(|level| n < cap && decision_chance(z, n, cap, threshold) < level);
+            if z.abs() >= threshold || given_up {
+                stop = at;
+                break;
+            }
+        }
+        total += stop;
+    }
+    total / f64::from(paths)
+}
+
 /// z_K with Φ(−z_K) = Φ(−z)/K.
 pub fn bonferroni_z(z: f64, looks: usize) -> f64 {
     if looks <= 1 {
@@ -178,6 +218,29 @@ mod tests {
         // Spectral groups of 64: 250 -> 256, 500 -> 512, ...; the cap itself is kept.
         assert_eq!(a.looks(2100, Some(64)), vec![256, 512, 1024, 2048, 2100]);
         assert_eq!(a.looks(2048, Some(64)), vec![256, 512, 1024, 2048]);
+    }
+
+    /// The projected stopping point: a curvature far beyond the threshold stops at the next
+    /// look; one at zero without futility mostly runs to the cap, and with futility stops far
+    /// earlier; a stronger signal never stops later on average.
+    #[test]
+    fn expected_stop_follows_the_strength_of_the_signal() {
+        let looks = [250, 500, 1000, 2000, 4000, 8000, 16_000];
+        assert_eq!(expected_stop(30.0, &looks, 3.55, None, 400), 500.0);
+        // Under the flat prior a z of 0 after 250 still leaves room for a curvature the later
+        // looks resolve, but it takes several doublings; futility gives up the slowest paths.
+        let undecided = expected_stop(0.0, &looks, 3.55, None, 2000);
+        let given_up = expected_stop(0.0, &looks, 3.55, Some(0.2), 2000);
+        let clear = expected_stop(3.0, &looks, 3.55, None, 2000);
+        assert!(undecided > 2.0 * clear && given_up < undecided, "{undecided} {given_up} {clear}");
+        let mut before = f64::INFINITY;
+        for z in [0.5, 1.0, 1.5, 2.0, 2.5, 3.0] {
+            let n = expected_stop(z, &looks, 3.55, Some(0.2), 2000);
+            assert!((500.0..=16_000.0).contains(&n) && n <= before * 1.05, "z {z}: {n} after {before}");
+            before = n;
+        }
+        assert_eq!(expected_stop(1.0, &looks, 3.55, None, 100), expected_stop(1.0, &looks, 3.55, None, 100));
+        assert_eq!(expected_stop(1.0, &[250], 3.55, None, 100), 250.0);
     }
 
     /// Φ(−z) against tabulated values; the Bonferroni threshold inverts it.

@@ -115,9 +115,12 @@ mod lane_tests {
 
 /// The Wiener increments of L lanes, drawn `BATCH` steps ahead.
 ///
-/// Drawing an increment (a logarithm, a square root and a sine for Box–Muller) does not depend
-/// on the state, but inside the step it sits on the same chain of dependent instructions as the
-/// drift. Drawn in a loop of its own, the draws of consecutive steps overlap in the pipeline.
+/// A draw does not depend on the state, but drawn inside the step it sits on the step's chain
+/// of dependent instructions; drawn in a loop of its own, the draws of consecutive steps overlap
+/// in the pipeline. Measured side by side (whole-process wall time of `ipva point` at 4,096
+/// realizations, median of 7 pairs, against the step-by-step draws): the default Heun path with
+/// three-point draws in 0.885× the time; Euler–Maruyama with Box–Muller pairs no measurable
+/// change (1.01× against drawing each pair when its first step comes).
 /// Each lane still takes its own stream's numbers in the same order, so the increments, and
 /// everything after them, are the same bits as when they were drawn step by step.
 #[derive(Debug, Clone)]
