@@ -133,7 +133,7 @@ pub fn decision_chance(z_now: f64, n: u64, cap: u64, threshold: f64) -> f64 {
 /// numerator a random walk with drift δ). A path stops at the first look where |z| reaches
 /// `threshold`, or where `futility` gives it up, else at the cap (the last look). `paths`
 /// paths from a fixed stream, so the figure is reproducible. `ipva plan` projects a sweep's
-/// expected cost with it; a point to plan is what it serves, not the run itself.
+/// expected cost with it; the run itself never uses it.
 pub fn expected_stop(z_now: f64, looks: &[u64], threshold: f64, futility: Option<f64>, paths: u32) -> f64 {
     let (first, cap) = (looks[0] as f64, looks[looks.len() - 1]);
     if looks.len() == 1 {

@@ -55,8 +55,9 @@ pub struct LaneRng<const L: usize> {
     /// The rotations of xoshiro256++ (23 and 45 bits) as a pair of shift counts each, hidden
     /// from the optimizer: x86 has no 64-bit vector rotate below AVX-512, and LLVM, seeing a
     /// rotate by a constant, steps the lanes with scalar `rol` and moves every word between
-    /// vector and integer registers (the EM kernel ran 1.15× faster without that). Two shifts
-    /// and an or by counts it cannot see are the same bits and stay in vector registers.
+    /// vector and integer registers. Two shifts and an or by counts it cannot see are the same
+    /// bits and stay in vector registers: `ipva bench --scheme em --noise gaussian --dt 0.001
+    /// --lanes 8 --simd avx2` rose to 1.15× the rate (3 runs of each, in turn).
     shifts: [u32; 4],
 }
 
