@@ -5,7 +5,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 use crate::cli::BenchArgs;
-use crate::ensemble::{EnsembleSettings, Silent, Simd, default_lanes};
+use crate::ensemble::{EnsembleSettings, Silent, Simd};
 use crate::metrics;
 use crate::model::{ModelKind, PointConfig};
 
@@ -17,7 +17,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     super::set_threads(args.threads)?;
     let threads = rayon::current_num_threads();
     // The default width (what a sweep runs) is the auto row's; the widths around it beside it.
-    let lanes = base.lanes.unwrap_or(default_lanes(kind.states()));
+    let lanes = metrics::lane_width(&point, &base);
     let configs: Vec<(usize, Simd)> = match (args.ensemble.options.lanes, &args.ensemble.options.simd) {
         (Some(_), Some(_)) => vec![(lanes, base.simd)],
         (Some(_), None) => vec![(1, Simd::Portable), (lanes, Simd::Auto)],
@@ -69,7 +69,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             s.scheme,
             s.noise,
             s.dt,
-            s.lanes.unwrap_or(default_lanes(plan.kind.states())),
+            metrics::lane_width(&plan.points[0].config, s),
             s.observe_every(),
             s.histogram_bins,
             if s.spectrum.is_some() { ", spectra" } else { "" }

@@ -157,6 +157,11 @@ fn setting(key: &'static str, value: impl ToString, allowed: impl Into<String>) 
 }
 
 impl EnsembleSettings {
+    /// The lanes a model of `states` states is stepped in: `lanes`, else [`default_lanes`].
+    pub fn lane_width(&self, states: usize) -> usize {
+        self.lanes.unwrap_or(default_lanes(states))
+    }
+
     /// Steps per realization, and the first observed step.
     pub fn steps(&self) -> (u64, u64) {
         ((self.t_end / self.dt).round() as u64, (self.burn_in / self.dt).round() as u64)
@@ -451,7 +456,7 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
                 }
                 let range = start + c * chunk..(start + (c + 1) * chunk).min(n);
                 let wanted = range.end - range.start;
-                let r = match settings.lanes.unwrap_or(default_lanes(N)) {
+                let r = match settings.lane_width(N) {
                     1 => run_chunk::<N, 1, M>(model, &job, range, simd),
                     2 => run_chunk::<N, 2, M>(model, &job, range, simd),
                     4 => run_chunk::<N, 4, M>(model, &job, range, simd),

@@ -61,14 +61,6 @@ impl ModelKind {
         ModelKind::ALL.into_iter().find(|k| k.name() == name)
     }
 
-    /// The number of states of the model's SDE (the table above).
-    pub fn states(self) -> usize {
-        match self {
-            ModelKind::Sdof | ModelKind::SdofHarvester => 4,
-            ModelKind::QuarterCar => 7,
-        }
-    }
-
     /// All model names, for error messages.
     pub fn names() -> String {
         ModelKind::ALL.map(|k| k.name()).join(", ")
