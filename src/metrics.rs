@@ -77,18 +77,6 @@ pub fn validate(point: &PointConfig, settings: &EnsembleSettings) -> Result<(), 
     }
 }
 
-/// The lanes a point's ensemble is stepped in ([`EnsembleSettings::lane_width`] for its model's
-/// number of states).
-pub fn lane_width(point: &PointConfig, settings: &EnsembleSettings) -> usize {
-    fn of<const N: usize, M: Sde<N>>(_: &M, settings: &EnsembleSettings) -> usize {
-        settings.lane_width(N)
-    }
-    match point.kind() {
-        ModelKind::Sdof | ModelKind::SdofHarvester => of(&Sdof::new(&point.params), settings),
-        ModelKind::QuarterCar => of(&QuarterCar::new(&point.params), settings),
-    }
-}
-
 /// Run one point: `seed` is the sweep's seed; the point's key is derived from its values.
 /// With `settings.adaptive` the ensemble is sequential: it stops at the first look where the
 /// point's rule holds (see [`sequential`]), and the result records why and where.

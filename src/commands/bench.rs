@@ -5,7 +5,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 use crate::cli::BenchArgs;
-use crate::ensemble::{EnsembleSettings, Silent, Simd};
+use crate::ensemble::{self, EnsembleSettings, Silent, Simd};
 use crate::metrics;
 use crate::model::{ModelKind, PointConfig};
 
@@ -16,18 +16,20 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let base = super::ensemble_settings(&args.ensemble)?;
     super::set_threads(args.threads)?;
     let threads = rayon::current_num_threads();
-    // The default width (what a sweep runs) is the auto row's; the widths around it beside it.
-    let lanes = metrics::lane_width(&point, &base);
+    // Every instruction set at its default width and at the other of 8 and 16 (an ISA this CPU
+    // lacks shows what it falls back to), then what a sweep runs: `auto` at its default width.
+    let lanes = base.lane_width();
     let configs: Vec<(usize, Simd)> = match (args.ensemble.options.lanes, &args.ensemble.options.simd) {
         (Some(_), Some(_)) => vec![(lanes, base.simd)],
         (Some(_), None) => vec![(1, Simd::Portable), (lanes, Simd::Auto)],
         (None, _) => vec![
             (1, Simd::Portable),
-            (lanes, Simd::Portable),
+            (ensemble::default_lanes(Simd::Portable), Simd::Portable),
             (8, Simd::Avx2),
             (16, Simd::Avx2),
-            (lanes, Simd::Avx512),
-            (lanes, Simd::Auto),
+            (8, Simd::Avx512),
+            (16, Simd::Avx512),
+            (ensemble::default_lanes(Simd::Auto), Simd::Auto),
         ],
     };
     println!(
@@ -69,7 +71,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             s.scheme,
             s.noise,
             s.dt,
-            metrics::lane_width(&plan.points[0].config, s),
+            s.lane_width(),
             s.observe_every(),
             s.histogram_bins,
             if s.spectrum.is_some() { ", spectra" } else { "" }

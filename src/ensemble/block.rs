@@ -179,9 +179,10 @@ fn observe_lanes<const N: usize, const L: usize, M: Sde<N>>(
             }
         }
     }
-    // All slots, used or not: a fixed trip count.
-    for c in 0..MAX_CHANNELS {
-        for l in 0..L {
+    // All slots, used or not: a fixed trip count. Lanes outer, as in `integrate::step`: with
+    // the slots outer, 16 AVX-512 lanes were summed by gathers and scatters.
+    for l in 0..L {
+        for c in 0..MAX_CHANNELS {
             sums[c][l] += samples[c][l];
         }
     }

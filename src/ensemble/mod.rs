@@ -43,8 +43,8 @@ pub struct EnsembleSettings {
     pub chunk: usize,
     /// Wiener increments: Gaussian, or three-point variables (weak order 2 suffices).
     pub noise: Noise,
-    /// Realizations stepped together in SIMD lanes (1, 2, 4, 8 or 16); `None`: the model's
-    /// [`default_lanes`]. Speed only.
+    /// Realizations stepped together in SIMD lanes (1, 2, 4, 8 or 16); `None`: the instruction
+    /// set's [`default_lanes`]. Speed only.
     pub lanes: Option<usize>,
     /// Instruction set for the lanes. Speed only: every choice gives the same bits.
     pub simd: Simd,
@@ -66,7 +66,7 @@ pub struct EnsembleSettings {
 /// fused multiply-add and no platform libm, only IEEE-exact elementwise arithmetic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Simd {
-    /// AVX2 where the CPU has it, else portable.
+    /// The widest the CPU has: AVX-512, else AVX2, else portable.
     Auto,
     /// Baseline x86-64 (SSE2) or whatever the target's default is.
     Portable,
@@ -95,11 +95,12 @@ impl Simd {
             let avx512 = std::arch::is_x86_feature_detected!("avx512f");
             let avx2 = std::arch::is_x86_feature_detected!("avx2");
             match self {
-                // AVX-512 is taken only when asked for: measured here it is no faster than
-                // AVX2 for these kernels (narrower integer paths, lower clock) — see `ipva bench`.
-                Simd::Auto if avx2 => Simd::Avx2,
-                Simd::Auto => Simd::Portable,
-                Simd::Avx512 if !avx512 => Simd::Portable,
+                // The widest the CPU has: on an AVX-512 machine its 16 lanes step the default
+                // path in 0.76× (quarter car) and 0.69× (SDOF) the time of AVX2's 8 (measured as
+                // in `default_lanes`). Where a spec asks for AVX-512 on a node without it, AVX2.
+                Simd::Auto | Simd::Avx512 if avx512 => Simd::Avx512,
+                Simd::Auto | Simd::Avx512 if avx2 => Simd::Avx2,
+                Simd::Auto | Simd::Avx512 => Simd::Portable,
                 Simd::Avx2 if !avx2 => Simd::Portable,
                 other => other,
             }
@@ -157,9 +158,9 @@ fn setting(key: &'static str, value: impl ToString, allowed: impl Into<String>) 
 }
 
 impl EnsembleSettings {
-    /// The lanes a model of `states` states is stepped in: `lanes`, else [`default_lanes`].
-    pub fn lane_width(&self, states: usize) -> usize {
-        self.lanes.unwrap_or(default_lanes(states))
+    /// The lanes an ensemble is stepped in: `lanes`, else [`default_lanes`] of `simd`.
+    pub fn lane_width(&self) -> usize {
+        self.lanes.unwrap_or(default_lanes(self.simd))
     }
 
     /// Steps per realization, and the first observed step.
@@ -456,7 +457,7 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
                 }
                 let range = start + c * chunk..(start + (c + 1) * chunk).min(n);
                 let wanted = range.end - range.start;
-                let r = match settings.lane_width(N) {
+                let r = match settings.lane_width() {
                     1 => run_chunk::<N, 1, M>(model, &job, range, simd),
                     2 => run_chunk::<N, 2, M>(model, &job, range, simd),
                     4 => run_chunk::<N, 4, M>(model, &job, range, simd),
@@ -489,14 +490,22 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
 
 type ChunkResult = (Vec<Option<Realization>>, Vec<u64>, Vec<spectrum::GroupSum>);
 
-/// The lane width for a model of `states` states: the widest whose state array (`states × L`
-/// doubles) fits AVX2's sixteen 4-wide registers, so that a step keeps its state in registers
-/// instead of spilling it. Measured side by side on an AVX2 machine (whole-process wall time of
-/// `ipva point` at 4,096 realizations, median of 5 pairs): the quarter car (7 states) runs 8
-/// lanes in 0.70× the time of 16 and 0.75× that of 4; the SDOF models (4 states) run 16 lanes
-/// in 0.86× the time of 8.
-pub fn default_lanes(states: usize) -> usize {
-    if states * 16 <= 64 { 16 } else { 8 }
+/// The lane width on an instruction set: two of its registers per state variable (4 lanes
+/// portable, 8 on AVX2, 16 on AVX-512). One register per state leaves the step a single chain
+/// of dependent operations (the sine's Horner polynomial, the 2 × 2 solve's division), whose
+/// latency then sets the pace; two let the core interleave two chains; more spill the state.
+/// Measured side by side on one AVX-512 machine (Intel Xeon, 2 cores; whole-process wall time
+/// of `ipva point [--model sdof] --realizations 4096 --t-end 1000 --burn-in 10 --simd S --lanes
+/// L`, median of 3): the quarter car on AVX2 runs 8 lanes in 0.67× the time of 16 and 0.73× that
+/// of 4, on AVX-512 16 lanes in 0.96× the time of 8; the SDOF model on AVX2 runs 8 lanes in 0.77×
+/// the time of 16 and 0.67× that of 4, on AVX-512 16 in 0.85× the time of 8; portable, 4 lanes
+/// take 0.74× the time of 8 for both.
+pub fn default_lanes(simd: Simd) -> usize {
+    match simd.resolve() {
+        Simd::Avx512 => 16,
+        Simd::Avx2 => 8,
+        _ => 4,
+    }
 }
 
 /// One chunk of realizations in blocks of L lanes, on the chosen instruction set.

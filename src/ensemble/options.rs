@@ -47,10 +47,10 @@ pub struct EnsembleOptions {
     /// Wiener increments: three-point (default for heun; weak order 2 needs no more) or gaussian.
     #[arg(long)]
     pub noise: Option<String>,
-    /// Realizations stepped together in SIMD lanes: 1, 2, 4, 8 or 16 (speed only; default: 8 for the quarter car, 16 for the SDOF models).
+    /// Realizations stepped together in SIMD lanes: 1, 2, 4, 8 or 16 (speed only; default: 16 on AVX-512, 8 on AVX2, 4 portable).
     #[arg(long)]
     pub lanes: Option<u64>,
-    /// Instruction set for the lanes: auto, portable, avx2, avx512 (speed only).
+    /// Instruction set for the lanes: auto (the widest the CPU has), portable, avx2, avx512 (speed only).
     #[arg(long)]
     pub simd: Option<String>,
     /// Time between observations, dimensionless (default 0.1; 0: every step).

@@ -155,24 +155,28 @@ pub fn step<const N: usize, const L: usize, M: Sde<N>>(
     h: f64,
     dw: &[f64; L],
 ) {
+    // Lanes outer, states inner, in every loop here: the state loop is then unrolled and the
+    // lane loop becomes one vector operation per state. The other order let LLVM vectorize the
+    // AVX-512 path across states, with a gather and a scatter per lane, which made AVX-512 2.4×
+    // slower than AVX2; the same bits either way.
     match scheme {
         Scheme::EulerMaruyama => {
-            for i in 0..N {
-                for l in 0..L {
+            for l in 0..L {
+                for i in 0..N {
                     y[i][l] += d0.drift[i][l] * h + d0.gain[i][l] * dw[l];
                 }
             }
         }
         Scheme::Heun => {
             let mut predictor = *y;
-            for i in 0..N {
-                for l in 0..L {
+            for l in 0..L {
+                for i in 0..N {
                     predictor[i][l] += d0.drift[i][l] * h + d0.gain[i][l] * dw[l];
                 }
             }
             let d1 = deriv_lanes(model, &predictor);
-            for i in 0..N {
-                for l in 0..L {
+            for l in 0..L {
+                for i in 0..N {
                     y[i][l] += 0.5 * ((d0.drift[i][l] + d1.drift[i][l]) * h + (d0.gain[i][l] + d1.gain[i][l]) * dw[l]);
                 }
             }
