@@ -440,8 +440,13 @@ fn bench_prints_the_sweep_path_of_a_spec() {
         text.lines().find(|l| l.trim_start().starts_with("sweep ")).unwrap_or_else(|| panic!("no sweep row:\n{text}"));
     let rate: f64 = row.split_whitespace().nth(2).and_then(|r| r.parse().ok()).expect("a rate in the sweep row");
     assert!(rate.is_finite() && rate > 0.0, "{row}");
+    // The spec leaves `lanes` and `simd` to the defaults: the widest instruction set this CPU
+    // has, at its width (16 on AVX-512, 8 on AVX2).
+    let lanes = ipva::ensemble::default_lanes(ipva::ensemble::Simd::Auto);
     assert!(
-        text.contains("scheme heun, noise three-point, dt 0.02, 8 lanes, observed every 5 steps, 180 bins"),
+        text.contains(&format!(
+            "scheme heun, noise three-point, dt 0.02, {lanes} lanes, observed every 5 steps, 180 bins"
+        )),
         "{text}"
     );
 }
