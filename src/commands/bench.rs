@@ -16,8 +16,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let base = super::ensemble_settings(&args.ensemble)?;
     super::set_threads(args.threads)?;
     let threads = rayon::current_num_threads();
-    // Every instruction set at its default width and at the other of 8 and 16 (an ISA this CPU
-    // lacks shows what it falls back to), then what a sweep runs: `auto` at its default width.
+    // The 1-lane portable baseline, portable at its default width, AVX2 and AVX-512 at 8 and 16
+    // lanes each (an ISA this CPU lacks shows what it falls back to), then what a sweep runs:
+    // `auto` at its default width.
     let lanes = base.lane_width();
     let configs: Vec<(usize, Simd)> = match (args.ensemble.options.lanes, &args.ensemble.options.simd) {
         (Some(_), Some(_)) => vec![(lanes, base.simd)],

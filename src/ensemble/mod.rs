@@ -70,7 +70,9 @@ pub enum Simd {
     Auto,
     /// Baseline x86-64 (SSE2) or whatever the target's default is.
     Portable,
+    /// AVX2, else portable.
     Avx2,
+    /// AVX-512F, else AVX2, else portable.
     Avx512,
 }
 
