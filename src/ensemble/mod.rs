@@ -450,7 +450,7 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
         };
         let start = self.done;
         let chunks = n.saturating_sub(start).div_ceil(chunk);
-        let simd = settings.simd.resolve();
+        let (simd, lanes) = (settings.simd.resolve(), settings.lane_width());
         let results: Option<Vec<ChunkResult>> = (0..chunks)
             .into_par_iter()
             .map(|c| {
@@ -459,7 +459,7 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
                 }
                 let range = start + c * chunk..(start + (c + 1) * chunk).min(n);
                 let wanted = range.end - range.start;
-                let r = match settings.lane_width() {
+                let r = match lanes {
                     1 => run_chunk::<N, 1, M>(model, &job, range, simd),
                     2 => run_chunk::<N, 2, M>(model, &job, range, simd),
                     4 => run_chunk::<N, 4, M>(model, &job, range, simd),
@@ -495,7 +495,8 @@ type ChunkResult = (Vec<Option<Realization>>, Vec<u64>, Vec<spectrum::GroupSum>)
 /// The lane width on an instruction set: two of its registers per state variable (4 lanes
 /// portable, 8 on AVX2, 16 on AVX-512). One register per state leaves the step a single chain
 /// of dependent operations (the sine's Horner polynomial, the 2 × 2 solve's division), whose
-/// latency then sets the pace; two let the core interleave two chains; more spill the state.
+/// latency then sets the pace; two let the core interleave two chains; four spilled the state
+/// where it was measured (16 lanes on AVX2, 8 portable).
 /// Measured side by side on one AVX-512 machine (Intel Xeon, 2 cores; whole-process wall time
 /// of `ipva point [--model sdof] --realizations 4096 --t-end 1000 --burn-in 10 --simd S --lanes
 /// L`, median of 3): the quarter car on AVX2 runs 8 lanes in 0.67× the time of 16 and 0.73× that
