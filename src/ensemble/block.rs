@@ -11,7 +11,7 @@ use super::spectrum::{self, GroupSum, MAX_SIGNALS, Welch};
 use super::stream::{Increments, LaneRng};
 use super::{EnsembleSettings, Realization};
 use crate::integrate::{self, gather};
-use crate::model::{Deriv, MAX_CHANNELS, Sde};
+use crate::model::{MAX_CHANNELS, Sde};
 
 /// What a block needs to know besides the model.
 pub(super) struct BlockJob<'a> {
@@ -92,9 +92,8 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
         {
             let mut sample = [[0.0f64; L]; MAX_SIGNALS];
             for l in 0..L {
-                let dl = Deriv { drift: gather(&d0.drift, l), gain: gather(&d0.gain, l) };
                 let mut s = [0.0f64; MAX_SIGNALS];
-                model.signal(&gather(&y, l), &dl, &mut s);
+                model.signal(&gather(&y, l), &d0.lane(l), &mut s);
                 for (k, v) in s.iter().enumerate() {
                     sample[k][l] = *v;
                 }
@@ -162,9 +161,8 @@ fn observe_lanes<const N: usize, const L: usize, M: Sde<N>>(
 ) {
     let mut samples = [[0.0f64; L]; MAX_CHANNELS];
     for l in 0..L {
-        let dl = Deriv { drift: gather(&d.drift, l), gain: gather(&d.gain, l) };
         let mut sample = [0.0f64; MAX_CHANNELS];
-        model.observe(&gather(y, l), &dl, &mut sample);
+        model.observe(&gather(y, l), &d.lane(l), &mut sample);
         for c in 0..MAX_CHANNELS {
             samples[c][l] = sample[c];
         }
@@ -173,7 +171,7 @@ fn observe_lanes<const N: usize, const L: usize, M: Sde<N>>(
     // runtime index kept the whole loop scalar.
     if let Some((a, k)) = model.angle().zip(kernel) {
         for l in 0..L {
-            let terms = k.terms(y[a][l]);
+            let terms = k.terms(y[a][l], d.angle_cos[l]);
             for (slot, term) in CurvatureKernel::SLOTS.iter().zip(terms) {
                 samples[*slot][l] = term;
             }

@@ -36,12 +36,12 @@ impl CurvatureKernel {
         CurvatureKernel { window }
     }
 
-    /// The four kernel terms at one angle, in the order of [`CurvatureKernel::CHANNELS`].
+    /// The four kernel terms at angle `phi`, whose cosine `cos` the drift has already computed
+    /// (`Deriv::angle_cos`), in the order of [`CurvatureKernel::CHANNELS`].
     #[inline(always)]
-    pub fn terms(&self, phi: f64) -> [f64; 4] {
+    pub fn terms(&self, phi: f64, cos: f64) -> [f64; 4] {
         let w = self.window;
         let inside = if phi.abs() < w { 1.0 } else { 0.0 };
-        let (_, cos) = crate::model::trig::sin_cos(phi);
         [inside, inside * (phi * phi - w * w / 3.0), cos, 2.0 * cos * cos - 1.0]
     }
 }

@@ -17,7 +17,7 @@ pub mod noise;
 
 use std::f64::consts::PI;
 
-use crate::model::Sde;
+use crate::model::{Deriv, Sde};
 
 /// A fixed-step scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -108,11 +108,27 @@ impl std::fmt::Display for Scheme {
     }
 }
 
-/// Drift and noise gain of L lanes (structure of arrays: `drift[i][l]` is state i of lane l).
+/// Drift and noise gain of L lanes (structure of arrays: `drift[i][l]` is state i of lane l),
+/// with the angle's sine and cosine of every lane (see [`Deriv`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LaneDeriv<const N: usize, const L: usize> {
     pub drift: [[f64; L]; N],
     pub gain: [[f64; L]; N],
+    pub angle_sin: [f64; L],
+    pub angle_cos: [f64; L],
+}
+
+impl<const N: usize, const L: usize> LaneDeriv<N, L> {
+    /// Lane `l`'s drift, gain and angle terms, as `Sde::deriv` returned them.
+    #[inline(always)]
+    pub fn lane(&self, l: usize) -> Deriv<N> {
+        Deriv {
+            drift: gather(&self.drift, l),
+            gain: gather(&self.gain, l),
+            angle_sin: self.angle_sin[l],
+            angle_cos: self.angle_cos[l],
+        }
+    }
 }
 
 /// The state of lane `l`.
@@ -132,13 +148,15 @@ pub fn gather<const N: usize, const L: usize>(y: &[[f64; L]; N], l: usize) -> [f
 /// loop over lanes into SIMD; each lane computes exactly what the scalar call would.
 #[inline(always)]
 pub fn deriv_lanes<const N: usize, const L: usize, M: Sde<N>>(model: &M, y: &[[f64; L]; N]) -> LaneDeriv<N, L> {
-    let mut out = LaneDeriv { drift: [[0.0; L]; N], gain: [[0.0; L]; N] };
+    let mut out = LaneDeriv { drift: [[0.0; L]; N], gain: [[0.0; L]; N], angle_sin: [0.0; L], angle_cos: [1.0; L] };
     for l in 0..L {
         let d = model.deriv(&gather(y, l));
         for i in 0..N {
             out.drift[i][l] = d.drift[i];
             out.gain[i][l] = d.gain[i];
         }
+        out.angle_sin[l] = d.angle_sin;
+        out.angle_cos[l] = d.angle_cos;
     }
     out
 }
@@ -159,11 +177,18 @@ pub fn step<const N: usize, const L: usize, M: Sde<N>>(
     // lane loop becomes one vector operation per state. The other order let LLVM vectorize the
     // AVX-512 path across states, with a gather and a scatter per lane, which made AVX-512 2.4×
     // slower than AVX2; the same bits either way.
+    // A noise-free row (`Sde::NOISE_ROWS`) leaves out its b · ΔW = ±0. Adding that zero could
+    // only turn an increment of −0 into +0, and no statistic sees the sign of a zero: the
+    // committed results are the same bits.
     match scheme {
         Scheme::EulerMaruyama => {
             for l in 0..L {
                 for i in 0..N {
-                    y[i][l] += d0.drift[i][l] * h + d0.gain[i][l] * dw[l];
+                    let mut increment = d0.drift[i][l] * h;
+                    if M::NOISE_ROWS[i] {
+                        increment += d0.gain[i][l] * dw[l];
+                    }
+                    y[i][l] += increment;
                 }
             }
         }
@@ -171,13 +196,21 @@ pub fn step<const N: usize, const L: usize, M: Sde<N>>(
             let mut predictor = *y;
             for l in 0..L {
                 for i in 0..N {
-                    predictor[i][l] += d0.drift[i][l] * h + d0.gain[i][l] * dw[l];
+                    let mut increment = d0.drift[i][l] * h;
+                    if M::NOISE_ROWS[i] {
+                        increment += d0.gain[i][l] * dw[l];
+                    }
+                    predictor[i][l] += increment;
                 }
             }
             let d1 = deriv_lanes(model, &predictor);
             for l in 0..L {
                 for i in 0..N {
-                    y[i][l] += 0.5 * ((d0.drift[i][l] + d1.drift[i][l]) * h + (d0.gain[i][l] + d1.gain[i][l]) * dw[l]);
+                    let mut increment = (d0.drift[i][l] + d1.drift[i][l]) * h;
+                    if M::NOISE_ROWS[i] {
+                        increment += (d0.gain[i][l] + d1.gain[i][l]) * dw[l];
+                    }
+                    y[i][l] += 0.5 * increment;
                 }
             }
         }

@@ -86,6 +86,11 @@ pub type Channels = [f64; MAX_CHANNELS];
 pub struct Deriv<const N: usize> {
     pub drift: [f64; N],
     pub gain: [f64; N],
+    /// sin and cos of the angle ([`Sde::angle`]) at this state, which the drift needed anyway;
+    /// `observe` and the PDF's curvature kernel read them here instead of evaluating them
+    /// again. 0 and 1 for a model without an angle.
+    pub angle_sin: f64,
+    pub angle_cos: f64,
 }
 
 /// An SDE with one scalar noise source, dy = a(y) dτ + b(y) dW with E[dW²] = q dτ.
@@ -99,6 +104,11 @@ pub const MAX_SIGNALS: usize = 4;
 pub trait Sde<const N: usize>: Sync {
     /// Noise intensity q.
     fn noise_intensity(&self) -> f64;
+    /// Which rows of the noise gain b(y) can be nonzero. A row marked `false` must have b = 0
+    /// at every state (each model's tests check it): the integrators then skip its `0 · ΔW`,
+    /// which the compiler may not drop itself (0 · ΔW is −0 for ΔW < 0). In the seed's models
+    /// the noise enters the accelerations only, so most rows are noise-free.
+    const NOISE_ROWS: [bool; N] = [true; N];
     /// a(y) and b(y).
     fn deriv(&self, y: &[f64; N]) -> Deriv<N>;
     /// The state realizations start from (rest, by default).
@@ -118,4 +128,16 @@ pub trait Sde<const N: usize>: Sync {
     }
     /// Write one sample of every signal into `out[..signals().len()]`.
     fn signal(&self, _y: &[f64; N], _d: &Deriv<N>, _out: &mut [f64; MAX_SIGNALS]) {}
+}
+
+/// Check a model's [`Sde::NOISE_ROWS`]: at every state given, each row marked noise-free has a
+/// gain of exactly zero.
+#[cfg(test)]
+pub(crate) fn assert_noise_rows_hold<const N: usize, M: Sde<N>>(model: &M, states: &[[f64; N]]) {
+    for y in states {
+        let gain = model.deriv(y).gain;
+        for (i, (&noisy, &b)) in M::NOISE_ROWS.iter().zip(&gain).enumerate() {
+            assert!(noisy || b == 0.0, "row {i} is marked noise-free but has gain {b} at {y:?}");
+        }
+    }
 }

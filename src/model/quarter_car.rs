@@ -125,11 +125,10 @@ impl QuarterCar {
         self.coef.v_c
     }
 
-    /// (θ'', φ'', ψ_us'') at a state.
+    /// (θ'', φ'', ψ_us'') at a state whose angle has sine `sin` and cosine `cos`.
     #[inline(always)]
-    fn accelerations(&self, y: &[f64; 7]) -> [f64; 3] {
+    fn accelerations(&self, y: &[f64; 7], sin: f64, cos: f64) -> [f64; 3] {
         let (theta, theta_dot, phi_dot) = (y[THETA], y[THETA_DOT], y[PHI_DOT]);
-        let (sin, cos) = crate::model::trig::sin_cos(y[PHI]);
         let m11 = self.coef.m11_const + 2.0 * self.coef.coupling * cos;
         let m12 = self.coef.m12_const + self.coef.coupling * cos;
         let f1 = self.coef.coupling * (2.0 * phi_dot * theta_dot + phi_dot * phi_dot) * sin
@@ -167,13 +166,19 @@ impl Sde<7> for QuarterCar {
         self.coef.d
     }
 
+    /// The road noise enters the tire deflection and the road state only.
+    const NOISE_ROWS: [bool; 7] = [false, false, true, false, false, false, true];
+
     #[inline(always)]
     fn deriv(&self, y: &[f64; 7]) -> Deriv<7> {
-        let [theta_acc, phi_acc, psi_us_acc] = self.accelerations(y);
+        let (sin, cos) = crate::model::trig::sin_cos(y[PHI]);
+        let [theta_acc, phi_acc, psi_us_acc] = self.accelerations(y, sin, cos);
         let road_drift = -self.coef.v_c * y[ROAD];
         Deriv {
             drift: [y[THETA_DOT], y[PHI_DOT], y[PSI_US_DOT] - road_drift, theta_acc, phi_acc, psi_us_acc, road_drift],
             gain: [0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0],
+            angle_sin: sin,
+            angle_cos: cos,
         }
     }
 
@@ -200,12 +205,12 @@ impl Sde<7> for QuarterCar {
     /// the seed's power unit 2 M_s R² ω0³ (eq. 3.41), so that P_e = ξ_e (θ' − φ')².
     #[inline(always)]
     fn observe(&self, y: &[f64; 7], d: &Deriv<7>, out: &mut Channels) {
-        let (theta, phi) = (y[THETA], y[PHI]);
+        let theta = y[THETA];
         let (td, pd, ud) = (y[THETA_DOT], y[PHI_DOT], y[PSI_US_DOT]);
         let (ta, pa, ua) = (d.drift[THETA_DOT], d.drift[PHI_DOT], d.drift[PSI_US_DOT]);
         let generator_velocity = td - pd;
         let sprung_acceleration = ta + ua;
-        let (sin, cos) = crate::model::trig::sin_cos(phi);
+        let (sin, cos) = (d.angle_sin, d.angle_cos);
         let (abs_vel, abs_acc) = (td + pd, ta + pa);
         let eta = self.eta;
         out[0] = td * td;
@@ -242,8 +247,8 @@ mod tests {
         }
         let m = QuarterCar::new(&params);
         let y = [0.3, 2.2, -0.05, 0.8, -1.7, 0.4, 0.0];
-        let [ta, pa, ua] = m.accelerations(&y);
-        let (s, c) = y[PHI].sin_cos();
+        let (s, c) = f64::sin_cos(y[PHI]);
+        let [ta, pa, ua] = m.accelerations(&y, s, c);
         let (eta, mu_r, mu_g) = (0.9, 0.1521, 0.0194511);
         let m11 = 1.0 + 0.7 + 0.015 + 0.05 + mu_g + mu_r * (eta * eta + 2.0 * eta * c + 1.0);
         let m12 = 0.015 + 0.05 + eta * mu_r * (eta + c) - mu_g;
@@ -258,6 +263,14 @@ mod tests {
         for r in [row1, row2, row3] {
             assert!(r.abs() < 1e-12, "residual {r}");
         }
+    }
+
+    #[test]
+    fn noise_enters_the_marked_rows_only() {
+        let mut params = ParamSet::defaults(ModelKind::QuarterCar);
+        params.set("v_c", 0.3).unwrap();
+        let states = [[0.3, 2.2, -0.05, 0.8, -1.7, 0.4, 0.1], [-1.0, -0.4, 0.2, -0.3, 2.5, -0.9, 1.0]];
+        crate::model::assert_noise_rows_hold(&QuarterCar::new(&params), &states);
     }
 
     /// Energy balance: with α = μ_gear = μ_p = 0 the power into the IPVA (eq. 3.36) equals the

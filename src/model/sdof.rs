@@ -80,6 +80,9 @@ impl Sde<4> for Sdof {
         self.noise_intensity
     }
 
+    /// The base excitation enters the velocity rows only (eq. 2.9).
+    const NOISE_ROWS: [bool; 4] = [false, false, true, true];
+
     #[inline(always)]
     fn deriv(&self, y: &[f64; 4]) -> Deriv<4> {
         let [theta, psi, theta_dot, psi_dot] = *y;
@@ -95,6 +98,8 @@ impl Sde<4> for Sdof {
             drift: [theta_dot, psi_dot, (self.m22 * f1 - m12 * f2) * inv, (m11 * f2 - m12 * f1) * inv],
             // M^-1 (1, 0)^T: the force W acts on the theta row only (eq. 2.9, A.3).
             gain: [0.0, 0.0, self.m22 * inv, -m12 * inv],
+            angle_sin: sin,
+            angle_cos: cos,
         }
     }
 
@@ -129,6 +134,14 @@ impl Sde<4> for Sdof {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn noise_enters_the_marked_rows_only() {
+        let states = [[0.3, 1.1, -0.4, 0.9], [-1.2, -2.5, 1.3, -0.2], [0.05, 3.0, 0.7, 2.1]];
+        for kind in [ModelKind::Sdof, ModelKind::SdofHarvester] {
+            crate::model::assert_noise_rows_hold(&Sdof::new(&ParamSet::defaults(kind)), &states);
+        }
+    }
 
     /// The ch. 2 drift and diffusion must equal the seed's explicit appendix A (eq. A.1, A.3),
     /// up to one term that A.1 drops.
