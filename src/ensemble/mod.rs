@@ -63,14 +63,17 @@ pub struct EnsembleSettings {
 }
 
 /// Which instructions step the lanes. All give bit-identical results: the kernels use no
-/// fused multiply-add and no platform libm, only IEEE-exact elementwise arithmetic.
+/// platform libm, only IEEE-exact elementwise arithmetic and fused multiply-adds, which are
+/// correctly rounded too (`model::trig`). The vector paths run the fused multiply-adds as
+/// instructions; on x86-64 the portable path calls the exact software routine for each, so
+/// it is much slower than before engine 0.3 (it is the fallback for CPUs without AVX2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Simd {
     /// The widest the CPU has: AVX-512, else AVX2, else portable.
     Auto,
     /// Baseline x86-64 (SSE2) or whatever the target's default is.
     Portable,
-    /// AVX2, else portable.
+    /// AVX2 with FMA, else portable.
     Avx2,
     /// AVX-512F, else AVX2, else portable.
     Avx512,
@@ -95,7 +98,8 @@ impl Simd {
         #[cfg(target_arch = "x86_64")]
         {
             let avx512 = std::arch::is_x86_feature_detected!("avx512f");
-            let avx2 = std::arch::is_x86_feature_detected!("avx2");
+            // The kernels' fused multiply-adds run as instructions on both vector paths.
+            let avx2 = std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
             match self {
                 // The widest the CPU has: on an AVX-512 machine its 16 lanes step the default
                 // path in 0.76× (quarter car) and 0.69× (SDOF) the time of AVX2's 8 (measured as
@@ -532,7 +536,7 @@ fn run_chunk<const N: usize, const L: usize, M: Sde<N>>(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn chunk_avx2<const N: usize, const L: usize, M: Sde<N>>(
     model: &M,
     job: &block::BlockJob,

@@ -186,7 +186,7 @@ pub fn step<const N: usize, const L: usize, M: Sde<N>>(
                 for i in 0..N {
                     let mut increment = d0.drift[i][l] * h;
                     if M::NOISE_ROWS[i] {
-                        increment += d0.gain[i][l] * dw[l];
+                        increment = d0.gain[i][l].mul_add(dw[l], increment);
                     }
                     y[i][l] += increment;
                 }
@@ -198,7 +198,7 @@ pub fn step<const N: usize, const L: usize, M: Sde<N>>(
                 for i in 0..N {
                     let mut increment = d0.drift[i][l] * h;
                     if M::NOISE_ROWS[i] {
-                        increment += d0.gain[i][l] * dw[l];
+                        increment = d0.gain[i][l].mul_add(dw[l], increment);
                     }
                     predictor[i][l] += increment;
                 }
@@ -208,9 +208,9 @@ pub fn step<const N: usize, const L: usize, M: Sde<N>>(
                 for i in 0..N {
                     let mut increment = (d0.drift[i][l] + d1.drift[i][l]) * h;
                     if M::NOISE_ROWS[i] {
-                        increment += (d0.gain[i][l] + d1.gain[i][l]) * dw[l];
+                        increment = (d0.gain[i][l] + d1.gain[i][l]).mul_add(dw[l], increment);
                     }
-                    y[i][l] += 0.5 * increment;
+                    y[i][l] = increment.mul_add(0.5, y[i][l]);
                 }
             }
         }

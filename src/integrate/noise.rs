@@ -77,7 +77,8 @@ pub fn box_muller(a: u64, b: u64) -> (f64, f64) {
     (r * c, r * s)
 }
 
-/// Natural logarithm of a positive normal number (musl's `log`, branch-free for x in (0, 1]).
+/// Natural logarithm of a positive normal number (musl's `log`, branch-free for x in (0, 1]),
+/// its polynomial and final sum in fused multiply-adds (see `model::trig`).
 #[inline(always)]
 pub fn ln(x: f64) -> f64 {
     const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
@@ -100,10 +101,10 @@ pub fn ln(x: f64) -> f64 {
     let s = f / (2.0 + f);
     let z = s * s;
     let w = z * z;
-    let t1 = w * (LG2 + w * (LG4 + w * LG6));
-    let t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)));
+    let t1 = w * w.mul_add(w.mul_add(LG6, LG4), LG2);
+    let t2 = z * w.mul_add(w.mul_add(w.mul_add(LG7, LG5), LG3), LG1);
     let dk = f64::from(k);
-    s * (hfsq + t1 + t2) + dk * LN2_LO - hfsq + f + dk * LN2_HI
+    dk.mul_add(LN2_HI, (s.mul_add(hfsq + t1 + t2, dk * LN2_LO) - hfsq) + f)
 }
 
 #[cfg(test)]

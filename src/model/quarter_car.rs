@@ -129,21 +129,20 @@ impl QuarterCar {
     #[inline(always)]
     fn accelerations(&self, y: &[f64; 7], sin: f64, cos: f64) -> [f64; 3] {
         let (theta, theta_dot, phi_dot) = (y[THETA], y[THETA_DOT], y[PHI_DOT]);
-        let m11 = self.coef.m11_const + 2.0 * self.coef.coupling * cos;
-        let m12 = self.coef.m12_const + self.coef.coupling * cos;
-        let f1 = self.coef.coupling * (2.0 * phi_dot * theta_dot + phi_dot * phi_dot) * sin
-            - self.coef.c11 * theta_dot
-            - self.coef.c12 * phi_dot
-            - theta;
-        let f2 =
-            -self.coef.coupling * theta_dot * theta_dot * sin - self.coef.c12 * theta_dot - self.coef.c22 * phi_dot;
-        let f3 = -self.coef.tire * y[TIRE_DEFLECTION];
-        // Eliminate psi_us'' with the third row, then solve the 2x2 system.
-        let a11 = m11 - self.coef.inv_1pu;
-        let r1 = f1 - f3 * self.coef.inv_1pu;
-        let inv = 1.0 / (a11 * self.coef.m22 - m12 * m12);
-        let theta_acc = (self.coef.m22 * r1 - m12 * f2) * inv;
-        let phi_acc = (a11 * f2 - m12 * r1) * inv;
+        let c = &self.coef;
+        let m11 = (2.0 * c.coupling).mul_add(cos, c.m11_const);
+        let m12 = c.coupling.mul_add(cos, c.m12_const);
+        let f1 = (c.coupling * sin).mul_add(
+            (2.0 * theta_dot + phi_dot) * phi_dot,
+            (-c.c11).mul_add(theta_dot, (-c.c12).mul_add(phi_dot, -theta)),
+        );
+        let f2 = (-c.coupling * theta_dot * sin).mul_add(theta_dot, (-c.c12).mul_add(theta_dot, -c.c22 * phi_dot));
+        let f3 = -c.tire * y[TIRE_DEFLECTION];
+        let a11 = m11 - c.inv_1pu;
+        let r1 = (-f3).mul_add(c.inv_1pu, f1);
+        let inv = 1.0 / a11.mul_add(c.m22, -m12 * m12);
+        let theta_acc = c.m22.mul_add(r1, -m12 * f2) * inv;
+        let phi_acc = a11.mul_add(f2, -m12 * r1) * inv;
         [theta_acc, phi_acc, (f3 - theta_acc) * self.coef.inv_1pu]
     }
 }

@@ -87,15 +87,18 @@ impl Sde<4> for Sdof {
     fn deriv(&self, y: &[f64; 4]) -> Deriv<4> {
         let [theta, psi, theta_dot, psi_dot] = *y;
         let (sin, cos) = crate::model::trig::sin_cos(psi);
-        let m11 = self.m11_const + 2.0 * self.coupling * cos;
-        let m12 = self.m12_const + self.coupling * cos;
-        let det = m11 * self.m22 - m12 * m12;
-        let f1 = -self.c11 * theta_dot - self.c12 * psi_dot - theta
-            + self.coupling * (2.0 * psi_dot * theta_dot + psi_dot * psi_dot) * sin;
-        let f2 = -self.c12 * theta_dot - self.c22 * psi_dot - self.coupling * theta_dot * theta_dot * sin;
+        let m11 = (2.0 * self.coupling).mul_add(cos, self.m11_const);
+        let m12 = self.coupling.mul_add(cos, self.m12_const);
+        let det = m11.mul_add(self.m22, -m12 * m12);
+        let f1 = (self.coupling * sin).mul_add(
+            (2.0 * theta_dot + psi_dot) * psi_dot,
+            (-self.c11).mul_add(theta_dot, (-self.c12).mul_add(psi_dot, -theta)),
+        );
+        let f2 =
+            (-self.coupling * theta_dot * sin).mul_add(theta_dot, (-self.c12).mul_add(theta_dot, -self.c22 * psi_dot));
         let inv = 1.0 / det;
         Deriv {
-            drift: [theta_dot, psi_dot, (self.m22 * f1 - m12 * f2) * inv, (m11 * f2 - m12 * f1) * inv],
+            drift: [theta_dot, psi_dot, self.m22.mul_add(f1, -m12 * f2) * inv, m11.mul_add(f2, -m12 * f1) * inv],
             // M^-1 (1, 0)^T: the force W acts on the theta row only (eq. 2.9, A.3).
             gain: [0.0, 0.0, self.m22 * inv, -m12 * inv],
             angle_sin: sin,

@@ -4,6 +4,11 @@
 //! libm call is opaque to the vectorizer and differs between platforms; this one is plain
 //! arithmetic (fdlibm's kernels on [−π/4, π/4] after a Cody–Waite reduction by π/2), so the
 //! same bits come out of the scalar path and of every SIMD width, on every machine.
+//!
+//! The polynomials run as fused multiply-adds (`f64::mul_add`). A fused multiply-add is one
+//! correctly rounded operation in IEEE 754, so it has one result whether it is a vector
+//! instruction (AVX2 + FMA, AVX-512, NEON) or, on a CPU without one, the exact software
+//! routine: the bits stay the same everywhere, and only the portable path pays.
 
 #![allow(clippy::excessive_precision)] // the published fdlibm/musl constants, digit for digit
 
@@ -30,15 +35,15 @@ const C6: f64 = -1.135_964_755_778_819_482_65e-11;
 /// step a little outside). Absolute error below 2e-16 there.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    let shifted = x * std::f64::consts::FRAC_2_PI + ROUNDER;
+    let shifted = x.mul_add(std::f64::consts::FRAC_2_PI, ROUNDER);
     let k = shifted - ROUNDER;
-    // The low mantissa bits of `shifted` are k itself (two's complement mod 2^51): the
-    // quadrant without a float-to-integer conversion, which AVX2 lacks.
     let q = shifted.to_bits() & 3;
-    let r = (x - k * PIO2_HI) - k * PIO2_LO;
+    let r = (-k).mul_add(PIO2_LO, (-k).mul_add(PIO2_HI, x));
     let z = r * r;
-    let s = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
-    let c = 1.0 - 0.5 * z + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+    let ps = z.mul_add(z.mul_add(z.mul_add(z.mul_add(z.mul_add(S6, S5), S4), S3), S2), S1);
+    let s = (r * z).mul_add(ps, r);
+    let pc = z.mul_add(z.mul_add(z.mul_add(z.mul_add(z.mul_add(C6, C5), C4), C3), C2), C1);
+    let c = (z * z).mul_add(pc, (-0.5f64).mul_add(z, 1.0));
     let (sin, cos) = if q & 1 == 0 { (s, c) } else { (c, s) };
     let sin = if q & 2 == 0 { sin } else { -sin };
     let cos = if (q + 1) & 2 == 0 { cos } else { -cos };

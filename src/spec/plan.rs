@@ -287,6 +287,14 @@ impl Plan {
         if self.method != super::Method::MONTE_CARLO {
             h.write(self.method.fingerprint().as_bytes());
         }
+        // Engine 0.3 evaluates the models' drift, sin/cos and the integrators with fused
+        // multiply-adds: other bits than 0.2 gave for the same spec. Marked in the hash of every
+        // method that runs that arithmetic, so that a shard or checkpoint of 0.2 is never mixed
+        // into a sweep of 0.3 (it is foreign, and named), and run keys stay equal only for
+        // equal numbers. The averaged and WPI detectors have their own arithmetic.
+        if matches!(self.method.evaluation, super::Evaluation::MonteCarlo | super::Evaluation::Moments { .. }) {
+            h.write(b"arithmetic-fma");
+        }
         // The detector's settings change its values (they are not hashed otherwise, since a
         // Monte Carlo sweep's results do not depend on them).
         if self.method.evaluation == super::Evaluation::Wpi {

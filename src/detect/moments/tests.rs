@@ -11,28 +11,32 @@ fn sdof() -> ParamSet {
 /// reads the pitchfork "around eta = 0.65" off the figure and its Monte Carlo turns bimodal
 /// between 0.65 and 0.75, so ±0.05 is the seed's resolution.
 ///
-/// The value itself is pinned: eta* = 0.672124391095713, printed by this test
-/// (`cargo test --release --lib fig_2_2a -- --nocapture` with the value logged) at commit
-/// 9f79ab2. The bisection stops at a bracket of 1e-10 (1 + |eta|) around a det J_z whose
-/// Newton solves converge to 1e-11, so 1e-9 leaves a margin of 5 over the method's own error.
+/// The value itself is pinned: eta* = 0.672124399291352, printed by this test
+/// (`cargo test --release --lib fig_2_2a -- --nocapture` with the value logged) on engine 0.3.
+/// The bisection stops at a bracket of 1e-10 (1 + |eta|) around a det J_z whose Newton solves
+/// converge to 1e-11, so 1e-9 leaves a margin of 5 over the method's own error. The drift's
+/// rounding moves it further: engine 0.2 (commit 9f79ab2), whose drift had no fused
+/// multiply-adds but was otherwise the same formula, gave 0.672124391095713, 8.2e-9 lower; so a
+/// change of the model's arithmetic re-pins this value, and a change of the method must not.
 /// (The arc-length continuation of the full system locates the same sign change within 1e-7,
 /// `continuation_passes_the_pitchfork_and_switches_branch`.)
 #[test]
 fn fig_2_2a_critical_eta() {
     let c = critical_value(&sdof(), "eta", 0.4, 0.9).unwrap();
     assert!((c.value - 0.65).abs() < 0.05, "eta* = {}", c.value);
-    assert!((c.value - 0.672124391095713).abs() < 1e-9, "eta* = {:.15} moved from 0.672124391095713", c.value);
+    assert!((c.value - 0.672124399291352).abs() < 1e-9, "eta* = {:.15} moved from 0.672124399291352", c.value);
     assert_eq!(c.z[0], 0.0);
 }
 
 /// Fig. 2.2b: eta = 0.65, the pitchfork in mu_r "around mu_r = 0.3" (same resolution).
-/// Pinned as fig. 2.2a is: mu_r* = 0.316874773846939 (this test's value at commit 9f79ab2),
-/// to 1e-9 (the bisection's 1e-10 bracket).
+/// Pinned as fig. 2.2a is: mu_r* = 0.316874779155478 (this test's value on engine 0.3; 5.3e-9
+/// lower, 0.316874773846939, on engine 0.2 at commit 9f79ab2), to 1e-9 (the bisection's 1e-10
+/// bracket).
 #[test]
 fn fig_2_2b_critical_mu_r() {
     let c = critical_value(&sdof(), "mu_r", 0.1, 0.6).unwrap();
     assert!((c.value - 0.3).abs() < 0.05, "mu_r* = {}", c.value);
-    assert!((c.value - 0.316874773846939).abs() < 1e-9, "mu_r* = {:.15} moved from 0.316874773846939", c.value);
+    assert!((c.value - 0.316874779155478).abs() < 1e-9, "mu_r* = {:.15} moved from 0.316874779155478", c.value);
 }
 
 /// Eq. 2.16: the located value is a sign change of det J_z on the trivial branch, to 1e-7.
