@@ -8,9 +8,14 @@ use common::*;
 
 /// Fig. 2.7a's plane (sdof, eta = 0.6) above the rotation region: bimodal at moderate pivot
 /// damping, monomodal above ξp ≈ 0.05 — one class boundary across a 14 x 9 grid.
+///
+/// 768 realizations a cell: with 384, a quarter of the bimodal region's cells came out
+/// undetermined, scattered, each one refined with its neighbours, so the work saved was up to
+/// the sample (engine 0.2's streams computed 76 cells, engine 0.3's 88). With 768 both
+/// engines leave 16 of 126 undetermined and compute 76.
 fn spec(name: &str, prune: &str) -> String {
     let d = "linear = { start = 0.02, stop = 0.06, num = 9 }";
-    sdof_plane_spec(name, 3, 14, d, (384, 500.0, 200.0), prune)
+    sdof_plane_spec(name, 3, 14, d, (768, 500.0, 200.0), prune)
 }
 
 #[test]
@@ -33,7 +38,7 @@ fn pruned_map_matches_the_full_map_for_less_work_with_identical_cells() {
     assert!(cf.iter().any(|c| c == "bimodal") && cf.iter().any(|c| c != "bimodal"), "the map has a boundary: {cf:?}");
     // The stated loss: no cell whose class both maps determine differs; a filled cell may
     // take a neighbour's class where the unpruned map's own ensemble was undetermined
-    // (384 realizations leave a few such cells inside the bimodal region).
+    // (768 realizations still leave a few such cells inside the bimodal region).
     let determined = |c: &str| c != "undetermined";
     let differ: Vec<usize> = (0..cf.len()).filter(|&i| cf[i] != cp[i]).collect();
     let contradict: Vec<usize> = differ.iter().copied().filter(|&i| determined(&cf[i]) && determined(&cp[i])).collect();
