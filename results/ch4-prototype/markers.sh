@@ -1,5 +1,5 @@
 #!/bin/bash
-# Run with ipva on PATH, e.g. PATH=target/release:$PATH results/ch4-prototype/markers.sh; about 75 s on 2 cores.
+# Run with ipva on PATH, e.g. PATH=target/release:$PATH results/ch4-prototype/markers.sh; about 15 s on 2 cores (engine 0.3, AVX-512).
 # Prints one markdown row per marker: label, D, xi_e, (xi_f, xi_p, xi), class, curvature at 0 ± SE, full-turn fraction.
 # The experimental markers of fig. 4.6 / 4.7 (table 4.1 xi_e, table 4.4 damping per load).
 base="--model sdof-harvester --set table=table-4.3 --set eta=0.45 --set mu_r=2.43 --set mu_p=0.38 --set mu_g=0.28 --set alpha=5.93 --realizations 8000 --t-end 1600 --burn-in 100"

@@ -178,8 +178,9 @@ pub fn step<const N: usize, const L: usize, M: Sde<N>>(
     // AVX-512 path across states, with a gather and a scatter per lane, which made AVX-512 2.4×
     // slower than AVX2; the same bits either way.
     // A noise-free row (`Sde::NOISE_ROWS`) leaves out its b · ΔW = ±0. Adding that zero could
-    // only turn an increment of −0 into +0, and no statistic sees the sign of a zero: the
-    // committed results are the same bits.
+    // only turn an increment of −0 into +0, and no statistic sees the sign of a zero. The noise
+    // term and the corrector's ½ are fused multiply-adds: one rounding each, on every
+    // instruction set (see `model::trig`).
     match scheme {
         Scheme::EulerMaruyama => {
             for l in 0..L {

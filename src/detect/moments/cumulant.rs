@@ -534,7 +534,7 @@ mod tests {
         // The physical bounds above say little; the values are pinned at the branch's first
         // and last points, as this test printed them at commit 9f79ab2 (22 branch points, 16
         // converged; 15 since engine 0.3 computes the drift with fused multiply-adds, which
-        // moves its coefficients by an ulp, and the first and last values held to 1e-8):
+        // changes its coefficients' rounding, while the first and last values held to 1e-8):
         // (<θ'²>, <φ'²>) at eta = 0.672135493221211 and 0.764177908714782. To 1e-8
         // relative: Newton stops at steps below 1e-12 of |κ|, and the residual's Taylor
         // samples carry rounding amplified to ~1e-12 of its size (`taylor`), far inside that.
