@@ -236,7 +236,11 @@ fn spread_points(n: usize, count: usize) -> Vec<usize> {
     (0..k).map(|j| (j * (n - 1) + (k - 1) / 2) / (k - 1)).collect()
 }
 
-/// A moment-method sweep: no Monte Carlo; the estimate is the first point's cost.
+/// A moment-method sweep: no Monte Carlo. Its points' cost varies over the grid (the
+/// continuation from the reference is longer for some), so the estimate is the median cost of
+/// points spread evenly over the grid, as many as [`MOMENT_PILOT_POINTS`] or as fit in
+/// [`MOMENT_PILOT_SECONDS`], after one untimed run that pays the process's first-use costs.
+/// Point 0 alone had put `ch2-sdof-limit-curves-moments` at 0.53 of its wall time.
 fn moments_plan(plan: &Plan, param: &str, reference: f64) -> Result<()> {
     println!(
         "method: moments (Gaussian closure, eq. 2.13), each point continued in {param} from {param} = {reference}"
@@ -244,14 +248,36 @@ fn moments_plan(plan: &Plan, param: &str, reference: f64) -> Result<()> {
     if let Some(c) = plan.method.limit_curves {
         println!("limit curves (eq. 2.17) in the ({}, {}) plane, written by the merge", c.x, c.y);
     }
+    let predict = |index: usize| {
+        crate::detect::moments::predict(&plan.points[index].config.params, param, reference)
+            .map(|_| ())
+            .map_err(|e| anyhow::anyhow!("point {index}: {e}"))
+    };
+    predict(0)?;
     let started = Instant::now();
-    crate::detect::moments::predict(&plan.points[0].config.params, param, reference)
-        .map_err(|e| anyhow::anyhow!("point 0: {e}"))?;
-    let secs = started.elapsed().as_secs_f64();
+    let mut seconds = Vec::new();
+    for index in spread_points(plan.points.len(), MOMENT_PILOT_POINTS) {
+        let point_started = Instant::now();
+        predict(index)?;
+        seconds.push(point_started.elapsed().as_secs_f64());
+        if started.elapsed().as_secs_f64() > MOMENT_PILOT_SECONDS {
+            break;
+        }
+    }
+    seconds.sort_by(f64::total_cmp);
+    let median = seconds[seconds.len() / 2];
     println!("points: {}, shards: {}", plan.points.len(), plan.shards.len());
-    println!("point 0 took {secs:.3} s; estimated wall time: {}", duration(secs * plan.points.len() as f64));
+    println!(
+        "{} points spread over the grid took {median:.3} s each (median); estimated wall time: {}",
+        seconds.len(),
+        duration(median * plan.points.len() as f64)
+    );
     Ok(())
 }
+
+/// The most points a moment-method plan times, and the seconds it spends on them at most.
+const MOMENT_PILOT_POINTS: usize = 32;
+const MOMENT_PILOT_SECONDS: f64 = 2.0;
 
 /// An averaged-dynamics sweep: no Monte Carlo; the estimate is the first point's cost.
 fn averaged_plan(plan: &Plan) -> Result<()> {
