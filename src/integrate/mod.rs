@@ -182,28 +182,10 @@ pub fn step<const N: usize, const L: usize, M: Sde<N>>(
     // term and the corrector's ½ are fused multiply-adds: one rounding each, on every
     // instruction set (see `model::trig`).
     match scheme {
-        Scheme::EulerMaruyama => {
-            for l in 0..L {
-                for i in 0..N {
-                    let mut increment = d0.drift[i][l] * h;
-                    if M::NOISE_ROWS[i] {
-                        increment = d0.gain[i][l].mul_add(dw[l], increment);
-                    }
-                    y[i][l] += increment;
-                }
-            }
-        }
+        Scheme::EulerMaruyama => euler_step::<N, L, M>(y, d0, h, dw),
         Scheme::Heun => {
             let mut predictor = *y;
-            for l in 0..L {
-                for i in 0..N {
-                    let mut increment = d0.drift[i][l] * h;
-                    if M::NOISE_ROWS[i] {
-                        increment = d0.gain[i][l].mul_add(dw[l], increment);
-                    }
-                    predictor[i][l] += increment;
-                }
-            }
+            euler_step::<N, L, M>(&mut predictor, d0, h, dw);
             let d1 = deriv_lanes(model, &predictor);
             for l in 0..L {
                 for i in 0..N {
@@ -214,6 +196,26 @@ pub fn step<const N: usize, const L: usize, M: Sde<N>>(
                     y[i][l] = increment.mul_add(0.5, y[i][l]);
                 }
             }
+        }
+    }
+}
+
+/// y ← y + a h + b ΔW on every lane: Euler–Maruyama, and Heun's predictor (see `step`).
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
+fn euler_step<const N: usize, const L: usize, M: Sde<N>>(
+    y: &mut [[f64; L]; N],
+    d: &LaneDeriv<N, L>,
+    h: f64,
+    dw: &[f64; L],
+) {
+    for l in 0..L {
+        for i in 0..N {
+            let mut increment = d.drift[i][l] * h;
+            if M::NOISE_ROWS[i] {
+                increment = d.gain[i][l].mul_add(dw[l], increment);
+            }
+            y[i][l] += increment;
         }
     }
 }
