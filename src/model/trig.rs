@@ -37,7 +37,11 @@ const C6: f64 = -1.135_964_755_778_819_482_65e-11;
 pub fn sin_cos(x: f64) -> (f64, f64) {
     let shifted = x.mul_add(std::f64::consts::FRAC_2_PI, ROUNDER);
     let k = shifted - ROUNDER;
+    // The low mantissa bits of `shifted` are k itself (two's complement mod 2^51): the
+    // quadrant without a float-to-integer conversion, which AVX2 lacks.
     let q = shifted.to_bits() & 3;
+    // k · PIO2_HI is exact (PIO2_HI has 33 significant bits), so the first fused step rounds
+    // as the unfused one did; the second keeps k · PIO2_LO unrounded.
     let r = (-k).mul_add(PIO2_LO, (-k).mul_add(PIO2_HI, x));
     let z = r * r;
     let ps = z.mul_add(z.mul_add(z.mul_add(z.mul_add(z.mul_add(S6, S5), S4), S3), S2), S1);
