@@ -129,7 +129,7 @@ fn non_finite_realizations_are_counted_and_excluded() {
         }
         fn deriv(&self, y: &[f64; 2]) -> crate::model::Deriv<2> {
             // Stable at rest (so validation passes) but y0 grows like y0^3: blows up.
-            crate::model::Deriv { drift: [-y[0] + y[0].powi(3), 0.0], gain: [1.0, 0.0], angle_sin: 0.0, angle_cos: 1.0 }
+            crate::model::Deriv::without_angle([-y[0] + y[0].powi(3), 0.0], [1.0, 0.0])
         }
         fn angle(&self) -> Option<usize> {
             Some(1)

@@ -140,7 +140,7 @@ impl<const N: usize> Sde<N> for LinearSde<N> {
     #[inline(always)]
     fn deriv(&self, y: &[f64; N]) -> Deriv<N> {
         let drift = std::array::from_fn(|i| (0..N).map(|j| self.a[i][j] * y[j]).sum());
-        Deriv { drift, gain: self.b, angle_sin: 0.0, angle_cos: 1.0 }
+        Deriv::without_angle(drift, self.b)
     }
 
     fn angle(&self) -> Option<usize> {

@@ -93,6 +93,13 @@ pub struct Deriv<const N: usize> {
     pub angle_cos: f64,
 }
 
+impl<const N: usize> Deriv<N> {
+    /// The drift and gain of a model without an angle (its angle terms 0 and 1).
+    pub fn without_angle(drift: [f64; N], gain: [f64; N]) -> Deriv<N> {
+        Deriv { drift, gain, angle_sin: 0.0, angle_cos: 1.0 }
+    }
+}
+
 /// An SDE with one scalar noise source, dy = a(y) dτ + b(y) dW with E[dW²] = q dτ.
 ///
 /// The most signals a model may offer for spectra ([`Sde::signal`]).
