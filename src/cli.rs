@@ -70,7 +70,7 @@ pub struct SubmitArgs {
     pub dry_run: bool,
     /// Resources and environment, over the spec's `[slurm]` section.
     #[command(flatten)]
-    pub slurm: crate::spec::SlurmOptions,
+    pub slurm: crate::sweep_spec::SlurmOptions,
     /// Results directory (default: the spec's `output`, else results/<name>).
     #[arg(long, value_name = "DIR", conflicts_with = "resume")]
     pub out: Option<PathBuf>,

@@ -11,7 +11,7 @@ use crate::arrow::record_batch::RecordBatch;
 use crate::io::table;
 use crate::results::verify::{self, FileVerdict};
 use crate::shard::ShardId;
-use crate::spec::{Plan, PlannedPoint};
+use crate::sweep_spec::{Plan, PlannedPoint};
 
 /// Whether a point's checkpoint can be used; a file that cannot is named in a warning, and
 /// its point is recomputed (the new checkpoint replaces it atomically).

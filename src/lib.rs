@@ -13,7 +13,7 @@
 //!     ─▶ checkpoint ─▶ shard file ─▶ merge: points.parquet, bifurcation map, surfaces ─▶ plots
 //! ```
 //!
-//! - [`spec`] reads the TOML (`SweepSpec`, located errors) and resolves it into a `Plan`;
+//! - [`sweep_spec`] reads the TOML (`SweepSpec`, located errors) and resolves it into a `Plan`;
 //! - [`grid`] knows axes (lists, ranges, derived fractions) and their Cartesian product;
 //! - [`shard`] splits points into contiguous, cost-balanced shards and names their files;
 //! - [`results`] names every path of a results directory ([`results::ResultsDir`]) and holds
@@ -45,7 +45,7 @@
 //!
 //! The modules form layers, bottom to top, and an import only goes down (checked by
 //! `tests/layers.rs`): arrow, hash, io, lock, cancel; model; integrate; ensemble; linear,
-//! metrics; detect; grid, shard; spec; results; integrity, progress, evaluate; sweep; slurm,
+//! metrics; detect; grid, shard; sweep_spec; results; integrity, progress, evaluate; sweep; slurm,
 //! merge; prune; status, plot, report; cli; commands.
 
 pub mod arrow;
@@ -72,6 +72,6 @@ pub mod report;
 pub mod results;
 pub mod shard;
 pub mod slurm;
-pub mod spec;
 pub mod status;
 pub mod sweep;
+pub mod sweep_spec;

@@ -12,8 +12,8 @@ use std::path::Path;
 use crate::integrity::NonFinite;
 use crate::shard::ShardId;
 use crate::slurm::{self, TaskState};
-use crate::spec::Plan;
 use crate::sweep::{self, ShardState};
+use crate::sweep_spec::Plan;
 
 /// Where a shard stands, for the counts and the exit code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

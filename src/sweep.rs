@@ -21,7 +21,7 @@ use crate::progress::SweepReporter;
 use crate::results::rows;
 use crate::results::verify::{self, FileVerdict};
 use crate::shard::{self, ShardId};
-use crate::spec::Plan;
+use crate::sweep_spec::Plan;
 
 /// Why a shard cannot run, or a results directory cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -47,7 +47,7 @@ pub enum SweepError {
     #[error("{label}: {message}")]
     PointFailed { label: String, shard: ShardId, point: usize, message: String },
     #[error(transparent)]
-    Spec(#[from] crate::spec::SpecError),
+    Spec(#[from] crate::sweep_spec::SpecError),
     /// Stopped by a signal between points; see [`Interrupted`].
     #[error(transparent)]
     Interrupted(#[from] Interrupted),
@@ -234,7 +234,7 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
     // Running again: an earlier stop no longer describes the shard.
     let _ = std::fs::remove_file(crate::results::shards_of(plan).stopped_marker(id));
     let points = plan.shard_points(id);
-    let checkpoint = |p: &crate::spec::PlannedPoint| ckpt.join(shard::checkpoint_file(p.index, p.key));
+    let checkpoint = |p: &crate::sweep_spec::PlannedPoint| ckpt.join(shard::checkpoint_file(p.index, p.key));
     let todo: Vec<_> =
         points.iter().filter(|p| !crate::integrity::checkpoint_usable(plan, &checkpoint(p), p, &label)).collect();
     let resumed = points.len() - todo.len();

@@ -15,7 +15,7 @@ const LAYERS: &[&[&str]] = &[
     &["linear", "metrics"],                     // exact benchmarks; one point's statistics
     &["detect"],                                // moments, WPI, averaged dynamics
     &["grid", "shard"],                         // axes and their product; shard layout
-    &["spec"],                                  // the TOML and its resolved plan
+    &["sweep_spec"],                            // the TOML and its resolved plan
     &["results"],                               // the results directory and the points schema
     &["integrity", "progress", "evaluate"],     // guards, reporting, evaluators
     &["sweep"],                                 // the executor

@@ -61,7 +61,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         print_row(&lanes.to_string(), &name, rate, threads, *baseline.get_or_insert(rate));
     }
     if let Some(spec) = &args.spec {
-        let plan = crate::spec::Plan::from_file(spec)?;
+        let plan = crate::sweep_spec::Plan::from_file(spec)?;
         let s = &plan.settings;
         let rate = super::plan::sweep_rate(&plan)?;
         print_row("sweep", s.simd.resolve().name(), rate, threads, baseline.unwrap_or(rate));

@@ -9,7 +9,7 @@ use crate::cli::PlanArgs;
 use crate::ensemble::pdf::{self, ClassRule};
 use crate::ensemble::{EnsembleSettings, Silent, sequential};
 use crate::metrics;
-use crate::spec::Plan;
+use crate::sweep_spec::Plan;
 
 pub fn run(args: PlanArgs) -> Result<()> {
     let plan = Plan::from_file(&args.spec)?;
@@ -42,10 +42,10 @@ pub fn run(args: PlanArgs) -> Result<()> {
         s.dt,
         s.scheme
     );
-    if let crate::spec::Evaluation::Moments { param, reference } = plan.method.evaluation {
+    if let crate::sweep_spec::Evaluation::Moments { param, reference } = plan.method.evaluation {
         return moments_plan(&plan, param, reference);
     }
-    if plan.method.evaluation == crate::spec::Evaluation::Averaged {
+    if plan.method.evaluation == crate::sweep_spec::Evaluation::Averaged {
         return averaged_plan(&plan);
     }
     if let Some(c) = plan.method.limit_curves {
@@ -82,8 +82,8 @@ pub fn run(args: PlanArgs) -> Result<()> {
 /// A pruned sweep: the figures above are for every cell by Monte Carlo. For a screen, the
 /// detector is run on every point (it costs milliseconds a point) to say exactly which cells
 /// Monte Carlo will compute.
-fn pruned_plan(plan: &Plan, prune: &crate::spec::prune::Prune, seconds_per_point: f64) {
-    use crate::spec::prune::{Prune, ScreenReason};
+fn pruned_plan(plan: &Plan, prune: &crate::sweep_spec::prune::Prune, seconds_per_point: f64) {
+    use crate::sweep_spec::prune::{Prune, ScreenReason};
     let n = plan.points.len();
     match prune {
         Prune::McRefine(lattice) => {

@@ -5,7 +5,7 @@ use anyhow::{Context, Result, bail};
 
 use crate::cli::RunArgs;
 use crate::shard::ShardId;
-use crate::spec::Plan;
+use crate::sweep_spec::Plan;
 use crate::{merge, sweep};
 
 pub fn run(args: RunArgs) -> Result<()> {

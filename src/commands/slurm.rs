@@ -10,8 +10,8 @@ use anyhow::{Context, Result, bail};
 
 use crate::cli::{SlurmArgs, SlurmCommand, SubmitArgs};
 use crate::slurm::{self, ArrayPart, ClusterConfig, JobKind, JobRecord, ScriptInputs, SlurmError, SlurmOptions};
-use crate::spec::Plan;
 use crate::sweep::{self, ShardState};
+use crate::sweep_spec::Plan;
 
 pub fn run(args: SlurmArgs) -> Result<()> {
     match args.command {

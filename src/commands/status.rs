@@ -87,7 +87,7 @@ fn report(args: &DirArgs) -> Result<u8> {
 }
 
 /// A pruned sweep: the state of each stage's shards; it finishes with one command.
-fn pruned(dir: &std::path::Path, plan: &crate::spec::Plan) -> Result<u8> {
+fn pruned(dir: &std::path::Path, plan: &crate::sweep_spec::Plan) -> Result<u8> {
     let (stages, names) = crate::prune::stages(plan);
     let (mut done_all, mut total, mut failed) = (0, 0, 0);
     // Submitted with `ipva slurm submit`: each stage's tasks and the job after them.

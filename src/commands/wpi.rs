@@ -75,7 +75,7 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
     if !common.set.is_empty() {
         bail!("--set is for one point; with a spec, put fixed values in its [fixed] table");
     }
-    let mut plan = crate::spec::Plan::from_file(spec)?;
+    let mut plan = crate::sweep_spec::Plan::from_file(spec)?;
     if plan.kind != ModelKind::QuarterCar {
         bail!(
             "{}: the WPI detector is for the quarter car (ch. 3.2); this spec's model is {}",
@@ -90,7 +90,7 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
     plan.wpi = flags(common, plan.wpi.clone())?;
     header_settings(&plan.wpi);
     let all: Vec<usize> = (0..plan.points.len()).collect();
-    let stage = plan.stage_evaluated_by("wpi", &all, crate::spec::Method::WPI);
+    let stage = plan.stage_evaluated_by("wpi", &all, crate::sweep_spec::Method::WPI);
     let shards = crate::evaluate::wpi::line_shards(&stage, 4 * rayon::current_num_threads());
     let stage = stage.with_shards(shards);
     let started = std::time::Instant::now();

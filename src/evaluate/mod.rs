@@ -14,7 +14,7 @@ use std::collections::HashMap;
 use crate::ensemble::Progress;
 use crate::ensemble::sequential::Outcome;
 use crate::io::table::Table;
-use crate::spec::{Evaluation, Plan, PlannedPoint};
+use crate::sweep_spec::{Evaluation, Plan, PlannedPoint};
 
 /// One way to evaluate the points of a plan.
 pub trait Evaluator: Sync {

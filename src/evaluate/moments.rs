@@ -5,7 +5,7 @@ use super::{Evaluated, Evaluator, Failure};
 use crate::detect::moments;
 use crate::ensemble::Progress;
 use crate::results::rows;
-use crate::spec::{Plan, PlannedPoint};
+use crate::sweep_spec::{Plan, PlannedPoint};
 
 pub struct MomentMethod {
     /// The parameter continued in, and its reference value (where the trivial branch is known).

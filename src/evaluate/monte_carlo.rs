@@ -5,7 +5,7 @@ use super::{Evaluated, Evaluator, Failure};
 use crate::ensemble::{EnsembleError, Progress};
 use crate::metrics::{self, EvaluateError};
 use crate::results::rows;
-use crate::spec::{Plan, PlannedPoint};
+use crate::sweep_spec::{Plan, PlannedPoint};
 
 pub struct MonteCarlo;
 

@@ -15,7 +15,7 @@ use super::{Evaluated, Evaluator, Failure};
 use crate::detect::wpi::{WpiError, WpiPoint, class_of, scan_sets};
 use crate::ensemble::Progress;
 use crate::results::rows;
-use crate::spec::{Plan, PlannedPoint};
+use crate::sweep_spec::{Plan, PlannedPoint};
 
 pub struct Wpi;
 

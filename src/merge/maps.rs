@@ -22,7 +22,7 @@ use crate::ensemble::pdf::PdfClass;
 use crate::io::stream::StreamWriter;
 use crate::io::table::{self, Table};
 use crate::results::rows;
-use crate::spec::Plan;
+use crate::sweep_spec::Plan;
 
 /// The quantities of the performance surfaces, in order of preference.
 const SURFACES: [&str; 3] = ["power_harvested", "sprung_acceleration_rms", "road_handling_index"];

@@ -27,8 +27,8 @@ use crate::detect::moments;
 use crate::io::table::{self, Meta};
 use crate::results::verify::{self, FileVerdict};
 use crate::shard::ShardId;
-use crate::spec::Plan;
 use crate::sweep::rerun_command;
+use crate::sweep_spec::Plan;
 
 /// Why a merge was refused. Each message names the shards and the commands to rerun, and
 /// the fields let a caller (a SLURM resubmission, say) act on them.

@@ -14,7 +14,7 @@ use anyhow::{Context, Result};
 use super::source::Points;
 use crate::io::stream::StreamWriter;
 use crate::io::table::{self, Table};
-use crate::spec::Plan;
+use crate::sweep_spec::Plan;
 
 /// The column holding the bins' ω/ω0.
 const OMEGA: &str = "psd_omega_over_omega0";

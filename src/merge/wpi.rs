@@ -13,7 +13,7 @@ use crate::arrow::datatypes::{DataType, Field, Schema};
 use crate::arrow::record_batch::RecordBatch;
 use crate::io::table;
 use crate::results::ResultsDir;
-use crate::spec::Plan;
+use crate::sweep_spec::Plan;
 
 /// What [`write_map`] found.
 #[derive(Debug, Clone, PartialEq)]

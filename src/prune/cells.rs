@@ -14,8 +14,8 @@ use anyhow::Context;
 use crate::ensemble::pdf::PdfClass;
 use crate::io::table::{self, Table};
 use crate::merge::MergeError;
-use crate::spec::Plan;
-use crate::spec::prune::FROM_MONTE_CARLO;
+use crate::sweep_spec::Plan;
+use crate::sweep_spec::prune::FROM_MONTE_CARLO;
 
 /// The computed row of each grid cell (plan order), `None` for a cell Monte Carlo skipped.
 pub fn computed_rows(plan: &Plan, computed: &RecordBatch) -> Result<Vec<Option<u32>>, MergeError> {
@@ -43,7 +43,7 @@ pub fn every_cell(
 ) -> Result<RecordBatch, MergeError> {
     let computed_class = computed_classes(computed, rows)?;
     let class: Vec<&str> = (0..rows.len()).map(|k| computed_class[k].as_deref().unwrap_or(filled[k])).collect();
-    let points: Vec<&crate::spec::PlannedPoint> = plan.points.iter().collect();
+    let points: Vec<&crate::sweep_spec::PlannedPoint> = plan.points.iter().collect();
     let identity = crate::results::rows::identity_table(plan, &points).finish()?;
     let take = UInt32Array::from(rows.to_vec());
     let mut fields = Vec::new();

@@ -1,5 +1,5 @@
 //! `mc-refine`: running and merging a pruned sweep (`[prune] method = "mc-refine"`, see
-//! [`crate::spec::prune`]): the coarse stage's shards, then — from the coarse classes — the
+//! [`crate::sweep_spec::prune`]): the coarse stage's shards, then — from the coarse classes — the
 //! refine stage's, each in its own shard directory (`shards/coarse/`, `shards/refine/`) with
 //! the usual checkpoints, resumption and bit-identity; then one `points.parquet` with a row
 //! for every grid cell, `class_source` saying whether its class came from Monte Carlo or was
@@ -11,11 +11,11 @@ use crate::arrow::record_batch::RecordBatch;
 
 use super::cells;
 use crate::merge::{self, MergeError, Merged};
-use crate::spec::Plan;
-use crate::spec::prune::{FILLED, Lattice};
 use crate::sweep::SweepError;
+use crate::sweep_spec::Plan;
+use crate::sweep_spec::prune::{FILLED, Lattice};
 
-pub use crate::spec::prune::MC_REFINE_STAGES as STAGES;
+pub use crate::sweep_spec::prune::MC_REFINE_STAGES as STAGES;
 
 /// The coarse stage's plan.
 fn coarse_stage(plan: &Plan, prune: &Lattice) -> Plan {

@@ -2,7 +2,7 @@
 //! by the one executor ([`crate::sweep`]) and merged into one row per grid cell ([`cells`]):
 //! `[prune] method = "mc-refine"` ([`mc_refine`]: a coarse lattice refined near class changes)
 //! and `method = "screen"` ([`screen`]: the averaged detector everywhere, Monte Carlo where it
-//! is not sure). The geometry of their stages is in [`crate::spec::prune`].
+//! is not sure). The geometry of their stages is in [`crate::sweep_spec::prune`].
 //!
 //! This module sits above [`crate::merge`]: a merge of a results directory comes here first
 //! ([`merge`]), and the merge layer never calls back into pruning.
@@ -14,9 +14,9 @@ pub mod screen;
 use std::path::Path;
 
 use crate::merge::{self, MergeError, Merged};
-use crate::spec::Plan;
-use crate::spec::prune::Prune;
 use crate::sweep;
+use crate::sweep_spec::Plan;
+use crate::sweep_spec::prune::Prune;
 
 /// Merge the results directory `dir`: a pruned sweep's stages into one row per grid cell, or
 /// a plain sweep's shards.

@@ -1,5 +1,5 @@
 //! `screen`: running and merging a screened sweep (`[prune] method = "screen"`, see
-//! [`crate::spec::prune`]). The screen stage runs the averaged pendulum dynamics
+//! [`crate::sweep_spec::prune`]). The screen stage runs the averaged pendulum dynamics
 //! (`detect::averaged`) on every cell (`shards/screen/`); from its verdicts the monte-carlo
 //! stage runs the sweep's own ensemble — sequential where `[ensemble] adaptive` is set — on
 //! the cells the detector is not confident about, near its predicted class changes, and on an
@@ -22,11 +22,11 @@ use crate::arrow::record_batch::RecordBatch;
 use super::cells;
 use crate::io::table::{self, Table};
 use crate::merge::{self, MergeError, Merged};
-use crate::spec::prune::{CellVerdict, FROM_AVERAGED, SCREEN_STAGES, Screen, ScreenReason};
-use crate::spec::{Evaluation, Method, Plan};
 use crate::sweep::SweepError;
+use crate::sweep_spec::prune::{CellVerdict, FROM_AVERAGED, SCREEN_STAGES, Screen, ScreenReason};
+use crate::sweep_spec::{Evaluation, Method, Plan};
 
-pub use crate::spec::prune::SCREEN_STAGES as STAGES;
+pub use crate::sweep_spec::prune::SCREEN_STAGES as STAGES;
 
 /// The screen stage: the averaged detector on every cell.
 fn screen_stage(plan: &Plan) -> Plan {

@@ -23,7 +23,7 @@ pub mod verify;
 use std::path::{Path, PathBuf};
 
 use crate::shard::ShardId;
-use crate::spec::Plan;
+use crate::sweep_spec::Plan;
 
 /// The copy of the spec a results directory was made from.
 const SPEC_COPY: &str = "spec.toml";

@@ -43,7 +43,7 @@ use crate::io::table::{Meta, Table};
 use crate::metrics::PointResult;
 use crate::model::{Value, params};
 use crate::shard::ShardId;
-use crate::spec::{Evaluation, Plan, PlannedPoint};
+use crate::sweep_spec::{Evaluation, Plan, PlannedPoint};
 
 /// Rows for finished points of a plan, in the order given.
 pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result<Table> {

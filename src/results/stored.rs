@@ -4,7 +4,7 @@
 //! `ipva report` read this instead of parsing the stored spec themselves.
 
 use crate::io::Meta;
-use crate::spec::{Source, SweepSpec};
+use crate::sweep_spec::{Source, SweepSpec};
 
 /// One swept axis as stored.
 #[derive(Debug, Clone, PartialEq)]

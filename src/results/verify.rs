@@ -12,7 +12,7 @@ use crate::arrow::record_batch::RecordBatch;
 
 use crate::io::table::{self, Meta};
 use crate::shard::ShardId;
-use crate::spec::{Plan, PlannedPoint};
+use crate::sweep_spec::{Plan, PlannedPoint};
 
 /// What a checkpoint or shard file turned out to be.
 #[derive(Debug)]

@@ -26,7 +26,7 @@ pub mod state;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-pub use crate::spec::SlurmOptions;
+pub use crate::sweep_spec::SlurmOptions;
 pub use jobs::{ClusterConfig, JobKind, JobRecord, latest_merge, latest_tasks, record, records, sbatch, scancel};
 pub use layout::{ArrayPart, Layout};
 pub use script::{ScriptInputs, Scripts, Then, record_command, recorded_commands};
