@@ -63,7 +63,6 @@ pub mod io;
 pub mod linear;
 pub mod lock;
 pub mod merge;
-pub mod metrics;
 pub mod model;
 pub mod plot;
 pub mod progress;

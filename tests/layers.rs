@@ -12,7 +12,7 @@ const LAYERS: &[&[&str]] = &[
     &["model"],                                 // the seed's equations
     &["integrate"],                             // one step of a model
     &["ensemble"],                              // realizations, streams, reductions, options
-    &["linear", "metrics"],                     // exact benchmarks; one point's statistics
+    &["linear"],                                // exact benchmarks
     &["detect"],                                // moments, WPI, averaged dynamics
     &["grid", "shard"],                         // axes and their product; shard layout
     &["sweep_spec"],                            // the TOML and its resolved plan

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 
 use crate::cli::BenchArgs;
 use crate::ensemble::{self, EnsembleSettings, Silent, Simd};
-use crate::metrics;
+use crate::evaluate::monte_carlo;
 use crate::model::{ModelKind, PointConfig};
 
 pub fn run(args: BenchArgs) -> Result<()> {
@@ -49,11 +49,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
         // Calibrate the ensemble size to the time budget with a short run.
         settings.realizations = (threads as u64 * 16).max(64);
         let t = Instant::now();
-        metrics::evaluate(&point, &settings, 1, &Silent).map_err(|e| anyhow::anyhow!("{e}"))?;
+        monte_carlo::evaluate(&point, &settings, 1, &Silent).map_err(|e| anyhow::anyhow!("{e}"))?;
         let rate = (settings.realizations * steps) as f64 / t.elapsed().as_secs_f64();
         settings.realizations = ((rate * args.seconds) / steps as f64).max(64.0) as u64;
         let t = Instant::now();
-        metrics::evaluate(&point, &settings, 1, &Silent).map_err(|e| anyhow::anyhow!("{e}"))?;
+        monte_carlo::evaluate(&point, &settings, 1, &Silent).map_err(|e| anyhow::anyhow!("{e}"))?;
         let rate = (settings.realizations * steps) as f64 / t.elapsed().as_secs_f64();
         // What was asked for, and what this CPU runs instead where that differs.
         let name =

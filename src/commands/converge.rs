@@ -11,7 +11,7 @@ use anyhow::{Context, Result, bail};
 use crate::cli::ConvergeArgs;
 use crate::ensemble::Silent;
 use crate::integrate::Scheme;
-use crate::metrics;
+use crate::evaluate::monte_carlo;
 use crate::model::{ModelKind, PointConfig};
 
 struct Level {
@@ -40,7 +40,7 @@ pub fn run(args: ConvergeArgs) -> Result<()> {
         for k in 0..args.levels {
             let mut settings = super::ensemble_settings(&flags)?;
             settings.dt = args.from_dt / f64::from(1u32 << k);
-            let result = metrics::evaluate(&point, &settings, seed, &Silent).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let result = monte_carlo::evaluate(&point, &settings, seed, &Silent).map_err(|e| anyhow::anyhow!("{e}"))?;
             let m = result
                 .metric(&args.statistic)
                 .with_context(|| format!("--statistic {}: not a metric of model {kind}", args.statistic))?;

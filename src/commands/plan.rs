@@ -8,7 +8,7 @@ use anyhow::Result;
 use crate::cli::PlanArgs;
 use crate::ensemble::pdf::{self, ClassRule};
 use crate::ensemble::{EnsembleSettings, Silent, sequential};
-use crate::metrics;
+use crate::evaluate::monte_carlo;
 use crate::sweep_spec::Plan;
 
 pub fn run(args: PlanArgs) -> Result<()> {
@@ -176,7 +176,7 @@ fn adaptive_plan(plan: &Plan, adaptive: &sequential::Adaptive, rate: f64) -> Res
     let mut projected = Vec::with_capacity(pilot.len());
     let started = Instant::now();
     for &i in &pilot {
-        let r = metrics::evaluate(&plan.points[i].config, &first, plan.seed, &Silent)
+        let r = monte_carlo::evaluate(&plan.points[i].config, &first, plan.seed, &Silent)
             .map_err(|e| anyhow::anyhow!("first batch of point {i}: {e}"))?;
         let decided = r.sequential.is_some_and(|o| o.reason != sequential::StopReason::Cap);
         let z1 = r.curvature.second_derivative / r.curvature.second_derivative_se;
@@ -352,7 +352,7 @@ fn timed_run(plan: &Plan, steps: u64, realizations: Option<u64>) -> Result<(u64,
     loop {
         let settings = calibration_settings(s, n, burn_in, t_end);
         let started = Instant::now();
-        metrics::evaluate(&plan.points[0].config, &settings, plan.seed, &Silent)
+        monte_carlo::evaluate(&plan.points[0].config, &settings, plan.seed, &Silent)
             .map_err(|e| anyhow::anyhow!("calibration run: {e}"))?;
         let secs = started.elapsed().as_secs_f64().max(1e-6);
         if realizations.is_some() || secs >= 0.33 || n >= s.realizations {
@@ -376,9 +376,9 @@ mod tests {
         let adaptive = Adaptive { first: 32, z: Some(0.5), metric: None, futility: None };
         let sweep = EnsembleSettings { realizations: 2048, adaptive: Some(adaptive), ..Default::default() };
         let sequential = EnsembleSettings { realizations: 256, t_end: 20.0, burn_in: 5.0, ..sweep.clone() };
-        let stopped = metrics::evaluate(&point, &sequential, 1, &Silent).unwrap();
+        let stopped = monte_carlo::evaluate(&point, &sequential, 1, &Silent).unwrap();
         assert!(stopped.stats.realizations < 256, "the rule should stop early here: {}", stopped.stats.realizations);
-        let calibration = metrics::evaluate(&point, &calibration_settings(&sweep, 256, 5.0, 20.0), 1, &Silent).unwrap();
+        let calibration = monte_carlo::evaluate(&point, &calibration_settings(&sweep, 256, 5.0, 20.0), 1, &Silent).unwrap();
         assert_eq!(calibration.stats.realizations, 256);
         assert!(calibration.sequential.is_none());
     }

@@ -3,7 +3,7 @@
 use anyhow::Result;
 
 use crate::cli::PointArgs;
-use crate::metrics::{self, PointResult};
+use crate::evaluate::monte_carlo::{self, PointResult};
 use crate::model::PointConfig;
 use crate::progress::Reporter;
 
@@ -11,12 +11,12 @@ pub fn run(args: PointArgs) -> Result<()> {
     let point = super::resolve_point(&args.model, &args.set)?;
     let kind = point.kind();
     let settings = super::ensemble_settings(&args.ensemble)?;
-    metrics::validate_adaptive(kind, &settings).map_err(|e| anyhow::anyhow!("--adaptive-metric: {e}"))?;
+    monte_carlo::validate_adaptive(kind, &settings).map_err(|e| anyhow::anyhow!("--adaptive-metric: {e}"))?;
     let seed = args.ensemble.seed.unwrap_or(1);
     super::set_threads(args.threads)?;
     let progress = Reporter::new(kind.name(), settings.realizations);
     let started = std::time::Instant::now();
-    let result = metrics::evaluate(&point, &settings, seed, &progress).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let result = monte_carlo::evaluate(&point, &settings, seed, &progress).map_err(|e| anyhow::anyhow!("{e}"))?;
     progress.finish();
     let elapsed = started.elapsed().as_secs_f64();
     if args.json {

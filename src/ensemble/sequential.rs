@@ -3,7 +3,7 @@
 //!
 //! A point runs its realizations in batches whose cumulative sizes double from `first`:
 //! looks at n = first, 2·first, 4·first, … and finally at the cap (`realizations`). After each
-//! look the point's stopping rule is checked (in [`crate::metrics`], which knows the metrics);
+//! look the point's stopping rule is checked (in [`crate::evaluate::monte_carlo`], which knows the metrics);
 //! the run stops at the first look where it holds, or at the cap.
 //!
 //! Reproducible to the bit: the looks depend only on (`first`, cap), realization i's stream only

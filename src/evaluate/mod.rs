@@ -6,7 +6,7 @@
 
 mod averaged;
 mod moments;
-mod monte_carlo;
+pub mod monte_carlo;
 pub mod wpi;
 
 use std::collections::HashMap;

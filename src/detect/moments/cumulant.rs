@@ -487,7 +487,7 @@ mod tests {
     }
 
     /// Fig. 2.5: below eta* the cumulant-neglect <θ'²> is within 4 % of a small Monte Carlo
-    /// (crate::metrics), and closer to it than the Gaussian closure's.
+    /// (crate::evaluate::monte_carlo), and closer to it than the Gaussian closure's.
     #[test]
     fn mean_squares_against_monte_carlo() {
         use crate::ensemble::{EnsembleSettings, Silent};
@@ -504,7 +504,7 @@ mod tests {
         )
         .unwrap();
         let settings = EnsembleSettings { realizations: 400, t_end: 500.0, ..EnsembleSettings::default() };
-        let r = crate::metrics::evaluate(&point, &settings, 1, &Silent).unwrap();
+        let r = crate::evaluate::monte_carlo::evaluate(&point, &settings, 1, &Silent).unwrap();
         let mc = r.metric("theta_dot_ms").unwrap().value;
         assert!((cn / mc - 1.0).abs() < 0.04, "CN {cn} MC {mc}");
         assert!((cn - mc).abs() < (gc - mc).abs(), "CN {cn} GC {gc} MC {mc}");

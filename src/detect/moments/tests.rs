@@ -225,7 +225,7 @@ fn spurious_roots_are_refused() {
     assert!(is_physical(&cold) && (&cold - &warm).amax() < 1e-10);
 }
 
-/// A small Monte Carlo (crate::metrics) on both sides of the predicted eta* = 0.672: the
+/// A small Monte Carlo (crate::evaluate::monte_carlo) on both sides of the predicted eta* = 0.672: the
 /// angle PDF is monomodal at 0.55 and bimodal at 0.85. Burn-in 300: from rest the pendulum
 /// takes a few hundred time units to settle into its wells (a 100-unit burn-in still reads
 /// monomodal at 0.75).
@@ -242,7 +242,7 @@ fn monte_carlo_classes_on_both_sides_of_the_critical_eta() {
             &[("eta".to_string(), crate::model::Value::Number(eta))],
         )
         .unwrap();
-        let r = crate::metrics::evaluate(&point, &settings, 1, &Silent).unwrap();
+        let r = crate::evaluate::monte_carlo::evaluate(&point, &settings, 1, &Silent).unwrap();
         assert_eq!(r.curvature.class, want, "eta {eta}: {:?}", r.curvature);
     }
 }

@@ -11,6 +11,10 @@
 //!   maximizes its harvested power (eq. 3.33); for `sdof`, by the structure without the IPVA
 //!   at ξ̂ = ξ + ξ_p (app. C), as fig. 2.5 does.
 
+mod evaluator;
+
+pub use evaluator::MonteCarlo;
+
 use crate::ensemble::pdf::{self, ClassRule, Curvature};
 use crate::ensemble::sequential::{self, Adaptive, StopReason};
 use crate::ensemble::{EnsembleError, EnsembleRun, EnsembleSettings, EnsembleStats, Progress, spectrum};

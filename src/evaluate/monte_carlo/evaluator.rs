@@ -1,9 +1,9 @@
 //! The Monte Carlo evaluator: one ensemble per point (fixed, or sequential where the spec has
-//! `adaptive`), its metrics normalized by the linear benchmark ([`crate::metrics`]).
+//! `adaptive`), its metrics normalized by the linear benchmark ([`super`]).
 
-use super::{Evaluated, Evaluator, Failure};
+use super::EvaluateError;
+use crate::evaluate::{Evaluated, Evaluator, Failure};
 use crate::ensemble::{EnsembleError, Progress};
-use crate::metrics::{self, EvaluateError};
 use crate::results::rows;
 use crate::sweep_spec::{Plan, PlannedPoint};
 
@@ -11,7 +11,7 @@ pub struct MonteCarlo;
 
 impl Evaluator for MonteCarlo {
     fn evaluate(&self, plan: &Plan, point: &PlannedPoint, progress: &dyn Progress) -> Result<Evaluated, Failure> {
-        let r = match metrics::evaluate(&point.config, &plan.settings, plan.seed, progress) {
+        let r = match super::evaluate(&point.config, &plan.settings, plan.seed, progress) {
             Ok(r) => r,
             Err(EvaluateError::Ensemble(EnsembleError::Cancelled)) => return Err(Failure::Cancelled),
             Err(e) => return Err(Failure::Point(e.to_string())),
