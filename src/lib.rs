@@ -9,7 +9,7 @@
 //! ```text
 //! spec (TOML) ─▶ Plan: grid of points with stable keys ─▶ shards ─▶ for each point:
 //!     model (equations) + integrate (one step) + ensemble (realizations, streams, reductions)
-//!     ─▶ metrics (seed's statistics, normalized by the linear benchmark) ─▶ one Parquet row
+//!     ─▶ evaluate (seed's statistics, normalized by the linear benchmark) ─▶ one Parquet row
 //!     ─▶ checkpoint ─▶ shard file ─▶ merge: points.parquet, bifurcation map, surfaces ─▶ plots
 //! ```
 //!
@@ -20,8 +20,9 @@
 //!   the points table's schema: the rows written, the metadata read back;
 //! - [`sweep`] is the executor: it runs a shard point by point with atomic checkpoints, and
 //!   resumes one, whatever the evaluator;
-//! - [`evaluate`] turns one point into its row: fixed or sequential Monte Carlo, moments, the
-//!   averaged dynamics, or WPI (a line of points at a time);
+//! - [`evaluate`] turns one point into its row: fixed or sequential Monte Carlo (the seed's
+//!   metrics, normalized by the linear benchmark), moments, the averaged dynamics, or WPI (a
+//!   line of points at a time);
 //! - [`prune`] runs and merges pruned sweeps: a coarse stage, then a refine stage near class
 //!   changes (merge never calls back into it);
 //! - [`lock`] and [`integrity`] keep a shared or damaged results directory from giving a wrong
@@ -35,17 +36,17 @@
 //! - [`status`] says where each shard of a results directory stands, with SLURM's view;
 //! - [`model`] knows the seed's equations, parameters and physical tables;
 //! - [`integrate`] knows how to advance one state by one step (Euler–Maruyama, stochastic Heun);
-//! - [`ensemble`] knows realizations, random streams, lanes and fixed-order reductions;
+//! - [`ensemble`] knows realizations, random streams, lanes and fixed-order reductions, the
+//!   sequential stopping rule, and what one Monte Carlo point yields;
 //! - [`linear`] solves the linear benchmarks exactly (Lyapunov) and holds the seed's closed forms;
 //! - [`detect`] predicts P-bifurcations without Monte Carlo (moment equations, ch. 2.2.1, 4.3.1;
 //!   WPI, ch. 3.2);
-//! - [`metrics`] runs one point end to end and names its statistics;
 //! - [`plot`] draws the merged outputs: bifurcation maps, performance surfaces, φ PDFs, PSDs;
 //! - [`report`] writes a sweep's `summary.md`: headline numbers ± SE and the P-bifurcation.
 //!
 //! The modules form layers, bottom to top, and an import only goes down (checked by
-//! `tests/layers.rs`): arrow, hash, io, lock, cancel; model; integrate; ensemble; linear,
-//! metrics; detect; grid, shard; sweep_spec; results; integrity, progress, evaluate; sweep; slurm,
+//! `tests/layers.rs`): arrow, hash, io, lock, cancel; model; integrate; ensemble; linear;
+//! detect; grid, shard; sweep_spec; results; integrity, progress, evaluate; sweep; slurm,
 //! merge; prune; status, plot, report; cli; commands.
 
 pub mod arrow;

@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 
-use crate::ensemble::sequential::{Outcome, StopReason};
+use crate::ensemble::sequential::Tally;
 use crate::evaluate::{self, Failure};
 use crate::integrity::{NON_FINITE_KEY, NonFinite};
 use crate::io::{self, table};
@@ -240,7 +240,7 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
     let resumed = points.len() - todo.len();
     let evaluator = evaluate::for_plan(plan);
     let reporter = SweepReporter::new(&label, todo.len() as u64, evaluator.realizations_per_point(plan));
-    let mut tally = SequentialTally::default();
+    let mut tally = Tally::default();
     if resumed > 0 {
         reporter.note(&format!(
             "resuming: {resumed} of {} points already checkpointed, computing {}",
@@ -307,9 +307,6 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
     }
     if let Some((point, first)) = failures.first().cloned() {
         reporter.finish();
-        if let Some(line) = tally.line() {
-            reporter.note(&line);
-        }
         let all: Vec<&str> = failures.iter().map(|(_, m)| m.as_str()).collect();
         io::atomic::write(&failed, all.join("\n").as_bytes())?;
         return Err(SweepError::PointFailed {
@@ -323,45 +320,6 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
     join_checkpoints(plan, id)?;
     let _ = std::fs::remove_file(&failed);
     Ok(ShardRun { id, already_done: false, resumed, computed: todo.len() })
-}
-
-/// How the sequential points of one shard run stopped, for the log.
-#[derive(Default)]
-struct SequentialTally {
-    points: u64,
-    used: u64,
-    cap: u64,
-    by_reason: [u64; StopReason::ALL.len()],
-}
-
-impl SequentialTally {
-    fn add(&mut self, used: u64, outcome: &Outcome) {
-        self.points += 1;
-        self.used += used;
-        self.cap += outcome.cap;
-        let i = StopReason::ALL.iter().position(|r| *r == outcome.reason).unwrap_or(0);
-        self.by_reason[i] += 1;
-    }
-
-    /// `sequential: 12 class-decided, 3 cap; 41,250 of 240,000 realizations (17.2 %)`.
-    fn line(&self) -> Option<String> {
-        if self.points == 0 {
-            return None;
-        }
-        let reasons: Vec<String> = StopReason::ALL
-            .iter()
-            .zip(self.by_reason)
-            .filter(|(_, n)| *n > 0)
-            .map(|(r, n)| format!("{n} {}", r.name()))
-            .collect();
-        Some(format!(
-            "sequential: {}; {} of {} realizations at the cap ({:.1} %)",
-            reasons.join(", "),
-            self.used,
-            self.cap,
-            100.0 * self.used as f64 / self.cap as f64
-        ))
-    }
 }
 
 /// Run every shard of `plan` in order (a whole sweep, or one stage of a pruned one). A failed

@@ -229,6 +229,40 @@ fn futility_stops_hopeless_points_early_and_changes_no_decided_one() {
     assert!(!log.contains("panicked"));
 }
 
+/// A shard with a failed point says once how its sequential points stopped: at dt = 0.2 the
+/// point at xi_e = 0.08 loses 3 of 64 realizations to overflow and fails
+/// (`max_non_finite = 0`), the one at xi_e = 0.1 runs to its cap.
+#[test]
+fn a_shard_with_a_failed_point_tallies_its_sequential_points_once() {
+    let dir = temp_dir("adaptive_tally_once");
+    let spec = r#"name = "tally"
+model = "quarter-car"
+seed = 1
+
+[fixed]
+eta = 0.97
+table = "table-3.3"
+d = 0.5
+
+[[axis]]
+key = "xi_e"
+values = [0.08, 0.1]
+
+[ensemble]
+realizations = 64
+adaptive = { first = 16, z = 3.0 }
+t_end = 400.0
+burn_in = 100.0
+dt = 0.2
+"#;
+    write(&dir, "s.toml", spec);
+    let out = run(&dir, &["run", "s.toml", "--out", "out"]);
+    let log = stderr(&out);
+    assert!(!out.status.success() && log.contains("1 of 2 points failed"), "{log}");
+    assert_eq!(log.matches("sequential: ").count(), 1, "{log}");
+    assert!(log.contains("sequential: 1 cap; 64 of 64 realizations"), "{log}");
+}
+
 #[test]
 fn point_stops_sequentially_and_says_so() {
     let dir = temp_dir("adaptive_point");

@@ -11,13 +11,13 @@ const LAYERS: &[&[&str]] = &[
     &["arrow", "hash", "io", "lock", "cancel"], // files and foundations, no domain knowledge
     &["model"],                                 // the seed's equations
     &["integrate"],                             // one step of a model
-    &["ensemble"],                              // realizations, streams, reductions, options
+    &["ensemble"],                              // realizations, streams, reductions, options, the sequential rule
     &["linear"],                                // exact benchmarks
     &["detect"],                                // moments, WPI, averaged dynamics
     &["grid", "shard"],                         // axes and their product; shard layout
     &["sweep_spec"],                            // the TOML and its resolved plan
     &["results"],                               // the results directory and the points schema
-    &["integrity", "progress", "evaluate"],     // guards, reporting, evaluators
+    &["integrity", "progress", "evaluate"],     // guards, reporting, evaluators (the Monte Carlo point)
     &["sweep"],                                 // the executor
     &["slurm", "merge"],                        // batch scripts; shards joined into maps
     &["prune"],                                 // staged strategies over the executor

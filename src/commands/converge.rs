@@ -10,8 +10,8 @@ use anyhow::{Context, Result, bail};
 
 use crate::cli::ConvergeArgs;
 use crate::ensemble::Silent;
-use crate::integrate::Scheme;
 use crate::evaluate::monte_carlo;
+use crate::integrate::Scheme;
 use crate::model::{ModelKind, PointConfig};
 
 struct Level {

@@ -378,7 +378,8 @@ mod tests {
         let sequential = EnsembleSettings { realizations: 256, t_end: 20.0, burn_in: 5.0, ..sweep.clone() };
         let stopped = monte_carlo::evaluate(&point, &sequential, 1, &Silent).unwrap();
         assert!(stopped.stats.realizations < 256, "the rule should stop early here: {}", stopped.stats.realizations);
-        let calibration = monte_carlo::evaluate(&point, &calibration_settings(&sweep, 256, 5.0, 20.0), 1, &Silent).unwrap();
+        let calibration =
+            monte_carlo::evaluate(&point, &calibration_settings(&sweep, 256, 5.0, 20.0), 1, &Silent).unwrap();
         assert_eq!(calibration.stats.realizations, 256);
         assert!(calibration.sequential.is_none());
     }

@@ -3,7 +3,8 @@
 use anyhow::Result;
 
 use crate::cli::PointArgs;
-use crate::evaluate::monte_carlo::{self, PointResult};
+use crate::ensemble::point::{self as ensemble_point, PointResult};
+use crate::evaluate::monte_carlo;
 use crate::model::PointConfig;
 use crate::progress::Reporter;
 
@@ -11,7 +12,7 @@ pub fn run(args: PointArgs) -> Result<()> {
     let point = super::resolve_point(&args.model, &args.set)?;
     let kind = point.kind();
     let settings = super::ensemble_settings(&args.ensemble)?;
-    monte_carlo::validate_adaptive(kind, &settings).map_err(|e| anyhow::anyhow!("--adaptive-metric: {e}"))?;
+    ensemble_point::validate_adaptive(kind, &settings).map_err(|e| anyhow::anyhow!("--adaptive-metric: {e}"))?;
     let seed = args.ensemble.seed.unwrap_or(1);
     super::set_threads(args.threads)?;
     let progress = Reporter::new(kind.name(), settings.realizations);

@@ -14,6 +14,7 @@
 mod block;
 pub mod options;
 pub mod pdf;
+pub mod point;
 pub mod sequential;
 pub mod spectrum;
 pub mod stream;

@@ -1,10 +1,13 @@
-//! Sequential (adaptive) ensembles: when to look at a point's statistics, and how strict each
-//! look must be.
+//! Sequential (adaptive) ensembles, the whole stopping rule: when to look at a point's
+//! statistics ([`Adaptive::looks`]), how strict each look must be ([`bonferroni_z`]), whether
+//! the point stops there and why ([`Schedule::outcome`]), and how a shard's points stopped
+//! ([`Tally`], for the log). The Monte Carlo evaluator (`crate::evaluate::monte_carlo`) grows
+//! the ensemble to each look and asks [`Schedule::outcome`].
 //!
 //! A point runs its realizations in batches whose cumulative sizes double from `first`:
 //! looks at n = first, 2·first, 4·first, … and finally at the cap (`realizations`). After each
-//! look the point's stopping rule is checked (in [`crate::evaluate::monte_carlo`], which knows the metrics);
-//! the run stops at the first look where it holds, or at the cap.
+//! look the point's stopping rule is checked; the run stops at the first look where it holds,
+//! or at the cap.
 //!
 //! Reproducible to the bit: the looks depend only on (`first`, cap), realization i's stream only
 //! on (seed, point, i), and the statistics at a look are reduced over realizations 0..n in index
@@ -25,6 +28,9 @@
 //! and only where rotation-flat is already excluded. Futility never decides a class, so it
 //! cannot raise the wrong-class rate; it trades cells that might still have been decided
 //! (about p of the stopped ones) for the realizations the hopeless ones would spend.
+
+use super::pdf::{self, ClassRule};
+use super::point::PointResult;
 
 /// `[ensemble] adaptive = { first, z, metric, rel_se }`: the sequential stopping rule.
 #[derive(Debug, Clone, PartialEq)]
@@ -111,6 +117,115 @@ impl Adaptive {
     /// often than one fixed test at `z` (Bonferroni; see the module docs).
     pub fn z_threshold(&self, looks: usize) -> Option<f64> {
         self.z.map(|z| bonferroni_z(z, looks))
+    }
+
+    /// The looks of a point with this cap, and the class rule each applies.
+    pub fn schedule(&self, cap: u64, group: Option<u64>) -> Schedule<'_> {
+        let looks = self.looks(cap, group);
+        let significance = self.z_threshold(looks.len()).unwrap_or(ClassRule::default().significance);
+        Schedule { adaptive: self, rule: ClassRule { significance, ..ClassRule::default() }, looks, cap }
+    }
+}
+
+/// One sequential point's looks and the rule checked at each.
+pub struct Schedule<'a> {
+    adaptive: &'a Adaptive,
+    /// The class rule at every look, its significance the per-look threshold.
+    pub rule: ClassRule,
+    /// Cumulative realizations at each look, the last the cap.
+    pub looks: Vec<u64>,
+    cap: u64,
+}
+
+impl Schedule<'_> {
+    /// How the point ends at look `k` (its statistics `r` after `looks[k]` realizations), or
+    /// `None` if it goes on: stopped where the rule holds or the point is futile, else at the
+    /// last look as `cap`.
+    pub fn outcome(&self, k: usize, r: &PointResult, has_angle: bool) -> Option<Outcome> {
+        let reason =
+            self.stop_reason(r, has_angle).or_else(|| self.futile(r, self.looks[k]).then_some(StopReason::Futile));
+        if reason.is_none() && k + 1 < self.looks.len() {
+            return None;
+        }
+        Some(Outcome {
+            reason: reason.unwrap_or(StopReason::Cap),
+            looks: k as u32 + 1,
+            cap: self.cap,
+            z_threshold: self.rule.significance,
+        })
+    }
+
+    /// Whether the point may stop after this look, and why.
+    fn stop_reason(&self, r: &PointResult, has_angle: bool) -> Option<StopReason> {
+        let adaptive = self.adaptive;
+        let metric_ok = adaptive.metric.as_ref().is_none_or(|target| {
+            r.metric(&target.name).is_some_and(|m| m.value != 0.0 && (m.se / m.value.abs()) < target.rel_se)
+        });
+        if !metric_ok {
+            return None;
+        }
+        match adaptive.z {
+            Some(_) if has_angle => {
+                pdf::decided(&r.curvature, &r.stats, &self.rule).then_some(StopReason::ClassDecided)
+            }
+            Some(_) if adaptive.metric.is_none() => Some(StopReason::ClassDecided),
+            _ => Some(StopReason::SeReached),
+        }
+    }
+
+    /// Whether a point whose class is not decided after `n` realizations should stop as
+    /// futile: rotation-flat excluded, and the predictive chance of the curvature clearing the
+    /// per-look threshold by the cap below `futility` (see the module docs).
+    fn futile(&self, r: &PointResult, n: u64) -> bool {
+        let Some(level) = self.adaptive.futility else { return false };
+        let (c, se) = (r.curvature.second_derivative, r.curvature.second_derivative_se);
+        n < self.cap
+            && c.is_finite()
+            && se.is_finite()
+            && se > 0.0
+            && pdf::flat_excluded(&r.stats, &self.rule)
+            && decision_chance(c / se, n, self.cap, self.rule.significance) < level
+    }
+}
+
+/// How the sequential points of one shard run stopped, for the log.
+#[derive(Default)]
+pub struct Tally {
+    points: u64,
+    used: u64,
+    cap: u64,
+    by_reason: [u64; StopReason::ALL.len()],
+}
+
+impl Tally {
+    /// Count one point that used `used` realizations.
+    pub fn add(&mut self, used: u64, outcome: &Outcome) {
+        self.points += 1;
+        self.used += used;
+        self.cap += outcome.cap;
+        let i = StopReason::ALL.iter().position(|r| *r == outcome.reason).unwrap_or(0);
+        self.by_reason[i] += 1;
+    }
+
+    /// `sequential: 12 class-decided, 3 cap; 41250 of 240000 realizations at the cap (17.2 %)`;
+    /// `None` where no point was sequential.
+    pub fn line(&self) -> Option<String> {
+        if self.points == 0 {
+            return None;
+        }
+        let reasons: Vec<String> = StopReason::ALL
+            .iter()
+            .zip(self.by_reason)
+            .filter(|(_, n)| *n > 0)
+            .map(|(r, n)| format!("{n} {}", r.name()))
+            .collect();
+        Some(format!(
+            "sequential: {}; {} of {} realizations at the cap ({:.1} %)",
+            reasons.join(", "),
+            self.used,
+            self.cap,
+            100.0 * self.used as f64 / self.cap as f64
+        ))
     }
 }
 

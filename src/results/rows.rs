@@ -38,9 +38,9 @@ use anyhow::{Result, bail};
 
 use crate::detect::moments::{MomentPrediction, moments_of};
 use crate::ensemble::pdf::PdfClass;
+use crate::ensemble::point::PointResult;
 use crate::grid::value_column;
 use crate::io::table::{Meta, Table};
-use crate::evaluate::monte_carlo::PointResult;
 use crate::model::{Value, params};
 use crate::shard::ShardId;
 use crate::sweep_spec::{Evaluation, Plan, PlannedPoint};
@@ -303,7 +303,7 @@ fn spectra_columns(t: &mut Table, rows: &[(&PlannedPoint, &PointResult)]) -> Res
     t.f64_lists("psd_omega_over_omega0", "1", &omega);
     for (i, signal) in first.iter().enumerate() {
         let unit = "mean square per unit omega/omega0";
-        let column = |f: &dyn Fn(&crate::evaluate::monte_carlo::SpectrumResult) -> &[f64]| -> Vec<Vec<f64>> {
+        let column = |f: &dyn Fn(&crate::ensemble::point::SpectrumResult) -> &[f64]| -> Vec<Vec<f64>> {
             rows.iter().map(|(_, r)| f(&r.spectra[i]).to_vec()).collect()
         };
         for (suffix, values) in [

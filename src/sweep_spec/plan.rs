@@ -114,7 +114,7 @@ impl Plan {
             src.error_at_key("ensemble", key, e.to_string())
         };
         let settings = spec.ensemble.settings().map_err(at_key)?;
-        crate::evaluate::monte_carlo::validate_adaptive(kind, &settings).map_err(at_key)?;
+        crate::ensemble::point::validate_adaptive(kind, &settings).map_err(at_key)?;
         bounds::check_steps(src, &spec.ensemble, &settings)?;
         let max_non_finite = spec.ensemble.max_non_finite().map_err(at_key)?;
         let fixed: Vec<(String, Value)> = spec.fixed.iter().map(|(k, v)| (k.clone(), v.get_ref().to_value())).collect();
@@ -168,7 +168,7 @@ impl Plan {
             let point = grid::resolve(kind, &fixed, &axes, &coords).map_err(|e| {
                 src.error(locate(&e.key, e.unknown_key), &e.key, format!("{}{}", e.message, at(&coords)))
             })?;
-            crate::evaluate::monte_carlo::validate(&point.config, &settings).map_err(|e| {
+            crate::ensemble::point::validate(&point.config, &settings).map_err(|e| {
                 let key = e.key();
                 // Only the step's stability depends on the point; the rest hold for all.
                 let at = if key == "dt" { at(&coords) } else { String::new() };

@@ -1,5 +1,7 @@
-//! One point end to end: build the model, run its ensemble, turn channel means into the seed's
-//! metrics, and normalize them by the optimal linear benchmark.
+//! The Monte Carlo evaluator, one point end to end: build the model, run its ensemble (fixed,
+//! or sequential where the spec has `adaptive`: grown look by look until the rule of
+//! [`crate::ensemble::sequential`] stops it), turn channel means into the seed's metrics, and
+//! normalize them by the optimal linear benchmark.
 //!
 //! Metrics (all stationary means, each with the standard error of the ensemble):
 //! - mean squares of the velocities and of the generator velocity θ' − φ';
@@ -11,58 +13,16 @@
 //!   maximizes its harvested power (eq. 3.33); for `sdof`, by the structure without the IPVA
 //!   at ξ̂ = ξ + ξ_p (app. C), as fig. 2.5 does.
 
-mod evaluator;
-
-pub use evaluator::MonteCarlo;
-
-use crate::ensemble::pdf::{self, ClassRule, Curvature};
-use crate::ensemble::sequential::{self, Adaptive, StopReason};
+use super::{Evaluated, Evaluator, Failure};
+use crate::ensemble::pdf::{self, ClassRule};
+use crate::ensemble::point::{Metric, PointResult, SpectrumResult};
 use crate::ensemble::{EnsembleError, EnsembleRun, EnsembleSettings, EnsembleStats, Progress, spectrum};
 use crate::linear::{LyapunovError, benchmark};
 use crate::model::quarter_car::QuarterCar;
 use crate::model::sdof::Sdof;
 use crate::model::{ModelKind, ParamSet, PointConfig, Sde};
-
-/// One named statistic of a point.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Metric {
-    pub name: &'static str,
-    pub unit: &'static str,
-    pub value: f64,
-    pub se: f64,
-    /// Value and SE divided by the benchmark's exact value, where a benchmark exists.
-    pub normalized: Option<(f64, f64)>,
-}
-
-/// One signal's Monte Carlo PSD beside the linear benchmark's exact one.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SpectrumResult {
-    pub spectrum: crate::ensemble::spectrum::Spectrum,
-    /// The benchmark's exact one-sided PSD at the same ω/ω0 (NaN where it has no such output).
-    pub linear: Vec<f64>,
-}
-
-/// Everything computed for one point.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PointResult {
-    pub key: u64,
-    pub metrics: Vec<Metric>,
-    pub curvature: Curvature,
-    pub stats: EnsembleStats,
-    /// Exact benchmark values used for normalization (name, value).
-    pub benchmark: Vec<(&'static str, f64)>,
-    pub warnings: Vec<String>,
-    /// PSDs, where the settings ask for them.
-    pub spectra: Vec<SpectrumResult>,
-    /// How a sequential ensemble stopped (`None` for a fixed one).
-    pub sequential: Option<sequential::Outcome>,
-}
-
-impl PointResult {
-    pub fn metric(&self, name: &str) -> Option<&Metric> {
-        self.metrics.iter().find(|m| m.name == name)
-    }
-}
+use crate::results::rows;
+use crate::sweep_spec::{Plan, PlannedPoint};
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EvaluateError {
@@ -72,12 +32,32 @@ pub enum EvaluateError {
     Benchmark(#[from] LyapunovError),
 }
 
-/// Check the ensemble settings against a point's model (step stability included) without
-/// running anything, so a sweep can refuse bad settings before any work starts.
-pub fn validate(point: &PointConfig, settings: &EnsembleSettings) -> Result<(), EnsembleError> {
-    match point.kind() {
-        ModelKind::Sdof | ModelKind::SdofHarvester => settings.validate(&Sdof::new(&point.params)),
-        ModelKind::QuarterCar => settings.validate(&QuarterCar::new(&point.params)),
+/// The evaluator of `[method] kind = "monte-carlo"`.
+pub struct MonteCarlo;
+
+impl Evaluator for MonteCarlo {
+    fn evaluate(&self, plan: &Plan, point: &PlannedPoint, progress: &dyn Progress) -> Result<Evaluated, Failure> {
+        let r = match evaluate(&point.config, &plan.settings, plan.seed, progress) {
+            Ok(r) => r,
+            Err(EvaluateError::Ensemble(EnsembleError::Cancelled)) => return Err(Failure::Cancelled),
+            Err(e) => return Err(Failure::Point(e.to_string())),
+        };
+        let row = rows::point_rows(plan, &[(point, &r)]).map_err(Failure::Io)?;
+        let summary = match &r.sequential {
+            Some(o) => format!(
+                "{} after {} of {} realizations ({})",
+                r.curvature.class.name(),
+                r.stats.realizations,
+                o.cap,
+                o.reason.name()
+            ),
+            None => r.curvature.class.name().to_string(),
+        };
+        Ok(Evaluated { row, summary, sequential: r.sequential.map(|o| (r.stats.realizations, o)) })
+    }
+
+    fn realizations_per_point(&self, plan: &Plan) -> u64 {
+        plan.settings.realizations
     }
 }
 
@@ -111,55 +91,16 @@ fn evaluate_model<const N: usize, M: Sde<N>>(
         run.extend_to(settings.realizations, progress)?;
         return finish(point, settings, run.stats(), &ClassRule::default());
     };
-    let looks = adaptive.looks(settings.realizations, settings.spectrum.map(|_| spectrum::GROUP));
-    let z_threshold = adaptive.z_threshold(looks.len());
-    let rule =
-        ClassRule { significance: z_threshold.unwrap_or(ClassRule::default().significance), ..ClassRule::default() };
-    for (k, &n) in looks.iter().enumerate() {
+    let schedule = adaptive.schedule(settings.realizations, settings.spectrum.map(|_| spectrum::GROUP));
+    for (k, &n) in schedule.looks.iter().enumerate() {
         run.extend_to(n, progress)?;
-        let mut result = finish(point, settings, run.stats(), &rule)?;
-        let reason = stop_reason(adaptive, &result, &rule, model.angle().is_some())
-            .or_else(|| futile(adaptive, &result, &rule, n, settings.realizations).then_some(StopReason::Futile));
-        if reason.is_some() || k + 1 == looks.len() {
-            result.sequential = Some(sequential::Outcome {
-                reason: reason.unwrap_or(StopReason::Cap),
-                looks: k as u32 + 1,
-                cap: settings.realizations,
-                z_threshold: rule.significance,
-            });
+        let mut result = finish(point, settings, run.stats(), &schedule.rule)?;
+        if let Some(outcome) = schedule.outcome(k, &result, model.angle().is_some()) {
+            result.sequential = Some(outcome);
             return Ok(result);
         }
     }
     unreachable!("the last look always returns")
-}
-
-/// Whether a sequential point may stop after this look, and why.
-fn stop_reason(adaptive: &Adaptive, r: &PointResult, rule: &ClassRule, has_angle: bool) -> Option<StopReason> {
-    let metric_ok = adaptive.metric.as_ref().is_none_or(|target| {
-        r.metric(&target.name).is_some_and(|m| m.value != 0.0 && (m.se / m.value.abs()) < target.rel_se)
-    });
-    if !metric_ok {
-        return None;
-    }
-    match adaptive.z {
-        Some(_) if has_angle => pdf::decided(&r.curvature, &r.stats, rule).then_some(StopReason::ClassDecided),
-        Some(_) if adaptive.metric.is_none() => Some(StopReason::ClassDecided),
-        _ => Some(StopReason::SeReached),
-    }
-}
-
-/// Whether a point whose class is not decided after `n` realizations should stop as futile:
-/// rotation-flat excluded, and the predictive chance of the curvature clearing the per-look
-/// threshold by the cap below `adaptive.futility` (see [`sequential`]).
-fn futile(adaptive: &Adaptive, r: &PointResult, rule: &ClassRule, n: u64, cap: u64) -> bool {
-    let Some(level) = adaptive.futility else { return false };
-    let (c, se) = (r.curvature.second_derivative, r.curvature.second_derivative_se);
-    n < cap
-        && c.is_finite()
-        && se.is_finite()
-        && se > 0.0
-        && pdf::flat_excluded(&r.stats, rule)
-        && sequential::decision_chance(c / se, n, cap, rule.significance) < level
 }
 
 /// The metrics of a finished ensemble: classify the PDF, normalize by the benchmark.
@@ -207,45 +148,6 @@ fn finish(
         .collect();
     let Builder { metrics, benchmark, warnings, .. } = out;
     Ok(PointResult { key, metrics, curvature, stats, benchmark, warnings, spectra, sequential: None })
-}
-
-/// The names of the metrics a model's points carry (what `adaptive.metric` may name).
-pub fn metric_names(kind: ModelKind) -> Vec<&'static str> {
-    let Ok(point) = PointConfig::resolve(kind, &[]) else {
-        return Vec::new();
-    };
-    let stats = EnsembleStats {
-        channels: Vec::new(),
-        mean: Vec::new(),
-        se: Vec::new(),
-        realizations: 0,
-        valid: 0,
-        non_finite: 0,
-        samples_per_realization: 0,
-        histogram: Vec::new(),
-        full_turn_fraction: f64::NAN,
-        turn_rate: (f64::NAN, f64::NAN),
-        spectra: Vec::new(),
-    };
-    finish(&point, &EnsembleSettings::default(), stats, &ClassRule::default())
-        .map(|r| r.metrics.iter().map(|m| m.name).collect())
-        .unwrap_or_default()
-}
-
-/// Check `adaptive.metric` against the model's metrics.
-pub fn validate_adaptive(kind: ModelKind, settings: &EnsembleSettings) -> Result<(), EnsembleError> {
-    let Some(target) = settings.adaptive.as_ref().and_then(|a| a.metric.as_ref()) else {
-        return Ok(());
-    };
-    let names = metric_names(kind);
-    if names.contains(&target.name.as_str()) {
-        return Ok(());
-    }
-    Err(EnsembleError::Setting {
-        key: "adaptive.metric",
-        value: format!("{:?}", target.name),
-        allowed: format!("allowed: a metric of the {kind} model: {}", names.join(", ")),
-    })
 }
 
 struct Builder<'a> {
@@ -375,4 +277,34 @@ fn harvester_metrics(out: &mut Builder, point: &PointConfig) -> Result<(), Evalu
     out.scaled("power_pendulum", "2 M_s R^2 omega_0^3", "power_pendulum", 1.0, None);
     out.scaled("power_rotor", "2 M_s R^2 omega_0^3", "power_rotor", 1.0, None);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ensemble::point::metric_names;
+
+    /// The names a spec's `adaptive.metric` is checked against are those the points carry.
+    #[test]
+    fn every_model_carries_the_metrics_its_names_list() {
+        for kind in [ModelKind::Sdof, ModelKind::SdofHarvester, ModelKind::QuarterCar] {
+            let point = PointConfig::resolve(kind, &[]).unwrap();
+            let stats = EnsembleStats {
+                channels: Vec::new(),
+                mean: Vec::new(),
+                se: Vec::new(),
+                realizations: 0,
+                valid: 0,
+                non_finite: 0,
+                samples_per_realization: 0,
+                histogram: Vec::new(),
+                full_turn_fraction: f64::NAN,
+                turn_rate: (f64::NAN, f64::NAN),
+                spectra: Vec::new(),
+            };
+            let r = finish(&point, &EnsembleSettings::default(), stats, &ClassRule::default()).unwrap();
+            let names: Vec<&str> = r.metrics.iter().map(|m| m.name).collect();
+            assert_eq!(names, metric_names(kind), "{kind}");
+        }
+    }
 }
