@@ -199,7 +199,7 @@ fn adaptive_plan(plan: &Plan, adaptive: &sequential::Adaptive, rate: f64) -> Res
         projected.push(n);
     }
     // The pilot ran whole realizations of the sweep's path on many points, which times the
-    // path far better than the short calibration runs above (those scatter by ±30 % here).
+    // path far better than the short calibration runs above (docs/kernel.md).
     let pilot_rate = pilot.len() as f64 * looks[0] as f64 * steps as f64 / started.elapsed().as_secs_f64();
     let k = projected.len() as f64;
     let mean = projected.iter().sum::<f64>() / k;
@@ -239,8 +239,8 @@ fn spread_points(n: usize, count: usize) -> Vec<usize> {
 /// A moment-method sweep: no Monte Carlo. Its points' cost varies over the grid (the
 /// continuation from the reference is longer for some), so the estimate is the median cost of
 /// points spread evenly over the grid, as many as [`MOMENT_PILOT_POINTS`] or as fit in
-/// [`MOMENT_PILOT_SECONDS`], after one untimed run that pays the process's first-use costs.
-/// Point 0 alone had put `ch2-sdof-limit-curves-moments` at 0.53 of its wall time.
+/// [`MOMENT_PILOT_SECONDS`], after one untimed run that pays the process's first-use costs
+/// (point 0 alone can be far from the median: docs/kernel.md).
 fn moments_plan(plan: &Plan, param: &str, reference: f64) -> Result<()> {
     println!(
         "method: moments (Gaussian closure, eq. 2.13), each point continued in {param} from {param} = {reference}"
@@ -309,7 +309,7 @@ fn duration(secs: f64) -> String {
 ///
 /// A realization costs a fixed part (its streams, its block's buffers, its reduction) and a
 /// part per step; a short run alone would charge the fixed part to every step and overestimate
-/// long runs (by 27 % on `ch2-sdof-mu-r`). So the same realizations are timed at a short length
+/// long runs (docs/kernel.md). So the same realizations are timed at a short length
 /// and at twice it, the difference gives the cost per step, and the rate is that of a
 /// realization of the sweep's full length. Each run is doubled in realizations until it lasts a
 /// third of a second, so that start-up costs do not dominate.

@@ -16,8 +16,11 @@ pub mod options;
 pub mod pdf;
 pub mod point;
 pub mod sequential;
+mod simd;
 pub mod spectrum;
 pub mod stream;
+
+pub use simd::{Simd, default_lanes};
 
 use rayon::prelude::*;
 
@@ -53,70 +56,14 @@ pub struct EnsembleSettings {
     /// response decorrelates over τ ~ 1–50, so sampling every 0.1 τ (the default, and every
     /// study's setting) loses nothing measurable: the SEs of the default point are within 1 %
     /// of those observed every step, except the two energy rates dT/dt, whose SE grows from a
-    /// telescoped ΔT/T to a still negligible value (`tests::sample_interval_changes_no_standard_error`).
-    /// Yet observing every step at dt = 0.02 costs a third of the default path's time.
+    /// telescoped ΔT/T to a still negligible value (`tests::sample_interval_changes_no_standard_error`),
+    /// while observing every step costs far more (docs/kernel.md).
     pub sample_interval: f64,
     /// Streaming Welch spectra of the model's signals, where asked for.
     pub spectrum: Option<spectrum::SpectrumSettings>,
     /// A sequential ensemble: `realizations` is then the cap, and each point stops once its
     /// rule holds ([`sequential`]). `None`: every point runs all `realizations`.
     pub adaptive: Option<sequential::Adaptive>,
-}
-
-/// Which instructions step the lanes. All give bit-identical results: the kernels use no
-/// platform libm, only IEEE-exact elementwise arithmetic and fused multiply-adds, which are
-/// correctly rounded too (`model::trig`). The vector paths run the fused multiply-adds as
-/// instructions; on x86-64 the portable path calls the exact software routine for each, so
-/// it is much slower than before engine 0.3 (it is the fallback for CPUs without AVX2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Simd {
-    /// The widest the CPU has: AVX-512, else AVX2, else portable.
-    Auto,
-    /// Baseline x86-64 (SSE2) or whatever the target's default is.
-    Portable,
-    /// AVX2 with FMA, else portable.
-    Avx2,
-    /// AVX-512F, else AVX2, else portable.
-    Avx512,
-}
-
-impl Simd {
-    pub fn name(self) -> &'static str {
-        match self {
-            Simd::Auto => "auto",
-            Simd::Portable => "portable",
-            Simd::Avx2 => "avx2",
-            Simd::Avx512 => "avx512",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<Simd> {
-        [Simd::Auto, Simd::Portable, Simd::Avx2, Simd::Avx512].into_iter().find(|s| s.name() == name)
-    }
-
-    /// What `self` means on this CPU.
-    pub fn resolve(self) -> Simd {
-        #[cfg(target_arch = "x86_64")]
-        {
-            let avx512 = std::arch::is_x86_feature_detected!("avx512f");
-            // The kernels' fused multiply-adds run as instructions on both vector paths.
-            let avx2 = std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
-            match self {
-                // The widest the CPU has: on an AVX-512 machine its 16 lanes step the default
-                // path in 0.76× (quarter car) and 0.69× (SDOF) the time of AVX2's 8 (measured as
-                // in `default_lanes`). Where a spec asks for AVX-512 on a node without it, AVX2.
-                Simd::Auto | Simd::Avx512 if avx512 => Simd::Avx512,
-                Simd::Auto | Simd::Avx512 if avx2 => Simd::Avx2,
-                Simd::Auto | Simd::Avx512 => Simd::Portable,
-                Simd::Avx2 if !avx2 => Simd::Portable,
-                other => other,
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            Simd::Portable
-        }
-    }
 }
 
 impl Default for EnsembleSettings {
@@ -496,25 +443,6 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
 }
 
 type ChunkResult = (Vec<Option<Realization>>, Vec<u64>, Vec<spectrum::GroupSum>);
-
-/// The lane width on an instruction set: two of its registers per state variable (4 lanes
-/// portable, 8 on AVX2, 16 on AVX-512). One register per state leaves the step a single chain
-/// of dependent operations (the sine's Horner polynomial, the 2 × 2 solve's division), whose
-/// latency then sets the pace; two let the core interleave two chains; four spilled the state
-/// where it was measured (16 lanes on AVX2, 8 portable).
-/// Measured side by side on one AVX-512 machine (Intel Xeon, 2 cores; whole-process wall time
-/// of `ipva point [--model sdof] --realizations 4096 --t-end 1000 --burn-in 10 --simd S --lanes
-/// L`, median of 3): the quarter car on AVX2 runs 8 lanes in 0.67× the time of 16 and 0.73× that
-/// of 4, on AVX-512 16 lanes in 0.96× the time of 8; the SDOF model on AVX2 runs 8 lanes in 0.77×
-/// the time of 16 and 0.67× that of 4, on AVX-512 16 in 0.85× the time of 8; portable, 4 lanes
-/// take 0.74× the time of 8 for both.
-pub fn default_lanes(simd: Simd) -> usize {
-    match simd.resolve() {
-        Simd::Avx512 => 16,
-        Simd::Avx2 => 8,
-        _ => 4,
-    }
-}
 
 /// One chunk of realizations in blocks of L lanes, on the chosen instruction set.
 fn run_chunk<const N: usize, const L: usize, M: Sde<N>>(

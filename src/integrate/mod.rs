@@ -174,9 +174,8 @@ pub fn step<const N: usize, const L: usize, M: Sde<N>>(
     dw: &[f64; L],
 ) {
     // Lanes outer, states inner, in every loop here: the state loop is then unrolled and the
-    // lane loop becomes one vector operation per state. The other order let LLVM vectorize the
-    // AVX-512 path across states, with a gather and a scatter per lane, which made AVX-512 2.4×
-    // slower than AVX2; the same bits either way.
+    // lane loop becomes one vector operation per state (the other order vectorizes across
+    // states with gathers and scatters: docs/kernel.md); the same bits either way.
     // A noise-free row (`Sde::NOISE_ROWS`) leaves out its b · ΔW = ±0. Adding that zero could
     // only turn an increment of −0 into +0, and no statistic sees the sign of a zero. The noise
     // term and the corrector's ½ are fused multiply-adds: one rounding each, on every
