@@ -339,52 +339,8 @@ pub struct WpiCommon {
     /// A quarter-car parameter, KEY=VALUE (repeatable), as for `ipva point`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// Horizon tau_f (dimensionless).
-    #[arg(long, conflicts_with = "horizon_s")]
-    pub tau_f: Option<f64>,
-    /// Horizon in physical seconds (tau_f = omega_0 t; the seed's fig. 3.3: 50).
-    #[arg(long)]
-    pub horizon_s: Option<f64>,
-    /// S' and S'': bvp (differentiate the boundary-value problem) or seed (the
-    /// terminal-value variational equations, eq. 3.17-3.22).
-    #[arg(long)]
-    pub sensitivity: Option<String>,
-    /// With --bc seed, the pseudo-states held at tau = 0: pontryagin (ipva's costates) or
-    /// seed (the seed's lambda, lambda' of eq. 3.12).
-    #[arg(long)]
-    pub pseudo_states: Option<String>,
-    /// Terminal conditions: joint (every state at rest) or marginal (only phi pinned).
-    #[arg(long)]
-    pub terminal: Option<String>,
-    /// On a solver failure: halving (halve the parameter step first) or seed (shorten the
-    /// horizon by N at once, fig. 3.2).
-    #[arg(long)]
-    pub horizon_rule: Option<String>,
-    /// Boundary conditions: seed, rest or stationary.
-    #[arg(long)]
-    pub bc: Option<String>,
-    /// Mesh step of the transcription.
-    #[arg(long)]
-    pub step: Option<f64>,
-    /// N < 1: horizon factor on failure or when a state exceeds sigma.
-    #[arg(long)]
-    pub shrink: Option<f64>,
-    /// sigma: largest |state| before the next horizon is shortened.
-    #[arg(long)]
-    pub sigma: Option<f64>,
-    /// beta_ub: keep a value only where |beta| < beta_ub.
-    #[arg(long)]
-    pub beta_ub: Option<f64>,
-    /// Pseudo-state perturbed at tau_f in the first backward integration: 0 = Psi_r',
-    /// 1..=6 = costate of theta, phi, s, theta', phi', psi_us'.
-    #[arg(long)]
-    pub perturbed: Option<usize>,
-    /// Its value.
-    #[arg(long)]
-    pub perturbation: Option<f64>,
-    /// Newton iterations per solve before it counts as a failure (fig. 3.2 l. 19).
-    #[arg(long)]
-    pub newton_iterations: Option<usize>,
+    #[command(flatten)]
+    pub detector: crate::detect::wpi::WpiOptions,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,

@@ -147,7 +147,7 @@ fn wpi_keys_are_checked_with_their_location() {
     assert!(err.contains("s.toml:16:") && err.contains("wpi.tau_f") && err.contains("a horizon > 0"), "{err}");
     write(&dir, "t.toml", &SPEC.replace("tau_f = 40.0", "tauf = 40.0"));
     let err = stderr(&run(&dir, &["plan", "t.toml"]));
-    assert!(err.contains("wpi.tauf") && err.contains("allowed: bc, tau_f"), "{err}");
+    assert!(err.contains("t.toml:16:") && err.contains("unknown field `tauf`, expected one of `bc`, `tau_f`"), "{err}");
     // Each new key, wrong, is refused at its line (the [wpi] table starts on line 16).
     for (bad, line, key, allowed) in [
         ("sensitivity = \"adjoint\"", 16, "wpi.sensitivity", "one of bvp, seed"),

@@ -4,8 +4,8 @@ use anyhow::{Result, bail};
 use serde_json::json;
 
 use crate::cli::{WpiArgs, WpiCommand, WpiCommon};
-use crate::detect::wpi::{self, ScanPoint, WpiPoint, WpiSettings};
-use crate::model::{ModelKind, ParamSet, PointConfig, Value};
+use crate::detect::wpi::{self, ScanPoint, WpiOptions, WpiPoint, WpiSettings};
+use crate::model::{ModelKind, ParamSet, PointConfig};
 
 pub fn run(args: WpiArgs) -> Result<()> {
     if let Some(spec) = &args.spec {
@@ -40,32 +40,12 @@ fn resolve(common: &WpiCommon) -> Result<(ParamSet, WpiSettings)> {
     Ok((point.params, settings))
 }
 
-/// The detector flags given on the command line, over `s`.
-fn flags(common: &WpiCommon, mut s: WpiSettings) -> Result<WpiSettings> {
-    fn number(key: &'static str, v: Option<f64>) -> Option<(&'static str, Value)> {
-        v.map(|x| (key, Value::Number(x)))
-    }
-    let given = [
-        common.bc.clone().map(|b| ("bc", Value::Text(b))),
-        number("tau_f", common.tau_f),
-        number("horizon_s", common.horizon_s),
-        common.sensitivity.clone().map(|v| ("sensitivity", Value::Text(v))),
-        common.terminal.clone().map(|v| ("terminal", Value::Text(v))),
-        common.pseudo_states.clone().map(|v| ("pseudo_states", Value::Text(v))),
-        common.horizon_rule.clone().map(|v| ("horizon_rule", Value::Text(v))),
-        number("step", common.step),
-        number("shrink", common.shrink),
-        number("sigma", common.sigma),
-        number("beta_ub", common.beta_ub),
-        number("perturbed", common.perturbed.map(|i| i as f64)),
-        number("perturbation", common.perturbation),
-        number("newton_iterations", common.newton_iterations.map(|i| i as f64)),
-    ];
-    for (key, value) in given.into_iter().flatten() {
-        s.set(key, &value).map_err(|e| anyhow::anyhow!("--{}: {e}", key.replace('_', "-")))?;
-    }
-    s.check().map_err(|e| anyhow::anyhow!("{e}"))?;
-    Ok(s)
+/// The detector flags given on the command line, over `s`; an error names its flag.
+fn flags(common: &WpiCommon, s: WpiSettings) -> Result<WpiSettings> {
+    common.detector.apply(s).map_err(|e| match &e {
+        wpi::WpiError::Setting { key, .. } => anyhow::anyhow!("{}: {e}", WpiOptions::flag(key)),
+        _ => anyhow::anyhow!("{e}"),
+    })
 }
 
 /// `ipva wpi SPEC`: the detector over the sweep's grid, run by the executor as the sweep's

@@ -222,32 +222,25 @@ fn plane(kind: ModelKind, axes: &[Axis]) -> Result<LimitCurves, String> {
     Ok(LimitCurves { x: out[0].0, y: out[1].0, x_range: out[0].1, y_range: out[1].1, step: 0.01 })
 }
 
-/// `[wpi]`: the WPI detector's settings (`detect::wpi::WpiSettings::KEYS`), each checked with
-/// its location; unset keys keep the seed's values.
+/// `[wpi]`: the WPI detector's settings over the seed's ([`crate::detect::wpi::WpiOptions`]),
+/// each refused at its line with the allowed range, and the horizon given once.
 pub fn resolve_wpi(
     src: &Source,
-    table: &BTreeMap<String, Spanned<super::ValueSpec>>,
+    options: &crate::detect::wpi::WpiOptions,
 ) -> Result<crate::detect::wpi::WpiSettings, SpecError> {
-    let mut settings = crate::detect::wpi::WpiSettings::default();
-    for (key, value) in table {
-        settings
-            .set(key, &value.get_ref().to_value())
-            .map_err(|e| src.error(value.span(), &format!("wpi.{key}"), e.to_string()))?;
+    let at = |key: &str, message: String| {
+        let dotted = format!("wpi.{key}");
+        src.error(src.key_span(&dotted), &dotted, message)
+    };
+    if options.tau_f.is_some() && options.horizon_s.is_some() {
+        let message = "give the horizon once: either tau_f (dimensionless) or horizon_s (seconds)";
+        return Err(at("horizon_s", message.to_string()));
     }
-    if let (Some(_), Some(seconds)) = (table.get("tau_f"), table.get("horizon_s")) {
-        return Err(src.error(
-            seconds.span(),
-            "wpi.horizon_s",
-            "give the horizon once: either tau_f (dimensionless) or horizon_s (seconds)".to_string(),
-        ));
-    }
-    if let Err(e) = settings.check() {
+    options.apply(crate::detect::wpi::WpiSettings::default()).map_err(|e| {
         let key = match &e {
             crate::detect::wpi::WpiError::Setting { key, .. } => key.clone(),
             _ => "sensitivity".to_string(),
         };
-        let at = table.get(&key).or_else(|| table.values().next()).map(|v| v.span()).unwrap_or(0..0);
-        return Err(src.error(at, &format!("wpi.{key}"), e.to_string()));
-    }
-    Ok(settings)
+        at(&key, e.to_string())
+    })
 }

@@ -55,7 +55,7 @@ pub struct SweepSpec {
     pub prune: Option<Spanned<prune::PruneSpec>>,
     /// `[wpi]`: settings of the WPI detector for `ipva wpi SPEC` (the seed's by default).
     #[serde(default)]
-    pub wpi: BTreeMap<String, Spanned<ValueSpec>>,
+    pub wpi: crate::detect::wpi::WpiOptions,
     /// Number of shards (contiguous runs of points); exclusive with `points_per_shard`.
     #[serde(default)]
     pub shards: Option<Spanned<u64>>,

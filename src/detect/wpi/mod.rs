@@ -39,12 +39,14 @@
 
 mod algorithm;
 pub mod dynamics;
+mod options;
 mod settings;
 #[cfg(test)]
 mod tests;
 pub mod transcription;
 
 pub use algorithm::{ScanPoint, WpiPoint, evaluate, scan, scan_sets};
+pub use options::WpiOptions;
 pub use settings::{Boundary, HorizonRule, PseudoStates, SensitivityMethod, Terminal, WpiSettings};
 
 /// Why the detector produced no value.

@@ -1,5 +1,5 @@
-//! The detector's settings (`[wpi]` keys and `ipva wpi` flags): the variants of
-//! `docs/wpi.md` and fig. 3.2's constants, each validated with the allowed range.
+//! The detector's settings: the variants of `docs/wpi.md` and fig. 3.2's constants, as the
+//! algorithm reads them (a user gives them as [`super::options::WpiOptions`]).
 
 use super::WpiError;
 use super::transcription::NewtonSettings;
@@ -58,16 +58,11 @@ macro_rules! named {
             pub fn from_name(name: &str) -> Option<$ty> {
                 Self::ALL.iter().copied().find(|v| v.name() == name)
             }
-            fn names() -> String {
-                Self::ALL.iter().map(|v| v.name()).collect::<Vec<_>>().join(", ")
-            }
-            /// The choice a `[wpi]` value names, or what was expected.
-            fn from_value(value: &crate::model::Value) -> Result<$ty, String> {
-                match value {
-                    crate::model::Value::Text(name) => Self::from_name(name),
-                    _ => None,
-                }
-                .ok_or_else(|| format!("one of {}", Self::names()))
+            /// The choice `value` names, or what was expected (`one of seed, rest`).
+            pub fn parse(value: &str) -> Result<$ty, String> {
+                Self::from_name(value).ok_or_else(|| {
+                    format!("one of {}", Self::ALL.iter().map(|v| v.name()).collect::<Vec<_>>().join(", "))
+                })
             }
         }
     };
@@ -151,83 +146,6 @@ impl Default for WpiSettings {
 }
 
 impl WpiSettings {
-    /// The setting keys, as a sweep spec's `[wpi]` table or the CLI name them.
-    pub const KEYS: [&'static str; 14] = [
-        "bc",
-        "tau_f",
-        "horizon_s",
-        "sensitivity",
-        "terminal",
-        "horizon_rule",
-        "pseudo_states",
-        "step",
-        "shrink",
-        "sigma",
-        "beta_ub",
-        "perturbed",
-        "perturbation",
-        "newton_iterations",
-    ];
-
-    /// Set one setting by key, validated: the choices take a name, the others numbers.
-    pub fn set(&mut self, key: &str, value: &crate::model::Value) -> Result<(), WpiError> {
-        use crate::model::Value;
-        let bad = |allowed: &str| WpiError::Setting {
-            key: key.to_string(),
-            message: format!("{value} is not allowed; expected {allowed}"),
-        };
-        let number = |allowed: &str| match value {
-            Value::Number(x) if x.is_finite() => Ok(*x),
-            _ => Err(bad(allowed)),
-        };
-        let positive = |allowed: &str| number(allowed).and_then(|x| if x > 0.0 { Ok(x) } else { Err(bad(allowed)) });
-        let whole = |range: std::ops::RangeInclusive<f64>, allowed: &str| {
-            number(allowed)
-                .and_then(|x| if range.contains(&x) && x.fract() == 0.0 { Ok(x as usize) } else { Err(bad(allowed)) })
-        };
-        match key {
-            "bc" => self.boundary = Boundary::from_value(value).map_err(|a| bad(&a))?,
-            // One horizon, in either unit: a dimensionless τ_f replaces one given in seconds
-            // (a flag over a spec's `horizon_s`; a `[wpi]` table that gives both is refused).
-            "tau_f" => {
-                self.horizon = positive("a horizon > 0")?;
-                self.horizon_seconds = None;
-            }
-            "horizon_s" => self.horizon_seconds = Some(positive("a horizon > 0 in seconds")?),
-            "sensitivity" => self.sensitivity = SensitivityMethod::from_value(value).map_err(|a| bad(&a))?,
-            "terminal" => self.terminal = Terminal::from_value(value).map_err(|a| bad(&a))?,
-            "pseudo_states" => self.pseudo_states = PseudoStates::from_value(value).map_err(|a| bad(&a))?,
-            "horizon_rule" => self.horizon_rule = HorizonRule::from_value(value).map_err(|a| bad(&a))?,
-            "step" => self.step = positive("a mesh step > 0")?,
-            "shrink" => {
-                let x = number("N in (0, 1)")?;
-                if !(x > 0.0 && x < 1.0) {
-                    return Err(bad("N in (0, 1)"));
-                }
-                self.shrink = x;
-            }
-            "sigma" => self.sigma = positive("sigma > 0")?,
-            "beta_ub" => self.beta_ub = positive("beta_ub > 0")?,
-            "perturbed" => {
-                self.perturbed = whole(0.0..=6.0, "an index 0..=6 (0 = Psi_r', i = costate of path state i-1)")?
-            }
-            "perturbation" => self.perturbation = number("a number")?,
-            "newton_iterations" => {
-                self.newton.max_iterations = whole(
-                    1.0..=1000.0,
-                    "a whole number 1..=1000 (Newton iterations per solve before it counts as failed)",
-                )?
-            }
-            _ => {
-                return Err(WpiError::Setting {
-                    key: key.to_string(),
-                    message: format!("unknown WPI setting; allowed: {}", Self::KEYS.join(", ")),
-                });
-            }
-        }
-        Ok(())
-    }
-
     /// The combinations the detector cannot compute, refused before any point runs: holding
     /// the seed's pseudo-states needs its boundary conditions; so does its terminal-value
     /// sensitivity (x(0) free: the flow backward from τ_f is then the whole path), which also

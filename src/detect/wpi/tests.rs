@@ -363,8 +363,7 @@ fn horizon_in_seconds_is_omega_0_times_t() {
     let table = crate::model::physical::TABLE_3_2;
     let omega_0 = (90963.0f64 / 374.0).sqrt();
     assert!((table.omega_0() - omega_0).abs() < 1e-12);
-    let mut s = WpiSettings::default();
-    s.set("horizon_s", &crate::model::Value::Number(50.0)).unwrap();
+    let s = super::WpiOptions { horizon_s: Some(50.0), ..Default::default() }.apply(WpiSettings::default()).unwrap();
     let at = s.for_table(Some(table.omega_0())).unwrap();
     assert!((at.horizon - 50.0 * omega_0).abs() < 1e-9 && (at.horizon - 779.77).abs() < 0.01, "{}", at.horizon);
     assert!(matches!(s.for_table(None), Err(super::WpiError::Setting { .. })));
@@ -372,7 +371,7 @@ fn horizon_in_seconds_is_omega_0_times_t() {
     assert_eq!(plain.horizon, 50.0);
     // A dimensionless tau_f given after it (`ipva wpi SPEC --tau-f` over the spec's horizon_s)
     // replaces the horizon in seconds.
-    s.set("tau_f", &crate::model::Value::Number(12.0)).unwrap();
+    let s = super::WpiOptions { tau_f: Some(12.0), ..Default::default() }.apply(s).unwrap();
     assert_eq!(s.horizon_seconds, None);
     assert_eq!(s.for_table(Some(omega_0)).unwrap().horizon, 12.0);
 }
