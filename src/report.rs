@@ -153,7 +153,7 @@ fn sequential(w: &mut String, sweep: &Sweep) {
 /// A pruned sweep: how many cells Monte Carlo computed and where the others' classes come
 /// from; for a screened one, why each Monte Carlo cell was chosen and the audit.
 fn pruned(w: &mut String, batch: &crate::arrow::record_batch::RecordBatch, sweep: &Sweep) {
-    use crate::sweep_spec::prune::{FILLED, FROM_AVERAGED, FROM_MONTE_CARLO};
+    use crate::prune::cells::{FILLED, FROM_AVERAGED, FROM_MONTE_CARLO};
     let Some(source) = sweep.text_column("class_source") else { return };
     let count = |what: &str| source.iter().filter(|s| s.as_str() == what).count();
     let computed = count(FROM_MONTE_CARLO);
@@ -166,7 +166,7 @@ fn pruned(w: &mut String, batch: &crate::arrow::record_batch::RecordBatch, sweep
         );
         return;
     };
-    let why: Vec<String> = crate::sweep_spec::prune::ScreenReason::ALL
+    let why: Vec<String> = crate::prune::screen::ScreenReason::ALL
         .iter()
         .map(|r| format!("{} {}", reasons.iter().filter(|s| s.as_str() == r.name()).count(), r.name()))
         .collect();

@@ -58,13 +58,36 @@ pub enum SweepError {
 
 type Result<T> = std::result::Result<T, SweepError>;
 
-/// The command that (re)runs one shard of the sweep whose results are in `out_dir`.
-pub fn rerun_command(out_dir: &Path, id: ShardId) -> String {
+/// The command that (re)runs one shard of the sweep whose results are in `out_dir` (of its
+/// stage `stage`, for a staged sweep).
+pub fn rerun_command(out_dir: &Path, stage: Option<&str>, id: ShardId) -> String {
     format!(
-        "ipva run {} --out {} --shard {id}",
+        "ipva run {} --out {}{} --shard {id}",
         crate::results::ResultsDir::new(out_dir).spec_copy().display(),
-        out_dir.display()
+        out_dir.display(),
+        stage.map(|s| format!(" --stage {s}")).unwrap_or_default()
     )
+}
+
+/// Whether the results directory of `plan`, if it holds a sweep, holds this one (same hash);
+/// nothing is created.
+pub fn check_same_sweep(plan: &Plan) -> Result<bool> {
+    let dir = &plan.out_dir;
+    let copy = crate::results::ResultsDir::new(dir).spec_copy();
+    if !copy.exists() {
+        return Ok(false);
+    }
+    let stored = stored_plan(dir)?;
+    if stored.hash != plan.hash {
+        return Err(SweepError::DifferentSweep {
+            dir: dir.display().to_string(),
+            stored: stored.hash_hex(),
+            copy: copy.display().to_string(),
+            file: plan.source.file.clone(),
+            hash: plan.hash_hex(),
+        });
+    }
+    Ok(true)
 }
 
 /// Create the results directory and store the spec in it, or check that the one stored
@@ -73,20 +96,10 @@ pub fn prepare_out_dir(plan: &Plan) -> Result<()> {
     let dir = &plan.out_dir;
     std::fs::create_dir_all(crate::results::shards_of(plan).path())
         .with_context(|| format!("creating the results directory {}", dir.display()))?;
-    let copy = crate::results::ResultsDir::new(dir).spec_copy();
-    if copy.exists() {
-        let stored = stored_plan(dir)?;
-        if stored.hash != plan.hash {
-            return Err(SweepError::DifferentSweep {
-                dir: dir.display().to_string(),
-                stored: stored.hash_hex(),
-                copy: copy.display().to_string(),
-                file: plan.source.file.clone(),
-                hash: plan.hash_hex(),
-            });
-        }
+    if check_same_sweep(plan)? {
         return Ok(());
     }
+    let copy = crate::results::ResultsDir::new(dir).spec_copy();
     Ok(io::atomic::write(&copy, plan.source.text.as_bytes())?)
 }
 
@@ -364,31 +377,79 @@ impl SequentialTally {
     }
 }
 
-/// Run every shard of `plan` in order (a whole sweep, or one stage of a pruned one). A failed
+/// Run every shard of `plan` in order (a whole sweep, or one stage of a staged one). A failed
 /// shard does not cost the others their results: all are tried, then the failures are
-/// reported together; a signal stops at once.
+/// reported together; a signal stops at once. A shard that another live run holds is left to
+/// it, and once this run has done the rest it waits for that run to let go: then the shard is
+/// done (or, if that run died or failed, it is resumed here), so that two runs into one
+/// directory both end with every shard done and either may merge.
 pub fn run_all_shards(plan: &Plan) -> Result<()> {
     let mut failed = Vec::new();
+    let mut held = Vec::new();
     for id in plan.shard_ids() {
         match run_shard(plan, id) {
             Ok(_) => {}
             Err(e @ SweepError::Interrupted(_)) => return Err(e),
+            Err(SweepError::Busy { label, holder, .. }) => {
+                eprintln!(
+                    "[ipva] {label}: left to the run that holds it ({holder}); waiting for it once the rest is done"
+                );
+                held.push(id);
+            }
             Err(e) => {
                 eprintln!("Error: {e:#}");
                 failed.push(id.to_string());
             }
         }
     }
+    for id in held {
+        loop {
+            wait_for_lock(plan, id)?;
+            match run_shard(plan, id) {
+                Ok(_) => break,
+                Err(e @ SweepError::Interrupted(_)) => return Err(e),
+                // Taken again by a third run between the two looks: wait again.
+                Err(SweepError::Busy { .. }) => continue,
+                Err(e) => {
+                    eprintln!("Error: {e:#}");
+                    failed.push(id.to_string());
+                    break;
+                }
+            }
+        }
+    }
     if failed.is_empty() {
         return Ok(());
     }
-    let stage = plan.stage.map(|s| format!("{s} stage: ")).unwrap_or_default();
+    let stage = plan.stage.as_ref().map(|s| format!("{s} stage: ")).unwrap_or_default();
     Err(SweepError::Io(anyhow::anyhow!(
         "{stage}{} of {} shards failed ({}); fix the cause, then rerun the same command (finished points are kept)",
         failed.len(),
         plan.shards.len(),
         failed.join(", ")
     )))
+}
+
+/// How often a run waiting for another run's shard looks at its lock.
+const LOCK_POLL: std::time::Duration = std::time::Duration::from_millis(250);
+
+/// Wait until no live run holds shard `id`'s lock (a lock whose run is gone counts as free:
+/// the next run removes it); a signal stops the wait.
+fn wait_for_lock(plan: &Plan, id: ShardId) -> Result<()> {
+    let lock = crate::results::shards_of(plan).lock(id);
+    while let Some((_, liveness)) = crate::lock::state(&lock) {
+        if liveness == crate::lock::Liveness::Dead {
+            break;
+        }
+        if crate::cancel::requested() {
+            // The shard is the other run's: no marker of this run's stop goes beside it.
+            let signal = crate::cancel::signal().unwrap_or(signal_hook::consts::SIGTERM);
+            let (label, total) = (format!("{} shard {id}", plan.name), plan.shard_points(id).len());
+            return Err(SweepError::Interrupted(Interrupted { label, signal, checkpointed: 0, total }));
+        }
+        std::thread::sleep(LOCK_POLL);
+    }
+    Ok(())
 }
 
 /// Run the shards `ids` in turn, as one SLURM task of `--shards-per-task` does: a shard that

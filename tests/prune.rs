@@ -190,3 +190,109 @@ fn pruning_refuses_wpi_and_shards() {
     let out = run(&dir, &["run", "a.toml"]);
     assert!(!out.status.success() && stderr(&out).contains("runs no Monte Carlo"), "{}", stderr(&out));
 }
+
+/// The staged driver with three stages (the test strategy `test-three-stages`): each stage is
+/// chosen from the rows before it, the third revisits a cell with twice the realizations, and
+/// every computed cell is the unstaged sweep's, bit for bit, the revisited one that of an
+/// unstaged sweep at twice the realizations (its streams are a function of (seed, key,
+/// realization index) only). Stage by stage as SLURM tasks run them gives the same table.
+#[test]
+fn three_stage_strategy_equals_the_unstaged_sweep_bit_for_bit() {
+    let dir = temp_dir("prune_three");
+    write(&dir, "three.toml", &three_stage_spec("three", true, 48));
+    write(&dir, "plain.toml", &three_stage_spec("plain", false, 48));
+    write(&dir, "doubled.toml", &three_stage_spec("doubled", false, 96));
+    let out = run_ok(&dir, &["run", "three.toml"]);
+    let log = stderr(&out);
+    assert!(log.contains("one stage") && log.contains("two stage") && log.contains("three stage"), "{log}");
+    run_ok(&dir, &["run", "plain.toml"]);
+    run_ok(&dir, &["run", "doubled.toml"]);
+    let staged = read(&dir.join("results/three/points.parquet"));
+    let plain = read(&dir.join("results/plain/points.parquet"));
+    let doubled = read(&dir.join("results/doubled/points.parquet"));
+    let (revisited, computed) = assert_three_stages_equal_unstaged(&staged, &plain, &doubled);
+    eprintln!("three stages: {computed} of 9 cells computed, cell {revisited} revisited with twice the realizations");
+    for stage in ["one", "two", "three"] {
+        assert!(dir.join("results/three/shards").join(stage).is_dir(), "stage {stage} has its shard directory");
+    }
+    let status = String::from_utf8_lossy(&run_ok(&dir, &["status", "results/three"]).stdout).into_owned();
+    assert!(["stage one", "stage two", "stage three", "merged:"].iter().all(|s| status.contains(s)), "{status}");
+
+    // Stage by stage, shard by shard, as SLURM's tasks do: a stage waits for the one before it.
+    let out = run(&dir, &["run", "three.toml", "--out", "bystage", "--stage", "two", "--shard", "0/2"]);
+    assert!(!out.status.success() && stderr(&out).contains("not done yet"), "{}", stderr(&out));
+    for stage in ["one", "two", "three"] {
+        // `stage two: 3 points, 0 of 2 shards done`: a stage has as many shards as the sweep, or
+        // one a point where it has fewer points.
+        // The first stage's are the sweep's two (the directory does not exist yet).
+        let status = String::from_utf8_lossy(&run(&dir, &["status", "bystage"]).stdout).into_owned();
+        let line = status.lines().find(|l| l.starts_with(&format!("stage {stage}: ")));
+        let n: usize =
+            line.map_or(2, |l| l.rsplit(" of ").next().unwrap().split_whitespace().next().unwrap().parse().unwrap());
+        for i in 0..n {
+            let shard = format!("{i}/{n}");
+            run_ok(&dir, &["run", "three.toml", "--out", "bystage", "--stage", stage, "--shard", &shard]);
+        }
+    }
+    run_ok(&dir, &["merge", "bystage"]);
+    assert_same_values(&staged, &read(&dir.join("bystage/points.parquet")));
+}
+
+/// The commands ipva suggests for a staged sweep are ones it accepts: a merge refused for a
+/// missing shard names `--stage` with the shard, and running that command finishes it; a
+/// later stage run from an edited spec is refused as a different sweep, not as a stage that
+/// is not done.
+#[test]
+fn advice_on_a_staged_sweep_is_advice_ipva_accepts() {
+    let dir = temp_dir("prune_advice");
+    write(&dir, "a.toml", &three_stage_spec("a", true, 48));
+    run_ok(&dir, &["run", "a.toml", "--stage", "one", "--shard", "0/2"]);
+    let out = run(&dir, &["merge", "results/a"]);
+    let err = stderr(&out);
+    assert!(!out.status.success(), "{err}");
+    let advice = err.lines().map(str::trim).find(|l| l.starts_with("ipva run ")).unwrap_or_else(|| panic!("{err}"));
+    assert!(advice.contains("--stage one --shard 1/2"), "{err}");
+    let words: Vec<&str> = advice.split_whitespace().skip(1).collect();
+    run_ok(&dir, &words);
+    run_ok(&dir, &["run", "a.toml", "--stage", "two", "--shard", "0/2"]);
+    // The same sweep with another seed: a different sweep, said as such.
+    write(&dir, "a.toml", &three_stage_spec("a", true, 48).replace("seed = 7", "seed = 8"));
+    let out = run(&dir, &["run", "a.toml", "--stage", "two", "--shard", "1/2"]);
+    let err = stderr(&out);
+    assert!(!out.status.success() && err.contains("different sweep") && !err.contains("not done"), "{err}");
+}
+
+/// Two `ipva run` of one staged sweep into one directory at once: the second leaves the shard
+/// the first holds to it, does the rest, waits for the first to let go and goes on to the
+/// next stages; both succeed, and the merged table is a single run's.
+#[test]
+fn two_runs_into_one_directory_both_finish_every_stage() {
+    let dir = temp_dir("prune_concurrent");
+    // About half a second a point on one thread, so that the second run starts while the first
+    // holds the first stage's first shard.
+    write(&dir, "c.toml", &three_stage_spec("c", true, 960));
+    let spawn = || {
+        ipva()
+            .current_dir(&dir)
+            .args(["run", "c.toml", "--threads", "1"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let first = spawn();
+    let lock = dir.join("results/c/shards/one").join(ipva::shard::ShardId { index: 0, count: 2 }.lock_file());
+    let started = std::time::Instant::now();
+    while !lock.exists() {
+        assert!(started.elapsed() < std::time::Duration::from_secs(60), "the first run never took its lock");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let second = spawn();
+    let (a, b) = (first.wait_with_output().unwrap(), second.wait_with_output().unwrap());
+    assert!(a.status.success(), "the first run: {}", stderr(&a));
+    assert!(b.status.success(), "the second run: {}", stderr(&b));
+    assert!(stderr(&b).contains("left to the run that holds it"), "{}", stderr(&b));
+    assert!(stderr(&b).contains("three stage"), "the second run went on to the last stage: {}", stderr(&b));
+    run_ok(&dir, &["run", "c.toml", "--out", "single"]);
+    assert_same_values(&read(&dir.join("single/points.parquet")), &read(&dir.join("results/c/points.parquet")));
+}

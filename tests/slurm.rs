@@ -586,6 +586,39 @@ fn slurm_screened_sweep_runs_its_stages_as_dependent_jobs_identical_to_a_local_r
     assert!(status.contains("merge job") && status.contains("merged:"), "{status}");
 }
 
+/// A strategy of three stages (the staged driver's test strategy) on SLURM: each stage an array
+/// whose follower job submits the next stage's array (the last one's follower merges), all
+/// from one `ipva slurm submit`; the merged table equals `ipva run` of the same spec to the bit.
+#[test]
+fn slurm_three_stage_sweep_runs_stage_after_stage_identical_to_a_local_run() {
+    if !slurm_or_skip("slurm_three_stage_sweep_runs_stage_after_stage_identical_to_a_local_run") {
+        return;
+    }
+    let _one = SLURM.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = temp_dir("slurm_three");
+    write(&dir, "t.toml", &three_stage_spec("three", true, 48));
+    let out = run_ok(&dir, &["slurm", "submit", "t.toml", "--out", "cluster", "--time", "10:00"]);
+    let text = stdout(&out);
+    assert!(text.contains("stage one:") && text.contains("next-stage job: "), "{text}");
+    let cluster = dir.join("cluster");
+    wait_for(&cluster, "no merged points", Duration::from_secs(600), || cluster.join("points.parquet").exists());
+    let jobs = std::fs::read_to_string(cluster.join("slurm/jobs.tsv")).unwrap();
+    let last = jobs.lines().last().and_then(|l| l.split('\t').nth(1)).unwrap().to_string();
+    wait_gone(&last, Duration::from_secs(120));
+    let jobs = std::fs::read_to_string(cluster.join("slurm/jobs.tsv")).unwrap();
+    for stage in ["one", "two", "three"] {
+        assert!(staged_job(&cluster, "array", stage).is_some(), "stage {stage} had its array:\n{jobs}");
+        assert!(staged_job(&cluster, "merge", stage).is_some(), "stage {stage} had its follower:\n{jobs}");
+    }
+    let log = logs(&cluster);
+    assert!(log.contains("stage three:") && log.contains("rows ->"), "{log}");
+
+    run_ok(&dir, &["run", "t.toml", "--out", "local"]);
+    assert_same_values(&read(&dir.join("local/points.parquet")), &read(&cluster.join("points.parquet")));
+    let status = stdout(&run_ok(&dir, &["status", "cluster"]));
+    assert!(["stage one:", "stage two:", "stage three:", "merged:"].iter().all(|s| status.contains(s)), "{status}");
+}
+
 /// A screened SDOF map (12 cells, 2 shards, audit 0.5) with a fixed ensemble.
 fn screened_spec(name: &str, realizations: u64, t_end: f64) -> String {
     let screen = "[prune]\nmethod = \"screen\"\naudit = 0.5";

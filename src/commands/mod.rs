@@ -25,6 +25,31 @@ use crate::model::{ModelKind, PointConfig, Value};
 #[error("exit code {0}")]
 pub struct Exit(pub u8);
 
+/// A library error at the CLI's edge: a run stopped by a signal stays the
+/// [`Interrupted`](crate::sweep::Interrupted) that `main` recognizes (to exit with 128 +
+/// signal); everything else is wrapped as it is.
+pub trait AtEdge {
+    fn at_edge(self) -> anyhow::Error;
+}
+
+impl AtEdge for crate::sweep::SweepError {
+    fn at_edge(self) -> anyhow::Error {
+        match self {
+            crate::sweep::SweepError::Interrupted(i) => anyhow::Error::new(i),
+            other => anyhow::Error::new(other),
+        }
+    }
+}
+
+impl AtEdge for crate::prune::PruneError {
+    fn at_edge(self) -> anyhow::Error {
+        match self {
+            crate::prune::PruneError::Execute(e) => e.at_edge(),
+            other => anyhow::Error::new(other),
+        }
+    }
+}
+
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Point(args) => point::run(args),

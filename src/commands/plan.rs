@@ -83,7 +83,8 @@ pub fn run(args: PlanArgs) -> Result<()> {
 /// detector is run on every point (it costs milliseconds a point) to say exactly which cells
 /// Monte Carlo will compute.
 fn pruned_plan(plan: &Plan, prune: &crate::sweep_spec::prune::Prune, seconds_per_point: f64) {
-    use crate::sweep_spec::prune::{Prune, ScreenReason};
+    use crate::prune::screen::ScreenReason;
+    use crate::sweep_spec::prune::Prune;
     let n = plan.points.len();
     match prune {
         Prune::McRefine(lattice) => {
@@ -133,6 +134,9 @@ fn pruned_plan(plan: &Plan, prune: &crate::sweep_spec::prune::Prune, seconds_per
                 n - chosen.len()
             );
         }
+        Prune::ThreeStages => println!(
+            "staged (test-three-stages, a test of the staged driver): every one of the {n} points, one of them twice with twice the realizations"
+        ),
     }
 }
 

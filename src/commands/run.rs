@@ -1,12 +1,14 @@
-//! `ipva run SPEC [--shard I/N] [--threads K] [--out DIR]`: one shard (the SLURM task's
-//! job), or every shard locally followed by the merge and the default plots.
+//! `ipva run SPEC [--stage NAME] [--shard I/N] [--threads K] [--out DIR]`: one shard or a range
+//! (a SLURM task's job; of one stage for a staged sweep), or the whole sweep here followed by
+//! the merge and the default plots.
 
 use anyhow::{Context, Result, bail};
 
+use super::AtEdge;
 use crate::cli::RunArgs;
 use crate::shard::ShardId;
+use crate::sweep;
 use crate::sweep_spec::Plan;
-use crate::{merge, sweep};
 
 pub fn run(args: RunArgs) -> Result<()> {
     // First: choosing a stage reads the stage before it, and that read already runs on the
@@ -17,30 +19,43 @@ pub fn run(args: RunArgs) -> Result<()> {
         plan.out_dir = out;
     }
     let shards = args.shard.as_deref().map(ShardId::parse_range).transpose().map_err(anyhow::Error::msg)?;
-    // The shards of a pruned sweep are those of one of its stages; the results directory is
+    // A results directory of another sweep is named as such before any stage is looked for.
+    sweep::check_same_sweep(&plan)?;
+    let Some(ids) = shards else {
+        crate::cancel::install().context("installing the SIGTERM/SIGINT handlers")?;
+        sweep::prepare_out_dir(&plan)?;
+        return super::merge::run_here(&plan);
+    };
+    // The shards of a staged sweep are those of one of its stages; the results directory is
     // the whole sweep's.
     let whole = plan.clone();
-    let plan = match (&args.stage, plan.prune.is_some() && shards.is_some()) {
-        (Some(name), true) => stage_plan(&plan, name, &args.spec)?,
-        (None, true) => {
-            let (_, names) = crate::prune::stages(&plan);
+    let plan = match (&args.stage, &plan.prune) {
+        (Some(name), Some(prune)) => stage_plan(&plan, prune, name, &args.spec)?,
+        (None, Some(prune)) => {
+            let names = crate::prune::strategy(prune).stage_names();
+            let first = names.first().cloned().unwrap_or_else(|| "NAME".into());
+            let rest: Vec<String> = names.iter().skip(1).map(|n| format!("--stage {n}")).collect();
+            let then = if rest.is_empty() {
+                String::new()
+            } else {
+                format!(" (then {} in turn, each once the one before is done)", rest.join(", "))
+            };
             bail!(
-                "--shard: {} is a pruned sweep ([prune]); name the stage the shards belong to: --stage {} (then --stage {} once it is done), or run it whole: ipva run {}",
+                "--shard: {} is a staged sweep ([prune]); name the stage the shards belong to: --stage {first}{then}, or run it whole: ipva run {}",
                 args.spec.display(),
-                names[0],
-                names[1],
                 args.spec.display()
             );
         }
-        (Some(name), false) => {
-            bail!("--stage {name}: {} is not a pruned sweep (no [prune] section); drop --stage", args.spec.display())
+        (Some(name), None) => {
+            bail!("--stage {name}: {} is not a staged sweep (no [prune] section); drop --stage", args.spec.display())
         }
-        (None, false) => plan,
+        (None, None) => plan,
     };
-    if let Some(id) = shards.as_ref().and_then(|ids| ids.first())
+    if let Some(id) = ids.first()
         && id.count != plan.shards.len()
     {
-        let what = plan.stage.map_or(format!("the spec {}", args.spec.display()), |s| format!("its stage {s}"));
+        let what =
+            plan.stage.as_ref().map_or(format!("the spec {}", args.spec.display()), |s| format!("its stage {s}"));
         bail!(
             "--shard {id}: {what} has {} shards; allowed: --shard 0/{n} .. {}/{n}",
             plan.shards.len(),
@@ -51,62 +66,57 @@ pub fn run(args: RunArgs) -> Result<()> {
     // SIGTERM (time limit, preemption, scancel) and SIGINT stop between points and chunks.
     crate::cancel::install().context("installing the SIGTERM/SIGINT handlers")?;
     sweep::prepare_out_dir(&whole)?;
-    if let Some(ids) = shards {
-        if let [id] = ids[..] {
-            sweep::run_shard(&plan, id).map_err(sweep::SweepError::into_anyhow)?;
-        } else {
-            sweep::run_shard_range(&plan, &ids).map_err(sweep::SweepError::into_anyhow)?;
-        }
-        let text =
-            ids.first().zip(ids.last()).map(|(a, b)| if a == b { a.to_string() } else { format!("{}-{b}", a.index) });
-        let text = text.unwrap_or_default();
-        match plan.stage {
-            Some(stage) => eprintln!(
-                "[ipva] {} stage {stage} shard {text}: done; when all its shards are, the next stage or the merge: ipva status {}",
-                plan.name,
-                plan.out_dir.display()
-            ),
-            None => eprintln!(
-                "[ipva] {} shard {text}: done; merge when all shards are: ipva merge {}",
-                plan.name,
-                plan.out_dir.display()
-            ),
-        }
-        return Ok(());
+    if let [id] = ids[..] {
+        sweep::run_shard(&plan, id).map_err(AtEdge::at_edge)?;
+    } else {
+        sweep::run_shard_range(&plan, &ids).map_err(AtEdge::at_edge)?;
     }
-    if let Some(prune) = plan.prune {
-        let merged = crate::prune::run(&plan, &prune)?;
-        return finish(&plan, &merged);
-    }
-    sweep::run_all_shards(&plan).map_err(sweep::SweepError::into_anyhow)?;
-    let merged = crate::prune::merge(&plan.out_dir)?;
-    finish(&plan, &merged)
-}
-
-/// The stage `name` of a pruned sweep, once the stages before it are done.
-fn stage_plan(plan: &Plan, name: &str, spec: &std::path::Path) -> Result<Plan> {
-    let (known, names) = crate::prune::stages(plan);
-    if !names.contains(&name) {
-        bail!("--stage {name}: {} has the stages {}; allowed: one of them", spec.display(), names.join(", "));
-    }
-    match known.into_iter().find(|s| s.stage == Some(name)) {
-        Some(stage) if stage.shards.is_empty() => {
-            bail!("--stage {name}: the stage has no points (every cell was decided before it); nothing to run")
-        }
-        Some(stage) => Ok(stage),
-        None => bail!(
-            "--stage {name}: its points depend on the {} stage, which is not done yet: run that first (ipva status {})",
-            names[0],
+    let text =
+        ids.first().zip(ids.last()).map(|(a, b)| if a == b { a.to_string() } else { format!("{}-{b}", a.index) });
+    let text = text.unwrap_or_default();
+    match &plan.stage {
+        Some(stage) => eprintln!(
+            "[ipva] {} stage {stage} shard {text}: done; when all its shards are, the next stage or the merge: ipva status {}",
+            plan.name,
+            plan.out_dir.display()
+        ),
+        None => eprintln!(
+            "[ipva] {} shard {text}: done; merge when all shards are: ipva merge {}",
+            plan.name,
             plan.out_dir.display()
         ),
     }
+    Ok(())
 }
 
-fn finish(plan: &Plan, merged: &merge::Merged) -> Result<()> {
-    println!("{} rows -> {}", merged.rows, merged.points.display());
-    for path in &merged.outputs {
-        println!("{}", path.display());
+/// The stage `name` of a staged sweep, once the stages before it are done.
+fn stage_plan(
+    plan: &Plan,
+    prune: &crate::sweep_spec::prune::Prune,
+    name: &str,
+    spec: &std::path::Path,
+) -> Result<Plan> {
+    let known = crate::prune::walk(plan, prune, &plan.out_dir).map_err(AtEdge::at_edge)?;
+    if let Some(stage) = known.stages().into_iter().find(|s| s.stage.as_deref() == Some(name)) {
+        if stage.shards.is_empty() {
+            bail!("--stage {name}: the stage has no points (every cell was decided before it); nothing to run");
+        }
+        return Ok(stage.clone());
     }
-    super::plot::after_merge(&plan.out_dir);
-    Ok(())
+    let pending = known.pending.as_ref().and_then(|(p, _)| p.stage.clone());
+    match pending {
+        Some(before) if known.later().iter().any(|n| n == name) || known.strategy.stage_names().is_empty() => bail!(
+            "--stage {name}: its points depend on the {before} stage, which is not done yet: run that first (ipva status {})",
+            plan.out_dir.display()
+        ),
+        _ => {
+            let mut names: Vec<String> = known.stages().iter().filter_map(|s| s.stage.clone()).collect();
+            for later in known.later() {
+                if !names.contains(&later) {
+                    names.push(later);
+                }
+            }
+            bail!("--stage {name}: {} has the stages {}; allowed: one of them", spec.display(), names.join(", "))
+        }
+    }
 }

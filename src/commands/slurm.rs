@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 
+use super::AtEdge;
 use crate::cli::{SlurmArgs, SlurmCommand, SubmitArgs};
 use crate::slurm::{self, ArrayPart, ClusterConfig, JobKind, JobRecord, ScriptInputs, SlurmError, SlurmOptions};
 use crate::sweep::{self, ShardState};
@@ -62,7 +63,7 @@ fn todo(plan: &Plan, args: &SubmitArgs) -> Result<Todo> {
     let jobs: Vec<String> = records.iter().map(|r| r.job.clone()).collect();
     let states =
         if args.dry_run || jobs.is_empty() { Default::default() } else { slurm::job_states(&jobs).unwrap_or_default() };
-    let active: Vec<(usize, String)> = slurm::latest_tasks(&plan.out_dir, plan.stage.unwrap_or(""))
+    let active: Vec<(usize, String)> = slurm::latest_tasks(&plan.out_dir, plan.stage.as_deref().unwrap_or(""))
         .iter()
         .filter(|(_, (job, task))| states.get(&format!("{job}_{task}")).is_some_and(|s| s.active()))
         .map(|(&shard, (job, task))| (shard, format!("{job}_{task}")))
@@ -135,7 +136,7 @@ fn submit(args: SubmitArgs) -> Result<()> {
         ipva: std::env::current_exe().context("finding the path of this ipva executable")?,
         options,
         max_array_size: cluster.max_array_size,
-        stage: stage.stage,
+        stage: stage.stage.clone(),
         then,
     };
     let scripts = inputs.render();
@@ -160,32 +161,31 @@ fn submit(args: SubmitArgs) -> Result<()> {
 }
 
 /// What to submit next: the first stage with unfinished shards (the whole sweep for a plain
-/// one) and what follows its array; `None` when everything is done and merged. A pruned
-/// sweep whose stages are all done gets a merge job alone (an empty array).
+/// one) and what follows its array; `None` when everything is done and merged. A staged
+/// sweep whose stages are all done gets a merge job alone (an empty array). The job after a
+/// stage's array submits the next stage, unless the strategy says the stage is its last.
 fn next_step(plan: &Plan) -> Result<Option<(Plan, slurm::Then)>> {
-    let unfinished = |p: &Plan| p.shard_ids().into_iter().any(|id| sweep::shard_state(p, id) != ShardState::Done);
     let merged = crate::results::ResultsDir::new(&plan.out_dir).points().exists();
-    if plan.prune.is_none() {
-        let busy = unfinished(plan) || !merged;
-        return Ok(busy.then(|| (plan.clone(), slurm::Then::Merge)));
-    }
-    let (known, names) = crate::prune::stages(plan);
-    for (i, stage) in known.iter().enumerate() {
-        if unfinished(stage) {
-            let then = if i + 1 == names.len() { slurm::Then::Merge } else { slurm::Then::NextStage };
-            return Ok(Some((stage.clone(), then)));
+    let Some(prune) = &plan.prune else {
+        let unfinished = plan.shard_ids().into_iter().any(|id| sweep::shard_state(plan, id) != ShardState::Done);
+        return Ok((unfinished || !merged).then(|| (plan.clone(), slurm::Then::Merge)));
+    };
+    let known = crate::prune::walk(plan, prune, &plan.out_dir).map_err(AtEdge::at_edge)?;
+    let is_last = known.pending_is_last();
+    if let Some((stage, why)) = known.pending {
+        let unfinished = stage.shard_ids().into_iter().any(|id| sweep::shard_state(&stage, id) != ShardState::Done);
+        if !unfinished {
+            bail!(
+                "{}: the {} stage's shards are done but its rows cannot be read to go on ({why}); see ipva status {}",
+                plan.out_dir.display(),
+                stage.stage.as_deref().unwrap_or("?"),
+                plan.out_dir.display()
+            );
         }
+        let then = if is_last { slurm::Then::Merge } else { slurm::Then::NextStage };
+        return Ok(Some((stage, then)));
     }
-    if known.len() < names.len() {
-        bail!(
-            "{}: the {} stage is done but its results cannot be read to choose the {} stage's points; see ipva status {}",
-            plan.out_dir.display(),
-            names[known.len() - 1],
-            names[known.len()],
-            plan.out_dir.display()
-        );
-    }
-    let last = known.last().cloned().unwrap_or_else(|| plan.clone());
+    let last = known.done.last().map_or_else(|| plan.clone(), |d| d.plan.clone());
     Ok((!merged).then_some((Plan { shards: Vec::new(), ..last }, slurm::Then::Merge)))
 }
 
@@ -206,7 +206,7 @@ impl Step<'_> {
     }
 
     fn stage(&self) -> String {
-        self.inputs.stage.unwrap_or("").to_string()
+        self.inputs.stage.clone().unwrap_or_default()
     }
 
     fn print_dry_run(&self, scripts: &slurm::Scripts) {
@@ -311,7 +311,7 @@ fn print_submitted(plan: &Plan, inputs: &ScriptInputs, todo: &Todo, s: &Submitte
         plan.shards.len(),
         plan.out_dir.display()
     );
-    if let Some(stage) = inputs.stage {
+    if let Some(stage) = &inputs.stage {
         println!("stage {stage}: {} points in {} shards", inputs.points, inputs.shards);
     }
     for (job, part) in s.array_jobs {

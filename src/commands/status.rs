@@ -26,8 +26,8 @@ fn report(args: &DirArgs) -> Result<u8> {
         plan.shards.len(),
         plan.hash_hex()
     );
-    if plan.prune.is_some() {
-        return pruned(&args.dir, &plan);
+    if let Some(prune) = &plan.prune {
+        return staged(&args.dir, &plan, prune);
     }
     let status = SweepReport::of(&args.dir, &plan);
     if status.states_unknown {
@@ -80,22 +80,28 @@ fn report(args: &DirArgs) -> Result<u8> {
         println!("to finish, run (finished points are kept):");
     }
     for id in unfinished {
-        println!("  {}", rerun_command(&args.dir, id));
+        println!("  {}", rerun_command(&args.dir, None, id));
     }
     println!("then: ipva merge {}", args.dir.display());
     Ok(status.exit_code())
 }
 
-/// A pruned sweep: the state of each stage's shards; it finishes with one command.
-fn pruned(dir: &std::path::Path, plan: &crate::sweep_spec::Plan) -> Result<u8> {
-    let (stages, names) = crate::prune::stages(plan);
+/// A staged sweep: the state of each stage's shards; it finishes with one command.
+fn staged(
+    dir: &std::path::Path,
+    plan: &crate::sweep_spec::Plan,
+    prune: &crate::sweep_spec::prune::Prune,
+) -> Result<u8> {
+    let known = crate::prune::walk(plan, prune, dir).map_err(super::AtEdge::at_edge)?;
+    let stages = known.stages();
+    let names = known.strategy.stage_names();
     let (mut done_all, mut total, mut failed) = (0, 0, 0);
     // Submitted with `ipva slurm submit`: each stage's tasks and the job after them.
     let records = slurm::records(dir);
     let jobs: Vec<String> = records.iter().map(|r| r.job.clone()).collect();
     let states = if jobs.is_empty() { None } else { slurm::job_states(&jobs) };
     for stage in &stages {
-        let tasks = slurm::latest_tasks(dir, stage.stage.unwrap_or(""));
+        let tasks = slurm::latest_tasks(dir, stage.stage.as_deref().unwrap_or(""));
         let task_state = |index: usize| -> String {
             let Some((job, task)) = tasks.get(&index) else { return String::new() };
             let name = format!("{job}_{task}");
@@ -112,7 +118,7 @@ fn pruned(dir: &std::path::Path, plan: &crate::sweep_spec::Plan) -> Result<u8> {
         failed += states.iter().filter(|s| matches!(s, ShardState::Failed(_) | ShardState::Stopped(..))).count();
         println!(
             "stage {}: {} points, {done} of {} shards done",
-            stage.stage.unwrap_or("?"),
+            stage.stage.as_deref().unwrap_or("?"),
             stage.points.len(),
             states.len()
         );
@@ -132,11 +138,18 @@ fn pruned(dir: &std::path::Path, plan: &crate::sweep_spec::Plan) -> Result<u8> {
             println!("  shard {id}: {text}{}", task_state(id.index));
         }
     }
-    if stages.len() < 2 {
-        println!("stage {}: waits for the {} stage", names[1], names[0]);
+    let mut before = stages.last().and_then(|s| s.stage.clone()).unwrap_or_default();
+    for later in known.later() {
+        println!("stage {later}: waits for the {before} stage");
+        total += 1;
+        before = later;
+    }
+    if known.pending.is_some() && names.is_empty() {
+        println!("later stages: chosen from the rows of the stages before them");
         total += 1;
     }
-    if let Some(line) = merge_job_line(dir, &plan.name, names[1], states.as_ref()) {
+    let last = names.last().map_or("", String::as_str);
+    if let Some(line) = merge_job_line(dir, &plan.name, last, states.as_ref()) {
         println!("{line}");
     }
     let results = ResultsDir::new(dir);

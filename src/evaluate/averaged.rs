@@ -17,7 +17,7 @@ impl Evaluator for Averaged {
         let (r, refusal) = match averaged::predict(&point.config.params, &horizon, &AveragedSettings::default()) {
             Ok(r) => (r, None),
             // A screen sends the points the reduction refuses to Monte Carlo.
-            Err(e) if plan.stage == Some(crate::sweep_spec::prune::SCREEN_STAGES[0]) => {
+            Err(e) if plan.stage.as_deref() == Some(crate::results::SCREEN_STAGE) => {
                 (averaged::AveragedPrediction::refused(), Some(e))
             }
             Err(e) => return Err(Failure::Point(format!("averaged pendulum dynamics: {e}"))),

@@ -78,6 +78,11 @@ pub enum MergeError {
     },
     #[error("refusing to merge: shard {shard} has a different column layout from shard {first}; rerun: {command}")]
     Layout { shard: ShardId, first: ShardId, command: String },
+    /// A stage of a staged sweep has unfinished shards.
+    #[error(
+        "{dir}: the {stage} stage of this staged sweep is unfinished; finish it here with ipva run {spec} --out {dir}, or on SLURM with ipva slurm submit --resume {dir}, or shard by shard: {reason}"
+    )]
+    Unfinished { dir: String, stage: String, reason: Box<MergeError>, spec: String },
     /// The directory or its spec cannot be used.
     #[error(transparent)]
     Sweep(#[from] crate::sweep::SweepError),
@@ -98,8 +103,8 @@ pub struct Merged {
     pub outputs: Vec<PathBuf>,
 }
 
-/// Merge the shards of a plain (unpruned) sweep whose results are in `dir`; pruned sweeps are
-/// merged by [`crate::prune::merge`], which comes here for plain ones. The shards are read one
+/// Merge the shards of a plain (unstaged) sweep whose results are in `dir`; staged sweeps are
+/// merged by [`crate::prune::merge`], which writes with [`write_outputs`]. The shards are read one
 /// at a time and `points.parquet` is written row group by row group, and the maps, surfaces and
 /// spectra are computed from it read back the same way, so memory does not grow with the rows.
 pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
@@ -237,7 +242,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
                     match &schema {
                         None => schema = Some((id, batch.schema())),
                         Some((first, s)) if *s != batch.schema() => {
-                            let command = rerun_command(dir, id);
+                            let command = rerun_command(dir, plan.stage.as_deref(), id);
                             wrong.get_or_insert(MergeError::Layout { shard: id, first: *first, command });
                         }
                         Some(_) => {}
@@ -256,7 +261,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
     if !damaged.is_empty() && foreign.is_empty() {
         return Err(MergeError::Damaged {
             dir: dir.display().to_string(),
-            commands: damaged.iter().map(|(id, _)| rerun_command(dir, *id)).collect(),
+            commands: damaged.iter().map(|(id, _)| rerun_command(dir, plan.stage.as_deref(), *id)).collect(),
             files: damaged.into_iter().map(|(_, f)| f).collect(),
         });
     }
@@ -273,7 +278,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
         return Err(MergeError::MissingShards {
             dir: dir.display().to_string(),
             total: expected.len(),
-            commands: missing.iter().map(|id| rerun_command(dir, *id)).collect(),
+            commands: missing.iter().map(|id| rerun_command(dir, plan.stage.as_deref(), *id)).collect(),
             missing,
         });
     }
@@ -339,7 +344,7 @@ fn check_points(plan: &Plan, id: ShardId, batch: &RecordBatch, dir: &Path) -> Re
             missing,
             duplicated: got.len() - sorted.len(),
             file: crate::results::shards_of(plan).file(id).display().to_string(),
-            command: rerun_command(dir, id),
+            command: rerun_command(dir, plan.stage.as_deref(), id),
         });
     }
     Ok(())

@@ -213,10 +213,7 @@ impl Sweep {
                 curvature: curvature[row],
                 curvature_se: curvature_se[row],
                 histogram,
-                filled: source
-                    .as_ref()
-                    .map(|s| s[row].clone())
-                    .filter(|s| s != crate::sweep_spec::prune::FROM_MONTE_CARLO),
+                filled: source.as_ref().map(|s| s[row].clone()).filter(|s| s != crate::prune::cells::FROM_MONTE_CARLO),
             });
         }
         let bins = points[0].histogram.len();

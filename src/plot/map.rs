@@ -167,8 +167,7 @@ where
         .map(|p| (sweep.axes[1].grid[p.coords[1]], sweep.axes[0].grid[p.coords[0]]))
         .collect();
     if !filled.is_empty() {
-        let averaged =
-            sweep.points.iter().any(|p| p.filled.as_deref() == Some(crate::sweep_spec::prune::FROM_AVERAGED));
+        let averaged = sweep.points.iter().any(|p| p.filled.as_deref() == Some(crate::prune::cells::FROM_AVERAGED));
         let text = if averaged {
             "class from the averaged detector, no Monte Carlo ([prune] screen)"
         } else {

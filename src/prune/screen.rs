@@ -1,10 +1,11 @@
-//! `screen`: running and merging a screened sweep (`[prune] method = "screen"`, see
-//! [`crate::sweep_spec::prune`]). The screen stage runs the averaged pendulum dynamics
-//! (`detect::averaged`) on every cell (`shards/screen/`); from its verdicts the monte-carlo
-//! stage runs the sweep's own ensemble — sequential where `[ensemble] adaptive` is set — on
-//! the cells the detector is not confident about, near its predicted class changes, and on an
-//! audit sample (`shards/monte-carlo/`). Both stages have the usual checkpoints, resumption and
-//! bit-identity; a Monte Carlo cell is bit-identical to the same cell of the unscreened sweep.
+//! `screen` (`[prune] method = "screen"`): two stages. The **screen** stage runs the averaged
+//! pendulum dynamics (`detect::averaged`, `docs/averaged.md`) on every cell (`shards/screen/`),
+//! each with its own `confident` verdict; from its verdicts the **monte-carlo** stage runs the
+//! sweep's own ensemble — sequential where `[ensemble] adaptive` is set — on every cell the
+//! detector is not confident about, on every cell within `band` cells of a predicted class
+//! change, and on an `audit` fraction of the remaining confident cells, drawn by key
+//! (`shards/monte-carlo/`). A Monte Carlo cell is bit-identical to the same cell of the
+//! unscreened sweep.
 //!
 //! The merged `points.parquet` has a row per grid cell: `class_source` is `monte-carlo` or
 //! `averaged` (a confident verdict, not audited, away from any predicted change — the detector
@@ -14,26 +15,19 @@
 //! of the filled cells on this map.
 
 use std::collections::HashMap;
-use std::path::Path;
 
 use crate::arrow::array::{Array, BooleanArray, Float64Array, StringArray, UInt64Array};
 use crate::arrow::record_batch::RecordBatch;
 
-use super::cells;
+use super::cells::{self, FROM_AVERAGED, rows_error};
+use super::{Filled, PruneError, Stage, StageRows, Strategy};
 use crate::io::table::{self, Table};
-use crate::merge::{self, MergeError, Merged};
-use crate::sweep::SweepError;
-use crate::sweep_spec::prune::{CellVerdict, FROM_AVERAGED, SCREEN_STAGES, Screen, ScreenReason};
+pub use crate::sweep_spec::prune::Screen;
 use crate::sweep_spec::{Evaluation, Method, Plan};
 
-pub use crate::sweep_spec::prune::SCREEN_STAGES as STAGES;
-
-/// The screen stage: the averaged detector on every cell.
-fn screen_stage(plan: &Plan) -> Plan {
-    let all: Vec<usize> = (0..plan.points.len()).collect();
-    let method = Method { evaluation: Evaluation::Averaged, limit_curves: None };
-    plan.stage_evaluated_by(SCREEN_STAGES[0], &all, method)
-}
+/// The stages, in order (each names its shard directory). The averaged evaluator turns a
+/// refused point of the first into a row that is not confident.
+pub const STAGES: [&str; 2] = [crate::results::SCREEN_STAGE, "monte-carlo"];
 
 /// The screen's verdict on each grid cell (plan order), from the screen stage's rows.
 struct Verdicts {
@@ -43,11 +37,11 @@ struct Verdicts {
 }
 
 impl Verdicts {
-    fn read(plan: &Plan, rows: &RecordBatch) -> Result<Verdicts, MergeError> {
-        let keys = table::column::<UInt64Array>(rows, "key_u64")?;
-        let class = table::strings(rows, "pdf_class")?;
-        let confident = table::column::<BooleanArray>(rows, "confident")?;
-        let curvature = table::column::<Float64Array>(rows, "curvature")?;
+    fn read(plan: &Plan, rows: &RecordBatch) -> Result<Verdicts, PruneError> {
+        let keys = table::column::<UInt64Array>(rows, "key_u64").map_err(rows_error)?;
+        let class = table::strings(rows, "pdf_class").map_err(rows_error)?;
+        let confident = table::column::<BooleanArray>(rows, "confident").map_err(rows_error)?;
+        let curvature = table::column::<Float64Array>(rows, "curvature").map_err(rows_error)?;
         let row_of: HashMap<u64, usize> = (0..rows.num_rows()).map(|r| (keys.value(r), r)).collect();
         let row: Vec<Option<usize>> = plan.points.iter().map(|p| row_of.get(&p.key).copied()).collect();
         Ok(Verdicts {
@@ -55,6 +49,13 @@ impl Verdicts {
             confident: row.iter().map(|r| r.is_some_and(|r| confident.value(r))).collect(),
             curvature: row.iter().map(|r| r.map_or(f64::NAN, |r| curvature.value(r))).collect(),
         })
+    }
+
+    /// From the screen stage, the first of `done`.
+    fn of(plan: &Plan, done: &[StageRows]) -> Result<Verdicts, PruneError> {
+        let rows = done.first().and_then(|d| d.rows.as_ref());
+        let rows = rows.ok_or_else(|| rows_error("screen: the screen stage has no rows"))?;
+        Verdicts::read(plan, rows)
     }
 
     fn as_verdicts(&self) -> Vec<Option<CellVerdict<'_>>> {
@@ -73,59 +74,76 @@ fn selection(plan: &Plan, screen: &Screen, verdicts: &Verdicts) -> Vec<(usize, S
     screen.select(&plan.lengths(), &coords, &verdicts.as_verdicts(), &keys, plan.seed)
 }
 
-/// The screen stage's rows as merged (with their units and the spec file they were run
-/// from), the verdicts they hold, and the cells Monte Carlo runs on: what `run`, `stages`
-/// and `merge` all start from.
-struct Screened {
-    rows: RecordBatch,
-    units: String,
-    spec_file: Option<String>,
-    verdicts: Verdicts,
-    chosen: Vec<(usize, ScreenReason)>,
-}
-
-impl Screened {
-    fn read(plan: &Plan, screen: &Screen, dir: &Path) -> Result<Screened, MergeError> {
-        let (rows, units, spec_file) = merge::collect(&screen_stage(plan), dir)?;
-        let verdicts = Verdicts::read(plan, &rows)?;
-        let chosen = selection(plan, screen, &verdicts);
-        Ok(Screened { rows, units, spec_file, verdicts, chosen })
+impl Strategy for Screen {
+    fn method(&self) -> &'static str {
+        "screen"
     }
-}
 
-/// The monte-carlo stage's plan.
-fn monte_carlo_stage(plan: &Plan, chosen: &[(usize, ScreenReason)]) -> Plan {
-    let indices: Vec<usize> = chosen.iter().map(|(k, _)| *k).collect();
-    plan.stage(SCREEN_STAGES[1], &indices)
-}
+    /// The averaged detector on every cell.
+    fn first(&self, grid: &Plan) -> Stage {
+        let method = Method { evaluation: Evaluation::Averaged, limit_curves: None };
+        Stage { method: Some(method), ..Stage::of(STAGES[0], (0..grid.points.len()).collect()) }
+    }
 
-/// The stages whose points are known now: the screen, and the monte-carlo stage once the
-/// screen can be merged.
-pub fn stages(plan: &Plan, screen: &Screen) -> Vec<Plan> {
-    let second = Screened::read(plan, screen, &plan.out_dir).ok().map(|s| monte_carlo_stage(plan, &s.chosen));
-    std::iter::once(screen_stage(plan)).chain(second).collect()
-}
+    fn next(&self, grid: &Plan, done: &[StageRows]) -> Result<Option<Stage>, PruneError> {
+        if done.len() != 1 {
+            return Ok(None);
+        }
+        let chosen = selection(grid, self, &Verdicts::of(grid, done)?);
+        Ok(Some(Stage::of(STAGES[1], chosen.iter().map(|(k, _)| *k).collect())))
+    }
 
-/// Run a screened sweep to the end: screen, Monte Carlo where needed, merge.
-pub fn run(plan: &Plan, screen: &Screen) -> anyhow::Result<Merged> {
-    let first = screen_stage(plan);
-    eprintln!("[ipva] {}: screen stage, the averaged detector on {} points", plan.name, plan.points.len());
-    crate::sweep::run_all_shards(&first).map_err(SweepError::into_anyhow)?;
-    let chosen = Screened::read(plan, screen, &plan.out_dir)?.chosen;
-    let count = |r: ScreenReason| chosen.iter().filter(|(_, x)| *x == r).count();
-    eprintln!(
-        "[ipva] {}: monte-carlo stage, {} of {} points ({} not confident, {} near a predicted class change, {} audit); {} filled from the detector",
-        plan.name,
-        chosen.len(),
-        plan.points.len(),
-        count(ScreenReason::Unconfident),
-        count(ScreenReason::ClassChange),
-        count(ScreenReason::Audit),
-        plan.points.len() - chosen.len()
-    );
-    crate::sweep::run_all_shards(&monte_carlo_stage(plan, &chosen)).map_err(SweepError::into_anyhow)?;
-    let merged = merge(plan, screen, &plan.out_dir)?;
-    Ok(merged)
+    fn announce(&self, grid: &Plan, stage: &Stage, done: &[StageRows]) -> String {
+        let n = grid.points.len();
+        if done.is_empty() {
+            return format!("screen stage, the averaged detector on {n} points");
+        }
+        let chosen = Verdicts::of(grid, done).map(|v| selection(grid, self, &v)).unwrap_or_default();
+        let count = |r: ScreenReason| chosen.iter().filter(|(_, x)| *x == r).count();
+        format!(
+            "monte-carlo stage, {} of {n} points ({} not confident, {} near a predicted class change, {} audit); {} filled from the detector",
+            stage.cells.len(),
+            count(ScreenReason::Unconfident),
+            count(ScreenReason::ClassChange),
+            count(ScreenReason::Audit),
+            n - stage.cells.len()
+        )
+    }
+
+    /// Both stages into one row per grid cell, with the audit as the note.
+    fn fill(&self, grid: &Plan, done: &[StageRows]) -> Result<Filled, PruneError> {
+        let verdicts = Verdicts::of(grid, done)?;
+        let chosen = selection(grid, self, &verdicts);
+        let mut reason: Vec<Option<&str>> = vec![None; grid.points.len()];
+        for &(k, r) in &chosen {
+            reason[k] = Some(r.name());
+        }
+        let mut extra = Table::default();
+        extra.opt_text("averaged_class", verdicts.class.iter().map(|c| c.as_deref()));
+        extra.bool("averaged_confident", verdicts.confident.iter().copied());
+        extra.f64("averaged_curvature", "1/rad^3", verdicts.curvature.iter().copied());
+        extra.opt_text("screen_reason", reason.iter().copied());
+        let filled: Vec<&str> = verdicts.class.iter().map(|c| c.as_deref().unwrap_or("undetermined")).collect();
+        let (rows, units) = match cells::joined(&done[1..].iter().collect::<Vec<_>>())? {
+            Some((computed, units)) => {
+                let rows = cells::computed_rows(grid, &computed)?;
+                (cells::every_cell(grid, &computed, &rows, &filled, FROM_AVERAGED, Some(extra))?, units)
+            }
+            // Nothing for Monte Carlo (audit = 0, the detector sure everywhere): the screen's rows.
+            None => {
+                let screen = &done[0];
+                let rows = screen.rows.as_ref().ok_or_else(|| rows_error("screen: the screen stage has no rows"))?;
+                let none = vec![None; grid.points.len()];
+                (cells::every_cell(grid, rows, &none, &filled, FROM_AVERAGED, Some(extra))?, screen.units.clone())
+            }
+        };
+        let audit = Audit::of(&rows)?;
+        Ok(Filled { rows, units, note: Some(audit.describe()) })
+    }
+
+    fn stage_names(&self) -> Vec<String> {
+        STAGES.map(String::from).to_vec()
+    }
 }
 
 /// What the screen would send to Monte Carlo, without running a stage (for `ipva plan`): the
@@ -151,40 +169,6 @@ pub fn preview(plan: &Plan, screen: &Screen) -> Vec<(usize, ScreenReason)> {
     selection(plan, screen, &verdicts)
 }
 
-/// Merge both stages into one row per grid cell, and report the audit.
-pub fn merge(plan: &Plan, screen: &Screen, dir: &Path) -> Result<Merged, MergeError> {
-    let rerun = |e| super::unfinished(dir, e);
-    let Screened { rows: screen_rows, units: screen_units, spec_file, verdicts, chosen } =
-        Screened::read(plan, screen, dir).map_err(rerun)?;
-    let second = monte_carlo_stage(plan, &chosen);
-    let mut plan = plan.clone();
-    if let Some(file) = spec_file {
-        plan.source.file = file;
-    }
-    let mut reason: Vec<Option<&str>> = vec![None; plan.points.len()];
-    for &(k, r) in &chosen {
-        reason[k] = Some(r.name());
-    }
-    let mut extra = Table::default();
-    extra.opt_text("averaged_class", verdicts.class.iter().map(|c| c.as_deref()));
-    extra.bool("averaged_confident", verdicts.confident.iter().copied());
-    extra.f64("averaged_curvature", "1/rad^3", verdicts.curvature.iter().copied());
-    extra.opt_text("screen_reason", reason.iter().copied());
-    let filled: Vec<&str> = verdicts.class.iter().map(|c| c.as_deref().unwrap_or("undetermined")).collect();
-    let (all, units) = if second.points.is_empty() {
-        // Nothing for Monte Carlo (audit = 0, the detector sure everywhere): the screen's rows.
-        let none = vec![None; plan.points.len()];
-        (cells::every_cell(&plan, &screen_rows, &none, &filled, FROM_AVERAGED, Some(extra))?, screen_units)
-    } else {
-        let (computed, units, _) = merge::collect(&second, dir).map_err(rerun)?;
-        let rows = cells::computed_rows(&plan, &computed)?;
-        (cells::every_cell(&plan, &computed, &rows, &filled, FROM_AVERAGED, Some(extra))?, units)
-    };
-    let audit = Audit::of(&all)?;
-    eprintln!("[ipva] {}: {}", plan.name, audit.describe());
-    merge::write_outputs(&plan, &all, units, dir)
-}
-
 /// The audit of a screened sweep: on the audited cells, the detector's class against Monte
 /// Carlo's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -201,11 +185,11 @@ pub struct Audit {
 
 impl Audit {
     /// From a merged screened points table (`None`: not a screened sweep).
-    pub fn of(points: &RecordBatch) -> Result<Audit, MergeError> {
-        let reason = table::column::<StringArray>(points, "screen_reason")?;
-        let predicted = table::column::<StringArray>(points, "averaged_class")?;
-        let class = table::strings(points, "pdf_class")?;
-        let source = table::column::<StringArray>(points, "class_source")?;
+    pub fn of(points: &RecordBatch) -> Result<Audit, PruneError> {
+        let reason = table::column::<StringArray>(points, "screen_reason").map_err(rows_error)?;
+        let predicted = table::column::<StringArray>(points, "averaged_class").map_err(rows_error)?;
+        let class = table::strings(points, "pdf_class").map_err(rows_error)?;
+        let source = table::column::<StringArray>(points, "class_source").map_err(rows_error)?;
         let mut a = Audit::default();
         for (r, class) in class.iter().enumerate() {
             if source.value(r) == FROM_AVERAGED {
@@ -274,6 +258,93 @@ impl Audit {
     }
 }
 
+/// Why the screen sends a cell to Monte Carlo.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ScreenReason {
+    /// The detector is not confident here (or refused the point).
+    Unconfident,
+    /// Within `band` of two neighbouring confident cells of different predicted class.
+    ClassChange,
+    /// Drawn for the audit of the detector's confident verdicts.
+    Audit,
+}
+
+impl ScreenReason {
+    pub const ALL: [ScreenReason; 3] = [ScreenReason::Unconfident, ScreenReason::ClassChange, ScreenReason::Audit];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ScreenReason::Unconfident => "unconfident",
+            ScreenReason::ClassChange => "class-change",
+            ScreenReason::Audit => "audit",
+        }
+    }
+}
+
+/// A screened cell's verdict, as the screen stage wrote it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellVerdict<'a> {
+    pub class: &'a str,
+    pub confident: bool,
+}
+
+impl Screen {
+    /// The cells Monte Carlo runs on, ascending, each with its reason. `verdict[k]` is `None`
+    /// where the detector has no row for cell k; `keys` are the cells' keys, which draw the
+    /// audit sample reproducibly (the `audit` fraction of the remaining confident cells, at
+    /// least one where the fraction is positive, with the smallest hash of (seed, key)).
+    pub fn select(
+        &self,
+        lengths: &[usize],
+        coords: &[Vec<usize>],
+        verdict: &[Option<CellVerdict>],
+        keys: &[u64],
+        seed: u64,
+    ) -> Vec<(usize, ScreenReason)> {
+        let index: std::collections::HashMap<&[usize], usize> =
+            coords.iter().enumerate().map(|(k, c)| (c.as_slice(), k)).collect();
+        let confident = |k: usize| verdict[k].filter(|v| v.confident);
+        let mut reason: Vec<Option<ScreenReason>> =
+            (0..coords.len()).map(|k| confident(k).is_none().then_some(ScreenReason::Unconfident)).collect();
+        // Both cells of every neighbouring pair whose confident classes differ, widened by band.
+        let mut centres = Vec::new();
+        for (k, c) in coords.iter().enumerate() {
+            let Some(here) = confident(k) else { continue };
+            for a in 0..lengths.len() {
+                let mut other = c.clone();
+                other[a] += 1;
+                let Some(&o) = index.get(other.as_slice()) else { continue };
+                if confident(o).is_some_and(|there| there.class != here.class) {
+                    centres.extend([k, o]);
+                }
+            }
+        }
+        for (k, c) in coords.iter().enumerate() {
+            if reason[k].is_none()
+                && centres.iter().any(|&j| coords[j].iter().zip(c).all(|(&x, &y)| x.abs_diff(y) <= self.band))
+            {
+                reason[k] = Some(ScreenReason::ClassChange);
+            }
+        }
+        let mut rest: Vec<(u64, usize)> =
+            (0..coords.len()).filter(|&k| reason[k].is_none()).map(|k| (audit_draw(seed, keys[k]), k)).collect();
+        rest.sort_unstable();
+        let audited = if self.audit > 0.0 { ((self.audit * rest.len() as f64).ceil() as usize).max(1) } else { 0 };
+        for &(_, k) in rest.iter().take(audited) {
+            reason[k] = Some(ScreenReason::Audit);
+        }
+        reason.iter().enumerate().filter_map(|(k, r)| r.map(|r| (k, r))).collect()
+    }
+}
+
+/// A cell's audit draw: SplitMix64 of (seed, key), so the sample is fixed by the spec.
+fn audit_draw(seed: u64, key: u64) -> u64 {
+    let mut z = seed ^ key.rotate_left(32) ^ 0x5c72_eee4_a0d1_3b0f;
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -287,5 +358,63 @@ mod tests {
         let b = Audit { audited: 10, determined: 10, agree: 9, filled: 0 };
         assert!((b.error_bound().unwrap() - 0.3942).abs() < 5e-4, "{:?}", b.error_bound());
         assert_eq!(Audit { determined: 0, ..a }.error_bound(), None);
+    }
+}
+
+#[cfg(test)]
+mod geometry_tests {
+    use super::*;
+
+    fn grid(n0: usize, n1: usize) -> Vec<Vec<usize>> {
+        (0..n0).flat_map(|i| (0..n1).map(move |j| vec![i, j])).collect()
+    }
+
+    fn verdicts(
+        coords: &[Vec<usize>],
+        f: impl Fn(&[usize]) -> (&'static str, bool),
+    ) -> Vec<Option<CellVerdict<'static>>> {
+        coords.iter().map(|c| f(c)).map(|(class, confident)| Some(CellVerdict { class, confident })).collect()
+    }
+
+    /// A straight predicted boundary after column 4 of a 10 × 10 grid, one unconfident cell:
+    /// Monte Carlo on that cell, on the two columns either side of the boundary (band 0) or
+    /// four (band 1), and on the audit share of the rest, drawn the same way every time.
+    #[test]
+    fn screen_runs_monte_carlo_where_the_detector_is_not_sure() {
+        let coords = grid(10, 10);
+        let keys: Vec<u64> = (0..100u64).map(|k| k.wrapping_mul(0x9e37_79b9_7f4a_7c15)).collect();
+        let v = verdicts(&coords, |c| (if c[1] <= 4 { "bimodal" } else { "monomodal" }, c != [7, 1]));
+        let pick = |audit: f64, band: usize| Screen { audit, band }.select(&[10, 10], &coords, &v, &keys, 7);
+        let chosen = pick(0.0, 0);
+        let at = |r: ScreenReason| {
+            chosen.iter().filter(|(_, x)| *x == r).map(|(k, _)| coords[*k].clone()).collect::<Vec<_>>()
+        };
+        assert_eq!(at(ScreenReason::Unconfident), vec![vec![7, 1]]);
+        let change = at(ScreenReason::ClassChange);
+        assert_eq!(change.len(), 20);
+        assert!(change.iter().all(|c| c[1] == 4 || c[1] == 5));
+        assert_eq!(pick(0.0, 1).len(), 1 + 40);
+        // Audit: 10 % of the 79 remaining confident cells, rounded up; reproducible, and only
+        // from cells not chosen for another reason.
+        let audited = pick(0.1, 0);
+        let audit: Vec<usize> = audited.iter().filter(|(_, r)| *r == ScreenReason::Audit).map(|(k, _)| *k).collect();
+        assert_eq!(audit.len(), 8);
+        assert!(audit.iter().all(|&k| coords[k][1] != 4 && coords[k][1] != 5 && coords[k] != [7, 1]));
+        assert_eq!(audited, pick(0.1, 0));
+        assert_ne!(
+            audit,
+            Screen { audit: 0.1, band: 0 }
+                .select(&[10, 10], &coords, &v, &keys, 8)
+                .iter()
+                .filter(|(_, r)| *r == ScreenReason::Audit)
+                .map(|(k, _)| *k)
+                .collect::<Vec<_>>()
+        );
+        // A cell without a verdict (refused) is unconfident; everything audited at 1.
+        let mut missing = v.clone();
+        missing[0] = None;
+        let all = Screen { audit: 1.0, band: 0 }.select(&[10, 10], &coords, &missing, &keys, 7);
+        assert_eq!(all.len(), 100);
+        assert_eq!(all[0], (0, ScreenReason::Unconfident));
     }
 }

@@ -48,6 +48,10 @@ const SHARDS_DIR: &str = "shards";
 /// The SLURM scripts, options, job records and logs.
 const SLURM_DIR: &str = "slurm";
 
+/// The screen stage of `[prune] method = "screen"`, whose averaged evaluator turns a point
+/// the reduction refuses into a row that is not confident.
+pub const SCREEN_STAGE: &str = "screen";
+
 /// A results directory: every path in it, by what it holds.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ResultsDir {
@@ -174,7 +178,7 @@ impl ShardsDir {
 
 /// The shard directory of a plan's stage (the whole sweep's where it has no stage).
 pub fn shards_of(plan: &Plan) -> ShardsDir {
-    ResultsDir::new(&plan.out_dir).shards(plan.stage)
+    ResultsDir::new(&plan.out_dir).shards(plan.stage.as_deref())
 }
 
 #[cfg(test)]

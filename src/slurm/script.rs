@@ -33,7 +33,7 @@ pub struct ScriptInputs {
     /// The cluster's `MaxArraySize`.
     pub max_array_size: usize,
     /// The stage of a pruned sweep these scripts run (its shards), if any.
-    pub stage: Option<&'static str>,
+    pub stage: Option<String>,
     /// What the job after the array does: merge, or submit the next stage.
     pub then: Then,
 }
@@ -91,11 +91,11 @@ impl ScriptInputs {
     /// `array.sbatch` and `merge.sbatch`, or per stage `array-<stage>.sbatch` and
     /// `next-<stage>.sbatch` (or `merge.sbatch` after the last stage).
     pub fn script_names(&self) -> (String, String) {
-        let after = match (self.stage, self.then) {
+        let after = match (&self.stage, self.then) {
             (Some(stage), Then::NextStage) => format!("next-{stage}.sbatch"),
             _ => MERGE_SCRIPT.to_string(),
         };
-        match self.stage {
+        match &self.stage {
             Some(stage) => (format!("array-{stage}.sbatch"), after),
             None => (ARRAY_SCRIPT.to_string(), after),
         }
@@ -163,8 +163,8 @@ impl ScriptInputs {
                 .replace("{{out}}", &shell_quote(&self.out_dir.display().to_string()))
                 .replace("{{cpus}}", &self.options.cpus().to_string())
                 .replace("{{resume}}", &resume_command(&self.out_dir))
-                .replace("{{stage_words}}", &self.stage.map(|s| format!(", stage {s}")).unwrap_or_default())
-                .replace("{{stage_arg}}", &self.stage.map(|s| format!(" --stage {s}")).unwrap_or_default())
+                .replace("{{stage_words}}", &self.stage.as_ref().map(|s| format!(", stage {s}")).unwrap_or_default())
+                .replace("{{stage_arg}}", &self.stage.as_ref().map(|s| format!(" --stage {s}")).unwrap_or_default())
                 .replace(
                     "{{then_words}}",
                     match self.then {
@@ -270,13 +270,13 @@ mod tests {
 
     #[test]
     fn a_stage_runs_its_own_shards_and_then_submits_the_next() {
-        let staged = ScriptInputs { stage: Some("screen"), then: Then::NextStage, ..inputs("map", None) };
+        let staged = ScriptInputs { stage: Some("screen".into()), then: Then::NextStage, ..inputs("map", None) };
         let s = staged.render();
         assert!(s.array.contains("--out /r --stage screen --shard \"$FIRST-$LAST/3\""), "{}", s.array);
         assert!(s.merge.contains("exec /bin/ipva slurm submit --resume /r"), "{}", s.merge);
         assert_eq!(staged.script_names(), ("array-screen.sbatch".to_string(), "next-screen.sbatch".to_string()));
         assert!(staged.merge_job_name().starts_with("n."));
-        let last = ScriptInputs { stage: Some("monte-carlo"), then: Then::Merge, ..inputs("map", None) };
+        let last = ScriptInputs { stage: Some("monte-carlo".into()), then: Then::Merge, ..inputs("map", None) };
         assert_eq!(last.script_names().1, "merge.sbatch");
         assert!(last.render().merge.contains("ipva merge /r"));
     }

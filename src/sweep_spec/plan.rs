@@ -61,9 +61,9 @@ pub struct Plan {
     /// `[prune]`: Monte Carlo on a coarse lattice refined near class changes, or where the
     /// averaged detector is not sure.
     pub prune: Option<super::prune::Prune>,
-    /// For one stage of a pruned sweep (`coarse`, `refine`, `screen`, `monte-carlo`): its name, which names its shard
-    /// directory; `None` for the whole sweep.
-    pub stage: Option<&'static str>,
+    /// For one stage of a staged sweep (`coarse`, `refine`, `screen`, `monte-carlo`, ...): its
+    /// name, which names its shard directory; `None` for the whole sweep.
+    pub stage: Option<String>,
     /// `[wpi]`: settings for `ipva wpi SPEC` (not part of the hash: they change no Monte Carlo
     /// result; `wpi_map.parquet` records them).
     pub wpi: crate::detect::wpi::WpiSettings,
@@ -257,7 +257,7 @@ impl Plan {
         if let Some(p) = &self.prune {
             h.write(p.fingerprint().as_bytes());
         }
-        if let (true, Some(stage)) = (layout, self.stage) {
+        if let (true, Some(stage)) = (layout, &self.stage) {
             h.write(stage.as_bytes());
         }
         self.write_method(&mut h);
@@ -354,19 +354,17 @@ impl Plan {
     /// One stage of a pruned sweep: the points `indices` (keys and grid positions unchanged,
     /// so their results are those of the whole sweep), in at most as many shards as the
     /// sweep has (none for no points), balanced by count; its own hash and shard directory.
-    pub fn stage(&self, stage: &'static str, indices: &[usize]) -> Plan {
+    pub fn stage(&self, stage: &str, indices: &[usize]) -> Plan {
         let points: Vec<PlannedPoint> = indices.iter().map(|&k| self.points[k].clone()).collect();
         // No points, no shards (a refine stage with nothing to refine).
         let n = points.len();
         let count = self.shards.len().min(n);
         let shards = (0..count).map(|i| i * n / count..(i + 1) * n / count).collect();
-        let mut plan = Plan { points, shards, stage: Some(stage), ..self.clone() };
+        let mut plan = Plan { points, shards, stage: Some(stage.to_string()), ..self.clone() };
         plan.hash = plan.compute_hash();
         plan
     }
 
-    /// A stage of a pruned sweep evaluated by another `[method]` than the sweep's own (the
-    /// screen stage runs the averaged detector on a Monte Carlo sweep's grid).
     /// This plan with its points in the shards `shards` (contiguous, covering every point), e.g.
     /// whole WPI continuation lines; its hash follows the layout.
     pub fn with_shards(self, shards: Vec<Range<usize>>) -> Plan {
@@ -375,8 +373,18 @@ impl Plan {
         plan
     }
 
-    pub fn stage_evaluated_by(&self, stage: &'static str, indices: &[usize], method: super::Method) -> Plan {
+    /// A stage of a staged sweep evaluated by another `[method]` than the sweep's own (the
+    /// screen stage runs the averaged detector on a Monte Carlo sweep's grid).
+    pub fn stage_evaluated_by(&self, stage: &str, indices: &[usize], method: super::Method) -> Plan {
         let mut plan = Plan { method, ..self.stage(stage, indices) };
+        plan.hash = plan.compute_hash();
+        plan
+    }
+
+    /// This plan with other ensemble settings (a stage that runs more realizations than the
+    /// sweep's own); its hash and its rows' run keys follow the settings.
+    pub fn with_settings(self, settings: EnsembleSettings) -> Plan {
+        let mut plan = Plan { settings, ..self };
         plan.hash = plan.compute_hash();
         plan
     }

@@ -162,3 +162,55 @@ pub fn floats(batch: &RecordBatch, name: &str) -> Vec<f64> {
 pub fn texts(batch: &RecordBatch, name: &str) -> Vec<String> {
     ipva::io::table::strings(batch, name).unwrap_or_else(|e| panic!("`{name}`: {e:#}"))
 }
+
+/// The small quarter-car sweep of [`small_spec`] in two shards with `[prune] method =
+/// "test-three-stages"` (the staged driver's test strategy), or without it (`staged` false),
+/// at `realizations` a point.
+pub fn three_stage_spec(name: &str, staged: bool, realizations: u64) -> String {
+    let prune = if staged { "[prune]\nmethod = \"test-three-stages\"\n" } else { "" };
+    small_spec(name, &format!("shards = 2\n{prune}"))
+        .replace("realizations = 48", &format!("realizations = {realizations}"))
+}
+
+/// A staged run of the test strategy (`staged`, its `points.parquet`) equals the unstaged sweep
+/// (`plain`) in every cell it computed, bit for bit, except the one cell its third stage
+/// revisited with twice the realizations, which equals that cell of the unstaged sweep at twice
+/// the realizations (`doubled`); the cells it did not compute are filled, without numbers.
+/// Returns the revisited cell and the number of cells computed.
+pub fn assert_three_stages_equal_unstaged(
+    staged: &RecordBatch,
+    plain: &RecordBatch,
+    doubled: &RecordBatch,
+) -> (usize, usize) {
+    use ipva::arrow::array::UInt64Array;
+    let realizations = |t: &RecordBatch| -> Vec<u64> {
+        let c = t.column_by_name("realizations").expect("realizations");
+        c.as_any().downcast_ref::<UInt64Array>().expect("u64").values().to_vec()
+    };
+    assert_eq!(staged.num_rows(), plain.num_rows(), "one row per cell");
+    assert_eq!(texts(staged, "key"), texts(plain, "key"), "the grid's cells in grid order");
+    let source = texts(staged, "class_source");
+    let computed: Vec<bool> = source.iter().map(|s| s == "monte-carlo").collect();
+    assert!(source.iter().all(|s| s == "monte-carlo" || s == "filled"), "{source:?}");
+    assert!(computed.iter().filter(|&&c| c).count() > staged.num_rows() / 2, "more than stage one: {source:?}");
+    let (got, once) = (realizations(staged), realizations(plain));
+    let revisited: Vec<usize> = (0..got.len()).filter(|&k| computed[k] && got[k] != once[k]).collect();
+    assert_eq!(revisited.len(), 1, "one cell revisited: {got:?}");
+    let k = revisited[0];
+    assert_eq!(got[k], 2 * once[k], "revisited with twice the realizations");
+    for name in ["theta_dot_ms", "curvature", "power_harvested", "sprung_acceleration_rms", "turn_rate"] {
+        let (s, p, d) = (floats(staged, name), floats(plain, name), floats(doubled, name));
+        for i in 0..s.len() {
+            match (computed[i], i == k) {
+                (false, _) => assert!(s[i].is_nan(), "a filled cell carries no Monte Carlo number"),
+                (true, true) => assert_eq!(s[i].to_bits(), d[i].to_bits(), "{name} of the revisited cell {i}"),
+                (true, false) => assert_eq!(s[i].to_bits(), p[i].to_bits(), "{name} of cell {i}"),
+            }
+        }
+    }
+    let (s, p, d) = (texts(staged, "pdf_class"), texts(plain, "pdf_class"), texts(doubled, "pdf_class"));
+    for i in (0..s.len()).filter(|&i| computed[i]) {
+        assert_eq!(s[i], if i == k { d[i].clone() } else { p[i].clone() }, "pdf_class of cell {i}");
+    }
+    (k, computed.iter().filter(|&&c| c).count())
+}
