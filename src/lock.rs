@@ -13,8 +13,6 @@ use std::fs::OpenOptions;
 use std::io::{ErrorKind, Write};
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
-
 /// Who holds a lock, as written in the file.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Holder {
@@ -47,8 +45,8 @@ pub enum LockError {
         _ => "",
     })]
     Held { file: PathBuf, holder: Holder, liveness: Liveness },
-    #[error(transparent)]
-    Io(#[from] anyhow::Error),
+    #[error("{what} the lock {}: {source}", path.display())]
+    Io { what: &'static str, path: PathBuf, source: std::io::Error },
 }
 
 /// A held lock; dropping it removes the file.
@@ -134,9 +132,11 @@ pub fn acquire(path: &Path, started: &str) -> Result<Lock, LockError> {
             Ok(mut file) => {
                 let lock = Lock { path: path.to_path_buf() };
                 let text = format!("pid={}\nhost={}\nstarted={}\n", me.pid, me.host, me.started);
-                file.write_all(text.as_bytes())
-                    .and_then(|()| file.sync_all())
-                    .with_context(|| format!("writing the lock {}", path.display()))?;
+                file.write_all(text.as_bytes()).and_then(|()| file.sync_all()).map_err(|source| LockError::Io {
+                    what: "writing",
+                    path: path.to_path_buf(),
+                    source,
+                })?;
                 return Ok(lock);
             }
             Err(e) if e.kind() == ErrorKind::AlreadyExists => {
@@ -162,13 +162,15 @@ pub fn acquire(path: &Path, started: &str) -> Result<Lock, LockError> {
                 }
             }
             Err(e) => {
-                return Err(LockError::Io(
-                    anyhow::Error::new(e).context(format!("creating the lock {}", path.display())),
-                ));
+                return Err(LockError::Io { what: "creating", path: path.to_path_buf(), source: e });
             }
         }
     }
-    Err(LockError::Io(anyhow::anyhow!("could not take the lock {} (it keeps reappearing)", path.display())))
+    Err(LockError::Io {
+        what: "taking",
+        path: path.to_path_buf(),
+        source: std::io::Error::other("it keeps reappearing"),
+    })
 }
 
 /// Seconds since a file was last modified.

@@ -30,7 +30,7 @@ fn main() -> ExitCode {
             eprintln!("Error: {err:#}");
             // Stopped by a signal: exit as a shell reports a signal (128 + n), so that SLURM and
             // scripts see the task did not finish.
-            match err.downcast_ref::<ipva::sweep::Interrupted>() {
+            match err.downcast_ref::<ipva::execute::Interrupted>() {
                 Some(stop) => ExitCode::from(u8::try_from(128 + stop.signal).unwrap_or(1)),
                 None => ExitCode::FAILURE,
             }

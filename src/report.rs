@@ -183,7 +183,7 @@ fn pruned(w: &mut String, batch: &crate::arrow::record_batch::RecordBatch, sweep
 /// A row naming the non-finite realizations excluded from the statistics, where there are
 /// any: how many, at how many points, and the worst point.
 fn non_finite(w: &mut String, batch: &crate::arrow::record_batch::RecordBatch, sweep: &Sweep) {
-    let counts = crate::integrity::NonFinite::of_batch(batch);
+    let counts = crate::results::NonFinite::of_batch(batch);
     if counts.realizations == 0 {
         return;
     }

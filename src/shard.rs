@@ -88,7 +88,7 @@ impl ShardId {
         format!("{}.stopped", self.stem())
     }
 
-    /// The marker written beside a finished shard file ([`crate::sweep::DoneMarker`]).
+    /// The marker written beside a finished shard file ([`crate::results::DoneMarker`]).
     pub fn done_marker(&self) -> String {
         format!("{}.done", self.stem())
     }

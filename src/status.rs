@@ -1,5 +1,5 @@
 //! The state of a results directory as `ipva status` reports it: each shard's state on disk
-//! ([`crate::sweep::shard_state`]) joined with what SLURM says of the task that runs it, as a
+//! ([`crate::results::shard_state`]) joined with what SLURM says of the task that runs it, as a
 //! typed, counted result with its exit code. The command only prints it.
 //!
 //! Exit code: 0 when every shard is done, 1 when some are not (running, pending, interrupted
@@ -9,10 +9,10 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use crate::integrity::NonFinite;
+use crate::results::NonFinite;
+use crate::results::{self, ShardState};
 use crate::shard::ShardId;
 use crate::slurm::{self, TaskState};
-use crate::sweep::{self, ShardState};
 use crate::sweep_spec::Plan;
 
 /// Where a shard stands, for the counts and the exit code.
@@ -61,8 +61,8 @@ impl SweepReport {
             .shard_ids()
             .into_iter()
             .map(|id| {
-                let state = sweep::shard_state(plan, id);
-                let dropped = sweep::non_finite_of_shard(plan, id, &state);
+                let state = results::shard_state(plan, id);
+                let dropped = results::non_finite_of_shard(plan, id, &state);
                 non_finite.add(&dropped);
                 let task = tasks.get(&id.index).map(|(job, t)| Task::new(job, t, states.as_ref()));
                 let (standing, text) = judge(dir, plan, id, &state, task.as_ref());

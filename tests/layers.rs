@@ -16,11 +16,11 @@ const LAYERS: &[&[&str]] = &[
     &["detect"],                                // moments, WPI, averaged dynamics
     &["grid", "shard"],                         // axes and their product; shard layout
     &["sweep_spec"],                            // the TOML and its resolved plan
-    &["results"],                               // the results directory and the points schema
-    &["integrity", "progress", "evaluate"],     // guards, reporting, evaluators
-    &["sweep"],                                 // the executor
+    &["results"],                               // the results directory: paths, schema, state, spec copy
+    &["evaluate"],                              // one point's row, whatever the method
+    &["execute"],                               // the executor: shards, checkpoints, guards, progress
     &["slurm", "merge"],                        // batch scripts; shards joined into maps
-    &["prune"],                                 // staged strategies over the executor
+    &["prune"],                                 // staged strategies and their one driver
     &["status", "plot", "report"],              // views of a results directory
     &["cli"],                                   // clap definitions
     &["commands"],                              // the CLI's commands

@@ -12,7 +12,7 @@ use crate::merge::Merged;
 use crate::sweep_spec::Plan;
 
 pub fn run(args: DirArgs) -> Result<()> {
-    let plan = crate::sweep::stored_plan(&args.dir)?;
+    let plan = crate::results::stored_plan(&args.dir)?;
     let merged = match &plan.prune {
         Some(prune) => crate::prune::merge(&plan, prune, &args.dir).map_err(AtEdge::at_edge)?,
         None => crate::merge::merge_plan(plan, &args.dir)?,
@@ -36,8 +36,8 @@ pub fn run_here(plan: &Plan) -> Result<()> {
     let merged = match &plan.prune {
         Some(prune) => crate::prune::run(plan, prune).map_err(AtEdge::at_edge)?,
         None => {
-            crate::sweep::run_all_shards(plan).map_err(AtEdge::at_edge)?;
-            crate::merge::merge_plan(crate::sweep::stored_plan(&plan.out_dir)?, &plan.out_dir)?
+            crate::execute::run_all_shards(plan).map_err(AtEdge::at_edge)?;
+            crate::merge::merge_plan(crate::results::stored_plan(&plan.out_dir)?, &plan.out_dir)?
         }
     };
     finish(&merged, &plan.out_dir);

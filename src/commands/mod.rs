@@ -26,16 +26,16 @@ use crate::model::{ModelKind, PointConfig, Value};
 pub struct Exit(pub u8);
 
 /// A library error at the CLI's edge: a run stopped by a signal stays the
-/// [`Interrupted`](crate::sweep::Interrupted) that `main` recognizes (to exit with 128 +
+/// [`Interrupted`](crate::execute::Interrupted) that `main` recognizes (to exit with 128 +
 /// signal); everything else is wrapped as it is.
 pub trait AtEdge {
     fn at_edge(self) -> anyhow::Error;
 }
 
-impl AtEdge for crate::sweep::SweepError {
+impl AtEdge for crate::execute::ExecuteError {
     fn at_edge(self) -> anyhow::Error {
         match self {
-            crate::sweep::SweepError::Interrupted(i) => anyhow::Error::new(i),
+            crate::execute::ExecuteError::Interrupted(i) => anyhow::Error::new(i),
             other => anyhow::Error::new(other),
         }
     }

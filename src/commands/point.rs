@@ -3,9 +3,9 @@
 use anyhow::Result;
 
 use crate::cli::PointArgs;
+use crate::execute::progress::Reporter;
 use crate::metrics::{self, PointResult};
 use crate::model::PointConfig;
-use crate::progress::Reporter;
 
 pub fn run(args: PointArgs) -> Result<()> {
     let point = super::resolve_point(&args.model, &args.set)?;

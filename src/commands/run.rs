@@ -7,8 +7,8 @@ use anyhow::{Context, Result, bail};
 use super::AtEdge;
 use crate::cli::RunArgs;
 use crate::shard::ShardId;
-use crate::sweep;
 use crate::sweep_spec::Plan;
+use crate::{execute, results};
 
 pub fn run(args: RunArgs) -> Result<()> {
     // First: choosing a stage reads the stage before it, and that read already runs on the
@@ -20,10 +20,10 @@ pub fn run(args: RunArgs) -> Result<()> {
     }
     let shards = args.shard.as_deref().map(ShardId::parse_range).transpose().map_err(anyhow::Error::msg)?;
     // A results directory of another sweep is named as such before any stage is looked for.
-    sweep::check_same_sweep(&plan)?;
+    results::check_same_sweep(&plan)?;
     let Some(ids) = shards else {
         crate::cancel::install().context("installing the SIGTERM/SIGINT handlers")?;
-        sweep::prepare_out_dir(&plan)?;
+        results::prepare_out_dir(&plan)?;
         return super::merge::run_here(&plan);
     };
     // The shards of a staged sweep are those of one of its stages; the results directory is
@@ -65,11 +65,11 @@ pub fn run(args: RunArgs) -> Result<()> {
     }
     // SIGTERM (time limit, preemption, scancel) and SIGINT stop between points and chunks.
     crate::cancel::install().context("installing the SIGTERM/SIGINT handlers")?;
-    sweep::prepare_out_dir(&whole)?;
+    results::prepare_out_dir(&whole)?;
     if let [id] = ids[..] {
-        sweep::run_shard(&plan, id).map_err(AtEdge::at_edge)?;
+        execute::run_shard(&plan, id).map_err(AtEdge::at_edge)?;
     } else {
-        sweep::run_shard_range(&plan, &ids).map_err(AtEdge::at_edge)?;
+        execute::run_shard_range(&plan, &ids).map_err(AtEdge::at_edge)?;
     }
     let text =
         ids.first().zip(ids.last()).map(|(a, b)| if a == b { a.to_string() } else { format!("{}-{b}", a.index) });

@@ -10,8 +10,8 @@ use anyhow::{Context, Result, bail};
 
 use super::AtEdge;
 use crate::cli::{SlurmArgs, SlurmCommand, SubmitArgs};
+use crate::results::{self, ShardState};
 use crate::slurm::{self, ArrayPart, ClusterConfig, JobKind, JobRecord, ScriptInputs, SlurmError, SlurmOptions};
-use crate::sweep::{self, ShardState};
 use crate::sweep_spec::Plan;
 
 pub fn run(args: SlurmArgs) -> Result<()> {
@@ -33,7 +33,7 @@ fn plan_and_options(args: &SubmitArgs) -> Result<(Plan, SlurmOptions)> {
     flags.validate().map_err(|e| slurm::option_error(&e.flag(), &e.value, &e.allowed))?;
     match (&args.resume, &args.spec) {
         (Some(dir), _) => {
-            let plan = sweep::stored_plan(dir)?;
+            let plan = results::stored_plan(dir)?;
             let base = slurm::stored_options(dir)?.unwrap_or_else(|| plan.slurm.clone());
             Ok((plan, base.overridden_by(&flags)))
         }
@@ -80,7 +80,7 @@ fn todo(plan: &Plan, args: &SubmitArgs) -> Result<Todo> {
     let shards = plan
         .shard_ids()
         .into_iter()
-        .filter(|id| sweep::shard_state(plan, *id) != ShardState::Done)
+        .filter(|id| results::shard_state(plan, *id) != ShardState::Done)
         .filter(|id| !active.iter().any(|(s, _)| *s == id.index))
         .map(|id| id.index)
         .collect();
@@ -117,7 +117,7 @@ fn submit(args: SubmitArgs) -> Result<()> {
         }
     }
     plan.out_dir = absolute(&plan.out_dir)?;
-    sweep::prepare_out_dir(&plan)?;
+    results::prepare_out_dir(&plan)?;
     let Some((stage, then)) = next_step(&plan)? else {
         println!(
             "sweep {}: every shard is done and merged ({}); nothing to submit",
@@ -167,13 +167,13 @@ fn submit(args: SubmitArgs) -> Result<()> {
 fn next_step(plan: &Plan) -> Result<Option<(Plan, slurm::Then)>> {
     let merged = crate::results::ResultsDir::new(&plan.out_dir).points().exists();
     let Some(prune) = &plan.prune else {
-        let unfinished = plan.shard_ids().into_iter().any(|id| sweep::shard_state(plan, id) != ShardState::Done);
+        let unfinished = plan.shard_ids().into_iter().any(|id| results::shard_state(plan, id) != ShardState::Done);
         return Ok((unfinished || !merged).then(|| (plan.clone(), slurm::Then::Merge)));
     };
     let known = crate::prune::walk(plan, prune, &plan.out_dir).map_err(AtEdge::at_edge)?;
     let is_last = known.pending_is_last();
     if let Some((stage, why)) = known.pending {
-        let unfinished = stage.shard_ids().into_iter().any(|id| sweep::shard_state(&stage, id) != ShardState::Done);
+        let unfinished = stage.shard_ids().into_iter().any(|id| results::shard_state(&stage, id) != ShardState::Done);
         if !unfinished {
             bail!(
                 "{}: the {} stage's shards are done but its rows cannot be read to go on ({why}); see ipva status {}",

@@ -7,9 +7,9 @@ use anyhow::Result;
 
 use crate::cli::DirArgs;
 use crate::results::ResultsDir;
+use crate::results::{self, ShardState, rerun_command};
 use crate::slurm;
 use crate::status::{Standing, SweepReport, exit_code, merge_job_line};
-use crate::sweep::{self, ShardState, rerun_command};
 
 pub fn run(args: DirArgs) -> Result<()> {
     let code = report(&args)?;
@@ -18,7 +18,7 @@ pub fn run(args: DirArgs) -> Result<()> {
 
 /// Print the state of every shard; the exit code.
 fn report(args: &DirArgs) -> Result<u8> {
-    let plan = sweep::stored_plan(&args.dir)?;
+    let plan = results::stored_plan(&args.dir)?;
     println!(
         "sweep {}: {} points in {} shards, spec hash {}",
         plan.name,
@@ -111,7 +111,7 @@ fn staged(
                 None => format!(" (SLURM task {name})"),
             }
         };
-        let states: Vec<ShardState> = stage.shard_ids().into_iter().map(|id| sweep::shard_state(stage, id)).collect();
+        let states: Vec<ShardState> = stage.shard_ids().into_iter().map(|id| results::shard_state(stage, id)).collect();
         let done = states.iter().filter(|s| matches!(s, ShardState::Done)).count();
         done_all += done;
         total += states.len();

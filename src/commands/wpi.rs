@@ -86,7 +86,7 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
     if let Some(dir) = out {
         plan.out_dir = dir.to_path_buf();
     }
-    crate::sweep::prepare_out_dir(&plan).map_err(|e| e.into_anyhow())?;
+    crate::results::prepare_out_dir(&plan)?;
     plan.wpi = flags(common, plan.wpi.clone())?;
     header_settings(&plan.wpi);
     let all: Vec<usize> = (0..plan.points.len()).collect();
@@ -94,7 +94,7 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
     let shards = crate::evaluate::wpi::line_shards(&stage, 4 * rayon::current_num_threads());
     let stage = stage.with_shards(shards);
     let started = std::time::Instant::now();
-    crate::sweep::run_all_shards(&stage).map_err(|e| e.into_anyhow())?;
+    crate::execute::run_all_shards(&stage).map_err(super::AtEdge::at_edge)?;
     let wall = started.elapsed().as_secs_f64();
     let s = crate::merge::wpi::write_map(&stage, &plan.out_dir)?;
     println!(

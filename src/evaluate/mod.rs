@@ -1,7 +1,7 @@
 //! Evaluators: the ways to turn one planned point into its row — a fixed or sequential Monte
 //! Carlo ensemble ([`monte_carlo`]), the moment method ([`moments`]), the averaged pendulum
 //! dynamics ([`averaged`]) or the WPI detector ([`wpi`], a line of points at a time). The executor
-//! ([`crate::sweep`]) owns shards, checkpoints, resume and progress for all of them and asks an
+//! ([`crate::execute`]) owns shards, checkpoints, resume and progress for all of them and asks an
 //! evaluator for one point at a time, so a new way to classify points is one `impl` here.
 
 mod averaged;

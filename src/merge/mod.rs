@@ -25,9 +25,9 @@ pub use source::Points;
 
 use crate::detect::moments;
 use crate::io::table::{self, Meta};
+use crate::results::rerun_command;
 use crate::results::verify::{self, FileVerdict};
 use crate::shard::ShardId;
-use crate::sweep::rerun_command;
 use crate::sweep_spec::Plan;
 
 /// Why a merge was refused. Each message names the shards and the commands to rerun, and
@@ -85,7 +85,7 @@ pub enum MergeError {
     Unfinished { dir: String, stage: String, reason: Box<MergeError>, spec: String },
     /// The directory or its spec cannot be used.
     #[error(transparent)]
-    Sweep(#[from] crate::sweep::SweepError),
+    Results(#[from] crate::results::ResultsError),
     /// Reading or writing failed.
     #[error(transparent)]
     Io(#[from] anyhow::Error),

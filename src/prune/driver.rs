@@ -93,7 +93,7 @@ pub fn run(grid: &Plan, prune: &Prune) -> Result<Merged, PruneError> {
         let plan = stage.plan(grid);
         eprintln!("[ipva] {}: {}", grid.name, strategy.announce(grid, &stage, &done));
         if !plan.points.is_empty() {
-            crate::sweep::run_all_shards(&plan)?;
+            crate::execute::run_all_shards(&plan)?;
         }
         done.push(read(stage, plan, dir)?);
         next = strategy.next(grid, &done)?;

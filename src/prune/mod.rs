@@ -46,7 +46,7 @@ pub enum PruneError {
     Merge(#[from] crate::merge::MergeError),
     /// A stage's shards could not be run.
     #[error(transparent)]
-    Execute(#[from] crate::sweep::SweepError),
+    Execute(#[from] crate::execute::ExecuteError),
     /// A strategy named a stage twice (each names its shard directory).
     #[error("the strategy {method} named two stages {stage:?}; every stage needs a shard directory of its own")]
     StageTwice { method: &'static str, stage: String },

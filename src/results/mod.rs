@@ -6,7 +6,14 @@
 //! - [`rows`] is the points table's schema: a point's result as one row (parameters, metrics,
 //!   PDF, provenance) and the metadata every file carries;
 //! - [`verify`] says whether a stored checkpoint or shard holds the values its name and
-//!   metadata claim, for the plan at hand.
+//!   metadata claim, for the plan at hand;
+//! - [`spec_copy`] makes, reads and compares the directory's copy of its spec, and writes the
+//!   command that reruns a shard;
+//! - [`state`] says how far each shard has got ([`ShardState`], [`DoneMarker`]), and
+//!   [`non_finite`] counts the realizations excluded as non-finite.
+//!
+//! The executor (`crate::execute`) writes these files; `merge`, `status` and the staged
+//! driver read them through this module alone.
 //!
 //! ```text
 //! DIR/spec.toml                         the spec as run (resume, SLURM tasks, merge)
@@ -16,11 +23,46 @@
 //! DIR/slurm/ options.json, jobs.tsv, command.txt, *.sbatch, logs/
 //! ```
 
+pub mod non_finite;
 pub mod rows;
+pub mod spec_copy;
+pub mod state;
 pub mod stored;
 pub mod verify;
 
 use std::path::{Path, PathBuf};
+
+pub use non_finite::{NON_FINITE_KEY, NonFinite};
+pub use spec_copy::{check_same_sweep, prepare_out_dir, rerun_command, stored_plan};
+pub use state::{DoneMarker, ShardState, non_finite_of_shard, shard_state};
+
+/// An error of a lower layer (reading or writing a file), kept with its causes.
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// Why a results directory cannot be used for a plan.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ResultsError {
+    #[error(
+        "{dir} holds results of a different sweep (spec hash {stored}, from {copy}); this spec ({file}) has hash {hash}. Use another --out DIR, or move {dir} away"
+    )]
+    DifferentSweep { dir: String, stored: String, copy: String, file: String, hash: String },
+    #[error("{dir} is not an ipva results directory: {copy} is missing")]
+    NotResults { dir: String, copy: String },
+    #[error("cannot read the spec copy {copy} of the results directory {dir}: {reason}")]
+    UnreadableSpec { dir: String, copy: String, reason: String },
+    #[error(transparent)]
+    Spec(#[from] crate::sweep_spec::SpecError),
+    /// Reading or writing a file failed.
+    #[error("{what} {}: {cause:#}", path.display())]
+    Io { what: &'static str, path: PathBuf, cause: Cause },
+}
+
+impl ResultsError {
+    pub(crate) fn io(what: &'static str, path: &Path, cause: impl Into<Cause>) -> ResultsError {
+        ResultsError::Io { what, path: path.to_path_buf(), cause: cause.into() }
+    }
+}
 
 use crate::shard::ShardId;
 use crate::sweep_spec::Plan;

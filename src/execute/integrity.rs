@@ -1,4 +1,4 @@
-//! The shard runner's guards against a damaged or shared results directory: checkpoints that
+//! The executor's guards against a damaged or shared results directory: checkpoints that
 //! fail their checks are named and recomputed, a damaged shard file is set aside, temporary
 //! files of runs that are gone are removed, and a point with too many non-finite
 //! realizations fails instead of becoming a number (`[ensemble] max_non_finite`).
@@ -40,10 +40,9 @@ pub fn damaged_name(file: &Path) -> PathBuf {
 }
 
 /// Set a damaged shard file aside (kept for inspection) so that the shard is recomputed.
-pub fn set_aside(file: &Path, label: &str, why: &str) -> anyhow::Result<()> {
-    use anyhow::Context;
+pub fn set_aside(file: &Path, label: &str, why: &str) -> Result<(), String> {
     let aside = damaged_name(file);
-    std::fs::rename(file, &aside).with_context(|| format!("moving {} to {}", file.display(), aside.display()))?;
+    std::fs::rename(file, &aside).map_err(|e| format!("moving {} to {}: {e}", file.display(), aside.display()))?;
     eprintln!(
         "[ipva] {label}: warning: shard file {} is damaged: {why}; moved it to {} and recomputing the shard",
         file.display(),
@@ -104,66 +103,5 @@ pub fn non_finite_note(batch: &RecordBatch) -> String {
     match non_finite(batch) {
         Some((nf, total)) if nf > 0 => format!(", {nf} of {total} realizations non-finite (excluded)"),
         _ => String::new(),
-    }
-}
-
-/// The metadata key of a shard's non-finite count ([`NonFinite::to_meta`]).
-pub const NON_FINITE_KEY: &str = "ipva.non_finite";
-
-/// Non-finite realizations counted over rows (for `ipva status`): how many were dropped, of
-/// how many, at how many of the points.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct NonFinite {
-    pub realizations: u64,
-    pub total: u64,
-    pub points: usize,
-    pub of_points: usize,
-}
-
-impl NonFinite {
-    pub fn of_batch(batch: &RecordBatch) -> NonFinite {
-        let column = |name: &str| table::column::<UInt64Array>(batch, name).map(|c| c.values().to_vec());
-        let (Ok(nf), Ok(total)) = (column("non_finite"), column("realizations")) else {
-            return NonFinite::default();
-        };
-        NonFinite {
-            realizations: nf.iter().sum(),
-            total: total.iter().sum(),
-            points: nf.iter().filter(|&&n| n > 0).count(),
-            of_points: nf.len(),
-        }
-    }
-
-    /// As stored in a shard's metadata ([`NON_FINITE_KEY`]): `realizations total points of_points`.
-    pub fn to_meta(&self) -> String {
-        format!("{} {} {} {}", self.realizations, self.total, self.points, self.of_points)
-    }
-
-    pub fn from_meta(text: &str) -> Option<NonFinite> {
-        let f: Vec<u64> = text.split_whitespace().map(str::parse).collect::<Result<_, _>>().ok()?;
-        let [realizations, total, points, of_points] = f[..] else {
-            return None;
-        };
-        Some(NonFinite { realizations, total, points: points as usize, of_points: of_points as usize })
-    }
-
-    pub fn add(&mut self, other: &NonFinite) {
-        self.realizations += other.realizations;
-        self.total += other.total;
-        self.points += other.points;
-        self.of_points += other.of_points;
-    }
-
-    /// `N of M realizations non-finite, excluded, at P of Q points`.
-    pub fn summary(&self) -> String {
-        format!(
-            "{} of {} realizations non-finite, excluded, at {} of {} points",
-            self.realizations, self.total, self.points, self.of_points
-        )
-    }
-
-    /// ` (N of M realizations non-finite, excluded, at P of Q points)`, or nothing.
-    pub fn note(&self) -> String {
-        if self.realizations == 0 { String::new() } else { format!(" ({})", self.summary()) }
     }
 }
