@@ -5,8 +5,8 @@ use anyhow::Result;
 use crate::cli::PointArgs;
 use crate::ensemble::point::{self as ensemble_point, PointResult};
 use crate::evaluate::monte_carlo;
+use crate::execute::progress::Reporter;
 use crate::model::PointConfig;
-use crate::progress::Reporter;
 
 pub fn run(args: PointArgs) -> Result<()> {
     let point = super::resolve_point(&args.model, &args.set)?;
