@@ -5,7 +5,7 @@
 //! Why not the umbrella itself: these are the component crates that `parquet` builds anyway,
 //! while `arrow` adds the cast, ordering, arithmetic, string and row kernels (with `regex`),
 //! which ipva never calls: about a quarter of the CPU time of a clean release build
-//! (`cargo build --release --timings`; figures in the note of issue 18).
+//! (`cargo build --release --timings`).
 
 /// Arrays, their builders and downcasts (`arrow_array`).
 pub mod array {

@@ -37,8 +37,8 @@ fn averaged_sweep_writes_detector_rows() {
     assert_eq!(texts(&batch, "method"), ["averaged", "averaged"]);
     let curvature = floats(&batch, "curvature");
     assert!(curvature[0] > 0.0 && curvature[1] < -10.0, "{curvature:?}");
-    // The detector is deterministic: its curvatures are pinned as this test wrote them at
-    // commit 9f79ab2, 0.262416985218619 and −17.8527493250742, to 1e-9 relative (direct
+    // The detector is deterministic: its curvatures are pinned as this test computes them,
+    // 0.262416985218619 and −17.8527493250742, to 1e-9 relative (direct
     // quadrature and linear solves, rounding only; the mesh error, ~4e-4, is checked against a
     // finer mesh in `detect::averaged::tests`).
     for (c, want) in curvature.iter().zip([0.262416985218619, -17.8527493250742]) {

@@ -173,7 +173,7 @@ fn limit_curves_need_a_plane_of_two_model_parameters() {
     refused("curves_1d", &text, &["method.limit_curves", "exactly two axes"]);
 }
 
-/// Issue 17, item 2: one huge axis is refused before anything is allocated.
+/// One huge axis is refused before anything is allocated.
 #[test]
 fn one_huge_axis_is_refused_before_allocating() {
     let started = std::time::Instant::now();

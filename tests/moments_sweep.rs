@@ -68,8 +68,8 @@ reference = { eta = 0.3 }
     // `detect::moments::tests::fig_2_7a_limit_points_in_xi_p`): the polyline is a chord of the
     // curve between traced points (each on it to ~1e-8 of the box), so it misses by the chord's
     // sagitta, |Δ²x|/8 over the traced points around the crossing: 3.1e-6 (3.1e-4 relative)
-    // at the lower and 6.4e-7 (1.7e-5 relative) at the upper point at commit 9f79ab2, where the
-    // crossings were 2.0e-6 and 2.6e-7 off. Bounds 5e-4 and 5e-5 relative (were 15 %).
+    // at the lower and 6.4e-7 (1.7e-5 relative) at the upper point, where the crossings are
+    // 2.0e-6 and 2.6e-7 off. Bounds 5e-4 and 5e-5 relative.
     for (x, exact, rel) in [(cross[0], 0.00996480870743593, 5e-4), (cross[1], 0.0385250152458747, 5e-5)] {
         assert!((x / exact - 1.0).abs() < rel, "limit point {x} vs bisected {exact}");
     }

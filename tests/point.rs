@@ -41,7 +41,7 @@ fn chapter_3_base_case() {
     let watts = v["metrics"]["power_harvested_watts"]["value"].as_f64().unwrap() / power;
     assert!((watts - 21.09).abs() < 0.05, "optimal linear harvested power {watts} W");
     // The benchmark is a closed form, not Monte Carlo: pinned to 21.1168501697382 W (its value
-    // here and in `linear::benchmark::tests` at commit 9f79ab2, 0.11 % above the seed's
+    // here and in `linear::benchmark::tests`, 0.11 % above the seed's
     // 21.0932) to 1e-12 relative; value / normalized returns it up to a few ulps.
     assert!((watts - 21.1168501697382).abs() < 1e-12 * 21.12, "optimal linear harvested power {watts} W moved");
     assert_eq!(class(&point(&["--set", "eta=0.5"])), "monomodal");

@@ -1,4 +1,4 @@
-//! A damaged or shared results directory never gives a silently wrong number (issue 17): each
+//! A damaged or shared results directory never gives a silently wrong number: each
 //! test runs the real binary the way a careless or hostile user would.
 
 mod common;
@@ -113,7 +113,7 @@ fn flip_a_bit_that_still_decodes(file: &Path) -> usize {
     panic!("no silent bit flip found in {}", file.display());
 }
 
-/// Item 1: a bit-flipped checkpoint (and a truncated one) is named and recomputed; the merged
+/// A bit-flipped checkpoint (and a truncated one) is named and recomputed; the merged
 /// values are those of an undamaged run, bit for bit.
 #[test]
 fn bit_flipped_and_truncated_checkpoints_are_named_and_recomputed() {
@@ -143,7 +143,7 @@ fn bit_flipped_and_truncated_checkpoints_are_named_and_recomputed() {
     assert!(checksum.starts_with("fnv1a64-values:"), "{checksum}");
 }
 
-/// Items 6 and 10: a truncated shard file is reported as damaged (status exit 2), a merge
+/// A truncated shard file is reported as damaged (status exit 2), a merge
 /// refuses it and moves the earlier points.parquet away, and the suggested rerun recomputes it.
 #[test]
 fn a_damaged_shard_is_refused_set_aside_and_recomputed() {
@@ -178,7 +178,7 @@ fn a_damaged_shard_is_refused_set_aside_and_recomputed() {
     assert_same_values(&good, &read(&dir.join("out/points.parquet")));
 }
 
-/// Item 4: a second run of the same shard refuses at once, naming the first; `status` tells
+/// A second run of the same shard refuses at once, naming the first; `status` tells
 /// a running shard from one whose run was killed; a stale lock is removed.
 #[test]
 fn two_runs_of_one_shard_cannot_collide_and_status_knows_running_from_dead() {
@@ -214,7 +214,7 @@ fn two_runs_of_one_shard_cannot_collide_and_status_knows_running_from_dead() {
     assert_eq!(code(&run(&dir, &["status", "out"])), Some(0));
 }
 
-/// Item 5: a file size limit is an error naming the file and the limit, not a silent death by
+/// A file size limit is an error naming the file and the limit, not a silent death by
 /// SIGXFSZ; no temporary file stays, status says failed, and stale temporaries are removed.
 #[test]
 fn a_file_size_limit_is_an_error_and_leaves_no_temporary_files() {
@@ -245,7 +245,7 @@ fn a_file_size_limit_is_an_error_and_leaves_no_temporary_files() {
     assert_eq!(code(&run(&dir, &["status", "out"])), Some(0));
 }
 
-/// Item 8: SIGTERM stops a run within a very long realization, with the `.stopped` marker.
+/// SIGTERM stops a run within a very long realization, with the `.stopped` marker.
 #[test]
 fn sigterm_stops_within_a_long_realization() {
     let dir = temp_dir("rel_sigterm");
@@ -281,7 +281,7 @@ fn sigterm_stops_within_a_long_realization() {
     assert!(marker.is_ok_and(|m| m.contains("stopped by")), "{log}");
 }
 
-/// Item 6: an unreadable spec copy is reported as unreadable, not as missing.
+/// An unreadable spec copy is reported as unreadable, not as missing.
 #[test]
 fn an_unreadable_spec_copy_is_not_called_missing() {
     let dir = temp_dir("rel_spec_copy");
@@ -296,7 +296,7 @@ fn an_unreadable_spec_copy_is_not_called_missing() {
     assert!(err.contains("cannot read the spec copy") && err.contains("UTF-8"), "{err}");
 }
 
-/// Item 3: a point where realizations blow up fails by default (`max_non_finite = 0`), naming
+/// A point where realizations blow up fails by default (`max_non_finite = 0`), naming
 /// the count; allowed by the spec, the count reaches the run log, `status` and `summary.md`.
 #[test]
 fn non_finite_realizations_fail_a_point_or_are_reported_everywhere() {

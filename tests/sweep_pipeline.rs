@@ -185,8 +185,8 @@ fn merge_refuses_shards_of_another_spec_naming_them() {
     let key = |t: &ipva::arrow::record_batch::RecordBatch| {
         t.column_by_name("key_u64").unwrap().as_any().downcast_ref::<UInt64Array>().unwrap().len()
     };
-    // The earlier merged table of a no longer describes its shards: it is moved aside, whole
-    // (issue 17, item 10), so that nothing takes it for the current result.
+    // The earlier merged table of a no longer describes its shards: it is moved aside, whole,
+    // so that nothing takes it for the current result.
     assert!(!dir.join("a/points.parquet").exists());
     assert!(err.contains("points.parquet.stale"), "{err}");
     assert_eq!(key(&read(&dir.join("a/points.parquet.stale"))), 9);
@@ -413,7 +413,7 @@ psd_interval = 0.1
         assert!((area(&exact) / bench - 1.0).abs() < 0.02, "point {key}: exact PSD area {} vs {bench}", area(&exact));
         // That 2 % is the quadrature of the exact PSD on the segment's 513 bins (width 0.061 ω0,
         // cut at Nyquist, 31.4 ω0), which misses the Lyapunov mean square by +1.41 % at eta =
-        // 0.5 and −0.92 % at 0.9 (this test at commit 9f79ab2). Both are deterministic (no
+        // 0.5 and −0.92 % at 0.9. Both are deterministic (no
         // Monte Carlo in them): pinned to 1e-9 relative of the ratio.
         let pinned = [1.0140957071992829, 0.9908083933216139][row];
         assert!(

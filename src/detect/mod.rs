@@ -3,7 +3,7 @@
 //!
 //! - [`averaged`]: stochastic averaging of the slow pendulum angle (its momentum identity,
 //!   row 2 of eq. 3.2) over the frozen-angle linear system: a 1-D Fokker–Planck density, its
-//!   curvature at 0, peak angles and a confidence of its own (issue 14).
+//!   curvature at 0, peak angles and a confidence of its own (`docs/averaged.md`).
 //! - [`moments`]: the perturbation + Gaussian-closure moment equations of ch. 2.2.1 and 4.3.1
 //!   for the SDOF models, with arc-length continuation of the peak location φ0(λ), limit-point
 //!   detection (det J = 0) and limit-point curves in a parameter plane (eq. 2.10–2.17).

@@ -149,9 +149,8 @@ pub fn write(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
 
 /// [`write`] without compression, for the files only ipva reads back (checkpoints and shard
 /// files, each read once by the merge). A ZSTD column chunk costs a decoder context to read,
-/// which for small shards of wide rows is most of the merge's time per shard: uncompressed,
-/// `ipva merge` of 4,000 trivial points in 400 shards took 1.25 CPU-s instead of 2.05 in one
-/// run of `slurm/scale-bench.sh 4000x400` (the issue 20 note).
+/// which for small shards of wide rows is most of the merge's time per shard (measured with
+/// `slurm/scale-bench.sh`: docs/kernel.md).
 pub fn write_uncompressed(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
     write_with(path, batch, meta, Compression::UNCOMPRESSED)
 }

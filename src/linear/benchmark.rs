@@ -189,7 +189,7 @@ mod tests {
             }
         }
         // Table 3.1/3.2 at d = 0.0806: the seed's optimal linear harvested power, 21.0932 W.
-        // The closed form here gives 21.1168501697382 W (this test's value at commit 9f79ab2),
+        // The closed form here gives 21.1168501697382 W (this test's value),
         // 0.11 % above the seed's figure: the seed's number stays the physical check within
         // 0.05 W, and the closed form is pinned to 1e-12 relative (rounding only).
         let xi_m = 0.02;

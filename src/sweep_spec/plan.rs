@@ -287,11 +287,11 @@ impl Plan {
         if self.method != super::Method::MONTE_CARLO {
             h.write(self.method.fingerprint().as_bytes());
         }
-        // Engine 0.3 evaluates the models' drift, sin/cos and the integrators with fused
-        // multiply-adds: other bits than 0.2 gave for the same spec. Marked in the hash of every
-        // method that runs that arithmetic, so that a shard or checkpoint of 0.2 is never mixed
-        // into a sweep of 0.3 (it is foreign, and named), and run keys stay equal only for
-        // equal numbers. The averaged and WPI detectors have their own arithmetic.
+        // The models' drift, sin/cos and the integrators run fused multiply-adds, whose bits
+        // differ from the same formulas without them. Marked in the hash of every method that
+        // runs that arithmetic, so that a shard or checkpoint computed without them is never
+        // mixed into a sweep (it is foreign, and named), and run keys stay equal only for equal
+        // numbers. The averaged and WPI detectors have their own arithmetic.
         if matches!(self.method.evaluation, super::Evaluation::MonteCarlo | super::Evaluation::Moments { .. }) {
             h.write(b"arithmetic-fma");
         }

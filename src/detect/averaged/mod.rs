@@ -1,5 +1,5 @@
 //! The averaged pendulum dynamics: a P-bifurcation detector from stochastic averaging of the
-//! slow pendulum angle (issue 14; derivation and limits in `docs/averaged.md`).
+//! slow pendulum angle (derivation and limits in `docs/averaged.md`).
 //!
 //! ## The reduction
 //! The pendulum has no restoring stiffness. Row 2 of eq. 3.2 (eq. 4.10 row 2, eq. 2.7 for the

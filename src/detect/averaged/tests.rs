@@ -79,9 +79,8 @@ fn flat_nodes(mean_g: f64, i: f64) -> Vec<SlowCoefficients> {
 
 /// Constant E[g] and I₁ = I₂ = I: B = 2k²I constant, A₀ = −k E[g] sin Φ, so the stationary
 /// law is von Mises with concentration κ = E[g]/(k I): p(0)/p(π) = e^{2κ}. The cell scheme is
-/// second order: at commit 9f79ab2 the relative error of ln(p(0)/p(π)) was 1.0e-4, 2.5e-5,
-/// 6.3e-6 and 1.6e-6 on 128, 256, 512 and 1024 cells (a quarter per halving), so on 512
-/// cells it is bounded by 1e-5 (was 2e-3).
+/// second order: the relative error of ln(p(0)/p(π)) is 1.0e-4, 2.5e-5, 6.3e-6 and 1.6e-6 on
+/// 128, 256, 512 and 1024 cells (a quarter per halving), so on 512 cells it is bounded by 1e-5.
 #[test]
 fn stationary_density_is_von_mises_in_the_closed_form_limit() {
     let (k, g, i) = (1.5, 0.02, 0.01);
@@ -126,7 +125,7 @@ fn predict_default(params: &ParamSet) -> AveragedPrediction {
 ///
 /// The detector's own numbers are pinned besides: the curvatures −26.2484918234202 and
 /// 0.263082964416178 and the peaks (0; ±1.18682389135614, the 68° point of the 2° peak grid),
-/// as this test printed them at commit 9f79ab2. The computation is direct (quadrature, linear
+/// as this test computes them. The computation is direct (quadrature, linear
 /// solves, a fixed implicit Euler march), so 1e-9 relative is rounding plus margin. Against a
 /// finer mesh of the same reduction (512 cells, 33 nodes, dt 0.25) the curvatures moved by
 /// 2.0e-4 and 3.8e-4 relative, nearly all from the cells (second order, so the 256-cell value is

@@ -532,9 +532,8 @@ mod tests {
             assert!(t > 0.0 && f > 0.0 && t < 0.2 && f < 0.3, "{t} {f}");
         }
         // The physical bounds above say little; the values are pinned at the branch's first
-        // and last points, as this test printed them at commit 9f79ab2 (22 branch points, 16
-        // converged; 15 since engine 0.3 computes the drift with fused multiply-adds, which
-        // changes its coefficients' rounding, while the first and last values held to 1e-8):
+        // and last points, as this test computes them (22 branch points, 15 converged; the
+        // count depends on the drift's rounding, the first and last values only to 1e-8):
         // (<θ'²>, <φ'²>) at eta = 0.672135493221211 and 0.764177908714782. To 1e-8
         // relative: Newton stops at steps below 1e-12 of |κ|, and the residual's Taylor
         // samples carry rounding amplified to ~1e-12 of its size (`taylor`), far inside that.

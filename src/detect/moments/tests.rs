@@ -12,12 +12,12 @@ fn sdof() -> ParamSet {
 /// between 0.65 and 0.75, so ±0.05 is the seed's resolution.
 ///
 /// The value itself is pinned: eta* = 0.672124399291352, printed by this test
-/// (`cargo test --release --lib fig_2_2a -- --nocapture` with the value logged) on engine 0.3.
+/// (`cargo test --release --lib fig_2_2a -- --nocapture` with the value logged).
 /// The bisection stops at a bracket of 1e-10 (1 + |eta|) around a det J_z whose Newton solves
 /// converge to 1e-11, so 1e-9 leaves a margin of 5 over the method's own error. The drift's
-/// rounding moves it further: engine 0.2 (commit 9f79ab2), whose drift had no fused
-/// multiply-adds but was otherwise the same formula, gave 0.672124391095713, 8.2e-9 lower; so a
-/// change of the model's arithmetic re-pins this value, and a change of the method must not.
+/// rounding moves it further: the same formula without fused multiply-adds gives
+/// 0.672124391095713, 8.2e-9 lower; so a change of the model's arithmetic re-pins this value,
+/// and a change of the method must not.
 /// (The arc-length continuation of the full system locates the same sign change within 1e-7,
 /// `continuation_passes_the_pitchfork_and_switches_branch`.)
 #[test]
@@ -29,9 +29,9 @@ fn fig_2_2a_critical_eta() {
 }
 
 /// Fig. 2.2b: eta = 0.65, the pitchfork in mu_r "around mu_r = 0.3" (same resolution).
-/// Pinned as fig. 2.2a is: mu_r* = 0.316874779155478 (this test's value on engine 0.3; 5.3e-9
-/// lower, 0.316874773846939, on engine 0.2 at commit 9f79ab2), to 1e-9 (the bisection's 1e-10
-/// bracket).
+/// Pinned as fig. 2.2a is: mu_r* = 0.316874779155478 (this test's value; 5.3e-9 lower,
+/// 0.316874773846939, without fused multiply-adds in the drift), to 1e-9 (the bisection's
+/// 1e-10 bracket).
 #[test]
 fn fig_2_2b_critical_mu_r() {
     let c = critical_value(&sdof(), "mu_r", 0.1, 0.6).unwrap();
@@ -70,8 +70,8 @@ fn continuation_passes_the_pitchfork_and_switches_branch() {
     let critical = r.critical[0].value;
     let bisected = critical_value(&sdof(), "eta", 0.4, 0.9).unwrap().value;
     // Two solvers of the same point: the arc-length bisection on the 14-equation system
-    // (`continuation::locate`) and the bisection in eta on the symmetric one. At commit 9f79ab2
-    // they differ by 9.1e-9: the arc-length bisection brackets to 1e-10, but its corrector
+    // (`continuation::locate`) and the bisection in eta on the symmetric one. They
+    // differ by 9.1e-9: the arc-length bisection brackets to 1e-10, but its corrector
     // works on a bordered system that turns singular at the pitchfork, so the last accepted
     // point is only as good as a Newton solve of a nearly singular system. 1e-7 (was 1e-4) is
     // ten times the measured difference.
@@ -135,7 +135,7 @@ fn harvester_with_ch2_parameters_matches_sdof() {
 
 /// Fig. 2.7a: for mu_r = 0.3, eta = 0.6, D = 0.05 the seed reads xi_p ≈ 0.01 and ≈ 0.04 on
 /// the limit-point curve; and the traced curve passes through those points. The two values
-/// are pinned too: 0.00996480870743593 and 0.0385250152458747, this test's at commit 9f79ab2,
+/// are pinned too: 0.00996480870743593 and 0.0385250152458747, as this test computes them,
 /// to 1e-9 (the bisection's 1e-10 bracket); `tests/moments_sweep.rs` checks the sweep's
 /// polyline against them.
 #[test]
@@ -194,8 +194,8 @@ fn bad_input_gives_clear_errors() {
 /// xi_e holds the 10 ohm and 3.9 ohm markers (0.02, 0.037, table 4.1), leaves the open
 /// circuit (0) on its left and the short circuit on its right, and its right edge sits at
 /// the 1 ohm marker (0.0637) — the seed's "right bifurcation boundary predicted reasonably
-/// well". Both edges are pinned too, 0.00883605908602476 and 0.0646354286000133 (this
-/// test's values at commit 9f79ab2), to 1e-9 (the bisection's 1e-10 bracket).
+/// well". Both edges are pinned too, 0.00883605908602476 and 0.0646354286000133 (as this
+/// test computes them), to 1e-9 (the bisection's 1e-10 bracket).
 #[test]
 fn fig_4_6_harvester_region_in_xi_e() {
     let p = ParamSet::defaults(ModelKind::SdofHarvester);
@@ -261,7 +261,7 @@ fn harvester_branch_closes_on_the_second_pitchfork() {
     // Where the branch crosses φ0 = 0, from its last two points (one each side): by the
     // mirror symmetry λ(φ0) is even, λ = λ* − φ0²/a + O(φ0⁴), so the parabola through the two
     // points gives λ* up to the φ0⁴ term; with |φ0| < 0.04 there it is 2.7e-9 off the bisected
-    // pitchfork at commit 9f79ab2. 1e-7 is the bound, against a continuation step of 4.6e-5
+    // pitchfork. 1e-7 is the bound, against a continuation step of 4.6e-5
     // that the last point alone (the check above) is off by.
     let prev = &b.points[b.points.len() - 2];
     assert!(prev.z[0] > 0.0, "the last two points straddle the pitchfork: {} {}", prev.z[0], last.z[0]);

@@ -107,16 +107,16 @@ fn oscillator_action_converges_at_second_order_to_the_gaussian_exponent() {
     let order = (errors[0] / errors[1]).log2();
     let order2 = (errors[1] / errors[2]).log2();
     assert!(order > 1.8 && order2 > 1.8, "orders {order} {order2}, errors {errors:?}");
-    // At commit 9f79ab2 the errors were 4.4e-8, 1.0e-8 and 2.6e-9 (3.0e-9 relative) on 150,
-    // 300 and 600 intervals: second order, so 600 intervals are within 1e-8 (was 1e-3).
+    // The errors are 4.4e-8, 1.0e-8 and 2.6e-9 (3.0e-9 relative) on 150, 300 and 600
+    // intervals: second order, so 600 intervals are within 1e-8.
     assert!(errors[2] < 1e-8 * exact, "{errors:?} of {exact}");
 }
 
 /// A Gaussian stationary start makes S(x_f) = ½ x_fᵀ P⁻¹ x_f at any horizon (the stationary
 /// density propagates to itself), and the terminal multiplier is its gradient. The
-/// transcription reproduces this quadratic exactly (at commit 9f79ab2 S and S' were off by
-/// 3e-14 and S'' by 6.6e-9 relative on 400 intervals), so what is left is the Newton residual
-/// (1e-10) and rounding: 1e-10 for S and S', 1e-7 for S'' (was 1e-3 for all three).
+/// transcription reproduces this quadratic exactly (S and S' are off by 3e-14 and S'' by
+/// 6.6e-9 relative on 400 intervals), so what is left is the Newton residual (1e-10) and
+/// rounding: 1e-10 for S and S', 1e-7 for S''.
 #[test]
 fn stationary_start_reproduces_the_stationary_density_at_any_horizon() {
     let o = Oscillator { zeta: 0.15, d: 0.2 };
@@ -210,7 +210,7 @@ fn rest_path_is_singular_because_the_linear_pendulum_momentum_is_conserved() {
 }
 
 /// The seed's procedure converges from its backward integration and gives a finite β. Its
-/// numbers are pinned as this test printed them at commit 9f79ab2 (there is no reference to
+/// numbers are pinned as this test computes them (there is no reference to
 /// hold them to; see `seed_boundary_answer_depends_on_the_continuation_history`): the horizon
 /// shortened to 6.5536 on 400 intervals, p''/p = 0.00204926787613341 and β = −1.10793676468571,
 /// to 1e-6 relative (the Newton residual tolerance is 1e-10 against an action of 1.1e-3).
@@ -236,8 +236,8 @@ fn seed_procedure_converges() {
 /// answer depends on the continuation history (through the fixed τ = 0 costate and the
 /// shortened horizon), so it is not a property of the parameter point. Pinned here as
 /// measured, so that a change in the solver that alters it is noticed, with the curvatures
-/// p''/p (−0.00790591213182162, −0.0659728379544093, +0.0134673840205150, this test's at
-/// commit 9f79ab2) to 1e-6 relative (the Newton residual tolerance 1e-10 against actions of
+/// p''/p (−0.00790591213182162, −0.0659728379544093, +0.0134673840205150, as this test
+/// computes them) to 1e-6 relative (the Newton residual tolerance 1e-10 against actions of
 /// 3e-3 to 4e-3).
 #[test]
 fn seed_boundary_answer_depends_on_the_continuation_history() {
