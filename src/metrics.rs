@@ -24,8 +24,11 @@ use crate::model::{ModelKind, ParamSet, PointConfig, Sde};
 pub struct Metric {
     pub name: &'static str,
     pub unit: &'static str,
+    /// The controlled estimate (martingale control variates, `ensemble::controls`) and its SE.
     pub value: f64,
     pub se: f64,
+    /// The plain ensemble mean and its SE, beside it for comparison.
+    pub plain: (f64, f64),
     /// Value and SE divided by the benchmark's exact value, where a benchmark exists.
     pub normalized: Option<(f64, f64)>,
 }
@@ -214,6 +217,7 @@ pub fn metric_names(kind: ModelKind) -> Vec<&'static str> {
         channels: Vec::new(),
         mean: Vec::new(),
         se: Vec::new(),
+        controlled: crate::ensemble::controls::Controlled { mean: Vec::new(), se: Vec::new(), used: 0 },
         realizations: 0,
         valid: 0,
         non_finite: 0,
@@ -256,20 +260,33 @@ struct Builder<'a> {
 impl Builder<'_> {
     /// A metric that is `scale` times a channel mean.
     fn scaled(&mut self, name: &'static str, unit: &'static str, channel: &str, scale: f64, bench: Option<f64>) {
-        let (m, s) = self.stats.channel(channel);
-        self.push(name, unit, m * scale, s * scale.abs(), bench);
+        let scaled = |(m, s): (f64, f64)| (m * scale, s * scale.abs());
+        let (controlled, plain) = (self.stats.channel_controlled(channel), self.stats.channel(channel));
+        self.push_both(name, unit, scaled(controlled), scaled(plain), bench);
     }
 
     /// The RMS of a channel holding a square: sqrt(mean), SE by the delta method.
     fn rms(&mut self, name: &'static str, unit: &'static str, channel: &str, scale: f64, bench: Option<f64>) {
-        let (m, s) = self.stats.channel(channel);
-        let rms = m.sqrt();
-        self.push(name, unit, rms * scale, s / (2.0 * rms) * scale, bench);
+        let rms = |(m, s): (f64, f64)| (m.sqrt() * scale, s / (2.0 * m.sqrt()) * scale);
+        let (controlled, plain) = (self.stats.channel_controlled(channel), self.stats.channel(channel));
+        self.push_both(name, unit, rms(controlled), rms(plain), bench);
     }
 
+    /// A metric known exactly (no ensemble estimate behind it).
     fn push(&mut self, name: &'static str, unit: &'static str, value: f64, se: f64, bench: Option<f64>) {
+        self.push_both(name, unit, (value, se), (value, se), bench);
+    }
+
+    fn push_both(
+        &mut self,
+        name: &'static str,
+        unit: &'static str,
+        (value, se): (f64, f64),
+        plain: (f64, f64),
+        bench: Option<f64>,
+    ) {
         let normalized = bench.map(|b| (value / b, se / b));
-        self.metrics.push(Metric { name, unit, value, se, normalized });
+        self.metrics.push(Metric { name, unit, value, se, plain, normalized });
     }
 }
 

@@ -90,7 +90,7 @@ fn to_json(
         .map(|m| {
             (
                 m.name.to_string(),
-                json!({"value": m.value, "se": m.se, "unit": m.unit,
+                json!({"value": m.value, "se": m.se, "plain": m.plain.0, "plain_se": m.plain.1, "unit": m.unit,
                        "normalized": m.normalized.map(|n| n.0), "normalized_se": m.normalized.map(|n| n.1)}),
             )
         })

@@ -6,6 +6,7 @@
 
 use std::f64::consts::PI;
 
+use super::controls::ControlSums;
 use super::pdf::CurvatureKernel;
 use super::spectrum::{self, GroupSum, MAX_SIGNALS, Welch};
 use super::stream::{Increments, LaneRng};
@@ -45,7 +46,9 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
     let (steps, burn) = settings.steps();
     let every = settings.observe_every();
     let h = settings.dt;
-    let mut increments = Increments::<L>::new(settings.noise, (model.noise_intensity() * h).sqrt());
+    let increment_sd = (model.noise_intensity() * h).sqrt();
+    let mut increments = Increments::<L>::new(settings.noise, increment_sd);
+    let mut controls = ControlSums::<L>::new(increment_sd);
     let angle = model.angle();
     let bins = histogram.len();
     let bin_scale = bins as f64 / (2.0 * PI);
@@ -101,6 +104,9 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
             w.push(plan, &sample);
         }
         let dw = increments.next(&mut rng);
+        if n >= burn {
+            controls.add(model, &y, &d0, dw);
+        }
         integrate::step(settings.scheme, model, &mut y, &d0, h, dw);
         if let Some(a) = angle {
             for l in 0..L {
@@ -125,7 +131,10 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
     let observed_time = (steps - burn) as f64 * h;
     for l in 0..count {
         let means: Vec<f64> = job.slots.iter().map(|&c| sums[c][l] / observed).collect();
-        let ok = finite[l] && means.iter().all(|m| m.is_finite()) && (0..N).all(|i| y[i][l].is_finite());
+        let controls = controls.lane::<N, M>(l, observed_time);
+        let ok = finite[l]
+            && means.iter().chain(&controls).all(|m| m.is_finite())
+            && (0..N).all(|i| y[i][l].is_finite());
         if !ok {
             out.push(None);
             continue;
@@ -139,6 +148,7 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
         let net = angle.map_or(0.0, |a| (unwrapped(y[a][l], turns[l]) - start[l]) / (2.0 * PI));
         out.push(Some(Realization {
             means,
+            controls,
             full_turn: angle.is_some() && highest[l] - lowest[l] >= 2.0 * PI,
             turn_rate: net.abs() / observed_time,
         }));

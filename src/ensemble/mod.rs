@@ -12,6 +12,7 @@
 //! every number is bit-identical for any thread count and chunk size.
 
 mod block;
+pub mod controls;
 pub mod options;
 pub mod pdf;
 pub mod sequential;
@@ -322,6 +323,8 @@ impl Progress for Silent {}
 pub(crate) struct Realization {
     /// Time average of every channel over the observed steps.
     pub(crate) means: Vec<f64>,
+    /// The martingale controls over the same window (`controls`): mean zero.
+    pub(crate) controls: Vec<f64>,
     /// Whether the unwrapped angle spanned at least one full turn while observed.
     pub(crate) full_turn: bool,
     /// Net turns per unit τ while observed.
@@ -333,9 +336,11 @@ pub(crate) struct Realization {
 pub struct EnsembleStats {
     /// Channel names: the model's, then the curvature kernels where the model has an angle.
     pub channels: Vec<&'static str>,
-    /// Ensemble mean and standard error of every channel's time average.
+    /// Ensemble mean and standard error of every channel's time average (plain).
     pub mean: Vec<f64>,
     pub se: Vec<f64>,
+    /// The same means estimated with the martingale control variates, and their SEs.
+    pub controlled: controls::Controlled,
     pub realizations: u64,
     /// Realizations that finished with finite values and entered the statistics.
     pub valid: u64,
@@ -354,10 +359,18 @@ pub struct EnsembleStats {
 }
 
 impl EnsembleStats {
-    /// Mean and SE of a channel by name.
+    /// Plain mean and SE of a channel by name.
     pub fn channel(&self, name: &str) -> (f64, f64) {
         match self.channels.iter().position(|c| *c == name) {
             Some(i) => (self.mean[i], self.se[i]),
+            None => (f64::NAN, f64::NAN),
+        }
+    }
+
+    /// Controlled mean and SE of a channel by name (`controls`).
+    pub fn channel_controlled(&self, name: &str) -> (f64, f64) {
+        match self.channels.iter().position(|c| *c == name) {
+            Some(i) => (self.controlled.mean[i], self.controlled.se[i]),
             None => (f64::NAN, f64::NAN),
         }
     }
@@ -590,12 +603,16 @@ fn reduce(
 ) -> EnsembleStats {
     let mut histogram = vec![0u64; results.first().map_or(0, |r| r.1.len())];
     let mut realizations = Vec::new();
+    let mut indexed = Vec::new();
     let mut non_finite = 0;
     for (chunk, h, _) in results {
         histogram.iter_mut().zip(h).for_each(|(a, b)| *a += b);
         for r in chunk {
             match r {
-                Some(r) => realizations.push(r),
+                Some(r) => {
+                    indexed.push(((realizations.len() as u64) + non_finite, r));
+                    realizations.push(r);
+                }
                 None => non_finite += 1,
             }
         }
@@ -608,10 +625,12 @@ fn reduce(
         se.push(s);
     }
     let full_turns = realizations.iter().filter(|r| r.full_turn).count();
+    let controlled = controls::estimate(&indexed, channels.len(), (&mean, &se));
     EnsembleStats {
         channels,
         mean,
         se,
+        controlled,
         realizations: count,
         valid: valid as u64,
         non_finite,

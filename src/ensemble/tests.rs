@@ -7,7 +7,10 @@ use crate::model::sdof::Sdof;
 use crate::model::{ModelKind, ParamSet};
 
 fn bits(stats: &EnsembleStats) -> Vec<u64> {
-    let mut v: Vec<u64> = stats.mean.iter().chain(&stats.se).map(|x| x.to_bits()).collect();
+    let (controlled, used) = (&stats.controlled, stats.controlled.used as u64);
+    let mut v: Vec<u64> =
+        stats.mean.iter().chain(&stats.se).chain(&controlled.mean).chain(&controlled.se).map(|x| x.to_bits()).collect();
+    v.push(used);
     v.extend(&stats.histogram);
     v.extend([
         stats.valid,

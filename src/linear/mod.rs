@@ -16,7 +16,7 @@ pub mod monte_carlo;
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::model::{Channels, Deriv, Sde};
+use crate::model::{Channels, Controls, Deriv, MAX_CONTROLS, Sde};
 
 /// A linear SDE with named linear outputs.
 #[derive(Debug, Clone, PartialEq)]
@@ -160,6 +160,18 @@ impl<const N: usize> Sde<N> for LinearSde<N> {
         for (o, (_, c)) in out.iter_mut().zip(&self.outputs) {
             *o = c.iter().zip(y).map(|(c, y)| c * y).sum();
         }
+    }
+
+    /// Every state: for a quadratic u = xᵀ S x, ∇uᵀ b = 2 xᵀ S b is a combination of them, so
+    /// with fitted coefficients they hold the martingale of each output's Poisson solution.
+    const CONTROLS: usize = {
+        assert!(N <= MAX_CONTROLS, "a linear SDE with controls has at most MAX_CONTROLS states");
+        N
+    };
+
+    #[inline(always)]
+    fn control(&self, y: &[f64; N], _d: &Deriv<N>, out: &mut Controls) {
+        out[..N].copy_from_slice(y);
     }
 
     fn observe(&self, y: &[f64; N], _d: &Deriv<N>, out: &mut Channels) {

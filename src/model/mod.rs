@@ -80,6 +80,12 @@ pub const MAX_CHANNELS: usize = 16;
 /// One sample of every observation channel.
 pub type Channels = [f64; MAX_CHANNELS];
 
+/// The most martingale control functions a model may have ([`Sde::control`]).
+pub const MAX_CONTROLS: usize = 16;
+
+/// One sample of every control function.
+pub type Controls = [f64; MAX_CONTROLS];
+
 /// Drift and noise gain of an SDE at one state: the increment over a step h with Wiener
 /// increment ΔW is `drift * h + gain * ΔW`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -135,6 +141,16 @@ pub trait Sde<const N: usize>: Sync {
     }
     /// Write one sample of every signal into `out[..signals().len()]`.
     fn signal(&self, _y: &[f64; N], _d: &Deriv<N>, _out: &mut [f64; MAX_SIGNALS]) {}
+    /// How many control functions [`Sde::control`] writes (at most [`MAX_CONTROLS`]; none by
+    /// default).
+    const CONTROLS: usize = 0;
+    /// The control functions g_m(y) of the martingale control variates Z_m = (1/T) Σ_k
+    /// g_m(y_k) ΔW_k that the ensemble accumulates over the observed window
+    /// (`ensemble::controls`): `out[..CONTROLS]`, at the state y_k a step starts from, with
+    /// `d = deriv(y_k)`. Any g gives E Z_m = 0, since ΔW_k is independent of y_k; the useful
+    /// ones are the noise-row components of ∇u for the u whose Itô martingale ∫ ∇uᵀ b dW
+    /// cancels a statistic's fluctuations (the Poisson equation, Henderson & Glynn 2002).
+    fn control(&self, _y: &[f64; N], _d: &Deriv<N>, _out: &mut Controls) {}
 }
 
 /// Check a model's [`Sde::NOISE_ROWS`]: at every state given, each row marked noise-free has a

@@ -21,7 +21,7 @@
 //! The 3×3 mass matrix is solved in closed form: the third row gives
 //! ψ_us'' = (f₃ − θ'')/(1 + u), which leaves a 2×2 system in (θ'', φ'').
 
-use super::{Channels, Deriv, ParamSet, Sde};
+use super::{Channels, Controls, Deriv, ParamSet, Sde};
 
 /// State indices.
 pub const THETA: usize = 0;
@@ -197,6 +197,22 @@ impl Sde<7> for QuarterCar {
     fn signal(&self, y: &[f64; 7], d: &Deriv<7>, out: &mut [f64; crate::model::MAX_SIGNALS]) {
         out[0] = y[THETA_DOT] - y[PHI_DOT];
         out[1] = d.drift[THETA_DOT] + d.drift[PSI_US_DOT];
+    }
+
+    /// The road noise enters the tire deflection s alone, so a control is Σ g(y_k) ΔW_k with
+    /// g = ∂u/∂s. For the linearized system g is a combination of the states; of the states,
+    /// the angle's sine and cosine and their products with the states, these five (θ, s, θ',
+    /// φ', s cos φ) took the most of the variance that all 16 took on eight points of the
+    /// committed studies (a greedy selection; the others added at most 5 %).
+    const CONTROLS: usize = 5;
+
+    #[inline(always)]
+    fn control(&self, y: &[f64; 7], d: &Deriv<7>, out: &mut Controls) {
+        out[0] = y[THETA];
+        out[1] = y[TIRE_DEFLECTION];
+        out[2] = y[THETA_DOT];
+        out[3] = y[PHI_DOT];
+        out[4] = y[TIRE_DEFLECTION] * d.angle_cos;
     }
 
     /// Squared velocities, generator velocity θ' − φ' (eq. 3.27), sprung-mass acceleration

@@ -16,7 +16,7 @@
 //! (eq. 4.15). The 2×2 mass matrix is inverted in closed form; its determinant is
 //! μ_r η² (1 + μ_r sin² ψ) in ch. 2 (the denominator of eq. A.1, A.3), always positive.
 
-use super::{Channels, Deriv, ModelKind, ParamSet, Sde};
+use super::{Channels, Controls, Deriv, ModelKind, ParamSet, Sde};
 
 /// The SDOF IPVA system with all of eq. 4.10's terms; see the module docs.
 #[derive(Debug, Clone, PartialEq)]
@@ -122,6 +122,25 @@ impl Sde<4> for Sdof {
     fn signal(&self, y: &[f64; 4], _d: &Deriv<4>, out: &mut [f64; crate::model::MAX_SIGNALS]) {
         out[0] = y[THETA_DOT];
         out[1] = y[THETA_DOT] - y[PSI_DOT];
+    }
+
+    /// The excitation enters both velocity rows with the angle-dependent gain b(ψ) = M(ψ)⁻¹ e₁,
+    /// so a control is Σ (∂u/∂θ' b_θ' + ∂u/∂ψ' b_ψ') ΔW_k: the velocities times each row's
+    /// gain, and θ' cos ψ times the ψ' row's. Of the states, the angle's sine and cosine and
+    /// their products times either gain, these five took the most of the variance that all 16
+    /// took on four points of the committed studies (a greedy selection; the others added at
+    /// most 10 % together).
+    const CONTROLS: usize = 5;
+
+    #[inline(always)]
+    fn control(&self, y: &[f64; 4], d: &Deriv<4>, out: &mut Controls) {
+        let (b1, b2) = (d.gain[THETA_DOT], d.gain[PSI_DOT]);
+        let (td, pd) = (y[THETA_DOT], y[PSI_DOT]);
+        out[0] = td * b1;
+        out[1] = td * b2;
+        out[2] = pd * b1;
+        out[3] = pd * b2;
+        out[4] = td * d.angle_cos * b2;
     }
 
     #[inline(always)]

@@ -64,6 +64,8 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
         let metric = |r: &PointResult| r.metrics[i].clone();
         t.f64(m.name, m.unit, results().map(|r| metric(r).value));
         t.f64(&format!("{}_se", m.name), m.unit, results().map(|r| metric(r).se));
+        t.f64(&format!("{}_plain", m.name), m.unit, results().map(|r| metric(r).plain.0));
+        t.f64(&format!("{}_plain_se", m.name), m.unit, results().map(|r| metric(r).plain.1));
         if m.normalized.is_some() {
             let norm = |r: &PointResult| metric(r).normalized.unwrap_or((f64::NAN, f64::NAN));
             t.f64(&format!("{}_norm", m.name), "1", results().map(|r| norm(r).0));
@@ -78,6 +80,7 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
     t.u64("valid", "", results().map(|r| r.stats.valid));
     t.u64("non_finite", "", results().map(|r| r.stats.non_finite));
     t.u64("samples_per_realization", "", results().map(|r| r.stats.samples_per_realization));
+    t.u64("controls", "", results().map(|r| r.stats.controlled.used as u64));
     if plan.settings.adaptive.is_some() {
         sequential_columns(&mut t, rows);
     }

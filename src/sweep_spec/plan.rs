@@ -295,6 +295,11 @@ impl Plan {
         if matches!(self.method.evaluation, super::Evaluation::MonteCarlo | super::Evaluation::Moments { .. }) {
             h.write(b"arithmetic-fma");
         }
+        // Monte Carlo metrics are the controlled estimates (`ensemble::controls`): other
+        // values and SEs than the same spec gave before, so earlier shards are foreign.
+        if self.method.evaluation == super::Evaluation::MonteCarlo {
+            h.write(b"martingale-controls");
+        }
         // The detector's settings change its values (they are not hashed otherwise, since a
         // Monte Carlo sweep's results do not depend on them).
         if self.method.evaluation == super::Evaluation::Wpi {
