@@ -132,9 +132,8 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
     for l in 0..count {
         let means: Vec<f64> = job.slots.iter().map(|&c| sums[c][l] / observed).collect();
         let controls = controls.lane::<N, M>(l, observed_time);
-        let ok = finite[l]
-            && means.iter().chain(&controls).all(|m| m.is_finite())
-            && (0..N).all(|i| y[i][l].is_finite());
+        let ok =
+            finite[l] && means.iter().chain(&controls).all(|m| m.is_finite()) && (0..N).all(|i| y[i][l].is_finite());
         if !ok {
             out.push(None);
             continue;

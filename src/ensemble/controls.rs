@@ -157,9 +157,7 @@ pub(super) fn estimate(valid: &[(u64, &Realization)], channels: usize, plain: (&
         .iter()
         .map(|(index, r)| {
             let beta = &betas[(index % FOLDS) as usize];
-            (0..channels)
-                .map(|c| r.means[c] - (0..p).map(|m| beta[(m, c)] * r.controls[m]).sum::<f64>())
-                .collect()
+            (0..channels).map(|c| r.means[c] - (0..p).map(|m| beta[(m, c)] * r.controls[m]).sum::<f64>()).collect()
         })
         .collect();
     let (mut out_mean, mut out_se) = (Vec::with_capacity(channels), Vec::with_capacity(channels));
@@ -313,7 +311,8 @@ mod tests {
                 EnsembleSettings { realizations: 2000, t_end: 200.0, burn_in: 20.0, scheme, ..Default::default() };
             let mut run = EnsembleRun::new(model, &settings, 9, 0xc0de).unwrap();
             run.extend_to(settings.realizations, &Silent).unwrap();
-            let z: Vec<&Vec<f64>> = run.results.iter().flat_map(|c| c.0.iter().flatten()).map(|r| &r.controls).collect();
+            let z: Vec<&Vec<f64>> =
+                run.results.iter().flat_map(|c| c.0.iter().flatten()).map(|r| &r.controls).collect();
             (0..z[0].len()).map(|m| crate::ensemble::mean_se(z.iter().map(|z| z[m]))).collect()
         }
         let mut qc = ParamSet::defaults(ModelKind::QuarterCar);
@@ -367,7 +366,8 @@ mod tests {
             number("xi_e", 0.2),
         ];
         let smoke = vec![number("eta", 0.97), text("table", "table-3.3"), number("d", 0.5), number("xi_e", 0.03)];
-        let ch2 = vec![number("mu_r", 0.3), number("xi", 0.02), number("xi_p", 0.07), number("D", 0.02), number("eta", 0.65)];
+        let ch2 =
+            vec![number("mu_r", 0.3), number("xi", 0.02), number("xi_p", 0.07), number("D", 0.02), number("eta", 0.65)];
         let ch4 = vec![
             text("table", "table-4.3"),
             number("eta", 0.45),
@@ -395,7 +395,13 @@ mod tests {
             for m in r.metrics.iter().filter(|m| m.plain.1 > 0.0) {
                 let (plain, plain_se) = m.plain;
                 let combined = m.se.hypot(plain_se);
-                assert!((m.value - plain).abs() < 3.0 * combined, "{name} {}: {} ± {} vs plain {plain} ± {plain_se}", m.name, m.value, m.se);
+                assert!(
+                    (m.value - plain).abs() < 3.0 * combined,
+                    "{name} {}: {} ± {} vs plain {plain} ± {plain_se}",
+                    m.name,
+                    m.value,
+                    m.se
+                );
                 assert!(m.se < 1.2 * plain_se, "{name} {}: controlled SE {} above the plain {plain_se}", m.name, m.se);
             }
         }
