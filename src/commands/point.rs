@@ -3,20 +3,21 @@
 use anyhow::Result;
 
 use crate::cli::PointArgs;
-use crate::metrics::{self, PointResult};
+use crate::ensemble::point::{self as ensemble_point, PointResult};
+use crate::evaluate::monte_carlo;
+use crate::execute::progress::Reporter;
 use crate::model::PointConfig;
-use crate::progress::Reporter;
 
 pub fn run(args: PointArgs) -> Result<()> {
     let point = super::resolve_point(&args.model, &args.set)?;
     let kind = point.kind();
     let settings = super::ensemble_settings(&args.ensemble)?;
-    metrics::validate_adaptive(kind, &settings).map_err(|e| anyhow::anyhow!("--adaptive-metric: {e}"))?;
+    ensemble_point::validate_adaptive(kind, &settings).map_err(|e| anyhow::anyhow!("--adaptive-metric: {e}"))?;
     let seed = args.ensemble.seed.unwrap_or(1);
     super::set_threads(args.threads)?;
     let progress = Reporter::new(kind.name(), settings.realizations);
     let started = std::time::Instant::now();
-    let result = metrics::evaluate(&point, &settings, seed, &progress).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let result = monte_carlo::evaluate(&point, &settings, seed, &progress).map_err(|e| anyhow::anyhow!("{e}"))?;
     progress.finish();
     let elapsed = started.elapsed().as_secs_f64();
     if args.json {
