@@ -179,6 +179,7 @@ impl Builder<'_> {
         self.push_both(name, unit, (value, se), (value, se), bench);
     }
 
+    /// A metric from its controlled and its plain estimate, each (value, SE).
     fn push_both(
         &mut self,
         name: &'static str,
@@ -306,6 +307,7 @@ mod tests {
                 channels: Vec::new(),
                 mean: Vec::new(),
                 se: Vec::new(),
+                controlled: crate::ensemble::controls::Controlled { mean: Vec::new(), se: Vec::new(), used: 0 },
                 realizations: 0,
                 valid: 0,
                 non_finite: 0,
