@@ -17,8 +17,11 @@ use crate::model::{ModelKind, PointConfig};
 pub struct Metric {
     pub name: &'static str,
     pub unit: &'static str,
+    /// The controlled estimate (martingale control variates, `ensemble::controls`) and its SE.
     pub value: f64,
     pub se: f64,
+    /// The plain ensemble mean and its SE, beside it for comparison.
+    pub plain: (f64, f64),
     /// Value and SE divided by the benchmark's exact value, where a benchmark exists.
     pub normalized: Option<(f64, f64)>,
 }
