@@ -11,22 +11,25 @@
 //!     model (equations) + integrate (one step) + ensemble (realizations, streams, reductions)
 //!     ─▶ metrics (seed's statistics, normalized by the linear benchmark) ─▶ one Parquet row
 //!     ─▶ checkpoint ─▶ shard file ─▶ merge: points.parquet, bifurcation map, surfaces ─▶ plots
+//! staged sweep ([prune]): strategy ─▶ stage 1 ─▶ its rows ─▶ stage 2 ─▶ … ─▶ one row per grid cell
 //! ```
 //!
 //! - [`sweep_spec`] reads the TOML (`SweepSpec`, located errors) and resolves it into a `Plan`;
 //! - [`grid`] knows axes (lists, ranges, derived fractions) and their Cartesian product;
 //! - [`shard`] splits points into contiguous, cost-balanced shards and names their files;
-//! - [`results`] names every path of a results directory ([`results::ResultsDir`]) and holds
-//!   the points table's schema: the rows written, the metadata read back;
-//! - [`sweep`] is the executor: it runs a shard point by point with atomic checkpoints, and
-//!   resumes one, whatever the evaluator;
+//! - [`results`] names every path of a results directory ([`results::ResultsDir`]), holds
+//!   the points table's schema (the rows written, the metadata read back) and reads what the
+//!   executor left: the spec copy, each shard's state, the non-finite count;
+//! - [`execute`] is the executor: it runs a shard point by point with atomic checkpoints, and
+//!   resumes one, whatever the evaluator, with its guards (damaged checkpoints recomputed and
+//!   named, too many non-finite realizations fail a point) and its progress reporting;
 //! - [`evaluate`] turns one point into its row: fixed or sequential Monte Carlo, moments, the
 //!   averaged dynamics, or WPI (a line of points at a time);
-//! - [`prune`] runs and merges pruned sweeps: a coarse stage, then a refine stage near class
-//!   changes (merge never calls back into it);
-//! - [`lock`] and [`integrity`] keep a shared or damaged results directory from giving a wrong
-//!   number: one run per shard, damaged checkpoints recomputed and named, too many non-finite
-//!   realizations fail a point;
+//! - [`prune`] holds the staged strategies (`mc-refine`, `screen`) and their one driver: each
+//!   stage chosen from the rows before it, run by the executor, the stages merged into one row
+//!   per grid cell (merge never calls back into it);
+//! - [`lock`] keeps two runs from computing one shard at once, and tells `ipva status` a
+//!   running shard from one whose run died;
 //! - [`cancel`] turns SIGTERM/SIGINT into a flag checked between points and chunks;
 //! - [`slurm`] writes the array and merge batch scripts and submits them with `sbatch`;
 //! - [`io`] writes and reads Parquet (tables, metadata, checksums, atomic renames), knowing
@@ -45,8 +48,8 @@
 //!
 //! The modules form layers, bottom to top, and an import only goes down (checked by
 //! `tests/layers.rs`): arrow, hash, io, lock, cancel; model; integrate; ensemble; linear,
-//! metrics; detect; grid, shard; sweep_spec; results; integrity, progress, evaluate; sweep; slurm,
-//! merge; prune; status, plot, report; cli; commands.
+//! metrics; detect; grid, shard; sweep_spec; results; evaluate; execute; slurm, merge; prune;
+//! status, plot, report; cli; commands.
 
 pub mod arrow;
 pub mod cancel;

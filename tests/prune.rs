@@ -9,10 +9,9 @@ use common::*;
 /// Fig. 2.7a's plane (sdof, eta = 0.6) above the rotation region: bimodal at moderate pivot
 /// damping, monomodal above ξp ≈ 0.05 — one class boundary across a 14 x 9 grid.
 ///
-/// 768 realizations a cell: with 384, a quarter of the bimodal region's cells came out
-/// undetermined, scattered, each one refined with its neighbours, so the work saved was up to
-/// the sample (engine 0.2's streams computed 76 cells, engine 0.3's 88). With 768 both
-/// engines leave 16 of 126 undetermined and compute 76.
+/// 768 realizations a cell: with 384, a quarter of the bimodal region's cells come out
+/// undetermined, scattered, each one refined with its neighbours, so the work saved depends on
+/// the sample; with 768, 16 of 126 are undetermined and 76 cells are computed.
 fn spec(name: &str, prune: &str) -> String {
     let d = "linear = { start = 0.02, stop = 0.06, num = 9 }";
     sdof_plane_spec(name, 3, 14, d, (768, 500.0, 200.0), prune)

@@ -28,12 +28,56 @@ fn terminal_bar(total: u64, scope: &str) -> Option<ProgressBar> {
     })
 }
 
-/// Realizations done out of a known total, shown as a bar or as log lines every few seconds.
-pub struct Reporter {
+/// The part both reporters share: a bar on a terminal, else a log line at most every 10 s
+/// (and at the end, for a known total).
+struct BarOrLog {
     bar: Option<ProgressBar>,
-    total: u64,
+    /// Realizations done, and when the last log line was written.
     state: Mutex<(u64, Instant)>,
     started: Instant,
+}
+
+impl BarOrLog {
+    fn new(bar: Option<ProgressBar>) -> BarOrLog {
+        BarOrLog { bar, state: Mutex::new((0, Instant::now())), started: Instant::now() }
+    }
+
+    /// `count` more realizations: the bar moves, or `log(done, seconds)` is written when it is
+    /// time (`total`: also when it is reached).
+    fn add(&self, count: u64, total: Option<u64>, log: impl FnOnce(u64, f64)) {
+        if let Some(bar) = &self.bar {
+            bar.inc(count);
+            return;
+        }
+        let Ok(mut state) = self.state.lock() else {
+            return;
+        };
+        state.0 += count;
+        if state.1.elapsed() >= Duration::from_secs(10) || Some(state.0) == total {
+            state.1 = Instant::now();
+            log(state.0, self.started.elapsed().as_secs_f64());
+        }
+    }
+
+    /// A line above the bar, or in the log.
+    fn println(&self, text: String) {
+        match &self.bar {
+            Some(bar) => bar.println(text),
+            None => eprintln!("{text}"),
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+/// Realizations done out of a known total, shown as a bar or as log lines every few seconds.
+pub struct Reporter {
+    out: BarOrLog,
+    total: u64,
     label: String,
 }
 
@@ -43,51 +87,31 @@ impl Reporter {
         if let Some(bar) = &bar {
             bar.set_message(label.to_string());
         }
-        Reporter {
-            bar,
-            total,
-            state: Mutex::new((0, Instant::now())),
-            started: Instant::now(),
-            label: label.to_string(),
-        }
+        Reporter { out: BarOrLog::new(bar), total, label: label.to_string() }
     }
 
     pub fn set_label(&mut self, label: &str) {
         self.label = label.to_string();
-        if let Some(bar) = &self.bar {
+        if let Some(bar) = &self.out.bar {
             bar.set_message(label.to_string());
         }
     }
 
     pub fn finish(&self) {
-        if let Some(bar) = &self.bar {
-            bar.finish_and_clear();
-        }
+        self.out.finish();
     }
 }
 
 impl Progress for Reporter {
     fn realizations_done(&self, count: u64) {
-        if let Some(bar) = &self.bar {
-            bar.inc(count);
-            return;
-        }
-        let Ok(mut state) = self.state.lock() else {
-            return;
-        };
-        state.0 += count;
-        if state.1.elapsed() >= Duration::from_secs(10) || state.0 == self.total {
-            state.1 = Instant::now();
-            let secs = self.started.elapsed().as_secs_f64();
+        self.out.add(count, Some(self.total), |done, secs| {
             eprintln!(
-                "[ipva] {}: {}/{} realizations, {:.0}/s, {:.0} s elapsed",
+                "[ipva] {}: {done}/{} realizations, {:.0}/s, {secs:.0} s elapsed",
                 self.label,
-                state.0,
                 self.total,
-                state.0 as f64 / secs.max(1e-9),
-                secs
+                done as f64 / secs.max(1e-9)
             );
-        }
+        });
     }
 }
 
@@ -95,20 +119,12 @@ impl Progress for Reporter {
 /// its message on a terminal, plain log lines otherwise (one per finished point, and one
 /// every 10 s in between).
 pub struct SweepReporter {
-    bar: Option<ProgressBar>,
+    out: BarOrLog,
     label: String,
     points: u64,
     realizations_per_point: u64,
-    state: Mutex<SweepState>,
-    started: Instant,
-}
-
-struct SweepState {
-    points_done: u64,
-    realizations_done: u64,
-    /// Realizations that sequential points did not need.
-    skipped: u64,
-    last_log: Instant,
+    /// Points done, and realizations that sequential points did not need.
+    state: Mutex<(u64, u64)>,
 }
 
 impl SweepReporter {
@@ -116,26 +132,19 @@ impl SweepReporter {
     pub fn new(label: &str, points: u64, realizations_per_point: u64) -> SweepReporter {
         let total = points * realizations_per_point;
         let scope = if points == 1 { String::new() } else { format!(" (all {points} points)") };
-        let bar = terminal_bar(total, &scope);
         let reporter = SweepReporter {
-            bar,
+            out: BarOrLog::new(terminal_bar(total, &scope)),
             label: label.to_string(),
             points,
             realizations_per_point,
-            state: Mutex::new(SweepState {
-                points_done: 0,
-                realizations_done: 0,
-                skipped: 0,
-                last_log: Instant::now(),
-            }),
-            started: Instant::now(),
+            state: Mutex::new((0, 0)),
         };
         reporter.set_message(0);
         reporter
     }
 
     fn set_message(&self, done: u64) {
-        if let Some(bar) = &self.bar {
+        if let Some(bar) = &self.out.bar {
             bar.set_message(format!("{}: {done} of {} points done", self.label, self.points));
         }
     }
@@ -145,39 +154,30 @@ impl SweepReporter {
         let Ok(mut state) = self.state.lock() else {
             return;
         };
-        state.points_done += 1;
-        self.set_message(state.points_done);
+        state.0 += 1;
+        self.set_message(state.0);
         // Above the bar on a terminal, so that the classes show there too.
-        let text = format!("[ipva] {}: point {}/{} {line}", self.label, state.points_done, self.points);
-        match &self.bar {
-            Some(bar) => bar.println(text),
-            None => eprintln!("{text}"),
-        }
+        self.out.println(format!("[ipva] {}: point {}/{} {line}", self.label, state.0, self.points));
     }
 
     /// A sequential point stopped `count` realizations short of its cap: the bar moves on by
     /// them, and the estimate of what is left shrinks.
     pub fn realizations_skipped(&self, count: u64) {
-        if let Some(bar) = &self.bar {
+        if let Some(bar) = &self.out.bar {
             bar.inc(count);
         }
         if let Ok(mut state) = self.state.lock() {
-            state.skipped += count;
+            state.1 += count;
         }
     }
 
     /// A line that should appear above the bar (or in the log).
     pub fn note(&self, line: &str) {
-        match &self.bar {
-            Some(bar) => bar.println(format!("[ipva] {}: {line}", self.label)),
-            None => eprintln!("[ipva] {}: {line}", self.label),
-        }
+        self.out.println(format!("[ipva] {}: {line}", self.label));
     }
 
     pub fn finish(&self) {
-        if let Some(bar) = &self.bar {
-            bar.finish_and_clear();
-        }
+        self.out.finish();
     }
 }
 
@@ -188,25 +188,16 @@ impl Progress for SweepReporter {
     }
 
     fn realizations_done(&self, count: u64) {
-        if let Some(bar) = &self.bar {
-            bar.inc(count);
-            return;
-        }
-        let Ok(mut state) = self.state.lock() else {
-            return;
-        };
-        state.realizations_done += count;
-        if state.last_log.elapsed() >= Duration::from_secs(10) {
-            state.last_log = Instant::now();
-            let secs = self.started.elapsed().as_secs_f64();
-            let total = (self.points * self.realizations_per_point).saturating_sub(state.skipped);
-            let rate = state.realizations_done as f64 / secs.max(1e-9);
+        let (points_done, skipped) = self.state.lock().map_or((0, 0), |s| *s);
+        self.out.add(count, None, |done, secs| {
+            let total = (self.points * self.realizations_per_point).saturating_sub(skipped);
+            let rate = done as f64 / secs.max(1e-9);
             // An upper bound for a sequential sweep: every point left may run to its cap.
-            let left = total.saturating_sub(state.realizations_done) as f64 / rate.max(1e-9);
+            let left = total.saturating_sub(done) as f64 / rate.max(1e-9);
             eprintln!(
-                "[ipva] {}: {} of {} points done, {}/{} realizations, {rate:.0}/s, eta {left:.0} s",
-                self.label, state.points_done, self.points, state.realizations_done, total
+                "[ipva] {}: {points_done} of {} points done, {done}/{total} realizations, {rate:.0}/s, eta {left:.0} s",
+                self.label, self.points
             );
-        }
+        });
     }
 }

@@ -17,7 +17,6 @@ use std::path::{Path, PathBuf};
 
 use crate::arrow::array::UInt64Array;
 use crate::arrow::record_batch::RecordBatch;
-use anyhow::Context;
 use rayon::prelude::*;
 
 use crate::io::stream::StreamWriter;
@@ -87,11 +86,19 @@ pub enum MergeError {
     #[error(transparent)]
     Results(#[from] crate::results::ResultsError),
     /// Reading or writing failed.
-    #[error(transparent)]
-    Io(#[from] anyhow::Error),
+    #[error("{0:#}")]
+    Io(Cause),
 }
 
 type Result<T> = std::result::Result<T, MergeError>;
+
+/// An error of a lower layer (reading or writing a table), kept with its causes.
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// A lower layer's error, or a message, as [`MergeError::Io`].
+pub(crate) fn io(e: impl Into<Cause>) -> MergeError {
+    MergeError::Io(e.into())
+}
 
 /// The files a merge wrote.
 #[derive(Debug, Clone)]
@@ -123,18 +130,18 @@ pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
             writer = Some(StreamWriter::create(&points, &batch.schema(), &meta)?);
         }
         rows += batch.num_rows();
-        writer.as_mut().map_or(Ok(()), |w| w.write(&batch))
+        writer.as_mut().map_or(Ok(()), |w| w.write(&batch)).map_err(Cause::from)
     });
     if let Err(e) = scanned {
         drop(writer);
         retire_stale_points(dir);
         return Err(e);
     }
-    writer.context("a sweep without points")?.finish()?;
+    writer.ok_or_else(|| io("a sweep without points"))?.finish().map_err(io)?;
     let source = Points::File(points.clone());
-    let mut outputs = if plan.axes.len() == 2 { maps::write(&plan, &source, dir)? } else { Vec::new() };
+    let mut outputs = if plan.axes.len() == 2 { maps::write(&plan, &source, dir).map_err(io)? } else { Vec::new() };
     outputs.extend(limit_curves(&plan, dir)?);
-    outputs.extend(spectra::write(&plan, &source, dir)?);
+    outputs.extend(spectra::write(&plan, &source, dir).map_err(io)?);
     Ok(Merged { points, rows, outputs })
 }
 
@@ -160,11 +167,11 @@ pub fn retire_stale_points(dir: &Path) {
 pub fn write_outputs(plan: &Plan, all: &RecordBatch, units: String, dir: &Path) -> Result<Merged> {
     let points = crate::results::ResultsDir::new(dir).points();
     let meta = crate::results::rows::meta(plan, "points", None, units);
-    table::write(&points, all, &meta)?;
+    table::write(&points, all, &meta).map_err(io)?;
     let source = Points::Memory(all);
-    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, &source, dir)? } else { Vec::new() };
+    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, &source, dir).map_err(io)? } else { Vec::new() };
     outputs.extend(limit_curves(plan, dir)?);
-    outputs.extend(spectra::write(plan, &source, dir)?);
+    outputs.extend(spectra::write(plan, &source, dir).map_err(io)?);
     Ok(Merged { points, rows: all.num_rows(), outputs })
 }
 
@@ -181,8 +188,8 @@ pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<S
         batches.push(batch);
         Ok(())
     })?;
-    let schema = batches.first().map(RecordBatch::schema).context("a sweep without points")?;
-    let all = crate::arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
+    let schema = batches.first().map(RecordBatch::schema).ok_or_else(|| io("a sweep without points"))?;
+    let all = crate::arrow::compute::concat_batches(&schema, &batches).map_err(io)?;
     Ok((all, units, spec_file))
 }
 
@@ -190,7 +197,11 @@ pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<S
 /// the first problem; then go on checking (reading nothing more into `take`) so that the
 /// refusal names every shard at fault: foreign files, damaged ones, missing ones, rows that are
 /// not the planned points, a column layout unlike the first shard's.
-fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> anyhow::Result<()>) -> Result<()> {
+fn scan(
+    plan: &Plan,
+    dir: &Path,
+    mut take: impl FnMut(RecordBatch, &Meta) -> std::result::Result<(), Cause>,
+) -> Result<()> {
     let shards_dir = crate::results::shards_of(plan);
     let expected = plan.shard_ids();
     let wanted: HashSet<ShardId> = expected.iter().copied().collect();
@@ -212,7 +223,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
             continue;
         }
         let path = shards_dir.join(&name);
-        let (_, meta) = crate::io::stream::footer(&path)?;
+        let (_, meta) = crate::io::stream::footer(&path).map_err(io)?;
         let hash = meta.get("ipva.spec_hash").map_or("none", |h| h.as_str());
         let from = meta.get("ipva.spec_file").map_or("?", |f| f.as_str());
         foreign.push(format!("{} (spec hash {hash}, from spec file {from})", path.display()));
@@ -248,7 +259,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
                         Some(_) => {}
                     }
                     if wrong.is_none() && damaged.is_empty() && foreign.is_empty() && present.len() == expected.len() {
-                        take(batch, &meta)?;
+                        take(batch, &meta).map_err(MergeError::Io)?;
                     }
                 }
                 FileVerdict::Foreign { hash, from } => {
@@ -319,7 +330,7 @@ fn limit_curves(plan: &Plan, dir: &Path) -> Result<Option<PathBuf>> {
     let base = &plan.points[0].config.params;
     let settings =
         moments::CurveSettings { x_range: c.x_range, y_range: c.y_range, step: c.step, ..Default::default() };
-    let what = |e: moments::MomentError| anyhow::anyhow!("limit curves of {} and {}: {e}", c.x, c.y);
+    let what = |e: moments::MomentError| io(format!("limit curves of {} and {}: {e}", c.x, c.y));
     let curves = moments::limit_curves(base, c.x, c.y, &settings).map_err(what)?;
     let path = crate::results::ResultsDir::new(dir).limit_curves();
     moments::output::write_curves(&path, base, &curves).map_err(what)?;
@@ -328,7 +339,7 @@ fn limit_curves(plan: &Plan, dir: &Path) -> Result<Option<PathBuf>> {
 
 /// A shard holds exactly its planned points, each once, in order.
 fn check_points(plan: &Plan, id: ShardId, batch: &RecordBatch, dir: &Path) -> Result<()> {
-    let keys = table::column::<UInt64Array>(batch, "key_u64")?;
+    let keys = table::column::<UInt64Array>(batch, "key_u64").map_err(io)?;
     let planned = plan.shard_points(id);
     let got: Vec<u64> = keys.values().to_vec();
     let want: Vec<u64> = planned.iter().map(|p| p.key).collect();

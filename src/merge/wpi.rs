@@ -5,9 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use anyhow::Context;
-
-use super::Result;
+use super::{Result, io};
 use crate::arrow::array::{ArrayRef, BooleanArray, Float64Array, StringArray};
 use crate::arrow::datatypes::{DataType, Field, Schema};
 use crate::arrow::record_batch::RecordBatch;
@@ -38,16 +36,16 @@ pub fn write_map(stage: &Plan, dir: &Path) -> Result<Summary> {
     let results = ResultsDir::new(dir);
     let mc = match results.points().exists() {
         true => {
-            let (batch, _) = table::read(&results.points())?;
-            Some(crate::results::rows::classes_by_key(&batch)?)
+            let (batch, _) = table::read(&results.points()).map_err(io)?;
+            Some(crate::results::rows::classes_by_key(&batch).map_err(io)?)
         }
         false => None,
     };
-    let keys = table::column::<crate::arrow::array::UInt64Array>(&rows, "key_u64")?;
-    let wpi_class = table::strings(&rows, "wpi_class")?;
-    let kept = table::column::<BooleanArray>(&rows, "kept")?;
-    let converged = table::column::<BooleanArray>(&rows, "converged")?;
-    let seconds = table::column::<Float64Array>(&rows, "seconds")?;
+    let keys = table::column::<crate::arrow::array::UInt64Array>(&rows, "key_u64").map_err(io)?;
+    let wpi_class = table::strings(&rows, "wpi_class").map_err(io)?;
+    let kept = table::column::<BooleanArray>(&rows, "kept").map_err(io)?;
+    let converged = table::column::<BooleanArray>(&rows, "converged").map_err(io)?;
+    let seconds = table::column::<Float64Array>(&rows, "seconds").map_err(io)?;
     let n = rows.num_rows();
     let count = |a: &BooleanArray| (0..n).filter(|&i| a.value(i)).count();
     let mut summary = Summary {
@@ -63,7 +61,7 @@ pub fn write_map(stage: &Plan, dir: &Path) -> Result<Summary> {
     let mut fields: Vec<Field> = rows.schema().fields().iter().map(|f| f.as_ref().clone()).collect();
     let mut columns: Vec<ArrayRef> = rows.columns().to_vec();
     let mut units: serde_json::Map<String, serde_json::Value> =
-        serde_json::from_str(&units).context("the WPI shards' units")?;
+        serde_json::from_str(&units).map_err(|e| io(format!("the WPI shards' units: {e}")))?;
     if let Some(mc) = &mc {
         let class: Vec<Option<&str>> = (0..n).map(|i| mc.get(&keys.value(i)).map(String::as_str)).collect();
         let agrees: Vec<Option<bool>> = (0..n)
@@ -82,7 +80,7 @@ pub fn write_map(stage: &Plan, dir: &Path) -> Result<Summary> {
         units.insert("mc_class".into(), "".into());
         units.insert("agrees".into(), "".into());
     }
-    let batch = RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).map_err(anyhow::Error::from)?;
+    let batch = RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).map_err(io)?;
     let mut meta = crate::results::rows::meta(stage, "wpi_map", None, serde_json::Value::Object(units).to_string());
     let s = &stage.wpi;
     meta.insert(
@@ -93,6 +91,6 @@ pub fn write_map(stage: &Plan, dir: &Path) -> Result<Summary> {
         })
         .to_string(),
     );
-    table::write(&summary.path, &batch, &meta)?;
+    table::write(&summary.path, &batch, &meta).map_err(io)?;
     Ok(summary)
 }

@@ -59,8 +59,7 @@ pub struct Screen {
 }
 
 impl Prune {
-    /// What the results depend on, for the plan's hash (mc-refine's text is the one every
-    /// earlier pruned sweep was hashed with).
+    /// What the results depend on, for the plan's hash.
     pub fn fingerprint(&self) -> String {
         match self {
             Prune::McRefine(l) => format!("prune mc-refine {} {}", l.stride, l.band),
