@@ -9,7 +9,7 @@
 //! ```text
 //! spec (TOML) ─▶ Plan: grid of points with stable keys ─▶ shards ─▶ for each point:
 //!     model (equations) + integrate (one step) + ensemble (realizations, streams, reductions)
-//!     ─▶ metrics (seed's statistics, normalized by the linear benchmark) ─▶ one Parquet row
+//!     ─▶ evaluate (seed's statistics, normalized by the linear benchmark) ─▶ one Parquet row
 //!     ─▶ checkpoint ─▶ shard file ─▶ merge: points.parquet, bifurcation map, surfaces ─▶ plots
 //! staged sweep ([prune]): strategy ─▶ stage 1 ─▶ its rows ─▶ stage 2 ─▶ … ─▶ one row per grid cell
 //! ```
@@ -23,8 +23,9 @@
 //! - [`execute`] is the executor: it runs a shard point by point with atomic checkpoints, and
 //!   resumes one, whatever the evaluator, with its guards (damaged checkpoints recomputed and
 //!   named, too many non-finite realizations fail a point) and its progress reporting;
-//! - [`evaluate`] turns one point into its row: fixed or sequential Monte Carlo, moments, the
-//!   averaged dynamics, or WPI (a line of points at a time);
+//! - [`evaluate`] turns one point into its row: fixed or sequential Monte Carlo (the seed's
+//!   metrics, normalized by the linear benchmark), moments, the averaged dynamics, or WPI (a
+//!   line of points at a time);
 //! - [`prune`] holds the staged strategies (`mc-refine`, `screen`) and their one driver: each
 //!   stage chosen from the rows before it, run by the executor, the stages merged into one row
 //!   per grid cell (merge never calls back into it);
@@ -38,18 +39,18 @@
 //! - [`status`] says where each shard of a results directory stands, with SLURM's view;
 //! - [`model`] knows the seed's equations, parameters and physical tables;
 //! - [`integrate`] knows how to advance one state by one step (Euler–Maruyama, stochastic Heun);
-//! - [`ensemble`] knows realizations, random streams, lanes and fixed-order reductions;
+//! - [`ensemble`] knows realizations, random streams, lanes and fixed-order reductions, the
+//!   sequential stopping rule, and what one Monte Carlo point yields;
 //! - [`linear`] solves the linear benchmarks exactly (Lyapunov) and holds the seed's closed forms;
 //! - [`detect`] predicts P-bifurcations without Monte Carlo (moment equations, ch. 2.2.1, 4.3.1;
 //!   WPI, ch. 3.2);
-//! - [`metrics`] runs one point end to end and names its statistics;
 //! - [`plot`] draws the merged outputs: bifurcation maps, performance surfaces, φ PDFs, PSDs;
 //! - [`report`] writes a sweep's `summary.md`: headline numbers ± SE and the P-bifurcation.
 //!
 //! The modules form layers, bottom to top, and an import only goes down (checked by
-//! `tests/layers.rs`): arrow, hash, io, lock, cancel; model; integrate; ensemble; linear,
-//! metrics; detect; grid, shard; sweep_spec; results; evaluate; execute; slurm, merge; prune;
-//! status, plot, report; cli; commands.
+//! `tests/layers.rs`): arrow, hash, io, lock, cancel; model; integrate; ensemble; linear;
+//! detect; grid, shard; sweep_spec; results; evaluate; execute; slurm, merge; prune; status,
+//! plot, report; cli; commands.
 
 pub mod arrow;
 pub mod cancel;
@@ -66,7 +67,6 @@ pub mod io;
 pub mod linear;
 pub mod lock;
 pub mod merge;
-pub mod metrics;
 pub mod model;
 pub mod plot;
 pub mod prune;

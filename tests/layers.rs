@@ -11,13 +11,13 @@ const LAYERS: &[&[&str]] = &[
     &["arrow", "hash", "io", "lock", "cancel"], // files and foundations, no domain knowledge
     &["model"],                                 // the seed's equations
     &["integrate"],                             // one step of a model
-    &["ensemble"],                              // realizations, streams, reductions, options
-    &["linear", "metrics"],                     // exact benchmarks; one point's statistics
+    &["ensemble"],                              // realizations, streams, reductions, options, the sequential rule
+    &["linear"],                                // exact benchmarks
     &["detect"],                                // moments, WPI, averaged dynamics
     &["grid", "shard"],                         // axes and their product; shard layout
     &["sweep_spec"],                            // the TOML and its resolved plan
     &["results"],                               // the results directory: paths, schema, state, spec copy
-    &["evaluate"],                              // one point's row, whatever the method
+    &["evaluate"],                              // one point's row, whatever the method (the Monte Carlo point)
     &["execute"],                               // the executor: shards, checkpoints, guards, progress
     &["slurm", "merge"],                        // batch scripts; shards joined into maps
     &["prune"],                                 // staged strategies and their one driver

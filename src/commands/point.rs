@@ -3,20 +3,21 @@
 use anyhow::Result;
 
 use crate::cli::PointArgs;
+use crate::ensemble::point::{self as ensemble_point, PointResult};
+use crate::evaluate::monte_carlo;
 use crate::execute::progress::Reporter;
-use crate::metrics::{self, PointResult};
 use crate::model::PointConfig;
 
 pub fn run(args: PointArgs) -> Result<()> {
     let point = super::resolve_point(&args.model, &args.set)?;
     let kind = point.kind();
     let settings = super::ensemble_settings(&args.ensemble)?;
-    metrics::validate_adaptive(kind, &settings).map_err(|e| anyhow::anyhow!("--adaptive-metric: {e}"))?;
+    ensemble_point::validate_adaptive(kind, &settings).map_err(|e| anyhow::anyhow!("--adaptive-metric: {e}"))?;
     let seed = args.ensemble.seed.unwrap_or(1);
     super::set_threads(args.threads)?;
     let progress = Reporter::new(kind.name(), settings.realizations);
     let started = std::time::Instant::now();
-    let result = metrics::evaluate(&point, &settings, seed, &progress).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let result = monte_carlo::evaluate(&point, &settings, seed, &progress).map_err(|e| anyhow::anyhow!("{e}"))?;
     progress.finish();
     let elapsed = started.elapsed().as_secs_f64();
     if args.json {
@@ -90,7 +91,7 @@ fn to_json(
         .map(|m| {
             (
                 m.name.to_string(),
-                json!({"value": m.value, "se": m.se, "unit": m.unit,
+                json!({"value": m.value, "se": m.se, "plain": m.plain.0, "plain_se": m.plain.1, "unit": m.unit,
                        "normalized": m.normalized.map(|n| n.0), "normalized_se": m.normalized.map(|n| n.1)}),
             )
         })
