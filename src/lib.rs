@@ -39,16 +39,19 @@
 //! - [`linear`] solves the linear benchmarks exactly (Lyapunov) and holds the seed's closed forms;
 //! - [`detect`] predicts P-bifurcations without Monte Carlo (moment equations, ch. 2.2.1, 4.3.1;
 //!   WPI, ch. 3.2);
+//! - [`boundary`] locates where the curvature at φ = 0 changes sign along a line of points, with
+//!   a 95 % confidence interval (the seed's boundaries, fig. 2.7a, 3.7a);
 //! - [`metrics`] runs one point end to end and names its statistics;
 //! - [`plot`] draws the merged outputs: bifurcation maps, performance surfaces, φ PDFs, PSDs;
 //! - [`report`] writes a sweep's `summary.md`: headline numbers ± SE and the P-bifurcation.
 //!
 //! The modules form layers, bottom to top, and an import only goes down (checked by
 //! `tests/layers.rs`): arrow, hash, io, lock, cancel; model; integrate; ensemble; linear,
-//! metrics; detect; grid, shard; sweep_spec; results; integrity, progress, evaluate; sweep; slurm,
+//! metrics; detect; boundary; grid, shard; sweep_spec; results; integrity, progress, evaluate; sweep; slurm,
 //! merge; prune; status, plot, report; cli; commands.
 
 pub mod arrow;
+pub mod boundary;
 pub mod cancel;
 pub mod cli;
 pub mod commands;

@@ -14,6 +14,7 @@ const LAYERS: &[&[&str]] = &[
     &["ensemble"],                              // realizations, streams, reductions, options
     &["linear", "metrics"],                     // exact benchmarks; one point's statistics
     &["detect"],                                // moments, WPI, averaged dynamics
+    &["boundary"],                              // curvature sign changes located along a line
     &["grid", "shard"],                         // axes and their product; shard layout
     &["sweep_spec"],                            // the TOML and its resolved plan
     &["results"],                               // the results directory and the points schema
