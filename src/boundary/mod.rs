@@ -24,7 +24,10 @@
 //! 5. The 95 % interval is Fieller's: the set of x where the fitted curvature's 95 % band
 //!    contains zero, (a + b u)² ≤ z² Var(a + b u). It is a bounded interval when the slope is
 //!    resolved (b² > z² Var b), and then holds the root −a/b, the estimate. Otherwise the set is
-//!    unbounded and the crossing is [`Status::Unbounded`]: no estimate, bounds ±∞.
+//!    unbounded: no estimate. If the two points that bracket the sign change are then both more
+//!    than `z` SE from zero, the crossing lies between them whatever the profile does in between
+//!    (each sign is wrong with probability below 2.5 %): [`Status::Bracketed`], the bracket as
+//!    the interval. Else [`Status::Unbounded`], bounds ±∞.
 //!
 //! Positions are in the fit scale: a log axis is passed as log10 of its values, and the
 //! estimate and bounds come back in that scale.
@@ -93,6 +96,10 @@ impl Default for Settings {
 pub enum Status {
     /// An estimate inside a bounded 95 % interval.
     Located,
+    /// The local line does not locate the crossing (its slope is not resolved, often because
+    /// the curvature jumps between the points and the misfit inflates the fit's errors), but the
+    /// two points around it are both significant: the interval is the bracket, no estimate.
+    Bracketed,
     /// The local slope is not resolved: the interval is unbounded, and there is no estimate.
     Unbounded,
     /// The sign changes an even number of times between points within noise of zero, and
@@ -103,11 +110,13 @@ pub enum Status {
 }
 
 impl Status {
-    pub const ALL: [Status; 4] = [Status::Located, Status::Unbounded, Status::WithinNoise, Status::SingularCovariance];
+    pub const ALL: [Status; 5] =
+        [Status::Located, Status::Bracketed, Status::Unbounded, Status::WithinNoise, Status::SingularCovariance];
 
     pub fn name(self) -> &'static str {
         match self {
             Status::Located => "located",
+            Status::Bracketed => "bracketed",
             Status::Unbounded => "unbounded",
             Status::WithinNoise => "within_noise",
             Status::SingularCovariance => "singular_covariance",
@@ -121,7 +130,8 @@ pub struct Crossing {
     pub status: Status,
     /// Where the fitted curvature is zero (fit scale); NaN unless [`Status::Located`].
     pub estimate: f64,
-    /// The 95 % interval (fit scale): −∞/+∞ when [`Status::Unbounded`], NaN when there is no fit.
+    /// The 95 % interval (fit scale): the bracket when [`Status::Bracketed`], −∞/+∞ when
+    /// [`Status::Unbounded`], NaN when there is no fit.
     pub lower: f64,
     pub upper: f64,
     /// The neighbouring points between which the sign changes (the outermost pair of a group).
@@ -249,9 +259,13 @@ fn crossing(line: &Line, order: &[usize], first: usize, last: usize, count: usiz
             out.upper = fit.centre + upper;
         }
         None => {
-            out.status = Status::Unbounded;
-            out.lower = f64::NEG_INFINITY;
-            out.upper = f64::INFINITY;
+            let n = line.x.len();
+            let significant = |k: usize| line.curvature[k].abs() > settings.z * line.covariance[k * n + k].sqrt();
+            (out.status, out.lower, out.upper) = if significant(below) && significant(above) {
+                (Status::Bracketed, out.bracket.0, out.bracket.1)
+            } else {
+                (Status::Unbounded, f64::NEG_INFINITY, f64::INFINITY)
+            };
         }
     }
     out

@@ -39,7 +39,8 @@ fn exact_line_gives_its_root_and_the_closed_form_interval() {
     assert!(f.misfit.abs() < 1e-20);
 }
 
-/// A slope far smaller than its error: the interval is unbounded, and there is no estimate.
+/// A slope far smaller than its error, between points within noise of zero: the interval is
+/// unbounded, and there is no estimate.
 #[test]
 fn unresolved_slope_gives_an_unbounded_interval_and_no_number() {
     let x = [0.0, 1.0, 2.0, 3.0];
@@ -49,6 +50,21 @@ fn unresolved_slope_gives_an_unbounded_interval_and_no_number() {
     assert_eq!(found[0].status, Status::Unbounded);
     assert!(found[0].estimate.is_nan());
     assert_eq!((found[0].lower, found[0].upper), (f64::NEG_INFINITY, f64::INFINITY));
+}
+
+/// A curvature that jumps between two grid points (the ch. 2 SDOF map at D = 0.01, where the
+/// moment method has a limit point): the local line misfits by χ²/dof ≈ 1600 and does not
+/// resolve its slope, but both points around the jump are far from zero, so the crossing is
+/// bracketed by them.
+#[test]
+fn a_jump_between_significant_points_is_bracketed() {
+    let x = [0.025, 0.035, 0.045, 0.06];
+    let c = [0.1758, 0.3135, 0.8232, -3.4952];
+    let found = run(&x, &c, &diagonal(&[0.0078, 0.0067, 0.0124, 0.1205]));
+    assert_eq!(found.len(), 1);
+    let f = &found[0];
+    assert_eq!((f.status, f.lower, f.upper), (Status::Bracketed, 0.045, 0.06));
+    assert!(f.estimate.is_nan() && f.misfit > 100.0 && !f.rising);
 }
 
 /// Residuals orthogonal to the line (the same fitted a, b) with χ²/dof > 1 widen the interval
