@@ -1,7 +1,8 @@
 //! `summary.md` of a merged sweep (`ipva report DIR`): provenance, the headline numbers with
 //! their standard errors (the best harvested power, normalized power, ride comfort and road
-//! handling against the optimal linear benchmark), where the PDF class changes (the
-//! P-bifurcation, fig. 2.2, 3.4, 3.7a) and a table of every point of a 1-D sweep.
+//! handling against the optimal linear benchmark), where the PDF class changes and where the
+//! curvature crosses zero with its 95 % interval (the P-bifurcation, fig. 2.2, 3.4, 3.7a; from
+//! `boundaries.parquet`) and a table of every point of a 1-D sweep.
 //!
 //! Everything is read back from the Parquet the sweep wrote, so the summary can only say what
 //! the files hold.
@@ -117,7 +118,7 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
     let _ = writeln!(w, "| command | {command} |\n");
 
     headlines(w, &sweep);
-    bifurcation(w, &sweep);
+    bifurcation(w, &sweep)?;
     detectors(w, &sweep, dir)?;
     if sweep.axes.len() == 1 || sweep.points.len() <= 30 {
         point_table(w, &sweep);
@@ -250,7 +251,7 @@ fn headlines(w: &mut String, sweep: &Sweep) {
     let _ = writeln!(w);
 }
 
-fn bifurcation(w: &mut String, sweep: &Sweep) {
+fn bifurcation(w: &mut String, sweep: &Sweep) -> Result<(), ReportError> {
     let mut count: Vec<(String, usize)> = Vec::new();
     for p in &sweep.points {
         match count.iter_mut().find(|(c, _)| *c == p.class) {
@@ -264,7 +265,7 @@ fn bifurcation(w: &mut String, sweep: &Sweep) {
     let last = sweep.axes.len() - 1;
     let axis = &sweep.axes[last];
     // Along the last axis, at fixed values of the others: where the class changes.
-    let mut lines: Vec<(Vec<usize>, String)> = Vec::new();
+    let mut lines: Vec<String> = Vec::new();
     let mut order: Vec<usize> = (0..sweep.points.len()).collect();
     order.sort_by_key(|&k| sweep.points[k].coords.clone());
     for pair in order.windows(2) {
@@ -274,53 +275,95 @@ fn bifurcation(w: &mut String, sweep: &Sweep) {
         }
         let at: Vec<String> = sweep.axes[..last].iter().zip(&a.coords[..last]).map(|(ax, &c)| ax.describe(c)).collect();
         let prefix = if at.is_empty() { String::new() } else { format!("at {}: ", at.join(", ")) };
-        let mut line = format!(
+        lines.push(format!(
             "- {prefix}{} → {} between {} and {}",
             a.class,
             b.class,
             axis.describe(a.coords[last]),
             axis.describe(b.coords[last])
-        );
-        if let Some((at, se)) = zero_crossing(axis, a, b) {
-            let value = axis.scale.value(at);
-            // The SE in the axis's own units (through the log for a log axis).
-            let se = (axis.scale.value(at + se) - axis.scale.value(at - se)).abs() / 2.0;
-            let _ = write!(line, "; the curvature crosses 0 at {} (linear interpolation; ± SE)", fmt_se(value, se));
-        }
-        lines.push((a.coords[..last].to_vec(), line));
+        ));
     }
     if lines.is_empty() {
         let _ = writeln!(w, "No class change along {}.\n", axis.label());
-    } else {
-        for (_, l) in lines {
+    } else if lines.len() <= MAX_LISTED {
+        for l in &lines {
             let _ = writeln!(w, "{l}");
         }
         let _ = writeln!(w);
+    } else {
+        let _ = writeln!(
+            w,
+            "{} class changes between neighbouring points along {} (`bifurcation_map.parquet` marks the cells).\n",
+            lines.len(),
+            axis.label()
+        );
     }
+    boundaries(w, sweep)
 }
 
-/// Where the curvature at φ = 0 crosses zero between two neighbouring points of opposite
-/// sign (a monomodal–bimodal change), by linear interpolation in the axis position, with the
-/// standard error propagated from the two curvatures' SEs (the interpolation error itself is
-/// not included: refine the grid to shrink it).
-fn zero_crossing(
-    axis: &crate::plot::data::PlotAxis,
-    a: &crate::plot::data::Point,
-    b: &crate::plot::data::Point,
-) -> Option<(f64, f64)> {
-    let last = a.coords.len() - 1;
-    let (c1, c2) = (a.curvature, b.curvature);
-    let monomodal_bimodal = |x: &str, y: &str| x == "monomodal" && y == "bimodal";
-    if !(monomodal_bimodal(&a.class, &b.class) || monomodal_bimodal(&b.class, &a.class)) || c1 * c2 >= 0.0 {
-        return None;
+/// Class changes and crossings listed one a line up to this many; beyond, counted.
+const MAX_LISTED: usize = 12;
+
+/// Where the curvature crosses zero, from `boundaries.parquet`: each crossing of a 1-D sweep
+/// (or of a map with few), else a count per axis with the median half-width.
+fn boundaries(w: &mut String, sweep: &Sweep) -> Result<(), ReportError> {
+    let Some(found) = crate::plot::boundaries::read(sweep)? else { return Ok(()) };
+    let _ = writeln!(
+        w,
+        "Where the curvature crosses zero (`boundaries.parquet`: a generalized least-squares line through the points around each sign change, 95 % Fieller interval; docs/boundaries.md):\n"
+    );
+    if found.is_empty() {
+        let _ = writeln!(w, "- no sign change of the curvature along any line.\n");
+        return Ok(());
     }
-    let (x1, x2) = (axis.grid[a.coords[last]], axis.grid[b.coords[last]]);
-    let denominator = c1 - c2;
-    let at = x1 + (x2 - x1) * c1 / denominator;
-    let d1 = (x2 - x1) * (-c2) / (denominator * denominator);
-    let d2 = (x2 - x1) * c1 / (denominator * denominator);
-    let se = (d1 * a.curvature_se).hypot(d2 * b.curvature_se);
-    se.is_finite().then_some((at, se))
+    let listed = sweep.axes.len() == 1 || found.len() <= MAX_LISTED;
+    for (a, axis) in sweep.axes.iter().enumerate() {
+        let along: Vec<_> = found.iter().filter(|b| b.axis == a).collect();
+        if along.is_empty() {
+            continue;
+        }
+        if listed {
+            for b in &along {
+                let at: Vec<String> = sweep
+                    .axes
+                    .iter()
+                    .enumerate()
+                    .filter(|(o, _)| *o != a)
+                    .map(|(o, ax)| format!("{} = {}", style::symbol(&ax.column), ax.scale.label(b.at[o])))
+                    .collect();
+                let prefix = if at.is_empty() { String::new() } else { format!("at {}: ", at.join(", ")) };
+                let what = if b.located() || b.bracketed() {
+                    format!("P-bifurcation at {}", crate::plot::boundaries::describe(axis, b))
+                } else {
+                    format!("a sign change not located ({})", b.status)
+                };
+                let _ = writeln!(
+                    w,
+                    "- {prefix}{what}, {} → {}, from {} points and {} realizations",
+                    b.class_below, b.class_above, b.points_used, b.realizations_used
+                );
+            }
+            continue;
+        }
+        let by_status: Vec<String> = crate::boundary::Status::ALL
+            .iter()
+            .map(|s| (s.name(), along.iter().filter(|b| b.status == s.name()).count()))
+            .filter(|(_, n)| *n > 0)
+            .map(|(name, n)| format!("{n} {name}"))
+            .collect();
+        let mut widths: Vec<f64> = along.iter().filter(|b| b.located()).map(|b| b.half_width_cells).collect();
+        widths.sort_by(f64::total_cmp);
+        let median = widths.get(widths.len() / 2).map_or("–".into(), |m| format!("{m:.2}"));
+        let _ = writeln!(
+            w,
+            "- along {}: {} crossings ({}); median 95 % half-width of the located ones {median} grid steps",
+            axis.label(),
+            along.len(),
+            by_status.join(", ")
+        );
+    }
+    let _ = writeln!(w);
+    Ok(())
 }
 
 /// What the detectors without Monte Carlo say beside it: the WPI map (`ipva wpi SPEC`) and

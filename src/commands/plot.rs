@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 
 use crate::cli::{PlotArgs, PlotFormat, PlotWhat};
 use crate::plot::{self, Format, PlotOptions, What};
@@ -36,6 +36,12 @@ pub fn run(args: PlotArgs) -> Result<()> {
         .collect();
     formats.dedup();
     let options = PlotOptions { what, formats, points: args.points };
+    // The boundaries drawn on the maps, rebuilt from the points (a committed directory without
+    // shards has the points but may lack them).
+    if crate::results::ResultsDir::new(&args.dir).points().exists() {
+        crate::merge::boundaries::write(&args.dir)
+            .with_context(|| format!("locating the boundaries of {}", args.dir.display()))?;
+    }
     let report = plot::plot_dir(&args.dir, &options)?;
     for path in &report.written {
         println!("{}", path.display());

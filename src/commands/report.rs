@@ -1,5 +1,6 @@
 //! `ipva report DIR`: `summary.md` for a merged sweep, or for every merged sweep directly
-//! under DIR (e.g. `ipva report results`).
+//! under DIR (e.g. `ipva report results`), after `boundaries.parquet` is rebuilt from the
+//! points (so a committed directory without shards gets it too).
 
 use std::path::{Path, PathBuf};
 
@@ -8,6 +9,7 @@ use anyhow::{Context, Result, bail};
 use crate::cli::DirArgs;
 
 fn write_one(dir: &Path) -> Result<PathBuf> {
+    crate::merge::boundaries::write(dir).with_context(|| format!("locating the boundaries of {}", dir.display()))?;
     let text = crate::report::summary(dir).with_context(|| format!("summarizing {}", dir.display()))?;
     let path = crate::results::ResultsDir::new(dir).summary();
     crate::io::atomic::write(&path, text.as_bytes())?;

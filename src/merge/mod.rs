@@ -1,12 +1,14 @@
 //! Merge: every shard of a results directory into `points.parquet`, and for 2-D sweeps the
-//! bifurcation map and the performance surfaces (see [`maps`]), and the spectra in long
-//! format ([`spectra`]).
+//! bifurcation map and the performance surfaces (see [`maps`]), the boundaries where the
+//! curvature at φ = 0 changes sign along every line of the grid ([`boundaries`]), and the
+//! spectra in long format ([`spectra`]).
 //!
 //! Merge trusts nothing it has not checked: every expected shard file must be there, all
 //! must come from the directory's spec (same hash), and every grid point must appear exactly
 //! once, in the shard the plan puts it in. Otherwise it refuses and names the shards to rerun
 //! with the exact commands.
 
+pub mod boundaries;
 pub mod maps;
 pub mod source;
 pub mod spectra;
@@ -128,6 +130,7 @@ pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
     writer.context("a sweep without points")?.finish()?;
     let source = Points::File(points.clone());
     let mut outputs = if plan.axes.len() == 2 { maps::write(&plan, &source, dir)? } else { Vec::new() };
+    outputs.extend(boundaries::write(dir)?);
     outputs.extend(limit_curves(&plan, dir)?);
     outputs.extend(spectra::write(&plan, &source, dir)?);
     Ok(Merged { points, rows, outputs })
@@ -158,6 +161,7 @@ pub fn write_outputs(plan: &Plan, all: &RecordBatch, units: String, dir: &Path) 
     table::write(&points, all, &meta)?;
     let source = Points::Memory(all);
     let mut outputs = if plan.axes.len() == 2 { maps::write(plan, &source, dir)? } else { Vec::new() };
+    outputs.extend(boundaries::write(dir)?);
     outputs.extend(limit_curves(plan, dir)?);
     outputs.extend(spectra::write(plan, &source, dir)?);
     Ok(Merged { points, rows: all.num_rows(), outputs })

@@ -1,29 +1,43 @@
 //! The bifurcation map: the φ-PDF class of every cell of a 2-D grid (fig. 3.7a, 4.6), with
 //! the class boundaries drawn between cells and the cells on a boundary ringed. For a 1-D
 //! sweep, the curvature ∂²p/∂φ² at φ = 0 against the axis (fig. 3.3a), coloured by class,
-//! with the class changes (P-bifurcation) marked.
+//! with the class changes (P-bifurcation) marked. Both carry the located boundaries with their
+//! 95 % bands ([`super::boundaries`]).
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::boundaries::{self, Boundary};
 use super::data::{PlotAxis, Sweep};
 use super::style::{self, Frame, Swatch};
 use super::{DrawResult, Figure, PlotError};
 
 /// A bifurcation-map figure.
 pub enum MapFigure<'a> {
-    Grid { sweep: &'a Sweep, boundary: Vec<bool>, curves: Vec<Vec<(f64, f64)>>, wpi: Option<Vec<Option<String>>> },
-    Curve { sweep: &'a Sweep, wpi: Option<Vec<Option<String>>> },
+    Grid {
+        sweep: &'a Sweep,
+        boundary: Vec<bool>,
+        curves: Vec<Vec<(f64, f64)>>,
+        wpi: Option<Vec<Option<String>>>,
+        crossings: Vec<Boundary>,
+    },
+    Curve {
+        sweep: &'a Sweep,
+        wpi: Option<Vec<Option<String>>>,
+        crossings: Vec<Boundary>,
+    },
 }
 
 pub fn figures(sweep: &Sweep) -> Result<Vec<MapFigure<'_>>, PlotError> {
+    let crossings = || boundaries::read(sweep).map(Option::unwrap_or_default);
     match sweep.axes.len() {
-        1 => Ok(vec![MapFigure::Curve { sweep, wpi: sweep.wpi_classes()? }]),
+        1 => Ok(vec![MapFigure::Curve { sweep, wpi: sweep.wpi_classes()?, crossings: crossings()? }]),
         2 => Ok(vec![MapFigure::Grid {
             sweep,
             boundary: sweep.boundary()?,
             curves: sweep.limit_curves()?.unwrap_or_default(),
             wpi: sweep.wpi_classes()?,
+            crossings: crossings()?,
         }]),
         n => {
             Err(PlotError::NotApplicable(format!("a bifurcation map needs a 1-D or 2-D sweep; this one has {n} axes")))
@@ -44,8 +58,10 @@ impl Figure for MapFigure<'_> {
         DB::ErrorType: 'static,
     {
         match self {
-            MapFigure::Grid { sweep, boundary, curves, wpi } => grid(sweep, boundary, curves, wpi.as_deref(), root),
-            MapFigure::Curve { sweep, wpi } => curve(sweep, wpi.as_deref(), root),
+            MapFigure::Grid { sweep, boundary, curves, wpi, crossings } => {
+                grid(sweep, boundary, curves, wpi.as_deref(), crossings, root)
+            }
+            MapFigure::Curve { sweep, wpi, crossings } => curve(sweep, wpi.as_deref(), crossings, root),
         }
     }
 }
@@ -150,6 +166,7 @@ fn grid<DB: DrawingBackend>(
     boundary: &[bool],
     curves: &[Vec<(f64, f64)>],
     wpi: Option<&[Option<String>]>,
+    crossings: &[Boundary],
     root: &DrawingArea<DB, Shift>,
 ) -> DrawResult
 where
@@ -185,6 +202,7 @@ where
             "limit-point curve, moment method (eq. 2.17)".into(),
         ));
     }
+    entries.extend(boundaries::map_entries(crossings));
     let (w, h) = area.dim_in_pixel();
     let (plot, legend) = area.split_vertically(h - style::legend_height(&entries, w));
     // The first axis varies slowest and goes up (d in fig. 3.7a), the second across (ξₑ).
@@ -230,6 +248,7 @@ where
     for path in paths {
         chart.draw_series(DashedLineSeries::new(path, 14, 8, style::CURVE.stroke_width(4)))?;
     }
+    boundaries::draw_on_map(&mut chart, sweep, crossings)?;
     style::legend(&legend, &entries)
 }
 
@@ -254,7 +273,12 @@ pub(super) fn cell_edges(
     edges
 }
 
-fn curve<DB: DrawingBackend>(sweep: &Sweep, wpi: Option<&[Option<String>]>, root: &DrawingArea<DB, Shift>) -> DrawResult
+fn curve<DB: DrawingBackend>(
+    sweep: &Sweep,
+    wpi: Option<&[Option<String>]>,
+    crossings: &[Boundary],
+    root: &DrawingArea<DB, Shift>,
+) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
@@ -293,9 +317,11 @@ where
     if wpi_at.is_some() {
         entries.push(wpi_entry());
     }
+    entries.extend(boundaries::curve_entries(axis, crossings));
     let (w, h) = area.dim_in_pixel();
     let (plot, legend) = area.split_vertically(h - style::legend_height(&entries, w));
     let mut chart = style::chart(&plot, &x, &y, true)?;
+    boundaries::draw_on_curve(&mut chart, (x.lo, x.hi), (y.lo, y.hi), crossings)?;
     chart.draw_series(DashedLineSeries::new(vec![(x.lo, 0.0), (x.hi, 0.0)], 10, 6, BLACK.stroke_width(2)))?;
     chart.draw_series(
         changes.iter().map(|&at| PathElement::new(vec![(at, y.lo), (at, y.hi)], style::GREY.stroke_width(3))),

@@ -9,7 +9,7 @@
 //!
 //! | kind | module | files | what it shows |
 //! |---|---|---|---|
-//! | `map` | [`map`] | `bifurcation_map` (2-D), `bifurcation_curvature` (1-D) | the φ-PDF class per cell, class boundaries (fig. 3.7a, 4.6); for 1-D the curvature ∂²p/∂φ² at φ = 0 (fig. 3.3a) |
+//! | `map` | [`map`] | `bifurcation_map` (2-D), `bifurcation_curvature` (1-D) | the φ-PDF class per cell, class boundaries (fig. 3.7a, 4.6); for 1-D the curvature ∂²p/∂φ² at φ = 0 (fig. 3.3a); both with the located boundaries and their 95 % bands ([`boundaries`]) |
 //! | `surfaces` | [`surfaces`] | `surface_<quantity>` (2-D), `performance_vs_<axis>` (1-D) | metrics normalized by the optimal linear benchmark, with the level 1 (fig. 3.4, 3.8, 5.17–5.19) |
 //! | `pdf` | [`pdf`] | `phi_pdf` | marginal PDFs of φ for chosen points, with their class (fig. 3.3b, 3.7b–d, 5.20) |
 //! | `psd` | [`psd`] | `psd_<quantity>` | PSDs against ω/ω₀, nonlinear and linear benchmark, log axes (fig. 3.5) |
@@ -18,6 +18,7 @@
 //! needed at run time.
 
 pub mod axes;
+pub mod boundaries;
 pub mod data;
 pub mod map;
 pub mod pdf;

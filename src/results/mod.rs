@@ -12,7 +12,7 @@
 //! DIR/spec.toml                         the spec as run (resume, SLURM tasks, merge)
 //! DIR/shards/[STAGE/]shard-I-of-N.parquet, .done, .failed, .stopped, .lock, .ckpt/
 //! DIR/points.parquet, bifurcation_map.parquet, surfaces.parquet, spectra.parquet,
-//!     limit_curves.parquet, wpi_map.parquet, summary.md, plots/
+//!     limit_curves.parquet, wpi_map.parquet, boundaries.parquet, summary.md, plots/
 //! DIR/slurm/ options.json, jobs.tsv, command.txt, *.sbatch, logs/
 //! ```
 
@@ -39,6 +39,8 @@ const SPECTRA_FILE: &str = "spectra.parquet";
 const CURVES_FILE: &str = "limit_curves.parquet";
 /// The WPI detector over the grid (`ipva wpi SPEC`).
 const WPI_FILE: &str = "wpi_map.parquet";
+/// Where the curvature at φ = 0 changes sign along each line of the grid.
+const BOUNDARIES_FILE: &str = "boundaries.parquet";
 /// `ipva report`'s summary.
 const SUMMARY_FILE: &str = "summary.md";
 /// `ipva plot`'s figures.
@@ -94,6 +96,10 @@ impl ResultsDir {
 
     pub fn wpi_map(&self) -> PathBuf {
         self.root.join(WPI_FILE)
+    }
+
+    pub fn boundaries(&self) -> PathBuf {
+        self.root.join(BOUNDARIES_FILE)
     }
 
     pub fn summary(&self) -> PathBuf {

@@ -1,0 +1,275 @@
+//! `boundaries.parquet`: where the curvature ∂²p/∂φ² at φ = 0 changes sign along every line of
+//! the grid — a 1-D sweep's axis, and for an n-D grid every line along each axis with the other
+//! coordinates fixed — located by [`crate::boundary::locate`] with a 95 % interval.
+//!
+//! One row per group of sign changes (columns in results/README.md): `axis` (the column the
+//! line runs along), one column per axis with the line's other coordinates (null on its own
+//! axis), `estimate`, `lower`, `upper` in the axis's own units (null where there is no number,
+//! ±∞ for an unbounded interval), `half_width_cells` (the half-width in grid steps of the fit
+//! scale), `bracket_lower`/`bracket_upper` (the neighbouring grid values between which the sign
+//! changes), `class_below`/`class_above`, `curvature_rises`, `sign_changes`, `points_used`,
+//! `realizations_used`, `misfit` (χ²/dof), `fit_scale` (`log10` on a log axis, else `linear`),
+//! `method` and `status` ([`crate::boundary::Status`]).
+//!
+//! Written from `points.parquet` alone (read a row group at a time into a few numbers per cell:
+//! 25 bytes, as the map's classes are a byte per cell), so `ipva report` and `ipva plot` rebuild
+//! it for a results directory without shards. The estimates of different points are
+//! independent (their own streams): the covariance of a line is diagonal, SE².
+
+use std::path::{Path, PathBuf};
+
+use crate::arrow::array::{Array, Float64Array, UInt64Array};
+use anyhow::{Context, Result};
+
+use super::source::Points;
+use crate::boundary::{self, Crossing, Line, Settings};
+use crate::ensemble::pdf::PdfClass;
+use crate::io::table::{self, Table};
+use crate::results::stored::StoredSweep;
+
+/// One swept axis as the lines need it: its values by grid index, and how it is fitted.
+struct Axis {
+    column: String,
+    /// The value at each grid index (NaN before it is read); for a text axis, `names` instead.
+    values: Vec<f64>,
+    names: Vec<String>,
+    log: bool,
+}
+
+impl Axis {
+    fn numeric(&self) -> bool {
+        self.names.is_empty()
+    }
+
+    /// The fit-scale position of a value: log10 on a log axis.
+    fn position(&self, value: f64) -> f64 {
+        if self.log { value.log10() } else { value }
+    }
+
+    fn value(&self, position: f64) -> f64 {
+        if self.log { 10f64.powf(position) } else { position }
+    }
+
+    /// The mean grid step in the fit scale.
+    fn step(&self) -> f64 {
+        let n = self.values.len();
+        (self.position(self.values[n - 1]) - self.position(self.values[0])) / (n - 1) as f64
+    }
+}
+
+/// What the lines read of every cell, by flat index over the grid (last axis fastest).
+struct Cells {
+    curvature: Vec<f64>,
+    se: Vec<f64>,
+    class: Vec<PdfClass>,
+    realizations: Vec<u64>,
+}
+
+/// Write `boundaries.parquet` beside the `points.parquet` of `dir`, and return its path; `None`
+/// (and no file) when the points carry no Monte Carlo curvature (a moment-method sweep) or no
+/// numeric axis has two values.
+pub fn write(dir: &Path) -> Result<Option<PathBuf>> {
+    let results = crate::results::ResultsDir::new(dir);
+    let points_path = results.points();
+    let (_, meta) = crate::io::stream::footer(&points_path)?;
+    let points = Points::File(points_path.clone());
+    let schema = points.schema()?;
+    let path = results.boundaries();
+    if schema.column_with_name("curvature").is_none() || schema.column_with_name("curvature_se").is_none() {
+        return Ok(None);
+    }
+    let stored = StoredSweep::read(&meta, |_| None).map_err(|e| anyhow::anyhow!("{}: {e}", points_path.display()))?;
+    let (axes, cells) = read(&points, &stored, &schema)?;
+    if !axes.iter().any(|a| a.numeric() && a.values.len() >= 2) {
+        return Ok(None);
+    }
+    let settings = Settings::default();
+    let mut rows = Rows::default();
+    for (a, axis) in axes.iter().enumerate().filter(|(_, a)| a.numeric() && a.values.len() >= 2) {
+        for start in line_starts(&axes, a) {
+            let stride: usize = axes[a + 1..].iter().map(|b| b.values.len()).product();
+            let flat: Vec<usize> = (0..axis.values.len()).map(|i| start + i * stride).collect();
+            let x: Vec<f64> = axis.values.iter().map(|&v| axis.position(v)).collect();
+            let curvature: Vec<f64> = flat.iter().map(|&f| cells.curvature[f]).collect();
+            let se: Vec<f64> = flat.iter().map(|&f| cells.se[f]).collect();
+            let class: Vec<PdfClass> = flat.iter().map(|&f| cells.class[f]).collect();
+            let realizations: Vec<u64> = flat.iter().map(|&f| cells.realizations[f]).collect();
+            let covariance = boundary::diagonal(&se);
+            let line = Line {
+                x: &x,
+                curvature: &curvature,
+                covariance: &covariance,
+                class: &class,
+                realizations: &realizations,
+            };
+            let found = boundary::locate(&line, &settings)
+                .with_context(|| format!("the line along {} starting at cell {start}", axis.column))?;
+            for crossing in found {
+                rows.push(&axes, a, start, &crossing);
+            }
+        }
+    }
+    let t = rows.table(&axes);
+    let units = t.units_json();
+    let batch = t.finish()?;
+    let mut out_meta = meta.clone();
+    out_meta.insert("ipva.content".into(), "boundaries".into());
+    out_meta.insert("ipva.units".into(), units);
+    let method = serde_json::json!({
+        "method": boundary::METHOD,
+        "level": 0.95,
+        "z": settings.z,
+        "half_window": settings.half_window,
+        "covariance": "diagonal: curvature_se squared (independent streams)",
+    });
+    out_meta.insert("ipva.boundary".into(), method.to_string());
+    table::write(&path, &batch, &out_meta)?;
+    Ok(Some(path))
+}
+
+/// The axes and every cell's curvature, SE, class and realizations, read a row group at a time.
+fn read(points: &Points, stored: &StoredSweep, schema: &crate::arrow::datatypes::Schema) -> Result<(Vec<Axis>, Cells)> {
+    let count =
+        if schema.column_with_name("realizations_used").is_some() { "realizations_used" } else { "realizations" };
+    let index_columns: Vec<String> = stored.axes.iter().map(|a| format!("{}_index", a.column)).collect();
+    let mut wanted: Vec<&str> = vec!["curvature", "curvature_se", "pdf_class", count];
+    wanted.extend(stored.axes.iter().map(|a| a.column.as_str()));
+    wanted.extend(index_columns.iter().map(String::as_str));
+    // First pass: the grid's length along each axis (the largest index + 1).
+    let mut lengths = vec![0usize; stored.axes.len()];
+    for batch in points.batches(&index_columns.iter().map(String::as_str).collect::<Vec<_>>())? {
+        let batch = batch?;
+        for (a, name) in index_columns.iter().enumerate() {
+            let c = table::column::<UInt64Array>(&batch, name)?;
+            lengths[a] = lengths[a].max(c.values().iter().copied().max().map_or(0, |m| m as usize + 1));
+        }
+    }
+    let cells_n: usize = lengths.iter().product();
+    let mut axes: Vec<Axis> = stored
+        .axes
+        .iter()
+        .zip(&lengths)
+        .map(|(s, &n)| Axis { column: s.column.clone(), values: vec![f64::NAN; n], names: Vec::new(), log: s.log })
+        .collect();
+    let mut cells = Cells {
+        curvature: vec![f64::NAN; cells_n],
+        se: vec![f64::NAN; cells_n],
+        class: vec![PdfClass::Undetermined; cells_n],
+        realizations: vec![0; cells_n],
+    };
+    for batch in points.batches(&wanted)? {
+        let batch = batch?;
+        let n = batch.num_rows();
+        let index: Vec<&UInt64Array> =
+            index_columns.iter().map(|c| table::column::<UInt64Array>(&batch, c)).collect::<Result<_>>()?;
+        let curvature = table::column::<Float64Array>(&batch, "curvature")?;
+        let se = table::column::<Float64Array>(&batch, "curvature_se")?;
+        let used = table::column::<UInt64Array>(&batch, count)?;
+        let class = table::strings(&batch, "pdf_class")?;
+        for (a, axis) in axes.iter_mut().enumerate() {
+            if let Ok(values) = table::column::<Float64Array>(&batch, &axis.column) {
+                for r in 0..n {
+                    axis.values[index[a].value(r) as usize] = values.value(r);
+                }
+            } else {
+                let names = table::strings(&batch, &axis.column)?;
+                axis.names.resize(axis.values.len(), String::new());
+                for r in 0..n {
+                    axis.names[index[a].value(r) as usize] = names[r].clone();
+                }
+            }
+        }
+        for r in 0..n {
+            let flat = index.iter().zip(&lengths).fold(0, |f, (c, &len)| f * len + c.value(r) as usize);
+            let get = |c: &Float64Array| if c.is_null(r) { f64::NAN } else { c.value(r) };
+            cells.curvature[flat] = get(curvature);
+            cells.se[flat] = get(se);
+            cells.class[flat] = PdfClass::from_name(&class[r]).unwrap_or(PdfClass::Undetermined);
+            cells.realizations[flat] = if used.is_null(r) { 0 } else { used.value(r) };
+        }
+    }
+    // An axis whose values are not increasing with the index (a `values` list out of order) is
+    // still one line: locate sorts it by position.
+    Ok((axes, cells))
+}
+
+/// The flat index of the first cell of every line along axis `a` (index 0 there).
+fn line_starts(axes: &[Axis], a: usize) -> Vec<usize> {
+    let lengths: Vec<usize> = axes.iter().map(|b| b.values.len()).collect();
+    let total: usize = lengths.iter().product();
+    let stride: usize = lengths[a + 1..].iter().product();
+    (0..total).filter(|f| (f / stride) % lengths[a] == 0).collect()
+}
+
+/// The grid index along each axis of flat index `flat`.
+fn coords(axes: &[Axis], flat: usize) -> Vec<usize> {
+    let mut out = vec![0; axes.len()];
+    let mut rest = flat;
+    for (a, axis) in axes.iter().enumerate().rev() {
+        out[a] = rest % axis.values.len();
+        rest /= axis.values.len();
+    }
+    out
+}
+
+/// The rows of `boundaries.parquet`, column by column.
+#[derive(Default)]
+struct Rows {
+    axis: Vec<usize>,
+    at: Vec<Vec<usize>>,
+    crossings: Vec<Crossing>,
+}
+
+impl Rows {
+    fn len(&self) -> usize {
+        self.crossings.len()
+    }
+
+    fn push(&mut self, axes: &[Axis], a: usize, start: usize, crossing: &Crossing) {
+        self.axis.push(a);
+        self.at.push(coords(axes, start));
+        self.crossings.push(crossing.clone());
+    }
+
+    fn table(&self, axes: &[Axis]) -> Table {
+        let mut t = Table::default();
+        t.text("axis", self.axis.iter().map(|&a| axes[a].column.as_str()));
+        for (b, axis) in axes.iter().enumerate() {
+            let on_other = |k: usize| self.axis[k] != b;
+            if axis.numeric() {
+                t.opt_f64(&axis.column, "", (0..self.len()).map(|k| on_other(k).then(|| axis.values[self.at[k][b]])));
+            } else {
+                t.opt_text(
+                    &axis.column,
+                    (0..self.len()).map(|k| on_other(k).then(|| axis.names[self.at[k][b]].as_str())),
+                );
+            }
+        }
+        let value = |k: usize, v: f64| if v.is_nan() { None } else { Some(axes[self.axis[k]].value(v)) };
+        let c = &self.crossings;
+        t.opt_f64("estimate", "", (0..self.len()).map(|k| value(k, c[k].estimate)));
+        t.opt_f64("lower", "", (0..self.len()).map(|k| value(k, c[k].lower)));
+        t.opt_f64("upper", "", (0..self.len()).map(|k| value(k, c[k].upper)));
+        t.opt_f64(
+            "half_width_cells",
+            "1",
+            (0..self.len()).map(|k| {
+                let w = (c[k].upper - c[k].lower) / 2.0 / axes[self.axis[k]].step();
+                (!w.is_nan()).then_some(w)
+            }),
+        );
+        t.f64("bracket_lower", "", (0..self.len()).map(|k| axes[self.axis[k]].value(c[k].bracket.0)));
+        t.f64("bracket_upper", "", (0..self.len()).map(|k| axes[self.axis[k]].value(c[k].bracket.1)));
+        t.dictionary("class_below", c.iter().map(|f| f.class_below.name()));
+        t.dictionary("class_above", c.iter().map(|f| f.class_above.name()));
+        t.bool("curvature_rises", c.iter().map(|f| f.rising));
+        t.u64("sign_changes", "", c.iter().map(|f| f.sign_changes as u64));
+        t.u64("points_used", "", c.iter().map(|f| f.points_used as u64));
+        t.u64("realizations_used", "", c.iter().map(|f| f.realizations_used));
+        t.opt_f64("misfit", "1", c.iter().map(|f| (!f.misfit.is_nan()).then_some(f.misfit)));
+        t.text("fit_scale", (0..self.len()).map(|k| if axes[self.axis[k]].log { "log10" } else { "linear" }));
+        t.text("method", c.iter().map(|f| f.method));
+        t.dictionary("status", c.iter().map(|f| f.status.name()));
+        t
+    }
+}
