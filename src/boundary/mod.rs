@@ -20,7 +20,10 @@
 //!    away from the line's ends), with the points' full covariance matrix (correlated estimates,
 //!    such as common random numbers give, are weighted as such).
 //! 4. The fit's misfit χ²/dof, where it exceeds 1, scales the parameters' covariance (a local
-//!    line that does not describe the points widens the interval; it never narrows it).
+//!    line that does not describe the points widens the interval; it never narrows it). Where
+//!    the misfit rejects the line outright (χ² beyond its 99.9 % quantile: a kink or a jump
+//!    between the points, not noise) and the bracket below is significant, the line is not used:
+//!    [`Status::Bracketed`].
 //! 5. The 95 % interval is Fieller's: the set of x where the fitted curvature's 95 % band
 //!    contains zero, (a + b u)² ≤ z² Var(a + b u). It is a bounded interval when the slope is
 //!    resolved (b² > z² Var b), and then holds the root −a/b, the estimate. Otherwise the set is
@@ -251,6 +254,13 @@ fn crossing(line: &Line, order: &[usize], first: usize, last: usize, count: usiz
         return out;
     };
     out.misfit = fit.misfit();
+    let n = line.x.len();
+    let significant = |k: usize| line.curvature[k].abs() > settings.z * line.covariance[k * n + k].sqrt();
+    let bracketed = significant(below) && significant(above);
+    if bracketed && fit.rejected() {
+        (out.status, out.lower, out.upper) = (Status::Bracketed, out.bracket.0, out.bracket.1);
+        return out;
+    }
     match fit.fieller(settings.z) {
         Some((lower, upper)) => {
             out.status = Status::Located;
@@ -259,9 +269,7 @@ fn crossing(line: &Line, order: &[usize], first: usize, last: usize, count: usiz
             out.upper = fit.centre + upper;
         }
         None => {
-            let n = line.x.len();
-            let significant = |k: usize| line.curvature[k].abs() > settings.z * line.covariance[k * n + k].sqrt();
-            (out.status, out.lower, out.upper) = if significant(below) && significant(above) {
+            (out.status, out.lower, out.upper) = if bracketed {
                 (Status::Bracketed, out.bracket.0, out.bracket.1)
             } else {
                 (Status::Unbounded, f64::NEG_INFINITY, f64::INFINITY)
@@ -312,6 +320,21 @@ impl LinearFit {
         let s = [information[(0, 0)] * scale, information[(0, 1)] * scale, information[(1, 1)] * scale];
         let fit = LinearFit { centre, a: beta[0], b: beta[1], s, chi2, dof };
         (fit.a.is_finite() && fit.b.is_finite() && s.iter().all(|e| e.is_finite())).then_some(fit)
+    }
+
+    /// Whether χ² exceeds the 99.9 % quantile of the χ² law with the fit's degrees of freedom
+    /// (tabulated to 10, Wilson–Hilferty beyond, within 0.2 % there): the line is wrong, not noisy.
+    fn rejected(&self) -> bool {
+        const Q999: [f64; 10] = [10.828, 13.816, 16.266, 18.467, 20.515, 22.458, 24.322, 26.124, 27.877, 29.588];
+        let quantile = match self.dof {
+            0 => return false,
+            k @ 1..=10 => Q999[k - 1],
+            k => {
+                let h = 2.0 / (9.0 * k as f64);
+                k as f64 * (1.0 - h + 3.090_232 * h.sqrt()).powi(3)
+            }
+        };
+        self.chi2 > quantile
     }
 
     fn misfit(&self) -> f64 {

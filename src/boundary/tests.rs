@@ -52,7 +52,7 @@ fn unresolved_slope_gives_an_unbounded_interval_and_no_number() {
     assert_eq!((found[0].lower, found[0].upper), (f64::NEG_INFINITY, f64::INFINITY));
 }
 
-/// A curvature that jumps between two grid points (the ch. 2 SDOF map at D = 0.01, where the
+/// A curvature that jumps or kinks between two grid points (the ch. 2 SDOF map at D = 0.01, where the
 /// moment method has a limit point): the local line misfits by χ²/dof ≈ 1600 and does not
 /// resolve its slope, but both points around the jump are far from zero, so the crossing is
 /// bracketed by them.
@@ -65,6 +65,11 @@ fn a_jump_between_significant_points_is_bracketed() {
     let f = &found[0];
     assert_eq!((f.status, f.lower, f.upper), (Status::Bracketed, 0.045, 0.06));
     assert!(f.estimate.is_nan() && f.misfit > 100.0 && !f.rising);
+    // A kink (ch. 2 SDOF against μᵣ: −5.52, −2.46, +0.91, +0.98 at 0.25 … 0.4): the line's root
+    // would fall outside the bracket with χ²/dof ≈ 14000; the bracket is what the data say.
+    let x = [0.25, 0.3, 0.35, 0.4];
+    let found = run(&x, &[-5.519, -2.459, 0.9055, 0.9832], &diagonal(&[0.0156, 0.0197, 0.0107, 0.0056]));
+    assert_eq!((found[0].status, found[0].lower, found[0].upper), (Status::Bracketed, 0.3, 0.35));
 }
 
 /// Residuals orthogonal to the line (the same fitted a, b) with χ²/dof > 1 widen the interval
@@ -94,7 +99,7 @@ fn misfit_widens_the_interval_and_never_narrows_it() {
 #[test]
 fn several_crossings_noise_and_missing_points() {
     let x: Vec<f64> = (0..12).map(f64::from).collect();
-    let c = [-3.0, -2.0, -1.0, f64::NAN, 1.0, 2.0, 3.0, 2.0, 1.0, -1.0, -2.0, -3.0];
+    let c = [-3.0, -2.0, -1.0, f64::NAN, 1.0, 2.0, 3.0, 1.5, 0.5, -0.5, -1.5, -2.5];
     let found = run(&x, &c, &diagonal(&[0.1; 12]));
     assert_eq!(found.len(), 2);
     assert_eq!(found[0].bracket, (2.0, 4.0));
@@ -138,6 +143,7 @@ struct Coverage {
     /// Located crossings, and those whose bounded interval holds x*.
     located: usize,
     located_covered: usize,
+    bracketed: usize,
     median_half_width: f64,
 }
 
@@ -150,7 +156,8 @@ fn coverage(lines: usize, b: f64, se: &[f64], rho: f64, ignore_correlation: bool
     let x: Vec<f64> = (0..n).map(|k| k as f64 / n as f64).collect();
     let truth: Vec<f64> = (0..n * n).map(|e| se[e / n] * se[e % n] * if e / n == e % n { 1.0 } else { rho }).collect();
     let given = if ignore_correlation { diagonal(se) } else { truth.clone() };
-    let mut out = Coverage { lines, covered: 0, located: 0, located_covered: 0, median_half_width: f64::NAN };
+    let mut out =
+        Coverage { lines, covered: 0, located: 0, located_covered: 0, bracketed: 0, median_half_width: f64::NAN };
     let mut widths = Vec::new();
     for line in 0..lines as u64 {
         let mut rng = realization_rng(seed, 0xB0DA, line);
@@ -165,6 +172,7 @@ fn coverage(lines: usize, b: f64, se: &[f64], rho: f64, ignore_correlation: bool
         let found = run(&x, &c, &given);
         let holds = |f: &Crossing| f.lower <= root && root <= f.upper;
         out.covered += usize::from(found.iter().any(holds));
+        out.bracketed += found.iter().filter(|f| f.status == Status::Bracketed).count();
         for f in found.iter().filter(|f| f.status == Status::Located) {
             out.located += 1;
             out.located_covered += usize::from(holds(f));
@@ -188,7 +196,8 @@ fn floor(lines: usize) -> f64 {
 /// about four steps). Both the share of lines covered (unbounded intervals count as covering)
 /// and the share of located intervals that cover are held to [`floor`]: a method that covers
 /// 95 % fails each with probability below 3e-5. Where the slope is resolved to 11 SE over a
-/// four-point fit, every crossing is located.
+/// four-point fit, every crossing is located (or bracketed where the misfit test rejects the
+/// line by chance).
 #[test]
 fn intervals_cover_a_known_linear_boundary() {
     let lines = 4000;
@@ -199,13 +208,16 @@ fn intervals_cover_a_known_linear_boundary() {
             let share = r.covered as f64 / lines as f64;
             let located = r.located_covered as f64 / r.located as f64;
             eprintln!(
-                "{name}, {kind}: lines covered {share:.4}, {} located crossings of which {located:.4} cover, median half-width {:.4}",
-                r.located, r.median_half_width
+                "{name}, {kind}: lines covered {share:.4}, {} located crossings of which {located:.4} cover, median half-width {:.4}, {} bracketed",
+                r.located, r.median_half_width, r.bracketed
             );
             assert!(share >= floor(r.lines), "{name}, {kind}: coverage {share} below {}", floor(r.lines));
             assert!(located >= floor(r.located), "{name}, {kind}: located coverage {located}");
             if name == "resolved" {
-                assert_eq!(r.located, lines, "{name}, {kind}: every crossing located once");
+                // The line is rejected by its misfit at a rate of 1e-3 (about 4 of 4000 lines),
+                // and those crossings are bracketed: refused beyond 20 (Poisson(4), below 1e-8).
+                assert_eq!(r.located + r.bracketed, lines, "{name}, {kind}: every crossing located once");
+                assert!(r.bracketed <= 20, "{name}, {kind}: {} bracketed", r.bracketed);
             }
         }
     }
