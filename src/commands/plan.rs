@@ -8,7 +8,7 @@ use anyhow::Result;
 use crate::cli::PlanArgs;
 use crate::ensemble::pdf::{self, ClassRule};
 use crate::ensemble::{EnsembleSettings, Silent, sequential};
-use crate::metrics;
+use crate::evaluate::monte_carlo;
 use crate::sweep_spec::Plan;
 
 pub fn run(args: PlanArgs) -> Result<()> {
@@ -83,7 +83,8 @@ pub fn run(args: PlanArgs) -> Result<()> {
 /// detector is run on every point (it costs milliseconds a point) to say exactly which cells
 /// Monte Carlo will compute.
 fn pruned_plan(plan: &Plan, prune: &crate::sweep_spec::prune::Prune, seconds_per_point: f64) {
-    use crate::sweep_spec::prune::{Prune, ScreenReason};
+    use crate::prune::screen::ScreenReason;
+    use crate::sweep_spec::prune::Prune;
     let n = plan.points.len();
     match prune {
         Prune::McRefine(lattice) => {
@@ -133,6 +134,9 @@ fn pruned_plan(plan: &Plan, prune: &crate::sweep_spec::prune::Prune, seconds_per
                 n - chosen.len()
             );
         }
+        Prune::ThreeStages => println!(
+            "staged (test-three-stages, a test of the staged driver): every one of the {n} points, one of them twice with twice the realizations"
+        ),
     }
 }
 
@@ -176,7 +180,7 @@ fn adaptive_plan(plan: &Plan, adaptive: &sequential::Adaptive, rate: f64) -> Res
     let mut projected = Vec::with_capacity(pilot.len());
     let started = Instant::now();
     for &i in &pilot {
-        let r = metrics::evaluate(&plan.points[i].config, &first, plan.seed, &Silent)
+        let r = monte_carlo::evaluate(&plan.points[i].config, &first, plan.seed, &Silent)
             .map_err(|e| anyhow::anyhow!("first batch of point {i}: {e}"))?;
         let decided = r.sequential.is_some_and(|o| o.reason != sequential::StopReason::Cap);
         let z1 = r.curvature.second_derivative / r.curvature.second_derivative_se;
@@ -199,7 +203,7 @@ fn adaptive_plan(plan: &Plan, adaptive: &sequential::Adaptive, rate: f64) -> Res
         projected.push(n);
     }
     // The pilot ran whole realizations of the sweep's path on many points, which times the
-    // path far better than the short calibration runs above (those scatter by ±30 % here).
+    // path far better than the short calibration runs above (docs/kernel.md).
     let pilot_rate = pilot.len() as f64 * looks[0] as f64 * steps as f64 / started.elapsed().as_secs_f64();
     let k = projected.len() as f64;
     let mean = projected.iter().sum::<f64>() / k;
@@ -239,8 +243,8 @@ fn spread_points(n: usize, count: usize) -> Vec<usize> {
 /// A moment-method sweep: no Monte Carlo. Its points' cost varies over the grid (the
 /// continuation from the reference is longer for some), so the estimate is the median cost of
 /// points spread evenly over the grid, as many as [`MOMENT_PILOT_POINTS`] or as fit in
-/// [`MOMENT_PILOT_SECONDS`], after one untimed run that pays the process's first-use costs.
-/// Point 0 alone had put `ch2-sdof-limit-curves-moments` at 0.53 of its wall time.
+/// [`MOMENT_PILOT_SECONDS`], after one untimed run that pays the process's first-use costs
+/// (point 0 alone can be far from the median: docs/kernel.md).
 fn moments_plan(plan: &Plan, param: &str, reference: f64) -> Result<()> {
     println!(
         "method: moments (Gaussian closure, eq. 2.13), each point continued in {param} from {param} = {reference}"
@@ -309,7 +313,7 @@ fn duration(secs: f64) -> String {
 ///
 /// A realization costs a fixed part (its streams, its block's buffers, its reduction) and a
 /// part per step; a short run alone would charge the fixed part to every step and overestimate
-/// long runs (by 27 % on `ch2-sdof-mu-r`). So the same realizations are timed at a short length
+/// long runs (docs/kernel.md). So the same realizations are timed at a short length
 /// and at twice it, the difference gives the cost per step, and the rate is that of a
 /// realization of the sweep's full length. Each run is doubled in realizations until it lasts a
 /// third of a second, so that start-up costs do not dominate.
@@ -352,7 +356,7 @@ fn timed_run(plan: &Plan, steps: u64, realizations: Option<u64>) -> Result<(u64,
     loop {
         let settings = calibration_settings(s, n, burn_in, t_end);
         let started = Instant::now();
-        metrics::evaluate(&plan.points[0].config, &settings, plan.seed, &Silent)
+        monte_carlo::evaluate(&plan.points[0].config, &settings, plan.seed, &Silent)
             .map_err(|e| anyhow::anyhow!("calibration run: {e}"))?;
         let secs = started.elapsed().as_secs_f64().max(1e-6);
         if realizations.is_some() || secs >= 0.33 || n >= s.realizations {
@@ -376,9 +380,10 @@ mod tests {
         let adaptive = Adaptive { first: 32, z: Some(0.5), metric: None, futility: None };
         let sweep = EnsembleSettings { realizations: 2048, adaptive: Some(adaptive), ..Default::default() };
         let sequential = EnsembleSettings { realizations: 256, t_end: 20.0, burn_in: 5.0, ..sweep.clone() };
-        let stopped = metrics::evaluate(&point, &sequential, 1, &Silent).unwrap();
+        let stopped = monte_carlo::evaluate(&point, &sequential, 1, &Silent).unwrap();
         assert!(stopped.stats.realizations < 256, "the rule should stop early here: {}", stopped.stats.realizations);
-        let calibration = metrics::evaluate(&point, &calibration_settings(&sweep, 256, 5.0, 20.0), 1, &Silent).unwrap();
+        let calibration =
+            monte_carlo::evaluate(&point, &calibration_settings(&sweep, 256, 5.0, 20.0), 1, &Silent).unwrap();
         assert_eq!(calibration.stats.realizations, 256);
         assert!(calibration.sequential.is_none());
     }
