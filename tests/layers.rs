@@ -14,6 +14,7 @@ const LAYERS: &[&[&str]] = &[
     &["ensemble"],                              // realizations, streams, reductions, options, the sequential rule
     &["linear"],                                // exact benchmarks
     &["detect"],                                // moments, WPI, averaged dynamics
+    &["boundary"],                              // curvature sign changes located along a line
     &["grid", "shard"],                         // axes and their product; shard layout
     &["sweep_spec"],                            // the TOML and its resolved plan
     &["results"],                               // the results directory: paths, schema, state, spec copy
