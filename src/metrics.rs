@@ -11,10 +11,14 @@
 //!   maximizes its harvested power (eq. 3.33); for `sdof`, by the structure without the IPVA
 //!   at ξ̂ = ξ + ξ_p (app. C), as fig. 2.5 does.
 
+use crate::ensemble::batches::{self, CurvatureBatches};
 use crate::ensemble::pdf::{self, ClassRule, Curvature};
 use crate::ensemble::sequential::{self, Adaptive, StopReason};
+use crate::ensemble::stream::CommonNoise;
 use crate::ensemble::{EnsembleError, EnsembleRun, EnsembleSettings, EnsembleStats, Progress, spectrum};
+use crate::linear::circle::CircleLaw;
 use crate::linear::{LyapunovError, benchmark};
+use crate::model::langevin::LangevinCircle;
 use crate::model::quarter_car::QuarterCar;
 use crate::model::sdof::Sdof;
 use crate::model::{ModelKind, ParamSet, PointConfig, Sde};
@@ -52,6 +56,8 @@ pub struct PointResult {
     pub spectra: Vec<SpectrumResult>,
     /// How a sequential ensemble stopped (`None` for a fixed one).
     pub sequential: Option<sequential::Outcome>,
+    /// The curvature's batch means, with common noise only (`None` otherwise).
+    pub curvature_batches: Option<CurvatureBatches>,
 }
 
 impl PointResult {
@@ -74,6 +80,7 @@ pub fn validate(point: &PointConfig, settings: &EnsembleSettings) -> Result<(), 
     match point.kind() {
         ModelKind::Sdof | ModelKind::SdofHarvester => settings.validate(&Sdof::new(&point.params)),
         ModelKind::QuarterCar => settings.validate(&QuarterCar::new(&point.params)),
+        ModelKind::LangevinCircle => settings.validate(&LangevinCircle::new(&point.params)),
     }
 }
 
@@ -92,6 +99,7 @@ pub fn evaluate(
             evaluate_model(&Sdof::new(params), point, settings, seed, progress)
         }
         ModelKind::QuarterCar => evaluate_model(&QuarterCar::new(params), point, settings, seed, progress),
+        ModelKind::LangevinCircle => evaluate_model(&LangevinCircle::new(params), point, settings, seed, progress),
     }
 }
 
@@ -105,7 +113,8 @@ fn evaluate_model<const N: usize, M: Sde<N>>(
     let mut run = EnsembleRun::new(model, settings, seed, point.key())?;
     let Some(adaptive) = &settings.adaptive else {
         run.extend_to(settings.realizations, progress)?;
-        return finish(point, settings, run.stats(), &ClassRule::default());
+        let result = finish(point, settings, run.stats(), &ClassRule::default())?;
+        return Ok(with_batches(result, &run, settings));
     };
     let looks = adaptive.looks(settings.realizations, settings.spectrum.map(|_| spectrum::GROUP));
     let z_threshold = adaptive.z_threshold(looks.len());
@@ -123,10 +132,34 @@ fn evaluate_model<const N: usize, M: Sde<N>>(
                 cap: settings.realizations,
                 z_threshold: rule.significance,
             });
-            return Ok(result);
+            return Ok(with_batches(result, &run, settings));
         }
     }
     unreachable!("the last look always returns")
+}
+
+/// With common noise, the curvature's means over fixed batches of realizations
+/// (`ensemble::batches`), from which the merge estimates the covariance between points; nothing
+/// otherwise. Batches are cut from the first look of a sequential ensemble (the cap of a fixed
+/// one), so that every point of the sweep has the same batches.
+fn with_batches<const N: usize, M: Sde<N>>(
+    mut result: PointResult,
+    run: &EnsembleRun<N, M>,
+    settings: &EnsembleSettings,
+) -> PointResult {
+    if settings.common_noise == CommonNoise::Off {
+        return result;
+    }
+    let first = settings.adaptive.as_ref().map_or(settings.realizations, |a| a.first);
+    let size = batches::batch_size(first);
+    let kernel = settings.kernel();
+    // The curvature is linear in the k2 mean: the same map takes every batch mean to its curvature.
+    let means: Vec<f64> =
+        run.batch_means("curvature_k2", size).into_iter().map(|k2| 2.0 * kernel.fit(0.0, k2).0).collect();
+    if !means.is_empty() {
+        result.curvature_batches = Some(CurvatureBatches { size, means });
+    }
+    result
 }
 
 /// Whether a sequential point may stop after this look, and why.
@@ -168,7 +201,7 @@ fn finish(
     let key = point.key();
     let params = &point.params;
     let curvature = pdf::classify(
-        settings.curvature_window,
+        &settings.kernel(),
         stats.channel("curvature_k0"),
         stats.channel("curvature_k2"),
         (stats.channel("cos_phi").0, stats.channel("cos_2phi").0),
@@ -180,6 +213,7 @@ fn finish(
     match point.kind() {
         ModelKind::Sdof => sdof_metrics(&mut out, params)?,
         ModelKind::SdofHarvester | ModelKind::QuarterCar => harvester_metrics(&mut out, point)?,
+        ModelKind::LangevinCircle => circle_metrics(&mut out, params),
     }
     if stats.non_finite > 0 {
         out.warnings.push(format!(
@@ -202,7 +236,17 @@ fn finish(
         })
         .collect();
     let Builder { metrics, benchmark, warnings, .. } = out;
-    Ok(PointResult { key, metrics, curvature, stats, benchmark, warnings, spectra, sequential: None })
+    Ok(PointResult {
+        key,
+        metrics,
+        curvature,
+        stats,
+        benchmark,
+        warnings,
+        spectra,
+        sequential: None,
+        curvature_batches: None,
+    })
 }
 
 /// The names of the metrics a model's points carry (what `adaptive.metric` may name).
@@ -286,6 +330,21 @@ fn sdof_metrics(out: &mut Builder, params: &ParamSet) -> Result<(), EvaluateErro
     out.scaled("psi_dot_ms", "1", "psi_dot_sq", 1.0, None);
     out.scaled("theta_ms", "1", "theta_sq", 1.0, None);
     Ok(())
+}
+
+/// The test model has no linear benchmark (nothing to lock) and no `_norm` columns. Its exact
+/// stationary law stands in for one: `bench_omega_ms` = D, and `bench_cos_phi`,
+/// `bench_cos_2phi` are its circular moments by quadrature (`linear::circle`).
+fn circle_metrics(out: &mut Builder, params: &ParamSet) {
+    let law = CircleLaw::new(params.get("kappa_1"), params.get("kappa_2"));
+    out.benchmark.extend([
+        ("omega_ms", params.get("D")),
+        ("cos_phi", law.mean(f64::cos)),
+        ("cos_2phi", law.mean(|phi| (2.0 * phi).cos())),
+    ]);
+    out.scaled("omega_ms", "1", "omega_sq", 1.0, None);
+    out.scaled("cos_phi", "1", "cos_phi", 1.0, None);
+    out.scaled("cos_2phi", "1", "cos_2phi", 1.0, None);
 }
 
 /// Metrics shared by the two models with a generator (ch. 3–5 and ch. 4).

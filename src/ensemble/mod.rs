@@ -11,6 +11,7 @@
 //! collected in index order and reduced sequentially, and the histogram is an integer sum, so
 //! every number is bit-identical for any thread count and chunk size.
 
+pub mod batches;
 mod block;
 pub mod options;
 pub mod pdf;
@@ -23,7 +24,8 @@ use rayon::prelude::*;
 use crate::integrate::noise::Noise;
 use crate::integrate::{self, Scheme};
 use crate::model::Sde;
-use pdf::CurvatureKernel;
+use pdf::{CurvatureKernel, KernelShape};
+use stream::CommonNoise;
 
 /// How one point's ensemble is run.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,6 +41,10 @@ pub struct EnsembleSettings {
     pub histogram_bins: usize,
     /// Half-width w of the window |φ| < w in which the PDF's curvature at φ = 0 is fitted.
     pub curvature_window: f64,
+    /// The weight of that fit: the indicator of the window (the default) or the biweight.
+    pub curvature_kernel: KernelShape,
+    /// Independent streams at every point (the default), or common random numbers.
+    pub common_noise: CommonNoise,
     /// Realizations per parallel work unit. Changes speed only, never results.
     pub chunk: usize,
     /// Wiener increments: Gaussian, or three-point variables (weak order 2 suffices).
@@ -128,6 +134,8 @@ impl Default for EnsembleSettings {
             scheme: Scheme::Heun,
             histogram_bins: 180,
             curvature_window: 0.4,
+            curvature_kernel: KernelShape::Indicator,
+            common_noise: CommonNoise::Off,
             chunk: 64,
             noise: Noise::ThreePoint,
             lanes: None,
@@ -164,6 +172,11 @@ fn setting(key: &'static str, value: impl ToString, allowed: impl Into<String>) 
 }
 
 impl EnsembleSettings {
+    /// The curvature fit these settings ask for.
+    pub fn kernel(&self) -> CurvatureKernel {
+        CurvatureKernel::new(self.curvature_window, self.curvature_kernel)
+    }
+
     /// The lanes an ensemble is stepped in: `lanes`, else [`default_lanes`] of `simd`.
     pub fn lane_width(&self) -> usize {
         self.lanes.unwrap_or(default_lanes(self.simd))
@@ -283,7 +296,7 @@ impl EnsembleSettings {
         if let Some(lanes) = self.lanes.filter(|l| ![1, 2, 4, 8, 16].contains(l)) {
             return Err(setting("lanes", lanes, "1, 2, 4, 8 or 16"));
         }
-        let modes = integrate::linear_modes(model, &model.initial_state());
+        let modes = integrate::linear_modes(model, &model.stability_state());
         if !self.scheme.is_stable(&modes, self.dt) {
             let fastest = modes.iter().map(|(re, im)| re.hypot(*im)).fold(0.0, f64::max);
             let largest = self.scheme.largest_stable_step(&modes);
@@ -400,7 +413,7 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
     pub fn new(model: &'a M, settings: &'a EnsembleSettings, seed: u64, point_key: u64) -> Result<Self, EnsembleError> {
         settings.validate(model)?;
         let mut channels = model.channels();
-        let kernel = model.angle().map(|_| CurvatureKernel::new(settings.curvature_window));
+        let kernel = model.angle().map(|_| settings.kernel());
         let mut slots: Vec<usize> = (0..channels.len()).collect();
         assert!(
             slots.len() <= CurvatureKernel::SLOTS[0],
@@ -417,7 +430,7 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
             model,
             settings,
             seed,
-            point_key,
+            point_key: settings.common_noise.stream_key(point_key),
             channels,
             kernel,
             slots,
@@ -481,6 +494,16 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
         self.results.extend(results.ok_or(EnsembleError::Cancelled)?);
         self.done = self.done.max(n);
         Ok(())
+    }
+
+    /// The means of channel `name` over consecutive batches of `batch` realizations
+    /// (see [`batches`]).
+    pub fn batch_means(&self, name: &str, batch: u64) -> Vec<f64> {
+        let Some(channel) = self.channels.iter().position(|c| *c == name) else {
+            return Vec::new();
+        };
+        let realizations = self.results.iter().flat_map(|r| r.0.iter());
+        batches::batch_means(realizations.map(|r| r.as_ref().map(|r| r.means[channel])), batch)
     }
 
     /// The statistics of realizations 0..done.

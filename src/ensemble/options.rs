@@ -6,8 +6,10 @@
 
 use serde::Deserialize;
 
+use super::pdf::KernelShape;
 use super::sequential::{Adaptive, MetricTarget};
 use super::spectrum::SpectrumSettings;
+use super::stream::CommonNoise;
 use super::{EnsembleError, EnsembleSettings, Simd, setting};
 use crate::integrate::Scheme;
 use crate::integrate::noise::Noise;
@@ -41,6 +43,14 @@ pub struct EnsembleOptions {
     /// Half-width (rad) of the window in which the PDF curvature at 0 is fitted.
     #[arg(long)]
     pub curvature_window: Option<f64>,
+    /// Weight of the curvature fit in the window: indicator (the default) or biweight
+    /// ((1 - phi^2/w^2)^2, smooth at the window's edges).
+    #[arg(long)]
+    pub curvature_kernel: Option<String>,
+    /// Common random numbers: off (the default: every point its own streams) or sweep
+    /// (realization i has the same noise at every point of the sweep).
+    #[arg(long)]
+    pub common_noise: Option<String>,
     /// Realizations per work item of the thread pool (speed only).
     #[arg(long)]
     pub chunk: Option<u64>,
@@ -129,6 +139,15 @@ impl EnsembleOptions {
             s.noise = Noise::from_name(name).ok_or_else(|| {
                 setting("noise", format!("{name:?}"), "unknown noise; allowed: three-point, gaussian")
             })?;
+        }
+        if let Some(name) = &self.curvature_kernel {
+            s.curvature_kernel = KernelShape::from_name(name).ok_or_else(|| {
+                setting("curvature_kernel", format!("{name:?}"), "unknown kernel; allowed: indicator, biweight")
+            })?;
+        }
+        if let Some(name) = &self.common_noise {
+            s.common_noise = CommonNoise::from_name(name)
+                .ok_or_else(|| setting("common_noise", format!("{name:?}"), "allowed: off, sweep"))?;
         }
         if let Some(name) = &self.simd {
             s.simd = Simd::from_name(name).ok_or_else(|| {
@@ -236,5 +255,21 @@ mod tests {
         assert!(bad.settings().unwrap_err().to_string().contains("unknown scheme; allowed: em, heun"));
         assert_eq!(EnsembleOptions::flag("adaptive.rel_se"), "--adaptive-rel-se");
         assert_eq!(EnsembleOptions::flag("histogram_bins"), "--bins");
+    }
+
+    #[test]
+    fn kernel_and_common_noise_are_parsed_by_name() {
+        let s = EnsembleOptions {
+            curvature_kernel: Some("biweight".into()),
+            common_noise: Some("sweep".into()),
+            ..Default::default()
+        }
+        .settings()
+        .unwrap();
+        assert_eq!((s.curvature_kernel, s.common_noise), (KernelShape::Biweight, CommonNoise::Sweep));
+        let bad = EnsembleOptions { common_noise: Some("line".into()), ..Default::default() };
+        assert_eq!(bad.settings().unwrap_err().key(), "common_noise");
+        let bad = EnsembleOptions { curvature_kernel: Some("box".into()), ..Default::default() };
+        assert!(bad.settings().unwrap_err().to_string().contains("allowed: indicator, biweight"));
     }
 }

@@ -12,6 +12,19 @@
 //! i.e. a stationary mean like any other. Its standard error therefore comes from the spread
 //! of the per-realization time averages, which are independent — unlike histogram bins, whose
 //! counts are correlated in time and would give a far too small error.
+//!
+//! The fit may instead be weighted by the biweight K(φ) = (1 − φ²/w²)² on |φ| < w
+//! ([`KernelShape::Biweight`]), which is continuous with its first derivative at ±w. Then
+//! 1 and φ² − w²/7 are the K-orthogonal pair, ∫K = 16w/15, ∫K (φ² − w²/7)² = 64w⁵/2205, and
+//!
+//! ```text
+//! c = 2205/(64 w⁵) · E[K(φ) (φ² − w²/7)],    b₀ = E[K(φ)] / (16w/15).
+//! ```
+//!
+//! Both fits estimate p″(0)/2 up to terms of order w² p⁗(0) (docs/common-noise.md gives each
+//! one's offset on the exact model). Under common random numbers the biweight's estimates at
+//! neighbouring parameters move together more closely: a realization's time average no longer
+//! jumps when its path crosses ±w.
 
 /// The observation channels whose means give the curvature fit and the flatness test: the
 /// fit's two kernels, and the first two circular moments E[cos φ], E[cos 2φ] (both zero for the
@@ -19,6 +32,33 @@
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CurvatureKernel {
     window: f64,
+    shape: KernelShape,
+}
+
+/// The weight of the curvature fit over |φ| < w.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum KernelShape {
+    /// Unweighted least squares: the indicator 1{|φ| < w}, discontinuous at ±w.
+    #[default]
+    Indicator,
+    /// Weighted by (1 − φ²/w²)², which vanishes with its first derivative at ±w.
+    Biweight,
+}
+
+impl KernelShape {
+    pub const ALL: [KernelShape; 2] = [KernelShape::Indicator, KernelShape::Biweight];
+
+    /// The name in a spec (`curvature_kernel = "biweight"`) and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            KernelShape::Indicator => "indicator",
+            KernelShape::Biweight => "biweight",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<KernelShape> {
+        KernelShape::ALL.into_iter().find(|k| k.name() == name)
+    }
 }
 
 impl CurvatureKernel {
@@ -32,17 +72,57 @@ impl CurvatureKernel {
         crate::model::MAX_CHANNELS - 1,
     ];
 
-    pub fn new(window: f64) -> CurvatureKernel {
-        CurvatureKernel { window }
+    pub fn new(window: f64, shape: KernelShape) -> CurvatureKernel {
+        CurvatureKernel { window, shape }
+    }
+
+    pub fn window(&self) -> f64 {
+        self.window
+    }
+
+    pub fn shape(&self) -> KernelShape {
+        self.shape
     }
 
     /// The four kernel terms at angle `phi`, whose cosine `cos` the drift has already computed
     /// (`Deriv::angle_cos`), in the order of [`CurvatureKernel::CHANNELS`].
     #[inline(always)]
     pub fn terms(&self, phi: f64, cos: f64) -> [f64; 4] {
+        let [k0, k2] = self.fit_terms(phi);
+        [k0, k2, cos, 2.0 * cos * cos - 1.0]
+    }
+
+    /// The fit's two terms at `phi`: the weight K(φ) and K(φ) (φ² − centre), whose means give
+    /// the fitted level and curvature ([`CurvatureKernel::fit`]).
+    #[inline(always)]
+    pub fn fit_terms(&self, phi: f64) -> [f64; 2] {
         let w = self.window;
         let inside = if phi.abs() < w { 1.0 } else { 0.0 };
-        [inside, inside * (phi * phi - w * w / 3.0), cos, 2.0 * cos * cos - 1.0]
+        match self.shape {
+            KernelShape::Indicator => [inside, inside * (phi * phi - w * w / 3.0)],
+            KernelShape::Biweight => {
+                let u = 1.0 - phi * phi / (w * w);
+                let weight = inside * u * u;
+                [weight, weight * (phi * phi - w * w / 7.0)]
+            }
+        }
+    }
+
+    /// The fitted curvature c of p ≈ b₀ + c (φ² − centre) and the fitted density at 0,
+    /// b₀ − c · centre, from the means of the two fit terms. Both are linear in the means, so
+    /// `fit(0, se(k2)).0` is the SE of c.
+    pub fn fit(&self, k0: f64, k2: f64) -> (f64, f64) {
+        let w = self.window;
+        match self.shape {
+            KernelShape::Indicator => {
+                let c = k2 * (45.0 / (8.0 * w.powi(5)));
+                (c, k0 / (2.0 * w) - c * w * w / 3.0)
+            }
+            KernelShape::Biweight => {
+                let c = k2 * (2205.0 / (64.0 * w.powi(5)));
+                (c, k0 / (16.0 * w / 15.0) - c * w * w / 7.0)
+            }
+        }
     }
 }
 
@@ -125,17 +205,15 @@ pub struct Curvature {
 /// Curvature and class from the kernel means (k0, k2) with their SEs, the circular moments
 /// (E[cos φ], E[cos 2φ]), and the fraction of realizations that made a full turn.
 pub fn classify(
-    window: f64,
+    kernel: &CurvatureKernel,
     k0: (f64, f64),
     k2: (f64, f64),
     harmonics: (f64, f64),
     full_turn_fraction: f64,
     rule: &ClassRule,
 ) -> Curvature {
-    let w = window;
-    let scale = 45.0 / (8.0 * w.powi(5));
-    let (c, c_se) = (k2.0 * scale, k2.1 * scale);
-    let density_at_zero = k0.0 / (2.0 * w) - c * w * w / 3.0;
+    let (c, density_at_zero) = kernel.fit(k0.0, k2.0);
+    let c_se = kernel.fit(0.0, k2.1).0;
     let flat = harmonics.0.abs() < rule.flat_harmonic && harmonics.1.abs() < rule.flat_harmonic;
     let class = if !(c.is_finite() && c_se.is_finite()) {
         PdfClass::Undetermined
@@ -213,27 +291,28 @@ mod tests {
     #[test]
     fn fit_recovers_a_quadratic_density() {
         let (w, a, c) = (0.4f64, 0.3, -0.25);
+        let kernel = CurvatureKernel::new(w, KernelShape::Indicator);
         // E[1{|φ|<w}] = 2aw + 2cw³/3; E[(φ² − w²/3) 1] = c · 8w⁵/45.
         let k0 = 2.0 * a * w + 2.0 * c * w.powi(3) / 3.0;
         let k2 = c * 8.0 * w.powi(5) / 45.0;
-        let r = classify(w, (k0, 1e-6), (k2, 1e-6), (0.5, 0.1), 0.0, &ClassRule::default());
+        let r = classify(&kernel, (k0, 1e-6), (k2, 1e-6), (0.5, 0.1), 0.0, &ClassRule::default());
         assert!((r.second_derivative - 2.0 * c).abs() < 1e-12);
         assert!((r.density_at_zero - a).abs() < 1e-12);
         assert_eq!(r.class, PdfClass::Monomodal);
         let uniform = (2.0 * w / (2.0 * std::f64::consts::PI), 1e-6);
-        let flat = classify(w, uniform, (1e-9, 1e-9), (0.01, -0.02), 0.9, &ClassRule::default());
+        let flat = classify(&kernel, uniform, (1e-9, 1e-9), (0.01, -0.02), 0.9, &ClassRule::default());
         assert_eq!(flat.class, PdfClass::RotationFlat);
         // The same rotating, flat PDF with its shallow dip at 0 resolved (ch. 5 at ξe = 0.08:
         // 82 SE, harmonics 0.078 and −0.070) stays rotation-flat: region I is decided by size.
-        let dip = classify(w, uniform, (1e-6, 1e-8), (0.078, -0.070), 1.0, &ClassRule::default());
+        let dip = classify(&kernel, uniform, (1e-6, 1e-8), (0.078, -0.070), 1.0, &ClassRule::default());
         assert_eq!(dip.class, PdfClass::RotationFlat);
         // Without rotation the dip is a bimodal PDF.
-        let still = classify(w, uniform, (1e-6, 1e-8), (0.078, -0.070), 0.2, &ClassRule::default());
+        let still = classify(&kernel, uniform, (1e-6, 1e-8), (0.078, -0.070), 0.2, &ClassRule::default());
         assert_eq!(still.class, PdfClass::Bimodal);
         // A wide monomodal PDF that rotates is not flat: its circular moment is large.
-        let wide = classify(w, uniform, (-1e-4, 1e-6), (0.43, 0.03), 0.9, &ClassRule::default());
+        let wide = classify(&kernel, uniform, (-1e-4, 1e-6), (0.43, 0.03), 0.9, &ClassRule::default());
         assert_eq!(wide.class, PdfClass::Monomodal);
-        let noisy = classify(w, (k0, 1e-3), (k2, 1.0), (0.5, 0.1), 0.0, &ClassRule::default());
+        let noisy = classify(&kernel, (k0, 1e-3), (k2, 1.0), (0.5, 0.1), 0.0, &ClassRule::default());
         assert_eq!(noisy.class, PdfClass::Undetermined);
     }
 }

@@ -5,6 +5,10 @@
 //! depends on the thread that runs it, on the chunk it sits in, or on the other points of the
 //! grid, which is what makes every statistic bit-identical for any thread count, chunking,
 //! sharding or restart (DESIGN.md invariant 1).
+//!
+//! With common random numbers ([`CommonNoise::Sweep`]) the point key is replaced by one fixed
+//! key, so realization i draws the same increments at every point of the sweep: a stream is then
+//! a pure function of (seed, index), and the invariant holds as before.
 
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -12,6 +16,46 @@ use crate::integrate::noise::{self, Noise};
 
 use crate::hash::{GOLDEN_GAMMA, splitmix64};
 use rand_xoshiro::rand_core::SeedableRng;
+
+/// Whether realization i's noise depends on the point (independent streams, the default) or
+/// is the same at every point of the sweep (common random numbers).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum CommonNoise {
+    /// Every point has its own streams: estimates at two points are independent.
+    #[default]
+    Off,
+    /// Realization i has the same stream at every point of the sweep, so neighbouring points'
+    /// estimates are positively correlated and their differences are far less noisy.
+    Sweep,
+}
+
+/// The key that stands for the point in every stream of a common-noise sweep: a fixed value
+/// (the SplitMix64 hash of the ASCII bytes of "common"), so that it depends on nothing else.
+const COMMON_KEY: u64 = 0x636f_6d6d_6f6e;
+
+impl CommonNoise {
+    pub const ALL: [CommonNoise; 2] = [CommonNoise::Off, CommonNoise::Sweep];
+
+    /// The name in a spec (`common_noise = "sweep"`) and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            CommonNoise::Off => "off",
+            CommonNoise::Sweep => "sweep",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<CommonNoise> {
+        CommonNoise::ALL.into_iter().find(|c| c.name() == name)
+    }
+
+    /// The key the streams of a point with key `point_key` are drawn under.
+    pub fn stream_key(self, point_key: u64) -> u64 {
+        match self {
+            CommonNoise::Off => point_key,
+            CommonNoise::Sweep => splitmix64(COMMON_KEY),
+        }
+    }
+}
 
 /// The 64-bit origin of one realization's stream.
 pub fn stream_origin(seed: u64, point_key: u64, realization: u64) -> u64 {
@@ -43,6 +87,19 @@ mod tests {
         assert_ne!(a, realization_rng(2, 2, 3).next_u64());
         // SplitMix64 reference value (seed 0 -> first output), from the published algorithm.
         assert_eq!(splitmix64(0), 0xE220_A839_7B1D_CDAF);
+    }
+
+    #[test]
+    fn common_noise_gives_every_point_the_same_streams() {
+        let (a, b) = (0x1234, 0x9876);
+        assert_eq!(CommonNoise::Off.stream_key(a), a);
+        assert_eq!(CommonNoise::Sweep.stream_key(a), CommonNoise::Sweep.stream_key(b));
+        let draw = |key| realization_rng(5, CommonNoise::Sweep.stream_key(key), 7).next_u64();
+        assert_eq!(draw(a), draw(b));
+        assert_ne!(draw(a), realization_rng(5, CommonNoise::Off.stream_key(a), 7).next_u64());
+        for c in CommonNoise::ALL {
+            assert_eq!(CommonNoise::from_name(c.name()), Some(c));
+        }
     }
 }
 

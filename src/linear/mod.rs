@@ -10,8 +10,12 @@
 //! Every mean square of a linear output cᵀx is then cᵀ P c exactly. The linear benchmarks of
 //! the seed (pendulum locked, `benchmark`) are such systems, so their Monte Carlo statistics
 //! have closed forms to test against, and the nonlinear results are normalized by them.
+//!
+//! [`circle`] holds the other exact law the engine tests against: the stationary angle PDF of
+//! the test model `langevin-circle`, which is not linear but known in closed form.
 
 pub mod benchmark;
+pub mod circle;
 pub mod monte_carlo;
 
 use nalgebra::{DMatrix, DVector};

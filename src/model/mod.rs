@@ -16,6 +16,9 @@
 //! | `sdof-harvester` | ch. 4, eq. 4.9–4.10     | θ, ψ, θ', ψ'                            | D      |
 //! | `quarter-car`    | ch. 3 eq. 3.2–3.6, ch. 5 eq. 5.16–5.18 | θ, φ, ψ_us − Ψ_r, θ', φ', ψ_us', Ψ_r | d |
 //!
+//! and one model that is not the seed's: `langevin-circle` (φ, ω; q = 2γD), an angle whose
+//! stationary PDF is known exactly, to test the P-bifurcation machinery against ([`langevin`]).
+//!
 //! **Itô or Stratonovich?** The SDOF models have a state-dependent noise gain
 //! b(y) = M(ψ)⁻¹ e₁ σ in the velocity rows (eq. 2.9, A.3). The Itô–Stratonovich correction
 //! ½ Σ_j b_j ∂b_i/∂y_j vanishes because b depends only on the angle ψ and the angle row of b
@@ -24,6 +27,7 @@
 //! solution the seed writes. The quarter car's noise is additive (constant b), so the question
 //! does not arise there.
 
+pub mod langevin;
 pub mod params;
 pub mod physical;
 pub mod point;
@@ -43,10 +47,13 @@ pub enum ModelKind {
     SdofHarvester,
     /// IPVA energy-harvesting shock absorber in a quarter car, ch. 3 and 5.
     QuarterCar,
+    /// The exact test model: Langevin dynamics on the circle ([`langevin`]).
+    LangevinCircle,
 }
 
 impl ModelKind {
-    pub const ALL: [ModelKind; 3] = [ModelKind::Sdof, ModelKind::SdofHarvester, ModelKind::QuarterCar];
+    pub const ALL: [ModelKind; 4] =
+        [ModelKind::Sdof, ModelKind::SdofHarvester, ModelKind::QuarterCar, ModelKind::LangevinCircle];
 
     /// The name used on the command line and in sweep specs.
     pub fn name(self) -> &'static str {
@@ -54,6 +61,7 @@ impl ModelKind {
             ModelKind::Sdof => "sdof",
             ModelKind::SdofHarvester => "sdof-harvester",
             ModelKind::QuarterCar => "quarter-car",
+            ModelKind::LangevinCircle => "langevin-circle",
         }
     }
 
@@ -121,6 +129,11 @@ pub trait Sde<const N: usize>: Sync {
     /// The state realizations start from (rest, by default).
     fn initial_state(&self) -> [f64; N] {
         [0.0; N]
+    }
+    /// The state whose linear modes bound the step (`EnsembleSettings::validate`): the initial
+    /// state, unless the model says another one is where its fastest stable motion is.
+    fn stability_state(&self) -> [f64; N] {
+        self.initial_state()
     }
     /// The index of the pendulum angle, which the runner keeps wrapped to [−π, π).
     fn angle(&self) -> Option<usize>;

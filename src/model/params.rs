@@ -21,6 +21,8 @@ impl Range {
     pub const POSITIVE: Range = Range::open(0.0, f64::INFINITY);
     /// 0 < eta < 1: eta >= 1 makes the pendulum collide with the ball screw (ch. 3.4).
     pub const ETA: Range = Range::open(0.0, 1.0);
+    /// Any finite number.
+    pub const REAL: Range = Range::open(f64::NEG_INFINITY, f64::INFINITY);
 
     pub const fn open(min: f64, max: f64) -> Range {
         Range { min, min_inclusive: false, max, max_inclusive: false }
@@ -98,12 +100,32 @@ pub const QUARTER_CAR: &[ParameterSpec] = &[
     p("v_c", 0.0, Range::NON_NEGATIVE, "road cutoff frequency omega_c/omega_0 (eq. 3.5, 3.6)"),
 ];
 
+/// The exact test model (`model::langevin`): at its defaults the PDF is on the boundary
+/// κ₂ = −κ₁/4, p″(0) = 0.
+pub const LANGEVIN_CIRCLE: &[ParameterSpec] = &[
+    p(
+        "kappa_1",
+        2.0,
+        Range::REAL,
+        "cos(phi) coefficient of the stationary log-density, U = -D (kappa_1 cos phi + kappa_2 cos 2 phi)",
+    ),
+    p(
+        "kappa_2",
+        -0.5,
+        Range::REAL,
+        "cos(2 phi) coefficient of the stationary log-density (boundary kappa_2 = -kappa_1/4)",
+    ),
+    p("gamma", 1.0, Range::POSITIVE, "velocity damping rate"),
+    p("D", 1.0, Range::POSITIVE, "temperature: noise intensity 2 gamma D, stationary E[omega^2] = D"),
+];
+
 /// The parameter table of a model.
 pub fn specs(kind: ModelKind) -> &'static [ParameterSpec] {
     match kind {
         ModelKind::Sdof => SDOF,
         ModelKind::SdofHarvester => SDOF_HARVESTER,
         ModelKind::QuarterCar => QUARTER_CAR,
+        ModelKind::LangevinCircle => LANGEVIN_CIRCLE,
     }
 }
 

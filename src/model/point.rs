@@ -50,7 +50,7 @@ pub struct PointConfig {
 /// The table a model uses for physical units when none is named.
 pub fn default_table(kind: ModelKind) -> Option<PhysicalTable> {
     match kind {
-        ModelKind::Sdof => None,
+        ModelKind::Sdof | ModelKind::LangevinCircle => None,
         ModelKind::SdofHarvester => Some(physical::TABLE_4_3),
         ModelKind::QuarterCar => Some(physical::TABLE_3_2),
     }

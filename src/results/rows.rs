@@ -30,7 +30,9 @@
 //!   (the benchmark's exact PSD), all list columns; the merge also writes them in long
 //!   format as `spectra.parquet`;
 //! - `engine_version`, `scheme`, `dt`, `t_end`, `burn_in`, `histogram_bins`,
-//!   `curvature_window`, `seed`, `warnings` (joined with " | "; null where there are none).
+//!   `curvature_window`, then where not the default `curvature_kernel` and (common random
+//!   numbers) `common_noise`, `curvature_batch_size`, `curvature_batch_means` (a list per point),
+//!   then `seed`, `warnings` (joined with " | "; null where there are none).
 //!
 //! Nothing here depends on timing or thread count, so rows compare bit for bit.
 
@@ -100,10 +102,35 @@ pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result
     t.f64("burn_in", "tau", std::iter::repeat_n(s.burn_in, n));
     t.u64("histogram_bins", "", std::iter::repeat_n(s.histogram_bins as u64, n));
     t.f64("curvature_window", "rad", std::iter::repeat_n(s.curvature_window, n));
+    noise_and_kernel_columns(&mut t, s, rows);
     t.u64("seed", "", std::iter::repeat_n(plan.seed, n));
     let warnings = |r: &PointResult| (!r.warnings.is_empty()).then(|| r.warnings.join(" | "));
     t.opt_text("warnings", results().map(warnings));
     Ok(t)
+}
+
+/// Where not the default: `curvature_kernel` (the fit's weight) and, with common random numbers,
+/// `common_noise`, `curvature_batch_size` and `curvature_batch_means` (the curvature over fixed
+/// batches of realizations, a list per point: the merge estimates the covariance between points
+/// from them, `ensemble::batches`). Left out otherwise, so earlier results keep their schema.
+fn noise_and_kernel_columns(
+    t: &mut Table,
+    s: &crate::ensemble::EnsembleSettings,
+    rows: &[(&PlannedPoint, &PointResult)],
+) {
+    let n = rows.len();
+    if s.curvature_kernel != crate::ensemble::pdf::KernelShape::Indicator {
+        t.text("curvature_kernel", std::iter::repeat_n(s.curvature_kernel.name(), n));
+    }
+    if s.common_noise == crate::ensemble::stream::CommonNoise::Off {
+        return;
+    }
+    t.text("common_noise", std::iter::repeat_n(s.common_noise.name(), n));
+    let batches: Vec<Option<&crate::ensemble::batches::CurvatureBatches>> =
+        rows.iter().map(|(_, r)| r.curvature_batches.as_ref()).collect();
+    t.u64("curvature_batch_size", "realizations", batches.iter().map(|b| b.map_or(0, |b| b.size)));
+    let means: Vec<&[f64]> = batches.iter().map(|b| b.map_or(&[][..], |b| b.means.as_slice())).collect();
+    t.f64_lists("curvature_batch_means", "1/rad^3", &means);
 }
 
 /// `pdf_class` (dictionary-encoded) and `class_code`.

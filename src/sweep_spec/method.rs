@@ -162,6 +162,13 @@ pub fn resolve(
             if let Some(r) = &m.reference {
                 return Err(src.error(r.span(), "method.reference", "only for kind = \"moments\""));
             }
+            if kind == ModelKind::LangevinCircle {
+                return Err(src.error(
+                    kind_span,
+                    "method.kind",
+                    "\"averaged\" needs an IPVA model (sdof, sdof-harvester, quarter-car); this sweep's model is langevin-circle",
+                ));
+            }
             Evaluation::Averaged
         }
         other => {

@@ -320,6 +320,15 @@ impl Plan {
             h.write(&sp.interval.to_bits().to_le_bytes());
             h.write(&sp.overlap.to_bits().to_le_bytes());
         }
+        // Only where not the default, so that earlier results keep their hash.
+        if s.curvature_kernel != crate::ensemble::pdf::KernelShape::Indicator {
+            h.write(b"curvature-kernel");
+            h.write(s.curvature_kernel.name().as_bytes());
+        }
+        if s.common_noise != crate::ensemble::stream::CommonNoise::Off {
+            h.write(b"common-noise");
+            h.write(s.common_noise.name().as_bytes());
+        }
         // Only where given, so that fixed sweeps keep their hash.
         if let Some(a) = &s.adaptive {
             h.write(b"adaptive");
@@ -557,8 +566,13 @@ mod tests {
         assert_eq!(sharded.run_key(&sharded.points[1]), base.run_key(&base.points[1]));
         let stage = base.stage("monte-carlo", &[1]);
         assert_eq!((stage.spec_hash, stage.run_key(&stage.points[0])), (base.spec_hash, base.run_key(&base.points[1])));
-        // Another seed or horizon: same keys, other run keys and spec hash.
-        for other in [plan(format!("seed = 2\n{SPEC}")), plan(format!("{SPEC}[ensemble]\nt_end = 500.0\n"))] {
+        // Another seed, horizon, kernel or noise sharing: same keys, other run keys and spec hash.
+        for other in [
+            plan(format!("seed = 2\n{SPEC}")),
+            plan(format!("{SPEC}[ensemble]\nt_end = 500.0\n")),
+            plan(format!("{SPEC}[ensemble]\ncommon_noise = \"sweep\"\n")),
+            plan(format!("{SPEC}[ensemble]\ncurvature_kernel = \"biweight\"\n")),
+        ] {
             assert_eq!(other.points[0].key, base.points[0].key);
             assert_ne!(other.run_key(&other.points[0]), base.run_key(&base.points[0]));
             assert_ne!(other.spec_hash, base.spec_hash);

@@ -45,6 +45,7 @@ impl Reduction {
         let reduction = match params.kind() {
             ModelKind::QuarterCar => Reduction::QuarterCar(Coefficients::new(params)),
             ModelKind::Sdof | ModelKind::SdofHarvester => Reduction::Sdof(Sdof::new(params)),
+            ModelKind::LangevinCircle => return Err(AveragedError::NotIpva { model: params.kind() }),
         };
         let c22 = reduction.pendulum_damping();
         if c22.is_nan() || c22 <= 0.0 {

@@ -56,6 +56,10 @@ pub enum AveragedError {
     NoPendulumDamping { model: ModelKind, c22: f64 },
     #[error("mu_r eta = 0 on this {model} point: the pendulum is not coupled, its angle has no dynamics to average")]
     NoCoupling { model: ModelKind },
+    #[error(
+        "the averaged reduction is built for the seed's IPVA models (sdof, sdof-harvester, quarter-car); {model} has no pendulum on a structure"
+    )]
+    NotIpva { model: ModelKind },
     #[error("the frozen-angle linear system has no stationary law: {0}")]
     Unstable(String),
     #[error("the averaged {what} is not finite at this point")]
