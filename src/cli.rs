@@ -230,7 +230,7 @@ pub struct EnsembleArgs {
 
 #[derive(Debug, Args)]
 pub struct PointArgs {
-    /// Model: sdof, sdof-harvester or quarter-car.
+    /// Model: sdof, sdof-harvester, quarter-car or langevin-circle (the exact test model).
     #[arg(long, default_value = "quarter-car")]
     pub model: String,
     /// A parameter, KEY=VALUE (repeatable): a model parameter (eta, mu_r, xi_e, d, ...) or a
@@ -252,7 +252,7 @@ pub struct BenchArgs {
     /// A sweep spec: add its path as the `sweep` row (its point 0 with its model and `[ensemble]`,
     /// as `ipva plan` calibrates).
     pub spec: Option<PathBuf>,
-    /// Model: sdof, sdof-harvester or quarter-car.
+    /// Model: sdof, sdof-harvester, quarter-car or langevin-circle (the exact test model).
     #[arg(long, default_value = "quarter-car")]
     pub model: String,
     #[command(flatten)]
@@ -267,13 +267,13 @@ pub struct BenchArgs {
 
 #[derive(Debug, Args)]
 pub struct ConvergeArgs {
-    /// Model: sdof, sdof-harvester or quarter-car.
+    /// Model: sdof, sdof-harvester, quarter-car or langevin-circle (the exact test model).
     #[arg(long, default_value = "quarter-car")]
     pub model: String,
     /// A parameter, KEY=VALUE (repeatable), as for `ipva point`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// The statistic to converge (a metric name of `ipva point`).
+    /// The statistic to converge (a metric name of `ipva point`, or curvature: d2p/dphi2 at 0).
     #[arg(long, default_value = "power_electrical")]
     pub statistic: String,
     /// Coarsest step; each level halves it.

@@ -41,9 +41,21 @@ pub fn run(args: ConvergeArgs) -> Result<()> {
             let mut settings = super::ensemble_settings(&flags)?;
             settings.dt = args.from_dt / f64::from(1u32 << k);
             let result = metrics::evaluate(&point, &settings, seed, &Silent).map_err(|e| anyhow::anyhow!("{e}"))?;
-            let m = result
-                .metric(&args.statistic)
-                .with_context(|| format!("--statistic {}: not a metric of model {kind}", args.statistic))?;
+            // The PDF's curvature at 0 is not a metric but converges like one.
+            let curvature = &result.curvature;
+            let m = match args.statistic.as_str() {
+                "curvature" => metrics::Metric {
+                    name: "curvature",
+                    unit: "1/rad^3",
+                    value: curvature.second_derivative,
+                    se: curvature.second_derivative_se,
+                    normalized: None,
+                },
+                name => result
+                    .metric(name)
+                    .cloned()
+                    .with_context(|| format!("--statistic {name}: not a metric of model {kind}, nor curvature"))?,
+            };
             let cost = (settings.realizations * settings.steps().0 * u64::from(scheme.stages())) as f64;
             println!(
                 "{:>5} {:>10} dt {:<9} {} = {:.6e} +- {:.2e}",
