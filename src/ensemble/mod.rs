@@ -15,6 +15,7 @@ pub mod batches;
 mod block;
 pub mod options;
 pub mod pdf;
+pub mod point;
 pub mod sequential;
 pub mod spectrum;
 pub mod stream;
