@@ -112,6 +112,13 @@ pub fn covariance(points: &[PointBatches]) -> DMatrix<f64> {
     })
 }
 
+/// [`covariance`] row-major, as `boundary::Line::covariance` takes it.
+pub fn covariance_row_major(points: &[PointBatches]) -> Vec<f64> {
+    let c = covariance(points);
+    let n = c.nrows();
+    (0..n * n).map(|k| c[(k / n, k % n)]).collect()
+}
+
 /// A symmetric matrix with unit diagonal made positive semidefinite: negative eigenvalues set
 /// to zero, then rescaled to a unit diagonal.
 fn nearest_correlation(rho: DMatrix<f64>) -> DMatrix<f64> {

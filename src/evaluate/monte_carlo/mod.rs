@@ -178,7 +178,17 @@ fn finish(
         })
         .collect();
     let Builder { metrics, benchmark, warnings, .. } = out;
-    Ok(PointResult { key, metrics, curvature, stats, benchmark, warnings, spectra, sequential: None, curvature_batches: None })
+    Ok(PointResult {
+        key,
+        metrics,
+        curvature,
+        stats,
+        benchmark,
+        warnings,
+        spectra,
+        sequential: None,
+        curvature_batches: None,
+    })
 }
 
 struct Builder<'a> {

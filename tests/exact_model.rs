@@ -1,0 +1,296 @@
+//! The exact test model `langevin-circle` against its closed form, and the boundary intervals'
+//! coverage on it, with independent and with common random numbers. The Monte Carlo runs go
+//! through the library (the ensemble, the Monte Carlo evaluator, the boundary estimator); the
+//! sweep tests run the real binary.
+
+mod common;
+
+use common::*;
+use ipva::boundary::{self, Line, Settings, Status};
+use ipva::ensemble::batches::{self, PointBatches};
+use ipva::ensemble::pdf::{CurvatureKernel, KernelShape, PdfClass};
+use ipva::ensemble::stream::CommonNoise;
+use ipva::ensemble::{EnsembleRun, EnsembleSettings, Silent};
+use ipva::evaluate::monte_carlo;
+use ipva::linear::circle::{CircleLaw, window_fit_boundary};
+use ipva::model::langevin::LangevinCircle;
+use ipva::model::{Channels, Deriv, ModelKind, ParamSet, PointConfig, Sde, Value};
+use nalgebra::{DMatrix, DVector};
+
+/// Coarse bins of the angle for the PDF test (the last is implied by the others).
+const BINS: usize = 8;
+
+/// The test model with the indicator of each of the first `BINS − 1` angle bins as a channel:
+/// a realization's time average of one is its fraction of time in that bin.
+struct Binned(LangevinCircle);
+
+impl Sde<2> for Binned {
+    fn noise_intensity(&self) -> f64 {
+        self.0.noise_intensity()
+    }
+    const NOISE_ROWS: [bool; 2] = LangevinCircle::NOISE_ROWS;
+    fn deriv(&self, y: &[f64; 2]) -> Deriv<2> {
+        self.0.deriv(y)
+    }
+    fn stability_state(&self) -> [f64; 2] {
+        self.0.stability_state()
+    }
+    fn angle(&self) -> Option<usize> {
+        self.0.angle()
+    }
+    fn channels(&self) -> Vec<&'static str> {
+        vec!["omega_sq", "bin_0", "bin_1", "bin_2", "bin_3", "bin_4", "bin_5", "bin_6"]
+    }
+    fn observe(&self, y: &[f64; 2], d: &Deriv<2>, out: &mut Channels) {
+        self.0.observe(y, d, out);
+        let bin = ((y[0] + std::f64::consts::PI) / (2.0 * std::f64::consts::PI) * BINS as f64) as usize;
+        for k in 0..BINS - 1 {
+            out[1 + k] = if bin == k { 1.0 } else { 0.0 };
+        }
+    }
+}
+
+fn params(kappa_2: f64) -> ParamSet {
+    let mut p = ParamSet::defaults(ModelKind::LangevinCircle);
+    p.set("kappa_2", kappa_2).unwrap();
+    p
+}
+
+/// Hotelling's T² of the per-realization vectors (time in each of 7 bins, E[ω²], the window-fit
+/// curvature) against their exact means: T² = n (x̄ − μ)ᵀ S⁻¹ (x̄ − μ), χ² with 9 degrees of
+/// freedom for n = 2000 independent realizations (the F correction is 0.4 %). The threshold
+/// 33.72 is χ²₉'s 1 − 10⁻⁴ quantile: each case fails falsely with probability 10⁻⁴, the test
+/// 2 · 10⁻⁴. dt = 0.02 with Heun: `ipva converge --model langevin-circle --set kappa_2=-0.5
+/// --statistic cos_phi --from-dt 0.1 --levels 4` bounds the step's bias at 0.03 SE of a 4000
+/// realization run (docs/common-noise.md).
+#[test]
+fn stationary_pdf_matches_its_closed_form_within_hotelling_bounds() {
+    let settings = EnsembleSettings { realizations: 2000, t_end: 250.0, burn_in: 50.0, ..Default::default() };
+    let kernel = settings.kernel();
+    for kappa_2 in [-0.9, -0.3] {
+        let model = Binned(LangevinCircle::new(&params(kappa_2)));
+        let law = CircleLaw::new(model.0.kappa_1, kappa_2);
+        let mut run = EnsembleRun::new(&model, &settings, 11, 0xc1c1e).unwrap();
+        run.extend_to(settings.realizations, &Silent).unwrap();
+        let width = 2.0 * std::f64::consts::PI / BINS as f64;
+        let mut columns: Vec<Vec<f64>> = Vec::new();
+        let mut exact: Vec<f64> = Vec::new();
+        for k in 0..BINS - 1 {
+            columns.push(run.batch_means(&format!("bin_{k}"), 1));
+            let a = -std::f64::consts::PI + k as f64 * width;
+            exact.push(law.probability(a, a + width));
+        }
+        columns.push(run.batch_means("omega_sq", 1));
+        exact.push(model.0.d);
+        let curvature = run.batch_means("curvature_k2", 1).iter().map(|&k2| 2.0 * kernel.fit(0.0, k2).0).collect();
+        columns.push(curvature);
+        exact.push(law.window_fit(&kernel).0);
+        let (p, n) = (columns.len(), columns[0].len());
+        assert_eq!(n, 2000);
+        let mean = DVector::from_fn(p, |i, _| columns[i].iter().sum::<f64>() / n as f64);
+        let s = DMatrix::from_fn(p, p, |i, j| {
+            columns[i].iter().zip(&columns[j]).map(|(a, b)| (a - mean[i]) * (b - mean[j])).sum::<f64>()
+                / (n as f64 - 1.0)
+        });
+        let diff = &mean - DVector::from_vec(exact.clone());
+        let t2 = n as f64 * (diff.transpose() * s.cholesky().unwrap().inverse() * &diff)[(0, 0)];
+        assert!(t2 < 33.72, "kappa_2 = {kappa_2}: T^2 = {t2:.2} (chi2_9); means {mean:?} exact {exact:?}");
+    }
+}
+
+/// The lines of the coverage test: κ₁ = 2, κ₂ from −0.8 to −0.2 in steps of 0.1, across the
+/// window-fit boundary at −0.5176.
+const LINE: [f64; 7] = [-0.8, -0.7, -0.6, -0.5, -0.4, -0.3, -0.2];
+
+/// One line's crossing with `seed`: the interval the estimator gives (±∞ when unbounded),
+/// or `None` where it finds no single crossing.
+fn line_interval(settings: &EnsembleSettings, seed: u64) -> Option<(f64, f64, Status)> {
+    let results: Vec<_> = LINE
+        .iter()
+        .map(|&k2| {
+            let point =
+                PointConfig::resolve(ModelKind::LangevinCircle, &[("kappa_2".into(), Value::Number(k2))]).unwrap();
+            monte_carlo::evaluate(&point, settings, seed, &Silent).unwrap()
+        })
+        .collect();
+    let curvature: Vec<f64> = results.iter().map(|r| r.curvature.second_derivative).collect();
+    let points: Vec<PointBatches> = results
+        .iter()
+        .map(|r| PointBatches {
+            se: r.curvature.second_derivative_se,
+            realizations: r.stats.valid,
+            batch_means: r.curvature_batches.as_ref().map_or(&[][..], |b| b.means.as_slice()),
+        })
+        .collect();
+    let covariance = batches::covariance_row_major(&points);
+    let class: Vec<PdfClass> = results.iter().map(|r| r.curvature.class).collect();
+    let realizations: Vec<u64> = results.iter().map(|r| r.stats.realizations).collect();
+    let line =
+        Line { x: &LINE, curvature: &curvature, covariance: &covariance, class: &class, realizations: &realizations };
+    let found = boundary::locate(&line, &Settings::default()).unwrap();
+    let crossings: Vec<_> = found.iter().filter(|c| c.status != Status::WithinNoise).collect();
+    match crossings[..] {
+        [c] => Some((c.lower, c.upper, c.status)),
+        _ => None,
+    }
+}
+
+/// Coverage over `lines` independent lines (seeds 1..=lines): (covered, lines with one crossing,
+/// median half-width of the bounded intervals).
+fn coverage(common_noise: CommonNoise, lines: u64, realizations: u64, t_end: f64) -> (usize, usize, f64) {
+    let settings = EnsembleSettings { realizations, t_end, burn_in: 20.0, common_noise, ..Default::default() };
+    let exact =
+        window_fit_boundary(2.0, &CurvatureKernel::new(settings.curvature_window, KernelShape::Indicator)).unwrap();
+    let (mut covered, mut found, mut widths) = (0, 0, Vec::new());
+    for seed in 1..=lines {
+        // A line without a single crossing gives no interval, and counts as not covering.
+        if let Some((lower, upper, _)) = line_interval(&settings, seed) {
+            found += 1;
+            if lower <= exact && exact <= upper {
+                covered += 1;
+            }
+            if lower.is_finite() && upper.is_finite() {
+                widths.push(0.5 * (upper - lower));
+            }
+        }
+    }
+    widths.sort_by(f64::total_cmp);
+    let median = if widths.is_empty() { f64::NAN } else { widths[widths.len() / 2] };
+    (covered, found, median)
+}
+
+/// 40 independent lines of 7 points, 200 realizations each at τ = 100: the share of 95 %
+/// intervals containing the exact window-fit boundary (`linear::circle::window_fit_boundary`),
+/// with independent and with common streams. Fails below 32 of 40 (80 %): with exact 95 %
+/// coverage that happens with probability P(Bin(40, 0.95) ≤ 31) = 1.3 · 10⁻⁴ for each mode,
+/// 2.6 · 10⁻⁴ for the test.
+#[test]
+fn boundary_intervals_cover_the_exact_boundary() {
+    for mode in CommonNoise::ALL {
+        let (covered, found, half_width) = coverage(mode, 40, 200, 100.0);
+        eprintln!(
+            "{}: {covered} of 40 intervals cover ({found} lines with one crossing), median half-width {half_width:.4}",
+            mode.name()
+        );
+        assert!(covered >= 32, "{}: {covered} of 40 intervals cover the exact boundary", mode.name());
+    }
+}
+
+/// The larger measurement for docs/common-noise.md (not run by default):
+/// `cargo test --release --test exact_model coverage_measurement -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn coverage_measurement() {
+    for mode in CommonNoise::ALL {
+        let (covered, found, half_width) = coverage(mode, 200, 400, 200.0);
+        eprintln!(
+            "{}: {covered} of 200 cover ({found} with one crossing), median half-width {half_width:.4}",
+            mode.name()
+        );
+    }
+}
+
+const LINE_SPEC: &str = r#"name = "circle"
+model = "langevin-circle"
+seed = 5
+{extra}
+
+[fixed]
+kappa_1 = 2.0
+
+[[axis]]
+key = "kappa_2"
+values = [-0.54, -0.52, -0.5, -0.48, -0.46]
+
+[ensemble]
+realizations = 128
+t_end = 100.0
+burn_in = 10.0
+dt = 0.02
+{ensemble}
+"#;
+
+fn line_spec(extra: &str, ensemble: &str) -> String {
+    LINE_SPEC.replace("{extra}", extra).replace("{ensemble}", ensemble)
+}
+
+/// A float list column by name.
+fn float_lists(batch: &ipva::arrow::record_batch::RecordBatch, name: &str) -> Vec<Vec<f64>> {
+    use ipva::arrow::array::{Array, Float64Array, ListArray};
+    let c = batch.column_by_name(name).unwrap_or_else(|| panic!("no column `{name}`"));
+    let lists = c.as_any().downcast_ref::<ListArray>().unwrap();
+    (0..lists.len())
+        .map(|i| lists.value(i).as_any().downcast_ref::<Float64Array>().unwrap().values().to_vec())
+        .collect()
+}
+
+/// With common noise the sweep's values are the same bits for any thread count and sharding,
+/// the batch means are written, and they are strongly correlated between neighbouring points
+/// (the same noise drives both); without it, no batch column. The points are 0.02 apart in κ₂,
+/// where common streams correlate by ~0.94 (0.98 at 0.01, 0.3 at 0.08: docs/common-noise.md);
+/// the threshold 0.5 is reached by 64 independent pairs with probability below 10⁻⁵.
+#[test]
+fn common_noise_sweep_is_bit_identical_across_threads_and_shards() {
+    let dir = temp_dir("exact_common_noise");
+    write(&dir, "one.toml", &line_spec("", "common_noise = \"sweep\""));
+    write(&dir, "three.toml", &line_spec("shards = 3", "common_noise = \"sweep\""));
+    write(&dir, "off.toml", &line_spec("", ""));
+    run_ok(&dir, &["run", "one.toml", "--out", "t1", "--threads", "1"]);
+    run_ok(&dir, &["run", "one.toml", "--out", "t2", "--threads", "2"]);
+    for i in 0..3 {
+        run_ok(&dir, &["run", "three.toml", "--out", "three", "--shard", &format!("{i}/3")]);
+    }
+    run_ok(&dir, &["merge", "three"]);
+    run_ok(&dir, &["run", "off.toml", "--out", "off"]);
+    let reference = read(&dir.join("t1/points.parquet"));
+    assert_eq!(reference.num_rows(), 5);
+    for other in ["t2", "three"] {
+        assert_same_values(&reference, &read(&dir.join(other).join("points.parquet")));
+    }
+    let means = float_lists(&reference, "curvature_batch_means");
+    assert!(means.iter().all(|m| m.len() == 64), "64 batches of 2 realizations");
+    for pair in means.windows(2) {
+        let rho = batches::correlation(&pair[0], &pair[1]);
+        assert!(rho > 0.5, "neighbouring points' batch means correlate by {rho}");
+    }
+    let off = read(&dir.join("off/points.parquet"));
+    assert!(off.column_by_name("curvature_batch_means").is_none());
+    assert_ne!(floats(&off, "curvature"), floats(&reference, "curvature"), "the streams differ");
+}
+
+/// Bad keys of the test model and of the new ensemble options are refused with file:line.
+#[test]
+fn bad_keys_are_refused_with_file_and_line() {
+    let dir = temp_dir("exact_bad_keys");
+    for (case, text, needles) in [
+        (
+            "param",
+            line_spec("", "").replace("kappa_1 = 2.0", "kappa_3 = 2.0"),
+            vec!["bad.toml:7:", "unknown parameter `kappa_3`", "allowed: kappa_1, kappa_2, gamma, D"],
+        ),
+        (
+            "range",
+            line_spec("", "").replace("kappa_1 = 2.0", "gamma = -1.0"),
+            vec!["bad.toml:7:", "`gamma`", "(0, inf)"],
+        ),
+        (
+            "noise",
+            line_spec("", "common_noise = \"line\""),
+            vec!["bad.toml:18:", "common_noise", "allowed: off, sweep"],
+        ),
+        (
+            "kernel",
+            line_spec("", "curvature_kernel = \"box\""),
+            vec!["bad.toml:18:", "curvature_kernel", "allowed: indicator, biweight"],
+        ),
+    ] {
+        write(&dir, "bad.toml", &text);
+        let out = run(&dir, &["run", "bad.toml", "--out", "out"]);
+        let err = stderr(&out);
+        assert!(!out.status.success() && !err.contains("panicked"), "{case}: {err}");
+        for needle in needles {
+            assert!(err.contains(needle), "{case}: expected {needle:?} in\n{err}");
+        }
+        assert!(!dir.join("out").exists(), "{case}");
+    }
+}
