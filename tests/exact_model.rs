@@ -182,9 +182,9 @@ fn boundary_intervals_cover_the_exact_boundary() {
 #[ignore]
 fn coverage_measurement() {
     for mode in CommonNoise::ALL {
-        let (covered, found, half_width) = coverage(mode, 200, 400, 200.0);
+        let (covered, found, half_width) = coverage(mode, 120, 400, 100.0);
         eprintln!(
-            "{}: {covered} of 200 cover ({found} with one crossing), median half-width {half_width:.4}",
+            "{}: {covered} of 120 cover ({found} with one crossing), median half-width {half_width:.4}",
             mode.name()
         );
     }
@@ -293,4 +293,84 @@ fn bad_keys_are_refused_with_file_and_line() {
         }
         assert!(!dir.join("out").exists(), "{case}");
     }
+}
+
+/// The crossings of a 1-D sweep's `points.parquet` (path in `IPVA_POINTS`, axis column in
+/// `IPVA_AXIS`), each line's covariance from its batch means where the rows have them: the
+/// measurement of docs/common-noise.md on ch3-eta (not run by default):
+/// `IPVA_POINTS=... IPVA_AXIS=eta cargo test --release --test exact_model crossings_of -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn crossings_of_a_points_file() {
+    let (Ok(path), Ok(axis)) = (std::env::var("IPVA_POINTS"), std::env::var("IPVA_AXIS")) else {
+        eprintln!("set IPVA_POINTS and IPVA_AXIS");
+        return;
+    };
+    let t = read(std::path::Path::new(&path));
+    let x = floats(&t, &axis);
+    let curvature = floats(&t, "curvature");
+    let se = floats(&t, "curvature_se");
+    let means = t.column_by_name("curvature_batch_means").map(|_| float_lists(&t, "curvature_batch_means"));
+    let class: Vec<PdfClass> = texts(&t, "pdf_class").iter().map(|c| PdfClass::from_name(c).unwrap()).collect();
+    let realizations = vec![floats(&t, "curvature").len() as u64; x.len()];
+    let points: Vec<PointBatches> = (0..x.len())
+        .map(|k| PointBatches {
+            se: se[k],
+            realizations: 1,
+            batch_means: means.as_ref().map_or(&[][..], |m| m[k].as_slice()),
+        })
+        .collect();
+    let covariance = batches::covariance_row_major(&points);
+    let line =
+        Line { x: &x, curvature: &curvature, covariance: &covariance, class: &class, realizations: &realizations };
+    for c in boundary::locate(&line, &Settings::default()).unwrap() {
+        eprintln!(
+            "{}: estimate {:.4} (95 % {:.4} to {:.4}, half-width {:.4}), misfit {:.2}",
+            c.status.name(),
+            c.estimate,
+            c.lower,
+            c.upper,
+            0.5 * (c.upper - c.lower),
+            c.misfit
+        );
+    }
+}
+
+/// A common-noise sweep killed (SIGKILL) after its first checkpoint and run again ends with the
+/// same bits as one uninterrupted run.
+#[test]
+fn common_noise_sweep_resumes_bit_identically() {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let dir = temp_dir("exact_common_noise_resume");
+    let spec = line_spec("", "common_noise = \"sweep\"")
+        .replace("realizations = 128", "realizations = 256")
+        .replace("t_end = 100.0", "t_end = 1500.0");
+    write(&dir, "s.toml", &spec);
+    let mut child = ipva()
+        .args(["run", "s.toml", "--out", "killed", "--threads", "2"])
+        .current_dir(&dir)
+        .stderr(Stdio::null())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let ckpt = dir.join("killed/shards/shard-0000-of-0001.ckpt");
+    let has_checkpoint = || {
+        std::fs::read_dir(&ckpt)
+            .map(|d| d.filter_map(|e| e.ok()).any(|e| e.file_name().to_string_lossy().starts_with("point-")))
+            .unwrap_or(false)
+    };
+    let started = Instant::now();
+    while !has_checkpoint() {
+        assert!(started.elapsed() < Duration::from_secs(60), "no checkpoint appeared");
+        assert!(child.try_wait().unwrap().is_none(), "run ended before it could be killed");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!dir.join("killed/points.parquet").exists(), "killed mid-run");
+    let rerun = run_ok(&dir, &["run", "s.toml", "--out", "killed", "--threads", "2"]);
+    assert!(stderr(&rerun).contains("resuming:"), "{}", stderr(&rerun));
+    run_ok(&dir, &["run", "s.toml", "--out", "whole", "--threads", "1"]);
+    assert_same_values(&read(&dir.join("whole/points.parquet")), &read(&dir.join("killed/points.parquet")));
 }
