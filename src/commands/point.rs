@@ -5,8 +5,8 @@ use anyhow::Result;
 use crate::cli::PointArgs;
 use crate::ensemble::point::{self as ensemble_point, PointResult};
 use crate::evaluate::monte_carlo;
+use crate::execute::progress::Reporter;
 use crate::model::PointConfig;
-use crate::progress::Reporter;
 
 pub fn run(args: PointArgs) -> Result<()> {
     let point = super::resolve_point(&args.model, &args.set)?;
@@ -91,7 +91,7 @@ fn to_json(
         .map(|m| {
             (
                 m.name.to_string(),
-                json!({"value": m.value, "se": m.se, "unit": m.unit,
+                json!({"value": m.value, "se": m.se, "plain": m.plain.0, "plain_se": m.plain.1, "unit": m.unit,
                        "normalized": m.normalized.map(|n| n.0), "normalized_se": m.normalized.map(|n| n.1)}),
             )
         })
