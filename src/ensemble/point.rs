@@ -8,6 +8,7 @@ use super::pdf::Curvature;
 use super::sequential::Outcome;
 use super::spectrum::Spectrum;
 use super::{EnsembleError, EnsembleSettings, EnsembleStats};
+use crate::model::langevin::LangevinCircle;
 use crate::model::quarter_car::QuarterCar;
 use crate::model::sdof::Sdof;
 use crate::model::{ModelKind, PointConfig};
@@ -48,6 +49,8 @@ pub struct PointResult {
     pub spectra: Vec<SpectrumResult>,
     /// How a sequential ensemble stopped (`None` for a fixed one).
     pub sequential: Option<Outcome>,
+    /// The curvature's batch means, with common noise only (`None` otherwise).
+    pub curvature_batches: Option<super::batches::CurvatureBatches>,
 }
 
 impl PointResult {
@@ -83,6 +86,9 @@ const QUARTER_CAR: &[&str] = &[
     "power_rotor",
 ];
 
+/// The exact test model's metrics, each with its exact stationary value beside it.
+const LANGEVIN_CIRCLE: &[&str] = &["omega_ms", "cos_phi", "cos_2phi"];
+
 /// The names of the metrics a model's points carry, in the order of their rows (what
 /// `adaptive.metric` may name).
 pub fn metric_names(kind: ModelKind) -> Vec<&'static str> {
@@ -90,6 +96,7 @@ pub fn metric_names(kind: ModelKind) -> Vec<&'static str> {
         ModelKind::Sdof => SDOF.to_vec(),
         ModelKind::SdofHarvester => [HARVESTER, &["theta_ms"]].concat(),
         ModelKind::QuarterCar => [HARVESTER, QUARTER_CAR].concat(),
+        ModelKind::LangevinCircle => LANGEVIN_CIRCLE.to_vec(),
     }
 }
 
@@ -99,6 +106,7 @@ pub fn validate(point: &PointConfig, settings: &EnsembleSettings) -> Result<(), 
     match point.kind() {
         ModelKind::Sdof | ModelKind::SdofHarvester => settings.validate(&Sdof::new(&point.params)),
         ModelKind::QuarterCar => settings.validate(&QuarterCar::new(&point.params)),
+        ModelKind::LangevinCircle => settings.validate(&LangevinCircle::new(&point.params)),
     }
 }
 

@@ -14,10 +14,14 @@
 //!   at ξ̂ = ξ + ξ_p (app. C), as fig. 2.5 does.
 
 use super::{Evaluated, Evaluator, Failure};
+use crate::ensemble::batches::{self, CurvatureBatches};
 use crate::ensemble::pdf::{self, ClassRule};
 use crate::ensemble::point::{Metric, PointResult, SpectrumResult};
+use crate::ensemble::stream::CommonNoise;
 use crate::ensemble::{EnsembleError, EnsembleRun, EnsembleSettings, EnsembleStats, Progress, spectrum};
+use crate::linear::circle::CircleLaw;
 use crate::linear::{LyapunovError, benchmark};
+use crate::model::langevin::LangevinCircle;
 use crate::model::quarter_car::QuarterCar;
 use crate::model::sdof::Sdof;
 use crate::model::{ModelKind, ParamSet, PointConfig, Sde};
@@ -76,6 +80,7 @@ pub fn evaluate(
             evaluate_model(&Sdof::new(params), point, settings, seed, progress)
         }
         ModelKind::QuarterCar => evaluate_model(&QuarterCar::new(params), point, settings, seed, progress),
+        ModelKind::LangevinCircle => evaluate_model(&LangevinCircle::new(params), point, settings, seed, progress),
     }
 }
 
@@ -89,7 +94,8 @@ fn evaluate_model<const N: usize, M: Sde<N>>(
     let mut run = EnsembleRun::new(model, settings, seed, point.key())?;
     let Some(adaptive) = &settings.adaptive else {
         run.extend_to(settings.realizations, progress)?;
-        return finish(point, settings, run.stats(), &ClassRule::default());
+        let result = finish(point, settings, run.stats(), &ClassRule::default())?;
+        return Ok(with_batches(result, &run, settings));
     };
     let schedule = adaptive.schedule(settings.realizations, settings.spectrum.map(|_| spectrum::GROUP));
     for (k, &n) in schedule.looks.iter().enumerate() {
@@ -97,10 +103,34 @@ fn evaluate_model<const N: usize, M: Sde<N>>(
         let mut result = finish(point, settings, run.stats(), &schedule.rule)?;
         if let Some(outcome) = schedule.outcome(k, &result, model.angle().is_some()) {
             result.sequential = Some(outcome);
-            return Ok(result);
+            return Ok(with_batches(result, &run, settings));
         }
     }
     unreachable!("the last look always returns")
+}
+
+/// With common noise, the curvature's means over fixed batches of realizations
+/// (`ensemble::batches`), from which the merge estimates the covariance between points; nothing
+/// otherwise. Batches are cut from the first look of a sequential ensemble (the cap of a fixed
+/// one), so that every point of the sweep has the same batches.
+fn with_batches<const N: usize, M: Sde<N>>(
+    mut result: PointResult,
+    run: &EnsembleRun<N, M>,
+    settings: &EnsembleSettings,
+) -> PointResult {
+    if settings.common_noise == CommonNoise::Off {
+        return result;
+    }
+    let first = settings.adaptive.as_ref().map_or(settings.realizations, |a| a.first);
+    let size = batches::batch_size(first);
+    let kernel = settings.kernel();
+    // The curvature is linear in the k2 mean: the same map takes every batch mean to its curvature.
+    let means: Vec<f64> =
+        run.batch_means("curvature_k2", size).into_iter().map(|k2| 2.0 * kernel.fit(0.0, k2).0).collect();
+    if !means.is_empty() {
+        result.curvature_batches = Some(CurvatureBatches { size, means });
+    }
+    result
 }
 
 /// The metrics of a finished ensemble: classify the PDF, normalize by the benchmark.
@@ -113,7 +143,7 @@ fn finish(
     let key = point.key();
     let params = &point.params;
     let curvature = pdf::classify(
-        settings.curvature_window,
+        &settings.kernel(),
         stats.channel("curvature_k0"),
         stats.channel("curvature_k2"),
         (stats.channel("cos_phi").0, stats.channel("cos_2phi").0),
@@ -125,6 +155,7 @@ fn finish(
     match point.kind() {
         ModelKind::Sdof => sdof_metrics(&mut out, params)?,
         ModelKind::SdofHarvester | ModelKind::QuarterCar => harvester_metrics(&mut out, point)?,
+        ModelKind::LangevinCircle => circle_metrics(&mut out, params),
     }
     if stats.non_finite > 0 {
         out.warnings.push(format!(
@@ -147,7 +178,17 @@ fn finish(
         })
         .collect();
     let Builder { metrics, benchmark, warnings, .. } = out;
-    Ok(PointResult { key, metrics, curvature, stats, benchmark, warnings, spectra, sequential: None })
+    Ok(PointResult {
+        key,
+        metrics,
+        curvature,
+        stats,
+        benchmark,
+        warnings,
+        spectra,
+        sequential: None,
+        curvature_batches: None,
+    })
 }
 
 struct Builder<'a> {
@@ -206,6 +247,21 @@ fn sdof_metrics(out: &mut Builder, params: &ParamSet) -> Result<(), EvaluateErro
     out.scaled("psi_dot_ms", "1", "psi_dot_sq", 1.0, None);
     out.scaled("theta_ms", "1", "theta_sq", 1.0, None);
     Ok(())
+}
+
+/// The test model has no linear benchmark (nothing to lock) and no `_norm` columns. Its exact
+/// stationary law stands in for one: `bench_omega_ms` = D, and `bench_cos_phi`,
+/// `bench_cos_2phi` are its circular moments by quadrature (`linear::circle`).
+fn circle_metrics(out: &mut Builder, params: &ParamSet) {
+    let law = CircleLaw::new(params.get("kappa_1"), params.get("kappa_2"));
+    out.benchmark.extend([
+        ("omega_ms", params.get("D")),
+        ("cos_phi", law.mean(f64::cos)),
+        ("cos_2phi", law.mean(|phi| (2.0 * phi).cos())),
+    ]);
+    out.scaled("omega_ms", "1", "omega_sq", 1.0, None);
+    out.scaled("cos_phi", "1", "cos_phi", 1.0, None);
+    out.scaled("cos_2phi", "1", "cos_2phi", 1.0, None);
 }
 
 /// Metrics shared by the two models with a generator (ch. 3–5 and ch. 4).
@@ -301,7 +357,7 @@ mod tests {
     /// The names a spec's `adaptive.metric` is checked against are those the points carry.
     #[test]
     fn every_model_carries_the_metrics_its_names_list() {
-        for kind in [ModelKind::Sdof, ModelKind::SdofHarvester, ModelKind::QuarterCar] {
+        for kind in ModelKind::ALL {
             let point = PointConfig::resolve(kind, &[]).unwrap();
             let stats = EnsembleStats {
                 channels: Vec::new(),
