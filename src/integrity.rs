@@ -88,14 +88,25 @@ pub fn non_finite(batch: &RecordBatch) -> Option<(u64, u64)> {
 /// `max_non_finite` allows.
 pub fn too_many_non_finite(plan: &Plan, batch: &RecordBatch) -> Option<String> {
     let (nf, total) = non_finite(batch)?;
-    if nf == 0 || nf as f64 <= plan.max_non_finite * total as f64 {
+    non_finite_refusal(nf, total, plan.max_non_finite, plan.settings.scheme)
+}
+
+/// Why `nf` non-finite realizations of `total` are too many for `max_non_finite` (the
+/// largest fraction allowed) with `scheme`, or `None` when they are not.
+pub fn non_finite_refusal(
+    nf: u64,
+    total: u64,
+    max_non_finite: f64,
+    scheme: crate::integrate::Scheme,
+) -> Option<String> {
+    if nf == 0 || nf as f64 <= max_non_finite * total as f64 {
         return None;
     }
+    let heun = if scheme == crate::integrate::Scheme::Heun { "" } else { " (or use scheme = \"heun\")" };
     Some(format!(
-        "{nf} of {total} realizations went non-finite ({:.1} %), more than [ensemble] max_non_finite = {} allows; \
-         their exclusion would bias the statistics. Lower dt (or use scheme = \"heun\"), or raise max_non_finite",
+        "{nf} of {total} realizations went non-finite ({:.1} %), more than [ensemble] max_non_finite = {max_non_finite} allows; \
+         their exclusion would bias the statistics. Lower dt{heun}, or raise max_non_finite",
         100.0 * nf as f64 / total as f64,
-        plan.max_non_finite
     ))
 }
 

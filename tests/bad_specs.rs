@@ -92,7 +92,7 @@ fn eta_at_or_above_one() {
 #[test]
 fn negative_damping() {
     let text = GOOD.replace("eta = 0.9", "eta = 0.9\nxi_e = -0.1");
-    refused("negative_damping", &text, &["bad.toml:6:", "`xi_e` = -0.1 is out of range", "allowed [0, inf)"]);
+    refused("negative_damping", &text, &["bad.toml:6:", "`xi_e` = -0.1 is out of range", "allowed [0, 10]"]);
 }
 
 #[test]

@@ -18,6 +18,15 @@ pub fn run(args: PointArgs) -> Result<()> {
     let started = std::time::Instant::now();
     let result = metrics::evaluate(&point, &settings, seed, &progress).map_err(|e| anyhow::anyhow!("{e}"))?;
     progress.finish();
+    let allowed = args.ensemble.options.max_non_finite().map_err(|e| anyhow::anyhow!("{e}"))?;
+    if let Some(why) = crate::integrity::non_finite_refusal(
+        result.stats.non_finite,
+        result.stats.realizations,
+        allowed,
+        settings.scheme,
+    ) {
+        anyhow::bail!("{why} (--max-non-finite)");
+    }
     let elapsed = started.elapsed().as_secs_f64();
     if args.json {
         println!("{}", serde_json::to_string_pretty(&to_json(&point, &settings, seed, &result, elapsed))?);
@@ -32,7 +41,8 @@ pub fn run(args: PointArgs) -> Result<()> {
 
 fn print_table(point: &PointConfig, s: &crate::ensemble::EnsembleSettings, seed: u64, r: &PointResult, elapsed: f64) {
     println!("model {}  key {:016x}  seed {seed}", point.kind(), r.key);
-    let params: Vec<String> = point.params.iter().map(|(k, v)| format!("{k}={v}")).collect();
+    let params: Vec<String> =
+        point.params.iter().map(|(k, v)| format!("{k}={}", crate::io::number::significant(v, 10))).collect();
     println!("parameters: {}", params.join(" "));
     if let Some(t) = point.table {
         println!("physical table: {}{}", t.name, if point.table_explicit { "" } else { " (units only)" });

@@ -61,10 +61,17 @@ fn flags(common: &WpiCommon, mut s: WpiSettings) -> Result<WpiSettings> {
         number("perturbation", common.perturbation),
         number("newton_iterations", common.newton_iterations.map(|i| i as f64)),
     ];
+    let mut flagged = Vec::new();
     for (key, value) in given.into_iter().flatten() {
         s.set(key, &value).map_err(|e| anyhow::anyhow!("--{}: {e}", key.replace('_', "-")))?;
+        flagged.push(key);
     }
-    s.check().map_err(|e| anyhow::anyhow!("{e}"))?;
+    s.check().map_err(|e| match &e {
+        wpi::WpiError::Setting { key, .. } if flagged.contains(&key.as_str()) => {
+            anyhow::anyhow!("--{}: {e}", key.replace('_', "-"))
+        }
+        _ => anyhow::anyhow!("{e}"),
+    })?;
     Ok(s)
 }
 
@@ -86,8 +93,15 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
     if let Some(dir) = out {
         plan.out_dir = dir.to_path_buf();
     }
-    crate::sweep::prepare_out_dir(&plan).map_err(|e| e.into_anyhow())?;
+    // Every setting is checked, and the mesh of every point's horizon bounded, before the
+    // results directory, a lock or a checkpoint is made.
     plan.wpi = flags(common, plan.wpi.clone())?;
+    for point in &plan.points {
+        plan.wpi
+            .for_table(point.config.table.map(|t| t.omega_0()))
+            .map_err(|e| anyhow::anyhow!("{}: {e}", spec.display()))?;
+    }
+    crate::sweep::prepare_out_dir(&plan).map_err(|e| e.into_anyhow())?;
     header_settings(&plan.wpi);
     let all: Vec<usize> = (0..plan.points.len()).collect();
     let stage = plan.stage_evaluated_by("wpi", &all, crate::sweep_spec::Method::WPI);

@@ -283,7 +283,8 @@ impl EnsembleSettings {
         if let Some(lanes) = self.lanes.filter(|l| ![1, 2, 4, 8, 16].contains(l)) {
             return Err(setting("lanes", lanes, "1, 2, 4, 8 or 16"));
         }
-        let modes = integrate::linear_modes(model, &model.initial_state());
+        let modes = integrate::linear_modes(model, &model.initial_state())
+            .map_err(|e| setting("dt", self.dt, format!("no step is stable: {e}")))?;
         if !self.scheme.is_stable(&modes, self.dt) {
             let fastest = modes.iter().map(|(re, im)| re.hypot(*im)).fold(0.0, f64::max);
             let largest = self.scheme.largest_stable_step(&modes);
@@ -291,9 +292,11 @@ impl EnsembleSettings {
                 "dt",
                 self.dt,
                 format!(
-                    "too large for the fastest mode (|lambda| = {fastest:.4}): {} is unstable above dt = {largest:.4}; use dt <= {:.4}",
+                    "too large for the fastest mode (|lambda| = {}): {} is unstable above dt = {}; use dt <= {}",
+                    crate::io::number::significant(fastest, 4),
                     self.scheme,
-                    0.5 * largest
+                    crate::io::number::significant(largest, 4),
+                    crate::io::number::significant(0.5 * largest, 4),
                 ),
             ));
         }

@@ -65,9 +65,9 @@ pub struct EnsembleOptions {
     /// Overlap of consecutive Welch segments, in [0, 0.9].
     #[arg(long)]
     pub psd_overlap: Option<f64>,
-    /// The largest fraction of a point's realizations that may go non-finite (default 0).
-    /// A sweep's limit only (the executor fails a point past it): no flag.
-    #[arg(skip)]
+    /// The largest fraction of a point's realizations that may go non-finite (default 0; the
+    /// point fails past it, in a sweep as in `ipva point`).
+    #[arg(long)]
     pub max_non_finite: Option<f64>,
     /// A sequential ensemble: `realizations` becomes the cap.
     #[command(flatten)]

@@ -238,9 +238,32 @@ pub fn wrap_angle(angle: &mut f64, turns: &mut f64) -> bool {
     angle.is_finite()
 }
 
+/// Why the linearization at rest has no eigenvalues to bound the step with.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModesError {
+    /// An entry of the Jacobian is NaN, infinite or so large that the eigenvalues overflow.
+    #[error(
+        "the linearization at rest has an entry of {entry:e}: the parameters make the drift overflow (no step size is stable)"
+    )]
+    Overflow { entry: f64 },
+    /// The QR iteration did not converge within its budget.
+    #[error("the eigenvalues of the linearization at rest did not converge in {iterations} QR iterations")]
+    NotConverged { iterations: usize },
+}
+
+/// The largest |entry| of a Jacobian whose eigenvalues [`linear_modes`] computes: any larger
+/// (or non-finite) and |λ|² or the stability polynomial of a step overflows.
+pub const MAX_JACOBIAN_ENTRY: f64 = 1e100;
+
+/// QR iterations per row allowed to the eigen-solve (LAPACK's `dhseqr` allows 30): a
+/// Hessenberg matrix of finite entries converges in a few per eigenvalue.
+const QR_ITERATIONS_PER_ROW: usize = 30;
+
 /// Eigenvalues (re, im) of the drift's Jacobian at `y`, by central differences. At rest this
-/// is the linearization whose fastest mode bounds the step.
-pub fn linear_modes<const N: usize, M: Sde<N>>(model: &M, y: &[f64; N]) -> Vec<(f64, f64)> {
+/// is the linearization whose fastest mode bounds the step. A Jacobian with a non-finite or
+/// overflowing entry, or one whose QR iteration does not converge in a bounded number of
+/// iterations, is an error, never an endless loop.
+pub fn linear_modes<const N: usize, M: Sde<N>>(model: &M, y: &[f64; N]) -> Result<Vec<(f64, f64)>, ModesError> {
     let eps = 1e-6;
     let mut jac = nalgebra::DMatrix::<f64>::zeros(N, N);
     for j in 0..N {
@@ -252,20 +275,31 @@ pub fn linear_modes<const N: usize, M: Sde<N>>(model: &M, y: &[f64; N]) -> Vec<(
             jac[(i, j)] = (dp[i] - dm[i]) / (2.0 * eps);
         }
     }
+    if let Some(&entry) = jac.iter().find(|v| !(v.abs() <= MAX_JACOBIAN_ENTRY)) {
+        return Err(ModesError::Overflow { entry });
+    }
     // The eigenvalues are most of the cost of planning a sweep, and along a noise axis (d, D)
     // the drift does not change: the same Jacobian, to the bit, has the same eigenvalues.
     let bits: Vec<u64> = jac.iter().map(|v| v.to_bits()).collect();
     MODES.with(|cache| {
         let mut cache = cache.borrow_mut();
         if let Some(modes) = cache.get(&bits) {
-            return modes.clone();
+            return Ok(modes.clone());
         }
-        let modes: Vec<(f64, f64)> = jac.complex_eigenvalues().iter().map(|l| (l.re, l.im)).collect();
+        // The real Schur form by the implicit double-shift QR method, as
+        // `complex_eigenvalues` computes it, but with a bounded number of iterations.
+        let iterations = QR_ITERATIONS_PER_ROW * N.max(1);
+        let schur = nalgebra::linalg::Schur::try_new(jac, f64::EPSILON, iterations)
+            .ok_or(ModesError::NotConverged { iterations })?;
+        let modes: Vec<(f64, f64)> = schur.complex_eigenvalues().iter().map(|l| (l.re, l.im)).collect();
+        if let Some(&(re, im)) = modes.iter().find(|(re, im)| !(re.hypot(*im) <= MAX_JACOBIAN_ENTRY * N as f64)) {
+            return Err(ModesError::Overflow { entry: re.hypot(im) });
+        }
         if cache.len() >= 4096 {
             cache.clear();
         }
         cache.insert(bits, modes.clone());
-        modes
+        Ok(modes)
     })
 }
 
@@ -304,6 +338,36 @@ mod tests {
         // but y' = -50 y: h <= 0.04).
         let modes = [(-50.0, 0.0), (-1e-3, 0.0)];
         assert!((Scheme::EulerMaruyama.largest_stable_step(&modes) - 0.04).abs() < 1e-9);
+    }
+
+    /// y' = A y with the entries of A given: the drift's Jacobian is A to rounding.
+    struct Linear(f64);
+    impl Sde<2> for Linear {
+        fn noise_intensity(&self) -> f64 {
+            1.0
+        }
+        fn deriv(&self, y: &[f64; 2]) -> crate::model::Deriv<2> {
+            let a = self.0;
+            crate::model::Deriv::without_angle([-y[0] + a * y[1], -a * y[0] - y[1]], [0.0, 1.0])
+        }
+        fn angle(&self) -> Option<usize> {
+            None
+        }
+        fn channels(&self) -> Vec<&'static str> {
+            vec![]
+        }
+        fn observe(&self, _y: &[f64; 2], _d: &crate::model::Deriv<2>, _out: &mut crate::model::Channels) {}
+    }
+
+    #[test]
+    fn eigen_solve_refuses_non_finite_and_overflowing_jacobians() {
+        // A damped rotation: eigenvalues -1 ± 3i.
+        let modes = linear_modes(&Linear(3.0), &[0.0; 2]).unwrap();
+        assert!(modes.iter().all(|&(re, im)| (re + 1.0).abs() < 1e-6 && (im.abs() - 3.0).abs() < 1e-6), "{modes:?}");
+        for a in [f64::NAN, f64::INFINITY, 1e300] {
+            let err = linear_modes(&Linear(a), &[0.0; 2]).unwrap_err();
+            assert!(matches!(err, ModesError::Overflow { .. }), "a = {a}: {err}");
+        }
     }
 
     #[test]

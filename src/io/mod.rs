@@ -11,6 +11,7 @@
 
 pub mod atomic;
 pub mod checksum;
+pub mod number;
 pub mod stream;
 pub mod table;
 

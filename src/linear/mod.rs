@@ -31,8 +31,15 @@ pub struct LinearSystem {
 /// Why a Lyapunov equation has no stationary solution.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LyapunovError {
-    #[error("the linear system is not asymptotically stable (eigenvalue with real part {0} >= 0)")]
+    #[error("the linear system is not asymptotically stable (eigenvalue with real part {} >= 0)", crate::io::number::significant(*.0, 4))]
     Unstable(f64),
+    /// The system matrix has a NaN or infinite entry (the parameters overflow it).
+    #[error("the linear system has a non-finite entry (the parameters overflow it)")]
+    NonFinite,
+    /// The solve gave an output a negative (or non-finite) mean square: the Lyapunov equation
+    /// is too ill-conditioned at these parameters for its solution to mean anything.
+    #[error("the Lyapunov solution gives `{output}` a mean square of {}: too ill-conditioned at these parameters", crate::io::number::significant(*.value, 4))]
+    IllConditioned { output: &'static str, value: f64 },
 }
 
 impl LinearSystem {
@@ -43,6 +50,9 @@ impl LinearSystem {
     /// The stationary covariance P, from the Kronecker form (I ⊗ A + A ⊗ I) vec P = −q vec(b bᵀ).
     pub fn stationary_covariance(&self) -> Result<DMatrix<f64>, LyapunovError> {
         let n = self.dim();
+        if self.a.iter().chain(self.b.iter()).any(|v| !v.is_finite()) {
+            return Err(LyapunovError::NonFinite);
+        }
         let max_real = self.a.complex_eigenvalues().iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max);
         if max_real >= 0.0 {
             return Err(LyapunovError::Unstable(max_real));
@@ -88,7 +98,12 @@ impl LinearSystem {
     /// The exact stationary mean square of every output, in output order.
     pub fn mean_squares(&self) -> Result<Vec<(&'static str, f64)>, LyapunovError> {
         let p = self.stationary_covariance()?;
-        Ok(self.outputs.iter().map(|(name, c)| (*name, (c.transpose() * &p * c)[(0, 0)])).collect())
+        let squares: Vec<(&'static str, f64)> =
+            self.outputs.iter().map(|(name, c)| (*name, (c.transpose() * &p * c)[(0, 0)])).collect();
+        match squares.iter().find(|(_, v)| !(*v >= 0.0 && v.is_finite())) {
+            Some(&(output, value)) => Err(LyapunovError::IllConditioned { output, value }),
+            None => Ok(squares),
+        }
     }
 
     /// The exact mean square of one named output.

@@ -17,16 +17,34 @@ pub struct Range {
 }
 
 impl Range {
-    pub const NON_NEGATIVE: Range = Range::closed_open(0.0, f64::INFINITY);
-    pub const POSITIVE: Range = Range::open(0.0, f64::INFINITY);
     /// 0 < eta < 1: eta >= 1 makes the pendulum collide with the ball screw (ch. 3.4).
     pub const ETA: Range = Range::open(0.0, 1.0);
+    /// A mass ratio that must be there: (0, 100]. The seed's reach 2.43 (table 4.2).
+    pub const MASS_RATIO: Range = Range::open_closed(0.0, 100.0);
+    /// An inertia ratio that may vanish: [0, 100]. The seed's reach 5.93 (alpha, table 4.2).
+    pub const INERTIA_RATIO: Range = Range::closed(0.0, 100.0);
+    /// A damping ratio: [0, 10]. The seed's reach 0.56 (xi_e,max, ch. 5.3); 10 is twenty
+    /// times critical damping of the slowest mode, already a locked absorber.
+    pub const DAMPING: Range = Range::closed(0.0, 10.0);
+    /// A frequency ratio that must be there: (0, 100]. The seed's tire ratio is 4.41.
+    pub const FREQUENCY_RATIO: Range = Range::open_closed(0.0, 100.0);
+    /// A cutoff frequency ratio that may vanish (white noise): [0, 100].
+    pub const CUTOFF: Range = Range::closed(0.0, 100.0);
+    /// A noise intensity: (0, 1000]. Class H road at 50 m/s gives d = 130 (eq. 3.5, table 3.2);
+    /// the seed's reach d = 0.9 and D = 0.47.
+    pub const NOISE: Range = Range::open_closed(0.0, 1000.0);
 
     pub const fn open(min: f64, max: f64) -> Range {
         Range { min, min_inclusive: false, max, max_inclusive: false }
     }
     pub const fn closed_open(min: f64, max: f64) -> Range {
         Range { min, min_inclusive: true, max, max_inclusive: false }
+    }
+    pub const fn closed(min: f64, max: f64) -> Range {
+        Range { min, min_inclusive: true, max, max_inclusive: true }
+    }
+    pub const fn open_closed(min: f64, max: f64) -> Range {
+        Range { min, min_inclusive: false, max, max_inclusive: true }
     }
     pub fn contains(&self, x: f64) -> bool {
         let lo = if self.min_inclusive { x >= self.min } else { x > self.min };
@@ -60,42 +78,42 @@ const fn p(name: &'static str, default: f64, range: Range, doc: &'static str) ->
 /// Ch. 2 (eq. 2.5): the base case of fig. 2.2a–2.5 (mu_r = 0.3, xi = 0.02, xi_p = 0.07, D = 0.02).
 pub const SDOF: &[ParameterSpec] = &[
     p("eta", 0.65, Range::ETA, "pendulum length over carrier radius, r/R_p (eq. 2.5)"),
-    p("mu_r", 0.3, Range::POSITIVE, "pendulum mass ratio m R_p^2 / (M R^2) (eq. 2.5)"),
-    p("xi", 0.02, Range::NON_NEGATIVE, "structural damping ratio (eq. 2.5)"),
-    p("xi_p", 0.07, Range::NON_NEGATIVE, "pendulum pivot damping ratio (eq. 2.5)"),
-    p("D", 0.02, Range::POSITIVE, "noise intensity, E[W W] = 2D delta (eq. 2.8)"),
+    p("mu_r", 0.3, Range::MASS_RATIO, "pendulum mass ratio m R_p^2 / (M R^2) (eq. 2.5)"),
+    p("xi", 0.02, Range::DAMPING, "structural damping ratio (eq. 2.5)"),
+    p("xi_p", 0.07, Range::DAMPING, "pendulum pivot damping ratio (eq. 2.5)"),
+    p("D", 0.02, Range::NOISE, "noise intensity, E[W W] = 2D delta (eq. 2.8)"),
 ];
 
 /// Ch. 4 (eq. 4.8, tables 4.2, 4.4): the prototype with the 3.9 ohm load, 0.8 g RMS excitation.
 pub const SDOF_HARVESTER: &[ParameterSpec] = &[
     p("eta", 0.45, Range::ETA, "pendulum length over carrier radius (table 4.2)"),
-    p("mu_r", 2.43, Range::POSITIVE, "pendulum mass ratio 2 m_p R_p^2/(M_s R^2) (table 4.2)"),
-    p("mu_p", 0.38, Range::NON_NEGATIVE, "pendulum and planet-gear inertia ratio (table 4.2)"),
-    p("mu_g", 0.28, Range::NON_NEGATIVE, "generator and sun-gear inertia ratio (table 4.2)"),
-    p("alpha", 5.93, Range::NON_NEGATIVE, "added inertance ratio (table 4.2)"),
-    p("xi", 0.1093, Range::NON_NEGATIVE, "mechanical damping ratio (table 4.4, 3.9 ohm)"),
-    p("xi_e", 0.037, Range::NON_NEGATIVE, "electrical damping ratio (table 4.1, 3.9 ohm)"),
-    p("xi_f", 0.0, Range::NON_NEGATIVE, "generator friction damping ratio (table 4.4)"),
-    p("xi_p", 0.0, Range::NON_NEGATIVE, "pendulum pivot damping ratio (table 4.4)"),
-    p("D", 0.2687, Range::POSITIVE, "noise intensity, E[W W] = D delta (eq. 4.15, 4.17)"),
+    p("mu_r", 2.43, Range::MASS_RATIO, "pendulum mass ratio 2 m_p R_p^2/(M_s R^2) (table 4.2)"),
+    p("mu_p", 0.38, Range::INERTIA_RATIO, "pendulum and planet-gear inertia ratio (table 4.2)"),
+    p("mu_g", 0.28, Range::INERTIA_RATIO, "generator and sun-gear inertia ratio (table 4.2)"),
+    p("alpha", 5.93, Range::INERTIA_RATIO, "added inertance ratio (table 4.2)"),
+    p("xi", 0.1093, Range::DAMPING, "mechanical damping ratio (table 4.4, 3.9 ohm)"),
+    p("xi_e", 0.037, Range::DAMPING, "electrical damping ratio (table 4.1, 3.9 ohm)"),
+    p("xi_f", 0.0, Range::DAMPING, "generator friction damping ratio (table 4.4)"),
+    p("xi_p", 0.0, Range::DAMPING, "pendulum pivot damping ratio (table 4.4)"),
+    p("D", 0.2687, Range::NOISE, "noise intensity, E[W W] = D delta (eq. 4.15, 4.17)"),
 ];
 
 /// Ch. 3 (eq. 3.1, table 3.1) with the ch. 5 inertia terms (eq. 5.17): the base case at eta = 0.9.
 pub const QUARTER_CAR: &[ParameterSpec] = &[
     p("eta", 0.9, Range::ETA, "pendulum length over carrier radius (eq. 3.1)"),
-    p("mu_r", 0.1521, Range::POSITIVE, "pendulum mass ratio m R_p^2/(M_s R^2) (table 3.1)"),
-    p("mu_g", 0.0194511, Range::NON_NEGATIVE, "generator inertia ratio J_g n_g^2/(M_s R^2) (table 3.1)"),
-    p("alpha", 0.0, Range::NON_NEGATIVE, "rotating inertance ratio (eq. 5.17, table 5.3)"),
-    p("mu_gear", 0.0, Range::NON_NEGATIVE, "planet-gear inertia ratio (eq. 5.17, table 5.3)"),
-    p("mu_p", 0.0, Range::NON_NEGATIVE, "pendulum principal inertia ratio (eq. 5.17, table 5.3)"),
-    p("xi", 0.02, Range::NON_NEGATIVE, "mechanical damping ratio c_m/(2 M_s omega_0) (table 3.1)"),
-    p("xi_e", 0.0337, Range::NON_NEGATIVE, "electrical damping ratio c_e/(2 M_s R^2 omega_0) (table 3.1)"),
-    p("xi_f", 0.0, Range::NON_NEGATIVE, "generator friction damping ratio (as in eq. 4.10)"),
-    p("xi_p", 0.0, Range::NON_NEGATIVE, "pendulum pivot damping ratio (as in eq. 4.10)"),
-    p("u", 0.14, Range::POSITIVE, "unsprung over sprung mass M_us/M_s (table 3.1)"),
-    p("v", 4.4137, Range::POSITIVE, "tire over suspension frequency omega_t/omega_0 (table 3.1)"),
-    p("d", 0.0806, Range::POSITIVE, "road noise intensity 2 pi G_r V/(omega_0 R^2) (eq. 3.5)"),
-    p("v_c", 0.0, Range::NON_NEGATIVE, "road cutoff frequency omega_c/omega_0 (eq. 3.5, 3.6)"),
+    p("mu_r", 0.1521, Range::MASS_RATIO, "pendulum mass ratio m R_p^2/(M_s R^2) (table 3.1)"),
+    p("mu_g", 0.0194511, Range::INERTIA_RATIO, "generator inertia ratio J_g n_g^2/(M_s R^2) (table 3.1)"),
+    p("alpha", 0.0, Range::INERTIA_RATIO, "rotating inertance ratio (eq. 5.17, table 5.3)"),
+    p("mu_gear", 0.0, Range::INERTIA_RATIO, "planet-gear inertia ratio (eq. 5.17, table 5.3)"),
+    p("mu_p", 0.0, Range::INERTIA_RATIO, "pendulum principal inertia ratio (eq. 5.17, table 5.3)"),
+    p("xi", 0.02, Range::DAMPING, "mechanical damping ratio c_m/(2 M_s omega_0) (table 3.1)"),
+    p("xi_e", 0.0337, Range::DAMPING, "electrical damping ratio c_e/(2 M_s R^2 omega_0) (table 3.1)"),
+    p("xi_f", 0.0, Range::DAMPING, "generator friction damping ratio (as in eq. 4.10)"),
+    p("xi_p", 0.0, Range::DAMPING, "pendulum pivot damping ratio (as in eq. 4.10)"),
+    p("u", 0.14, Range::MASS_RATIO, "unsprung over sprung mass M_us/M_s (table 3.1)"),
+    p("v", 4.4137, Range::FREQUENCY_RATIO, "tire over suspension frequency omega_t/omega_0 (table 3.1)"),
+    p("d", 0.0806, Range::NOISE, "road noise intensity 2 pi G_r V/(omega_0 R^2) (eq. 3.5)"),
+    p("v_c", 0.0, Range::CUTOFF, "road cutoff frequency omega_c/omega_0 (eq. 3.5, 3.6)"),
 ];
 
 /// The parameter table of a model.
@@ -112,7 +130,7 @@ pub fn specs(kind: ModelKind) -> &'static [ParameterSpec] {
 pub enum ParamError {
     #[error("unknown parameter `{key}` for model `{model}`; allowed: {allowed}")]
     Unknown { key: String, model: &'static str, allowed: String },
-    #[error("`{key}` = {value} is out of range: allowed {range} ({doc})")]
+    #[error("`{key}` = {} is out of range: allowed {range} ({doc})", crate::io::number::significant(*.value, 10))]
     OutOfRange { key: String, value: f64, range: Range, doc: &'static str },
     #[error("`{key}`: {message}")]
     Invalid { key: String, message: String },
@@ -201,7 +219,7 @@ mod tests {
         let err = set.set("eta", 1.0).unwrap_err().to_string();
         assert!(err.contains("`eta`") && err.contains("(0, 1)"), "{err}");
         let err = set.set("xi_e", -0.1).unwrap_err().to_string();
-        assert!(err.contains("`xi_e`") && err.contains("[0, inf)"), "{err}");
+        assert!(err.contains("`xi_e`") && err.contains("[0, 10]"), "{err}");
         let err = set.set("zeta", 0.1).unwrap_err().to_string();
         assert!(err.contains("unknown parameter `zeta`") && err.contains("xi_e"), "{err}");
     }

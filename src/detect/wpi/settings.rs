@@ -150,7 +150,37 @@ impl Default for WpiSettings {
     }
 }
 
+/// The most mesh intervals (τ_f / step) a first solution may have. The transcription holds
+/// about 25 kB an interval (measured: 260 MB peak at 10,000), so the limit is about 2.5 GB; the
+/// seed's τ_f ≈ 780 at the default step 0.05 is 15,600 intervals.
+pub const MAX_MESH_INTERVALS: f64 = 100_000.0;
+
 impl WpiSettings {
+    /// The mesh τ_f / step within [`MAX_MESH_INTERVALS`], checked before anything is allocated.
+    fn check_mesh(&self) -> Result<(), WpiError> {
+        let intervals = self.horizon / self.step;
+        if intervals <= MAX_MESH_INTERVALS {
+            return Ok(());
+        }
+        let key = if self.step != WpiSettings::default().step {
+            "step"
+        } else if self.horizon_seconds.is_some() {
+            "horizon_s"
+        } else {
+            "tau_f"
+        };
+        Err(WpiError::Setting {
+            key: key.into(),
+            message: format!(
+                "tau_f = {} with step = {} is a mesh of {} intervals; allowed: at most {MAX_MESH_INTERVALS:.0} (step >= tau_f / {MAX_MESH_INTERVALS:.0} = {})",
+                crate::io::number::significant(self.horizon, 6),
+                crate::io::number::significant(self.step, 6),
+                crate::io::number::significant(intervals, 4),
+                crate::io::number::significant(self.horizon / MAX_MESH_INTERVALS, 4),
+            ),
+        })
+    }
+
     /// The setting keys, as a sweep spec's `[wpi]` table or the CLI name them.
     pub const KEYS: [&'static str; 14] = [
         "bc",
@@ -228,11 +258,16 @@ impl WpiSettings {
         Ok(())
     }
 
-    /// The combinations the detector cannot compute, refused before any point runs: holding
+    /// The combinations the detector cannot compute, refused before any point runs: a mesh
+    /// of more than [`MAX_MESH_INTERVALS`] (for a horizon in seconds, [`Self::for_table`]
+    /// checks it once the point's ω₀ is known); holding
     /// the seed's pseudo-states needs its boundary conditions; so does its terminal-value
     /// sensitivity (x(0) free: the flow backward from τ_f is then the whole path), which also
     /// needs every terminal state pinned (a free terminal state has no terminal value to hold).
     pub fn check(&self) -> Result<(), WpiError> {
+        if self.horizon_seconds.is_none() {
+            self.check_mesh()?;
+        }
         if self.pseudo_states == PseudoStates::Seed && self.boundary != Boundary::Seed {
             return Err(WpiError::Setting {
                 key: "pseudo_states".into(),
@@ -273,6 +308,7 @@ impl WpiSettings {
             })?;
             s.horizon = seconds * omega_0;
         }
+        s.check_mesh()?;
         Ok(s)
     }
 }
