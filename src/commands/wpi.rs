@@ -66,8 +66,15 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
     if let Some(dir) = out {
         plan.out_dir = dir.to_path_buf();
     }
-    crate::results::prepare_out_dir(&plan)?;
+    // Every setting is checked, and the mesh of every point's horizon bounded, before the
+    // results directory, a lock or a checkpoint is made.
     plan.wpi = flags(common, plan.wpi.clone())?;
+    for point in &plan.points {
+        plan.wpi
+            .for_table(point.config.table.map(|t| t.omega_0()))
+            .map_err(|e| anyhow::anyhow!("{}: {e}", spec.display()))?;
+    }
+    crate::results::prepare_out_dir(&plan)?;
     header_settings(&plan.wpi);
     let all: Vec<usize> = (0..plan.points.len()).collect();
     let stage = plan.stage_evaluated_by("wpi", &all, crate::sweep_spec::Method::WPI);
