@@ -20,7 +20,7 @@ pub fn run(args: PointArgs) -> Result<()> {
     let result = monte_carlo::evaluate(&point, &settings, seed, &progress).map_err(|e| anyhow::anyhow!("{e}"))?;
     progress.finish();
     let allowed = args.ensemble.options.max_non_finite().map_err(|e| anyhow::anyhow!("{e}"))?;
-    if let Some(why) = crate::integrity::non_finite_refusal(
+    if let Some(why) = crate::execute::integrity::non_finite_refusal(
         result.stats.non_finite,
         result.stats.realizations,
         allowed,
