@@ -224,7 +224,7 @@ pub fn locate(line: &Line, settings: &Settings) -> Result<Vec<Crossing>, Boundar
 /// `order`, the line's usable points by position).
 fn crossing(line: &Line, order: &[usize], first: usize, last: usize, count: usize, settings: &Settings) -> Crossing {
     let (below, above) = (order[first], order[last + 1]);
-    let window = if count % 2 == 1 {
+    let window = if !count.is_multiple_of(2) {
         let lo = (first + 1).saturating_sub(settings.half_window);
         let hi = (last + settings.half_window).min(order.len() - 1);
         &order[lo..=hi]
@@ -246,7 +246,7 @@ fn crossing(line: &Line, order: &[usize], first: usize, last: usize, count: usiz
         misfit: f64::NAN,
         method: METHOD,
     };
-    if count % 2 == 0 {
+    if count.is_multiple_of(2) {
         return out;
     }
     let Some(fit) = LinearFit::new(line, window) else {

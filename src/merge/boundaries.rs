@@ -174,17 +174,17 @@ fn read(points: &Points, stored: &StoredSweep, schema: &crate::arrow::datatypes:
             } else {
                 let names = table::strings(&batch, &axis.column)?;
                 axis.names.resize(axis.values.len(), String::new());
-                for r in 0..n {
-                    axis.names[index[a].value(r) as usize] = names[r].clone();
+                for (r, name) in names.into_iter().enumerate() {
+                    axis.names[index[a].value(r) as usize] = name;
                 }
             }
         }
-        for r in 0..n {
+        for (r, class) in class.iter().enumerate() {
             let flat = index.iter().zip(&lengths).fold(0, |f, (c, &len)| f * len + c.value(r) as usize);
             let get = |c: &Float64Array| if c.is_null(r) { f64::NAN } else { c.value(r) };
             cells.curvature[flat] = get(curvature);
             cells.se[flat] = get(se);
-            cells.class[flat] = PdfClass::from_name(&class[r]).unwrap_or(PdfClass::Undetermined);
+            cells.class[flat] = PdfClass::from_name(class).unwrap_or(PdfClass::Undetermined);
             cells.realizations[flat] = if used.is_null(r) { 0 } else { used.value(r) };
         }
     }
@@ -198,7 +198,7 @@ fn line_starts(axes: &[Axis], a: usize) -> Vec<usize> {
     let lengths: Vec<usize> = axes.iter().map(|b| b.values.len()).collect();
     let total: usize = lengths.iter().product();
     let stride: usize = lengths[a + 1..].iter().product();
-    (0..total).filter(|f| (f / stride) % lengths[a] == 0).collect()
+    (0..total).filter(|f| (f / stride).is_multiple_of(lengths[a])).collect()
 }
 
 /// The grid index along each axis of flat index `flat`.
