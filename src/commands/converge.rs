@@ -49,6 +49,7 @@ pub fn run(args: ConvergeArgs) -> Result<()> {
                     unit: "1/rad^3",
                     value: curvature.second_derivative,
                     se: curvature.second_derivative_se,
+                    plain: (curvature.second_derivative, curvature.second_derivative_se),
                     normalized: None,
                 },
                 name => result

@@ -390,7 +390,7 @@ mod tests {
         for (name, kind, assignments, t_end, burn_in) in cases {
             let point = PointConfig::resolve(kind, &assignments).unwrap();
             let settings = EnsembleSettings { realizations: 256, t_end, burn_in, ..Default::default() };
-            let r = crate::metrics::evaluate(&point, &settings, 17, &Silent).unwrap();
+            let r = crate::evaluate::monte_carlo::evaluate(&point, &settings, 17, &Silent).unwrap();
             assert!(r.stats.controlled.used > 0, "{name}");
             for m in r.metrics.iter().filter(|m| m.plain.1 > 0.0) {
                 let (plain, plain_se) = m.plain;

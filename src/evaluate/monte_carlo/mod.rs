@@ -362,6 +362,7 @@ mod tests {
                 channels: Vec::new(),
                 mean: Vec::new(),
                 se: Vec::new(),
+                controlled: crate::ensemble::controls::Controlled { mean: Vec::new(), se: Vec::new(), used: 0 },
                 realizations: 0,
                 valid: 0,
                 non_finite: 0,
