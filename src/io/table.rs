@@ -242,6 +242,8 @@ pub fn strings(batch: &RecordBatch, name: &str) -> Result<Vec<String>> {
     let c = batch.column_by_name(name).with_context(|| format!("column `{name}` missing"))?;
     let plain = match c.data_type() {
         DataType::Utf8 => c.clone(),
+        // A column without rows may have an empty dictionary, which has no keys to normalize.
+        DataType::Dictionary(_, value) if **value == DataType::Utf8 && c.is_empty() => return Ok(Vec::new()),
         DataType::Dictionary(_, value) if **value == DataType::Utf8 => {
             let dict = c.as_any_dictionary();
             let keys = UInt32Array::from_iter_values(dict.normalized_keys().into_iter().map(|k| k as u32));
