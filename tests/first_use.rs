@@ -144,3 +144,61 @@ fn a_mesh_too_fine_to_allocate_is_refused_before_anything_is_written() {
     refused(&dir, &["wpi", "good.toml", "--out", "out", "--horizon-s", "1e9"], &["good.toml", bound]);
     assert!(!dir.join("out").exists(), "a refused wpi sweep left its results directory");
 }
+
+/// Rewrite the Parquet file at `path` with `commit` as its `ipva.git_commit`, values and every
+/// other metadata entry as they were: the same results from another build.
+fn stamp(path: &Path, commit: &str) {
+    let (batch, mut meta) = ipva::io::table::read(path).unwrap();
+    meta.insert("ipva.git_commit".into(), commit.into());
+    let kv = meta.iter().map(|(k, v)| parquet::file::metadata::KeyValue::new(k.clone(), v.clone())).collect();
+    let props = parquet::file::properties::WriterProperties::builder().set_key_value_metadata(Some(kv)).build();
+    let file = std::fs::File::create(path).unwrap();
+    let mut writer = parquet::arrow::ArrowWriter::try_new(file, batch.schema(), Some(props)).unwrap();
+    writer.write(&batch).unwrap();
+    writer.close().unwrap();
+}
+
+/// Every file of a results directory but its shards, with its bytes.
+fn outputs(dir: &Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
+    let mut files = Vec::new();
+    for folder in [dir.to_path_buf(), dir.join("plots")] {
+        for entry in std::fs::read_dir(&folder).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_file() {
+                files.push((path.clone(), std::fs::read(&path).unwrap()));
+            }
+        }
+    }
+    files.sort();
+    files
+}
+
+/// The README's first command reruns a sweep whose results are committed: where it reproduces
+/// them (only the build differs), it leaves every file as it was, so the checkout stays clean.
+#[test]
+fn a_rerun_that_reproduces_the_results_leaves_their_files_alone() {
+    let dir = temp_dir("first_use_clean");
+    write(&dir, "quick.toml", &quick_spec("quick", "shards = 2"));
+    run_ok(&dir, &["run", "quick.toml", "--out", "out"]);
+    let out = dir.join("out");
+    for file in ["points.parquet", "bifurcation_map.parquet", "surfaces.parquet"] {
+        stamp(&out.join(file), "an-older-build");
+    }
+    // The committed state: the record lists the files as they are.
+    run_ok(&dir, &["merge", "out"]);
+    let before = outputs(&out);
+    assert!(before.iter().any(|(p, _)| p.ends_with("merge.json")), "{before:?}");
+    run_ok(&dir, &["run", "quick.toml", "--out", "out"]);
+    run_ok(&dir, &["merge", "out"]);
+    let after = outputs(&out);
+    let names = |files: &[(std::path::PathBuf, Vec<u8>)]| files.iter().map(|(p, _)| p.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&after), names(&before), "files added or removed");
+    for ((path, old), (_, new)) in before.iter().zip(&after) {
+        assert!(old == new, "{} rewritten", path.display());
+    }
+    assert_eq!(metadata(&out.join("points.parquet"), "ipva.git_commit").as_deref(), Some("an-older-build"));
+    // A changed value is written: the spec's seed changes every number.
+    write(&dir, "quick.toml", &quick_spec("quick", "shards = 2").replace("seed = 7", "seed = 8"));
+    run_ok(&dir, &["run", "quick.toml", "--out", "fresh"]);
+    assert_ne!(metadata(&dir.join("fresh/points.parquet"), "ipva.git_commit").as_deref(), Some("an-older-build"));
+}

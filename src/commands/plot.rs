@@ -36,6 +36,11 @@ pub fn run(args: PlotArgs) -> Result<()> {
         .collect();
     formats.dedup();
     let options = PlotOptions { what, formats, points: args.points };
+    // Never a picture of a table that a stopped or refused merge left behind.
+    let merge = crate::results::merged::check(&args.dir);
+    if let crate::results::merged::Completeness::Incomplete { .. } = merge {
+        merge.require(&args.dir)?;
+    }
     let report = plot::plot_dir(&args.dir, &options)?;
     for path in &report.written {
         println!("{}", path.display());

@@ -8,6 +8,8 @@ use anyhow::{Context, Result, bail};
 use crate::cli::DirArgs;
 
 fn write_one(dir: &Path) -> Result<PathBuf> {
+    // Never a summary of a table that a stopped or refused merge left behind.
+    crate::results::merged::check(dir).require(dir)?;
     let text = crate::report::summary(dir).with_context(|| format!("summarizing {}", dir.display()))?;
     let path = crate::results::ResultsDir::new(dir).summary();
     crate::io::atomic::write(&path, text.as_bytes())?;
@@ -16,7 +18,8 @@ fn write_one(dir: &Path) -> Result<PathBuf> {
 
 pub fn run(args: DirArgs) -> Result<()> {
     let dir = &args.dir;
-    if crate::results::ResultsDir::new(dir).points().exists() {
+    let results = crate::results::ResultsDir::new(dir);
+    if results.points().exists() || results.merge_record().exists() {
         let path = write_one(dir)?;
         print!("{}", std::fs::read_to_string(&path)?);
         eprintln!("wrote {}", path.display());
@@ -25,7 +28,10 @@ pub fn run(args: DirArgs) -> Result<()> {
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("reading {}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| crate::results::ResultsDir::new(p).points().exists())
+        .filter(|p| {
+            let results = crate::results::ResultsDir::new(p);
+            results.points().exists() || results.merge_record().exists()
+        })
         .collect();
     dirs.sort();
     if dirs.is_empty() {
@@ -35,8 +41,15 @@ pub fn run(args: DirArgs) -> Result<()> {
             crate::results::POINTS_FILE
         );
     }
+    let mut refused = Vec::new();
     for d in dirs {
-        eprintln!("wrote {}", write_one(&d)?.display());
+        match write_one(&d) {
+            Ok(path) => eprintln!("wrote {}", path.display()),
+            Err(e) => refused.push(format!("{e:#}")),
+        }
+    }
+    if !refused.is_empty() {
+        bail!("{} director(ies) not summarized:\n  {}", refused.len(), refused.join("\n  "));
     }
     Ok(())
 }

@@ -2,6 +2,15 @@
 //! command that finishes the rest. For a sweep submitted with `ipva slurm submit`, the task
 //! states come from SLURM (`squeue`, then `sacct` or `scontrol`), and the commands resubmit.
 //! The states and the exit code are [`crate::status`]'s; this prints them.
+//!
+//! Exit codes:
+//!
+//! | code | meaning |
+//! |---|---|
+//! | 0 | every shard done; merged with every output written, or not merged yet (the last line says) |
+//! | 1 | incomplete: shards not done yet (running, pending, interrupted, missing), or the last merge stopped or refused before its last output |
+//! | 2 | failed: a shard failed (a point failed, a run stopped, a damaged or foreign file, a SLURM task ended unfinished) |
+//! | 3 | the directory cannot be read: missing, not a results directory, or its spec unreadable |
 
 use anyhow::Result;
 
@@ -11,9 +20,25 @@ use crate::slurm;
 use crate::status::{Standing, SweepReport, exit_code, merge_job_line};
 use crate::sweep::{self, ShardState, rerun_command};
 
+/// The exit code of a directory `ipva status` cannot read (see the table above).
+pub const UNREADABLE: u8 = 3;
+
 pub fn run(args: DirArgs) -> Result<()> {
-    let code = report(&args)?;
+    let code = report(&args).unwrap_or_else(|e| {
+        eprintln!("Error: {e:#}");
+        UNREADABLE
+    });
     if code == 0 { Ok(()) } else { Err(anyhow::Error::new(super::Exit(code))) }
+}
+
+/// The line on the merge, and the exit code it allows: 0 only for a complete merge.
+fn merge_line(dir: &std::path::Path) -> Option<(String, u8)> {
+    let merge = crate::results::merged::check(dir);
+    match merge {
+        crate::results::merged::Completeness::NotMerged => None,
+        crate::results::merged::Completeness::Complete => Some((merge.describe(dir), 0)),
+        crate::results::merged::Completeness::Incomplete { .. } => Some((merge.describe(dir), 1)),
+    }
 }
 
 /// Print the state of every shard; the exit code.
@@ -55,8 +80,9 @@ fn report(args: &DirArgs) -> Result<u8> {
     let dir = ResultsDir::new(&args.dir);
     let unfinished = status.unfinished();
     if unfinished.is_empty() {
-        if dir.points().exists() {
-            println!("merged: {}", dir.points().display());
+        if let Some((line, code)) = merge_line(&args.dir) {
+            println!("{line}");
+            return Ok(status.exit_code().max(code));
         } else if count(Standing::Running) > 0 {
             println!("waiting for the running shards; the merge job (or `ipva merge {}`) follows", args.dir.display());
         } else {
@@ -140,12 +166,13 @@ fn pruned(dir: &std::path::Path, plan: &crate::sweep_spec::Plan) -> Result<u8> {
         println!("{line}");
     }
     let results = ResultsDir::new(dir);
-    if results.points().exists() {
-        println!("merged: {}", results.points().display());
+    let merge = merge_line(dir);
+    if let Some((line, _)) = &merge {
+        println!("{line}");
     } else if !records.is_empty() {
         println!("to finish on SLURM (finished points are kept), resubmit: {}", slurm::resume_command(dir));
     } else {
         println!("to finish: ipva run {} --out {}", results.spec_copy().display(), dir.display());
     }
-    Ok(exit_code(done_all, total, failed))
+    Ok(exit_code(done_all, total, failed).max(merge.map_or(0, |(_, code)| code)))
 }

@@ -36,6 +36,8 @@ pub struct StreamWriter {
     schema: SchemaRef,
     writer: Option<ArrowWriter<File>>,
     checksum: Streaming,
+    /// The metadata the file was created with (without its checksum).
+    meta: Meta,
     /// Small batches held back and written as one: a merge of one-row shards would otherwise
     /// pay the writer's per-call cost (about 150 column writers) for every row.
     pending: Vec<RecordBatch>,
@@ -72,6 +74,7 @@ impl StreamWriter {
             schema,
             writer: Some(writer),
             checksum: Streaming::default(),
+            meta: meta.clone(),
             pending: Vec::new(),
         })
     }
@@ -95,11 +98,20 @@ impl StreamWriter {
         writer.write(&batch).with_context(|| format!("writing {}", self.path.display()))
     }
 
-    /// Add the checksum, close, flush to disk and rename into place.
+    /// Add the checksum, close, flush to disk and rename into place; or, where the file there
+    /// already holds these values and metadata but for the build
+    /// ([`super::table::unchanged`]), leave it and drop the new one.
     pub fn finish(mut self) -> Result<()> {
         self.flush()?;
         let mut writer = self.writer.take().context("finishing a finished file")?;
-        writer.append_key_value_metadata(KeyValue::new(checksum::KEY.to_string(), self.checksum.finish()));
+        let sum = self.checksum.finish();
+        let mut meta = self.meta.clone();
+        meta.insert(checksum::KEY.to_string(), sum.clone());
+        if super::table::unchanged(&self.path, &self.schema, &meta) {
+            drop(writer);
+            return Ok(());
+        }
+        writer.append_key_value_metadata(KeyValue::new(checksum::KEY.to_string(), sum));
         let inner = || -> Result<()> {
             let mut file = writer.into_inner()?;
             file.flush()?;

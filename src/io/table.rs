@@ -143,8 +143,35 @@ impl Table {
 
 /// Write one batch as a ZSTD-compressed Parquet file, atomically, with metadata and the
 /// checksum of its values ([`super::checksum`]): the files a user reads.
+///
+/// A file already there with the same columns, the same values (its checksum) and the same
+/// metadata but for [`PROVENANCE_KEY`] is left as it is: a rerun that reproduces a committed
+/// result leaves the checkout clean, and the file keeps naming the first build that wrote these
+/// exact values.
 pub fn write(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
+    let mut full = meta.clone();
+    full.insert(super::checksum::KEY.into(), super::checksum::of(batch));
+    if unchanged(path, &batch.schema(), &full) {
+        return Ok(());
+    }
     write_with(path, batch, meta, Compression::ZSTD(ZstdLevel::try_new(3)?))
+}
+
+/// The metadata entry that names the build rather than the result.
+pub const PROVENANCE_KEY: &str = "ipva.git_commit";
+
+/// Whether the Parquet file at `path` holds exactly the columns of `schema` and the metadata
+/// `meta` (checksum included, so every value), but for [`PROVENANCE_KEY`].
+pub fn unchanged(path: &Path, schema: &Schema, meta: &Meta) -> bool {
+    if !path.exists() || !meta.contains_key(super::checksum::KEY) {
+        return false;
+    }
+    let Ok((_, mut stored)) = super::stream::footer(path) else { return false };
+    let Ok(stored_schema) = super::stream::schema(path) else { return false };
+    let mut wanted = meta.clone();
+    stored.remove(PROVENANCE_KEY);
+    wanted.remove(PROVENANCE_KEY);
+    stored == wanted && stored_schema.fields() == schema.fields()
 }
 
 /// [`write`] without compression, for the files only ipva reads back (checkpoints and shard

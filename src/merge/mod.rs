@@ -126,11 +126,21 @@ pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
         return Err(e);
     }
     writer.context("a sweep without points")?.finish()?;
-    let source = Points::File(points.clone());
-    let mut outputs = if plan.axes.len() == 2 { maps::write(&plan, &source, dir)? } else { Vec::new() };
-    outputs.extend(limit_curves(&plan, dir)?);
-    outputs.extend(spectra::write(&plan, &source, dir)?);
+    crate::results::merged::wrote(dir, &points)?;
+    let outputs = derived_outputs(&plan, &Points::File(points.clone()), dir)?;
     Ok(Merged { points, rows, outputs })
+}
+
+/// The outputs computed from the points table: for 2-D sweeps the map and the surfaces, the
+/// limit curves, the spectra; each recorded in the merge record once written.
+fn derived_outputs(plan: &Plan, source: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, source, dir)? } else { Vec::new() };
+    outputs.extend(limit_curves(plan, dir)?);
+    outputs.extend(spectra::write(plan, source, dir)?);
+    for path in &outputs {
+        crate::results::merged::wrote(dir, path)?;
+    }
+    Ok(outputs)
 }
 
 /// After a refused merge, an earlier `points.parquet` no longer describes the shards: move it
@@ -156,10 +166,8 @@ pub fn write_outputs(plan: &Plan, all: &RecordBatch, units: String, dir: &Path) 
     let points = crate::results::ResultsDir::new(dir).points();
     let meta = crate::results::rows::meta(plan, "points", None, units);
     table::write(&points, all, &meta)?;
-    let source = Points::Memory(all);
-    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, &source, dir)? } else { Vec::new() };
-    outputs.extend(limit_curves(plan, dir)?);
-    outputs.extend(spectra::write(plan, &source, dir)?);
+    crate::results::merged::wrote(dir, &points)?;
+    let outputs = derived_outputs(plan, &Points::Memory(all), dir)?;
     Ok(Merged { points, rows: all.num_rows(), outputs })
 }
 

@@ -55,7 +55,7 @@ pub fn run(plan: &Plan, prune: &Lattice) -> anyhow::Result<Merged> {
         plan.points.len() - coarse.points.len() - refine.points.len()
     );
     crate::sweep::run_all_shards(&refine).map_err(SweepError::into_anyhow)?;
-    Ok(merge(plan, prune, dir)?)
+    Ok(super::merge_with(plan, dir)?)
 }
 
 /// Merge both stages of a pruned sweep into outputs with one row per grid cell.

@@ -22,11 +22,26 @@ use crate::sweep_spec::prune::Prune;
 /// a plain sweep's shards.
 pub fn merge(dir: &Path) -> Result<Merged, MergeError> {
     let plan = sweep::stored_plan(dir)?;
-    match plan.prune {
-        Some(Prune::McRefine(lattice)) => mc_refine::merge(&plan, &lattice, dir),
-        Some(Prune::Screen(screen)) => screen::merge(&plan, &screen, dir),
-        None => merge::merge_plan(plan, dir),
+    merge_with(&plan, dir)
+}
+
+/// Merge `plan`'s results in `dir` with the merge record around it
+/// ([`crate::results::merged`]): from its start the directory no longer counts as merged, and
+/// only once the last output is written it does again. A refused merge of a pruned sweep moves
+/// the earlier `points.parquet` aside, as a refused plain merge does.
+pub fn merge_with(plan: &Plan, dir: &Path) -> Result<Merged, MergeError> {
+    crate::results::merged::begin(plan, dir)?;
+    let merged = match &plan.prune {
+        Some(Prune::McRefine(lattice)) => mc_refine::merge(plan, lattice, dir),
+        Some(Prune::Screen(screen)) => screen::merge(plan, screen, dir),
+        None => merge::merge_plan(plan.clone(), dir),
+    };
+    if merged.is_err() && plan.prune.is_some() {
+        merge::retire_stale_points(dir);
     }
+    let merged = merged?;
+    crate::results::merged::finish(dir)?;
+    Ok(merged)
 }
 
 /// Run a pruned sweep to the end: its stages in order, then the merge.

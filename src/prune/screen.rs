@@ -124,7 +124,7 @@ pub fn run(plan: &Plan, screen: &Screen) -> anyhow::Result<Merged> {
         plan.points.len() - chosen.len()
     );
     crate::sweep::run_all_shards(&monte_carlo_stage(plan, &chosen)).map_err(SweepError::into_anyhow)?;
-    let merged = merge(plan, screen, &plan.out_dir)?;
+    let merged = super::merge_with(plan, &plan.out_dir)?;
     Ok(merged)
 }
 

@@ -5,6 +5,7 @@
 //!   merged tables, the plots and the SLURM files;
 //! - [`rows`] is the points table's schema: a point's result as one row (parameters, metrics,
 //!   PDF, provenance) and the metadata every file carries;
+//! - [`merged`] says whether the directory's merged outputs are complete (`merge.json`);
 //! - [`verify`] says whether a stored checkpoint or shard holds the values its name and
 //!   metadata claim, for the plan at hand.
 //!
@@ -12,10 +13,11 @@
 //! DIR/spec.toml                         the spec as run (resume, SLURM tasks, merge)
 //! DIR/shards/[STAGE/]shard-I-of-N.parquet, .done, .failed, .stopped, .lock, .ckpt/
 //! DIR/points.parquet, bifurcation_map.parquet, surfaces.parquet, spectra.parquet,
-//!     limit_curves.parquet, wpi_map.parquet, summary.md, plots/
+//!     limit_curves.parquet, wpi_map.parquet, merge.json, summary.md, plots/
 //! DIR/slurm/ options.json, jobs.tsv, command.txt, *.sbatch, logs/
 //! ```
 
+pub mod merged;
 pub mod rows;
 pub mod stored;
 pub mod verify;
@@ -39,6 +41,8 @@ const SPECTRA_FILE: &str = "spectra.parquet";
 const CURVES_FILE: &str = "limit_curves.parquet";
 /// The WPI detector over the grid (`ipva wpi SPEC`).
 const WPI_FILE: &str = "wpi_map.parquet";
+/// The record of the last merge: which outputs it wrote, whether it finished.
+const MERGE_RECORD_FILE: &str = "merge.json";
 /// `ipva report`'s summary.
 const SUMMARY_FILE: &str = "summary.md";
 /// `ipva plot`'s figures.
@@ -94,6 +98,10 @@ impl ResultsDir {
 
     pub fn wpi_map(&self) -> PathBuf {
         self.root.join(WPI_FILE)
+    }
+
+    pub fn merge_record(&self) -> PathBuf {
+        self.root.join(MERGE_RECORD_FILE)
     }
 
     pub fn summary(&self) -> PathBuf {

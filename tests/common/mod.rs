@@ -74,6 +74,15 @@ dt = 0.02
     )
 }
 
+/// [`small_spec`] with 16 short realizations a point: a run of the 3 x 3 map takes well under
+/// a second, for tests of the files and commands rather than the numbers.
+pub fn quick_spec(name: &str, extra: &str) -> String {
+    small_spec(name, extra)
+        .replace("realizations = 48", "realizations = 16")
+        .replace("t_end = 150.0", "t_end = 20.0")
+        .replace("burn_in = 50.0", "burn_in = 5.0")
+}
+
 /// Fig. 2.7a's plane (sdof, eta = 0.6, mu_r = 0.3, xi = 0.02, seed 9) over `xi_p` in
 /// [0.015, 0.08] with `xi_p_values` values and the `D` axis given as its TOML value (`linear =
 /// {...}` or `values = [...]`), with an `[ensemble]` of `realizations`, `t_end` and `burn_in`,
