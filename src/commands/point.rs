@@ -3,23 +3,24 @@
 use anyhow::Result;
 
 use crate::cli::PointArgs;
-use crate::metrics::{self, PointResult};
+use crate::ensemble::point::{self as ensemble_point, PointResult};
+use crate::evaluate::monte_carlo;
+use crate::execute::progress::Reporter;
 use crate::model::PointConfig;
-use crate::progress::Reporter;
 
 pub fn run(args: PointArgs) -> Result<()> {
     let point = super::resolve_point(&args.model, &args.set)?;
     let kind = point.kind();
     let settings = super::ensemble_settings(&args.ensemble)?;
-    metrics::validate_adaptive(kind, &settings).map_err(|e| anyhow::anyhow!("--adaptive-metric: {e}"))?;
+    ensemble_point::validate_adaptive(kind, &settings).map_err(|e| anyhow::anyhow!("--adaptive-metric: {e}"))?;
     let seed = args.ensemble.seed.unwrap_or(1);
     super::set_threads(args.threads)?;
     let progress = Reporter::new(kind.name(), settings.realizations);
     let started = std::time::Instant::now();
-    let result = metrics::evaluate(&point, &settings, seed, &progress).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let result = monte_carlo::evaluate(&point, &settings, seed, &progress).map_err(|e| anyhow::anyhow!("{e}"))?;
     progress.finish();
     let allowed = args.ensemble.options.max_non_finite().map_err(|e| anyhow::anyhow!("{e}"))?;
-    if let Some(why) = crate::integrity::non_finite_refusal(
+    if let Some(why) = crate::execute::integrity::non_finite_refusal(
         result.stats.non_finite,
         result.stats.realizations,
         allowed,
@@ -100,7 +101,7 @@ fn to_json(
         .map(|m| {
             (
                 m.name.to_string(),
-                json!({"value": m.value, "se": m.se, "unit": m.unit,
+                json!({"value": m.value, "se": m.se, "plain": m.plain.0, "plain_se": m.plain.1, "unit": m.unit,
                        "normalized": m.normalized.map(|n| n.0), "normalized_se": m.normalized.map(|n| n.1)}),
             )
         })

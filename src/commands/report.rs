@@ -1,5 +1,6 @@
 //! `ipva report DIR`: `summary.md` for a merged sweep, or for every merged sweep directly
-//! under DIR (e.g. `ipva report results`).
+//! under DIR (e.g. `ipva report results`), after `boundaries.parquet` is rebuilt from the
+//! points (so a committed directory without shards gets it too).
 
 use std::path::{Path, PathBuf};
 
@@ -10,6 +11,7 @@ use crate::cli::DirArgs;
 fn write_one(dir: &Path) -> Result<PathBuf> {
     // Never a summary of a table that a stopped or refused merge left behind.
     crate::results::merged::check(dir).require(dir)?;
+    crate::merge::boundaries::write(dir).with_context(|| format!("locating the boundaries of {}", dir.display()))?;
     let text = crate::report::summary(dir).with_context(|| format!("summarizing {}", dir.display()))?;
     let path = crate::results::ResultsDir::new(dir).summary();
     crate::io::atomic::write(&path, text.as_bytes())?;

@@ -4,8 +4,8 @@ use anyhow::{Result, bail};
 use serde_json::json;
 
 use crate::cli::{WpiArgs, WpiCommand, WpiCommon};
-use crate::detect::wpi::{self, ScanPoint, WpiPoint, WpiSettings};
-use crate::model::{ModelKind, ParamSet, PointConfig, Value};
+use crate::detect::wpi::{self, ScanPoint, WpiOptions, WpiPoint, WpiSettings};
+use crate::model::{ModelKind, ParamSet, PointConfig};
 
 pub fn run(args: WpiArgs) -> Result<()> {
     if let Some(spec) = &args.spec {
@@ -40,39 +40,12 @@ fn resolve(common: &WpiCommon) -> Result<(ParamSet, WpiSettings)> {
     Ok((point.params, settings))
 }
 
-/// The detector flags given on the command line, over `s`.
-fn flags(common: &WpiCommon, mut s: WpiSettings) -> Result<WpiSettings> {
-    fn number(key: &'static str, v: Option<f64>) -> Option<(&'static str, Value)> {
-        v.map(|x| (key, Value::Number(x)))
-    }
-    let given = [
-        common.bc.clone().map(|b| ("bc", Value::Text(b))),
-        number("tau_f", common.tau_f),
-        number("horizon_s", common.horizon_s),
-        common.sensitivity.clone().map(|v| ("sensitivity", Value::Text(v))),
-        common.terminal.clone().map(|v| ("terminal", Value::Text(v))),
-        common.pseudo_states.clone().map(|v| ("pseudo_states", Value::Text(v))),
-        common.horizon_rule.clone().map(|v| ("horizon_rule", Value::Text(v))),
-        number("step", common.step),
-        number("shrink", common.shrink),
-        number("sigma", common.sigma),
-        number("beta_ub", common.beta_ub),
-        number("perturbed", common.perturbed.map(|i| i as f64)),
-        number("perturbation", common.perturbation),
-        number("newton_iterations", common.newton_iterations.map(|i| i as f64)),
-    ];
-    let mut flagged = Vec::new();
-    for (key, value) in given.into_iter().flatten() {
-        s.set(key, &value).map_err(|e| anyhow::anyhow!("--{}: {e}", key.replace('_', "-")))?;
-        flagged.push(key);
-    }
-    s.check().map_err(|e| match &e {
-        wpi::WpiError::Setting { key, .. } if flagged.contains(&key.as_str()) => {
-            anyhow::anyhow!("--{}: {e}", key.replace('_', "-"))
-        }
+/// The detector flags given on the command line, over `s`; an error names its flag.
+fn flags(common: &WpiCommon, s: WpiSettings) -> Result<WpiSettings> {
+    common.detector.apply(s).map_err(|e| match &e {
+        wpi::WpiError::Setting { key, .. } => anyhow::anyhow!("{}: {e}", WpiOptions::flag(key)),
         _ => anyhow::anyhow!("{e}"),
-    })?;
-    Ok(s)
+    })
 }
 
 /// `ipva wpi SPEC`: the detector over the sweep's grid, run by the executor as the sweep's
@@ -101,14 +74,14 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
             .for_table(point.config.table.map(|t| t.omega_0()))
             .map_err(|e| anyhow::anyhow!("{}: {e}", spec.display()))?;
     }
-    crate::sweep::prepare_out_dir(&plan).map_err(|e| e.into_anyhow())?;
+    crate::results::prepare_out_dir(&plan)?;
     header_settings(&plan.wpi);
     let all: Vec<usize> = (0..plan.points.len()).collect();
     let stage = plan.stage_evaluated_by("wpi", &all, crate::sweep_spec::Method::WPI);
     let shards = crate::evaluate::wpi::line_shards(&stage, 4 * rayon::current_num_threads());
     let stage = stage.with_shards(shards);
     let started = std::time::Instant::now();
-    crate::sweep::run_all_shards(&stage).map_err(|e| e.into_anyhow())?;
+    crate::execute::run_all_shards(&stage).map_err(super::AtEdge::at_edge)?;
     let wall = started.elapsed().as_secs_f64();
     let s = crate::merge::wpi::write_map(&stage, &plan.out_dir)?;
     println!(

@@ -11,19 +11,26 @@
 //! collected in index order and reduced sequentially, and the histogram is an integer sum, so
 //! every number is bit-identical for any thread count and chunk size.
 
+pub mod batches;
 mod block;
+pub mod controls;
 pub mod options;
 pub mod pdf;
+pub mod point;
 pub mod sequential;
+mod simd;
 pub mod spectrum;
 pub mod stream;
+
+pub use simd::{Simd, default_lanes};
 
 use rayon::prelude::*;
 
 use crate::integrate::noise::Noise;
 use crate::integrate::{self, Scheme};
 use crate::model::Sde;
-use pdf::CurvatureKernel;
+use pdf::{CurvatureKernel, KernelShape};
+use stream::CommonNoise;
 
 /// How one point's ensemble is run.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,6 +46,10 @@ pub struct EnsembleSettings {
     pub histogram_bins: usize,
     /// Half-width w of the window |φ| < w in which the PDF's curvature at φ = 0 is fitted.
     pub curvature_window: f64,
+    /// The weight of that fit: the indicator of the window (the default) or the biweight.
+    pub curvature_kernel: KernelShape,
+    /// Independent streams at every point (the default), or common random numbers.
+    pub common_noise: CommonNoise,
     /// Realizations per parallel work unit. Changes speed only, never results.
     pub chunk: usize,
     /// Wiener increments: Gaussian, or three-point variables (weak order 2 suffices).
@@ -52,70 +63,14 @@ pub struct EnsembleSettings {
     /// response decorrelates over τ ~ 1–50, so sampling every 0.1 τ (the default, and every
     /// study's setting) loses nothing measurable: the SEs of the default point are within 1 %
     /// of those observed every step, except the two energy rates dT/dt, whose SE grows from a
-    /// telescoped ΔT/T to a still negligible value (`tests::sample_interval_changes_no_standard_error`).
-    /// Yet observing every step at dt = 0.02 costs a third of the default path's time.
+    /// telescoped ΔT/T to a still negligible value (`tests::sample_interval_changes_no_standard_error`),
+    /// while observing every step costs far more (docs/kernel.md).
     pub sample_interval: f64,
     /// Streaming Welch spectra of the model's signals, where asked for.
     pub spectrum: Option<spectrum::SpectrumSettings>,
     /// A sequential ensemble: `realizations` is then the cap, and each point stops once its
     /// rule holds ([`sequential`]). `None`: every point runs all `realizations`.
     pub adaptive: Option<sequential::Adaptive>,
-}
-
-/// Which instructions step the lanes. All give bit-identical results: the kernels use no
-/// platform libm, only IEEE-exact elementwise arithmetic and fused multiply-adds, which are
-/// correctly rounded too (`model::trig`). The vector paths run the fused multiply-adds as
-/// instructions; on x86-64 the portable path calls the exact software routine for each, so
-/// it is much slower than before engine 0.3 (it is the fallback for CPUs without AVX2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Simd {
-    /// The widest the CPU has: AVX-512, else AVX2, else portable.
-    Auto,
-    /// Baseline x86-64 (SSE2) or whatever the target's default is.
-    Portable,
-    /// AVX2 with FMA, else portable.
-    Avx2,
-    /// AVX-512F, else AVX2, else portable.
-    Avx512,
-}
-
-impl Simd {
-    pub fn name(self) -> &'static str {
-        match self {
-            Simd::Auto => "auto",
-            Simd::Portable => "portable",
-            Simd::Avx2 => "avx2",
-            Simd::Avx512 => "avx512",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<Simd> {
-        [Simd::Auto, Simd::Portable, Simd::Avx2, Simd::Avx512].into_iter().find(|s| s.name() == name)
-    }
-
-    /// What `self` means on this CPU.
-    pub fn resolve(self) -> Simd {
-        #[cfg(target_arch = "x86_64")]
-        {
-            let avx512 = std::arch::is_x86_feature_detected!("avx512f");
-            // The kernels' fused multiply-adds run as instructions on both vector paths.
-            let avx2 = std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
-            match self {
-                // The widest the CPU has: on an AVX-512 machine its 16 lanes step the default
-                // path in 0.76× (quarter car) and 0.69× (SDOF) the time of AVX2's 8 (measured as
-                // in `default_lanes`). Where a spec asks for AVX-512 on a node without it, AVX2.
-                Simd::Auto | Simd::Avx512 if avx512 => Simd::Avx512,
-                Simd::Auto | Simd::Avx512 if avx2 => Simd::Avx2,
-                Simd::Auto | Simd::Avx512 => Simd::Portable,
-                Simd::Avx2 if !avx2 => Simd::Portable,
-                other => other,
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            Simd::Portable
-        }
-    }
 }
 
 impl Default for EnsembleSettings {
@@ -128,6 +83,8 @@ impl Default for EnsembleSettings {
             scheme: Scheme::Heun,
             histogram_bins: 180,
             curvature_window: 0.4,
+            curvature_kernel: KernelShape::Indicator,
+            common_noise: CommonNoise::Off,
             chunk: 64,
             noise: Noise::ThreePoint,
             lanes: None,
@@ -164,6 +121,11 @@ fn setting(key: &'static str, value: impl ToString, allowed: impl Into<String>) 
 }
 
 impl EnsembleSettings {
+    /// The curvature fit these settings ask for.
+    pub fn kernel(&self) -> CurvatureKernel {
+        CurvatureKernel::new(self.curvature_window, self.curvature_kernel)
+    }
+
     /// The lanes an ensemble is stepped in: `lanes`, else [`default_lanes`] of `simd`.
     pub fn lane_width(&self) -> usize {
         self.lanes.unwrap_or(default_lanes(self.simd))
@@ -283,7 +245,7 @@ impl EnsembleSettings {
         if let Some(lanes) = self.lanes.filter(|l| ![1, 2, 4, 8, 16].contains(l)) {
             return Err(setting("lanes", lanes, "1, 2, 4, 8 or 16"));
         }
-        let modes = integrate::linear_modes(model, &model.initial_state())
+        let modes = integrate::linear_modes(model, &model.stability_state())
             .map_err(|e| setting("dt", self.dt, format!("no step is stable: {e}")))?;
         if !self.scheme.is_stable(&modes, self.dt) {
             let fastest = modes.iter().map(|(re, im)| re.hypot(*im)).fold(0.0, f64::max);
@@ -325,6 +287,8 @@ impl Progress for Silent {}
 pub(crate) struct Realization {
     /// Time average of every channel over the observed steps.
     pub(crate) means: Vec<f64>,
+    /// The martingale controls over the same window (`controls`): mean zero.
+    pub(crate) controls: Vec<f64>,
     /// Whether the unwrapped angle spanned at least one full turn while observed.
     pub(crate) full_turn: bool,
     /// Net turns per unit τ while observed.
@@ -336,9 +300,11 @@ pub(crate) struct Realization {
 pub struct EnsembleStats {
     /// Channel names: the model's, then the curvature kernels where the model has an angle.
     pub channels: Vec<&'static str>,
-    /// Ensemble mean and standard error of every channel's time average.
+    /// Ensemble mean and standard error of every channel's time average (plain).
     pub mean: Vec<f64>,
     pub se: Vec<f64>,
+    /// The same means estimated with the martingale control variates, and their SEs.
+    pub controlled: controls::Controlled,
     pub realizations: u64,
     /// Realizations that finished with finite values and entered the statistics.
     pub valid: u64,
@@ -357,10 +323,18 @@ pub struct EnsembleStats {
 }
 
 impl EnsembleStats {
-    /// Mean and SE of a channel by name.
+    /// Plain mean and SE of a channel by name.
     pub fn channel(&self, name: &str) -> (f64, f64) {
         match self.channels.iter().position(|c| *c == name) {
             Some(i) => (self.mean[i], self.se[i]),
+            None => (f64::NAN, f64::NAN),
+        }
+    }
+
+    /// Controlled mean and SE of a channel by name (`controls`).
+    pub fn channel_controlled(&self, name: &str) -> (f64, f64) {
+        match self.channels.iter().position(|c| *c == name) {
+            Some(i) => (self.controlled.mean[i], self.controlled.se[i]),
             None => (f64::NAN, f64::NAN),
         }
     }
@@ -403,7 +377,7 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
     pub fn new(model: &'a M, settings: &'a EnsembleSettings, seed: u64, point_key: u64) -> Result<Self, EnsembleError> {
         settings.validate(model)?;
         let mut channels = model.channels();
-        let kernel = model.angle().map(|_| CurvatureKernel::new(settings.curvature_window));
+        let kernel = model.angle().map(|_| settings.kernel());
         let mut slots: Vec<usize> = (0..channels.len()).collect();
         assert!(
             slots.len() <= CurvatureKernel::SLOTS[0],
@@ -420,7 +394,7 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
             model,
             settings,
             seed,
-            point_key,
+            point_key: settings.common_noise.stream_key(point_key),
             channels,
             kernel,
             slots,
@@ -486,6 +460,16 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
         Ok(())
     }
 
+    /// The means of channel `name` over consecutive batches of `batch` realizations
+    /// (see [`batches`]).
+    pub fn batch_means(&self, name: &str, batch: u64) -> Vec<f64> {
+        let Some(channel) = self.channels.iter().position(|c| *c == name) else {
+            return Vec::new();
+        };
+        let realizations = self.results.iter().flat_map(|r| r.0.iter());
+        batches::batch_means(realizations.map(|r| r.as_ref().map(|r| r.means[channel])), batch)
+    }
+
     /// The statistics of realizations 0..done.
     pub fn stats(&self) -> EnsembleStats {
         let mut stats = reduce(self.channels.clone(), self.settings, self.done, &self.results);
@@ -498,25 +482,6 @@ impl<'a, const N: usize, M: Sde<N>> EnsembleRun<'a, N, M> {
 }
 
 type ChunkResult = (Vec<Option<Realization>>, Vec<u64>, Vec<spectrum::GroupSum>);
-
-/// The lane width on an instruction set: two of its registers per state variable (4 lanes
-/// portable, 8 on AVX2, 16 on AVX-512). One register per state leaves the step a single chain
-/// of dependent operations (the sine's Horner polynomial, the 2 × 2 solve's division), whose
-/// latency then sets the pace; two let the core interleave two chains; four spilled the state
-/// where it was measured (16 lanes on AVX2, 8 portable).
-/// Measured side by side on one AVX-512 machine (Intel Xeon, 2 cores; whole-process wall time
-/// of `ipva point [--model sdof] --realizations 4096 --t-end 1000 --burn-in 10 --simd S --lanes
-/// L`, median of 3): the quarter car on AVX2 runs 8 lanes in 0.67× the time of 16 and 0.73× that
-/// of 4, on AVX-512 16 lanes in 0.96× the time of 8; the SDOF model on AVX2 runs 8 lanes in 0.77×
-/// the time of 16 and 0.67× that of 4, on AVX-512 16 in 0.85× the time of 8; portable, 4 lanes
-/// take 0.74× the time of 8 for both.
-pub fn default_lanes(simd: Simd) -> usize {
-    match simd.resolve() {
-        Simd::Avx512 => 16,
-        Simd::Avx2 => 8,
-        _ => 4,
-    }
-}
 
 /// One chunk of realizations in blocks of L lanes, on the chosen instruction set.
 fn run_chunk<const N: usize, const L: usize, M: Sde<N>>(
@@ -593,12 +558,16 @@ fn reduce(
 ) -> EnsembleStats {
     let mut histogram = vec![0u64; results.first().map_or(0, |r| r.1.len())];
     let mut realizations = Vec::new();
+    let mut indexed = Vec::new();
     let mut non_finite = 0;
     for (chunk, h, _) in results {
         histogram.iter_mut().zip(h).for_each(|(a, b)| *a += b);
         for r in chunk {
             match r {
-                Some(r) => realizations.push(r),
+                Some(r) => {
+                    indexed.push(((realizations.len() as u64) + non_finite, r));
+                    realizations.push(r);
+                }
                 None => non_finite += 1,
             }
         }
@@ -611,10 +580,12 @@ fn reduce(
         se.push(s);
     }
     let full_turns = realizations.iter().filter(|r| r.full_turn).count();
+    let controlled = controls::estimate(&indexed, channels.len(), (&mean, &se));
     EnsembleStats {
         channels,
         mean,
         se,
+        controlled,
         realizations: count,
         valid: valid as u64,
         non_finite,

@@ -1,12 +1,14 @@
 //! Merge: every shard of a results directory into `points.parquet`, and for 2-D sweeps the
-//! bifurcation map and the performance surfaces (see [`maps`]), and the spectra in long
-//! format ([`spectra`]).
+//! bifurcation map and the performance surfaces (see [`maps`]), the boundaries where the
+//! curvature at φ = 0 changes sign along every line of the grid ([`boundaries`]), and the
+//! spectra in long format ([`spectra`]).
 //!
 //! Merge trusts nothing it has not checked: every expected shard file must be there, all
 //! must come from the directory's spec (same hash), and every grid point must appear exactly
 //! once, in the shard the plan puts it in. Otherwise it refuses and names the shards to rerun
 //! with the exact commands.
 
+pub mod boundaries;
 pub mod maps;
 pub mod source;
 pub mod spectra;
@@ -17,7 +19,6 @@ use std::path::{Path, PathBuf};
 
 use crate::arrow::array::UInt64Array;
 use crate::arrow::record_batch::RecordBatch;
-use anyhow::Context;
 use rayon::prelude::*;
 
 use crate::io::stream::StreamWriter;
@@ -25,9 +26,9 @@ pub use source::Points;
 
 use crate::detect::moments;
 use crate::io::table::{self, Meta};
+use crate::results::rerun_command;
 use crate::results::verify::{self, FileVerdict};
 use crate::shard::ShardId;
-use crate::sweep::rerun_command;
 use crate::sweep_spec::Plan;
 
 /// Why a merge was refused. Each message names the shards and the commands to rerun, and
@@ -78,15 +79,28 @@ pub enum MergeError {
     },
     #[error("refusing to merge: shard {shard} has a different column layout from shard {first}; rerun: {command}")]
     Layout { shard: ShardId, first: ShardId, command: String },
+    /// A stage of a staged sweep has unfinished shards.
+    #[error(
+        "{dir}: the {stage} stage of this staged sweep is unfinished; finish it here with ipva run {spec} --out {dir}, or on SLURM with ipva slurm submit --resume {dir}, or shard by shard: {reason}"
+    )]
+    Unfinished { dir: String, stage: String, reason: Box<MergeError>, spec: String },
     /// The directory or its spec cannot be used.
     #[error(transparent)]
-    Sweep(#[from] crate::sweep::SweepError),
+    Results(#[from] crate::results::ResultsError),
     /// Reading or writing failed.
-    #[error(transparent)]
-    Io(#[from] anyhow::Error),
+    #[error("{0:#}")]
+    Io(Cause),
 }
 
 type Result<T> = std::result::Result<T, MergeError>;
+
+/// An error of a lower layer (reading or writing a table), kept with its causes.
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// A lower layer's error, or a message, as [`MergeError::Io`].
+pub(crate) fn io(e: impl Into<Cause>) -> MergeError {
+    MergeError::Io(e.into())
+}
 
 /// The files a merge wrote.
 #[derive(Debug, Clone)]
@@ -98,11 +112,19 @@ pub struct Merged {
     pub outputs: Vec<PathBuf>,
 }
 
-/// Merge the shards of a plain (unpruned) sweep whose results are in `dir`; pruned sweeps are
-/// merged by [`crate::prune::merge`], which comes here for plain ones. The shards are read one
+/// Merge the shards of a plain (unstaged) sweep whose results are in `dir`; staged sweeps are
+/// merged by [`crate::prune::merge`], which writes with [`write_outputs`]. The shards are read one
 /// at a time and `points.parquet` is written row group by row group, and the maps, surfaces and
 /// spectra are computed from it read back the same way, so memory does not grow with the rows.
-pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
+pub fn merge_plan(plan: Plan, dir: &Path) -> Result<Merged> {
+    crate::results::merged::begin(&plan, dir).map_err(io)?;
+    let merged = merge_plan_outputs(plan, dir)?;
+    crate::results::merged::finish(dir).map_err(io)?;
+    Ok(merged)
+}
+
+/// [`merge_plan`]'s outputs, between the merge record's begin and finish.
+fn merge_plan_outputs(mut plan: Plan, dir: &Path) -> Result<Merged> {
     let points = crate::results::ResultsDir::new(dir).points();
     // The spec file the shards were run from (not the copy in `dir`), for provenance.
     let first = crate::results::shards_of(&plan).file(plan.shard_ids()[0]);
@@ -118,15 +140,15 @@ pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
             writer = Some(StreamWriter::create(&points, &batch.schema(), &meta)?);
         }
         rows += batch.num_rows();
-        writer.as_mut().map_or(Ok(()), |w| w.write(&batch))
+        writer.as_mut().map_or(Ok(()), |w| w.write(&batch)).map_err(Cause::from)
     });
     if let Err(e) = scanned {
         drop(writer);
         retire_stale_points(dir);
         return Err(e);
     }
-    writer.context("a sweep without points")?.finish()?;
-    crate::results::merged::wrote(dir, &points)?;
+    writer.ok_or_else(|| io("a sweep without points"))?.finish().map_err(io)?;
+    crate::results::merged::wrote(dir, &points).map_err(io)?;
     let outputs = derived_outputs(&plan, &Points::File(points.clone()), dir)?;
     Ok(Merged { points, rows, outputs })
 }
@@ -134,11 +156,12 @@ pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
 /// The outputs computed from the points table: for 2-D sweeps the map and the surfaces, the
 /// limit curves, the spectra; each recorded in the merge record once written.
 fn derived_outputs(plan: &Plan, source: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
-    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, source, dir)? } else { Vec::new() };
+    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, source, dir).map_err(io)? } else { Vec::new() };
+    outputs.extend(boundaries::write(dir).map_err(io)?);
     outputs.extend(limit_curves(plan, dir)?);
-    outputs.extend(spectra::write(plan, source, dir)?);
+    outputs.extend(spectra::write(plan, source, dir).map_err(io)?);
     for path in &outputs {
-        crate::results::merged::wrote(dir, path)?;
+        crate::results::merged::wrote(dir, path).map_err(io)?;
     }
     Ok(outputs)
 }
@@ -165,8 +188,8 @@ pub fn retire_stale_points(dir: &Path) {
 pub fn write_outputs(plan: &Plan, all: &RecordBatch, units: String, dir: &Path) -> Result<Merged> {
     let points = crate::results::ResultsDir::new(dir).points();
     let meta = crate::results::rows::meta(plan, "points", None, units);
-    table::write(&points, all, &meta)?;
-    crate::results::merged::wrote(dir, &points)?;
+    table::write(&points, all, &meta).map_err(io)?;
+    crate::results::merged::wrote(dir, &points).map_err(io)?;
     let outputs = derived_outputs(plan, &Points::Memory(all), dir)?;
     Ok(Merged { points, rows: all.num_rows(), outputs })
 }
@@ -184,8 +207,8 @@ pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<S
         batches.push(batch);
         Ok(())
     })?;
-    let schema = batches.first().map(RecordBatch::schema).context("a sweep without points")?;
-    let all = crate::arrow::compute::concat_batches(&schema, &batches).map_err(anyhow::Error::from)?;
+    let schema = batches.first().map(RecordBatch::schema).ok_or_else(|| io("a sweep without points"))?;
+    let all = crate::arrow::compute::concat_batches(&schema, &batches).map_err(io)?;
     Ok((all, units, spec_file))
 }
 
@@ -193,7 +216,11 @@ pub fn collect(plan: &Plan, dir: &Path) -> Result<(RecordBatch, String, Option<S
 /// the first problem; then go on checking (reading nothing more into `take`) so that the
 /// refusal names every shard at fault: foreign files, damaged ones, missing ones, rows that are
 /// not the planned points, a column layout unlike the first shard's.
-fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> anyhow::Result<()>) -> Result<()> {
+fn scan(
+    plan: &Plan,
+    dir: &Path,
+    mut take: impl FnMut(RecordBatch, &Meta) -> std::result::Result<(), Cause>,
+) -> Result<()> {
     let shards_dir = crate::results::shards_of(plan);
     let expected = plan.shard_ids();
     let wanted: HashSet<ShardId> = expected.iter().copied().collect();
@@ -215,7 +242,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
             continue;
         }
         let path = shards_dir.join(&name);
-        let (_, meta) = crate::io::stream::footer(&path)?;
+        let (_, meta) = crate::io::stream::footer(&path).map_err(io)?;
         let hash = meta.get("ipva.spec_hash").map_or("none", |h| h.as_str());
         let from = meta.get("ipva.spec_file").map_or("?", |f| f.as_str());
         foreign.push(format!("{} (spec hash {hash}, from spec file {from})", path.display()));
@@ -245,13 +272,13 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
                     match &schema {
                         None => schema = Some((id, batch.schema())),
                         Some((first, s)) if *s != batch.schema() => {
-                            let command = rerun_command(dir, id);
+                            let command = rerun_command(dir, plan.stage.as_deref(), id);
                             wrong.get_or_insert(MergeError::Layout { shard: id, first: *first, command });
                         }
                         Some(_) => {}
                     }
                     if wrong.is_none() && damaged.is_empty() && foreign.is_empty() && present.len() == expected.len() {
-                        take(batch, &meta)?;
+                        take(batch, &meta).map_err(MergeError::Io)?;
                     }
                 }
                 FileVerdict::Foreign { hash, from } => {
@@ -264,7 +291,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
     if !damaged.is_empty() && foreign.is_empty() {
         return Err(MergeError::Damaged {
             dir: dir.display().to_string(),
-            commands: damaged.iter().map(|(id, _)| rerun_command(dir, *id)).collect(),
+            commands: damaged.iter().map(|(id, _)| rerun_command(dir, plan.stage.as_deref(), *id)).collect(),
             files: damaged.into_iter().map(|(_, f)| f).collect(),
         });
     }
@@ -281,7 +308,7 @@ fn scan(plan: &Plan, dir: &Path, mut take: impl FnMut(RecordBatch, &Meta) -> any
         return Err(MergeError::MissingShards {
             dir: dir.display().to_string(),
             total: expected.len(),
-            commands: missing.iter().map(|id| rerun_command(dir, *id)).collect(),
+            commands: missing.iter().map(|id| rerun_command(dir, plan.stage.as_deref(), *id)).collect(),
             missing,
         });
     }
@@ -322,7 +349,7 @@ fn limit_curves(plan: &Plan, dir: &Path) -> Result<Option<PathBuf>> {
     let base = &plan.points[0].config.params;
     let settings =
         moments::CurveSettings { x_range: c.x_range, y_range: c.y_range, step: c.step, ..Default::default() };
-    let what = |e: moments::MomentError| anyhow::anyhow!("limit curves of {} and {}: {e}", c.x, c.y);
+    let what = |e: moments::MomentError| io(format!("limit curves of {} and {}: {e}", c.x, c.y));
     let curves = moments::limit_curves(base, c.x, c.y, &settings).map_err(what)?;
     let path = crate::results::ResultsDir::new(dir).limit_curves();
     moments::output::write_curves(&path, base, &curves).map_err(what)?;
@@ -331,7 +358,7 @@ fn limit_curves(plan: &Plan, dir: &Path) -> Result<Option<PathBuf>> {
 
 /// A shard holds exactly its planned points, each once, in order.
 fn check_points(plan: &Plan, id: ShardId, batch: &RecordBatch, dir: &Path) -> Result<()> {
-    let keys = table::column::<UInt64Array>(batch, "key_u64")?;
+    let keys = table::column::<UInt64Array>(batch, "key_u64").map_err(io)?;
     let planned = plan.shard_points(id);
     let got: Vec<u64> = keys.values().to_vec();
     let want: Vec<u64> = planned.iter().map(|p| p.key).collect();
@@ -347,7 +374,7 @@ fn check_points(plan: &Plan, id: ShardId, batch: &RecordBatch, dir: &Path) -> Re
             missing,
             duplicated: got.len() - sorted.len(),
             file: crate::results::shards_of(plan).file(id).display().to_string(),
-            command: rerun_command(dir, id),
+            command: rerun_command(dir, plan.stage.as_deref(), id),
         });
     }
     Ok(())

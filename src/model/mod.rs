@@ -16,6 +16,9 @@
 //! | `sdof-harvester` | ch. 4, eq. 4.9–4.10     | θ, ψ, θ', ψ'                            | D      |
 //! | `quarter-car`    | ch. 3 eq. 3.2–3.6, ch. 5 eq. 5.16–5.18 | θ, φ, ψ_us − Ψ_r, θ', φ', ψ_us', Ψ_r | d |
 //!
+//! and one model that is not the seed's: `langevin-circle` (φ, ω; q = 2γD), an angle whose
+//! stationary PDF is known exactly, to test the P-bifurcation machinery against ([`langevin`]).
+//!
 //! **Itô or Stratonovich?** The SDOF models have a state-dependent noise gain
 //! b(y) = M(ψ)⁻¹ e₁ σ in the velocity rows (eq. 2.9, A.3). The Itô–Stratonovich correction
 //! ½ Σ_j b_j ∂b_i/∂y_j vanishes because b depends only on the angle ψ and the angle row of b
@@ -24,6 +27,7 @@
 //! solution the seed writes. The quarter car's noise is additive (constant b), so the question
 //! does not arise there.
 
+pub mod langevin;
 pub mod params;
 pub mod physical;
 pub mod point;
@@ -43,10 +47,13 @@ pub enum ModelKind {
     SdofHarvester,
     /// IPVA energy-harvesting shock absorber in a quarter car, ch. 3 and 5.
     QuarterCar,
+    /// The exact test model: Langevin dynamics on the circle ([`langevin`]).
+    LangevinCircle,
 }
 
 impl ModelKind {
-    pub const ALL: [ModelKind; 3] = [ModelKind::Sdof, ModelKind::SdofHarvester, ModelKind::QuarterCar];
+    pub const ALL: [ModelKind; 4] =
+        [ModelKind::Sdof, ModelKind::SdofHarvester, ModelKind::QuarterCar, ModelKind::LangevinCircle];
 
     /// The name used on the command line and in sweep specs.
     pub fn name(self) -> &'static str {
@@ -54,6 +61,7 @@ impl ModelKind {
             ModelKind::Sdof => "sdof",
             ModelKind::SdofHarvester => "sdof-harvester",
             ModelKind::QuarterCar => "quarter-car",
+            ModelKind::LangevinCircle => "langevin-circle",
         }
     }
 
@@ -79,6 +87,12 @@ pub const MAX_CHANNELS: usize = 16;
 
 /// One sample of every observation channel.
 pub type Channels = [f64; MAX_CHANNELS];
+
+/// The most martingale control functions a model may have ([`Sde::control`]).
+pub const MAX_CONTROLS: usize = 16;
+
+/// One sample of every control function.
+pub type Controls = [f64; MAX_CONTROLS];
 
 /// Drift and noise gain of an SDE at one state: the increment over a step h with Wiener
 /// increment ΔW is `drift * h + gain * ΔW`.
@@ -122,6 +136,11 @@ pub trait Sde<const N: usize>: Sync {
     fn initial_state(&self) -> [f64; N] {
         [0.0; N]
     }
+    /// The state whose linear modes bound the step (`EnsembleSettings::validate`): the initial
+    /// state, unless the model says another one is where its fastest stable motion is.
+    fn stability_state(&self) -> [f64; N] {
+        self.initial_state()
+    }
     /// The index of the pendulum angle, which the runner keeps wrapped to [−π, π).
     fn angle(&self) -> Option<usize>;
     /// Names of the observation channels, in the order `observe` writes them.
@@ -135,6 +154,16 @@ pub trait Sde<const N: usize>: Sync {
     }
     /// Write one sample of every signal into `out[..signals().len()]`.
     fn signal(&self, _y: &[f64; N], _d: &Deriv<N>, _out: &mut [f64; MAX_SIGNALS]) {}
+    /// How many control functions [`Sde::control`] writes (at most [`MAX_CONTROLS`]; none by
+    /// default).
+    const CONTROLS: usize = 0;
+    /// The control functions g_m(y) of the martingale control variates Z_m = (1/T) Σ_k
+    /// g_m(y_k) ΔW_k that the ensemble accumulates over the observed window
+    /// (`ensemble::controls`): `out[..CONTROLS]`, at the state y_k a step starts from, with
+    /// `d = deriv(y_k)`. Any g gives E Z_m = 0, since ΔW_k is independent of y_k; the useful
+    /// ones are the noise-row components of ∇u for the u whose Itô martingale ∫ ∇uᵀ b dW
+    /// cancels a statistic's fluctuations (the Poisson equation, Henderson & Glynn 2002).
+    fn control(&self, _y: &[f64; N], _d: &Deriv<N>, _out: &mut Controls) {}
 }
 
 /// Check a model's [`Sde::NOISE_ROWS`]: at every state given, each row marked noise-free has a

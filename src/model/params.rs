@@ -33,6 +33,9 @@ impl Range {
     /// A noise intensity: (0, 1000]. Class H road at 50 m/s gives d = 130 (eq. 3.5, table 3.2);
     /// the seed's reach d = 0.9 and D = 0.47.
     pub const NOISE: Range = Range::open_closed(0.0, 1000.0);
+    /// A coefficient of the exact model's stationary log-density: [-100, 100] (exp(100) is
+    /// already past any histogram's resolution).
+    pub const LOG_DENSITY_COEFFICIENT: Range = Range::closed(-100.0, 100.0);
 
     pub const fn open(min: f64, max: f64) -> Range {
         Range { min, min_inclusive: false, max, max_inclusive: false }
@@ -116,12 +119,32 @@ pub const QUARTER_CAR: &[ParameterSpec] = &[
     p("v_c", 0.0, Range::CUTOFF, "road cutoff frequency omega_c/omega_0 (eq. 3.5, 3.6)"),
 ];
 
+/// The exact test model (`model::langevin`): at its defaults the PDF is on the boundary
+/// κ₂ = −κ₁/4, p″(0) = 0.
+pub const LANGEVIN_CIRCLE: &[ParameterSpec] = &[
+    p(
+        "kappa_1",
+        2.0,
+        Range::LOG_DENSITY_COEFFICIENT,
+        "cos(phi) coefficient of the stationary log-density, U = -D (kappa_1 cos phi + kappa_2 cos 2 phi)",
+    ),
+    p(
+        "kappa_2",
+        -0.5,
+        Range::LOG_DENSITY_COEFFICIENT,
+        "cos(2 phi) coefficient of the stationary log-density (boundary kappa_2 = -kappa_1/4)",
+    ),
+    p("gamma", 1.0, Range::FREQUENCY_RATIO, "velocity damping rate"),
+    p("D", 1.0, Range::NOISE, "temperature: noise intensity 2 gamma D, stationary E[omega^2] = D"),
+];
+
 /// The parameter table of a model.
 pub fn specs(kind: ModelKind) -> &'static [ParameterSpec] {
     match kind {
         ModelKind::Sdof => SDOF,
         ModelKind::SdofHarvester => SDOF_HARVESTER,
         ModelKind::QuarterCar => QUARTER_CAR,
+        ModelKind::LangevinCircle => LANGEVIN_CIRCLE,
     }
 }
 

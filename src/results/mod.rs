@@ -7,22 +7,64 @@
 //!   PDF, provenance) and the metadata every file carries;
 //! - [`merged`] says whether the directory's merged outputs are complete (`merge.json`);
 //! - [`verify`] says whether a stored checkpoint or shard holds the values its name and
-//!   metadata claim, for the plan at hand.
+//!   metadata claim, for the plan at hand;
+//! - [`spec_copy`] makes, reads and compares the directory's copy of its spec, and writes the
+//!   command that reruns a shard;
+//! - [`state`] says how far each shard has got ([`ShardState`], [`DoneMarker`]), and
+//!   [`non_finite`] counts the realizations excluded as non-finite.
+//!
+//! The executor (`crate::execute`) writes these files; `merge`, `status` and the staged
+//! driver read them through this module alone.
 //!
 //! ```text
 //! DIR/spec.toml                         the spec as run (resume, SLURM tasks, merge)
 //! DIR/shards/[STAGE/]shard-I-of-N.parquet, .done, .failed, .stopped, .lock, .ckpt/
 //! DIR/points.parquet, bifurcation_map.parquet, surfaces.parquet, spectra.parquet,
-//!     limit_curves.parquet, wpi_map.parquet, merge.json, summary.md, plots/
+//!     limit_curves.parquet, wpi_map.parquet, boundaries.parquet, merge.json, summary.md, plots/
 //! DIR/slurm/ options.json, jobs.tsv, command.txt, *.sbatch, logs/
 //! ```
 
 pub mod merged;
+pub mod non_finite;
 pub mod rows;
+pub mod spec_copy;
+pub mod state;
 pub mod stored;
 pub mod verify;
 
 use std::path::{Path, PathBuf};
+
+pub use non_finite::{NON_FINITE_KEY, NonFinite};
+pub use spec_copy::{check_same_sweep, prepare_out_dir, rerun_command, stored_plan};
+pub use state::{DoneMarker, ShardState, non_finite_of_shard, shard_state};
+
+/// An error of a lower layer (reading or writing a file), kept with its causes.
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// Why a results directory cannot be used for a plan.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ResultsError {
+    #[error(
+        "{dir} holds results of a different sweep (spec hash {stored}, from {copy}); this spec ({file}) has hash {hash}. Use another --out DIR, or move {dir} away"
+    )]
+    DifferentSweep { dir: String, stored: String, copy: String, file: String, hash: String },
+    #[error("{dir} is not an ipva results directory: {copy} is missing")]
+    NotResults { dir: String, copy: String },
+    #[error("cannot read the spec copy {copy} of the results directory {dir}: {reason}")]
+    UnreadableSpec { dir: String, copy: String, reason: String },
+    #[error(transparent)]
+    Spec(#[from] crate::sweep_spec::SpecError),
+    /// Reading or writing a file failed.
+    #[error("{what} {}: {cause:#}", path.display())]
+    Io { what: &'static str, path: PathBuf, cause: Cause },
+}
+
+impl ResultsError {
+    pub(crate) fn io(what: &'static str, path: &Path, cause: impl Into<Cause>) -> ResultsError {
+        ResultsError::Io { what, path: path.to_path_buf(), cause: cause.into() }
+    }
+}
 
 use crate::shard::ShardId;
 use crate::sweep_spec::Plan;
@@ -43,6 +85,10 @@ const CURVES_FILE: &str = "limit_curves.parquet";
 const WPI_FILE: &str = "wpi_map.parquet";
 /// The record of the last merge: which outputs it wrote, whether it finished.
 const MERGE_RECORD_FILE: &str = "merge.json";
+    }
+
+/// Where the curvature at φ = 0 changes sign along each line of the grid.
+const BOUNDARIES_FILE: &str = "boundaries.parquet";
 /// `ipva report`'s summary.
 const SUMMARY_FILE: &str = "summary.md";
 /// `ipva plot`'s figures.
@@ -51,6 +97,10 @@ const PLOTS_DIR: &str = "plots";
 const SHARDS_DIR: &str = "shards";
 /// The SLURM scripts, options, job records and logs.
 const SLURM_DIR: &str = "slurm";
+
+/// The screen stage of `[prune] method = "screen"`, whose averaged evaluator turns a point
+/// the reduction refuses into a row that is not confident.
+pub const SCREEN_STAGE: &str = "screen";
 
 /// A results directory: every path in it, by what it holds.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -102,6 +152,10 @@ impl ResultsDir {
 
     pub fn merge_record(&self) -> PathBuf {
         self.root.join(MERGE_RECORD_FILE)
+    }
+
+    pub fn boundaries(&self) -> PathBuf {
+        self.root.join(BOUNDARIES_FILE)
     }
 
     pub fn summary(&self) -> PathBuf {
@@ -182,7 +236,7 @@ impl ShardsDir {
 
 /// The shard directory of a plan's stage (the whole sweep's where it has no stage).
 pub fn shards_of(plan: &Plan) -> ShardsDir {
-    ResultsDir::new(&plan.out_dir).shards(plan.stage)
+    ResultsDir::new(&plan.out_dir).shards(plan.stage.as_deref())
 }
 
 #[cfg(test)]

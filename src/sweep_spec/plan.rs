@@ -61,9 +61,9 @@ pub struct Plan {
     /// `[prune]`: Monte Carlo on a coarse lattice refined near class changes, or where the
     /// averaged detector is not sure.
     pub prune: Option<super::prune::Prune>,
-    /// For one stage of a pruned sweep (`coarse`, `refine`, `screen`, `monte-carlo`): its name, which names its shard
-    /// directory; `None` for the whole sweep.
-    pub stage: Option<&'static str>,
+    /// For one stage of a staged sweep (`coarse`, `refine`, `screen`, `monte-carlo`, ...): its
+    /// name, which names its shard directory; `None` for the whole sweep.
+    pub stage: Option<String>,
     /// `[wpi]`: settings for `ipva wpi SPEC` (not part of the hash: they change no Monte Carlo
     /// result; `wpi_map.parquet` records them).
     pub wpi: crate::detect::wpi::WpiSettings,
@@ -114,7 +114,7 @@ impl Plan {
             src.error_at_key("ensemble", key, e.to_string())
         };
         let settings = spec.ensemble.settings().map_err(at_key)?;
-        crate::metrics::validate_adaptive(kind, &settings).map_err(at_key)?;
+        crate::ensemble::point::validate_adaptive(kind, &settings).map_err(at_key)?;
         bounds::check_steps(src, &spec.ensemble, &settings)?;
         let max_non_finite = spec.ensemble.max_non_finite().map_err(at_key)?;
         let fixed: Vec<(String, Value)> = spec.fixed.iter().map(|(k, v)| (k.clone(), v.get_ref().to_value())).collect();
@@ -168,7 +168,7 @@ impl Plan {
             let point = grid::resolve(kind, &fixed, &axes, &coords).map_err(|e| {
                 src.error(locate(&e.key, e.unknown_key), &e.key, format!("{}{}", e.message, at(&coords)))
             })?;
-            crate::metrics::validate(&point.config, &settings).map_err(|e| {
+            crate::ensemble::point::validate(&point.config, &settings).map_err(|e| {
                 let key = e.key();
                 // Only the step's stability depends on the point; the rest hold for all.
                 let at = if key == "dt" { at(&coords) } else { String::new() };
@@ -257,7 +257,7 @@ impl Plan {
         if let Some(p) = &self.prune {
             h.write(p.fingerprint().as_bytes());
         }
-        if let (true, Some(stage)) = (layout, self.stage) {
+        if let (true, Some(stage)) = (layout, &self.stage) {
             h.write(stage.as_bytes());
         }
         self.write_method(&mut h);
@@ -287,13 +287,18 @@ impl Plan {
         if self.method != super::Method::MONTE_CARLO {
             h.write(self.method.fingerprint().as_bytes());
         }
-        // Engine 0.3 evaluates the models' drift, sin/cos and the integrators with fused
-        // multiply-adds: other bits than 0.2 gave for the same spec. Marked in the hash of every
-        // method that runs that arithmetic, so that a shard or checkpoint of 0.2 is never mixed
-        // into a sweep of 0.3 (it is foreign, and named), and run keys stay equal only for
-        // equal numbers. The averaged and WPI detectors have their own arithmetic.
+        // The models' drift, sin/cos and the integrators run fused multiply-adds, whose bits
+        // differ from the same formulas without them. Marked in the hash of every method that
+        // runs that arithmetic, so that a shard or checkpoint computed without them is never
+        // mixed into a sweep (it is foreign, and named), and run keys stay equal only for equal
+        // numbers. The averaged and WPI detectors have their own arithmetic.
         if matches!(self.method.evaluation, super::Evaluation::MonteCarlo | super::Evaluation::Moments { .. }) {
             h.write(b"arithmetic-fma");
+        }
+        // Monte Carlo metrics are the controlled estimates (`ensemble::controls`): other
+        // values and SEs than the same spec gave before, so earlier shards are foreign.
+        if self.method.evaluation == super::Evaluation::MonteCarlo {
+            h.write(b"martingale-controls");
         }
         // The detector's settings change its values (they are not hashed otherwise, since a
         // Monte Carlo sweep's results do not depend on them).
@@ -319,6 +324,15 @@ impl Plan {
             h.write(&(sp.segment as u64).to_le_bytes());
             h.write(&sp.interval.to_bits().to_le_bytes());
             h.write(&sp.overlap.to_bits().to_le_bytes());
+        }
+        // Only where not the default, so that earlier results keep their hash.
+        if s.curvature_kernel != crate::ensemble::pdf::KernelShape::Indicator {
+            h.write(b"curvature-kernel");
+            h.write(s.curvature_kernel.name().as_bytes());
+        }
+        if s.common_noise != crate::ensemble::stream::CommonNoise::Off {
+            h.write(b"common-noise");
+            h.write(s.common_noise.name().as_bytes());
         }
         // Only where given, so that fixed sweeps keep their hash.
         if let Some(a) = &s.adaptive {
@@ -354,19 +368,17 @@ impl Plan {
     /// One stage of a pruned sweep: the points `indices` (keys and grid positions unchanged,
     /// so their results are those of the whole sweep), in at most as many shards as the
     /// sweep has (none for no points), balanced by count; its own hash and shard directory.
-    pub fn stage(&self, stage: &'static str, indices: &[usize]) -> Plan {
+    pub fn stage(&self, stage: &str, indices: &[usize]) -> Plan {
         let points: Vec<PlannedPoint> = indices.iter().map(|&k| self.points[k].clone()).collect();
         // No points, no shards (a refine stage with nothing to refine).
         let n = points.len();
         let count = self.shards.len().min(n);
         let shards = (0..count).map(|i| i * n / count..(i + 1) * n / count).collect();
-        let mut plan = Plan { points, shards, stage: Some(stage), ..self.clone() };
+        let mut plan = Plan { points, shards, stage: Some(stage.to_string()), ..self.clone() };
         plan.hash = plan.compute_hash();
         plan
     }
 
-    /// A stage of a pruned sweep evaluated by another `[method]` than the sweep's own (the
-    /// screen stage runs the averaged detector on a Monte Carlo sweep's grid).
     /// This plan with its points in the shards `shards` (contiguous, covering every point), e.g.
     /// whole WPI continuation lines; its hash follows the layout.
     pub fn with_shards(self, shards: Vec<Range<usize>>) -> Plan {
@@ -375,8 +387,18 @@ impl Plan {
         plan
     }
 
-    pub fn stage_evaluated_by(&self, stage: &'static str, indices: &[usize], method: super::Method) -> Plan {
+    /// A stage of a staged sweep evaluated by another `[method]` than the sweep's own (the
+    /// screen stage runs the averaged detector on a Monte Carlo sweep's grid).
+    pub fn stage_evaluated_by(&self, stage: &str, indices: &[usize], method: super::Method) -> Plan {
         let mut plan = Plan { method, ..self.stage(stage, indices) };
+        plan.hash = plan.compute_hash();
+        plan
+    }
+
+    /// This plan with other ensemble settings (a stage that runs more realizations than the
+    /// sweep's own); its hash and its rows' run keys follow the settings.
+    pub fn with_settings(self, settings: EnsembleSettings) -> Plan {
+        let mut plan = Plan { settings, ..self };
         plan.hash = plan.compute_hash();
         plan
     }
@@ -557,8 +579,13 @@ mod tests {
         assert_eq!(sharded.run_key(&sharded.points[1]), base.run_key(&base.points[1]));
         let stage = base.stage("monte-carlo", &[1]);
         assert_eq!((stage.spec_hash, stage.run_key(&stage.points[0])), (base.spec_hash, base.run_key(&base.points[1])));
-        // Another seed or horizon: same keys, other run keys and spec hash.
-        for other in [plan(format!("seed = 2\n{SPEC}")), plan(format!("{SPEC}[ensemble]\nt_end = 500.0\n"))] {
+        // Another seed, horizon, kernel or noise sharing: same keys, other run keys and spec hash.
+        for other in [
+            plan(format!("seed = 2\n{SPEC}")),
+            plan(format!("{SPEC}[ensemble]\nt_end = 500.0\n")),
+            plan(format!("{SPEC}[ensemble]\ncommon_noise = \"sweep\"\n")),
+            plan(format!("{SPEC}[ensemble]\ncurvature_kernel = \"biweight\"\n")),
+        ] {
             assert_eq!(other.points[0].key, base.points[0].key);
             assert_ne!(other.run_key(&other.points[0]), base.run_key(&base.points[0]));
             assert_ne!(other.spec_hash, base.spec_hash);

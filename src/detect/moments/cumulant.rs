@@ -487,7 +487,7 @@ mod tests {
     }
 
     /// Fig. 2.5: below eta* the cumulant-neglect <θ'²> is within 4 % of a small Monte Carlo
-    /// (crate::metrics), and closer to it than the Gaussian closure's.
+    /// (crate::evaluate::monte_carlo), and closer to it than the Gaussian closure's.
     #[test]
     fn mean_squares_against_monte_carlo() {
         use crate::ensemble::{EnsembleSettings, Silent};
@@ -504,7 +504,7 @@ mod tests {
         )
         .unwrap();
         let settings = EnsembleSettings { realizations: 400, t_end: 500.0, ..EnsembleSettings::default() };
-        let r = crate::metrics::evaluate(&point, &settings, 1, &Silent).unwrap();
+        let r = crate::evaluate::monte_carlo::evaluate(&point, &settings, 1, &Silent).unwrap();
         let mc = r.metric("theta_dot_ms").unwrap().value;
         assert!((cn / mc - 1.0).abs() < 0.04, "CN {cn} MC {mc}");
         assert!((cn - mc).abs() < (gc - mc).abs(), "CN {cn} GC {gc} MC {mc}");
@@ -532,9 +532,8 @@ mod tests {
             assert!(t > 0.0 && f > 0.0 && t < 0.2 && f < 0.3, "{t} {f}");
         }
         // The physical bounds above say little; the values are pinned at the branch's first
-        // and last points, as this test printed them at commit 9f79ab2 (22 branch points, 16
-        // converged; 15 since engine 0.3 computes the drift with fused multiply-adds, which
-        // changes its coefficients' rounding, while the first and last values held to 1e-8):
+        // and last points, as this test computes them (22 branch points, 15 converged; the
+        // count depends on the drift's rounding, the first and last values only to 1e-8):
         // (<θ'²>, <φ'²>) at eta = 0.672135493221211 and 0.764177908714782. To 1e-8
         // relative: Newton stops at steps below 1e-12 of |κ|, and the residual's Taylor
         // samples carry rounding amplified to ~1e-12 of its size (`taylor`), far inside that.
