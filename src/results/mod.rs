@@ -85,8 +85,6 @@ const CURVES_FILE: &str = "limit_curves.parquet";
 const WPI_FILE: &str = "wpi_map.parquet";
 /// The record of the last merge: which outputs it wrote, whether it finished.
 const MERGE_RECORD_FILE: &str = "merge.json";
-    }
-
 /// Where the curvature at φ = 0 changes sign along each line of the grid.
 const BOUNDARIES_FILE: &str = "boundaries.parquet";
 /// `ipva report`'s summary.
