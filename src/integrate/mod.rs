@@ -274,7 +274,7 @@ pub fn linear_modes<const N: usize, M: Sde<N>>(model: &M, y: &[f64; N]) -> Resul
             jac[(i, j)] = (dp[i] - dm[i]) / (2.0 * eps);
         }
     }
-    if let Some(&entry) = jac.iter().find(|v| !(v.abs() <= MAX_JACOBIAN_ENTRY)) {
+    if let Some(&entry) = jac.iter().find(|v| !v.is_finite() || v.abs() > MAX_JACOBIAN_ENTRY) {
         return Err(ModesError::Overflow { entry });
     }
     // The eigenvalues are most of the cost of planning a sweep, and along a noise axis (d, D)
@@ -291,7 +291,10 @@ pub fn linear_modes<const N: usize, M: Sde<N>>(model: &M, y: &[f64; N]) -> Resul
         let schur = nalgebra::linalg::Schur::try_new(jac, f64::EPSILON, iterations)
             .ok_or(ModesError::NotConverged { iterations })?;
         let modes: Vec<(f64, f64)> = schur.complex_eigenvalues().iter().map(|l| (l.re, l.im)).collect();
-        if let Some(&(re, im)) = modes.iter().find(|(re, im)| !(re.hypot(*im) <= MAX_JACOBIAN_ENTRY * N as f64)) {
+        if let Some(&(re, im)) = modes.iter().find(|(re, im)| {
+            let size = re.hypot(*im);
+            !size.is_finite() || size > MAX_JACOBIAN_ENTRY * N as f64
+        }) {
             return Err(ModesError::Overflow { entry: re.hypot(im) });
         }
         if cache.len() >= 4096 {
