@@ -36,6 +36,11 @@ pub fn run(args: PlotArgs) -> Result<()> {
         .collect();
     formats.dedup();
     let options = PlotOptions { what, formats, points: args.points };
+    // Never a picture of a table that a stopped or refused merge left behind.
+    let merge = crate::results::merged::check(&args.dir);
+    if let crate::results::merged::Completeness::Incomplete { .. } = merge {
+        merge.require(&args.dir)?;
+    }
     // The boundaries drawn on the maps, rebuilt from the points (a committed directory without
     // shards has the points but may lack them).
     if crate::results::ResultsDir::new(&args.dir).points().exists() {

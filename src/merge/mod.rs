@@ -116,7 +116,15 @@ pub struct Merged {
 /// merged by [`crate::prune::merge`], which writes with [`write_outputs`]. The shards are read one
 /// at a time and `points.parquet` is written row group by row group, and the maps, surfaces and
 /// spectra are computed from it read back the same way, so memory does not grow with the rows.
-pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
+pub fn merge_plan(plan: Plan, dir: &Path) -> Result<Merged> {
+    crate::results::merged::begin(&plan, dir).map_err(io)?;
+    let merged = merge_plan_outputs(plan, dir)?;
+    crate::results::merged::finish(dir).map_err(io)?;
+    Ok(merged)
+}
+
+/// [`merge_plan`]'s outputs, between the merge record's begin and finish.
+fn merge_plan_outputs(mut plan: Plan, dir: &Path) -> Result<Merged> {
     let points = crate::results::ResultsDir::new(dir).points();
     // The spec file the shards were run from (not the copy in `dir`), for provenance.
     let first = crate::results::shards_of(&plan).file(plan.shard_ids()[0]);
@@ -140,12 +148,22 @@ pub fn merge_plan(mut plan: Plan, dir: &Path) -> Result<Merged> {
         return Err(e);
     }
     writer.ok_or_else(|| io("a sweep without points"))?.finish().map_err(io)?;
-    let source = Points::File(points.clone());
-    let mut outputs = if plan.axes.len() == 2 { maps::write(&plan, &source, dir).map_err(io)? } else { Vec::new() };
-    outputs.extend(boundaries::write(dir).map_err(io)?);
-    outputs.extend(limit_curves(&plan, dir)?);
-    outputs.extend(spectra::write(&plan, &source, dir).map_err(io)?);
+    crate::results::merged::wrote(dir, &points).map_err(io)?;
+    let outputs = derived_outputs(&plan, &Points::File(points.clone()), dir)?;
     Ok(Merged { points, rows, outputs })
+}
+
+/// The outputs computed from the points table: for 2-D sweeps the map and the surfaces, the
+/// limit curves, the spectra; each recorded in the merge record once written.
+fn derived_outputs(plan: &Plan, source: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, source, dir).map_err(io)? } else { Vec::new() };
+    outputs.extend(boundaries::write(dir).map_err(io)?);
+    outputs.extend(limit_curves(plan, dir)?);
+    outputs.extend(spectra::write(plan, source, dir).map_err(io)?);
+    for path in &outputs {
+        crate::results::merged::wrote(dir, path).map_err(io)?;
+    }
+    Ok(outputs)
 }
 
 /// After a refused merge, an earlier `points.parquet` no longer describes the shards: move it
@@ -171,11 +189,8 @@ pub fn write_outputs(plan: &Plan, all: &RecordBatch, units: String, dir: &Path) 
     let points = crate::results::ResultsDir::new(dir).points();
     let meta = crate::results::rows::meta(plan, "points", None, units);
     table::write(&points, all, &meta).map_err(io)?;
-    let source = Points::Memory(all);
-    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, &source, dir).map_err(io)? } else { Vec::new() };
-    outputs.extend(boundaries::write(dir).map_err(io)?);
-    outputs.extend(limit_curves(plan, dir)?);
-    outputs.extend(spectra::write(plan, &source, dir).map_err(io)?);
+    crate::results::merged::wrote(dir, &points).map_err(io)?;
+    let outputs = derived_outputs(plan, &Points::Memory(all), dir)?;
     Ok(Merged { points, rows: all.num_rows(), outputs })
 }
 

@@ -102,12 +102,23 @@ pub fn run(grid: &Plan, prune: &Prune) -> Result<Merged, PruneError> {
 }
 
 /// Merge the staged sweep `grid` whose stages are all in `dir` into one row per grid cell.
+///
+/// The merge record ([`crate::results::merged`]) is around it: from its start the directory
+/// no longer counts as merged, and only once the last output is written it does again. A
+/// refused merge moves the earlier `points.parquet` aside, as a refused plain merge does.
 pub fn merge(grid: &Plan, prune: &Prune, dir: &Path) -> Result<Merged, PruneError> {
-    let known = walk(grid, prune, dir)?;
-    if let Some((plan, e)) = known.pending {
-        return Err(unfinished(dir, &plan, e).into());
+    let record = |e: anyhow::Error| PruneError::Merge(merge::io(e));
+    crate::results::merged::begin(grid, dir).map_err(record)?;
+    let merged = walk(grid, prune, dir).and_then(|known| match known.pending {
+        Some((plan, e)) => Err(unfinished(dir, &plan, e).into()),
+        None => write(grid, known.strategy.as_ref(), &known.done, dir),
+    });
+    if merged.is_err() {
+        merge::retire_stale_points(dir);
     }
-    write(grid, known.strategy.as_ref(), &known.done, dir)
+    let merged = merged?;
+    crate::results::merged::finish(dir).map_err(record)?;
+    Ok(merged)
 }
 
 /// The strategy's fill of the grid, written with the maps, surfaces and spectra.
