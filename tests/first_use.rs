@@ -53,7 +53,7 @@ fn extreme_parameters_are_refused_with_their_range() {
         ("v=1e308", "`v` = 1e308 is out of range: allowed (0, 100]"),
         ("xi=1e308", "`xi` = 1e308 is out of range: allowed [0, 10]"),
         ("xi_e=1e308", "`xi_e` = 1e308 is out of range: allowed [0, 10]"),
-        ("xi_p=1e308", "`xi_p` = 1e308 is out of range: allowed [0, 10]"),
+        ("xi_p=1e308", "`xi_p` = 1e308 is out of range: allowed [0, 1000000]"),
         ("xi_f=1e300", "`xi_f` = 1e300 is out of range: allowed [0, 10]"),
         ("alpha=1e30", "`alpha` = 1e30 is out of range: allowed [0, 100]"),
         ("mu_r=1e10", "`mu_r` = 1e10 is out of range"),

@@ -26,6 +26,10 @@ impl Range {
     /// A damping ratio: [0, 10]. The seed's reach 0.56 (xi_e,max, ch. 5.3); 10 is twenty
     /// times critical damping of the slowest mode, already a locked absorber.
     pub const DAMPING: Range = Range::closed(0.0, 10.0);
+    /// The pendulum's pivot damping: [0, 1e6]. Past the damping ratios above, because a very
+    /// large pivot damping is how the pendulum is locked (the linear benchmarks' limit, ch. 3.3.2,
+    /// app. C), and the averaged detector's tests take that limit at 1e5.
+    pub const PIVOT_DAMPING: Range = Range::closed(0.0, 1e6);
     /// A frequency ratio that must be there: (0, 100]. The seed's tire ratio is 4.41.
     pub const FREQUENCY_RATIO: Range = Range::open_closed(0.0, 100.0);
     /// A cutoff frequency ratio that may vanish (white noise): [0, 100].
@@ -83,7 +87,7 @@ pub const SDOF: &[ParameterSpec] = &[
     p("eta", 0.65, Range::ETA, "pendulum length over carrier radius, r/R_p (eq. 2.5)"),
     p("mu_r", 0.3, Range::MASS_RATIO, "pendulum mass ratio m R_p^2 / (M R^2) (eq. 2.5)"),
     p("xi", 0.02, Range::DAMPING, "structural damping ratio (eq. 2.5)"),
-    p("xi_p", 0.07, Range::DAMPING, "pendulum pivot damping ratio (eq. 2.5)"),
+    p("xi_p", 0.07, Range::PIVOT_DAMPING, "pendulum pivot damping ratio (eq. 2.5)"),
     p("D", 0.02, Range::NOISE, "noise intensity, E[W W] = 2D delta (eq. 2.8)"),
 ];
 
@@ -97,7 +101,7 @@ pub const SDOF_HARVESTER: &[ParameterSpec] = &[
     p("xi", 0.1093, Range::DAMPING, "mechanical damping ratio (table 4.4, 3.9 ohm)"),
     p("xi_e", 0.037, Range::DAMPING, "electrical damping ratio (table 4.1, 3.9 ohm)"),
     p("xi_f", 0.0, Range::DAMPING, "generator friction damping ratio (table 4.4)"),
-    p("xi_p", 0.0, Range::DAMPING, "pendulum pivot damping ratio (table 4.4)"),
+    p("xi_p", 0.0, Range::PIVOT_DAMPING, "pendulum pivot damping ratio (table 4.4)"),
     p("D", 0.2687, Range::NOISE, "noise intensity, E[W W] = D delta (eq. 4.15, 4.17)"),
 ];
 
@@ -112,7 +116,7 @@ pub const QUARTER_CAR: &[ParameterSpec] = &[
     p("xi", 0.02, Range::DAMPING, "mechanical damping ratio c_m/(2 M_s omega_0) (table 3.1)"),
     p("xi_e", 0.0337, Range::DAMPING, "electrical damping ratio c_e/(2 M_s R^2 omega_0) (table 3.1)"),
     p("xi_f", 0.0, Range::DAMPING, "generator friction damping ratio (as in eq. 4.10)"),
-    p("xi_p", 0.0, Range::DAMPING, "pendulum pivot damping ratio (as in eq. 4.10)"),
+    p("xi_p", 0.0, Range::PIVOT_DAMPING, "pendulum pivot damping ratio (as in eq. 4.10)"),
     p("u", 0.14, Range::MASS_RATIO, "unsprung over sprung mass M_us/M_s (table 3.1)"),
     p("v", 4.4137, Range::FREQUENCY_RATIO, "tire over suspension frequency omega_t/omega_0 (table 3.1)"),
     p("d", 0.0806, Range::NOISE, "road noise intensity 2 pi G_r V/(omega_0 R^2) (eq. 3.5)"),
