@@ -271,7 +271,7 @@ fn bad_keys_are_refused_with_file_and_line() {
         (
             "range",
             line_spec("", "").replace("kappa_1 = 2.0", "gamma = -1.0"),
-            vec!["bad.toml:7:", "`gamma`", "(0, inf)"],
+            vec!["bad.toml:7:", "`gamma`", "(0, 100]"],
         ),
         (
             "noise",

@@ -187,13 +187,8 @@ fn two_runs_of_one_shard_cannot_collide_and_status_knows_running_from_dead() {
     let mut first = spawn(&dir, &["run", "s.toml", "--out", "out", "--threads", "1"], "first.log");
     let lock = dir.join("out/shards/shard-0000-of-0001.lock");
     wait_for("the lock", &mut first, || std::fs::read_to_string(&lock).is_ok_and(|t| t.contains("started=")));
-    let started = Instant::now();
-    let second = run(&dir, &["run", "s.toml", "--out", "out", "--threads", "1"]);
-    let err = stderr(&second);
-    assert!(!second.status.success(), "the second run must refuse:\n{err}");
-    assert!(started.elapsed() < Duration::from_secs(20), "the second run computed before refusing");
-    assert!(err.contains("another run of this shard is in progress"), "{err}");
-    assert!(err.contains(&format!("PID {}", first.id())), "{err}");
+    // A second run into the same directory now waits for this one (tests/prune.rs,
+    // two_runs_into_one_directory_both_finish_every_stage); here only status is asked.
     let status = run(&dir, &["status", "out"]);
     assert_eq!(code(&status), Some(1), "running is incomplete");
     assert!(stdout(&status).contains(&format!("running (PID {}", first.id())), "{}", stdout(&status));

@@ -52,7 +52,7 @@ pub enum ExecuteError {
     #[error(transparent)]
     Interrupted(#[from] Interrupted),
     /// Reading or writing failed, or a file changed under the run.
-    #[error("{0:#}")]
+    #[error("{}", crate::io::error_chain(.0.as_ref()))]
     Io(Cause),
 }
 

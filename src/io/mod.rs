@@ -24,3 +24,18 @@ pub fn git_commit() -> &'static str {
 
 /// The engine version recorded in every row.
 pub const ENGINE_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// An error and every cause under it, as `what: why: root cause` (a boxed error's own
+/// `Display` shows only its top line, and the root cause carries the hint).
+pub fn error_chain(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let next = c.to_string();
+        if !text.contains(&next) {
+            text = format!("{text}: {next}");
+        }
+        cause = c.source();
+    }
+    text
+}

@@ -88,7 +88,7 @@ pub enum MergeError {
     #[error(transparent)]
     Results(#[from] crate::results::ResultsError),
     /// Reading or writing failed.
-    #[error("{0:#}")]
+    #[error("{}", crate::io::error_chain(.0.as_ref()))]
     Io(Cause),
 }
 

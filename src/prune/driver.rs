@@ -107,8 +107,6 @@ pub fn run(grid: &Plan, prune: &Prune) -> Result<Merged, PruneError> {
 /// no longer counts as merged, and only once the last output is written it does again. A
 /// refused merge moves the earlier `points.parquet` aside, as a refused plain merge does.
 pub fn merge(grid: &Plan, prune: &Prune, dir: &Path) -> Result<Merged, PruneError> {
-    let record = |e: anyhow::Error| PruneError::Merge(merge::io(e));
-    crate::results::merged::begin(grid, dir).map_err(record)?;
     let merged = walk(grid, prune, dir).and_then(|known| match known.pending {
         Some((plan, e)) => Err(unfinished(dir, &plan, e).into()),
         None => write(grid, known.strategy.as_ref(), &known.done, dir),
@@ -116,13 +114,20 @@ pub fn merge(grid: &Plan, prune: &Prune, dir: &Path) -> Result<Merged, PruneErro
     if merged.is_err() {
         merge::retire_stale_points(dir);
     }
-    let merged = merged?;
+    merged
+}
+
+/// The strategy's fill of the grid, written with the maps, surfaces and spectra, inside the
+/// merge record.
+fn write(grid: &Plan, strategy: &dyn Strategy, done: &[StageRows], dir: &Path) -> Result<Merged, PruneError> {
+    let record = |e: anyhow::Error| PruneError::Merge(merge::io(e));
+    crate::results::merged::begin(grid, dir).map_err(record)?;
+    let merged = fill_and_write(grid, strategy, done, dir)?;
     crate::results::merged::finish(dir).map_err(record)?;
     Ok(merged)
 }
 
-/// The strategy's fill of the grid, written with the maps, surfaces and spectra.
-fn write(grid: &Plan, strategy: &dyn Strategy, done: &[StageRows], dir: &Path) -> Result<Merged, PruneError> {
+fn fill_and_write(grid: &Plan, strategy: &dyn Strategy, done: &[StageRows], dir: &Path) -> Result<Merged, PruneError> {
     // The spec file the first stage was run from (not the copy in `dir`), for provenance.
     let mut grid = grid.clone();
     if let Some(file) = done.first().and_then(|d| d.spec_file.clone()) {

@@ -56,7 +56,7 @@ pub enum ResultsError {
     #[error(transparent)]
     Spec(#[from] crate::sweep_spec::SpecError),
     /// Reading or writing a file failed.
-    #[error("{what} {}: {cause:#}", path.display())]
+    #[error("{what} {}: {}", path.display(), crate::io::error_chain(cause.as_ref()))]
     Io { what: &'static str, path: PathBuf, cause: Cause },
 }
 
