@@ -64,7 +64,14 @@ fn two_dimensional_sweep_gets_map_surfaces_and_pdfs_in_png_and_svg() {
     );
     assert!(map.contains("monomodal") && map.contains("class boundary"));
     let power = svg("surface_power_harvested");
-    assert!(power.contains("<svg") && power.contains("Harvested power") && power.contains("Pₙₗ,ₕ / Pₗ,ₕᵒᵖᵗ"));
+    // The colour bar's label, numerator and denominator (the "= 1" contour's legend, which
+    // writes them as one, appears only where the surface crosses 1).
+    assert!(
+        power.contains("<svg")
+            && power.contains("Harvested power")
+            && power.contains("Pₙₗ,ₕ")
+            && power.contains("Pₗ,ₕᵒᵖᵗ")
+    );
     let pdf = svg("phi_pdf");
     assert!(pdf.contains("pendulum angle φ [rad]") && pdf.contains("p(φ) [1/rad]"));
     // No temporary file is left behind.
