@@ -5,7 +5,6 @@
 mod common;
 
 use std::collections::HashMap;
-use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use common::*;
@@ -107,13 +106,7 @@ fn killed_sequential_sweep_resumes_bit_identically() {
     let dir = temp_dir("adaptive_resume");
     let spec = adaptive_spec("resume", "").replace("t_end = 250.0", "t_end = 500.0");
     write(&dir, "s.toml", &spec);
-    let mut child = ipva()
-        .args(["run", "s.toml", "--out", "killed", "--threads", "2"])
-        .current_dir(&dir)
-        .stderr(Stdio::null())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_quiet(&dir, &["run", "s.toml", "--out", "killed", "--threads", "2"]);
     let ckpt = dir.join("killed/shards/shard-0000-of-0001.ckpt");
     let started = Instant::now();
     let done = |d: &std::path::Path| std::fs::read_dir(d).map_or(0, |d| d.count());

@@ -340,20 +340,13 @@ fn crossings_of_a_points_file() {
 /// same bits as one uninterrupted run.
 #[test]
 fn common_noise_sweep_resumes_bit_identically() {
-    use std::process::Stdio;
     use std::time::{Duration, Instant};
     let dir = temp_dir("exact_common_noise_resume");
     let spec = line_spec("", "common_noise = \"sweep\"")
         .replace("realizations = 128", "realizations = 256")
         .replace("t_end = 100.0", "t_end = 1500.0");
     write(&dir, "s.toml", &spec);
-    let mut child = ipva()
-        .args(["run", "s.toml", "--out", "killed", "--threads", "2"])
-        .current_dir(&dir)
-        .stderr(Stdio::null())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_quiet(&dir, &["run", "s.toml", "--out", "killed", "--threads", "2"]);
     let ckpt = dir.join("killed/shards/shard-0000-of-0001.ckpt");
     let has_checkpoint = || {
         std::fs::read_dir(&ckpt)

@@ -29,6 +29,17 @@ pub fn ipva() -> Command {
     Command::new(env!("CARGO_BIN_EXE_ipva"))
 }
 
+/// Start ipva with `args` in `cwd` in the background, its output discarded (a run to kill).
+pub fn spawn_quiet(cwd: &Path, args: &[&str]) -> std::process::Child {
+    ipva()
+        .args(args)
+        .current_dir(cwd)
+        .stderr(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
 /// Run ipva with `args` in `cwd`; returns the output (stderr kept for assertions).
 pub fn run(cwd: &Path, args: &[&str]) -> Output {
     ipva().args(args).current_dir(cwd).output().unwrap()
