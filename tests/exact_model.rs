@@ -258,6 +258,63 @@ fn common_noise_sweep_is_bit_identical_across_threads_and_shards() {
     assert_ne!(floats(&off, "curvature"), floats(&reference, "curvature"), "the streams differ");
 }
 
+/// The merge locates a common-noise line's crossing with the covariance its batch means give
+/// (the correlated points weighted as such), not with the diagonal one: `boundaries.parquet`
+/// holds exactly the interval `boundary::locate` gives from the points' batch covariance, and
+/// says so in its metadata. The line is the coverage test's, 7 points across the boundary.
+#[test]
+fn merged_boundaries_use_the_common_noise_covariance() {
+    let dir = temp_dir("exact_common_boundaries");
+    let values = format!("{LINE:?}");
+    let spec = line_spec("", "common_noise = \"sweep\"")
+        .replace("[-0.54, -0.52, -0.5, -0.48, -0.46]", &values)
+        .replace("realizations = 128", "realizations = 256");
+    write(&dir, "line.toml", &spec);
+    run_ok(&dir, &["run", "line.toml", "--out", "out"]);
+    let points = read(&dir.join("out/points.parquet"));
+    let x = floats(&points, "kappa_2");
+    let curvature = floats(&points, "curvature");
+    let se = floats(&points, "curvature_se");
+    let means = float_lists(&points, "curvature_batch_means");
+    let class: Vec<PdfClass> = texts(&points, "pdf_class").iter().map(|c| PdfClass::from_name(c).unwrap()).collect();
+    let realizations = vec![256; x.len()];
+    let batches_of: Vec<PointBatches> =
+        (0..x.len()).map(|k| PointBatches { se: se[k], realizations: 256, batch_means: &means[k] }).collect();
+    let correlated = batches::covariance_row_major(&batches_of);
+    let diagonal = boundary::diagonal(&se);
+    let locate = |covariance: &[f64]| {
+        let line = Line { x: &x, curvature: &curvature, covariance, class: &class, realizations: &realizations };
+        boundary::locate(&line, &Settings::default()).unwrap()
+    };
+    let expected = locate(&correlated);
+    let independent = locate(&diagonal);
+    let path = dir.join("out/boundaries.parquet");
+    let merged = read(&path);
+    assert!(metadata(&path, "ipva.boundary").unwrap().contains("common noise"));
+    assert_eq!(merged.num_rows(), expected.len());
+    assert!(!expected.is_empty(), "the line crosses the boundary at -0.518");
+    let nullable = |name: &str| -> Vec<f64> {
+        use ipva::arrow::array::{Array, Float64Array};
+        let c = merged.column_by_name(name).unwrap().as_any().downcast_ref::<Float64Array>().unwrap();
+        (0..c.len()).map(|k| if c.is_null(k) { f64::NAN } else { c.value(k) }).collect()
+    };
+    let (lower, upper) = (nullable("lower"), nullable("upper"));
+    for (k, c) in expected.iter().enumerate() {
+        let same = |a: f64, b: f64| (a.is_nan() && b.is_nan()) || a == b;
+        assert!(
+            same(lower[k], c.lower) && same(upper[k], c.upper),
+            "{k}: merged {} to {}, expected {} to {}",
+            lower[k],
+            upper[k],
+            c.lower,
+            c.upper
+        );
+    }
+    // The correlations matter: the diagonal covariance gives another interval.
+    let moved = expected.iter().zip(&independent).any(|(a, b)| a.lower != b.lower || a.upper != b.upper);
+    assert!(moved || expected.len() != independent.len(), "the common-noise covariance changed nothing");
+}
+
 /// Bad keys of the test model and of the new ensemble options are refused with file:line.
 #[test]
 fn bad_keys_are_refused_with_file_and_line() {

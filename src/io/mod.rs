@@ -25,6 +25,9 @@ pub fn git_commit() -> &'static str {
 /// The engine version recorded in every row.
 pub const ENGINE_VERSION: &str = env!("CARGO_PKG_VERSION");
 
+/// An error of a lower layer (reading or writing a file or a table), kept with its causes.
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
 /// An error and every cause under it, as `what: why: root cause` (a boxed error's own
 /// `Display` shows only its top line, and the root cause carries the hint).
 pub fn error_chain(e: &(dyn std::error::Error + 'static)) -> String {

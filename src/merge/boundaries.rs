@@ -13,16 +13,21 @@
 //!
 //! Written from `points.parquet` alone (read a row group at a time into a few numbers per cell:
 //! 25 bytes, as the map's classes are a byte per cell), so `ipva report` and `ipva plot` rebuild
-//! it for a results directory without shards. The estimates of different points are
-//! independent (their own streams): the covariance of a line is diagonal, SE².
+//! it for a results directory without shards. With independent streams the estimates of
+//! different points are independent and a line's covariance is diagonal, SE². With common noise
+//! (`[ensemble] common_noise`, whose rows carry `curvature_batch_means`) neighbouring estimates
+//! are correlated, and the line's covariance is estimated from the paired batch means
+//! ([`crate::ensemble::batches::covariance`]): the fit weights the correlated points as such, so
+//! the interval neither overstates nor wastes what common noise buys.
 
 use std::path::{Path, PathBuf};
 
-use crate::arrow::array::{Array, Float64Array, UInt64Array};
+use crate::arrow::array::{Array, Float64Array, ListArray, UInt64Array};
 use anyhow::{Context, Result};
 
 use super::source::Points;
 use crate::boundary::{self, Crossing, Line, Settings};
+use crate::ensemble::batches::{self, PointBatches};
 use crate::ensemble::pdf::PdfClass;
 use crate::io::table::{self, Table};
 use crate::results::stored::StoredSweep;
@@ -63,6 +68,14 @@ struct Cells {
     se: Vec<f64>,
     class: Vec<PdfClass>,
     realizations: Vec<u64>,
+    /// Each cell's curvature batch means under common noise; empty with independent streams.
+    batch_means: Vec<Vec<f64>>,
+}
+
+impl Cells {
+    fn common_noise(&self) -> bool {
+        !self.batch_means.is_empty()
+    }
 }
 
 /// Write `boundaries.parquet` beside the `points.parquet` of `dir`, and return its path; `None`
@@ -94,7 +107,19 @@ pub fn write(dir: &Path) -> Result<Option<PathBuf>> {
             let se: Vec<f64> = flat.iter().map(|&f| cells.se[f]).collect();
             let class: Vec<PdfClass> = flat.iter().map(|&f| cells.class[f]).collect();
             let realizations: Vec<u64> = flat.iter().map(|&f| cells.realizations[f]).collect();
-            let covariance = boundary::diagonal(&se);
+            let covariance = if cells.common_noise() {
+                let points: Vec<PointBatches> = flat
+                    .iter()
+                    .map(|&f| PointBatches {
+                        se: cells.se[f],
+                        realizations: cells.realizations[f],
+                        batch_means: &cells.batch_means[f],
+                    })
+                    .collect();
+                batches::covariance_row_major(&points)
+            } else {
+                boundary::diagonal(&se)
+            };
             let line = Line {
                 x: &x,
                 curvature: &curvature,
@@ -120,7 +145,11 @@ pub fn write(dir: &Path) -> Result<Option<PathBuf>> {
         "level": 0.95,
         "z": settings.z,
         "half_window": settings.half_window,
-        "covariance": "diagonal: curvature_se squared (independent streams)",
+        "covariance": if cells.common_noise() {
+            "common noise: curvature_se squared, correlations from the paired curvature_batch_means"
+        } else {
+            "diagonal: curvature_se squared (independent streams)"
+        },
     });
     out_meta.insert("ipva.boundary".into(), method.to_string());
     table::write(&path, &batch, &out_meta)?;
@@ -132,7 +161,11 @@ fn read(points: &Points, stored: &StoredSweep, schema: &crate::arrow::datatypes:
     let count =
         if schema.column_with_name("realizations_used").is_some() { "realizations_used" } else { "realizations" };
     let index_columns: Vec<String> = stored.axes.iter().map(|a| format!("{}_index", a.column)).collect();
+    let common = schema.column_with_name("curvature_batch_means").is_some();
     let mut wanted: Vec<&str> = vec!["curvature", "curvature_se", "pdf_class", count];
+    if common {
+        wanted.push("curvature_batch_means");
+    }
     wanted.extend(stored.axes.iter().map(|a| a.column.as_str()));
     wanted.extend(index_columns.iter().map(String::as_str));
     // First pass: the grid's length along each axis (the largest index + 1).
@@ -156,6 +189,7 @@ fn read(points: &Points, stored: &StoredSweep, schema: &crate::arrow::datatypes:
         se: vec![f64::NAN; cells_n],
         class: vec![PdfClass::Undetermined; cells_n],
         realizations: vec![0; cells_n],
+        batch_means: if common { vec![Vec::new(); cells_n] } else { Vec::new() },
     };
     for batch in points.batches(&wanted)? {
         let batch = batch?;
@@ -166,6 +200,7 @@ fn read(points: &Points, stored: &StoredSweep, schema: &crate::arrow::datatypes:
         let se = table::column::<Float64Array>(&batch, "curvature_se")?;
         let used = table::column::<UInt64Array>(&batch, count)?;
         let class = table::strings(&batch, "pdf_class")?;
+        let means = if common { Some(table::column::<ListArray>(&batch, "curvature_batch_means")?) } else { None };
         for (a, axis) in axes.iter_mut().enumerate() {
             if let Ok(values) = table::column::<Float64Array>(&batch, &axis.column) {
                 for r in 0..n {
@@ -186,6 +221,12 @@ fn read(points: &Points, stored: &StoredSweep, schema: &crate::arrow::datatypes:
             cells.se[flat] = get(se);
             cells.class[flat] = PdfClass::from_name(class).unwrap_or(PdfClass::Undetermined);
             cells.realizations[flat] = if used.is_null(r) { 0 } else { used.value(r) };
+            if let Some(means) = means.filter(|m| !m.is_null(r)) {
+                let list = means.value(r);
+                let values = list.as_any().downcast_ref::<Float64Array>().context("curvature_batch_means: not f64")?;
+                cells.batch_means[flat] =
+                    (0..values.len()).map(|k| if values.is_null(k) { f64::NAN } else { values.value(k) }).collect();
+            }
         }
     }
     // An axis whose values are not increasing with the index (a `values` list out of order) is

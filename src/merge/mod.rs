@@ -94,8 +94,7 @@ pub enum MergeError {
 
 type Result<T> = std::result::Result<T, MergeError>;
 
-/// An error of a lower layer (reading or writing a table), kept with its causes.
-pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+pub use crate::io::Cause;
 
 /// A lower layer's error, or a message, as [`MergeError::Io`].
 pub(crate) fn io(e: impl Into<Cause>) -> MergeError {

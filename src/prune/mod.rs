@@ -34,8 +34,7 @@ use crate::sweep_spec::{Method, Plan};
 
 pub use driver::{Known, merge, run, walk};
 
-/// An error of a lower layer (reading or writing a table), kept with its causes.
-pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+pub use crate::io::Cause;
 
 /// Why a staged sweep could not go on.
 #[derive(Debug, thiserror::Error)]

@@ -38,8 +38,7 @@ pub use non_finite::{NON_FINITE_KEY, NonFinite};
 pub use spec_copy::{check_same_sweep, prepare_out_dir, rerun_command, stored_plan};
 pub use state::{DoneMarker, ShardState, non_finite_of_shard, shard_state};
 
-/// An error of a lower layer (reading or writing a file), kept with its causes.
-pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+pub use crate::io::Cause;
 
 /// Why a results directory cannot be used for a plan.
 #[derive(Debug, thiserror::Error)]
