@@ -159,20 +159,20 @@ fn coverage(common_noise: CommonNoise, lines: u64, realizations: u64, t_end: f64
     (covered, found, median)
 }
 
-/// 40 independent lines of 7 points, 200 realizations each at τ = 100: the share of 95 %
+/// 80 independent lines of 7 points, 200 realizations each at τ = 100: the share of 95 %
 /// intervals containing the exact window-fit boundary (`linear::circle::window_fit_boundary`),
-/// with independent and with common streams. Fails below 32 of 40 (80 %): with exact 95 %
-/// coverage that happens with probability P(Bin(40, 0.95) ≤ 31) = 1.3 · 10⁻⁴ for each mode,
-/// 2.6 · 10⁻⁴ for the test.
+/// with independent and with common streams. Fails below 68 of 80, the floor of 85 %:
+/// with exact 95 % coverage that happens with probability P(Bin(80, 0.95) ≤ 67) = 1.6 · 10⁻⁴
+/// for each mode, 3.3 · 10⁻⁴ for the test.
 #[test]
 fn boundary_intervals_cover_the_exact_boundary() {
     for mode in CommonNoise::ALL {
-        let (covered, found, half_width) = coverage(mode, 40, 200, 100.0);
+        let (covered, found, half_width) = coverage(mode, 80, 200, 100.0);
         eprintln!(
-            "{}: {covered} of 40 intervals cover ({found} lines with one crossing), median half-width {half_width:.4}",
+            "{}: {covered} of 80 intervals cover ({found} lines with one crossing), median half-width {half_width:.4}",
             mode.name()
         );
-        assert!(covered >= 32, "{}: {covered} of 40 intervals cover the exact boundary", mode.name());
+        assert!(covered >= 68, "{}: {covered} of 80 intervals cover the exact boundary", mode.name());
     }
 }
 
