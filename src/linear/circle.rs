@@ -47,7 +47,7 @@ impl CircleLaw {
         periodic(|phi| f(phi) * self.unnormalized(phi)) / self.normalizer()
     }
 
-    /// The probability of the bin [a, b) (inside [−π, π]), by Simpson's rule.
+    /// The probability of the bin [a, b) (inside [−π, π]), by 64-point Gauss–Legendre quadrature.
     pub fn probability(&self, a: f64, b: f64) -> f64 {
         gauss_legendre(a, b, 64, |phi| self.unnormalized(phi)) / self.normalizer()
     }

@@ -57,14 +57,7 @@ impl AngleDensity {
         let (mut k0, mut k2) = (0.0, 0.0);
         for i in 0..=n {
             let phi = -window + i as f64 * h;
-            let w = if i == 0 || i == n {
-                1.0
-            } else if i % 2 == 1 {
-                4.0
-            } else {
-                2.0
-            } * h
-                / 3.0;
+            let w = super::simpson_weight(i, n, h);
             let p = self.at(phi);
             k0 += w * p;
             k2 += w * p * (phi * phi - window * window / 3.0);

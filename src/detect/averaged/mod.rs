@@ -39,6 +39,19 @@ pub mod slow;
 #[cfg(test)]
 mod tests;
 
+/// The weight of node `k` of composite Simpson's rule on `n` intervals (n even) of width `h`:
+/// h/3 at the ends, 4h/3 at odd nodes, 2h/3 at even ones.
+pub(crate) fn simpson_weight(k: usize, n: usize, h: f64) -> f64 {
+    let factor = if k == 0 || k == n {
+        1.0
+    } else if k % 2 == 1 {
+        4.0
+    } else {
+        2.0
+    };
+    factor * h / 3.0
+}
+
 use crate::ensemble::EnsembleSettings;
 use crate::ensemble::pdf::PdfClass;
 use crate::model::{ModelKind, ParamSet};

@@ -128,14 +128,7 @@ pub fn slow_coefficients(fast: &FastSystem, grid: &LagGrid) -> Result<SlowCoeffi
             let cross: f64 = (0..n).map(|i| gmt[i] * (0..n).map(|j| r[(i, j)] * gm0[j]).sum::<f64>()).sum();
             *slot = (-(sigma2 + ab * crc)).exp() * (eqq - (q0 + qt) * tr_gp + q0 * qt - 4.0 * cross);
         }
-        let weight = if k == 0 || k == steps {
-            1.0
-        } else if k % 2 == 1 {
-            4.0
-        } else {
-            2.0
-        } * grid.step
-            / 3.0;
+        let weight = super::simpson_weight(k, steps, grid.step);
         i_even += weight * (0.5 * (v[0] + v[1]) - mean_g * mean_g);
         i_odd += weight * 0.5 * (v[1] - v[0]);
         r = &propagator * &r;

@@ -70,17 +70,28 @@ pub fn jacobian(
 
 /// ∂h/∂z by central differences.
 pub fn jacobian_z(p: &dyn ContinuationProblem, z: &DVector<f64>, lambda: f64) -> Result<DMatrix<f64>, MomentError> {
-    let n = p.dim();
-    let mut jz = DMatrix::zeros(n, n);
-    for j in 0..n {
-        let h = 1e-6 * (1.0 + z[j].abs());
-        let (mut zp, mut zm) = (z.clone(), z.clone());
-        zp[j] += h;
-        zm[j] -= h;
-        let col = (p.residual(&zp, lambda)? - p.residual(&zm, lambda)?) / (2.0 * h);
-        jz.set_column(j, &col);
+    central_jacobian(z, p.dim(), 1e-6, |z| p.residual(z, lambda))
+}
+
+/// The `rows` × dim(x) Jacobian of `f` at `x` by central differences, column j with the step
+/// `relative_step` · (1 + |x_j|) (the one finite-difference Jacobian of the moment method's
+/// Newton solvers).
+pub fn central_jacobian<E>(
+    x: &DVector<f64>,
+    rows: usize,
+    relative_step: f64,
+    mut f: impl FnMut(&DVector<f64>) -> Result<DVector<f64>, E>,
+) -> Result<DMatrix<f64>, E> {
+    let mut jacobian = DMatrix::zeros(rows, x.len());
+    for j in 0..x.len() {
+        let h = relative_step * (1.0 + x[j].abs());
+        let (mut plus, mut minus) = (x.clone(), x.clone());
+        plus[j] += h;
+        minus[j] -= h;
+        let col = (f(&plus)? - f(&minus)?) / (2.0 * h);
+        jacobian.set_column(j, &col);
     }
-    Ok(jz)
+    Ok(jacobian)
 }
 
 /// det ∂h/∂z, the limit-point test function of eq. 2.16.

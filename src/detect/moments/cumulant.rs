@@ -21,7 +21,7 @@
 use std::collections::{BTreeMap, HashMap};
 use std::sync::LazyLock;
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 use super::MomentError;
 use super::equations::{frozen_drift, frozen_gain};
@@ -276,15 +276,10 @@ impl CumulantEquations {
         let mut k = DVector::from_column_slice(start);
         let mut r = self.residual(k.as_slice());
         for _ in 0..30 {
-            let mut j = DMatrix::zeros(UNKNOWNS, UNKNOWNS);
-            for c in 0..UNKNOWNS {
-                let h = 1e-7 * (1.0 + k[c].abs());
-                let (mut kp, mut km) = (k.clone(), k.clone());
-                kp[c] += h;
-                km[c] -= h;
-                let col = (self.residual(kp.as_slice()) - self.residual(km.as_slice())) / (2.0 * h);
-                j.set_column(c, &col);
-            }
+            let j = super::continuation::central_jacobian(&k, UNKNOWNS, 1e-7, |k| {
+                Ok::<_, std::convert::Infallible>(self.residual(k.as_slice()))
+            })
+            .unwrap_or_else(|never| match never {});
             let dk = j.lu().solve(&(-&r)).ok_or(MomentError::Singular { lambda: f64::NAN })?;
             let mut t = 1.0;
             let (next, rn) = loop {
