@@ -23,9 +23,9 @@
 use std::path::{Path, PathBuf};
 
 use crate::arrow::array::{Array, Float64Array, ListArray, UInt64Array};
-use anyhow::{Context, Result};
 
 use super::source::Points;
+use super::{MergeError, io};
 use crate::boundary::{self, Crossing, Line, Settings};
 use crate::ensemble::batches::{self, PointBatches};
 use crate::ensemble::pdf::PdfClass;
@@ -81,17 +81,17 @@ impl Cells {
 /// Write `boundaries.parquet` beside the `points.parquet` of `dir`, and return its path; `None`
 /// (and no file) when the points carry no Monte Carlo curvature (a moment-method sweep) or no
 /// numeric axis has two values.
-pub fn write(dir: &Path) -> Result<Option<PathBuf>> {
+pub fn write(dir: &Path) -> Result<Option<PathBuf>, MergeError> {
     let results = crate::results::ResultsDir::new(dir);
     let points_path = results.points();
-    let (_, meta) = crate::io::stream::footer(&points_path)?;
+    let (_, meta) = crate::io::stream::footer(&points_path).map_err(io)?;
     let points = Points::File(points_path.clone());
-    let schema = points.schema()?;
+    let schema = points.schema().map_err(io)?;
     let path = results.boundaries();
     if schema.column_with_name("curvature").is_none() || schema.column_with_name("curvature_se").is_none() {
         return Ok(None);
     }
-    let stored = StoredSweep::read(&meta, |_| None).map_err(|e| anyhow::anyhow!("{}: {e}", points_path.display()))?;
+    let stored = StoredSweep::read(&meta, |_| None).map_err(|e| io(format!("{}: {e}", points_path.display())))?;
     let (axes, cells) = read(&points, &stored, &schema)?;
     if !axes.iter().any(|a| a.numeric() && a.values.len() >= 2) {
         return Ok(None);
@@ -128,7 +128,7 @@ pub fn write(dir: &Path) -> Result<Option<PathBuf>> {
                 realizations: &realizations,
             };
             let found = boundary::locate(&line, &settings)
-                .with_context(|| format!("the line along {} starting at cell {start}", axis.column))?;
+                .map_err(|e| io(format!("the line along {} starting at cell {start}: {e}", axis.column)))?;
             for crossing in found {
                 rows.push(&axes, a, start, &crossing);
             }
@@ -136,7 +136,7 @@ pub fn write(dir: &Path) -> Result<Option<PathBuf>> {
     }
     let t = rows.table(&axes);
     let units = t.units_json();
-    let batch = t.finish()?;
+    let batch = t.finish().map_err(io)?;
     let mut out_meta = meta.clone();
     out_meta.insert("ipva.content".into(), "boundaries".into());
     out_meta.insert("ipva.units".into(), units);
@@ -152,12 +152,16 @@ pub fn write(dir: &Path) -> Result<Option<PathBuf>> {
         },
     });
     out_meta.insert("ipva.boundary".into(), method.to_string());
-    table::write(&path, &batch, &out_meta)?;
+    table::write(&path, &batch, &out_meta).map_err(io)?;
     Ok(Some(path))
 }
 
 /// The axes and every cell's curvature, SE, class and realizations, read a row group at a time.
-fn read(points: &Points, stored: &StoredSweep, schema: &crate::arrow::datatypes::Schema) -> Result<(Vec<Axis>, Cells)> {
+fn read(
+    points: &Points,
+    stored: &StoredSweep,
+    schema: &crate::arrow::datatypes::Schema,
+) -> Result<(Vec<Axis>, Cells), MergeError> {
     let count =
         if schema.column_with_name("realizations_used").is_some() { "realizations_used" } else { "realizations" };
     let index_columns: Vec<String> = stored.axes.iter().map(|a| format!("{}_index", a.column)).collect();
@@ -170,10 +174,10 @@ fn read(points: &Points, stored: &StoredSweep, schema: &crate::arrow::datatypes:
     wanted.extend(index_columns.iter().map(String::as_str));
     // First pass: the grid's length along each axis (the largest index + 1).
     let mut lengths = vec![0usize; stored.axes.len()];
-    for batch in points.batches(&index_columns.iter().map(String::as_str).collect::<Vec<_>>())? {
-        let batch = batch?;
+    for batch in points.batches(&index_columns.iter().map(String::as_str).collect::<Vec<_>>()).map_err(io)? {
+        let batch = batch.map_err(io)?;
         for (a, name) in index_columns.iter().enumerate() {
-            let c = table::column::<UInt64Array>(&batch, name)?;
+            let c = table::column::<UInt64Array>(&batch, name).map_err(io)?;
             lengths[a] = lengths[a].max(c.values().iter().copied().max().map_or(0, |m| m as usize + 1));
         }
     }
@@ -191,23 +195,27 @@ fn read(points: &Points, stored: &StoredSweep, schema: &crate::arrow::datatypes:
         realizations: vec![0; cells_n],
         batch_means: if common { vec![Vec::new(); cells_n] } else { Vec::new() },
     };
-    for batch in points.batches(&wanted)? {
-        let batch = batch?;
+    for batch in points.batches(&wanted).map_err(io)? {
+        let batch = batch.map_err(io)?;
         let n = batch.num_rows();
         let index: Vec<&UInt64Array> =
-            index_columns.iter().map(|c| table::column::<UInt64Array>(&batch, c)).collect::<Result<_>>()?;
-        let curvature = table::column::<Float64Array>(&batch, "curvature")?;
-        let se = table::column::<Float64Array>(&batch, "curvature_se")?;
-        let used = table::column::<UInt64Array>(&batch, count)?;
-        let class = table::strings(&batch, "pdf_class")?;
-        let means = if common { Some(table::column::<ListArray>(&batch, "curvature_batch_means")?) } else { None };
+            index_columns.iter().map(|c| table::column::<UInt64Array>(&batch, c).map_err(io)).collect::<Result<_, _>>()?;
+        let curvature = table::column::<Float64Array>(&batch, "curvature").map_err(io)?;
+        let se = table::column::<Float64Array>(&batch, "curvature_se").map_err(io)?;
+        let used = table::column::<UInt64Array>(&batch, count).map_err(io)?;
+        let class = table::strings(&batch, "pdf_class").map_err(io)?;
+        let means = if common {
+            Some(table::column::<ListArray>(&batch, "curvature_batch_means").map_err(io)?)
+        } else {
+            None
+        };
         for (a, axis) in axes.iter_mut().enumerate() {
             if let Ok(values) = table::column::<Float64Array>(&batch, &axis.column) {
                 for r in 0..n {
                     axis.values[index[a].value(r) as usize] = values.value(r);
                 }
             } else {
-                let names = table::strings(&batch, &axis.column)?;
+                let names = table::strings(&batch, &axis.column).map_err(io)?;
                 axis.names.resize(axis.values.len(), String::new());
                 for (r, name) in names.into_iter().enumerate() {
                     axis.names[index[a].value(r) as usize] = name;
@@ -223,7 +231,10 @@ fn read(points: &Points, stored: &StoredSweep, schema: &crate::arrow::datatypes:
             cells.realizations[flat] = if used.is_null(r) { 0 } else { used.value(r) };
             if let Some(means) = means.filter(|m| !m.is_null(r)) {
                 let list = means.value(r);
-                let values = list.as_any().downcast_ref::<Float64Array>().context("curvature_batch_means: not f64")?;
+                let values = list
+                    .as_any()
+                    .downcast_ref::<Float64Array>()
+                    .ok_or_else(|| io("curvature_batch_means: a list of f64 expected"))?;
                 cells.batch_means[flat] =
                     (0..values.len()).map(|k| if values.is_null(k) { f64::NAN } else { values.value(k) }).collect();
             }
