@@ -130,7 +130,7 @@ impl Task {
 
 /// A shard's standing and its line, from its state on disk and its SLURM task.
 fn judge(dir: &Path, plan: &Plan, id: ShardId, state: &ShardState, task: Option<&Task>) -> (Standing, String) {
-    let points = plan.shard_points(id).len();
+    let points = plan.shard_len(id);
     // A submitted task that SLURM no longer runs: it ended without finishing the shard.
     let ended = |checkpointed: usize| -> Option<String> {
         let task = task.filter(|t| t.known)?;

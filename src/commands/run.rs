@@ -7,18 +7,25 @@ use anyhow::{Context, Result, bail};
 use super::AtEdge;
 use crate::cli::RunArgs;
 use crate::shard::ShardId;
-use crate::sweep_spec::Plan;
+use crate::sweep_spec::{Plan, Scope, SweepSpec};
 use crate::{execute, results};
 
 pub fn run(args: RunArgs) -> Result<()> {
     // First: choosing a stage reads the stage before it, and that read already runs on the
     // worker threads.
     super::set_threads(args.threads)?;
-    let mut plan = Plan::from_file(&args.spec)?;
+    let shards = args.shard.as_deref().map(ShardId::parse_range).transpose().map_err(anyhow::Error::msg)?;
+    // A task resolves its own shards' points only (`ipva slurm submit` checked them all);
+    // a staged sweep chooses a stage's points from the whole grid.
+    let (source, spec) = SweepSpec::read(&args.spec)?;
+    let scope = match &shards {
+        Some(ids) if spec.prune.is_none() => Scope::Shards(ids),
+        _ => Scope::Whole,
+    };
+    let mut plan = Plan::resolve_in(source, spec, scope)?;
     if let Some(out) = args.out {
         plan.out_dir = out;
     }
-    let shards = args.shard.as_deref().map(ShardId::parse_range).transpose().map_err(anyhow::Error::msg)?;
     // A results directory of another sweep is named as such before any stage is looked for.
     results::check_same_sweep(&plan)?;
     let Some(ids) = shards else {

@@ -12,7 +12,7 @@ use super::AtEdge;
 use crate::cli::{SlurmArgs, SlurmCommand, SubmitArgs};
 use crate::results::{self, ShardState};
 use crate::slurm::{self, ArrayPart, ClusterConfig, JobKind, JobRecord, ScriptInputs, SlurmError, SlurmOptions};
-use crate::sweep_spec::Plan;
+use crate::sweep_spec::{Plan, Scope, SweepSpec};
 
 pub fn run(args: SlurmArgs) -> Result<()> {
     match args.command {
@@ -33,12 +33,17 @@ fn plan_and_options(args: &SubmitArgs) -> Result<(Plan, SlurmOptions)> {
     flags.validate().map_err(|e| slurm::option_error(&e.flag(), &e.value, &e.allowed))?;
     match (&args.resume, &args.spec) {
         (Some(dir), _) => {
-            let plan = results::stored_plan(dir)?;
+            // Checked when first submitted; the shards' states need their keys only.
+            let plan = results::stored_plan_in(dir, Scope::Shards(&[]))?;
             let base = slurm::stored_options(dir)?.unwrap_or_else(|| plan.slurm.clone());
             Ok((plan, base.overridden_by(&flags)))
         }
         (None, Some(spec)) => {
-            let mut plan = Plan::from_file(spec)?;
+            // Every point checked before anything is submitted (its tasks check only their
+            // own); kept only for a staged sweep, whose stages are chosen from them.
+            let (source, parsed) = SweepSpec::read(spec)?;
+            let scope = if parsed.prune.is_some() { Scope::Whole } else { Scope::Checked };
+            let mut plan = Plan::resolve_in(source, parsed, scope)?;
             if let Some(out) = &args.out {
                 plan.out_dir = out.clone();
             }
@@ -307,7 +312,7 @@ fn print_submitted(plan: &Plan, inputs: &ScriptInputs, todo: &Todo, s: &Submitte
     println!(
         "sweep {}: {} points in {} shards{per_task} -> {}",
         plan.name,
-        plan.points.len(),
+        plan.point_count(),
         plan.shards.len(),
         plan.out_dir.display()
     );

@@ -43,11 +43,11 @@ fn merge_line(dir: &std::path::Path) -> Option<(String, u8)> {
 
 /// Print the state of every shard; the exit code.
 fn report(args: &DirArgs) -> Result<u8> {
-    let plan = results::stored_plan(&args.dir)?;
+    let plan = results::stored_plan_in(&args.dir, crate::sweep_spec::Scope::Shards(&[]))?;
     println!(
         "sweep {}: {} points in {} shards, spec hash {}",
         plan.name,
-        plan.points.len(),
+        plan.point_count(),
         plan.shards.len(),
         plan.hash_hex()
     );
@@ -149,7 +149,7 @@ fn staged(
             states.len()
         );
         for (id, state) in stage.shard_ids().into_iter().zip(&states) {
-            let points = stage.shard_points(id).len();
+            let points = stage.shard_len(id);
             let text = match state {
                 ShardState::Done => continue,
                 ShardState::Failed(why) => format!("failed: {why}"),

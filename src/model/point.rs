@@ -200,20 +200,36 @@ impl PointConfig {
     /// the physical assignments). The same point has the same key whatever grid it sits in,
     /// so its random streams do not change when an axis gains a value.
     pub fn key(&self) -> u64 {
-        let mut h = crate::hash::Fnv::new();
-        h.write(self.kind().name().as_bytes());
-        for (name, value) in self.params.iter() {
-            h.write(name.as_bytes());
-            h.write(&value.to_bits().to_le_bytes());
-        }
-        for (key, value) in &self.assignments {
-            if PHYSICAL_KEYS.contains(&key.as_str()) {
-                h.write(key.as_bytes());
-                h.write(value.to_string().as_bytes());
-            }
-        }
-        crate::hash::splitmix64(h.finish())
+        key_of(self.kind(), self.params.iter(), &self.physical_assignments())
     }
+
+    /// The physical assignments (table, road class, speed, load), in the order made, as the
+    /// key spells them.
+    pub fn physical_assignments(&self) -> Vec<(&str, String)> {
+        let physical = self.assignments.iter().filter(|(key, _)| PHYSICAL_KEYS.contains(&key.as_str()));
+        physical.map(|(key, value)| (key.as_str(), value.to_string())).collect()
+    }
+}
+
+/// The key [`PointConfig::key`] gives a point of `kind` with these resolved parameter values
+/// (in the model's table order) and physical assignments; for keying a whole grid without
+/// resolving each point.
+pub fn key_of<'a>(
+    kind: ModelKind,
+    params: impl IntoIterator<Item = (&'a str, f64)>,
+    physical: &[(&str, String)],
+) -> u64 {
+    let mut h = crate::hash::Fnv::new();
+    h.write(kind.name().as_bytes());
+    for (name, value) in params {
+        h.write(name.as_bytes());
+        h.write(&value.to_bits().to_le_bytes());
+    }
+    for (key, value) in physical {
+        h.write(key.as_bytes());
+        h.write(value.as_bytes());
+    }
+    crate::hash::splitmix64(h.finish())
 }
 
 #[cfg(test)]

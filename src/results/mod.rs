@@ -35,7 +35,7 @@ pub mod verify;
 use std::path::{Path, PathBuf};
 
 pub use non_finite::{NON_FINITE_KEY, NonFinite};
-pub use spec_copy::{check_same_sweep, prepare_out_dir, rerun_command, stored_plan};
+pub use spec_copy::{check_same_sweep, prepare_out_dir, rerun_command, stored_plan, stored_plan_in};
 pub use state::{DoneMarker, ShardState, non_finite_of_shard, shard_state};
 
 pub use crate::io::Cause;

@@ -381,7 +381,7 @@ pub fn meta(plan: &Plan, content: &str, shard: Option<ShardId>, units_json: Stri
     m.insert("ipva.units".into(), units_json);
     m.insert("ipva.histogram".into(), histogram.to_string());
     m.insert("ipva.axes".into(), serde_json::json!(axes).to_string());
-    m.insert("ipva.points".into(), plan.points.len().to_string());
+    m.insert("ipva.points".into(), plan.point_count().to_string());
     if let Some(id) = shard {
         m.insert("ipva.shard".into(), id.to_string());
     }

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use super::{ResultsDir, ResultsError};
 use crate::shard::ShardId;
-use crate::sweep_spec::Plan;
+use crate::sweep_spec::{Plan, Scope};
 
 /// The command that (re)runs one shard of the sweep whose results are in `out_dir` (of its
 /// stage `stage`, for a staged sweep).
@@ -28,7 +28,12 @@ pub fn check_same_sweep(plan: &Plan) -> Result<bool, ResultsError> {
     if !copy.exists() {
         return Ok(false);
     }
-    let stored = stored_plan(dir)?;
+    // The same text is the same sweep; another text may be too (comments, the output): its
+    // hash needs its points' keys only.
+    if std::fs::read_to_string(&copy).is_ok_and(|text| text == plan.source.text) {
+        return Ok(true);
+    }
+    let stored = stored_plan_in(dir, Scope::Shards(&[]))?;
     if stored.hash != plan.hash {
         return Err(ResultsError::DifferentSweep {
             dir: dir.display().to_string(),
@@ -57,6 +62,12 @@ pub fn prepare_out_dir(plan: &Plan) -> Result<(), ResultsError> {
 
 /// The plan stored in a results directory, with its output directory set to it.
 pub fn stored_plan(dir: &Path) -> Result<Plan, ResultsError> {
+    stored_plan_in(dir, Scope::Whole)
+}
+
+/// The plan stored in a results directory with the points of `scope` resolved in full (a
+/// staged sweep's all of them, as its stages are chosen from the whole grid).
+pub fn stored_plan_in(dir: &Path, scope: Scope) -> Result<Plan, ResultsError> {
     let copy = ResultsDir::new(dir).spec_copy();
     let text = std::fs::read_to_string(&copy).map_err(|e| {
         let (dir, copy) = (dir.display().to_string(), copy.display().to_string());
@@ -65,7 +76,10 @@ pub fn stored_plan(dir: &Path) -> Result<Plan, ResultsError> {
             _ => ResultsError::UnreadableSpec { dir, copy, reason: e.to_string() },
         }
     })?;
-    let mut plan = Plan::from_text(&copy.display().to_string(), &text)?;
+    let source = crate::sweep_spec::Source { file: copy.display().to_string(), text };
+    let spec = source.parse()?;
+    let scope = if spec.prune.is_some() { Scope::Whole } else { scope };
+    let mut plan = Plan::resolve_in(source, spec, scope)?;
     plan.out_dir = dir.to_path_buf();
     Ok(plan)
 }

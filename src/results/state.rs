@@ -39,7 +39,7 @@ impl DoneMarker {
         let dir = super::shards_of(plan);
         let marker = DoneMarker::parse(&std::fs::read_to_string(dir.done_marker(id)).ok()?)?;
         let size = std::fs::metadata(dir.file(id)).ok()?.len();
-        let whole = marker.hash == plan.hash_hex() && marker.rows == plan.shard_points(id).len() as u64;
+        let whole = marker.hash == plan.hash_hex() && marker.rows == plan.shard_len(id) as u64;
         (whole && marker.size == size).then_some(marker)
     }
 }
@@ -85,8 +85,13 @@ pub fn non_finite_of_shard(plan: &Plan, id: ShardId, state: &ShardState) -> NonF
         }
         return sum;
     }
-    for p in plan.shard_points(id) {
-        if let Ok((batch, _)) = crate::io::table::read(&dir.checkpoint(id, p.index, p.key)) {
+    // A shard not started has no checkpoints to look for (10^4 shards of 100 points: 10^6
+    // files not opened).
+    if !dir.checkpoints(id).is_dir() {
+        return sum;
+    }
+    for (index, key) in plan.shard_keys(id) {
+        if let Ok((batch, _)) = crate::io::table::read(&dir.checkpoint(id, index, key)) {
             sum.add(&NonFinite::of_batch(&batch));
         }
     }
@@ -97,7 +102,7 @@ pub fn non_finite_of_shard(plan: &Plan, id: ShardId, state: &ShardState) -> NonF
 pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {
     let dir = super::shards_of(plan);
     let (file, ckpt, failed) = (dir.file(id), dir.checkpoints(id), dir.failed_marker(id));
-    let done = || plan.shard_points(id).iter().filter(|p| dir.checkpoint(id, p.index, p.key).exists()).count();
+    let done = || plan.shard_keys(id).filter(|&(index, key)| dir.checkpoint(id, index, key).exists()).count();
     let lock = dir.lock(id);
     match crate::lock::state(&lock) {
         Some((holder, crate::lock::Liveness::Alive)) => return ShardState::Running(holder.to_string(), done()),

@@ -8,12 +8,14 @@
 mod bounds;
 mod method;
 mod plan;
+mod points;
 pub mod prune;
 mod slurm;
 
 pub use method::{Evaluation, LimitCurves, Method, MethodSpec};
 
-pub use plan::{Plan, PlannedPoint};
+pub use plan::{Plan, Scope};
+pub use points::PlannedPoint;
 pub use slurm::{OptionError, SlurmOptions};
 
 use std::collections::BTreeMap;
@@ -314,12 +316,20 @@ fn hint(key: &str, message: &str) -> String {
     format!("{message}; allowed: {allowed}")
 }
 
+/// A spec file that cannot be read, or is refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    #[error("reading the sweep spec {path}: {reason}")]
+    Unreadable { path: String, reason: std::io::Error },
+    #[error(transparent)]
+    Refused(#[from] SpecError),
+}
+
 impl SweepSpec {
     /// Read and parse a spec file.
-    pub fn read(path: &std::path::Path) -> anyhow::Result<(Source, SweepSpec)> {
-        use anyhow::Context;
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading the sweep spec {}", path.display()))?;
+    pub fn read(path: &std::path::Path) -> Result<(Source, SweepSpec), ReadError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|reason| ReadError::Unreadable { path: path.display().to_string(), reason })?;
         let source = Source { file: path.display().to_string(), text };
         let spec = source.parse()?;
         Ok((source, spec))

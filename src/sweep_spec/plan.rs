@@ -1,17 +1,18 @@
-//! The resolved plan of a sweep: every grid point with its key, the shards, the seed, the
-//! ensemble settings and the output paths. Building it checks the whole spec — every point
-//! is resolved and its step checked against its fastest mode — so a bad spec fails before
-//! any Monte Carlo work starts.
+//! The resolved plan of a sweep: every grid point's key, the shards, the seed, the ensemble
+//! settings and the output paths, and the points resolved in full ([`Scope`]). `ipva plan`,
+//! `ipva slurm submit` and a whole run check the whole spec — every point is resolved and its
+//! step checked against its fastest mode — so a bad spec fails before any Monte Carlo work
+//! starts; a task of a submitted sweep resolves its own shards' points only.
 
-use std::collections::HashMap;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
+use super::points::{Grid, PlannedPoint, describe};
 use super::{AxisSpec, Source, SpecError, SweepSpec, bounds};
 use crate::ensemble::EnsembleSettings;
 use crate::grid::{self, Axis, Reference};
 use crate::hash::Fnv;
-use crate::model::{ModelKind, PointConfig, Value};
+use crate::model::{ModelKind, Value};
 use crate::shard::{self, ShardId};
 
 /// The largest grid a spec may expand to: far beyond any Monte Carlo budget, but small
@@ -23,17 +24,18 @@ pub const MAX_POINTS: usize = 10_000_000;
 /// enough that a step count never saturates.
 pub const MAX_STEPS: f64 = 1e9;
 
-/// One grid point of the plan.
-#[derive(Debug, Clone)]
-pub struct PlannedPoint {
-    /// Position in the grid (row-major, first axis slowest).
-    pub index: usize,
-    /// The stable point key (hash of the resolved values).
-    pub key: u64,
-    pub coords: Vec<usize>,
-    /// Swept values by axis column.
-    pub swept: Vec<(String, Value)>,
-    pub config: PointConfig,
+/// Which points a plan resolves in full (parameters, step checked, kept in `points`); the
+/// keys of every point are computed whatever the scope.
+#[derive(Debug, Clone, Copy)]
+pub enum Scope<'a> {
+    /// Every point, checked and kept.
+    Whole,
+    /// Every point checked, none kept: all a submission needs to refuse a bad spec.
+    Checked,
+    /// The points of these shards (contiguous), checked and kept; the others are only keyed
+    /// (on a plain grid without resolving them), so a step too large elsewhere in the grid is
+    /// not this plan's to find: `ipva plan` and `ipva slurm submit` check every point.
+    Shards(&'a [ShardId]),
 }
 
 /// A sweep ready to run.
@@ -46,7 +48,12 @@ pub struct Plan {
     pub settings: EnsembleSettings,
     pub fixed: Vec<(String, Value)>,
     pub axes: Vec<Axis>,
+    /// The key of every point, in plan order.
+    pub keys: Vec<u64>,
+    /// The points resolved in full: those of `resolved`, a range of plan positions (all of
+    /// them, unless the plan was resolved for some shards only, [`Scope::Shards`]).
     pub points: Vec<PlannedPoint>,
+    pub resolved: Range<usize>,
     /// Point index ranges of the shards, in order.
     pub shards: Vec<Range<usize>>,
     /// Hash of everything that determines the results and their layout (not comments, not
@@ -77,19 +84,33 @@ pub struct Plan {
 
 impl Plan {
     /// Read, parse and resolve a spec file.
-    pub fn from_file(path: &Path) -> anyhow::Result<Plan> {
+    pub fn from_file(path: &Path) -> Result<Plan, super::ReadError> {
+        Plan::from_file_in(path, Scope::Whole)
+    }
+
+    /// Read, parse and resolve a spec file, resolving the points of `scope` in full.
+    pub fn from_file_in(path: &Path, scope: Scope) -> Result<Plan, super::ReadError> {
         let (source, spec) = SweepSpec::read(path)?;
-        Ok(Plan::resolve(source, spec)?)
+        Ok(Plan::resolve_in(source, spec, scope)?)
     }
 
     /// Resolve a spec from its text (as stored in a results directory).
     pub fn from_text(file: &str, text: &str) -> Result<Plan, SpecError> {
+        Plan::from_text_in(file, text, Scope::Whole)
+    }
+
+    /// Resolve a spec from its text, resolving the points of `scope` in full.
+    pub fn from_text_in(file: &str, text: &str, scope: Scope) -> Result<Plan, SpecError> {
         let source = Source { file: file.to_string(), text: text.to_string() };
         let spec = source.parse()?;
-        Plan::resolve(source, spec)
+        Plan::resolve_in(source, spec, scope)
     }
 
     pub fn resolve(source: Source, spec: SweepSpec) -> Result<Plan, SpecError> {
+        Plan::resolve_in(source, spec, Scope::Whole)
+    }
+
+    pub fn resolve_in(source: Source, spec: SweepSpec, scope: Scope) -> Result<Plan, SpecError> {
         let src = &source;
         let name = spec.name.get_ref().clone();
         if name.is_empty()
@@ -161,36 +182,20 @@ impl Plan {
                 format!("the axes give {total} points; allowed: at most {MAX_POINTS} per sweep (split it into several specs)"),
             ));
         }
-        let mut points: Vec<PlannedPoint> = Vec::new();
-        let mut seen: HashMap<u64, usize> = HashMap::new();
-        for (index, coords) in grid::product(&lengths).into_iter().enumerate() {
-            let at = |coords: &[usize]| describe(&axes, coords);
-            let point = grid::resolve(kind, &fixed, &axes, &coords).map_err(|e| {
-                src.error(locate(&e.key, e.unknown_key), &e.key, format!("{}{}", e.message, at(&coords)))
-            })?;
-            crate::ensemble::point::validate(&point.config, &settings).map_err(|e| {
-                let key = e.key();
-                // Only the step's stability depends on the point; the rest hold for all.
-                let at = if key == "dt" { at(&coords) } else { String::new() };
-                src.error_at_key("ensemble", key, format!("{e}{at}"))
-            })?;
-            let key = point.config.key();
-            if let Some(other) = seen.insert(key, index) {
-                // The axis on which the two points differ holds the repeated value.
-                let a = (0..axes.len()).find(|&a| points[other].coords[a] != coords[a]).unwrap_or(0);
-                return Err(src.error(
-                    spec.axis.get(a).map_or(0..0, |s| values_span(s.get_ref())),
-                    &axes.get(a).map_or(String::new(), |a| a.key.clone()),
-                    format!(
-                        "grid points {other}{} and {index}{} are the same point (key {key:016x}); allowed: distinct axis values",
-                        at(&points[other].coords),
-                        at(&coords)
-                    ),
-                ));
-            }
-            points.push(PlannedPoint { index, key, coords, swept: point.swept, config: point.config });
-        }
-        let shards = shard_ranges(src, &spec, &settings, points.len())?;
+        let count = lengths.iter().product();
+        // Computed before the points, so that a shard's points can be chosen; refused after
+        // them, as a bad point is the more telling error.
+        let shards = shard_ranges(src, &spec, &settings, count);
+        let (keep, check_all) = match (scope, &shards) {
+            (Scope::Whole, _) => (0..count, true),
+            (Scope::Checked, _) => (0..0, true),
+            (Scope::Shards(ids), Ok(shards)) => (covered(ids, shards), false),
+            (Scope::Shards(_), Err(_)) => (0..0, false),
+        };
+        let axis_span = |a: usize| spec.axis.get(a).map_or(0..0, |s| values_span(s.get_ref()));
+        let grid = Grid { src, kind, fixed: &fixed, axes: &axes, settings: &settings, locate: &locate, axis_span: &axis_span };
+        let resolved = grid.resolve(keep.clone(), check_all)?;
+        let shards = shards?;
         let out_dir = match &spec.output {
             None => Path::new("results").join(&name),
             Some(output) => bounds::output_dir(src, output)?,
@@ -207,7 +212,9 @@ impl Plan {
             settings,
             fixed,
             axes,
-            points,
+            keys: resolved.keys,
+            points: resolved.points,
+            resolved: keep,
             shards,
             hash: 0,
             spec_hash: 0,
@@ -245,8 +252,8 @@ impl Plan {
         for axis in &self.axes {
             h.write(axis.column().as_bytes());
         }
-        for p in &self.points {
-            h.write(&p.key.to_le_bytes());
+        for key in &self.keys {
+            h.write(&key.to_le_bytes());
         }
         if layout {
             for s in &self.shards {
@@ -360,21 +367,52 @@ impl Plan {
         (0..count).map(|index| ShardId { index, count }).collect()
     }
 
-    /// The points of one shard.
+    /// The number of points of the plan.
+    pub fn point_count(&self) -> usize {
+        self.keys.len()
+    }
+
+    /// The number of points of one shard.
+    pub fn shard_len(&self, id: ShardId) -> usize {
+        self.shards[id.index].len()
+    }
+
+    /// The plan position and key of each point of one shard (resolved or not).
+    pub fn shard_keys(&self, id: ShardId) -> impl Iterator<Item = (usize, u64)> + '_ {
+        self.shards[id.index].clone().map(|i| (i, self.keys[i]))
+    }
+
+    /// The points of one shard. Panics for a shard the plan did not resolve
+    /// ([`Scope::Shards`]): which shards a command resolves is the command's choice.
     pub fn shard_points(&self, id: ShardId) -> &[PlannedPoint] {
-        &self.points[self.shards[id.index].clone()]
+        let range = &self.shards[id.index];
+        assert!(
+            self.resolved.start <= range.start && range.end <= self.resolved.end,
+            "shard {id} of {} was not resolved (points {:?} are)",
+            self.name,
+            self.resolved
+        );
+        &self.points[range.start - self.resolved.start..range.end - self.resolved.start]
+    }
+
+    /// Whether every point is resolved (`points[i]` is the plan's point `i`).
+    pub fn is_whole(&self) -> bool {
+        self.resolved == (0..self.keys.len())
     }
 
     /// One stage of a pruned sweep: the points `indices` (keys and grid positions unchanged,
     /// so their results are those of the whole sweep), in at most as many shards as the
     /// sweep has (none for no points), balanced by count; its own hash and shard directory.
     pub fn stage(&self, stage: &str, indices: &[usize]) -> Plan {
+        assert!(self.is_whole(), "a stage of {} chosen from a plan of some shards only", self.name);
         let points: Vec<PlannedPoint> = indices.iter().map(|&k| self.points[k].clone()).collect();
+        let keys = points.iter().map(|p| p.key).collect();
         // No points, no shards (a refine stage with nothing to refine).
         let n = points.len();
         let count = self.shards.len().min(n);
         let shards = (0..count).map(|i| i * n / count..(i + 1) * n / count).collect();
-        let mut plan = Plan { points, shards, stage: Some(stage.to_string()), ..self.clone() };
+        let stage = Some(stage.to_string());
+        let mut plan = Plan { points, keys, resolved: 0..n, shards, stage, ..self.clone() };
         plan.hash = plan.compute_hash();
         plan
     }
@@ -414,13 +452,14 @@ impl Plan {
     }
 }
 
-fn describe(axes: &[Axis], coords: &[usize]) -> String {
-    if axes.is_empty() {
-        return String::new();
+/// The plan positions of the shards `ids` (contiguous), if they are shards of this layout;
+/// else none (the command refuses such ids).
+fn covered(ids: &[ShardId], shards: &[Range<usize>]) -> Range<usize> {
+    let fits = |id: &ShardId| id.count == shards.len() && id.index < shards.len();
+    match (ids.first(), ids.last()) {
+        (Some(a), Some(b)) if ids.iter().all(fits) => shards[a.index].start..shards[b.index].end,
+        _ => 0..0,
     }
-    let parts: Vec<String> =
-        axes.iter().zip(coords).map(|(a, &c)| format!("{} = {}", a.column(), a.values[c])).collect();
-    format!(" (at grid point {})", parts.join(", "))
 }
 
 /// Where an axis's values are given (`values`, `linear` or `log`), else its key.
