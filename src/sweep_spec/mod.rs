@@ -5,6 +5,7 @@
 //! Every error names the file, the line and column, the key, and what is allowed, and is
 //! raised before any Monte Carlo work starts. `sweeps/README.md` documents every key.
 
+mod axes;
 mod bounds;
 mod method;
 mod plan;

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use super::points::{Grid, PlannedPoint, describe};
 use super::{AxisSpec, Source, SpecError, SweepSpec, bounds};
 use crate::ensemble::EnsembleSettings;
-use crate::grid::{self, Axis, Reference};
+use crate::grid::Axis;
 use crate::hash::Fnv;
 use crate::model::{ModelKind, Value};
 use crate::shard::{self, ShardId};
@@ -139,7 +139,7 @@ impl Plan {
         bounds::check_steps(src, &spec.ensemble, &settings)?;
         let max_non_finite = spec.ensemble.max_non_finite().map_err(at_key)?;
         let fixed: Vec<(String, Value)> = spec.fixed.iter().map(|(k, v)| (k.clone(), v.get_ref().to_value())).collect();
-        let axes = axes(src, &spec)?;
+        let axes = super::axes::resolve(src, &spec)?;
         let method = super::method::resolve(src, spec.method.as_ref(), kind, &axes)?;
         let wpi = super::method::resolve_wpi(src, &spec.wpi)?;
         let lengths: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
@@ -193,7 +193,8 @@ impl Plan {
             (Scope::Shards(_), Err(_)) => (0..0, false),
         };
         let axis_span = |a: usize| spec.axis.get(a).map_or(0..0, |s| values_span(s.get_ref()));
-        let grid = Grid { src, kind, fixed: &fixed, axes: &axes, settings: &settings, locate: &locate, axis_span: &axis_span };
+        let grid =
+            Grid { src, kind, fixed: &fixed, axes: &axes, settings: &settings, locate: &locate, axis_span: &axis_span };
         let resolved = grid.resolve(keep.clone(), check_all)?;
         let shards = shards?;
         let out_dir = match &spec.output {
@@ -463,91 +464,10 @@ fn covered(ids: &[ShardId], shards: &[Range<usize>]) -> Range<usize> {
 }
 
 /// Where an axis's values are given (`values`, `linear` or `log`), else its key.
-fn values_span(a: &AxisSpec) -> Range<usize> {
+pub(super) fn values_span(a: &AxisSpec) -> Range<usize> {
     let spans =
         [a.values.as_ref().map(|v| v.span()), a.linear.as_ref().map(|v| v.span()), a.log.as_ref().map(|v| v.span())];
     spans.into_iter().flatten().next().unwrap_or_else(|| a.key.span())
-}
-
-fn axes(src: &Source, spec: &SweepSpec) -> Result<Vec<Axis>, SpecError> {
-    let mut out: Vec<Axis> = Vec::new();
-    for spanned in &spec.axis {
-        let a: &AxisSpec = spanned.get_ref();
-        let key = a.key.get_ref().clone();
-        let err = |message: String| src.error(values_span(a), &key, message);
-        if out.iter().any(|b| b.key == key) {
-            return Err(src.error(a.key.span(), &key, "swept by two axes; allowed: one axis per key"));
-        }
-        if spec.fixed.contains_key(&key) {
-            return Err(src.error(a.key.span(), &key, "both fixed and swept; allowed: one of [fixed] or [[axis]]"));
-        }
-        let values: Vec<Value> = match (&a.values, &a.linear, &a.log) {
-            (Some(v), None, None) => v.get_ref().iter().map(|v| v.to_value()).collect(),
-            (None, Some(r), None) => {
-                let r = r.get_ref();
-                bounds::check_range(r).map_err(err)?;
-                grid::linear(r.start, r.stop, r.num as usize).into_iter().map(Value::Number).collect()
-            }
-            (None, None, Some(r)) => {
-                let r = r.get_ref();
-                bounds::check_range(r).map_err(err)?;
-                if !(r.start > 0.0 && r.stop > 0.0) {
-                    return Err(err(format!(
-                        "log range from {} to {}: allowed: start > 0 and stop > 0",
-                        r.start, r.stop
-                    )));
-                }
-                grid::log(r.start, r.stop, r.num as usize).into_iter().map(Value::Number).collect()
-            }
-            _ => {
-                return Err(err(
-                    "give exactly one of values = [...], linear = { start, stop, num }, log = { start, stop, num }"
-                        .into(),
-                ));
-            }
-        };
-        if values.is_empty() {
-            return Err(err("empty axis; allowed: at least one value (values = [..] non-empty, num >= 1)".into()));
-        }
-        if let Some(bad) = values.iter().find_map(|v| match v {
-            Value::Number(x) if !x.is_finite() => Some(*x),
-            _ => None,
-        }) {
-            return Err(err(format!("value {bad}: allowed: finite numbers")));
-        }
-        let fraction_of = match &a.fraction_of {
-            None => None,
-            Some(name) => Some(reference(src, spec, name)?),
-        };
-        out.push(Axis { key, values, fraction_of });
-    }
-    Ok(out)
-}
-
-fn reference(src: &Source, spec: &SweepSpec, name: &toml::Spanned<String>) -> Result<Reference, SpecError> {
-    let n = name.get_ref();
-    if n == "xi_e_max" {
-        return Ok(Reference::XiEMax);
-    }
-    let Some(table) = spec.reference.get(n) else {
-        let mut allowed = vec!["xi_e_max".to_string()];
-        allowed.extend(spec.reference.keys().map(|k| format!("{k} (from [reference.{k}])")));
-        return Err(src.error(
-            name.span(),
-            "fraction_of",
-            format!("unknown reference {n:?}; allowed: {}", allowed.join(", ")),
-        ));
-    };
-    let r = table.get_ref();
-    let increasing = r.at.windows(2).all(|w| w[0] < w[1]);
-    if r.at.is_empty() || r.at.len() != r.values.len() || !increasing {
-        return Err(src.error(
-            table.span(),
-            &format!("reference.{n}"),
-            "`at` and `values` must have the same non-zero length, with `at` strictly increasing",
-        ));
-    }
-    Ok(Reference::Table { name: n.clone(), by: r.by.clone(), at: r.at.clone(), values: r.values.clone() })
 }
 
 fn shard_ranges(

@@ -11,7 +11,7 @@
 use std::collections::HashSet;
 use std::ops::Range;
 
-use super::{SpecError, Source};
+use super::{Source, SpecError};
 use crate::ensemble::EnsembleSettings;
 use crate::grid::{self, Axis};
 use crate::hash::{FNV_SEPARATOR, Fnv, splitmix64};
@@ -90,7 +90,13 @@ impl Grid<'_> {
                 Some(_) => debug_assert_eq!(keys[index], key, "plain-grid key of point {index}"),
             }
             if kept {
-                points.push(PlannedPoint { index, key, coords: coords.clone(), swept: point.swept, config: point.config });
+                points.push(PlannedPoint {
+                    index,
+                    key,
+                    coords: coords.clone(),
+                    swept: point.swept,
+                    config: point.config,
+                });
             }
             advance(&mut coords, &lengths);
         }
@@ -276,7 +282,11 @@ impl StepCheck {
         StepCheck { drift, passed: HashSet::new() }
     }
 
-    fn check(&mut self, config: &PointConfig, settings: &EnsembleSettings) -> Result<(), crate::ensemble::EnsembleError> {
+    fn check(
+        &mut self,
+        config: &PointConfig,
+        settings: &EnsembleSettings,
+    ) -> Result<(), crate::ensemble::EnsembleError> {
         let bits: Vec<u64> =
             config.params.iter().zip(&self.drift).filter(|(_, d)| **d).map(|((_, v), _)| v.to_bits()).collect();
         if self.passed.contains(&bits) {
@@ -329,7 +339,8 @@ mod tests {
     /// A plain grid's keys are those of its points resolved one by one.
     #[test]
     fn plain_grid_keys_are_the_resolved_points_keys() {
-        let fixed = vec![("table".to_string(), Value::Text("table-3.3".into())), ("xi".to_string(), Value::Number(0.03))];
+        let fixed =
+            vec![("table".to_string(), Value::Text("table-3.3".into())), ("xi".to_string(), Value::Number(0.03))];
         let axes = [axis("eta", &[0.5, 0.7, 0.9]), axis("d", &[0.02, 0.2]), axis("xi_e", &[0.005, 0.03, 0.055, 0.08])];
         let grid = PlainGrid::new(ModelKind::QuarterCar, &fixed, &axes).expect("a plain grid");
         let keys = grid.keys(&[3, 2, 4]);
@@ -348,5 +359,62 @@ mod tests {
         assert_eq!(first_repeat(&[5, 1, 2, 3]), None);
         assert_eq!(first_repeat(&[5, 1, 9, 1, 5, 1]), (Some((1, 3))));
         assert_eq!(first_repeat(&[7, 7]), Some((0, 1)));
+    }
+
+    const GRID: &str = "name = \"g\"\nmodel = \"quarter-car\"\nshards = 7\n[fixed]\ntable = \"table-3.3\"\n\
+        [[axis]]\nkey = \"eta\"\nlinear = { start = 0.5, stop = 0.9, num = 3 }\n\
+        [[axis]]\nkey = \"d\"\nlog = { start = 0.02, stop = 0.5, num = 4 }\n\
+        [[axis]]\nkey = \"xi_e\"\nlinear = { start = 0.005, stop = 0.08, num = 4 }\n";
+
+    /// A plan of some shards is the whole plan's: hash, spec hash, every key, and the points
+    /// of its shards, to the bit; on a plain grid and on one resolved point by point.
+    #[test]
+    fn a_plan_of_some_shards_is_the_whole_plans() {
+        use crate::shard::ShardId;
+        use crate::sweep_spec::{Plan, Scope};
+        let derived = GRID
+            .replace("key = \"xi_e\"\n", "key = \"xi_e\"\nfraction_of = \"xi_e_max\"\n")
+            .replace("start = 0.005, stop = 0.08, num = 4", "start = 0.1, stop = 0.4, num = 4");
+        for text in [GRID.to_string(), derived] {
+            let whole = Plan::from_text("g.toml", &text).unwrap();
+            assert_eq!(whole.keys, whole.points.iter().map(|p| p.key).collect::<Vec<_>>());
+            let checked = Plan::from_text_in("g.toml", &text, Scope::Checked).unwrap();
+            assert!(checked.points.is_empty());
+            let ids = [ShardId { index: 2, count: 7 }, ShardId { index: 3, count: 7 }];
+            let some = Plan::from_text_in("g.toml", &text, Scope::Shards(&ids)).unwrap();
+            for plan in [&checked, &some] {
+                assert_eq!((plan.hash, plan.spec_hash, &plan.keys), (whole.hash, whole.spec_hash, &whole.keys));
+            }
+            for id in ids {
+                for (a, b) in some.shard_points(id).iter().zip(whole.shard_points(id)) {
+                    assert_eq!((a.index, a.key, &a.coords, &a.swept), (b.index, b.key, &b.coords, &b.swept));
+                    assert_eq!(a.config.params, b.config.params);
+                    assert_eq!(some.run_key(a), whole.run_key(b));
+                }
+                assert_eq!(some.shard_points(id).len(), whole.shard_len(id));
+            }
+        }
+    }
+
+    /// A step too large at one point: refused by the checks of every point, not by a plan of
+    /// shards that do not hold it (whose task never runs it).
+    #[test]
+    fn a_step_too_large_elsewhere_is_the_submissions_to_refuse() {
+        use crate::shard::ShardId;
+        use crate::sweep_spec::{Plan, Scope};
+        // The tire mode grows with v (tire over suspension frequency): v = 90 is too fast for dt = 0.01.
+        let text = GRID.replace(
+            "key = \"eta\"\nlinear = { start = 0.5, stop = 0.9, num = 3 }",
+            "key = \"v\"\nvalues = [4.4, 5.0, 90.0]",
+        ) + "[ensemble]\ndt = 0.01\n";
+        for scope in [Scope::Whole, Scope::Checked] {
+            let err = Plan::from_text_in("g.toml", &text, scope).unwrap_err().to_string();
+            assert!(err.contains("`dt`") && err.contains("v = 90"), "{err}");
+        }
+        let first = [ShardId { index: 0, count: 7 }];
+        assert!(Plan::from_text_in("g.toml", &text, Scope::Shards(&first)).is_ok());
+        let last = [ShardId { index: 6, count: 7 }];
+        let err = Plan::from_text_in("g.toml", &text, Scope::Shards(&last)).unwrap_err().to_string();
+        assert!(err.contains("`dt`") && err.contains("v = 90"), "{err}");
     }
 }
