@@ -15,14 +15,30 @@
 # user + sys, which a machine shared with other work inflates less than the wall clock). The
 # shards are run by JOBS processes at once (default: the number of CPUs), each a contiguous
 # range of shards (`--shard A-B/N`). Merging more than 20,000 points draws no pictures.
+#
+#   slurm/scale-bench.sh --task 1000000x10000  one task of a big 3-D sweep, without running it all
+#
+# With --task, each POINTSxSHARDS case is a 3-D (eta, d, xi_e) quarter-car grid (points a
+# cube, e.g. 100 x 100 x 100) of the same trivial ensembles, and the row measures what one
+# SLURM task and the commands around a submission cost at that size: `ipva run --shard` of
+# the middle shard (its plan and its points), the same run again (the shard done: the plan and
+# the check alone), `ipva slurm submit --dry-run --shards-per-task 10` (every point checked)
+# and `ipva status` (one shard done, the rest missing): wall and CPU seconds, peak MB.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 IPVA=${IPVA:-target/release/ipva}
 BASE=${IPVA_BENCH_DIR:-$(mktemp -d /tmp/ipva-scale.XXXXXX)}
 JOBS=${JOBS:-$(nproc)}
+TASK=0
+if [[ ${1:-} == --task ]]; then
+    TASK=1
+    shift
+fi
 CASES=("$@")
-if ((${#CASES[@]} == 0)); then
+if ((${#CASES[@]} == 0 && TASK)); then
+    CASES=(1000000x10000)
+elif ((${#CASES[@]} == 0)); then
     CASES=(1000x10 1000x100 1000x1000 10000x100 10000x1000 10000x10000 100000x1000 100000x10000)
 fi
 [[ -x "$IPVA" ]] || { echo "no ipva executable at $IPVA (cargo build --release first, or set IPVA)" >&2; exit 1; }
@@ -37,6 +53,67 @@ measure() {
         return 1
     }
 }
+
+# task_cases: the --task rows (see the header).
+task_cases() {
+    printf '%8s %6s | %-20s | %-20s | %-20s | %-20s\n' points shards "task run s/cpu/MB" "task again s/cpu/MB" \
+        "submit -n s/cpu/MB" "status s/cpu/MB"
+    for case in "${CASES[@]}"; do
+        points=${case%x*}
+        shards=${case#*x}
+        a=$(awk -v n="$points" 'BEGIN { a = int(exp(log(n) / 3) + 0.5); while (n % a) a--; print a }')
+        rest=$((points / a))
+        b=$(awk -v n="$rest" 'BEGIN { a = int(sqrt(n)); while (n % a) a--; print a }')
+        c=$((rest / b))
+        dir="$BASE/task-p${points}-s${shards}"
+        rm -rf "$dir"
+        mkdir -p "$dir"
+        spec="$dir/scale.toml"
+        cat >"$spec" <<SPEC
+name = "scale-task-p${points}-s${shards}"
+model = "quarter-car"
+seed = 7
+shards = $shards
+
+[fixed]
+table = "table-3.3"
+
+[[axis]]
+key = "eta"
+linear = { start = 0.5, stop = 0.99, num = $a }
+
+[[axis]]
+key = "d"
+log = { start = 0.02, stop = 0.5, num = $b }
+
+[[axis]]
+key = "xi_e"
+linear = { start = 0.005, stop = 0.08, num = $c }
+
+[ensemble]
+realizations = 2
+t_end = 2.0
+burn_in = 1.0
+dt = 0.02
+histogram_bins = 36
+SPEC
+        shard="$((shards / 2))/$shards"
+        measure "$dir/task.t" "$IPVA" run "$spec" --out "$dir/results" --threads 1 --shard "$shard"
+        measure "$dir/again.t" "$IPVA" run "$spec" --out "$dir/results" --threads 1 --shard "$shard"
+        measure "$dir/submit.t" "$IPVA" slurm submit "$spec" --out "$dir/results" --dry-run --shards-per-task 10
+        # Incomplete: status exits 1, which is not a failure here.
+        /usr/bin/time -f '%e %U %S %M' -o "$dir/status.t" "$IPVA" status "$dir/results" >/dev/null 2>&1 || true
+        row() { tail -n 1 "$1" | awk '{ printf "%6.2f %6.2f %6.0f", $1, $2 + $3, $4 / 1024 }'; }
+        printf '%8d %6d | %-20s | %-20s | %-20s | %-20s\n' "$points" "$shards" "$(row "$dir/task.t")" \
+            "$(row "$dir/again.t")" "$(row "$dir/submit.t")" "$(row "$dir/status.t")"
+    done
+    echo "(results under $BASE; the grid is ${a:-?} x ${b:-?} x ${c:-?} for the last case)"
+}
+
+if ((TASK)); then
+    task_cases
+    exit 0
+fi
 
 printf '%7s %6s | %6s %6s %6s | %9s | %7s %7s %6s %9s | %7s %7s %9s\n' \
     points shards "plan s" "cpu s" "MB" "run ms/pt" "merge s" "cpu s" "MB" "cpu/1k sh" "stat s" "cpu s" "cpu/1k sh"

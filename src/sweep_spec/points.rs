@@ -56,21 +56,29 @@ impl Grid<'_> {
     }
 
     /// The key of every point, and the points `keep` resolved and their steps checked; with
-    /// `check_all` every point is resolved and checked (kept or not), so that a bad value or
-    /// step anywhere in the grid is refused before any work is submitted.
+    /// `check_all` every point is checked (kept or not), so that a bad value or step anywhere
+    /// in the grid is refused before any work is submitted. On a plain grid a point is
+    /// resolved only when it is kept or its drift parameters are new.
     pub fn resolve(&self, keep: Range<usize>, check_all: bool) -> Result<Points, SpecError> {
         let lengths = self.lengths();
         let total: usize = lengths.iter().product();
-        let plain = if check_all { None } else { PlainGrid::new(self.kind, self.fixed, self.axes) };
+        let plain = PlainGrid::new(self.kind, self.fixed, self.axes);
         let mut keys = match &plain {
             Some(p) => p.keys(&lengths),
             None => Vec::with_capacity(total),
         };
         let mut points = Vec::with_capacity(keep.len());
         let mut steps = StepCheck::new(self.kind);
-        let walk = if plain.is_some() { keep.clone() } else { 0..total };
+        let walk = if plain.is_some() && !check_all { keep.clone() } else { 0..total };
         let mut coords = coords_of(walk.start, &lengths);
         for index in walk {
+            if let Some(p) = &plain
+                && !keep.contains(&index)
+                && steps.passed(&p.values(&coords))
+            {
+                advance(&mut coords, &lengths);
+                continue;
+            }
             let at = |coords: &[usize]| describe(self.axes, coords);
             let point = grid::resolve(self.kind, self.fixed, self.axes, &coords).map_err(|e| {
                 self.src.error((self.locate)(&e.key, e.unknown_key), &e.key, format!("{}{}", e.message, at(&coords)))
@@ -196,11 +204,17 @@ impl PlainGrid {
         (grid.key(&vec![0; axes.len()]) == first.config.key()).then_some(grid)
     }
 
-    fn key(&self, coords: &[usize]) -> u64 {
+    /// The resolved parameter values of the point at `coords`, in the model's table order.
+    fn values(&self, coords: &[usize]) -> Vec<f64> {
         let mut values = self.base.clone();
         for ((position, axis), &c) in self.swept.iter().zip(coords) {
             values[*position] = axis[c];
         }
+        values
+    }
+
+    fn key(&self, coords: &[usize]) -> u64 {
+        let values = self.values(coords);
         let physical: Vec<(&str, String)> = self.physical.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
         key_of(self.kind, self.names.iter().copied().zip(values), &physical)
     }
@@ -287,14 +301,23 @@ impl StepCheck {
         config: &PointConfig,
         settings: &EnsembleSettings,
     ) -> Result<(), crate::ensemble::EnsembleError> {
-        let bits: Vec<u64> =
-            config.params.iter().zip(&self.drift).filter(|(_, d)| **d).map(|((_, v), _)| v.to_bits()).collect();
-        if self.passed.contains(&bits) {
+        let values: Vec<f64> = config.params.iter().map(|(_, v)| v).collect();
+        if self.passed(&values) {
             return Ok(());
         }
         crate::ensemble::point::validate(config, settings)?;
-        self.passed.insert(bits);
+        self.passed.insert(self.bits(&values));
         Ok(())
+    }
+
+    /// Whether a point with these parameter values (in the model's table order) has the drift
+    /// parameters of one already checked.
+    fn passed(&self, values: &[f64]) -> bool {
+        self.passed.contains(&self.bits(values))
+    }
+
+    fn bits(&self, values: &[f64]) -> Vec<u64> {
+        values.iter().zip(&self.drift).filter(|(_, d)| **d).map(|(v, _)| v.to_bits()).collect()
     }
 }
 
