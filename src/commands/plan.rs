@@ -134,6 +134,24 @@ fn pruned_plan(plan: &Plan, prune: &crate::sweep_spec::prune::Prune, seconds_per
                 n - chosen.len()
             );
         }
+        Prune::Boundary(b) => {
+            let coords: Vec<Vec<usize>> = plan.points.iter().map(|p| p.coords.clone()).collect();
+            let lattice = crate::sweep_spec::prune::Lattice { stride: b.stride, band: 0 };
+            let coarse = lattice.coarse(&plan.lengths(), &coords).len();
+            let first = coarse as u64 * b.start;
+            println!(
+                "pruned (boundary, band {} cells, stride {}, audit {}): coarse stage {coarse} of {n} points at cap {} ({:.0} %): at most {first} realizations, est. {} at most; then refine and locate stages, chosen from the rows, and the audit, all of them together bounded by the budget: {} realizations ({:.1} % of every cell at the cap, {})",
+                b.band,
+                b.stride,
+                b.audit,
+                b.start,
+                100.0 * coarse as f64 / n as f64,
+                duration(seconds_per_point * coarse as f64 * b.start as f64 / b.cap as f64),
+                b.budget,
+                100.0 * b.budget as f64 / (n as f64 * b.cap as f64),
+                duration(seconds_per_point * b.budget as f64 / b.cap as f64)
+            );
+        }
         Prune::ThreeStages => println!(
             "staged (test-three-stages, a test of the staged driver): every one of the {n} points, one of them twice with twice the realizations"
         ),

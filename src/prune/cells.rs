@@ -65,6 +65,19 @@ pub fn every_cell(
     filled_source: &str,
     extra: Option<Table>,
 ) -> Result<RecordBatch, PruneError> {
+    every_cell_sourced(plan, computed, rows, filled, &vec![filled_source; rows.len()], extra)
+}
+
+/// [`every_cell`] with each uncomputed cell's own `class_source` (`sources[k]`, ignored for
+/// computed cells).
+pub fn every_cell_sourced(
+    plan: &Plan,
+    computed: &RecordBatch,
+    rows: &[Option<u32>],
+    filled: &[&str],
+    sources: &[&str],
+    extra: Option<Table>,
+) -> Result<RecordBatch, PruneError> {
     let computed_class = computed_classes(computed, rows)?;
     let class: Vec<&str> = (0..rows.len()).map(|k| computed_class[k].as_deref().unwrap_or(filled[k])).collect();
     let points: Vec<&crate::sweep_spec::PlannedPoint> = plan.points.iter().collect();
@@ -103,7 +116,7 @@ pub fn every_cell(
         arrays.push(array);
     }
     let mut source = Table::default();
-    source.text("class_source", rows.iter().map(|r| if r.is_some() { FROM_MONTE_CARLO } else { filled_source }));
+    source.text("class_source", rows.iter().zip(sources).map(|(r, &s)| if r.is_some() { FROM_MONTE_CARLO } else { s }));
     for t in std::iter::once(source).chain(extra) {
         let t = t.finish().map_err(rows_error)?;
         for (field, column) in t.schema().fields().iter().zip(t.columns()) {

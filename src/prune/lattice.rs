@@ -74,7 +74,7 @@ impl Strategy for Lattice {
 
 impl Lattice {
     /// Whether grid index `i` of an axis of `n` values is on the coarse lattice.
-    fn on_lattice(&self, i: usize, n: usize) -> bool {
+    pub fn on_lattice(&self, i: usize, n: usize) -> bool {
         i.is_multiple_of(self.stride) || i + 1 == n
     }
 

@@ -12,7 +12,9 @@
 //!
 //! The strategies: `[prune] method = "mc-refine"` ([`lattice`]: a coarse lattice refined near
 //! class changes), `method = "screen"` ([`screen`]: the averaged detector everywhere, Monte
-//! Carlo where it is not sure), and a test strategy of three stages ([`three`]).
+//! Carlo where it is not sure), `method = "boundary"` ([`boundary`]: Monte Carlo spent on
+//! locating the class boundary, the target grid filled from it), and a test strategy of three
+//! stages ([`three`]).
 //!
 //! **Points and streams.** A stage's cells keep their grid keys, so a cell's random streams
 //! are those of the unstaged sweep: (seed, point key, realization index). A stage may revisit
@@ -21,6 +23,7 @@
 //! are recomputed, not extended, so a sequential ensemble's looks are its own), its run key
 //! says which settings made it, and the strategy's fill decides which of a cell's rows counts.
 
+pub mod boundary;
 pub mod cells;
 pub mod driver;
 pub mod lattice;
@@ -151,6 +154,7 @@ pub fn strategy(prune: &Prune) -> Box<dyn Strategy> {
     match *prune {
         Prune::McRefine(lattice) => Box::new(lattice),
         Prune::Screen(screen) => Box::new(screen),
+        Prune::Boundary(boundary) => Box::new(boundary),
         Prune::ThreeStages => Box::new(three::ThreeStages),
     }
 }

@@ -338,7 +338,7 @@ impl Screen {
 }
 
 /// A cell's audit draw: SplitMix64 of (seed, key), so the sample is fixed by the spec.
-fn audit_draw(seed: u64, key: u64) -> u64 {
+pub(crate) fn audit_draw(seed: u64, key: u64) -> u64 {
     let mut z = seed ^ key.rotate_left(32) ^ 0x5c72_eee4_a0d1_3b0f;
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);

@@ -1,0 +1,171 @@
+//! The boundary strategy's fill of the target grid, and its audit.
+//!
+//! A Monte Carlo cell keeps its own row and class. Every other cell is
+//! - **in the band** (`pdf_class` and `class_source` = `boundary-band`, never given a side) when
+//!   its position lies inside the 95 % interval of a crossing of one of its lines (inside the
+//!   bracket of one without a bounded interval);
+//! - else **filled by the boundary** (`class_source = "boundary"`) with the class all its Monte
+//!   Carlo neighbours share: the nearest computed cell either side along each of its lines, and
+//!   the corners of the finest lattice box around it whose corners are all computed; they must
+//!   all be computed with one determined class;
+//! - else **unresolved** (`undetermined`, `class_source = "unresolved"`): its neighbours disagree
+//!   or are undetermined and no located crossing explains it (the budget ran out first).
+//!
+//! Two more columns: `boundary_class`, the class the fill gives every cell before the audit (a
+//! Monte Carlo cell's own), and `boundary_audit`, whether the audit stage ran the cell. The
+//! audit's agreement is the log's note (a Clopper–Pearson bound as the screen's,
+//! [`crate::prune::screen::Audit::error_bound`]).
+
+use super::lines;
+use super::{AUDIT, Boundary, Cells};
+use crate::ensemble::pdf::PdfClass;
+use crate::io::table::Table;
+use crate::prune::cells::{self, FROM_MONTE_CARLO, rows_error};
+use crate::prune::screen::Audit;
+use crate::prune::{Filled, PruneError, StageRows};
+use crate::sweep_spec::Plan;
+
+/// `class_source` of a cell given its side's class by the boundary.
+pub const FROM_BOUNDARY: &str = "boundary";
+/// `class_source` of a cell inside a crossing's interval.
+pub const BAND: &str = "boundary-band";
+/// `pdf_class` of a cell inside a crossing's interval.
+pub const BAND_CLASS: &str = "boundary-band";
+/// `class_source` of a cell neither filled nor in a band.
+pub const UNRESOLVED: &str = "unresolved";
+
+/// Each cell's class and where it comes from, before the audit.
+pub(super) struct Classified {
+    pub class: Vec<String>,
+    pub source: Vec<&'static str>,
+    /// Crossings found, and those located to within the band.
+    pub crossings: usize,
+    pub narrow: usize,
+}
+
+/// The fill of every cell from what the stages before the audit computed.
+pub(super) fn classify(boundary: &Boundary, cells: &Cells) -> Classified {
+    let crossings = lines::all_crossings(cells);
+    let narrow = crossings.iter().filter(|x| x.width() < boundary.band).count();
+    let mut banded = vec![false; cells.computed.len()];
+    for x in &crossings {
+        for (i, &k) in x.line.iter().enumerate() {
+            banded[k] |= cells.computed[k].is_none() && x.covers(i);
+        }
+    }
+    let mut class = Vec::with_capacity(cells.computed.len());
+    let mut source = Vec::with_capacity(cells.computed.len());
+    for k in 0..cells.computed.len() {
+        let (c, s) = match cells.computed[k] {
+            Some(c) => (c.class.name().to_string(), FROM_MONTE_CARLO),
+            None if banded[k] => (BAND_CLASS.to_string(), BAND),
+            None => match side(boundary, cells, k) {
+                Some(c) => (c.name().to_string(), FROM_BOUNDARY),
+                None => (PdfClass::Undetermined.name().to_string(), UNRESOLVED),
+            },
+        };
+        class.push(c);
+        source.push(s);
+    }
+    Classified { class, source, crossings: crossings.len(), narrow }
+}
+
+/// The one determined class of an uncomputed cell's Monte Carlo neighbours, if they share one.
+fn side(boundary: &Boundary, cells: &Cells, k: usize) -> Option<PdfClass> {
+    let c = cells.coords(k);
+    let mut neighbours = Vec::new();
+    for a in 0..c.len() {
+        let at = |i: usize| {
+            let mut o = c.clone();
+            o[a] = i;
+            cells.flat(&o)
+        };
+        neighbours.extend((0..c[a]).rev().map(at).find(|&j| cells.computed[j].is_some()));
+        neighbours.extend((c[a] + 1..cells.lengths[a]).map(at).find(|&j| cells.computed[j].is_some()));
+    }
+    // The finest lattice box around the cell whose corners are all computed.
+    let mut h = 1;
+    while h <= boundary.stride {
+        let (lo, hi): (Vec<usize>, Vec<usize>) =
+            c.iter().zip(&cells.lengths).map(|(&i, &n)| lines::enclosing(i, n, h)).unzip();
+        let corner = lines::corners(cells, &lo, &hi);
+        if corner.iter().all(|&j| cells.computed[j].is_some()) {
+            neighbours.extend(corner);
+            break;
+        }
+        h *= 2;
+    }
+    lines::common_class(cells, &neighbours)
+}
+
+/// Every grid cell's row after every stage, with the audit as the log's note.
+pub(super) fn fill(grid: &Plan, boundary: &Boundary, done: &[StageRows]) -> Result<Filled, PruneError> {
+    let before: Vec<StageRows> = done.iter().filter(|d| d.stage.name != AUDIT).cloned().collect();
+    let cells_before = Cells::read(grid, boundary, &before)?;
+    let classified = classify(boundary, &cells_before);
+    let audited: Vec<bool> = {
+        let mut a = vec![false; grid.points.len()];
+        for d in done.iter().filter(|d| d.stage.name == AUDIT) {
+            for &k in &d.stage.cells {
+                a[k] = true;
+            }
+        }
+        a
+    };
+    let all: Vec<&StageRows> = done.iter().collect();
+    let (computed, units) = cells::joined(&all)?.ok_or_else(|| rows_error("boundary: no stage has rows"))?;
+    let rows = cells::computed_rows(grid, &computed)?;
+    let filled: Vec<&str> = classified.class.iter().map(String::as_str).collect();
+    let mut extra = Table::default();
+    extra.text("boundary_class", classified.class.iter());
+    extra.bool("boundary_audit", audited.iter().copied());
+    let table = cells::every_cell_sourced(grid, &computed, &rows, &filled, &classified.source, Some(extra))?;
+    // The audit: the fill's class against Monte Carlo's on the audited cells.
+    let own = cells::computed_classes(&computed, &rows)?;
+    let mut audit = Audit::default();
+    for k in 0..grid.points.len() {
+        if classified.source[k] == FROM_BOUNDARY && !audited[k] {
+            audit.filled += 1;
+        }
+        if !audited[k] {
+            continue;
+        }
+        audit.audited += 1;
+        let mc = own[k].as_deref().unwrap_or("undetermined");
+        if mc != PdfClass::Undetermined.name() {
+            audit.determined += 1;
+            audit.agree += usize::from(mc == classified.class[k]);
+        }
+    }
+    let count = |s: &str| classified.source.iter().filter(|&&x| x == s).count();
+    let cells_after = Cells::read(grid, boundary, done)?;
+    let note = format!(
+        "boundary: {} of {} crossings located to less than {} cells; {} realizations spent (budget {}); {} cells by Monte Carlo, {} filled by the boundary, {} in the band, {} unresolved; {}",
+        classified.narrow,
+        classified.crossings,
+        boundary.band,
+        cells_after.spent,
+        boundary.budget,
+        count(FROM_MONTE_CARLO),
+        count(FROM_BOUNDARY),
+        count(BAND),
+        count(UNRESOLVED),
+        describe(&audit)
+    );
+    Ok(Filled { rows: table, units, note: Some(note) })
+}
+
+/// The audit's line of the note.
+pub fn describe(audit: &Audit) -> String {
+    match audit.error_bound() {
+        None => format!("audit: {} cells audited, none determined by Monte Carlo", audit.audited),
+        Some(bound) => format!(
+            "audit: the boundary's fill agrees with Monte Carlo on {} of {} audited cells Monte Carlo determined (of {} audited); its error on the {} other filled cells is below {:.1} % (95 % bound)",
+            audit.agree,
+            audit.determined,
+            audit.audited,
+            audit.filled,
+            100.0 * bound
+        ),
+    }
+}

@@ -1,0 +1,271 @@
+//! The boundary strategy's geometry: the lattice refinement, the crossings of every line of
+//! the grid, and what each round of the locate stages computes.
+
+use super::{Boundary, Cells, Computed};
+use crate::boundary::{self, Crossing, Line, Settings, Status};
+use crate::ensemble::pdf::PdfClass;
+
+/// The indices of the spacing-`h` lattice along an axis of `n` values: every h-th, and the last.
+pub(super) fn lattice(n: usize, h: usize) -> Vec<usize> {
+    (0..n).filter(|&i| i.is_multiple_of(h) || i + 1 == n).collect()
+}
+
+/// The lattice cell at or below `i` and the one at or above it, along an axis of `n` values.
+pub(super) fn enclosing(i: usize, n: usize, h: usize) -> (usize, usize) {
+    let lo = i - i % h;
+    let hi = if i.is_multiple_of(h) { i } else { (lo + h).min(n - 1) };
+    (lo, hi)
+}
+
+/// Every cell of the box with corners `lo` and `hi` whose coordinates are on the spacing-`h`
+/// lattice (corners included).
+fn box_cells(cells: &Cells, lo: &[usize], hi: &[usize], h: usize) -> Vec<usize> {
+    let mut out = vec![Vec::new()];
+    for a in 0..lo.len() {
+        let on: Vec<usize> = lattice(cells.lengths[a], h).into_iter().filter(|i| (lo[a]..=hi[a]).contains(i)).collect();
+        out = out.iter().flat_map(|c: &Vec<usize>| on.iter().map(move |&i| [c.as_slice(), &[i]].concat())).collect();
+    }
+    out.iter().map(|c| cells.flat(c)).collect()
+}
+
+/// The box's corner cells.
+pub(super) fn corners(cells: &Cells, lo: &[usize], hi: &[usize]) -> Vec<usize> {
+    let mut out = vec![Vec::new()];
+    for a in 0..lo.len() {
+        let ends = if lo[a] == hi[a] { vec![lo[a]] } else { vec![lo[a], hi[a]] };
+        out = out.iter().flat_map(|c: &Vec<usize>| ends.iter().map(move |&i| [c.as_slice(), &[i]].concat())).collect();
+    }
+    out.iter().map(|c| cells.flat(c)).collect()
+}
+
+/// The one determined class all of `of` share, where they are all computed.
+pub(super) fn common_class(cells: &Cells, of: &[usize]) -> Option<PdfClass> {
+    let classes: Option<Vec<PdfClass>> = of.iter().map(|&k| cells.computed[k].map(|c| c.class)).collect();
+    let classes = classes?;
+    let first = *classes.first()?;
+    (first != PdfClass::Undetermined && classes.iter().all(|&c| c == first)).then_some(first)
+}
+
+/// The refine stage of spacing `h`: the uncomputed spacing-h lattice cells of every box of
+/// the spacing-2h lattice whose corners are all computed but not all of one determined class.
+pub(super) fn refine(cells: &Cells, h: usize) -> Vec<usize> {
+    let spans: Vec<Vec<(usize, usize)>> = cells
+        .lengths
+        .iter()
+        .map(|&n| {
+            let l = lattice(n, 2 * h);
+            if l.len() == 1 { vec![(l[0], l[0])] } else { l.windows(2).map(|w| (w[0], w[1])).collect() }
+        })
+        .collect();
+    let mut boxes: Vec<(Vec<usize>, Vec<usize>)> = vec![(Vec::new(), Vec::new())];
+    for span in &spans {
+        boxes = boxes
+            .iter()
+            .flat_map(|(lo, hi)| {
+                span.iter().map(move |&(l, u)| ([lo.as_slice(), &[l]].concat(), [hi.as_slice(), &[u]].concat()))
+            })
+            .collect();
+    }
+    let mut chosen: Vec<usize> = Vec::new();
+    for (lo, hi) in &boxes {
+        let corner = corners(cells, lo, hi);
+        if corner.iter().any(|&k| cells.computed[k].is_none()) || common_class(cells, &corner).is_some() {
+            continue;
+        }
+        chosen.extend(box_cells(cells, lo, hi, h).into_iter().filter(|&k| cells.computed[k].is_none()));
+    }
+    chosen.sort_unstable();
+    chosen.dedup();
+    chosen
+}
+
+/// A crossing of one grid line, in grid-index units along its axis.
+pub(super) struct LineCrossing {
+    /// The line's cells by grid index along its axis.
+    pub line: Vec<usize>,
+    pub crossing: Crossing,
+    /// The grid indices of the computed points its fit used.
+    pub window: Vec<usize>,
+}
+
+impl LineCrossing {
+    /// The interval's width in cells: the Fieller interval of a located crossing, the
+    /// bracket of a bracketed one, unbounded otherwise.
+    pub fn width(&self) -> f64 {
+        let c = &self.crossing;
+        match c.status {
+            Status::Located => c.upper - c.lower,
+            Status::Bracketed => c.bracket.1 - c.bracket.0,
+            _ => f64::INFINITY,
+        }
+    }
+
+    /// The grid positions no side can be given: inside the interval, or inside the bracket
+    /// where there is no bounded one.
+    pub fn covers(&self, i: usize) -> bool {
+        let (x, c) = (i as f64, &self.crossing);
+        match c.status {
+            Status::Located | Status::Bracketed => c.lower <= x && x <= c.upper,
+            _ => c.bracket.0 < x && x < c.bracket.1,
+        }
+    }
+}
+
+/// Every line of the grid along axis `a`, as the flat indices of its cells.
+pub(super) fn lines_along(cells: &Cells, a: usize) -> Vec<Vec<usize>> {
+    let n = cells.lengths[a];
+    (0..cells.computed.len())
+        .filter(|&f| cells.coords(f)[a] == 0)
+        .map(|start| (0..n).map(|i| start + i * cells.steps[a]).collect())
+        .collect()
+}
+
+/// The crossings of one line, from its computed cells with a finite curvature and SE.
+pub(super) fn crossings(cells: &Cells, line: &[usize]) -> Vec<LineCrossing> {
+    let usable: Vec<(usize, Computed)> = line
+        .iter()
+        .enumerate()
+        .filter_map(|(i, &k)| cells.computed[k].map(|c| (i, c)))
+        .filter(|(_, c)| c.curvature.is_finite() && c.se.is_finite() && c.se > 0.0)
+        .collect();
+    if usable.len() < 2 {
+        return Vec::new();
+    }
+    let x: Vec<f64> = usable.iter().map(|(i, _)| *i as f64).collect();
+    let curvature: Vec<f64> = usable.iter().map(|(_, c)| c.curvature).collect();
+    let covariance = boundary::diagonal(&usable.iter().map(|(_, c)| c.se).collect::<Vec<_>>());
+    let class: Vec<PdfClass> = usable.iter().map(|(_, c)| c.class).collect();
+    let realizations = vec![0; usable.len()];
+    let line_of =
+        Line { x: &x, curvature: &curvature, covariance: &covariance, class: &class, realizations: &realizations };
+    let settings = Settings::default();
+    let found = boundary::locate(&line_of, &settings).unwrap_or_default();
+    found
+        .into_iter()
+        .map(|crossing| {
+            // The fit's points: half_window computed points either side of the bracket.
+            let below = x.iter().position(|&v| v == crossing.bracket.0).unwrap_or(0);
+            let above = x.iter().position(|&v| v == crossing.bracket.1).unwrap_or(x.len() - 1);
+            let lo = (below + 1).saturating_sub(settings.half_window);
+            let hi = (above + settings.half_window - 1).min(x.len() - 1);
+            let window = usable[lo..=hi].iter().map(|(i, _)| *i).collect();
+            LineCrossing { line: line.to_vec(), crossing, window }
+        })
+        .collect()
+}
+
+/// Every crossing of every line along every axis.
+pub(super) fn all_crossings(cells: &Cells) -> Vec<LineCrossing> {
+    (0..cells.lengths.len())
+        .filter(|&a| cells.lengths[a] >= 2)
+        .flat_map(|a| lines_along(cells, a).into_iter().flat_map(|line| crossings(cells, &line)))
+        .collect()
+}
+
+/// What one crossing wider than the band asks for: cells and the level to run them at.
+fn request(boundary: &Boundary, cells: &Cells, x: &LineCrossing) -> Vec<(usize, u32)> {
+    let c = &x.crossing;
+    let level = |i: usize| cells.computed[x.line[i]].map_or(0, |c| c.level);
+    let (b0, b1) = (c.bracket.0 as usize, c.bracket.1 as usize);
+    // Bisection: the uncomputed cell inside the interval nearest its centre.
+    let centre = if c.status == Status::Located { c.estimate } else { 0.5 * (c.bracket.0 + c.bracket.1) };
+    let inside = (0..x.line.len())
+        .filter(|&i| cells.computed[x.line[i]].is_none())
+        .filter(|&i| match c.status {
+            Status::Located => c.lower < i as f64 && (i as f64) < c.upper,
+            _ => b0 < i && i < b1,
+        })
+        .min_by(|&i, &j| (i as f64 - centre).abs().total_cmp(&(j as f64 - centre).abs()).then(i.cmp(&j)));
+    if let Some(i) = inside {
+        return vec![(x.line[i], level(b0).max(level(b1)))];
+    }
+    // Else more realizations at the fit's least-sampled points.
+    let least = x.window.iter().map(|&i| level(i)).min().unwrap_or(0);
+    if least >= boundary.top() {
+        return Vec::new();
+    }
+    x.window.iter().filter(|&&i| level(i) == least).map(|&i| (x.line[i], least + 1)).collect()
+}
+
+/// The next locate round: the requests of the lowest level, widest crossings first, as many as
+/// the budget allows with every cell at that level's cap; `None` when there is nothing to do
+/// or nothing affordable.
+pub(super) fn round(boundary: &Boundary, cells: &Cells) -> Option<(Vec<usize>, u32)> {
+    let mut requests: Vec<(f64, usize, u32)> = Vec::new();
+    for x in all_crossings(cells) {
+        let width = x.width();
+        if width < boundary.band {
+            continue;
+        }
+        requests.extend(request(boundary, cells, &x).into_iter().map(|(k, l)| (width, k, l)));
+    }
+    let level = requests.iter().map(|r| r.2).min()?;
+    let mut at: Vec<(f64, usize)> = requests.iter().filter(|r| r.2 == level).map(|r| (r.0, r.1)).collect();
+    at.sort_by(|p, q| q.0.total_cmp(&p.0).then(p.1.cmp(&q.1)));
+    let cost = boundary.cap_of(level);
+    let mut left = boundary.budget.saturating_sub(cells.spent);
+    let mut chosen = Vec::new();
+    for (_, k) in at {
+        if chosen.contains(&k) {
+            continue;
+        }
+        if left < cost {
+            break;
+        }
+        left -= cost;
+        chosen.push(k);
+    }
+    chosen.sort_unstable();
+    (!chosen.is_empty()).then_some((chosen, level))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cells(lengths: &[usize], class: impl Fn(&[usize]) -> Option<PdfClass>) -> Cells {
+        let steps: Vec<usize> = (0..lengths.len()).map(|a| lengths[a + 1..].iter().product()).collect();
+        let mut c = Cells { lengths: lengths.to_vec(), steps, computed: Vec::new(), spent: 0 };
+        let n: usize = lengths.iter().product();
+        c.computed = (0..n)
+            .map(|f| class(&c.coords(f)).map(|class| Computed { curvature: f64::NAN, se: f64::NAN, class, level: 0 }))
+            .collect();
+        c
+    }
+
+    /// The quadtree refines only the boxes a straight boundary crosses, down to neighbours:
+    /// on a 33 × 33 grid with the boundary between columns 13 and 14, stride 8, the refine
+    /// stages add the cells of the boxes around column 8–16 only, and after them every pair of
+    /// neighbouring cells across the boundary is computed.
+    #[test]
+    fn refinement_follows_the_boundary_down_to_neighbours() {
+        let truth = |c: &[usize]| if c[1] <= 13 { PdfClass::Bimodal } else { PdfClass::Monomodal };
+        let on = |c: &[usize]| c.iter().all(|&i| i % 8 == 0 || i == 32);
+        let mut grid = cells(&[33, 33], |c| on(c).then(|| truth(c)));
+        let coarse = grid.computed.iter().filter(|c| c.is_some()).count();
+        assert_eq!(coarse, 25);
+        let mut h = 8;
+        while h > 1 {
+            h /= 2;
+            for k in refine(&grid, h) {
+                let c = grid.coords(k);
+                assert!((8..=16).contains(&c[1]), "refined {c:?} far from the boundary at h = {h}");
+                grid.computed[k] = Some(Computed { curvature: f64::NAN, se: f64::NAN, class: truth(&c), level: 0 });
+            }
+        }
+        for r in 0..33 {
+            assert!(grid.computed[grid.flat(&[r, 13])].is_some() && grid.computed[grid.flat(&[r, 14])].is_some());
+        }
+        let total = grid.computed.iter().filter(|c| c.is_some()).count();
+        // 33 rows × 3 columns at the finest level, the coarser levels' few: far below the area.
+        assert!(total < 33 * 33 / 4, "computed {total} of {}", 33 * 33);
+    }
+
+    #[test]
+    fn enclosing_lattice_cells() {
+        assert_eq!(enclosing(5, 10, 4), (4, 8));
+        assert_eq!(enclosing(9, 10, 4), (8, 9));
+        assert_eq!(enclosing(8, 10, 4), (8, 8));
+        assert_eq!(lattice(10, 4), vec![0, 4, 8, 9]);
+    }
+}

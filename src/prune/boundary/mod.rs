@@ -1,0 +1,218 @@
+//! `boundary` (`[prune] method = "boundary"`): Monte Carlo spent on locating the class
+//! boundary of the target grid (the spec's axes), stage after stage, rather than on deciding
+//! every cell near it.
+//!
+//! **Stages** (their names are their shard directories):
+//!
+//! 1. **coarse**: the lattice of every `stride`-th cell along each axis (and the last), as
+//!    `mc-refine`'s coarse stage, each cell at the first cap ([`Boundary::start`]: a sixteenth
+//!    of the sweep's `realizations`, at least the sequential ensemble's first batch);
+//! 2. **refine-h** (h = stride/2, stride/4, …, 1): the spacing-h lattice cells inside every
+//!    lattice box of spacing 2h whose corners are not all of one determined class — a
+//!    quadtree (in n-D, a 2ⁿ-tree) refinement of the class map down to neighbouring cells,
+//!    whose cost grows with the boundary's length in cells, not with the grid's area;
+//! 3. **locate-k**: every line of the grid along every axis is read by the boundary
+//!    estimator ([`crate::boundary::locate`], the merge's: a GLS line over four points around
+//!    each sign change of the curvature ∂²p/∂φ² at φ = 0, the seed's P-bifurcation criterion
+//!    of ch. 3.2.3, with Fieller's 95 % interval), in grid-index units (the fit scale of a
+//!    linear or a log axis, where the grid steps are equal). A crossing whose interval is
+//!    at least `band` cells wide asks for more: where an uncomputed cell lies inside its
+//!    interval, the one nearest the estimate (the bracket's middle where there is none) —
+//!    bisection of the bracket, narrowed by the fit; where none does, the four points of its
+//!    fit revisited at twice the cap of the least-sampled of them (a revisit recomputes the
+//!    cell with the new cap, same streams, [`crate::prune`]). Each round runs the requests
+//!    of its lowest cap, widest intervals first, as far as the `budget` allows counting every
+//!    cell at its cap; the rounds end when every crossing is narrower than `band`, or at the
+//!    sweep's own cap, or at the budget;
+//! 4. **audit**: an `audit` share of the cells the boundary filled, drawn by key, run with the
+//!    sweep's own ensemble (so bit-identical to the same cell of the unpruned map) and
+//!    compared with the fill ([`fill`]).
+//!
+//! Measured against the uniform maps in docs/boundary-adaptive.md.
+
+mod fill;
+mod lines;
+
+use std::collections::HashMap;
+
+use super::cells::rows_error;
+use super::{Filled, PruneError, Stage, StageRows, Strategy};
+use crate::arrow::array::{Array, Float64Array, UInt64Array};
+use crate::ensemble::pdf::PdfClass;
+use crate::io::table;
+use crate::sweep_spec::Plan;
+pub use crate::sweep_spec::prune::Boundary;
+use crate::sweep_spec::prune::Lattice;
+
+pub use fill::{BAND, BAND_CLASS, FROM_BOUNDARY, UNRESOLVED};
+
+/// The first stage's name.
+pub const COARSE: &str = "coarse";
+/// The last stage's name.
+pub const AUDIT: &str = "audit";
+
+/// A computed cell as the strategy reads it: its latest row.
+#[derive(Debug, Clone, Copy)]
+struct Computed {
+    curvature: f64,
+    se: f64,
+    class: PdfClass,
+    /// The cap level it was run at (the sweep's own cap is [`Boundary::top`]).
+    level: u32,
+}
+
+/// The grid and what the stages so far computed on it.
+struct Cells {
+    lengths: Vec<usize>,
+    /// Flat-index step of each axis (row-major, first axis slowest: the plan's order).
+    steps: Vec<usize>,
+    computed: Vec<Option<Computed>>,
+    /// Realizations of every row of every stage, superseded rows included.
+    spent: u64,
+}
+
+impl Cells {
+    fn read(grid: &Plan, boundary: &Boundary, done: &[StageRows]) -> Result<Cells, PruneError> {
+        let lengths = grid.lengths();
+        let steps = (0..lengths.len()).map(|a| lengths[a + 1..].iter().product()).collect();
+        let cell_of: HashMap<u64, usize> = grid.points.iter().enumerate().map(|(k, p)| (p.key, k)).collect();
+        let mut cells = Cells { lengths, steps, computed: vec![None; grid.points.len()], spent: 0 };
+        for d in done {
+            let Some(rows) = &d.rows else { continue };
+            let cap = d.stage.settings.as_ref().map_or(boundary.cap, |s| s.realizations);
+            let level = (0..=boundary.top()).find(|&l| boundary.cap_of(l) == cap).unwrap_or(boundary.top());
+            let keys = table::column::<UInt64Array>(rows, "key_u64").map_err(rows_error)?;
+            let curvature = table::column::<Float64Array>(rows, "curvature").map_err(rows_error)?;
+            let se = table::column::<Float64Array>(rows, "curvature_se").map_err(rows_error)?;
+            let used = table::column::<UInt64Array>(rows, "realizations").map_err(rows_error)?;
+            let class = table::strings(rows, "pdf_class").map_err(rows_error)?;
+            let value = |c: &Float64Array, r: usize| if c.is_null(r) { f64::NAN } else { c.value(r) };
+            for r in 0..rows.num_rows() {
+                cells.spent += if used.is_null(r) { 0 } else { used.value(r) };
+                let Some(&k) = cell_of.get(&keys.value(r)) else { continue };
+                cells.computed[k] = Some(Computed {
+                    curvature: value(curvature, r),
+                    se: value(se, r),
+                    class: PdfClass::from_name(&class[r]).unwrap_or(PdfClass::Undetermined),
+                    level,
+                });
+            }
+        }
+        Ok(cells)
+    }
+
+    fn flat(&self, coords: &[usize]) -> usize {
+        coords.iter().zip(&self.steps).map(|(c, s)| c * s).sum()
+    }
+
+    fn coords(&self, flat: usize) -> Vec<usize> {
+        self.steps.iter().zip(&self.lengths).map(|(s, n)| flat / s % n).collect()
+    }
+}
+
+/// Where a staged boundary sweep is, from the name of its last stage.
+enum Phase {
+    /// After the coarse stage or a refine stage: the lattice spacing reached.
+    Refining(usize),
+    /// After `k` locate rounds.
+    Locating(usize),
+    Audited,
+}
+
+impl Phase {
+    fn of(boundary: &Boundary, done: &[StageRows]) -> Phase {
+        let Some(last) = done.last() else { return Phase::Refining(boundary.stride) };
+        let name = last.stage.name.as_str();
+        if name == AUDIT {
+            Phase::Audited
+        } else if let Some(h) = name.strip_prefix("refine-").and_then(|h| h.parse().ok()) {
+            Phase::Refining(h)
+        } else if let Some(k) = name.strip_prefix("locate-").and_then(|k| k.parse().ok()) {
+            Phase::Locating(k)
+        } else {
+            Phase::Refining(boundary.stride)
+        }
+    }
+}
+
+impl Boundary {
+    /// A stage of `cells` at cap level `level` (the sweep's own settings at the top level).
+    fn stage_at(&self, grid: &Plan, name: String, cells: Vec<usize>, level: u32) -> Stage {
+        let cap = self.cap_of(level);
+        let mut settings = grid.settings.clone();
+        settings.realizations = cap;
+        let settings = (cap != grid.settings.realizations).then_some(settings);
+        Stage { settings, ..Stage::of(name, cells) }
+    }
+
+    /// The audit stage: the `audit` share of the boundary-filled cells (at least one where the
+    /// share is positive), those with the smallest draw of (seed, key), as far as the budget
+    /// allows at the sweep's own cap.
+    fn audit_stage(&self, grid: &Plan, cells: &Cells) -> Stage {
+        let filled = fill::classify(self, cells);
+        let mut candidates: Vec<(u64, usize)> = (0..grid.points.len())
+            .filter(|&k| filled.source[k] == FROM_BOUNDARY)
+            .map(|k| (super::screen::audit_draw(grid.seed, grid.points[k].key), k))
+            .collect();
+        candidates.sort_unstable();
+        let wanted = if self.audit > 0.0 && !candidates.is_empty() {
+            ((self.audit * candidates.len() as f64).ceil() as usize).max(1)
+        } else {
+            0
+        };
+        let affordable = (self.budget.saturating_sub(cells.spent) / self.cap.max(1)) as usize;
+        let mut chosen: Vec<usize> = candidates.iter().take(wanted.min(affordable)).map(|&(_, k)| k).collect();
+        chosen.sort_unstable();
+        Stage::of(AUDIT, chosen)
+    }
+}
+
+impl Strategy for Boundary {
+    fn method(&self) -> &'static str {
+        "boundary"
+    }
+
+    fn first(&self, grid: &Plan) -> Stage {
+        let coords: Vec<Vec<usize>> = grid.points.iter().map(|p| p.coords.clone()).collect();
+        let coarse = Lattice { stride: self.stride, band: 0 }.coarse(&grid.lengths(), &coords);
+        self.stage_at(grid, COARSE.to_string(), coarse, 0)
+    }
+
+    fn next(&self, grid: &Plan, done: &[StageRows]) -> Result<Option<Stage>, PruneError> {
+        let cells = Cells::read(grid, self, done)?;
+        let mut phase = Phase::of(self, done);
+        if let Phase::Refining(mut h) = phase {
+            while h > 1 {
+                h /= 2;
+                let refine = lines::refine(&cells, h);
+                if !refine.is_empty() {
+                    return Ok(Some(self.stage_at(grid, format!("refine-{h}"), refine, 0)));
+                }
+            }
+            phase = Phase::Locating(0);
+        }
+        match phase {
+            Phase::Locating(k) => match lines::round(self, &cells) {
+                Some((chosen, level)) => Ok(Some(self.stage_at(grid, format!("locate-{}", k + 1), chosen, level))),
+                None => Ok(Some(self.audit_stage(grid, &cells))),
+            },
+            _ => Ok(None),
+        }
+    }
+
+    fn fill(&self, grid: &Plan, done: &[StageRows]) -> Result<Filled, PruneError> {
+        fill::fill(grid, self, done)
+    }
+
+    fn announce(&self, grid: &Plan, stage: &Stage, done: &[StageRows]) -> String {
+        let spent = Cells::read(grid, self, done).map_or(0, |c| c.spent);
+        let cap = stage.settings.as_ref().map_or(self.cap, |s| s.realizations);
+        format!(
+            "{} stage, {} of {} points at cap {cap} ({spent} of the budget's {} realizations spent)",
+            stage.name,
+            stage.cells.len(),
+            grid.points.len(),
+            self.budget
+        )
+    }
+}
