@@ -188,9 +188,9 @@ fn request(boundary: &Boundary, cells: &Cells, x: &LineCrossing) -> Vec<(usize, 
 }
 
 /// The next locate round: the requests of the lowest level, widest crossings first, as many as
-/// the budget allows with every cell at that level's cap; `None` when there is nothing to do
-/// or nothing affordable.
-pub(super) fn round(boundary: &Boundary, cells: &Cells) -> Option<(Vec<usize>, u32)> {
+/// the budget less `reserve` allows with every cell at that level's cap; `None` when there is
+/// nothing to do or nothing affordable.
+pub(super) fn round(boundary: &Boundary, cells: &Cells, reserve: u64) -> Option<(Vec<usize>, u32)> {
     let mut requests: Vec<(f64, usize, u32)> = Vec::new();
     for x in all_crossings(cells) {
         let width = x.width();
@@ -203,7 +203,7 @@ pub(super) fn round(boundary: &Boundary, cells: &Cells) -> Option<(Vec<usize>, u
     let mut at: Vec<(f64, usize)> = requests.iter().filter(|r| r.2 == level).map(|r| (r.0, r.1)).collect();
     at.sort_by(|p, q| q.0.total_cmp(&p.0).then(p.1.cmp(&q.1)));
     let cost = boundary.cap_of(level);
-    let mut left = boundary.budget.saturating_sub(cells.spent);
+    let mut left = boundary.budget.saturating_sub(cells.spent).saturating_sub(reserve);
     let mut chosen = Vec::new();
     for (_, k) in at {
         if chosen.contains(&k) {

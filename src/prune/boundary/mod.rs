@@ -24,9 +24,9 @@
 //!    of its lowest cap, widest intervals first, as far as the `budget` allows counting every
 //!    cell at its cap; the rounds end when every crossing is narrower than `band`, or at the
 //!    sweep's own cap, or at the budget;
-//! 4. **audit**: an `audit` share of the cells the boundary filled, drawn by key, run with the
-//!    sweep's own ensemble (so bit-identical to the same cell of the unpruned map) and
-//!    compared with the fill ([`fill`]).
+//! 4. **audit**: an `audit` share of the cells the boundary filled, drawn by key, run by Monte
+//!    Carlo at the first cap and compared with the fill ([`fill`]). The locate rounds leave
+//!    its bound (the share of the cells not computed, each at the first cap) in the budget.
 //!
 //! Measured against the uniform maps in docs/boundary-adaptive.md.
 
@@ -145,9 +145,15 @@ impl Boundary {
         Stage { settings, ..Stage::of(name, cells) }
     }
 
+    /// The audit's bound, kept out of the locate rounds' budget: the `audit` share of the cells
+    /// not computed (the filled ones are among them), each at the first cap.
+    fn audit_reserve(&self, cells: &Cells) -> u64 {
+        audit_count(self.audit, cells.computed.iter().filter(|c| c.is_none()).count()) as u64 * self.start
+    }
+
     /// The audit stage: the `audit` share of the boundary-filled cells (at least one where the
-    /// share is positive), those with the smallest draw of (seed, key), as far as the budget
-    /// allows at the sweep's own cap.
+    /// share is positive), those with the smallest draw of (seed, key), at the first cap, as
+    /// far as the budget allows.
     fn audit_stage(&self, grid: &Plan, cells: &Cells) -> Stage {
         let filled = fill::classify(self, cells);
         let mut candidates: Vec<(u64, usize)> = (0..grid.points.len())
@@ -155,16 +161,17 @@ impl Boundary {
             .map(|k| (super::screen::audit_draw(grid.seed, grid.points[k].key), k))
             .collect();
         candidates.sort_unstable();
-        let wanted = if self.audit > 0.0 && !candidates.is_empty() {
-            ((self.audit * candidates.len() as f64).ceil() as usize).max(1)
-        } else {
-            0
-        };
-        let affordable = (self.budget.saturating_sub(cells.spent) / self.cap.max(1)) as usize;
+        let wanted = audit_count(self.audit, candidates.len());
+        let affordable = (self.budget.saturating_sub(cells.spent) / self.start.max(1)) as usize;
         let mut chosen: Vec<usize> = candidates.iter().take(wanted.min(affordable)).map(|&(_, k)| k).collect();
         chosen.sort_unstable();
-        Stage::of(AUDIT, chosen)
+        self.stage_at(grid, AUDIT.to_string(), chosen, 0)
     }
+}
+
+/// Cells an audit of share `audit` runs among `of`: the share rounded up, at least one.
+fn audit_count(audit: f64, of: usize) -> usize {
+    if audit > 0.0 && of > 0 { ((audit * of as f64).ceil() as usize).max(1) } else { 0 }
 }
 
 impl Strategy for Boundary {
@@ -192,7 +199,7 @@ impl Strategy for Boundary {
             phase = Phase::Locating(0);
         }
         match phase {
-            Phase::Locating(k) => match lines::round(self, &cells) {
+            Phase::Locating(k) => match lines::round(self, &cells, self.audit_reserve(&cells)) {
                 Some((chosen, level)) => Ok(Some(self.stage_at(grid, format!("locate-{}", k + 1), chosen, level))),
                 None => Ok(Some(self.audit_stage(grid, &cells))),
             },

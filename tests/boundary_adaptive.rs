@@ -1,0 +1,215 @@
+//! `[prune] method = "boundary"` through the real binary, on the exact model's plane
+//! (`langevin-circle`, κ₁ × κ₂), whose class boundary is known: the window-fit curvature's zero
+//! (`linear::circle::window_fit_boundary`, near κ₂ = −κ₁/4). The filled map against the exact
+//! classes off the band; the same bits across threads, shards and a kill + resume; bad keys
+//! refused with file:line; `ipva plan` and `ipva status` per stage.
+
+mod common;
+
+use std::path::Path;
+
+use common::*;
+use ipva::ensemble::EnsembleSettings;
+use ipva::ensemble::pdf::{CurvatureKernel, KernelShape};
+use ipva::linear::circle::window_fit_boundary;
+
+/// A 17 × 17 plane, κ₁ from 1 to 5 and κ₂ from −3 to 1 in steps of 0.25, the boundary
+/// crossing it from κ₂ ≈ −0.3 to −1.3: sequential ensembles to 1024 realizations at τ = 100
+/// (first looks at 64, the strategy's first cap).
+fn spec(name: &str, shards: usize, prune: &str) -> String {
+    format!(
+        r#"name = "{name}"
+model = "langevin-circle"
+seed = 11
+shards = {shards}
+
+[[axis]]
+key = "kappa_1"
+linear = {{ start = 1.0, stop = 5.0, num = 17 }}
+
+[[axis]]
+key = "kappa_2"
+linear = {{ start = -3.0, stop = 1.0, num = 17 }}
+
+[ensemble]
+realizations = 1024
+adaptive = {{ first = 64, z = 3.0 }}
+t_end = 100.0
+burn_in = 10.0
+dt = 0.02
+
+[prune]
+method = "boundary"
+{prune}
+"#
+    )
+}
+
+const PRUNE: &str = "stride = 4\nband = 0.5\naudit = 0.2\nbudget = 120000";
+
+/// The exact class of each cell (plan order, κ₂ fastest): bimodal below the window-fit boundary.
+fn exact_classes() -> Vec<&'static str> {
+    let settings = EnsembleSettings::default();
+    let kernel = CurvatureKernel::new(settings.curvature_window, KernelShape::Indicator);
+    let mut out = Vec::new();
+    for i in 0..17 {
+        let kappa_1 = 1.0 + 0.25 * i as f64;
+        let star = window_fit_boundary(kappa_1, &kernel).expect("a boundary on every line");
+        for j in 0..17 {
+            let kappa_2 = -3.0 + 0.25 * j as f64;
+            out.push(if kappa_2 < star { "bimodal" } else { "monomodal" });
+        }
+    }
+    out
+}
+
+fn count(v: &[String], what: &str) -> usize {
+    v.iter().filter(|s| *s == what).count()
+}
+
+/// The strategy's map against the exact classes: every cell the boundary filled (its Monte
+/// Carlo neighbours all agree, it lies outside every crossing's interval) has its exact class,
+/// as has every determined Monte Carlo cell; the band holds only cells next to the exact
+/// boundary; the whole spends less than the uniform sequential map of the same plane; the
+/// audit ran on filled cells. A determined Monte Carlo class is
+/// wrong with probability below 0.3 % (the sequential test's per-look threshold, 3 SE
+/// Bonferroni-adjusted), a filled class only if its neighbours are all wrong alike.
+#[test]
+fn boundary_map_equals_the_exact_classes_off_the_band_for_less_work() {
+    let dir = temp_dir("boundary_exact");
+    write(&dir, "b.toml", &spec("b", 2, PRUNE));
+    let uniform = spec("u", 2, PRUNE).replace("[prune]\nmethod = \"boundary\"\n", "").replace(PRUNE, "");
+    write(&dir, "u.toml", &uniform);
+    let plan = String::from_utf8_lossy(&run_ok(&dir, &["plan", "b.toml"]).stdout).into_owned();
+    assert!(plan.contains("pruned (boundary, band 0.5 cells") && plan.contains("at most 1600 realizations"), "{plan}");
+    assert!(plan.contains("budget: 120000 realizations"), "{plan}");
+    let log = stderr(&run_ok(&dir, &["run", "b.toml"]));
+    assert!(log.contains("coarse stage, 25 of 289 points at cap 64") && log.contains("audit stage"), "{log}");
+    assert!(log.contains("boundary: ") && log.contains("audit: the boundary's fill agrees"), "{log}");
+    run_ok(&dir, &["run", "u.toml"]);
+    let b = read(&dir.join("results/b/points.parquet"));
+    let u = read(&dir.join("results/u/points.parquet"));
+    assert_eq!(b.num_rows(), 289, "one row per target cell");
+    let exact = exact_classes();
+    let (class, source) = (texts(&b, "pdf_class"), texts(&b, "class_source"));
+    let filled = count(&source, "boundary");
+    let band = count(&source, "boundary-band");
+    let computed = count(&source, "monte-carlo");
+    eprintln!(
+        "{computed} cells by Monte Carlo, {filled} filled, {band} in the band, {} unresolved",
+        count(&source, "unresolved")
+    );
+    assert!(filled > 100, "the boundary filled only {filled} cells");
+    for k in 0..289 {
+        match source[k].as_str() {
+            "boundary" => assert_eq!(class[k], exact[k], "filled cell {k} against the exact class"),
+            "boundary-band" => assert_eq!(class[k], "boundary-band"),
+            "monte-carlo" if class[k] != "undetermined" => {
+                assert_eq!(class[k], exact[k], "Monte Carlo cell {k} against the exact class")
+            }
+            "monte-carlo" | "unresolved" => {}
+            other => panic!("cell {k}: class_source {other}"),
+        }
+    }
+    // The band lies along the exact boundary: each band cell is within two cells along κ₂ of
+    // a change of the exact class.
+    for k in (0..289).filter(|&k| source[k] == "boundary-band") {
+        let (i, j) = (k / 17, k % 17);
+        let near = (j.saturating_sub(2)..(j + 3).min(17)).any(|m| exact[i * 17 + m] != exact[k]);
+        assert!(near, "band cell ({i}, {j}) far from the exact boundary");
+    }
+    let spent = |t: &ipva::arrow::record_batch::RecordBatch| -> f64 { floats_or_u64(t, "realizations") };
+    let (cost, reference) = (spent(&b), spent(&u));
+    eprintln!("realizations in the final rows: boundary {cost}, uniform {reference}");
+    assert!(cost < reference, "the boundary map's rows hold {cost} realizations, the uniform map's {reference}");
+    // The audit ran Monte Carlo on filled cells; where it decided, it agrees with the exact class.
+    let audit = b.column_by_name("boundary_audit").expect("boundary_audit");
+    let audit = audit.as_any().downcast_ref::<ipva::arrow::array::BooleanArray>().unwrap();
+    let before = texts(&b, "boundary_class");
+    let audited: Vec<usize> = (0..289).filter(|&k| audit.value(k)).collect();
+    assert!(!audited.is_empty(), "the audit ran");
+    for &k in &audited {
+        assert_eq!(source[k], "monte-carlo");
+        assert_eq!(before[k], exact[k], "audited cell {k}: the fill's class");
+    }
+    let status = String::from_utf8_lossy(&run_ok(&dir, &["status", "results/b"]).stdout).into_owned();
+    assert!(status.contains("stage coarse") && status.contains("stage refine-2") && status.contains("stage audit"), "{status}");
+    // The merge's boundaries.parquet is written from the filled map's Monte Carlo cells.
+    assert!(dir.join("results/b/boundaries.parquet").exists());
+    assert!(dir.join("results/b/plots/bifurcation_map.png").exists());
+}
+
+/// The sum of an integer column.
+fn floats_or_u64(t: &ipva::arrow::record_batch::RecordBatch, name: &str) -> f64 {
+    use ipva::arrow::array::{Array, UInt64Array};
+    let c = t.column_by_name(name).unwrap().as_any().downcast_ref::<UInt64Array>().unwrap();
+    (0..c.len()).filter(|&i| !c.is_null(i)).map(|i| c.value(i) as f64).sum()
+}
+
+/// The same spec gives the same bits with one thread or two, one shard or three, and after
+/// a run killed mid-way and resumed.
+#[test]
+fn boundary_map_is_bit_identical_across_threads_shards_and_resume() {
+    let dir = temp_dir("boundary_bits");
+    let small = "stride = 4\naudit = 0.2\nbudget = 60000";
+    write(&dir, "one.toml", &spec("s", 1, small));
+    write(&dir, "three.toml", &spec("s", 3, small));
+    run_ok(&dir, &["run", "one.toml", "--out", "t1", "--threads", "1"]);
+    run_ok(&dir, &["run", "one.toml", "--out", "t2", "--threads", "2"]);
+    run_ok(&dir, &["run", "three.toml", "--out", "three"]);
+    let mut child = spawn_quiet(&dir, &["run", "three.toml", "--out", "killed"]);
+    wait_for_stage(&dir.join("killed"), "refine-2");
+    child.kill().unwrap();
+    child.wait().unwrap();
+    run_ok(&dir, &["run", "three.toml", "--out", "killed"]);
+    let reference = read(&dir.join("t1/points.parquet"));
+    for other in ["t2", "three", "killed"] {
+        assert_same_values(&reference, &read(&dir.join(other).join("points.parquet")));
+    }
+}
+
+/// Wait until a stage's shard directory appears (the run is past its earlier stages).
+fn wait_for_stage(dir: &Path, stage: &str) {
+    let start = std::time::Instant::now();
+    while !dir.join("shards").join(stage).exists() {
+        assert!(start.elapsed().as_secs() < 120, "stage {stage} never started in {}", dir.display());
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// Bad keys are refused with file:line, the key and the allowed range.
+#[test]
+fn boundary_keys_are_refused_with_file_line_and_range() {
+    let dir = temp_dir("boundary_bad_keys");
+    let cases = [
+        ("band = 0.0", "prune.band", "above 0 and at most 16"),
+        ("band = -1", "prune.band", "above 0 and at most 16"),
+        ("band = \"wide\"", "prune.band", "above 0 and at most 16"),
+        ("stride = 3", "prune.stride", "2, 4, 8, 16 or 32"),
+        ("audit = 1.5", "prune.audit", "0 to 1"),
+        ("budget = 1000", "prune.budget", "25 lattice cells x 64 realizations = 1600; allowed: at least 1600"),
+    ];
+    for (n, (key, name, allowed)) in cases.iter().enumerate() {
+        let file = format!("bad{n}.toml");
+        write(&dir, &file, &spec("bad", 1, key));
+        let out = run(&dir, &["plan", &file]);
+        assert!(!out.status.success(), "{key} accepted");
+        let err = stderr(&out);
+        assert!(err.contains(&format!("{file}:23:")) && err.contains(name) && err.contains(allowed), "{key}: {err}");
+    }
+    // A grid without an axis of three values has no boundary to locate.
+    let flat = spec("flat", 1, "").replace("num = 17 }", "num = 2 }");
+    write(&dir, "flat.toml", &flat);
+    let err = stderr(&run(&dir, &["plan", "flat.toml"]));
+    assert!(err.contains("flat.toml:25:") && err.contains("an axis of at least 3 values"), "{err}");
+    // Common noise would need the batch covariance in the strategy's fits.
+    let common = spec("common", 1, "").replace("dt = 0.02", "dt = 0.02\ncommon_noise = \"sweep\"");
+    write(&dir, "common.toml", &common);
+    let err = stderr(&run(&dir, &["plan", "common.toml"]));
+    assert!(err.contains("common.toml:") && err.contains("common_noise = \"off\""), "{err}");
+    // budget belongs to boundary alone.
+    let other = spec("other", 1, "").replace("method = \"boundary\"", "method = \"mc-refine\"\nbudget = 5");
+    write(&dir, "other.toml", &other);
+    let err = stderr(&run(&dir, &["plan", "other.toml"]));
+    assert!(err.contains("other.toml:") && err.contains("prune.budget") && err.contains("applies to another method"), "{err}");
+}

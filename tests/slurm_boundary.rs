@@ -1,0 +1,111 @@
+//! `[prune] method = "boundary"` on a real SLURM (`slurm/ci-start.sh` starts one, `.ci/run`
+//! does): each of its stages — how many follows from the rows — is a dependent array whose
+//! follower submits the next, and the merged map equals `ipva run` of the same spec to the bit.
+//! Without a controller it prints `SKIPPED: ...` and passes, unless `IPVA_REQUIRE_SLURM=1`
+//! (the pattern of tests/slurm.rs).
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use common::*;
+
+fn stdout(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Whether a SLURM controller answers; otherwise a loud SKIPPED (or a failure when required).
+fn slurm_or_skip(test: &str) -> bool {
+    let ping = Command::new("timeout").args(["20", "scontrol", "ping"]).output();
+    let why = match ping {
+        Ok(out) if out.status.success() && stdout(&out).contains("UP") => return true,
+        Ok(out) => format!("no SLURM controller answers `scontrol ping`: {}{}", stdout(&out), stderr(&out)),
+        Err(e) => format!("scontrol ping could not run: {e}"),
+    };
+    if std::env::var("IPVA_REQUIRE_SLURM").is_ok_and(|v| v == "1") {
+        panic!("{test}: IPVA_REQUIRE_SLURM=1 but {why}");
+    }
+    use std::io::Write;
+    let bar = "=".repeat(76);
+    let _ = writeln!(std::io::stderr(), "\n{bar}\nSKIPPED: {test}: {why}\n{bar}");
+    false
+}
+
+/// The stage names of the array jobs in `DIR/slurm/jobs.tsv`, in order.
+fn array_stages(cluster: &Path) -> Vec<String> {
+    let jobs = std::fs::read_to_string(cluster.join("slurm/jobs.tsv")).unwrap_or_default();
+    jobs.lines()
+        .map(|l| l.split('\t').collect::<Vec<_>>())
+        .filter(|f| f.first() == Some(&"array"))
+        .filter_map(|f| f.get(6).map(|s| s.to_string()))
+        .collect()
+}
+
+/// A 9 × 9 exact-model plane (κ₁ × κ₂) by the boundary strategy, two shards a stage.
+fn spec() -> String {
+    r#"name = "bslurm"
+model = "langevin-circle"
+seed = 3
+shards = 2
+
+[[axis]]
+key = "kappa_1"
+linear = { start = 1.0, stop = 5.0, num = 9 }
+
+[[axis]]
+key = "kappa_2"
+linear = { start = -3.0, stop = 1.0, num = 9 }
+
+[ensemble]
+realizations = 512
+adaptive = { first = 32, z = 3.0 }
+t_end = 60.0
+burn_in = 10.0
+dt = 0.02
+
+[prune]
+method = "boundary"
+stride = 4
+audit = 0.2
+budget = 20000
+"#
+    .to_string()
+}
+
+#[test]
+fn slurm_boundary_stages_run_stage_after_stage_identical_to_a_local_run() {
+    if !slurm_or_skip("slurm_boundary_stages_run_stage_after_stage_identical_to_a_local_run") {
+        return;
+    }
+    let dir = temp_dir("slurm_boundary");
+    write(&dir, "b.toml", &spec());
+    let text = stdout(&run_ok(&dir, &["slurm", "submit", "b.toml", "--out", "cluster", "--time", "10:00"]));
+    assert!(text.contains("stage coarse:") && text.contains("next-stage job: "), "{text}");
+    let cluster = dir.join("cluster");
+    let started = Instant::now();
+    while !cluster.join("points.parquet").exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(900),
+            "no merged points after 900 s; arrays of stages {:?}",
+            array_stages(&cluster)
+        );
+        std::thread::sleep(Duration::from_millis(250));
+    }
+    // The merge job writes points.parquet before its last outputs: wait for the merge record.
+    while !cluster.join("merge.json").exists() && started.elapsed() < Duration::from_secs(960) {
+        std::thread::sleep(Duration::from_millis(250));
+    }
+    std::thread::sleep(Duration::from_secs(2));
+    let stages = array_stages(&cluster);
+    assert!(
+        stages.first().map(String::as_str) == Some("coarse") && stages.iter().any(|s| s.starts_with("refine-")),
+        "the stages' arrays: {stages:?}"
+    );
+
+    run_ok(&dir, &["run", "b.toml", "--out", "local"]);
+    assert_same_values(&read(&dir.join("local/points.parquet")), &read(&cluster.join("points.parquet")));
+    let status = stdout(&run_ok(&dir, &["status", "cluster"]));
+    assert!(status.contains("stage coarse:") && status.contains("stage audit:") && status.contains("merged:"), "{status}");
+}
