@@ -107,5 +107,8 @@ fn slurm_boundary_stages_run_stage_after_stage_identical_to_a_local_run() {
     run_ok(&dir, &["run", "b.toml", "--out", "local"]);
     assert_same_values(&read(&dir.join("local/points.parquet")), &read(&cluster.join("points.parquet")));
     let status = stdout(&run_ok(&dir, &["status", "cluster"]));
-    assert!(status.contains("stage coarse:") && status.contains("stage audit:") && status.contains("merged:"), "{status}");
+    assert!(
+        status.contains("stage coarse:") && status.contains("stage audit:") && status.contains("merged:"),
+        "{status}"
+    );
 }
