@@ -55,10 +55,10 @@ pub(super) fn classify(boundary: &Boundary, cells: &Cells) -> Classified {
     }
     let mut class = Vec::with_capacity(cells.computed.len());
     let mut source = Vec::with_capacity(cells.computed.len());
-    for k in 0..cells.computed.len() {
-        let (c, s) = match cells.computed[k] {
+    for (k, (computed, &in_band)) in cells.computed.iter().zip(&banded).enumerate() {
+        let (c, s) = match computed {
             Some(c) => (c.class.name().to_string(), FROM_MONTE_CARLO),
-            None if banded[k] => (BAND_CLASS.to_string(), BAND),
+            None if in_band => (BAND_CLASS.to_string(), BAND),
             None => match side(boundary, cells, k) {
                 Some(c) => (c.name().to_string(), FROM_BOUNDARY),
                 None => (PdfClass::Undetermined.name().to_string(), UNRESOLVED),

@@ -87,13 +87,13 @@ impl Cells {
             let used = table::column::<UInt64Array>(rows, "realizations").map_err(rows_error)?;
             let class = table::strings(rows, "pdf_class").map_err(rows_error)?;
             let value = |c: &Float64Array, r: usize| if c.is_null(r) { f64::NAN } else { c.value(r) };
-            for r in 0..rows.num_rows() {
+            for (r, name) in class.iter().enumerate() {
                 cells.spent += if used.is_null(r) { 0 } else { used.value(r) };
                 let Some(&k) = cell_of.get(&keys.value(r)) else { continue };
                 cells.computed[k] = Some(Computed {
                     curvature: value(curvature, r),
                     se: value(se, r),
-                    class: PdfClass::from_name(&class[r]).unwrap_or(PdfClass::Undetermined),
+                    class: PdfClass::from_name(name).unwrap_or(PdfClass::Undetermined),
                     level,
                 });
             }
