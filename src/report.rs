@@ -261,7 +261,15 @@ fn bifurcation(w: &mut String, sweep: &Sweep) -> Result<(), ReportError> {
     }
     let _ = writeln!(w, "## P-bifurcation (class of the marginal PDF of φ at φ = 0)\n");
     let classes: Vec<String> = count.iter().map(|(c, n)| format!("{c}: {n}")).collect();
-    let _ = writeln!(w, "Points by class: {}.\n", classes.join(", "));
+    let unsure = sweep.points.iter().filter(|p| p.confident == Some(false)).count();
+    let confidence = match sweep.has_confidence() {
+        true => format!(
+            " The detector is not confident of {unsure} of the {} (column `confident`; docs/averaged.md).",
+            sweep.points.len()
+        ),
+        false => String::new(),
+    };
+    let _ = writeln!(w, "Points by class: {}.{confidence}\n", classes.join(", "));
     let last = sweep.axes.len() - 1;
     let axis = &sweep.axes[last];
     // Along the last axis, at fixed values of the others: where the class changes.
@@ -420,10 +428,16 @@ fn point_table(w: &mut String, sweep: &Sweep) {
         .filter(|h| !(h.column == "theta_dot_ms_norm" && sweep.column("power_harvested").is_some()))
         .collect();
     let _ = writeln!(w, "## Points\n");
-    let axes: Vec<String> = sweep.axes.iter().map(|a| a.label()).collect();
-    let names: Vec<&str> = columns.iter().map(|h| h.column).collect();
-    let _ = writeln!(w, "| {} | class | curvature ∂²p/∂φ² | {} |", axes.join(" | "), names.join(" | "));
-    let _ = writeln!(w, "|{}", "---|".repeat(axes.len() + 2 + names.len()));
+    let confidence = sweep.has_confidence();
+    let mut header: Vec<String> = sweep.axes.iter().map(|a| a.label()).collect();
+    header.push("class".into());
+    if confidence {
+        header.push("confident".into());
+    }
+    header.push("curvature ∂²p/∂φ²".into());
+    header.extend(columns.iter().map(|h| h.column.to_string()));
+    let _ = writeln!(w, "| {} |", header.join(" | "));
+    let _ = writeln!(w, "|{}", "---|".repeat(header.len()));
     let values: Vec<(Vec<f64>, Vec<f64>)> = columns
         .iter()
         .map(|h| {
@@ -436,16 +450,18 @@ fn point_table(w: &mut String, sweep: &Sweep) {
     order.sort_by_key(|&k| sweep.points[k].coords.clone());
     for k in order {
         let p = &sweep.points[k];
-        let at: Vec<String> = sweep.axes.iter().zip(&p.coords).map(|(a, &c)| a.scale.label(a.grid[c])).collect();
-        let cells: Vec<String> = values.iter().map(|(v, se)| fmt_se(v[k], se[k])).collect();
-        let _ = writeln!(
-            w,
-            "| {} | {} | {} | {} |",
-            at.join(" | "),
-            p.class,
-            fmt_se(p.curvature, p.curvature_se),
-            cells.join(" | ")
-        );
+        let mut cells: Vec<String> = sweep.axes.iter().zip(&p.coords).map(|(a, &c)| a.scale.label(a.grid[c])).collect();
+        cells.push(p.class.clone());
+        if confidence {
+            cells.push(match p.confident {
+                Some(true) => "yes".into(),
+                Some(false) => "no".into(),
+                None => "–".into(),
+            });
+        }
+        cells.push(fmt_se(p.curvature, p.curvature_se));
+        cells.extend(values.iter().map(|(v, se)| fmt_se(v[k], se[k])));
+        let _ = writeln!(w, "| {} |", cells.join(" | "));
     }
     let _ = writeln!(w);
 }

@@ -168,3 +168,124 @@ fn plotting_failures_are_clear_and_never_cost_the_merged_parquet() {
     assert!(stderr(&out).contains("warning: plot"), "{}", stderr(&out));
     assert!(stderr(&out).contains("the merged Parquet is complete"), "{}", stderr(&out));
 }
+
+/// The ch. 3 class C plane of sweeps/ch3-class-c-eta-xi-averaged.toml on a 4 x 4 grid, by
+/// the averaged detector (a second or so).
+const AVERAGED_MAP: &str = r#"name = "avg"
+model = "quarter-car"
+seed = 314
+[fixed]
+table = "table-3.2"
+road_class = "C"
+V = 20.0
+mu_r = 0.1521
+mu_g = 0.0194511
+xi = 0.02
+alpha = 0.0
+mu_gear = 0.0
+mu_p = 0.0
+xi_f = 0.0
+xi_p = 0.0
+v_c = 0.0
+[[axis]]
+key = "eta"
+linear = { start = 0.3, stop = 0.95, num = 4 }
+[[axis]]
+key = "xi_e"
+linear = { start = 0.01, stop = 0.15, num = 4 }
+[ensemble]
+t_end = 600.0
+burn_in = 100.0
+[method]
+kind = "averaged"
+"#;
+
+/// An averaged-detector map: the cells the detector is not confident of are faded and
+/// hatched on the map and marked in summary.md's points table, which is valid Markdown (as
+/// many cells in every row as in its header) and shows the detector's curvature; neither
+/// speaks of a standard error, which the detector has none of.
+#[test]
+fn averaged_map_shows_the_detectors_confidence() {
+    let dir = temp_dir("plotavg");
+    write(&dir, "avg.toml", AVERAGED_MAP);
+    run_ok(&dir, &["run", "avg.toml"]);
+    let results = dir.join("results/avg");
+    let points = read(&results.join("points.parquet"));
+    let confident = points.column_by_name("confident").expect("confident");
+    let confident = confident.as_any().downcast_ref::<ipva::arrow::array::BooleanArray>().unwrap();
+    let unsure = (0..confident.len()).filter(|&i| !confident.value(i)).count();
+    assert!(unsure > 0 && unsure < confident.len(), "the test map has both verdicts: {unsure} of 16 not confident");
+
+    run_ok(&dir, &["report", "results/avg"]);
+    let summary = std::fs::read_to_string(results.join("summary.md")).unwrap();
+    assert!(!summary.contains("SE"), "{summary}");
+    let table: Vec<&str> = summary.split("## Points").nth(1).unwrap().lines().filter(|l| l.starts_with('|')).collect();
+    let cells = |l: &str| l.trim().trim_matches('|').split('|').map(|c| c.trim().to_string()).collect::<Vec<_>>();
+    let header = cells(table[0]);
+    assert_eq!(header[2..5], ["class", "confident", "curvature ∂²p/∂φ²"], "{}", table[0]);
+    assert_eq!(table[1].matches("---").count(), header.len(), "delimiter row: {}", table[1]);
+    assert_eq!(table.len(), 2 + 16);
+    let rows: Vec<Vec<String>> = table[2..].iter().map(|l| cells(l)).collect();
+    assert!(rows.iter().all(|r| r.len() == header.len()), "{table:#?}");
+    assert_eq!(rows.iter().filter(|r| r[3] == "no").count(), unsure);
+    assert_eq!(rows.iter().filter(|r| r[3] == "yes").count(), 16 - unsure);
+    let mut shown: Vec<f64> = rows.iter().map(|r| r[4].replace('−', "-").parse().expect("a curvature")).collect();
+    let mut stored = floats(&points, "curvature");
+    shown.sort_by(f64::total_cmp);
+    stored.sort_by(f64::total_cmp);
+    for (s, c) in shown.iter().zip(&stored) {
+        assert!((s - c).abs() <= 1e-3 * c.abs(), "summary shows {s}, the row holds {c}");
+    }
+
+    run_ok(&dir, &["plot", "results/avg", "--format", "svg", "--what", "map"]);
+    let map = std::fs::read_to_string(results.join("plots/bifurcation_map.svg")).unwrap();
+    assert!(map.contains("not confident") && !map.contains("SE of 0"), "the legend");
+    // Five hatch lines over each cell the detector is not confident of, and over the legend's swatch.
+    let hatches = map.lines().filter(|l| l.contains("stroke=\"#3C3C3C\"")).count();
+    assert_eq!(hatches, 5 * (unsure + 1));
+}
+
+/// A 1-D screened sweep (`[prune] method = "screen"`): the cells the averaged detector filled
+/// have no Monte Carlo curvature, but the class changes drawn count them, so the curvature
+/// plot draws them too, on the zero line, each in its class colour.
+#[test]
+fn one_dimensional_screened_plot_draws_the_filled_cells() {
+    let dir = temp_dir("plotscreen1d");
+    let spec = r#"name = "s1"
+model = "quarter-car"
+seed = 7
+[fixed]
+eta = 0.97
+table = "table-3.3"
+d = 0.0305
+[[axis]]
+key = "xi_e"
+linear = { start = 0.02, stop = 0.2, num = 10 }
+[ensemble]
+realizations = 48
+t_end = 150.0
+burn_in = 50.0
+dt = 0.02
+[prune]
+method = "screen"
+audit = 0.0
+band = 1
+"#;
+    write(&dir, "s.toml", spec);
+    run_ok(&dir, &["run", "s.toml"]);
+    let points = read(&dir.join("results/s1/points.parquet"));
+    let (source, class) = (texts(&points, "class_source"), texts(&points, "pdf_class"));
+    let filled: Vec<usize> = (0..source.len()).filter(|&i| source[i] == "averaged").collect();
+    assert!(!filled.is_empty() && filled.len() < source.len(), "{source:?}");
+    run_ok(&dir, &["plot", "results/s1", "--format", "svg", "--what", "map"]);
+    let svg = std::fs::read_to_string(dir.join("results/s1/plots/bifurcation_curvature.svg")).unwrap();
+    assert!(svg.contains("class from the averaged detector"), "the legend names the filled cells");
+    let markers: Vec<&str> = svg.lines().filter(|l| l.contains("<circle") && l.contains("r=\"9\"")).collect();
+    let fills: Vec<&&str> = markers.iter().filter(|l| !l.contains("fill=\"none\"")).collect();
+    assert_eq!(fills.len(), filled.len(), "one marker a filled cell: {markers:#?}");
+    for i in filled {
+        let c = ipva::plot::style::class_color(&class[i]);
+        let colour = format!("fill=\"#{:02X}{:02X}{:02X}\"", c.0, c.1, c.2);
+        assert!(fills.iter().any(|l| l.contains(&colour)), "no {} marker ({colour})", class[i]);
+    }
+}

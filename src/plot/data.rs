@@ -77,6 +77,9 @@ pub struct Point {
     /// Where a pruned sweep took a class it did not compute by Monte Carlo (`filled` from
     /// the nearest computed cell, `averaged` from the screen's detector); `None` if computed.
     pub filled: Option<String>,
+    /// The detector's verdict on its own class (`confident` of an averaged-dynamics sweep,
+    /// docs/averaged.md); `None` where the method gives none (Monte Carlo, moments).
+    pub confident: Option<bool>,
 }
 
 /// A normalized metric for every point: value and standard error, in point order.
@@ -176,9 +179,10 @@ impl Sweep {
         let index = table::column::<UInt64Array>(&batch, "point_index").map_err(|e| input(&path, e.to_string()))?;
         let keys = texts(&batch, "key", &path)?;
         let classes = texts(&batch, "pdf_class", &path)?;
-        // A moment-method sweep has a class per point but no Monte Carlo curvature or histogram.
+        // A moment-method sweep has a class per point but no curvature or histogram; the
+        // averaged detector's has a curvature without a standard error.
         let monte_carlo = batch.schema().column_with_name("phi_histogram").is_some();
-        let optional = |name: &str| match monte_carlo {
+        let optional = |name: &str| match monte_carlo || batch.schema().column_with_name(name).is_some() {
             true => floats(&batch, name, &path),
             false => Ok(vec![f64::NAN; batch.num_rows()]),
         };
@@ -189,6 +193,7 @@ impl Sweep {
             false => None,
         };
         let source = texts(&batch, "class_source", &path).ok();
+        let confident = table::column::<BooleanArray>(&batch, "confident").ok();
         let mut points = Vec::with_capacity(batch.num_rows());
         for row in 0..batch.num_rows() {
             let coords = axes
@@ -214,6 +219,7 @@ impl Sweep {
                 curvature_se: curvature_se[row],
                 histogram,
                 filled: source.as_ref().map(|s| s[row].clone()).filter(|s| s != crate::prune::cells::FROM_MONTE_CARLO),
+                confident: confident.filter(|c| c.is_valid(row)).map(|c| c.value(row)),
             });
         }
         let bins = points[0].histogram.len();
@@ -240,6 +246,16 @@ impl Sweep {
             edges,
             batch,
         })
+    }
+
+    /// Whether any point's curvature has a standard error (Monte Carlo); a detector's has none.
+    pub fn has_curvature_se(&self) -> bool {
+        self.points.iter().any(|p| p.curvature_se.is_finite())
+    }
+
+    /// Whether any point carries the detector's `confident` verdict (an averaged-dynamics sweep).
+    pub fn has_confidence(&self) -> bool {
+        self.points.iter().any(|p| p.confident.is_some())
     }
 
     /// A text column of the points, if present.

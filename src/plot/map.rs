@@ -109,12 +109,43 @@ fn changes_along<'a>(sweep: &Sweep, class: impl Fn(usize) -> Option<&'a str>) ->
         .collect()
 }
 
-fn class_entries(present: impl Fn(&str) -> bool) -> Vec<(Swatch, String)> {
-    style::CLASSES
+/// The legend's classes (those `present`), each with what it means for this sweep's method;
+/// an averaged-dynamics sweep adds the swatch of the cells its detector is not confident of.
+fn class_entries(sweep: &Sweep, present: impl Fn(&str) -> bool) -> Vec<(Swatch, String)> {
+    let with_se = sweep.has_curvature_se();
+    let mut entries: Vec<(Swatch, String)> = style::CLASSES
         .iter()
         .filter(|c| present(c.0))
-        .map(|(name, color, meaning)| (Swatch::Fill(*color), format!("{name}: {meaning}")))
-        .collect()
+        .map(|(name, color, _)| (Swatch::Fill(*color), format!("{name}: {}", style::class_meaning(name, with_se))))
+        .collect();
+    if sweep.points.iter().any(|p| p.confident == Some(false)) {
+        entries.push((
+            Swatch::Hatch(style::GREY),
+            "not confident: the averaging's conditions fail here, class indicative (docs/averaged.md)".into(),
+        ));
+    }
+    entries
+}
+
+/// The fill of a point's cell or marker: its class colour, faded where the detector is not
+/// confident of it.
+fn point_color(p: &super::data::Point) -> RGBColor {
+    let c = style::class_color(&p.class);
+    if p.confident == Some(false) { style::faded(c) } else { c }
+}
+
+/// The radius and stroke (pixels) of a boundary cell's ring in cells `cell` pixels across
+/// at the narrowest: the ring and its stroke inside the cell, at most the legend's 8.
+pub fn ring_size(cell: f64) -> (u32, u32) {
+    let stroke = if cell >= 24.0 {
+        3
+    } else if cell >= 12.0 {
+        2
+    } else {
+        1
+    };
+    let radius = ((cell / 2.0 - stroke as f64 - 1.0).floor() as i64).clamp(1, 8) as u32;
+    (radius, stroke)
 }
 
 /// The limit-point curves' polylines in plot coordinates (second axis across, first up),
@@ -173,7 +204,7 @@ where
     DB::ErrorType: 'static,
 {
     let area = style::titled(root, "P-bifurcation map: shape of the marginal PDF of φ at φ = 0", &sweep.subtitle())?;
-    let mut entries = class_entries(|_| true);
+    let mut entries = class_entries(sweep, |_| true);
     entries.push((Swatch::Line { color: BLACK, dashed: false, marker: false, width: 4 }, "class boundary".into()));
     entries.push((Swatch::Ring(BLACK), "boundary cell (a 4-neighbour differs)".into()));
     let paths = curve_paths(sweep, curves);
@@ -211,11 +242,17 @@ where
     let cells = cells(sweep);
     for (i, row) in cells.iter().enumerate() {
         for (j, cell) in row.iter().enumerate() {
-            let color = cell.map_or(WHITE, |k| style::class_color(&sweep.points[k].class));
+            let color = cell.map_or(WHITE, |k| point_color(&sweep.points[k]));
             chart.draw_series(std::iter::once(Rectangle::new(
                 [(xe[j], ye[i]), (xe[j + 1], ye[i + 1])],
                 color.filled(),
             )))?;
+            if cell.is_some_and(|k| sweep.points[k].confident == Some(false)) {
+                let lines = style::hatch_lines((xe[j], ye[i]), (xe[j + 1], ye[i + 1]));
+                chart.draw_series(
+                    lines.into_iter().map(|l| PathElement::new(l.to_vec(), style::HATCH.stroke_width(1))),
+                )?;
+            }
         }
     }
     let class = |(i, j): (usize, usize)| cells[i][j].map(|k| sweep.points[k].class.as_str());
@@ -241,9 +278,15 @@ where
         .filter(|(_, b)| **b)
         .map(|(p, _)| (x.grid[p.coords[1]], y.grid[p.coords[0]]))
         .collect();
-    chart.draw_series(rings.iter().map(|c| Circle::new(*c, 8, WHITE.filled())))?;
-    chart.draw_series(rings.iter().map(|c| Circle::new(*c, 8, BLACK.stroke_width(3))))?;
-    chart.draw_series(filled.iter().map(|c| Circle::new(*c, 4, style::GREY.filled())))?;
+    let (pw, ph) = chart.plotting_area().dim_in_pixel();
+    let narrowest = |e: &[f64], pixels: u32| {
+        let span = e[e.len() - 1] - e[0];
+        e.windows(2).map(|w| (w[1] - w[0]) / span * pixels as f64).fold(f64::INFINITY, f64::min)
+    };
+    let (radius, stroke) = ring_size(narrowest(&xe, pw).min(narrowest(&ye, ph)));
+    chart.draw_series(rings.iter().map(|c| Circle::new(*c, radius, WHITE.filled())))?;
+    chart.draw_series(rings.iter().map(|c| Circle::new(*c, radius, BLACK.stroke_width(stroke))))?;
+    chart.draw_series(filled.iter().map(|c| Circle::new(*c, radius.div_ceil(2), style::GREY.filled())))?;
     for path in paths {
         chart.draw_series(DashedLineSeries::new(path, 14, 8, style::CURVE.stroke_width(4)))?;
     }
@@ -286,8 +329,14 @@ where
     order.sort_by_key(|&k| sweep.points[k].coords[0]);
     let xs = |k: usize| axis.grid[sweep.points[k].coords[0]];
     let finite: Vec<usize> = order.iter().copied().filter(|&k| sweep.points[k].curvature.is_finite()).collect();
-    // A moment-method sweep has classes but no curvature: show the classes on the axis.
+    // A moment-method sweep has classes but no curvature: show the classes on the axis; so
+    // too the cells a pruned sweep filled without Monte Carlo (the class changes count them).
     let predicted = finite.is_empty();
+    let on_axis: Vec<usize> = order
+        .iter()
+        .copied()
+        .filter(|&k| predicted || (sweep.points[k].filled.is_some() && !sweep.points[k].curvature.is_finite()))
+        .collect();
     let title = if predicted {
         "Predicted class of the marginal PDF of φ (moment method, eq. 2.16)"
     } else {
@@ -304,14 +353,27 @@ where
     let x = cell_frame(axis);
     let y = Frame::linear(lo, hi, "∂²p/∂φ² at φ = 0 [1/rad³]");
     let changes = class_changes(sweep);
-    let mut entries = class_entries(|c| sweep.points.iter().any(|p| p.class == c));
+    let mut entries = class_entries(sweep, |c| sweep.points.iter().any(|p| p.class == c));
     if !changes.is_empty() {
         entries.push((
             Swatch::Line { color: style::GREY, dashed: false, marker: false, width: 3 },
             "class changes (P-bifurcation)".into(),
         ));
     }
-    entries.push((Swatch::Line { color: BLACK, dashed: false, marker: false, width: 1 }, "± 1 standard error".into()));
+    if sweep.has_curvature_se() {
+        entries
+            .push((Swatch::Line { color: BLACK, dashed: false, marker: false, width: 1 }, "± 1 standard error".into()));
+    }
+    if !predicted && !on_axis.is_empty() {
+        let averaged =
+            on_axis.iter().any(|&k| sweep.points[k].filled.as_deref() == Some(crate::prune::cells::FROM_AVERAGED));
+        let text = if averaged {
+            "class from the averaged detector, no Monte Carlo ([prune] screen): on the zero line"
+        } else {
+            "class filled from the nearest computed cell ([prune]): on the zero line"
+        };
+        entries.push((Swatch::Ring(style::GREY), text.into()));
+    }
     let wpi_at = wpi.map(|w| wpi_changes(sweep, w));
     if wpi_at.is_some() {
         entries.push(wpi_entry());
@@ -328,23 +390,39 @@ where
     for &at in wpi_at.iter().flatten() {
         chart.draw_series(DashedLineSeries::new(vec![(at, y.lo), (at, y.hi)], 10, 6, style::WPI.stroke_width(4)))?;
     }
-    if predicted {
-        chart.draw_series(
-            order.iter().map(|&k| Circle::new((xs(k), 0.0), 9, style::class_color(&sweep.points[k].class).filled())),
-        )?;
-        chart.draw_series(order.iter().map(|&k| Circle::new((xs(k), 0.0), 9, BLACK.stroke_width(1))))?;
-    }
+    // A filled cell's marker is ringed grey, as its legend entry, apart from the predicted
+    // classes of a moment-method sweep.
+    let axis_ring = if predicted { BLACK.stroke_width(1) } else { style::GREY.stroke_width(3) };
+    chart.draw_series(on_axis.iter().map(|&k| Circle::new((xs(k), 0.0), 9, point_color(&sweep.points[k]).filled())))?;
+    chart.draw_series(on_axis.iter().map(|&k| Circle::new((xs(k), 0.0), 9, axis_ring)))?;
     chart.draw_series(LineSeries::new(finite.iter().map(|&k| (xs(k), sweep.points[k].curvature)), style::GREY))?;
     chart.draw_series(finite.iter().map(|&k| {
         let c = sweep.points[k].curvature;
         ErrorBar::new_vertical(xs(k), c - se(k), c, c + se(k), BLACK.stroke_width(1), 10)
     }))?;
-    chart.draw_series(finite.iter().map(|&k| {
-        let p = &sweep.points[k];
-        Circle::new((xs(k), p.curvature), 7, style::class_color(&p.class).filled())
-    }))?;
+    chart.draw_series(
+        finite
+            .iter()
+            .map(|&k| Circle::new((xs(k), sweep.points[k].curvature), 7, point_color(&sweep.points[k]).filled())),
+    )?;
     chart.draw_series(
         finite.iter().map(|&k| Circle::new((xs(k), sweep.points[k].curvature), 7, BLACK.stroke_width(1))),
     )?;
     style::legend(&legend, &entries)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ring_size;
+
+    /// A ring with its stroke fits inside the cell (cells 10 to 60 pixels across), and on
+    /// large cells is the legend's.
+    #[test]
+    fn boundary_rings_fit_their_cells() {
+        for cell in [10.0, 12.0, 16.7, 20.0, 24.0, 34.0, 60.0] {
+            let (r, stroke) = ring_size(cell);
+            assert!(2.0 * r as f64 + stroke as f64 <= cell, "cell {cell}: radius {r}, stroke {stroke}");
+        }
+        assert_eq!(ring_size(60.0), (8, 3));
+    }
 }

@@ -1,5 +1,7 @@
 //! Marginal PDFs of the pendulum angle φ, wrapped to [−π, π) (fig. 3.3b, 3.7b–d, 5.20): the
-//! histogram of each chosen point as a density, overlaid, with the point's class in the legend.
+//! histogram of each chosen point as a density, overlaid, with the point's class in the legend
+//! and in the curve's colour (the map's colour of that class; a second point of one class
+//! darker and dashed, a third darker still).
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -26,6 +28,16 @@ pub fn figures<'a>(sweep: &'a Sweep, selected: &[usize]) -> Result<Vec<PdfFigure
         return Err(PlotError::NotApplicable("no points to draw".into()));
     }
     Ok(vec![PdfFigure { sweep, chosen }])
+}
+
+/// How the `i`-th of `classes` is drawn: the map's colour of its class, darker and dashed
+/// for each earlier curve of the same class.
+pub fn curve_style(classes: &[&str], i: usize) -> (RGBColor, bool) {
+    let before = classes[..i].iter().filter(|c| **c == classes[i]).count();
+    let RGBColor(r, g, b) = style::class_color(classes[i]);
+    let dark = 0.72f64.powi(before as i32);
+    let shade = |v: u8| (v as f64 * dark).round() as u8;
+    (RGBColor(shade(r), shade(g), shade(b)), before % 2 == 1)
 }
 
 /// (φ, p(φ)) at the bin centres.
@@ -63,13 +75,15 @@ impl Figure for PdfFigure<'_> {
         let curves: Vec<(usize, Option<Curve>)> =
             self.chosen.iter().map(|&k| (k, density(&sweep.points[k].histogram, &sweep.edges))).collect();
         let top = curves.iter().filter_map(|(_, c)| c.as_ref()).flatten().map(|p| p.1).fold(0.0, f64::max);
+        let classes: Vec<&str> = self.chosen.iter().map(|&k| sweep.points[k].class.as_str()).collect();
         let entries: Vec<(Swatch, String)> = curves
             .iter()
             .enumerate()
             .map(|(i, (k, c))| {
                 let p = &sweep.points[*k];
                 let note = if c.is_some() { "" } else { " (no samples)" };
-                let swatch = Swatch::Line { color: style::series(i), dashed: false, marker: false, width: 3 };
+                let (color, dashed) = curve_style(&classes, i);
+                let swatch = Swatch::Line { color, dashed, marker: false, width: 3 };
                 (swatch, format!("{} · {}{note}", sweep.describe(p), p.class))
             })
             .collect();
@@ -86,8 +100,15 @@ impl Figure for PdfFigure<'_> {
         let y = Frame::linear(0.0, if top > 0.0 { top * 1.06 } else { 1.0 }, "p(φ) [1/rad]");
         let mut chart = style::chart(&plot, &x, &y, true)?;
         for (i, (_, curve)) in curves.iter().enumerate() {
-            if let Some(points) = curve {
-                chart.draw_series(LineSeries::new(points.iter().copied(), style::series(i).stroke_width(3)))?;
+            let (color, dashed) = curve_style(&classes, i);
+            match curve {
+                Some(points) if dashed => {
+                    chart.draw_series(DashedLineSeries::new(points.iter().copied(), 12, 7, color.stroke_width(3)))?;
+                }
+                Some(points) => {
+                    chart.draw_series(LineSeries::new(points.iter().copied(), color.stroke_width(3)))?;
+                }
+                None => {}
             }
         }
         style::legend(&legend, &entries)
@@ -97,6 +118,19 @@ impl Figure for PdfFigure<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The map's colour for each class (bimodal red, monomodal blue), on both figures; a
+    /// second curve of one class is told apart, darker and dashed.
+    #[test]
+    fn curves_take_their_class_colour_from_the_map() {
+        let classes = ["bimodal", "monomodal", "bimodal", "rotation-flat"];
+        assert_eq!(curve_style(&classes, 0), (style::class_color("bimodal"), false));
+        assert_eq!(curve_style(&classes, 1), (style::class_color("monomodal"), false));
+        assert_eq!(curve_style(&classes, 3), (style::class_color("rotation-flat"), false));
+        let (second, dashed) = curve_style(&classes, 2);
+        assert!(dashed && second != style::class_color("bimodal"));
+        assert_eq!(style::class_color("bimodal"), style::CLASSES[1].1);
+    }
 
     #[test]
     fn density_integrates_to_one() {

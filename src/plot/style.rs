@@ -66,6 +66,15 @@ pub const CLASSES: [(&str, RGBColor, &str); 4] = [
     ("undetermined", RGBColor(187, 187, 187), "|∂²p/∂φ²| within 3 SE of 0"),
 ];
 
+/// What a class means where the curvature has no standard error (a detector's sweep): the
+/// Monte Carlo wording of [`CLASSES`] but for `undetermined`, which there means no class.
+pub fn class_meaning(name: &str, with_se: bool) -> &'static str {
+    match CLASSES.iter().find(|c| c.0 == name) {
+        Some((_, _, meaning)) if with_se || name != "undetermined" => meaning,
+        _ => "the detector gave no class at this point",
+    }
+}
+
 /// The colour of a PDF class (grey for an unknown name).
 pub fn class_color(class: &str) -> RGBColor {
     CLASSES.iter().find(|c| c.0 == class).map_or(CLASSES[3].1, |c| c.1)
@@ -164,11 +173,11 @@ pub fn metric(name: &str) -> (String, String) {
         "power_harvested_watts" => ("Harvested power", "Pₙₗ,ₕ / Pₗ,ₕᵒᵖᵗ"),
         "power_electrical" => ("Power into the electrical domain", "Pₙₗ / Pₗᵒᵖᵗ"),
         "sprung_acceleration_rms" => ("RMS sprung-mass acceleration", "RMS aₛ / RMS aₛ,ₗ"),
-        "road_handling_index" => ("Road-handling index", "γ_RHI / γ_RHI,l"),
+        "road_handling_index" => ("Road-handling index", "RHI / RHIₗ"),
         "theta_dot_ms" => ("Ball-screw mean-square velocity", "⟨θ′²⟩ / ⟨θ′ₗ²⟩"),
         "generator_velocity_ms" => ("Generator mean-square velocity", "⟨(θ′ − φ′)²⟩ / linear"),
-        "psi_us_dot_ms" => ("Unsprung-mass mean-square velocity", "⟨ψ′_us²⟩ / linear"),
-        "tire_deflection_rms" => ("RMS tire deflection", "RMS(ψ_us − Ψ_r) / linear"),
+        "psi_us_dot_ms" => ("Unsprung-mass mean-square velocity", "⟨ψ′ᵤₛ²⟩ / linear"),
+        "tire_deflection_rms" => ("RMS tire deflection", "RMS(ψᵤₛ − Ψᵣ) / linear"),
         other => return (other.replace('_', " "), format!("{other} / linear benchmark")),
     };
     (title.to_string(), symbol.to_string())
@@ -179,6 +188,8 @@ pub fn metric(name: &str) -> (String, String) {
 pub enum Swatch {
     /// A filled square.
     Fill(RGBColor),
+    /// A faded, hatched square, as on cells the detector is not confident of.
+    Hatch(RGBColor),
     /// A line, solid or dashed, optionally with a marker.
     Line { color: RGBColor, dashed: bool, marker: bool, width: u32 },
     /// A ring, as on boundary cells.
@@ -187,7 +198,31 @@ pub enum Swatch {
     Dot(RGBColor),
 }
 
-/// Draw a legend into `area`, entries flowing left to right and wrapping into rows.
+/// Where each legend entry goes (its top-left corner) and how many rows the legend takes:
+/// entries on a grid of equal columns, so that their swatches and texts line up from row to
+/// row; an entry wider than a column spans as many as it needs. The columns are as many as the
+/// widest entry that fits in half the strip allows (at most 4).
+fn legend_layout(entries: &[(Swatch, String)], width: u32) -> (Vec<(i32, i32)>, u32) {
+    let usable = width.saturating_sub(20).max(1);
+    let widths: Vec<u32> = entries.iter().map(|(_, label)| legend_entry_width(label)).collect();
+    let widest_short = widths.iter().copied().filter(|w| *w <= usable / 2).max();
+    let columns = widest_short.map_or(1, |w| (usable / w.max(1)).clamp(1, 4));
+    let column = usable / columns;
+    let row_height = (SMALL + 12) as i32;
+    let (mut at, mut col, mut row) = (Vec::with_capacity(entries.len()), 0u32, 0u32);
+    for w in widths {
+        let span = w.div_ceil(column).clamp(1, columns);
+        if col > 0 && col + span > columns {
+            col = 0;
+            row += 1;
+        }
+        at.push((10 + (col * column) as i32, 6 + row as i32 * row_height));
+        col += span;
+    }
+    (at, row + 1)
+}
+
+/// Draw a legend into `area`, entries on aligned columns, wrapping into rows.
 pub fn legend<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &[(Swatch, String)]) -> DrawResult
 where
     DB::ErrorType: 'static,
@@ -195,18 +230,24 @@ where
     let (width, _) = area.dim_in_pixel();
     let style = font(SMALL);
     let row_height = SMALL as i32 + 12;
-    let (mut x, mut y) = (10i32, 6i32);
-    for (swatch, label) in entries {
-        let entry_width = legend_entry_width(label) as i32;
-        if x > 10 && x + entry_width > width as i32 {
-            x = 10;
-            y += row_height;
-        }
+    let (places, _) = legend_layout(entries, width);
+    for ((swatch, label), &(x, y)) in entries.iter().zip(&places) {
         let mid = y + row_height / 2 - 3;
+        let square = [(x + 4, mid - 9), (x + 34, mid + 9)];
         match *swatch {
             Swatch::Fill(c) => {
-                area.draw(&Rectangle::new([(x + 4, mid - 9), (x + 34, mid + 9)], c.filled()))?;
-                area.draw(&Rectangle::new([(x + 4, mid - 9), (x + 34, mid + 9)], BLACK.stroke_width(1)))?;
+                area.draw(&Rectangle::new(square, c.filled()))?;
+                area.draw(&Rectangle::new(square, BLACK.stroke_width(1)))?;
+            }
+            Swatch::Hatch(c) => {
+                area.draw(&Rectangle::new(square, faded(c).filled()))?;
+                for line in
+                    hatch_lines((square[0].0 as f64, square[0].1 as f64), (square[1].0 as f64, square[1].1 as f64))
+                {
+                    let line: Vec<(i32, i32)> = line.iter().map(|p| (p.0.round() as i32, p.1.round() as i32)).collect();
+                    area.draw(&PathElement::new(line, HATCH.stroke_width(1)))?;
+                }
+                area.draw(&Rectangle::new(square, BLACK.stroke_width(1)))?;
             }
             Swatch::Line { color, dashed, marker, width } => {
                 let stroke = color.stroke_width(width);
@@ -230,32 +271,46 @@ where
             }
         }
         area.draw(&Text::new(label.clone(), (x + 52, mid - SMALL as i32 / 2 - 1), style.clone()))?;
-        x += entry_width;
     }
     Ok(())
 }
 
 /// The width of a legend entry (swatch, gap, text, spacing): one estimate for both the
 /// layout and [`legend_height`], so that they wrap alike. DejaVu Sans averages about 0.55 em
-/// a character; 0.6 keeps the longest labels inside the picture (the measured width of the
-/// backend ran short of the drawn one, and "(region I)" was cut off at the right edge).
+/// a character; 0.6 keeps the longest labels inside the picture (the backend's measured
+/// width runs short of the drawn one).
 fn legend_entry_width(label: &str) -> u32 {
     52 + (label.chars().count() as f64 * SMALL as f64 * 0.6) as u32 + 28
 }
 
 /// Height a legend of these entries needs in a strip `width` pixels wide.
 pub fn legend_height(entries: &[(Swatch, String)], width: u32) -> u32 {
-    let row_height = SMALL + 12;
-    let (mut x, mut rows) = (10u32, 1u32);
-    for (_, label) in entries {
-        let w = legend_entry_width(label);
-        if x > 10 && x + w > width {
-            x = 10;
-            rows += 1;
-        }
-        x += w;
-    }
-    rows * row_height + 12
+    legend_layout(entries, width).1 * (SMALL + 12) + 12
+}
+
+/// A class colour washed halfway to white: a cell whose class the detector is not confident of.
+pub fn faded(c: RGBColor) -> RGBColor {
+    let mix = |v: u8| ((v as u16 + 255) / 2) as u8;
+    RGBColor(mix(c.0), mix(c.1), mix(c.2))
+}
+
+/// The hatching over a cell the detector is not confident of.
+pub const HATCH: RGBColor = RGBColor(60, 60, 60);
+
+/// Diagonal hatch lines across the rectangle from `a` to `b` (any corners, in any coordinates
+/// linear in the picture): five lines parallel to its diagonal from (a.x, b.y) to (b.x, a.y).
+pub fn hatch_lines(a: (f64, f64), b: (f64, f64)) -> Vec<[(f64, f64); 2]> {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    (1..6)
+        .map(|k| {
+            let s = k as f64 / 3.0;
+            if s <= 1.0 {
+                [(a.0 + s * dx, a.1), (a.0, a.1 + s * dy)]
+            } else {
+                [(b.0, a.1 + (s - 1.0) * dy), (a.0 + (s - 1.0) * dx, b.1)]
+            }
+        })
+        .collect()
 }
 
 /// Split off a title (and an optional second line) at the top of `root`; returns the rest.
@@ -307,7 +362,7 @@ mod tests {
         .iter()
         .map(|c| axis_label(c, None))
         .collect();
-        for m in ["power_harvested", "sprung_acceleration_rms", "road_handling_index", "theta_dot_ms"] {
+        for m in METRICS {
             let (a, b) = metric(m);
             texts.extend([a, b]);
         }
@@ -318,6 +373,56 @@ mod tests {
                 assert_ne!(face.glyph_id(c).0, 0, "{c:?} (in {text:?}) is not in DejaVu Sans");
             }
         }
+    }
+
+    const METRICS: [&str; 9] = [
+        "power_harvested",
+        "power_harvested_watts",
+        "power_electrical",
+        "sprung_acceleration_rms",
+        "road_handling_index",
+        "theta_dot_ms",
+        "generator_velocity_ms",
+        "psi_us_dot_ms",
+        "tire_deflection_rms",
+    ];
+
+    /// A colour bar's label is drawn as plain text: an underscore would show as itself.
+    #[test]
+    fn metric_symbols_have_no_literal_underscore() {
+        for m in METRICS {
+            let (title, symbol) = metric(m);
+            assert!(!symbol.contains('_') && !title.contains('_'), "{m}: {title} / {symbol}");
+        }
+    }
+
+    #[test]
+    fn legend_columns_line_up_and_wide_entries_span() {
+        let entry = |s: &str| (Swatch::Fill(BLACK), s.to_string());
+        let entries = [
+            entry("monomodal: short"),
+            entry("bimodal: a somewhat longer label here"),
+            entry("x"),
+            entry("rotation-flat: medium text"),
+            entry(&"a very long entry ".repeat(6)),
+            entry("y"),
+        ];
+        let (at, rows) = legend_layout(&entries, 1200);
+        let columns: Vec<i32> = at.iter().map(|p| p.0).collect();
+        // Two columns (the widest short entry fits twice): every entry starts on one of them.
+        assert_eq!(columns, vec![10, 600, 10, 600, 10, 10], "{at:?}");
+        assert_eq!(rows, 4);
+        assert_eq!(legend_height(&entries, 1200), 4 * (SMALL + 12) + 12);
+    }
+
+    #[test]
+    fn hatch_lines_stay_inside_their_cell() {
+        for line in hatch_lines((2.0, 10.0), (4.0, 11.0)) {
+            for (x, y) in line {
+                assert!((2.0..=4.0).contains(&x) && (10.0..=11.0).contains(&y), "{line:?}");
+            }
+        }
+        assert_eq!(faded(RGBColor(255, 1, 0)), RGBColor(255, 128, 127));
     }
 
     #[test]
