@@ -93,9 +93,15 @@ pub fn resolve_point(model: &str, set: &[String]) -> Result<PointConfig> {
 
 /// Ensemble settings from the defaults and the flags given; an error names the flag.
 pub fn ensemble_settings(args: &EnsembleArgs) -> Result<EnsembleSettings> {
+    args.options.settings().map_err(ensemble_error)
+}
+
+/// An ensemble setting refused, in the words of the command line: the flag
+/// (`--adaptive-first`), not the spec's key (`adaptive.first`).
+pub fn ensemble_error(e: crate::ensemble::EnsembleError) -> anyhow::Error {
     use crate::ensemble::EnsembleError;
     use crate::ensemble::options::EnsembleOptions;
-    args.options.settings().map_err(|e| match e {
+    match e {
         EnsembleError::Setting { key: "adaptive", .. } => anyhow::anyhow!(
             "--adaptive-*: no stopping rule; allowed: --adaptive-z Z, or --adaptive-metric M with --adaptive-rel-se X, or both"
         ),
@@ -103,7 +109,7 @@ pub fn ensemble_settings(args: &EnsembleArgs) -> Result<EnsembleSettings> {
             anyhow::anyhow!("{} {value}: {allowed}", EnsembleOptions::flag(key))
         }
         other => anyhow::anyhow!("{other}"),
-    })
+    }
 }
 
 /// Use `threads` worker threads for rayon (default: all cores).

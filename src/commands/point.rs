@@ -17,7 +17,10 @@ pub fn run(args: PointArgs) -> Result<()> {
     super::set_threads(args.threads)?;
     let progress = Reporter::new(kind.name(), settings.realizations);
     let started = std::time::Instant::now();
-    let result = monte_carlo::evaluate(&point, &settings, seed, &progress).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let result = monte_carlo::evaluate(&point, &settings, seed, &progress).map_err(|e| match e {
+        monte_carlo::EvaluateError::Ensemble(e) => super::ensemble_error(e),
+        other => anyhow::anyhow!("{other}"),
+    })?;
     progress.finish();
     let allowed = args.ensemble.options.max_non_finite().map_err(|e| anyhow::anyhow!("{e}"))?;
     if let Some(why) = crate::execute::integrity::non_finite_refusal(

@@ -16,6 +16,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     super::set_threads(args.threads)?;
     let mut plan = Plan::from_file(&args.spec)?;
     if let Some(out) = args.out {
+        refuse_dangling_link(&out)?;
         plan.out_dir = out;
     }
     let shards = args.shard.as_deref().map(ShardId::parse_range).transpose().map_err(anyhow::Error::msg)?;
@@ -119,4 +120,19 @@ fn stage_plan(
             bail!("--stage {name}: {} has the stages {}; allowed: one of them", spec.display(), names.join(", "))
         }
     }
+}
+
+/// `--out` naming a symbolic link to nothing: creating the directory there would fail with the
+/// operating system's "File exists", which names neither the link nor its target.
+fn refuse_dangling_link(out: &std::path::Path) -> Result<()> {
+    if let Ok(target) = std::fs::read_link(out)
+        && !out.exists()
+    {
+        bail!(
+            "--out {}: a symbolic link to {}, which does not exist; create the target directory or give another --out",
+            out.display(),
+            target.display()
+        );
+    }
+    Ok(())
 }

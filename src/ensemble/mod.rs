@@ -201,13 +201,6 @@ impl EnsembleSettings {
             }
         }
         if let Some(a) = &self.adaptive {
-            if a.first < 2 || a.first > self.realizations {
-                return Err(setting(
-                    "adaptive.first",
-                    a.first,
-                    format!("allowed: 2 to realizations = {} (the cap)", self.realizations),
-                ));
-            }
             if let Some(z) = a.z
                 && !(z.is_finite() && z > 0.0 && z <= 10.0)
             {
@@ -239,6 +232,14 @@ impl EnsembleSettings {
                     "adaptive",
                     "{}",
                     "a rule: z = ..., or metric = \"...\" with rel_se = ..., or both",
+                ));
+            }
+            // After the rule's own values: a bad z is not reported as the default first batch.
+            if a.first < 2 || a.first > self.realizations {
+                return Err(setting(
+                    "adaptive.first",
+                    a.first,
+                    format!("allowed: 2 to realizations = {} (the cap)", self.realizations),
                 ));
             }
         }

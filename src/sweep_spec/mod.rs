@@ -286,7 +286,7 @@ fn key_at(line: &str, column: usize) -> String {
 /// The smallest value a whole-number key accepts (what `u64` alone would call ">= 0").
 fn minimum(key: &str) -> u64 {
     match key {
-        "realizations" => 2,
+        "realizations" | "first" => 2,
         "histogram_bins" => 8,
         "psd_segment" => 16,
         "shards" | "points_per_shard" | "num" | "chunk" | "lanes" | "cpus_per_task" | "max_concurrent"
@@ -306,6 +306,8 @@ fn hint(key: &str, message: &str) -> String {
         "text in quotes"
     } else if message.contains("expected a sequence") {
         "a list [..]"
+    } else if message.contains("expected struct") {
+        "a table { key = value, .. } of the keys sweeps/README.md lists for it"
     } else if message.starts_with("invalid type") || message.starts_with("data did not match") {
         "a number for model parameters, V and R_l; text in quotes for table and road_class (see sweeps/README.md)"
     } else {

@@ -76,7 +76,19 @@ pub fn check_time(value: &str) -> Result<(), String> {
     };
     let parts: Vec<&str> = rest.split(':').collect();
     let ok = days.is_none_or(digits) && parts.iter().all(|p| digits(p)) && (1..=3).contains(&parts.len());
-    if ok { Ok(()) } else { Err("allowed: MINUTES, MM:SS, HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS, e.g. 2:00:00".into()) }
+    if !ok {
+        return Err("allowed: MINUTES, MM:SS, HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS, e.g. 2:00:00".into());
+    }
+    // The leading field may be any size (90 minutes, 48 hours); minutes and seconds after it
+    // are below 60, and hours after days below 24.
+    let value = |p: &str| p.parse::<u64>().unwrap_or(u64::MAX);
+    if let Some(p) = parts.iter().skip(1).find(|p| value(p) > 59) {
+        return Err(format!("{p} minutes or seconds: allowed 00 to 59, e.g. 2:30:00"));
+    }
+    if days.is_some() && value(parts[0]) > 23 {
+        return Err(format!("{} hours after the days: allowed 0 to 23, e.g. 1-12:00:00", parts[0]));
+    }
+    Ok(())
 }
 
 /// `--mem`: a whole number with an optional unit K, M, G or T (SLURM's default unit is M).
@@ -202,7 +214,10 @@ mod tests {
         for ok in ["30", "10:00", "2:00:00", "1-12", "1-12:30", "2-00:00:00"] {
             assert!(check_time(ok).is_ok(), "{ok}");
         }
-        for bad in ["", "2h", "1:2:3:4", "-1", "1-", "a:b"] {
+        for ok in ["90", "90:30", "48:00:00", "1-23:59:59"] {
+            assert!(check_time(ok).is_ok(), "{ok}");
+        }
+        for bad in ["", "2h", "1:2:3:4", "-1", "1-", "a:b", "25:99:99", "10:60", "1-24", "1-12:60"] {
             assert!(check_time(bad).is_err(), "{bad}");
         }
         assert!(check_mem("4G").is_ok() && check_mem("4000").is_ok());
