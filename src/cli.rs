@@ -4,11 +4,30 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+/// `ipva status`'s exit codes, for its `--help`.
+pub const STATUS_EXIT_CODES: &str = "Exit codes:
+  0  every shard done; merged with every output written, or not merged yet (the last line says)
+  1  incomplete: shards not done yet (running, pending, interrupted, missing), or the last merge
+     stopped or refused before its last output
+  2  failed: a shard failed (a point failed, a run stopped, a damaged or foreign file, a SLURM task
+     ended unfinished)
+  3  the directory cannot be read: missing, not a results directory, or its spec unreadable";
+
+/// The exit codes of every subcommand, for `ipva --help` (and README.md's table).
+pub const EXIT_CODES: &str = "Exit codes:
+  0        done (status: every shard done, and merged with every output, or not merged yet)
+  1        refused or failed: bad input, a failed point or shard, an I/O error (the message says which);
+           status: incomplete, shards not done yet or the last merge stopped before its last output
+  2        status only: a shard failed (a failed point, a stopped run, a damaged or foreign file)
+  3        status only: the directory cannot be read (missing, not a results directory, spec unreadable)
+  128 + n  stopped by signal n (143 for SIGTERM, 130 for SIGINT); resume with the same command";
+
 #[derive(Debug, Parser)]
 #[command(
     name = "ipva",
     version,
-    about = "Batch-sweep engine for the stochastic dynamics of the inerter pendulum vibration absorber"
+    about = "Batch-sweep engine for the stochastic dynamics of the inerter pendulum vibration absorber",
+    after_help = EXIT_CODES
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -30,6 +49,7 @@ pub enum Command {
     /// Merge the shards of a results directory into points.parquet (and maps for 2-D sweeps).
     Merge(DirArgs),
     /// List the done, running, failed and missing shards of a results directory.
+    #[command(after_help = STATUS_EXIT_CODES)]
     Status(DirArgs),
     /// Moment-equation P-bifurcation analysis of the SDOF models (ch. 2.2.1, 4.3.1).
     #[command(subcommand)]

@@ -48,3 +48,27 @@ fn a_dangling_out_link_and_an_impossible_time_are_named() {
     let log = refused(&dir, &["slurm", "submit", "s.toml", "--time", "25:99:99", "--dry-run"]);
     assert!(log.contains("--time") && log.contains("allowed 00 to 59"), "{log}");
 }
+
+/// `ipva status` exits 0 merged, 1 incomplete, 3 for a directory it cannot read, and the
+/// table of every code is in `--help` (`ipva --help`, `ipva status --help`).
+#[test]
+fn exit_codes_are_distinct_and_documented() {
+    let dir = temp_dir("messages_exit");
+    write(&dir, "s.toml", &quick_spec("m", "shards = 2"));
+    run_ok(&dir, &["run", "s.toml", "--shard", "0/2"]);
+    let code = |args: &[&str]| run(&dir, args).status.code();
+    assert_eq!(code(&["status", "results/m"]), Some(1), "incomplete");
+    assert_eq!(code(&["status", "nowhere"]), Some(3), "unreadable");
+    std::fs::write(dir.join("results/m/spec.toml"), "not = [toml").unwrap();
+    assert_eq!(code(&["status", "results/m"]), Some(3), "spec unreadable");
+    write(&dir, "t.toml", &quick_spec("t", ""));
+    run_ok(&dir, &["run", "t.toml"]);
+    assert_eq!(code(&["status", "results/t"]), Some(0), "merged");
+    let help = |args: &[&str]| String::from_utf8_lossy(&run_ok(&dir, args).stdout).into_owned();
+    let top = help(&["--help"]);
+    assert!(top.contains("Exit codes:") && top.contains("128 + n") && top.contains("status only"), "{top}");
+    let status = help(&["status", "--help"]);
+    for line in ["0  every shard done", "1  incomplete", "2  failed", "3  the directory cannot be read"] {
+        assert!(status.contains(line), "{line}: {status}");
+    }
+}
