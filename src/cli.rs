@@ -54,7 +54,8 @@ pub enum Command {
     /// Moment-equation P-bifurcation analysis of the SDOF models (ch. 2.2.1, 4.3.1).
     #[command(subcommand)]
     Moments(MomentsCommand),
-    /// WPI sign-of-curvature detector (ch. 3.2): one point, or `wpi scan` for a line.
+    /// WPI sign-of-curvature detector (ch. 3.2): every point of a sweep (`wpi SPEC`), one
+    /// point, or `wpi scan` for a line.
     Wpi(WpiArgs),
     /// Draw a merged sweep: bifurcation map, performance surfaces, φ PDFs, spectra (DIR/plots/).
     Plot(PlotArgs),
