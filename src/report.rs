@@ -111,7 +111,12 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
     // A SLURM run records the submissions that made it; a local one is `ipva run SPEC`.
     let commands = crate::slurm::recorded_commands(dir);
     let command = if commands.is_empty() {
-        format!("`ipva run {}`", get("ipva.spec_file"))
+        // A directory not named after its sweep was a run's --out (the default is results/NAME).
+        let out = match dir.file_name().is_some_and(|n| n.to_string_lossy() == sweep.name.as_str()) {
+            true => String::new(),
+            false => format!(" --out {}", dir.display()),
+        };
+        format!("`ipva run {}{out}`", get("ipva.spec_file"))
     } else {
         commands.iter().map(|c| format!("`{c}`")).collect::<Vec<_>>().join(", then ")
     };

@@ -219,6 +219,7 @@ fn averaged_map_shows_the_detectors_confidence() {
     run_ok(&dir, &["report", "results/avg"]);
     let summary = std::fs::read_to_string(results.join("summary.md")).unwrap();
     assert!(!summary.contains("SE"), "{summary}");
+    assert!(summary.contains("| command | `ipva run avg.toml` |"), "the default directory: no --out\n{summary}");
     let table: Vec<&str> = summary.split("## Points").nth(1).unwrap().lines().filter(|l| l.starts_with('|')).collect();
     let cells = |l: &str| l.trim().trim_matches('|').split('|').map(|c| c.trim().to_string()).collect::<Vec<_>>();
     let header = cells(table[0]);

@@ -20,3 +20,14 @@ fn readme_points_example_names_points_of_the_committed_smoke_sweep() {
     run_ok(&dir, &["plot", "smoke", "--what", "pdf", "--points", keys]);
     assert!(copy.join("plots/phi_pdf.png").exists());
 }
+
+/// summary.md's `command` row reproduces the run: a sweep run with `--out` says so.
+#[test]
+fn summary_command_keeps_out() {
+    let dir = temp_dir("readme_out");
+    write(&dir, "s.toml", &quick_spec("q", ""));
+    run_ok(&dir, &["run", "s.toml", "--out", "elsewhere"]);
+    run_ok(&dir, &["report", "elsewhere"]);
+    let summary = std::fs::read_to_string(dir.join("elsewhere/summary.md")).unwrap();
+    assert!(summary.contains("| command | `ipva run s.toml --out elsewhere` |"), "{summary}");
+}
