@@ -84,7 +84,7 @@ fn the_edges_of_the_ranges_answer() {
         let out = run_bounded(&dir, &args);
         let err = stderr(&out);
         if !out.status.success() {
-            assert!(err.contains("`dt` = 0.02: too large"), "{set}:\n{err}");
+            assert!(err.contains("--dt 0.02: too large"), "{set}: the flag named:\n{err}");
             assert!(!err.contains("0.0000") && !err.contains("dt <= 0\n"), "{set}: the stable step hidden:\n{err}");
         }
     }
