@@ -68,7 +68,7 @@ fn bad_input_is_refused_with_the_key_and_range() {
         (&["--set", "eta=1.0"], &["`eta`", "(0, 1)"]),
         (&["--set", "xi_e=-0.01"], &["`xi_e`", "[0, 10]"]),
         (&["--dt", "1.5"], &["--dt 1.5", "too large for the fastest mode", "use dt <="]),
-        (&["--realizations", "0"], &["`realizations`", "at least 2"]),
+        (&["--realizations", "0"], &["--realizations 0", "at least 2"]),
         (&["--model", "car"], &["--model car", "quarter-car"]),
         (&["--set", "V=5"], &["`V`", "physical table"]),
     ];
