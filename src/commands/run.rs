@@ -24,6 +24,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     };
     let mut plan = Plan::resolve_in(source, spec, scope)?;
     if let Some(out) = args.out {
+        refuse_dangling_link(&out)?;
         plan.out_dir = out;
     }
     // A results directory of another sweep is named as such before any stage is looked for.
@@ -126,4 +127,19 @@ fn stage_plan(
             bail!("--stage {name}: {} has the stages {}; allowed: one of them", spec.display(), names.join(", "))
         }
     }
+}
+
+/// `--out` naming a symbolic link to nothing: creating the directory there would fail with the
+/// operating system's "File exists", which names neither the link nor its target.
+fn refuse_dangling_link(out: &std::path::Path) -> Result<()> {
+    if let Ok(target) = std::fs::read_link(out)
+        && !out.exists()
+    {
+        bail!(
+            "--out {}: a symbolic link to {}, which does not exist; create the target directory or give another --out",
+            out.display(),
+            target.display()
+        );
+    }
+    Ok(())
 }
