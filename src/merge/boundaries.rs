@@ -198,17 +198,16 @@ fn read(
     for batch in points.batches(&wanted).map_err(io)? {
         let batch = batch.map_err(io)?;
         let n = batch.num_rows();
-        let index: Vec<&UInt64Array> =
-            index_columns.iter().map(|c| table::column::<UInt64Array>(&batch, c).map_err(io)).collect::<Result<_, _>>()?;
+        let index: Vec<&UInt64Array> = index_columns
+            .iter()
+            .map(|c| table::column::<UInt64Array>(&batch, c).map_err(io))
+            .collect::<Result<_, _>>()?;
         let curvature = table::column::<Float64Array>(&batch, "curvature").map_err(io)?;
         let se = table::column::<Float64Array>(&batch, "curvature_se").map_err(io)?;
         let used = table::column::<UInt64Array>(&batch, count).map_err(io)?;
         let class = table::strings(&batch, "pdf_class").map_err(io)?;
-        let means = if common {
-            Some(table::column::<ListArray>(&batch, "curvature_batch_means").map_err(io)?)
-        } else {
-            None
-        };
+        let means =
+            if common { Some(table::column::<ListArray>(&batch, "curvature_batch_means").map_err(io)?) } else { None };
         for (a, axis) in axes.iter_mut().enumerate() {
             if let Ok(values) = table::column::<Float64Array>(&batch, &axis.column) {
                 for r in 0..n {
