@@ -99,7 +99,9 @@ fn boundary_map_equals_the_exact_classes_off_the_band_for_less_work() {
         "{computed} cells by Monte Carlo, {filled} filled, {band} in the band, {} unresolved",
         count(&source, "unresolved")
     );
-    // The far field is left to the fill: at least a quarter of the plane (93 of 289 measured).
+    // A regression bound, not a physics claim (those are the class equalities below and the
+    // realization count): the strategy left 93 of the 289 cells to the fill when this test was
+    // written, and a change that fills fewer than a quarter has lost what the strategy is for.
     assert!(filled >= 289 / 4, "the boundary filled only {filled} cells");
     for k in 0..289 {
         match source[k].as_str() {
