@@ -1,4 +1,4 @@
-//! Refusals that name what the user wrote (issue 36, item 9): the command line's flags, not the
+//! Refusals that name what the user wrote: the command line's flags, not the
 //! spec's keys; the rule's own bad value before a default's; the minimum a key really has; a
 //! table where a table is wanted; a dangling `--out` link and an impossible `--time`.
 

@@ -2,36 +2,15 @@
 //! does): each of its stages — how many follows from the rows — is a dependent array whose
 //! follower submits the next, and the merged map equals `ipva run` of the same spec to the bit.
 //! Without a controller it prints `SKIPPED: ...` and passes, unless `IPVA_REQUIRE_SLURM=1`
-//! (the pattern of tests/slurm.rs).
+//! (tests/common/slurm.rs).
 
 mod common;
 
 use std::path::Path;
-use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use common::slurm::*;
 use common::*;
-
-fn stdout(out: &std::process::Output) -> String {
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-/// Whether a SLURM controller answers; otherwise a loud SKIPPED (or a failure when required).
-fn slurm_or_skip(test: &str) -> bool {
-    let ping = Command::new("timeout").args(["20", "scontrol", "ping"]).output();
-    let why = match ping {
-        Ok(out) if out.status.success() && stdout(&out).contains("UP") => return true,
-        Ok(out) => format!("no SLURM controller answers `scontrol ping`: {}{}", stdout(&out), stderr(&out)),
-        Err(e) => format!("scontrol ping could not run: {e}"),
-    };
-    if std::env::var("IPVA_REQUIRE_SLURM").is_ok_and(|v| v == "1") {
-        panic!("{test}: IPVA_REQUIRE_SLURM=1 but {why}");
-    }
-    use std::io::Write;
-    let bar = "=".repeat(76);
-    let _ = writeln!(std::io::stderr(), "\n{bar}\nSKIPPED: {test}: {why}\n{bar}");
-    false
-}
 
 /// The stage names of the array jobs in `DIR/slurm/jobs.tsv`, in order.
 fn array_stages(cluster: &Path) -> Vec<String> {
@@ -84,19 +63,8 @@ fn slurm_boundary_stages_run_stage_after_stage_identical_to_a_local_run() {
     let text = stdout(&run_ok(&dir, &["slurm", "submit", "b.toml", "--out", "cluster", "--time", "10:00"]));
     assert!(text.contains("stage coarse:") && text.contains("next-stage job: "), "{text}");
     let cluster = dir.join("cluster");
-    let started = Instant::now();
-    while !cluster.join("points.parquet").exists() {
-        assert!(
-            started.elapsed() < Duration::from_secs(900),
-            "no merged points after 900 s; arrays of stages {:?}",
-            array_stages(&cluster)
-        );
-        std::thread::sleep(Duration::from_millis(250));
-    }
-    // The merge job writes points.parquet before its last outputs: wait for the merge record.
-    while !cluster.join("merge.json").exists() && started.elapsed() < Duration::from_secs(960) {
-        std::thread::sleep(Duration::from_millis(250));
-    }
+    // The merge record is written last, after every output of the merge job.
+    wait_for(&cluster, "the merged boundary map", Duration::from_secs(900), || cluster.join("merge.json").exists());
     std::thread::sleep(Duration::from_secs(2));
     let stages = array_stages(&cluster);
     assert!(
