@@ -55,6 +55,26 @@ measure() {
 }
 
 # task_cases: the --task rows (see the header).
+# write_spec FILE NAME SHARDS FIXED AXIS...: the benchmark's quarter-car spec with trivial
+# ensembles (2 realizations of 2 time units), so that the engine around the Monte Carlo is what
+# is timed. FIXED is extra [fixed] lines; each AXIS is "key linear|log start stop num".
+write_spec() {
+    local file=$1 name=$2 shards=$3 fixed=$4
+    shift 4
+    {
+        printf 'name = "%s"\nmodel = "quarter-car"\nseed = 7\nshards = %s\n\n[fixed]\n' "$name" "$shards"
+        [[ -n $fixed ]] && printf '%s\n' "$fixed"
+        printf 'table = "table-3.3"\n'
+        local axis key kind start stop num
+        for axis in "$@"; do
+            read -r key kind start stop num <<<"$axis"
+            printf '\n[[axis]]\nkey = "%s"\n%s = { start = %s, stop = %s, num = %s }\n' \
+                "$key" "$kind" "$start" "$stop" "$num"
+        done
+        printf '\n[ensemble]\nrealizations = 2\nt_end = 2.0\nburn_in = 1.0\ndt = 0.02\nhistogram_bins = 36\n'
+    } >"$file"
+}
+
 task_cases() {
     printf '%8s %6s | %-20s | %-20s | %-20s | %-20s\n' points shards "task run s/cpu/MB" "task again s/cpu/MB" \
         "submit -n s/cpu/MB" "status s/cpu/MB"
@@ -69,34 +89,8 @@ task_cases() {
         rm -rf "$dir"
         mkdir -p "$dir"
         spec="$dir/scale.toml"
-        cat >"$spec" <<SPEC
-name = "scale-task-p${points}-s${shards}"
-model = "quarter-car"
-seed = 7
-shards = $shards
-
-[fixed]
-table = "table-3.3"
-
-[[axis]]
-key = "eta"
-linear = { start = 0.5, stop = 0.99, num = $a }
-
-[[axis]]
-key = "d"
-log = { start = 0.02, stop = 0.5, num = $b }
-
-[[axis]]
-key = "xi_e"
-linear = { start = 0.005, stop = 0.08, num = $c }
-
-[ensemble]
-realizations = 2
-t_end = 2.0
-burn_in = 1.0
-dt = 0.02
-histogram_bins = 36
-SPEC
+        write_spec "$spec" "scale-task-p${points}-s${shards}" "$shards" "" \
+            "eta linear 0.5 0.99 $a" "d log 0.02 0.5 $b" "xi_e linear 0.005 0.08 $c"
         shard="$((shards / 2))/$shards"
         measure "$dir/task.t" "$IPVA" run "$spec" --out "$dir/results" --threads 1 --shard "$shard"
         measure "$dir/again.t" "$IPVA" run "$spec" --out "$dir/results" --threads 1 --shard "$shard"
@@ -127,31 +121,8 @@ for case in "${CASES[@]}"; do
     rm -rf "$dir"
     mkdir -p "$dir"
     spec="$dir/scale.toml"
-    cat >"$spec" <<SPEC
-name = "scale-p${points}-s${shards}"
-model = "quarter-car"
-seed = 7
-shards = $shards
-
-[fixed]
-eta = 0.97
-table = "table-3.3"
-
-[[axis]]
-key = "d"
-log = { start = 0.02, stop = 0.5, num = $a }
-
-[[axis]]
-key = "xi_e"
-linear = { start = 0.005, stop = 0.08, num = $b }
-
-[ensemble]
-realizations = 2
-t_end = 2.0
-burn_in = 1.0
-dt = 0.02
-histogram_bins = 36
-SPEC
+    write_spec "$spec" "scale-p${points}-s${shards}" "$shards" "eta = 0.97" \
+        "d log 0.02 0.5 $a" "xi_e linear 0.005 0.08 $b"
     measure "$dir/plan.t" "$IPVA" plan "$spec" --threads 1
     # The shards: JOBS processes at once, each a contiguous range.
     per=$(((shards + JOBS - 1) / JOBS))
