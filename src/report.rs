@@ -23,6 +23,8 @@ pub enum ReportError {
     Plot(#[from] crate::plot::PlotError),
     #[error(transparent)]
     Io(#[from] anyhow::Error),
+    #[error(transparent)]
+    File(#[from] crate::io::FileError),
 }
 
 /// A headline quantity: its column, what it means, and whether more is better.

@@ -22,7 +22,7 @@ impl Evaluator for Averaged {
             }
             Err(e) => return Err(Failure::Point(format!("averaged pendulum dynamics: {e}"))),
         };
-        let row = rows::averaged_rows(plan, &[(point, &r)]).map_err(Failure::Io)?;
+        let row = rows::averaged_rows(plan, &[(point, &r)]).map_err(|e| Failure::Io(e.into()))?;
         let summary = match refusal {
             Some(e) => format!("refused (averaged): {e}; Monte Carlo decides"),
             None if r.confident => format!("{} (averaged)", r.class.name()),

@@ -57,7 +57,7 @@ pub enum Failure {
     /// The point cannot be evaluated; the others can.
     Point(String),
     /// Writing or reading failed.
-    Io(anyhow::Error),
+    Io(crate::io::Cause),
 }
 
 /// The evaluator of a plan's `[method]`.

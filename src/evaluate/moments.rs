@@ -18,7 +18,7 @@ impl Evaluator for MomentMethod {
         let (param, reference) = (self.param, self.reference);
         let r = moments::predict(&point.config.params, param, reference)
             .map_err(|e| Failure::Point(format!("moment method, continued in {param} from {reference}: {e}")))?;
-        let row = rows::moment_rows(plan, &[(point, &r)]).map_err(Failure::Io)?;
+        let row = rows::moment_rows(plan, &[(point, &r)]).map_err(|e| Failure::Io(e.into()))?;
         let summary = if r.bimodal { "bimodal (moments)" } else { "monomodal (moments)" };
         Ok(Evaluated { row, summary: summary.to_string(), sequential: None })
     }

@@ -57,7 +57,7 @@ fn settings_at(plan: &Plan, point: &PlannedPoint) -> Result<crate::detect::wpi::
 /// One point's row: the detector's answer, or the reason it has none (still a row: a
 /// point where the continuation fails is a result, not a failed shard).
 fn row(plan: &Plan, point: &PlannedPoint, result: &Result<WpiPoint, WpiError>) -> Result<Evaluated, Failure> {
-    let row = rows::wpi_row(plan, point, result).map_err(Failure::Io)?;
+    let row = rows::wpi_row(plan, point, result).map_err(|e| Failure::Io(e.into()))?;
     let summary = match result {
         Ok(r) if r.kept => format!("{} (wpi sign {:+}, beta {:.3})", class_of(r.sign), r.sign, r.beta),
         Ok(r) => format!("sign {:+} dropped by the beta filter (beta {:.3})", r.sign, r.beta),

@@ -7,7 +7,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use anyhow::{Context, Result};
+use super::Cause;
+use super::error::{FileError, Result, at};
 
 static COUNTER: AtomicU64 = AtomicU64::new(0);
 
@@ -20,31 +21,30 @@ pub fn temp_path(path: &Path) -> PathBuf {
 }
 
 /// Write a file atomically with `fill`, creating its directory if needed.
-pub fn write_with(path: &Path, fill: impl FnOnce(&mut File) -> Result<()>) -> Result<()> {
+pub fn write_with(path: &Path, fill: impl FnOnce(&mut File) -> Result<(), Cause>) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(dir).map_err(at("creating", dir))?;
     }
     let tmp = temp_path(path);
     let result = (|| {
-        let mut file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        fill(&mut file)?;
-        file.flush()?;
-        file.sync_all().with_context(|| format!("flushing {}", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+        let mut file = File::create(&tmp).map_err(at("creating", &tmp))?;
+        fill(&mut file).map_err(at("writing", path))?;
+        file.flush().map_err(at("writing", &tmp))?;
+        file.sync_all().map_err(at("flushing", &tmp))?;
+        std::fs::rename(&tmp, path).map_err(at("renaming into place", &tmp))
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(|e| match limit(&e) {
-        Some(why) => e.context(format!("{why} while writing {}", path.display())),
+        Some(why) => FileError::Limit { why, path: path.to_path_buf(), cause: Box::new(e) },
         None => e,
     })
 }
 
 /// What a failed write ran into, when it is a limit of the machine rather than of ipva.
-fn limit(e: &anyhow::Error) -> Option<&'static str> {
-    let code = e.chain().find_map(|c| c.downcast_ref::<std::io::Error>().and_then(std::io::Error::raw_os_error))?;
-    match code {
+fn limit(e: &FileError) -> Option<&'static str> {
+    match e.os_code()? {
         libc::EFBIG => {
             Some("the file size limit was reached (`ulimit -f`; raise it, then rerun: finished points are kept)")
         }

@@ -11,10 +11,12 @@
 
 pub mod atomic;
 pub mod checksum;
+pub mod error;
 pub mod number;
 pub mod stream;
 pub mod table;
 
+pub use error::FileError;
 pub use table::{Meta, Table};
 
 /// The git commit the engine was built from (`unknown` outside a git checkout).

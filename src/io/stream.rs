@@ -12,7 +12,6 @@ use std::sync::Arc;
 
 use crate::arrow::datatypes::{Schema, SchemaRef};
 use crate::arrow::record_batch::RecordBatch;
-use anyhow::{Context, Result};
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -22,6 +21,7 @@ use parquet::file::properties::WriterProperties;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 
 use super::checksum::{self, Streaming};
+use super::error::{FileError, Result, at};
 use super::table::Meta;
 
 /// Rows per row group of a streamed file, and per batch read back: a few MB of the widest
@@ -51,7 +51,7 @@ impl StreamWriter {
     /// added when it finishes).
     pub fn create(path: &Path, schema: &Schema, meta: &Meta) -> Result<StreamWriter> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            std::fs::create_dir_all(dir).map_err(at("creating", dir))?;
         }
         let tmp = super::atomic::temp_path(path);
         let kv = meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect();
@@ -65,9 +65,8 @@ impl StreamWriter {
             schema.fields().clone(),
             meta.iter().map(|(k, v)| (k.clone(), v.clone())).collect::<HashMap<_, _>>(),
         ));
-        let file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        let writer = ArrowWriter::try_new(file, schema.clone(), Some(props))
-            .with_context(|| format!("writing {}", path.display()))?;
+        let file = File::create(&tmp).map_err(at("creating", &tmp))?;
+        let writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(at("writing", path))?;
         Ok(StreamWriter {
             path: path.to_path_buf(),
             tmp,
@@ -94,8 +93,9 @@ impl StreamWriter {
         let batch = crate::arrow::compute::concat_batches(&self.schema, &self.pending)?;
         self.pending.clear();
         self.checksum.add(&batch);
-        let writer = self.writer.as_mut().context("writing to a finished file")?;
-        writer.write(&batch).with_context(|| format!("writing {}", self.path.display()))
+        let writer =
+            self.writer.as_mut().ok_or_else(|| FileError::at("writing", &self.path, "the file is finished"))?;
+        writer.write(&batch).map_err(at("writing", &self.path))
     }
 
     /// Add the checksum, close, flush to disk and rename into place; or, where the file there
@@ -103,7 +103,8 @@ impl StreamWriter {
     /// ([`super::table::unchanged`]), leave it and drop the new one.
     pub fn finish(mut self) -> Result<()> {
         self.flush()?;
-        let mut writer = self.writer.take().context("finishing a finished file")?;
+        let mut writer =
+            self.writer.take().ok_or_else(|| FileError::at("finishing", &self.path, "the file is finished"))?;
         let sum = self.checksum.finish();
         let mut meta = self.meta.clone();
         meta.insert(checksum::KEY.to_string(), sum.clone());
@@ -112,14 +113,14 @@ impl StreamWriter {
             return Ok(());
         }
         writer.append_key_value_metadata(KeyValue::new(checksum::KEY.to_string(), sum));
-        let inner = || -> Result<()> {
+        let inner = || -> std::result::Result<(), super::Cause> {
             let mut file = writer.into_inner()?;
             file.flush()?;
             file.sync_all()?;
             std::fs::rename(&self.tmp, &self.path)?;
             Ok(())
         };
-        inner().with_context(|| format!("writing {}", self.path.display()))
+        inner().map_err(at("writing", &self.path))
     }
 }
 
@@ -133,27 +134,26 @@ impl Drop for StreamWriter {
 
 /// The row count and ipva metadata of a Parquet file, from its footer alone.
 pub fn footer(path: &Path) -> Result<(u64, Meta)> {
-    let inner = || -> Result<(u64, Meta)> {
+    let inner = || -> std::result::Result<(u64, Meta), super::Cause> {
         let reader = SerializedFileReader::new(File::open(path)?)?;
         let file = reader.metadata().file_metadata();
         let meta = super::table::ipva_meta(file.key_value_metadata());
         Ok((file.num_rows().max(0) as u64, meta))
     };
-    inner().with_context(|| format!("reading the footer of {}", path.display()))
+    inner().map_err(at("reading the footer of", path))
 }
 
 /// The columns `names` of a Parquet file (those it has, in file order), [`ROW_GROUP_ROWS`] rows
 /// at a time, without its metadata in the schema.
 pub fn batches(path: &Path, names: &[&str]) -> Result<impl Iterator<Item = Result<RecordBatch>> + use<>> {
-    let file = File::open(path).with_context(|| format!("reading {}", path.display()))?;
-    let builder =
-        ParquetRecordBatchReaderBuilder::try_new(file).with_context(|| format!("reading {}", path.display()))?;
+    let file = File::open(path).map_err(at("reading", path))?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(at("reading", path))?;
     let roots = super::table::positions(builder.schema(), names);
     let mask = ProjectionMask::roots(builder.parquet_schema(), roots);
     let reader = builder.with_projection(mask).with_batch_size(ROW_GROUP_ROWS).build()?;
     let path = path.to_path_buf();
     Ok(reader.map(move |b| {
-        let b = b.with_context(|| format!("reading {}", path.display()))?;
+        let b = b.map_err(at("reading", &path))?;
         let plain = Arc::new(Schema::new(b.schema().fields().clone()));
         Ok(b.with_schema(plain)?)
     }))
@@ -161,9 +161,8 @@ pub fn batches(path: &Path, names: &[&str]) -> Result<impl Iterator<Item = Resul
 
 /// The Arrow schema of a Parquet file, without its metadata.
 pub fn schema(path: &Path) -> Result<SchemaRef> {
-    let file = File::open(path).with_context(|| format!("reading {}", path.display()))?;
-    let builder =
-        ParquetRecordBatchReaderBuilder::try_new(file).with_context(|| format!("reading {}", path.display()))?;
+    let file = File::open(path).map_err(at("reading", path))?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(at("reading", path))?;
     Ok(Arc::new(Schema::new(builder.schema().fields().clone())))
 }
 

@@ -17,12 +17,13 @@ use crate::arrow::array::{
 use crate::arrow::buffer::OffsetBuffer;
 use crate::arrow::datatypes::{DataType, Field, Int8Type, Schema};
 use crate::arrow::record_batch::RecordBatch;
-use anyhow::{Context, Result, bail};
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
+
+use super::error::{FileError, Result, at};
 
 /// Key-value metadata of a file, sorted by key.
 pub type Meta = BTreeMap<String, String>;
@@ -122,7 +123,7 @@ impl Table {
             .schema()
             .column_with_name(name)
             .map(|(i, f)| (i, f.clone()))
-            .with_context(|| format!("column `{name}` missing"))?;
+            .ok_or_else(|| FileError::column(name, "missing"))?;
         let unit = field.metadata().get("unit").cloned().unwrap_or_default();
         self.push(name, &unit, batch.column(i).clone(), field.is_nullable());
         Ok(())
@@ -200,7 +201,6 @@ fn write_with(path: &Path, batch: &RecordBatch, meta: &Meta, compression: Compre
         writer.close()?;
         Ok(())
     })
-    .with_context(|| format!("writing {}", path.display()))
 }
 
 /// The `ipva.*` entries of a file's key-value metadata.
@@ -228,7 +228,7 @@ pub fn whole_file(path: &Path) -> std::io::Result<bytes::Bytes> {
 
 /// Read a whole Parquet file: its rows as one batch and its key-value metadata.
 pub fn read(path: &Path) -> Result<(RecordBatch, Meta)> {
-    let inner = || -> Result<(RecordBatch, Meta)> {
+    let inner = || -> std::result::Result<(RecordBatch, Meta), super::Cause> {
         let builder = ParquetRecordBatchReaderBuilder::try_new(whole_file(path)?)?;
         let meta = ipva_meta(builder.metadata().file_metadata().key_value_metadata());
         // The reader copies the file's key-value metadata into the schema; keep it only in
@@ -237,7 +237,7 @@ pub fn read(path: &Path) -> Result<(RecordBatch, Meta)> {
         let batches = builder.build()?.collect::<Result<Vec<_>, _>>()?;
         Ok((crate::arrow::compute::concat_batches(&schema, &batches)?, meta))
     };
-    inner().with_context(|| format!("reading {}", path.display()))
+    inner().map_err(at("reading", path))
 }
 
 /// Read a whole Parquet file and check its values against the checksum it carries: a file
@@ -247,8 +247,8 @@ pub fn read(path: &Path) -> Result<(RecordBatch, Meta)> {
 pub fn read_verified(path: &Path) -> std::result::Result<(RecordBatch, Meta), super::checksum::Damage> {
     use super::checksum::{Damage, verify};
     let (batch, meta) = read(path).map_err(|e| {
-        // The chain without the "reading PATH" context: the caller names the file.
-        let causes: Vec<String> = e.chain().skip(1).map(|c| c.to_string()).collect();
+        // The causes without the "reading PATH" line: the caller names the file.
+        let causes = e.causes();
         Damage::Unreadable(if causes.is_empty() { e.to_string() } else { causes.join(": ") })
     })?;
     verify(&batch, &meta)?;
@@ -259,14 +259,14 @@ pub fn read_verified(path: &Path) -> std::result::Result<(RecordBatch, Meta), su
 pub fn require<'a>(meta: &'a Meta, key: &str, path: &Path) -> Result<&'a str> {
     match meta.get(key) {
         Some(v) => Ok(v),
-        None => bail!("{}: not an ipva file (metadata `{key}` missing)", path.display()),
+        None => Err(FileError::NotIpva { path: path.to_path_buf(), key: key.to_string() }),
     }
 }
 
 /// A text column by name, stored plain or dictionary-encoded (`pdf_class` is a dictionary;
 /// files of engines before 0.2 hold it plain); a null reads as "".
 pub fn strings(batch: &RecordBatch, name: &str) -> Result<Vec<String>> {
-    let c = batch.column_by_name(name).with_context(|| format!("column `{name}` missing"))?;
+    let c = batch.column_by_name(name).ok_or_else(|| FileError::column(name, "missing"))?;
     let plain = match c.data_type() {
         DataType::Utf8 => c.clone(),
         // A column without rows may have an empty dictionary, which has no keys to normalize.
@@ -276,9 +276,9 @@ pub fn strings(batch: &RecordBatch, name: &str) -> Result<Vec<String>> {
             let keys = UInt32Array::from_iter_values(dict.normalized_keys().into_iter().map(|k| k as u32));
             crate::arrow::compute::take(dict.values().as_ref(), &keys, None)?
         }
-        other => bail!("column `{name}` is {other}, not text"),
+        other => return Err(FileError::column(name, format!("is {other}, not text"))),
     };
-    let a = plain.as_any().downcast_ref::<StringArray>().with_context(|| format!("column `{name}` is not text"))?;
+    let a = plain.as_any().downcast_ref::<StringArray>().ok_or_else(|| FileError::column(name, "is not text"))?;
     Ok((0..a.len()).map(|i| if c.is_null(i) { String::new() } else { a.value(i).to_string() }).collect())
 }
 
@@ -286,8 +286,8 @@ pub fn strings(batch: &RecordBatch, name: &str) -> Result<Vec<String>> {
 pub fn column<'a, T: Array + 'static>(batch: &'a RecordBatch, name: &str) -> Result<&'a T> {
     batch
         .column_by_name(name)
-        .with_context(|| format!("column `{name}` missing"))?
+        .ok_or_else(|| FileError::column(name, "missing"))?
         .as_any()
         .downcast_ref::<T>()
-        .with_context(|| format!("column `{name}` has an unexpected type"))
+        .ok_or_else(|| FileError::column(name, "has an unexpected type"))
 }

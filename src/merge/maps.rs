@@ -138,7 +138,7 @@ impl<'a> Output<'a> {
             let meta = rows::meta(self.plan, self.content, None, units);
             self.writer = Some(StreamWriter::create(&self.path, &batch.schema(), &meta)?);
         }
-        self.writer.as_mut().map_or(Ok(()), |w| w.write(&batch))
+        Ok(self.writer.as_mut().map_or(Ok(()), |w| w.write(&batch))?)
     }
 
     fn finish(self) -> Result<PathBuf> {

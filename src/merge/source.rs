@@ -7,8 +7,7 @@ use std::sync::Arc;
 
 use crate::arrow::datatypes::{Schema, SchemaRef};
 use crate::arrow::record_batch::RecordBatch;
-use anyhow::Result;
-
+use crate::io::error::Result;
 use crate::io::stream::{self, ROW_GROUP_ROWS};
 
 /// Where the merged points are.

@@ -7,11 +7,11 @@
 
 use std::path::{Path, PathBuf};
 
+use super::source::Points;
 use crate::arrow::array::{Array, Float64Array, ListArray, StringArray, UInt64Array};
 use crate::arrow::record_batch::RecordBatch;
-use anyhow::{Context, Result};
-
-use super::source::Points;
+use crate::io::FileError;
+use crate::io::error::Result;
 use crate::io::stream::StreamWriter;
 use crate::io::table::{self, Table};
 use crate::sweep_spec::Plan;
@@ -32,9 +32,12 @@ fn lists<'a>(batch: &'a RecordBatch, name: &str) -> Result<&'a ListArray> {
     table::column::<ListArray>(batch, name)
 }
 
-fn row_values(list: &ListArray, row: usize) -> Result<Vec<f64>> {
+fn row_values(list: &ListArray, name: &str, row: usize) -> Result<Vec<f64>> {
     let values = list.value(row);
-    let floats = values.as_any().downcast_ref::<Float64Array>().context("a psd list column is not of floats")?;
+    let floats = values
+        .as_any()
+        .downcast_ref::<Float64Array>()
+        .ok_or_else(|| FileError::column(name, "is not of float lists"))?;
     Ok(floats.values().to_vec())
 }
 
@@ -45,19 +48,16 @@ fn signal_rows(batch: &RecordBatch, signal: &str) -> Result<Table> {
     let omega = lists(batch, OMEGA)?;
     let (mut point, mut key) = (Vec::new(), Vec::new());
     let (mut w, mut psd, mut se, mut linear) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let columns = [
-        lists(batch, &format!("psd_{signal}"))?,
-        lists(batch, &format!("psd_{signal}_se"))?,
-        lists(batch, &format!("psd_{signal}_linear"))?,
-    ];
+    let names = [format!("psd_{signal}"), format!("psd_{signal}_se"), format!("psd_{signal}_linear")];
+    let columns = [lists(batch, &names[0])?, lists(batch, &names[1])?, lists(batch, &names[2])?];
     for r in 0..batch.num_rows() {
-        let bins = row_values(omega, r)?;
-        let [p, s, l] = [row_values(columns[0], r)?, row_values(columns[1], r)?, row_values(columns[2], r)?];
-        anyhow::ensure!(
-            [p.len(), s.len(), l.len()].iter().all(|&n| n == bins.len()),
-            "point {}: psd_{signal} lists have different lengths",
-            index.value(r)
-        );
+        let bins = row_values(omega, OMEGA, r)?;
+        let [p, s, l] = [0, 1, 2].map(|c| row_values(columns[c], &names[c], r));
+        let [p, s, l] = [p?, s?, l?];
+        if [p.len(), s.len(), l.len()].iter().any(|&n| n != bins.len()) {
+            let problem = format!("holds at point {} a list of another length than {OMEGA}", index.value(r));
+            return Err(FileError::column(&names[0], problem));
+        }
         for b in 0..bins.len() {
             point.push(index.value(r));
             key.push(keys.value(r).to_string());

@@ -120,7 +120,7 @@ pub fn merge(grid: &Plan, prune: &Prune, dir: &Path) -> Result<Merged, PruneErro
 /// The strategy's fill of the grid, written with the maps, surfaces and spectra, inside the
 /// merge record.
 fn write(grid: &Plan, strategy: &dyn Strategy, done: &[StageRows], dir: &Path) -> Result<Merged, PruneError> {
-    let record = |e: anyhow::Error| PruneError::Merge(merge::io(e));
+    let record = |e: crate::io::FileError| PruneError::Merge(merge::io(e));
     crate::results::merged::begin(grid, dir).map_err(record)?;
     let merged = fill_and_write(grid, strategy, done, dir)?;
     crate::results::merged::finish(dir).map_err(record)?;

@@ -25,11 +25,17 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 
 use super::ResultsDir;
+use crate::io::FileError;
+use crate::io::error::{Result, at};
 use crate::sweep_spec::Plan;
+
+/// A command that reads merged outputs, refused: what is wrong and the command that redoes it.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct NotMerged(String);
 
 /// The environment variable that stops a merge after the named output (tests only).
 pub const STOP_AFTER_ENV: &str = "IPVA_TEST_STOP_MERGE_AFTER";
@@ -79,16 +85,16 @@ impl Completeness {
     }
 
     /// A refusal for a command that reads the merged outputs, or `Ok` when they are complete.
-    pub fn require(&self, dir: &Path) -> Result<()> {
+    pub fn require(&self, dir: &Path) -> std::result::Result<(), NotMerged> {
         match self {
             Completeness::Complete => Ok(()),
-            Completeness::NotMerged => anyhow::bail!(
+            Completeness::NotMerged => Err(NotMerged(format!(
                 "{}: not merged yet (no {}); merge it first: ipva merge {}",
                 dir.display(),
                 super::POINTS_FILE,
                 dir.display()
-            ),
-            Completeness::Incomplete { .. } => anyhow::bail!("{}", self.describe(dir)),
+            ))),
+            Completeness::Incomplete { .. } => Err(NotMerged(self.describe(dir))),
         }
     }
 
@@ -114,14 +120,14 @@ fn record_path(dir: &Path) -> PathBuf {
 fn read(dir: &Path) -> Result<Option<Record>> {
     let path = record_path(dir);
     match std::fs::read_to_string(&path) {
-        Ok(text) => Ok(Some(serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?)),
+        Ok(text) => Ok(Some(serde_json::from_str(&text).map_err(at("reading", &path))?)),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(e).with_context(|| format!("reading {}", path.display())),
+        Err(e) => Err(FileError::at("reading", &path, e)),
     }
 }
 
 fn store(dir: &Path, record: &Record) -> Result<()> {
-    let text = serde_json::to_string_pretty(record)? + "\n";
+    let text = serde_json::to_string_pretty(record).map_err(at("writing", &record_path(dir)))? + "\n";
     crate::io::atomic::write(&record_path(dir), text.as_bytes())
 }
 
@@ -164,8 +170,9 @@ pub fn begin(plan: &Plan, dir: &Path) -> Result<()> {
 
 /// After the merge has written `path` (a file in `dir`) whole.
 pub fn wrote(dir: &Path, path: &Path) -> Result<()> {
-    let mut record = read(dir)?.context("a merge output recorded without a merge record")?;
-    let bytes = std::fs::metadata(path).with_context(|| format!("reading {}", path.display()))?.len();
+    let no_record = || FileError::at("updating", &record_path(dir), "a merge output recorded without a merge record");
+    let mut record = read(dir)?.ok_or_else(no_record)?;
+    let bytes = std::fs::metadata(path).map_err(at("reading", path))?.len();
     let checksum = crate::io::stream::footer(path).ok().and_then(|(_, m)| m.get(crate::io::checksum::KEY).cloned());
     let name = file_name(path);
     record.written.retain(|o| o.file != name);
@@ -177,7 +184,8 @@ pub fn wrote(dir: &Path, path: &Path) -> Result<()> {
 
 /// After the merge's last output: the directory is merged.
 pub fn finish(dir: &Path) -> Result<()> {
-    let mut record = read(dir)?.context("a merge finished without a merge record")?;
+    let no_record = || FileError::at("updating", &record_path(dir), "a merge finished without a merge record");
+    let mut record = read(dir)?.ok_or_else(no_record)?;
     record.state = State::Complete;
     store(dir, &record)
 }
@@ -190,7 +198,8 @@ pub fn check(dir: &Path) -> Completeness {
         // Merged before ipva kept records: the points table stands for the merge.
         Ok(None) => return if points.exists() { Completeness::Complete } else { Completeness::NotMerged },
         Err(e) => {
-            return Completeness::Incomplete { why: format!("{e:#}"), missing: vec![file_name(&record_path(dir))] };
+            let why = crate::io::error_chain(&e);
+            return Completeness::Incomplete { why, missing: vec![file_name(&record_path(dir))] };
         }
     };
     let mut missing: Vec<String> = Vec::new();

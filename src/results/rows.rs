@@ -36,8 +36,6 @@
 //!
 //! Nothing here depends on timing or thread count, so rows compare bit for bit.
 
-use anyhow::{Result, bail};
-
 use crate::detect::moments::{MomentPrediction, moments_of};
 use crate::ensemble::pdf::PdfClass;
 use crate::ensemble::point::PointResult;
@@ -47,15 +45,31 @@ use crate::model::{Value, params};
 use crate::shard::ShardId;
 use crate::sweep_spec::{Evaluation, Plan, PlannedPoint};
 
+/// Rows that cannot be built: a caller's mistake, not the user's.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RowsError {
+    #[error("no rows to write")]
+    NoRows,
+    #[error("{0} lists differ between points of one sweep")]
+    Differ(&'static str),
+    #[error("{0} rows for a sweep that is not evaluated by that method")]
+    WrongMethod(&'static str),
+    #[error(transparent)]
+    Table(#[from] crate::io::FileError),
+}
+
+type Result<T> = std::result::Result<T, RowsError>;
+
 /// Rows for finished points of a plan, in the order given.
 pub fn point_rows(plan: &Plan, rows: &[(&PlannedPoint, &PointResult)]) -> Result<Table> {
     let Some((_, first)) = rows.first() else {
-        bail!("no rows to write");
+        return Err(RowsError::NoRows);
     };
     for (_, r) in rows {
         let names = |r: &PointResult| r.metrics.iter().map(|m| m.name).collect::<Vec<_>>();
         if names(r) != names(first) {
-            bail!("metric lists differ between points of one sweep");
+            return Err(RowsError::Differ("metric"));
         }
     }
     let mut t = Table::default();
@@ -214,7 +228,7 @@ fn sequential_columns(t: &mut Table, rows: &[(&PlannedPoint, &PointResult)]) {
 /// provenance.
 pub fn moment_rows(plan: &Plan, rows: &[(&PlannedPoint, &MomentPrediction)]) -> Result<Table> {
     let Evaluation::Moments { param, reference } = plan.method.evaluation else {
-        bail!("moment rows for a sweep that is not evaluated by the moment method");
+        return Err(RowsError::WrongMethod("moment"));
     };
     let mut t = Table::default();
     let points: Vec<&PlannedPoint> = rows.iter().map(|(p, _)| *p).collect();
@@ -250,7 +264,7 @@ pub fn averaged_rows(
     rows: &[(&PlannedPoint, &crate::detect::averaged::AveragedPrediction)],
 ) -> Result<Table> {
     if plan.method.evaluation != Evaluation::Averaged {
-        bail!("averaged rows for a sweep that is not evaluated by the averaged dynamics");
+        return Err(RowsError::WrongMethod("averaged-dynamics"));
     }
     let mut t = Table::default();
     let points: Vec<&PlannedPoint> = rows.iter().map(|(p, _)| *p).collect();
@@ -287,7 +301,7 @@ pub fn wpi_row(
     result: &std::result::Result<crate::detect::wpi::WpiPoint, crate::detect::wpi::WpiError>,
 ) -> Result<Table> {
     if plan.method.evaluation != Evaluation::Wpi {
-        bail!("WPI rows for a plan that is not evaluated by the WPI detector");
+        return Err(RowsError::WrongMethod("WPI"));
     }
     let mut t = Table::default();
     identity_columns(&mut t, plan, &[point]);
@@ -324,7 +338,7 @@ fn spectra_columns(t: &mut Table, rows: &[(&PlannedPoint, &PointResult)]) -> Res
     let signals = |r: &PointResult| r.spectra.iter().map(|s| s.spectrum.signal).collect::<Vec<_>>();
     let first = signals(rows[0].1);
     if rows.iter().any(|(_, r)| signals(r) != first) {
-        bail!("spectrum lists differ between points of one sweep");
+        return Err(RowsError::Differ("spectrum"));
     }
     let Some(bins) = rows[0].1.spectra.first().map(|s| s.spectrum.omega.as_slice()) else {
         return Ok(());

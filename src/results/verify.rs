@@ -78,7 +78,7 @@ pub fn shard(plan: &Plan, id: ShardId, path: &Path) -> FileVerdict {
 /// keys are checked where the rows are used (`run`, `merge`). Its metadata, or the verdict.
 pub fn shard_footer(plan: &Plan, id: ShardId, path: &Path) -> Result<Meta, FileVerdict> {
     let (rows, meta) = crate::io::stream::footer(path).map_err(|e| {
-        let causes: Vec<String> = e.chain().skip(1).map(|c| c.to_string()).collect();
+        let causes = e.causes();
         FileVerdict::Damaged(format!("it cannot be read ({})", causes.join(": ")))
     })?;
     let hash = meta.get("ipva.spec_hash").map_or("none", String::as_str);

@@ -46,7 +46,7 @@ impl Evaluator for MonteCarlo {
             Err(EvaluateError::Ensemble(EnsembleError::Cancelled)) => return Err(Failure::Cancelled),
             Err(e) => return Err(Failure::Point(e.to_string())),
         };
-        let row = rows::point_rows(plan, &[(point, &r)]).map_err(Failure::Io)?;
+        let row = rows::point_rows(plan, &[(point, &r)]).map_err(|e| Failure::Io(e.into()))?;
         let summary = match &r.sequential {
             Some(o) => format!(
                 "{} after {} of {} realizations ({})",
