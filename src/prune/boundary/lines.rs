@@ -46,9 +46,37 @@ pub(super) fn common_class(cells: &Cells, of: &[usize]) -> Option<PdfClass> {
     (first != PdfClass::Undetermined && classes.iter().all(|&c| c == first)).then_some(first)
 }
 
+/// Whether the class boundary may cross the box with these (computed) corners: two different
+/// determined classes among them, or curvature estimates of both signs. Corners of one sign
+/// that are undetermined only (near zero at their cap, as a whole strip of cells along the
+/// boundary is on a fine grid) do not open the box: a smooth curvature that has one sign at
+/// the four corners of a small box has no zero inside it, unless the boundary enters and leaves
+/// between two corners, and then a neighbouring box sees the sign change.
+pub(super) fn may_cross(cells: &Cells, corner: &[usize]) -> bool {
+    let computed: Vec<Computed> = corner.iter().filter_map(|&k| cells.computed[k]).collect();
+    let determined: Vec<PdfClass> = computed.iter().map(|c| c.class).filter(|&c| c != PdfClass::Undetermined).collect();
+    if classes_differ(&determined) {
+        return true;
+    }
+    let signs: Vec<bool> = computed.iter().filter(|c| c.curvature.is_finite()).map(|c| c.curvature > 0.0).collect();
+    if signs.windows(2).any(|w| w[0] != w[1]) {
+        return true;
+    }
+    // Without curvature estimates (a model without an angle), the classes alone: a box is
+    // closed only by one determined class at every corner.
+    signs.is_empty() && (determined.len() < computed.len() || computed.is_empty())
+}
+
+fn classes_differ(determined: &[PdfClass]) -> bool {
+    determined.windows(2).any(|w| w[0] != w[1])
+}
+
 /// The refine stage of spacing `h`: the uncomputed spacing-h lattice cells of every box of
-/// the spacing-2h lattice whose corners are all computed but not all of one determined class.
-pub(super) fn refine(cells: &Cells, h: usize) -> Vec<usize> {
+/// the spacing-2h lattice whose corners are all computed and which the boundary may cross
+/// ([`may_cross`]), box by box: first the boxes whose corners hold two determined classes
+/// (a class change is certain there), then the others, each in grid order (the order a
+/// budget that cannot pay for all of them takes them in).
+pub(super) fn refine(cells: &Cells, h: usize) -> Vec<Vec<usize>> {
     let spans: Vec<Vec<(usize, usize)>> = cells
         .lengths
         .iter()
@@ -66,17 +94,22 @@ pub(super) fn refine(cells: &Cells, h: usize) -> Vec<usize> {
             })
             .collect();
     }
-    let mut chosen: Vec<usize> = Vec::new();
+    let mut chosen: Vec<(bool, Vec<usize>)> = Vec::new();
     for (lo, hi) in &boxes {
         let corner = corners(cells, lo, hi);
-        if corner.iter().any(|&k| cells.computed[k].is_none()) || common_class(cells, &corner).is_some() {
+        if corner.iter().any(|&k| cells.computed[k].is_none()) || !may_cross(cells, &corner) {
             continue;
         }
-        chosen.extend(box_cells(cells, lo, hi, h).into_iter().filter(|&k| cells.computed[k].is_none()));
+        let determined: Vec<PdfClass> = corner
+            .iter()
+            .filter_map(|&k| cells.computed[k].map(|c| c.class))
+            .filter(|&c| c != PdfClass::Undetermined)
+            .collect();
+        let open = box_cells(cells, lo, hi, h).into_iter().filter(|&k| cells.computed[k].is_none()).collect();
+        chosen.push((!classes_differ(&determined), open));
     }
-    chosen.sort_unstable();
-    chosen.dedup();
-    chosen
+    chosen.sort_by_key(|(sign_only, _)| *sign_only);
+    chosen.into_iter().map(|(_, open)| open).collect()
 }
 
 /// A crossing of one grid line, in grid-index units along its axis.
@@ -247,7 +280,7 @@ mod tests {
         let mut h = 8;
         while h > 1 {
             h /= 2;
-            for k in refine(&grid, h) {
+            for k in refine(&grid, h).concat() {
                 let c = grid.coords(k);
                 assert!((8..=16).contains(&c[1]), "refined {c:?} far from the boundary at h = {h}");
                 grid.computed[k] = Some(Computed { curvature: f64::NAN, se: f64::NAN, class: truth(&c), level: 0 });
@@ -259,6 +292,27 @@ mod tests {
         let total = grid.computed.iter().filter(|c| c.is_some()).count();
         // 33 rows × 3 columns at the finest level, the coarser levels' few: far below the area.
         assert!(total < 33 * 33 / 4, "computed {total} of {}", 33 * 33);
+    }
+
+    /// Undetermined corners of one sign keep a box closed; a sign change or two determined
+    /// classes open it; without curvatures an undetermined corner opens it.
+    #[test]
+    fn boxes_open_where_the_boundary_may_cross() {
+        let at = |curvature: f64, class| Some(Computed { curvature, se: 1.0, class, level: 0 });
+        let mut grid = cells(&[2, 2], |_| None);
+        let set = |grid: &mut Cells, v: [Option<Computed>; 4]| grid.computed = v.to_vec();
+        let (u, b, m) = (PdfClass::Undetermined, PdfClass::Bimodal, PdfClass::Monomodal);
+        let corner = [0, 1, 2, 3];
+        set(&mut grid, [at(0.1, u), at(0.2, u), at(0.3, b), at(0.05, u)]);
+        assert!(!may_cross(&grid, &corner));
+        set(&mut grid, [at(0.1, u), at(-0.2, u), at(0.3, u), at(0.05, u)]);
+        assert!(may_cross(&grid, &corner));
+        set(&mut grid, [at(f64::NAN, b), at(f64::NAN, m), at(f64::NAN, m), at(f64::NAN, m)]);
+        assert!(may_cross(&grid, &corner));
+        set(&mut grid, [at(f64::NAN, b), at(f64::NAN, u), at(f64::NAN, b), at(f64::NAN, b)]);
+        assert!(may_cross(&grid, &corner));
+        set(&mut grid, [at(f64::NAN, b), at(f64::NAN, b), at(f64::NAN, b), at(f64::NAN, b)]);
+        assert!(!may_cross(&grid, &corner));
     }
 
     #[test]

@@ -8,9 +8,14 @@
 //!    `mc-refine`'s coarse stage, each cell at the first cap ([`Boundary::start`]: a sixteenth
 //!    of the sweep's `realizations`, at least the sequential ensemble's first batch);
 //! 2. **refine-h** (h = stride/2, stride/4, …, 1): the spacing-h lattice cells inside every
-//!    lattice box of spacing 2h whose corners are not all of one determined class — a
-//!    quadtree (in n-D, a 2ⁿ-tree) refinement of the class map down to neighbouring cells,
-//!    whose cost grows with the boundary's length in cells, not with the grid's area;
+//!    lattice box of spacing 2h that the boundary may cross (corners of two determined
+//!    classes, or curvature estimates of both signs: [`lines::may_cross`]) — a quadtree (in
+//!    n-D, a 2ⁿ-tree) refinement of the class map down to neighbouring cells, whose cost grows
+//!    with the boundary's length in cells, not with the grid's area (boxes whose corners are
+//!    merely undetermined, of one sign, stay closed: on a fine grid a strip of cells several
+//!    cells wide along the boundary is undetermined at the first cap). Whole boxes, sure
+//!    class changes first, as far as the budget (less the audit's reserve) pays for them at
+//!    the first cap;
 //! 3. **locate-k**: every line of the grid along every axis is read by the boundary
 //!    estimator ([`crate::boundary::locate`], the merge's: a GLS line over four points around
 //!    each sign change of the curvature ∂²p/∂φ² at φ = 0, the seed's P-bifurcation criterion
@@ -151,6 +156,25 @@ impl Boundary {
         audit_count(self.audit, cells.computed.iter().filter(|c| c.is_none()).count()) as u64 * self.start
     }
 
+    /// The cells of `boxes`, whole boxes in their order, as many as the budget less the audit's
+    /// reserve pays for with every cell at the first cap.
+    fn affordable_boxes(&self, cells: &Cells, boxes: Vec<Vec<usize>>) -> Vec<usize> {
+        let left = self.budget.saturating_sub(cells.spent).saturating_sub(self.audit_reserve(cells));
+        let affordable = (left / self.start.max(1)) as usize;
+        let mut chosen: Vec<usize> = Vec::new();
+        for open in boxes {
+            let mut with = chosen.clone();
+            with.extend(open);
+            with.sort_unstable();
+            with.dedup();
+            if with.len() > affordable {
+                break;
+            }
+            chosen = with;
+        }
+        chosen
+    }
+
     /// The audit stage: the `audit` share of the boundary-filled cells (at least one where the
     /// share is positive), those with the smallest draw of (seed, key), at the first cap, as
     /// far as the budget allows.
@@ -191,7 +215,7 @@ impl Strategy for Boundary {
         if let Phase::Refining(mut h) = phase {
             while h > 1 {
                 h /= 2;
-                let refine = lines::refine(&cells, h);
+                let refine = self.affordable_boxes(&cells, lines::refine(&cells, h));
                 if !refine.is_empty() {
                     return Ok(Some(self.stage_at(grid, format!("refine-{h}"), refine, 0)));
                 }
