@@ -222,3 +222,70 @@ fn boundary_keys_are_refused_with_file_line_and_range() {
         "{err}"
     );
 }
+
+/// The per-line crossings and the local surface's (`ipva::boundary::surface`) on the committed
+/// uniform 30 × 30 class-F map (`results/ch3-class-f-map-30`, every cell by sequential Monte
+/// Carlo), in grid cells: (crossings, bounded intervals, median half-width of the bounded ones,
+/// intervals narrower than half a cell, crossings the surface located).
+fn class_f_crossings(pool: Option<ipva::boundary::Pool>) -> (usize, usize, f64, usize, usize) {
+    use ipva::arrow::array::{Array, Float64Array, UInt64Array};
+    use ipva::boundary::{Field, Settings, surface};
+    use ipva::ensemble::pdf::PdfClass;
+    let t = read(&Path::new(env!("CARGO_MANIFEST_DIR")).join("results/ch3-class-f-map-30/points.parquet"));
+    let column = |name: &str| -> Vec<f64> {
+        let c = t.column_by_name(name).unwrap().as_any().downcast_ref::<Float64Array>().unwrap().clone();
+        (0..c.len()).map(|i| if c.is_null(i) { f64::NAN } else { c.value(i) }).collect()
+    };
+    let index = |values: &[f64]| -> Vec<usize> {
+        let mut distinct = values.to_vec();
+        distinct.sort_by(f64::total_cmp);
+        distinct.dedup();
+        assert_eq!(distinct.len(), 30);
+        values.iter().map(|v| distinct.iter().position(|d| d == v).unwrap()).collect()
+    };
+    let (d, xi) = (index(&column("d")), index(&column("xi_e")));
+    let (curvature, se) = (column("curvature"), column("curvature_se"));
+    let classes = texts(&t, "pdf_class");
+    let used = t.column_by_name("realizations").unwrap().as_any().downcast_ref::<UInt64Array>().unwrap().clone();
+    let mut field = (vec![f64::NAN; 900], vec![f64::NAN; 900], vec![PdfClass::Undetermined; 900], vec![0; 900]);
+    for r in 0..t.num_rows() {
+        let k = d[r] * 30 + xi[r];
+        field.0[k] = curvature[r];
+        field.1[k] = se[r] * se[r];
+        field.2[k] = PdfClass::from_name(&classes[r]).unwrap_or(PdfClass::Undetermined);
+        field.3[k] = used.value(r);
+    }
+    let positions = vec![(0..30).map(f64::from).collect::<Vec<f64>>(); 2];
+    let field = Field {
+        lengths: &[30, 30],
+        positions: &positions,
+        curvature: &field.0,
+        variance: &field.1,
+        class: &field.2,
+        realizations: &field.3,
+    };
+    let found = surface::locate_grid(&field, &Settings::default(), pool).unwrap();
+    let odd: Vec<_> = found.iter().filter(|g| !g.crossing.sign_changes.is_multiple_of(2)).collect();
+    let mut half: Vec<f64> = odd
+        .iter()
+        .filter(|g| g.crossing.lower.is_finite() && g.crossing.upper.is_finite())
+        .map(|g| 0.5 * (g.crossing.upper - g.crossing.lower))
+        .collect();
+    half.sort_by(f64::total_cmp);
+    let narrow = half.iter().filter(|&&h| 2.0 * h < 0.5).count();
+    let pooled = odd.iter().filter(|g| g.crossing.method == surface::METHOD).count();
+    (odd.len(), half.len(), half[half.len() / 2], narrow, pooled)
+}
+
+/// On the committed class-F map's rows the surface locates most crossings and narrows their
+/// median interval against the per-line one at the same data (measured: docs/boundary-adaptive.md).
+#[test]
+fn pooled_crossings_of_the_class_f_map_are_narrower() {
+    let single = class_f_crossings(None);
+    let pooled = class_f_crossings(Some(ipva::boundary::Pool::default()));
+    eprintln!("per line (crossings, bounded, median half-width, narrower than 0.5, pooled): {single:?}");
+    eprintln!("pooled: {pooled:?}");
+    assert_eq!(single.0, pooled.0, "the same crossings");
+    assert!(pooled.2 < 0.8 * single.2, "median half-width pooled {pooled:?}, per line {single:?}");
+    assert!(pooled.3 > single.3 && 2 * pooled.4 > pooled.0, "pooled {pooled:?}, per line {single:?}");
+}

@@ -57,6 +57,10 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::ensemble::pdf::PdfClass;
 
+pub mod surface;
+
+pub use surface::{Field, GridCrossing, Pool};
+
 /// The method's name, as the `method` column of `boundaries.parquet` records it.
 pub const METHOD: &str = "gls-linear-fieller";
 
@@ -280,7 +284,9 @@ fn crossing(line: &Line, order: &[usize], first: usize, last: usize, count: usiz
 }
 
 /// The generalized least-squares line curvature = a + b (x − centre) through some points of a
-/// line, with the parameters' covariance scaled by the misfit where it exceeds one.
+/// line, with the parameters' covariance scaled by the misfit where it exceeds one. The same
+/// fit with more columns in the design (nuisance terms beside 1 and x − centre) is the local
+/// surface of [`surface`]: (a, b) are then the line's own intercept and slope.
 #[derive(Debug, Clone, Copy)]
 struct LinearFit {
     centre: f64,
@@ -302,20 +308,28 @@ impl LinearFit {
             let (p, q) = (window[i], window[j]);
             0.5 * (line.covariance[p * n + q] + line.covariance[q * n + p])
         });
-        if v.iter().any(|e| !e.is_finite()) {
+        let design = DMatrix::from_fn(m, 2, |i, j| if j == 0 { 1.0 } else { line.x[window[i]] - centre });
+        let y = DVector::from_iterator(m, window.iter().map(|&k| line.curvature[k]));
+        LinearFit::gls(centre, &design, &y, v)
+    }
+
+    /// The GLS fit of `y` (covariance `v`) on `design`, whose first two columns are 1 and
+    /// x − centre; `None` when `v` is not positive definite, the design is degenerate or has
+    /// more columns than points.
+    fn gls(centre: f64, design: &DMatrix<f64>, y: &DVector<f64>, v: DMatrix<f64>) -> Option<LinearFit> {
+        let (m, p) = design.shape();
+        if m < p || p < 2 || v.iter().any(|e| !e.is_finite()) {
             return None;
         }
         let chol = v.cholesky()?;
-        let design = DMatrix::from_fn(m, 2, |i, j| if j == 0 { 1.0 } else { line.x[window[i]] - centre });
-        let y = DVector::from_iterator(m, window.iter().map(|&k| line.curvature[k]));
-        let vinv_design = chol.solve(&design);
-        let vinv_y = chol.solve(&y);
+        let vinv_design = chol.solve(design);
+        let vinv_y = chol.solve(y);
         let normal = design.transpose() * &vinv_design;
-        let information = normal.clone().try_inverse()?;
+        let information = normal.try_inverse()?;
         let beta = &information * (design.transpose() * &vinv_y);
-        let residual = &y - &design * &beta;
+        let residual = y - design * &beta;
         let chi2 = residual.dot(&chol.solve(&residual));
-        let dof = m - 2;
+        let dof = m - p;
         let scale = if dof > 0 { (chi2 / dof as f64).max(1.0) } else { 1.0 };
         let s = [information[(0, 0)] * scale, information[(0, 1)] * scale, information[(1, 1)] * scale];
         let fit = LinearFit { centre, a: beta[0], b: beta[1], s, chi2, dof };

@@ -1,8 +1,10 @@
 //! The boundary strategy's geometry: the lattice refinement, the crossings of every line of
 //! the grid, and what each round of the locate stages computes.
 
+use std::collections::BTreeMap;
+
 use super::{Boundary, Cells, Computed};
-use crate::boundary::{self, Crossing, Line, Settings, Status};
+use crate::boundary::{self, Crossing, Field, Pool, Settings, Status};
 use crate::ensemble::pdf::PdfClass;
 
 /// The indices of the spacing-`h` lattice along an axis of `n` values: every h-th, and the last.
@@ -84,7 +86,8 @@ pub(super) struct LineCrossing {
     /// The line's cells by grid index along its axis.
     pub line: Vec<usize>,
     pub crossing: Crossing,
-    /// The grid indices of the computed points its fit used.
+    /// The computed cells (flat indices) its fit used: the local surface's window over the
+    /// neighbouring lines, or the line's own four points where the per-line fit stands.
     pub window: Vec<usize>,
 }
 
@@ -111,63 +114,37 @@ impl LineCrossing {
     }
 }
 
-/// Every line of the grid along axis `a`, as the flat indices of its cells.
-pub(super) fn lines_along(cells: &Cells, a: usize) -> Vec<Vec<usize>> {
-    let n = cells.lengths[a];
-    (0..cells.computed.len())
-        .filter(|&f| cells.coords(f)[a] == 0)
-        .map(|start| (0..n).map(|i| start + i * cells.steps[a]).collect())
-        .collect()
-}
-
-/// The crossings of one line, from its computed cells with a finite curvature and SE.
-pub(super) fn crossings(cells: &Cells, line: &[usize]) -> Vec<LineCrossing> {
-    let usable: Vec<(usize, Computed)> = line
-        .iter()
-        .enumerate()
-        .filter_map(|(i, &k)| cells.computed[k].map(|c| (i, c)))
-        .filter(|(_, c)| c.curvature.is_finite() && c.se.is_finite() && c.se > 0.0)
-        .collect();
-    if usable.len() < 2 {
-        return Vec::new();
-    }
-    let x: Vec<f64> = usable.iter().map(|(i, _)| *i as f64).collect();
-    let curvature: Vec<f64> = usable.iter().map(|(_, c)| c.curvature).collect();
-    let covariance = boundary::diagonal(&usable.iter().map(|(_, c)| c.se).collect::<Vec<_>>());
-    let class: Vec<PdfClass> = usable.iter().map(|(_, c)| c.class).collect();
-    let realizations = vec![0; usable.len()];
-    let line_of =
-        Line { x: &x, curvature: &curvature, covariance: &covariance, class: &class, realizations: &realizations };
-    let settings = Settings::default();
-    let found = boundary::locate(&line_of, &settings).unwrap_or_default();
-    found
-        .into_iter()
-        .map(|crossing| {
-            // The fit's points: half_window computed points either side of the bracket.
-            let below = x.iter().position(|&v| v == crossing.bracket.0).unwrap_or(0);
-            let above = x.iter().position(|&v| v == crossing.bracket.1).unwrap_or(x.len() - 1);
-            let lo = (below + 1).saturating_sub(settings.half_window);
-            let hi = (above + settings.half_window - 1).min(x.len() - 1);
-            let window = usable[lo..=hi].iter().map(|(i, _)| *i).collect();
-            LineCrossing { line: line.to_vec(), crossing, window }
-        })
-        .collect()
-}
-
-/// Every crossing of every line along every axis.
+/// Every crossing of every line along every axis, from the computed cells with a finite
+/// curvature and SE, in grid-index units: each line's crossings refitted by the local surface
+/// over its neighbouring lines ([`boundary::surface`], [`Pool::default`]) where that locates it.
 pub(super) fn all_crossings(cells: &Cells) -> Vec<LineCrossing> {
-    (0..cells.lengths.len())
-        .filter(|&a| cells.lengths[a] >= 2)
-        .flat_map(|a| lines_along(cells, a).into_iter().flat_map(|line| crossings(cells, &line)))
-        .collect()
+    let positions: Vec<Vec<f64>> = cells.lengths.iter().map(|&n| (0..n).map(|i| i as f64).collect()).collect();
+    let value = |f: fn(&Computed) -> f64| -> Vec<f64> {
+        cells.computed.iter().map(|c| c.as_ref().map_or(f64::NAN, f)).collect()
+    };
+    let curvature = value(|c| c.curvature);
+    let variance = value(|c| c.se * c.se);
+    let class: Vec<PdfClass> = cells.computed.iter().map(|c| c.map_or(PdfClass::Undetermined, |c| c.class)).collect();
+    let realizations = vec![0; cells.computed.len()];
+    let field = Field {
+        lengths: &cells.lengths,
+        positions: &positions,
+        curvature: &curvature,
+        variance: &variance,
+        class: &class,
+        realizations: &realizations,
+    };
+    // The field is consistent by construction: locate_grid's only errors are of lengths.
+    let found = boundary::surface::locate_grid(&field, &Settings::default(), Some(Pool::default())).unwrap_or_default();
+    found.into_iter().map(|g| LineCrossing { line: g.line, crossing: g.crossing, window: g.window }).collect()
 }
 
 /// What one crossing wider than the band asks for: cells and the level to run them at.
 fn request(boundary: &Boundary, cells: &Cells, x: &LineCrossing) -> Vec<(usize, u32)> {
     let c = &x.crossing;
-    let level = |i: usize| cells.computed[x.line[i]].map_or(0, |c| c.level);
+    let level = |k: usize| cells.computed[k].map_or(0, |c| c.level);
     let (b0, b1) = (c.bracket.0 as usize, c.bracket.1 as usize);
-    // Bisection: the uncomputed cell inside the interval nearest its centre.
+    // Bisection: the uncomputed cell of the line inside the interval nearest its centre.
     let centre = if c.status == Status::Located { c.estimate } else { 0.5 * (c.bracket.0 + c.bracket.1) };
     let inside = (0..x.line.len())
         .filter(|&i| cells.computed[x.line[i]].is_none())
@@ -177,38 +154,42 @@ fn request(boundary: &Boundary, cells: &Cells, x: &LineCrossing) -> Vec<(usize, 
         })
         .min_by(|&i, &j| (i as f64 - centre).abs().total_cmp(&(j as f64 - centre).abs()).then(i.cmp(&j)));
     if let Some(i) = inside {
-        return vec![(x.line[i], level(b0).max(level(b1)))];
+        return vec![(x.line[i], level(x.line[b0]).max(level(x.line[b1])))];
     }
-    // Else more realizations at the fit's least-sampled points.
-    let least = x.window.iter().map(|&i| level(i)).min().unwrap_or(0);
+    // Else more realizations at the least-sampled cells of the fit's window.
+    let least = x.window.iter().map(|&k| level(k)).min().unwrap_or(0);
     if least >= boundary.top() {
         return Vec::new();
     }
-    x.window.iter().filter(|&&i| level(i) == least).map(|&i| (x.line[i], least + 1)).collect()
+    x.window.iter().filter(|&&k| level(k) == least).map(|&k| (k, least + 1)).collect()
 }
 
-/// The next locate round: the requests of the lowest level, widest crossings first, as many as
-/// the budget less `reserve` allows with every cell at that level's cap; `None` when there is
-/// nothing to do or nothing affordable.
+/// The next locate round: the requests of the lowest level, as many as the budget less
+/// `reserve` allows with every cell at that level's cap — the cells asked for by most wide
+/// crossings first (a revisit of a cell in several surfaces' windows narrows them all), then
+/// those of the widest crossing, then by index; `None` when there is nothing to do or nothing
+/// affordable.
 pub(super) fn round(boundary: &Boundary, cells: &Cells, reserve: u64) -> Option<(Vec<usize>, u32)> {
-    let mut requests: Vec<(f64, usize, u32)> = Vec::new();
+    // (cell, level) → (wide crossings asking for it, the widest of their intervals).
+    let mut asked: BTreeMap<(usize, u32), (usize, f64)> = BTreeMap::new();
     for x in all_crossings(cells) {
         let width = x.width();
         if width < boundary.band {
             continue;
         }
-        requests.extend(request(boundary, cells, &x).into_iter().map(|(k, l)| (width, k, l)));
+        for key in request(boundary, cells, &x) {
+            let entry = asked.entry(key).or_insert((0, 0.0));
+            *entry = (entry.0 + 1, entry.1.max(width));
+        }
     }
-    let level = requests.iter().map(|r| r.2).min()?;
-    let mut at: Vec<(f64, usize)> = requests.iter().filter(|r| r.2 == level).map(|r| (r.0, r.1)).collect();
-    at.sort_by(|p, q| q.0.total_cmp(&p.0).then(p.1.cmp(&q.1)));
+    let level = asked.keys().map(|&(_, l)| l).min()?;
+    let mut at: Vec<(usize, f64, usize)> =
+        asked.iter().filter(|((_, l), _)| *l == level).map(|(&(k, _), &(n, w))| (n, w, k)).collect();
+    at.sort_by(|p, q| q.0.cmp(&p.0).then(q.1.total_cmp(&p.1)).then(p.2.cmp(&q.2)));
     let cost = boundary.cap_of(level);
     let mut left = boundary.budget.saturating_sub(cells.spent).saturating_sub(reserve);
     let mut chosen = Vec::new();
-    for (_, k) in at {
-        if chosen.contains(&k) {
-            continue;
-        }
+    for (_, _, k) in at {
         if left < cost {
             break;
         }
