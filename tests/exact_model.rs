@@ -190,6 +190,95 @@ fn coverage_measurement() {
     }
 }
 
+/// A 95 % interval's bounds.
+type Interval = (f64, f64);
+
+/// κ₁ of the pooled coverage test's planes: the line of [`coverage`] (κ₁ = 2) and two either
+/// side, 0.2 apart (the window-fit boundary moves by about half a κ₂ step between them).
+const KAPPA_1: [f64; 5] = [1.6, 1.8, 2.0, 2.2, 2.4];
+
+/// κ₂ of the planes: the middle five of [`LINE`], the four-point fit's window and one more.
+const KAPPA_2: [f64; 5] = [-0.7, -0.6, -0.5, -0.4, -0.3];
+
+/// The middle line's crossing on the κ₁ × κ₂ plane of [`KAPPA_1`] × [`KAPPA_2`] with `seed`
+/// (independent streams): its interval per line and pooled by the local surface
+/// (`boundary::surface`, [`boundary::Pool::default`]), and the pooled one's method; `None`
+/// where the line has no single crossing.
+fn plane_intervals(settings: &EnsembleSettings, seed: u64) -> Option<(Interval, Interval, &'static str)> {
+    let mut cells = Vec::new();
+    for &k1 in &KAPPA_1 {
+        for &k2 in &KAPPA_2 {
+            let at = [("kappa_1".into(), Value::Number(k1)), ("kappa_2".into(), Value::Number(k2))];
+            let point = PointConfig::resolve(ModelKind::LangevinCircle, &at).unwrap();
+            cells.push(monte_carlo::evaluate(&point, settings, seed, &Silent).unwrap());
+        }
+    }
+    let curvature: Vec<f64> = cells.iter().map(|r| r.curvature.second_derivative).collect();
+    let variance: Vec<f64> = cells.iter().map(|r| r.curvature.second_derivative_se.powi(2)).collect();
+    let class: Vec<PdfClass> = cells.iter().map(|r| r.curvature.class).collect();
+    let realizations: Vec<u64> = cells.iter().map(|r| r.stats.realizations).collect();
+    let positions = vec![KAPPA_1.to_vec(), KAPPA_2.to_vec()];
+    let lengths = [KAPPA_1.len(), KAPPA_2.len()];
+    let field = boundary::Field {
+        lengths: &lengths,
+        positions: &positions,
+        curvature: &curvature,
+        variance: &variance,
+        class: &class,
+        realizations: &realizations,
+    };
+    let middle = |pool| {
+        let found = boundary::surface::locate_grid(&field, &Settings::default(), pool).unwrap();
+        let on: Vec<_> = found
+            .into_iter()
+            .filter(|g| g.axis == 1 && g.line[0] == 2 * KAPPA_2.len() && g.crossing.status != Status::WithinNoise)
+            .collect();
+        match &on[..] {
+            [g] => Some(((g.crossing.lower, g.crossing.upper), g.crossing.method)),
+            _ => None,
+        }
+    };
+    let (single, _) = middle(None)?;
+    let (pooled, method) = middle(Some(boundary::Pool::default()))?;
+    Some((single, pooled, method))
+}
+
+/// 60 independent planes of 5 × 5 points, 200 realizations each at τ = 100: the share of the
+/// middle line's pooled 95 % intervals containing the exact window-fit boundary. Fails below 51
+/// of 60, the issue's floor of 85 %: with exact 95 % coverage that happens with probability
+/// P(Bin(60, 0.95) ≤ 50) = 7.4 · 10⁻⁴. And the pooled median half-width is below the per-line
+/// one at the same data by the margin measured (docs/boundary-adaptive.md).
+#[test]
+fn pooled_boundary_intervals_cover_the_exact_boundary() {
+    let settings = EnsembleSettings { realizations: 200, t_end: 100.0, burn_in: 20.0, ..Default::default() };
+    let exact =
+        window_fit_boundary(2.0, &CurvatureKernel::new(settings.curvature_window, KernelShape::Indicator)).unwrap();
+    let (mut covered, mut found, mut surface) = (0, 0, 0);
+    let (mut single, mut pooled) = (Vec::new(), Vec::new());
+    for seed in 1..=60 {
+        // A plane whose middle line has no single crossing counts as not covering.
+        let Some((s, p, method)) = plane_intervals(&settings, seed) else { continue };
+        found += 1;
+        covered += usize::from(p.0 <= exact && exact <= p.1);
+        surface += usize::from(method == boundary::surface::METHOD);
+        for (interval, widths) in [(s, &mut single), (p, &mut pooled)] {
+            if interval.0.is_finite() && interval.1.is_finite() {
+                widths.push(0.5 * (interval.1 - interval.0));
+            }
+        }
+    }
+    let median = |w: &mut Vec<f64>| {
+        w.sort_by(f64::total_cmp);
+        if w.is_empty() { f64::NAN } else { w[w.len() / 2] }
+    };
+    let (single, pooled) = (median(&mut single), median(&mut pooled));
+    eprintln!(
+        "{covered} of 60 pooled intervals cover ({found} with one crossing, {surface} by the surface); median half-width pooled {pooled:.4}, per line {single:.4}"
+    );
+    assert!(covered >= 51, "{covered} of 60 pooled intervals cover the exact boundary");
+    assert!(pooled < 0.85 * single, "median half-width pooled {pooled}, per line {single}");
+}
+
 const LINE_SPEC: &str = r#"name = "circle"
 model = "langevin-circle"
 seed = 5

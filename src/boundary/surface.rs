@@ -37,7 +37,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{BoundaryError, Crossing, LinearFit, Line, Settings, Status, locate};
+use super::{BoundaryError, Crossing, Line, LinearFit, Settings, Status, locate};
 use crate::ensemble::pdf::PdfClass;
 
 /// The pooled estimator's name, as a crossing's `method` records it.
@@ -129,7 +129,8 @@ pub fn locate_grid(field: &Field, settings: &Settings, pool: Option<Pool>) -> Re
     let mut out = Vec::new();
     for a in (0..field.lengths.len()).filter(|&a| field.lengths[a] >= 2) {
         let n = field.lengths[a];
-        for start in (0..field.cells()).filter(|&f| f / steps[a] % n == 0) {
+        // The lines start where the coordinate along `a` is 0.
+        for start in (0..field.cells()).filter(|&f| f % (steps[a] * n) < steps[a]) {
             let line: Vec<usize> = (0..n).map(|i| start + i * steps[a]).collect();
             let usable: Vec<usize> = (0..n).filter(|&i| field.usable(line[i])).collect();
             if usable.len() < 2 {
@@ -141,23 +142,37 @@ pub fn locate_grid(field: &Field, settings: &Settings, pool: Option<Pool>) -> Re
             let covariance = super::diagonal(&se);
             let class: Vec<PdfClass> = usable.iter().map(|&i| field.class[line[i]]).collect();
             let realizations: Vec<u64> = usable.iter().map(|&i| field.realizations[line[i]]).collect();
-            let one = Line { x: &x, curvature: &curvature, covariance: &covariance, class: &class, realizations: &realizations };
+            let one = Line {
+                x: &x,
+                curvature: &curvature,
+                covariance: &covariance,
+                class: &class,
+                realizations: &realizations,
+            };
             for crossing in locate(&one, settings)? {
                 // The line's own fit points, as `locate` chose them (indices into `usable`).
                 let below = x.iter().position(|&p| p == crossing.bracket.0).unwrap_or(0);
                 let above = x.iter().position(|&p| p == crossing.bracket.1).unwrap_or(x.len() - 1);
                 let odd = !crossing.sign_changes.is_multiple_of(2);
                 let (lo, hi) = if odd {
-                    ((below + 1).saturating_sub(settings.half_window), (above + settings.half_window - 1).min(x.len() - 1))
+                    (
+                        (below + 1).saturating_sub(settings.half_window),
+                        (above + settings.half_window - 1).min(x.len() - 1),
+                    )
                 } else {
                     (below, above)
                 };
                 let own: Vec<usize> = usable[lo..=hi].to_vec();
-                let mut found =
-                    GridCrossing { axis: a, window: own.iter().map(|&i| line[i]).collect(), line: line.clone(), crossing };
+                let mut found = GridCrossing {
+                    axis: a,
+                    window: own.iter().map(|&i| line[i]).collect(),
+                    line: line.clone(),
+                    crossing,
+                };
                 let refit = matches!(found.crossing.status, Status::Located | Status::Bracketed | Status::Unbounded);
                 if let Some(pool) = pool.filter(|_| odd && refit)
-                    && let Some((crossing, window)) = surface(field, &steps, a, &line, &own, &found.crossing, settings, pool)
+                    && let Some((crossing, window)) =
+                        surface(field, &steps, a, &line, &own, &found.crossing, settings, pool)
                 {
                     (found.crossing, found.window) = (crossing, window);
                 }

@@ -47,7 +47,14 @@ fn middle(curvature: &[f64], variance: &[f64], pool: Option<Pool>) -> Vec<Crossi
     let class: Vec<PdfClass> =
         curvature.iter().map(|&c| if c < 0.0 { PdfClass::Monomodal } else { PdfClass::Bimodal }).collect();
     let realizations = vec![1; LINES * POINTS];
-    let field = Field { lengths: &lengths, positions: &positions, curvature, variance, class: &class, realizations: &realizations };
+    let field = Field {
+        lengths: &lengths,
+        positions: &positions,
+        curvature,
+        variance,
+        class: &class,
+        realizations: &realizations,
+    };
     locate_grid(&field, &Settings::default(), pool)
         .unwrap()
         .into_iter()
@@ -110,9 +117,8 @@ fn replicate(case: &Case, seed: u64, reps: u64, pool: Option<Pool>) -> Measured 
         let mut rng = realization_rng(seed, 34, rep);
         let u0 = 7.0 + rng.random::<f64>();
         let noise: Vec<f64> = (0..LINES * POINTS).map(|_| rng.sample::<f64, _>(StandardNormal)).collect();
-        let value = |l: usize, p: usize| {
-            case.exact(u0, p as f64, l as f64 - MIDDLE as f64) + case.se * noise[l * POINTS + p]
-        };
+        let value =
+            |l: usize, p: usize| case.exact(u0, p as f64, l as f64 - MIDDLE as f64) + case.se * noise[l * POINTS + p];
         let (c, v) = field_of(value, case.se);
         let found = middle(&c, &v, pool);
         let near = found
