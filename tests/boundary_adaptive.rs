@@ -100,8 +100,10 @@ fn boundary_map_equals_the_exact_classes_off_the_band_for_less_work() {
         count(&source, "unresolved")
     );
     // A regression bound, not a physics claim (those are the class equalities below and the
-    // realization count): the strategy left 93 of the 289 cells to the fill when this test was
-    // written, and a change that fills fewer than a quarter has lost what the strategy is for.
+    // realization count): the strategy left 93 of the 289 cells to the fill with per-line
+    // intervals and leaves 95 with the pooled ones (14 of 21 crossings narrower than the band
+    // against 7, 0 band cells in both), and a change that fills fewer than a quarter has lost
+    // what the strategy is for.
     assert!(filled >= 289 / 4, "the boundary filled only {filled} cells");
     for k in 0..289 {
         match source[k].as_str() {

@@ -17,15 +17,15 @@
 //!    of ch. 3.2.3, with Fieller's 95 % interval), each crossing refitted by the local surface
 //!    over the neighbouring lines ([`crate::boundary::surface`]) where that locates it, in
 //!    grid-index units (the fit scale of a linear or a log axis, where the grid steps are
-//!    equal). A crossing whose interval is
-//!    at least `band` cells wide asks for more: where an uncomputed cell lies inside its
-//!    interval, the one nearest the estimate (the bracket's middle where there is none) —
-//!    bisection of the bracket, narrowed by the fit; where none does, the least-sampled cells
-//!    of its fit's window revisited at twice their cap (a revisit recomputes the
-//!    cell with the new cap, same streams, [`crate::prune`]). Each round runs the requests
-//!    of its lowest cap, those of most wide crossings first, then the widest, as far as the `budget` allows counting every
-//!    cell at its cap; the rounds end when every crossing is narrower than `band`, or at the
-//!    sweep's own cap, or at the budget;
+//!    equal). A crossing whose interval is at least `band` cells wide asks for more: where an
+//!    uncomputed cell of its line lies inside its interval, the one nearest the estimate (the
+//!    bracket's middle where there is none) — bisection of the bracket, narrowed by the fit;
+//!    where none does, the least-sampled cells of its fit's window revisited at twice their
+//!    cap (a revisit recomputes the cell with the new cap, same streams, [`crate::prune`]).
+//!    Each round runs the requests of its lowest cap, those most wide crossings ask for
+//!    first, then the widest, as far as the `budget` allows counting every cell at its cap;
+//!    the rounds end when every crossing is narrower than `band`, or at the sweep's own cap,
+//!    or at the budget;
 //! 4. **audit**: an `audit` share of the cells the boundary filled, drawn by key, run by Monte
 //!    Carlo at the first cap and compared with the fill ([`fill`]). The locate rounds leave
 //!    its bound (the share of the cells not computed, each at the first cap) in the budget.
