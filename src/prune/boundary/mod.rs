@@ -19,16 +19,18 @@
 //! 3. **locate-k**: every line of the grid along every axis is read by the boundary
 //!    estimator ([`crate::boundary::locate`], the merge's: a GLS line over four points around
 //!    each sign change of the curvature ∂²p/∂φ² at φ = 0, the seed's P-bifurcation criterion
-//!    of ch. 3.2.3, with Fieller's 95 % interval), in grid-index units (the fit scale of a
-//!    linear or a log axis, where the grid steps are equal). A crossing whose interval is
-//!    at least `band` cells wide asks for more: where an uncomputed cell lies inside its
-//!    interval, the one nearest the estimate (the bracket's middle where there is none) —
-//!    bisection of the bracket, narrowed by the fit; where none does, the four points of its
-//!    fit revisited at twice the cap of the least-sampled of them (a revisit recomputes the
-//!    cell with the new cap, same streams, [`crate::prune`]). Each round runs the requests
-//!    of its lowest cap, widest intervals first, as far as the `budget` allows counting every
-//!    cell at its cap; the rounds end when every crossing is narrower than `band`, or at the
-//!    sweep's own cap, or at the budget;
+//!    of ch. 3.2.3, with Fieller's 95 % interval), each crossing refitted by the local surface
+//!    over the neighbouring lines ([`crate::boundary::surface`]) where that locates it, in
+//!    grid-index units (the fit scale of a linear or a log axis, where the grid steps are
+//!    equal). A crossing whose interval is at least `band` cells wide asks for more: where an
+//!    uncomputed cell of its line lies inside its interval, the one nearest the estimate (the
+//!    bracket's middle where there is none) — bisection of the bracket, narrowed by the fit;
+//!    where none does, the least-sampled cells of its fit's window revisited at twice their
+//!    cap (a revisit recomputes the cell with the new cap, same streams, [`crate::prune`]).
+//!    Each round runs the requests of its lowest cap, those most wide crossings ask for
+//!    first, then the widest, as far as the `budget` allows counting every cell at its cap;
+//!    the rounds end when every crossing is narrower than `band`, or at the sweep's own cap,
+//!    or at the budget;
 //! 4. **audit**: an `audit` share of the cells the boundary filled, drawn by key, run by Monte
 //!    Carlo at the first cap and compared with the fill ([`fill`]). The locate rounds leave
 //!    its bound (the share of the cells not computed, each at the first cap) in the budget.
