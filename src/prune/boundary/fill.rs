@@ -72,6 +72,13 @@ pub(super) fn classify(boundary: &Boundary, cells: &Cells) -> Classified {
 
 /// The one determined class of an uncomputed cell's Monte Carlo neighbours, if they share one.
 fn side(boundary: &Boundary, cells: &Cells, k: usize) -> Option<PdfClass> {
+    lines::common_class(cells, &neighbours(boundary, cells, k))
+}
+
+/// An uncomputed cell's Monte Carlo neighbours: the nearest computed cell either side along
+/// each of its lines, and the corners of the finest lattice box around it whose corners are
+/// all computed.
+pub(super) fn neighbours(boundary: &Boundary, cells: &Cells, k: usize) -> Vec<usize> {
     let c = cells.coords(k);
     let mut neighbours = Vec::new();
     for a in 0..c.len() {
@@ -95,7 +102,30 @@ fn side(boundary: &Boundary, cells: &Cells, k: usize) -> Option<PdfClass> {
         }
         h *= 2;
     }
-    lines::common_class(cells, &neighbours)
+    neighbours
+}
+
+/// What the unresolved cells ask for: each undetermined Monte Carlo neighbour of theirs below
+/// the sweep's cap, revisited one cap level up (a neighbour that decides its class lets the
+/// cells around it be filled), with the number of unresolved cells that ask for it.
+pub(super) fn decide_requests(
+    boundary: &Boundary,
+    cells: &Cells,
+    classified: &Classified,
+) -> Vec<((usize, u32), usize)> {
+    let mut asked: std::collections::BTreeMap<(usize, u32), usize> = std::collections::BTreeMap::new();
+    for k in (0..cells.computed.len()).filter(|&k| classified.source[k] == UNRESOLVED) {
+        let mut around = neighbours(boundary, cells, k);
+        around.sort_unstable();
+        around.dedup();
+        for j in around {
+            let Some(c) = cells.computed[j] else { continue };
+            if c.class == PdfClass::Undetermined && c.level < boundary.top() {
+                *asked.entry((j, c.level + 1)).or_insert(0) += 1;
+            }
+        }
+    }
+    asked.into_iter().collect()
 }
 
 /// Every grid cell's row after every stage, with the audit as the log's note.

@@ -200,9 +200,15 @@ fn request(boundary: &Boundary, cells: &Cells, x: &LineCrossing) -> Vec<(usize, 
 /// The next locate round: the requests of the lowest level, as many as the budget less
 /// `reserve` allows with every cell at that level's cap — the cells asked for by most wide
 /// crossings first (a revisit of a cell in several surfaces' windows narrows them all), then
-/// those of the widest crossing, then by index; `None` when there is nothing to do or nothing
-/// affordable.
-pub(super) fn round(boundary: &Boundary, cells: &Cells, reserve: u64) -> Option<(Vec<usize>, u32)> {
+/// those of the widest crossing, then by index; then the `decide` requests of that level (a
+/// revisit of an undetermined neighbour of unresolved cells, with how many ask for it: most
+/// first); `None` when there is nothing to do or nothing affordable.
+pub(super) fn round(
+    boundary: &Boundary,
+    cells: &Cells,
+    reserve: u64,
+    decide: &[((usize, u32), usize)],
+) -> Option<(Vec<usize>, u32)> {
     // (cell, level) → (wide crossings asking for it, the widest of their intervals).
     let mut asked: BTreeMap<(usize, u32), (usize, f64)> = BTreeMap::new();
     for x in all_crossings(cells) {
@@ -215,16 +221,22 @@ pub(super) fn round(boundary: &Boundary, cells: &Cells, reserve: u64) -> Option<
             *entry = (entry.0 + 1, entry.1.max(width));
         }
     }
-    let level = asked.keys().map(|&(_, l)| l).min()?;
+    let level = asked.keys().chain(decide.iter().map(|(key, _)| key)).map(|&(_, l)| l).min()?;
     let mut at: Vec<(usize, f64, usize)> =
         asked.iter().filter(|((_, l), _)| *l == level).map(|(&(k, _), &(n, w))| (n, w, k)).collect();
     at.sort_by(|p, q| q.0.cmp(&p.0).then(q.1.total_cmp(&p.1)).then(p.2.cmp(&q.2)));
+    let mut deciding: Vec<(usize, usize)> =
+        decide.iter().filter(|((_, l), _)| *l == level).map(|&((k, _), n)| (n, k)).collect();
+    deciding.sort_by(|p, q| q.0.cmp(&p.0).then(p.1.cmp(&q.1)));
     let cost = boundary.cap_of(level);
     let mut left = boundary.budget.saturating_sub(cells.spent).saturating_sub(reserve);
     let mut chosen = Vec::new();
-    for (_, _, k) in at {
+    for k in at.into_iter().map(|(_, _, k)| k).chain(deciding.into_iter().map(|(_, k)| k)) {
         if left < cost {
             break;
+        }
+        if chosen.contains(&k) {
+            continue;
         }
         left -= cost;
         chosen.push(k);

@@ -27,13 +27,17 @@
 //!    bracket's middle where there is none) — bisection of the bracket, narrowed by the fit;
 //!    where none does, the least-sampled cells of its fit's window revisited at twice their
 //!    cap (a revisit recomputes the cell with the new cap, same streams, [`crate::prune`]).
+//!    The cells the fill leaves unresolved ask too: each undetermined Monte Carlo neighbour
+//!    of theirs, revisited one cap up (on a fine grid whole lattice boxes have undetermined
+//!    corners at the first cap; a corner that decides lets the box be filled).
 //!    Each round runs the requests of its lowest cap, those most wide crossings ask for
-//!    first, then the widest, as far as the `budget` allows counting every cell at its cap;
-//!    the rounds end when every crossing is narrower than `band`, or at the sweep's own cap,
-//!    or at the budget;
+//!    first, then the widest, then those most unresolved cells ask for, as far as the
+//!    `budget` allows counting every cell at its cap; the rounds end when every crossing is
+//!    narrower than `band` and no unresolved cell has an undetermined neighbour below the
+//!    sweep's own cap, or at the budget;
 //! 4. **audit**: an `audit` share of the cells the boundary filled, drawn by key, run by Monte
-//!    Carlo at the first cap and compared with the fill ([`fill`]). The locate rounds leave
-//!    its bound (the share of the cells not computed, each at the first cap) in the budget.
+//!    Carlo at the first cap and compared with the fill ([`fill`]). The stages before leave
+//!    its bound in the budget: the share of the cells filled so far, each at the first cap.
 //!
 //! Measured against the uniform maps in docs/boundary-adaptive.md.
 
@@ -152,16 +156,19 @@ impl Boundary {
         Stage { settings, ..Stage::of(name, cells) }
     }
 
-    /// The audit's bound, kept out of the locate rounds' budget: the `audit` share of the cells
-    /// not computed (the filled ones are among them), each at the first cap.
-    fn audit_reserve(&self, cells: &Cells) -> u64 {
-        audit_count(self.audit, cells.computed.iter().filter(|c| c.is_none()).count()) as u64 * self.start
+    /// The audit's bound, kept out of the later stages' budget: the `audit` share of the cells
+    /// the boundary fills now, each at the first cap. Cells filled by later rounds may find the
+    /// audit short of budget; it then audits as many as the budget allows and says so.
+    fn audit_reserve(&self, classified: &fill::Classified) -> u64 {
+        let filled = classified.source.iter().filter(|&&s| s == FROM_BOUNDARY).count();
+        audit_count(self.audit, filled) as u64 * self.start
     }
 
     /// The cells of `boxes`, whole boxes in their order, as many as the budget less the audit's
     /// reserve pays for with every cell at the first cap.
     fn affordable_boxes(&self, cells: &Cells, boxes: Vec<Vec<usize>>) -> Vec<usize> {
-        let left = self.budget.saturating_sub(cells.spent).saturating_sub(self.audit_reserve(cells));
+        let reserve = self.audit_reserve(&fill::classify(self, cells));
+        let left = self.budget.saturating_sub(cells.spent).saturating_sub(reserve);
         let affordable = (left / self.start.max(1)) as usize;
         let mut chosen: Vec<usize> = Vec::new();
         for open in boxes {
@@ -225,10 +232,14 @@ impl Strategy for Boundary {
             phase = Phase::Locating(0);
         }
         match phase {
-            Phase::Locating(k) => match lines::round(self, &cells, self.audit_reserve(&cells)) {
-                Some((chosen, level)) => Ok(Some(self.stage_at(grid, format!("locate-{}", k + 1), chosen, level))),
-                None => Ok(Some(self.audit_stage(grid, &cells))),
-            },
+            Phase::Locating(k) => {
+                let classified = fill::classify(self, &cells);
+                let decide = fill::decide_requests(self, &cells, &classified);
+                match lines::round(self, &cells, self.audit_reserve(&classified), &decide) {
+                    Some((chosen, level)) => Ok(Some(self.stage_at(grid, format!("locate-{}", k + 1), chosen, level))),
+                    None => Ok(Some(self.audit_stage(grid, &cells))),
+                }
+            }
             _ => Ok(None),
         }
     }
