@@ -158,14 +158,20 @@ fn stamp(path: &Path, commit: &str) {
     writer.close().unwrap();
 }
 
-/// Every file of a results directory but its shards, with its bytes.
-fn outputs(dir: &Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
+/// One file of a results directory as found: its bytes and its modification time.
+type Found = (std::path::PathBuf, Vec<u8>, std::time::SystemTime);
+
+/// Every file of a results directory but its shards (and temporaries), with its bytes and
+/// modification time.
+fn outputs(dir: &Path) -> Vec<Found> {
     let mut files = Vec::new();
     for folder in [dir.to_path_buf(), dir.join("plots")] {
         for entry in std::fs::read_dir(&folder).unwrap() {
             let path = entry.unwrap().path();
-            if path.is_file() {
-                files.push((path.clone(), std::fs::read(&path).unwrap()));
+            let hidden = path.file_name().is_some_and(|n| n.to_string_lossy().starts_with('.'));
+            if path.is_file() && !hidden {
+                let modified = std::fs::metadata(&path).unwrap().modified().unwrap();
+                files.push((path.clone(), std::fs::read(&path).unwrap(), modified));
             }
         }
     }
@@ -173,8 +179,14 @@ fn outputs(dir: &Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
     files
 }
 
+fn names(files: &[Found]) -> Vec<std::path::PathBuf> {
+    files.iter().map(|(p, _, _)| p.clone()).collect()
+}
+
 /// The README's first command reruns a sweep whose results are committed: where it reproduces
-/// them (only the build differs), it leaves every file as it was, so the checkout stays clean.
+/// them (only the build differs), it leaves every file as it was, bytes and modification time
+/// (the merged tables, `merge.json`, the pictures, `summary.md`), so the checkout stays clean
+/// and the log says so; a changed value rewrites every file.
 #[test]
 fn a_rerun_that_reproduces_the_results_leaves_their_files_alone() {
     let dir = temp_dir("first_use_clean");
@@ -186,19 +198,35 @@ fn a_rerun_that_reproduces_the_results_leaves_their_files_alone() {
     }
     // The committed state: the record lists the files as they are.
     run_ok(&dir, &["merge", "out"]);
+    run_ok(&dir, &["report", "out"]);
     let before = outputs(&out);
-    assert!(before.iter().any(|(p, _)| p.ends_with("merge.json")), "{before:?}");
-    run_ok(&dir, &["run", "quick.toml", "--out", "out"]);
+    for file in ["merge.json", "summary.md", "bifurcation_map.png"] {
+        assert!(before.iter().any(|(p, _, _)| p.ends_with(file)), "{file} missing: {:?}", names(&before));
+    }
+    // Past the file system's timestamp resolution, so that a rewrite shows in the mtime.
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    let rerun = run_ok(&dir, &["run", "quick.toml", "--out", "out"]);
+    assert!(stderr(&rerun).contains("out: unchanged, kept"), "{}", stderr(&rerun));
     run_ok(&dir, &["merge", "out"]);
+    run_ok(&dir, &["report", "out"]);
     let after = outputs(&out);
-    let names = |files: &[(std::path::PathBuf, Vec<u8>)]| files.iter().map(|(p, _)| p.clone()).collect::<Vec<_>>();
     assert_eq!(names(&after), names(&before), "files added or removed");
-    for ((path, old), (_, new)) in before.iter().zip(&after) {
+    for ((path, old, old_time), (_, new, new_time)) in before.iter().zip(&after) {
         assert!(old == new, "{} rewritten", path.display());
+        assert_eq!(old_time, new_time, "{} touched", path.display());
     }
     assert_eq!(metadata(&out.join("points.parquet"), "ipva.git_commit").as_deref(), Some("an-older-build"));
-    // A changed value is written: the spec's seed changes every number.
+    // A changed value is written: the spec's seed changes every number, so every file.
+    std::fs::remove_file(out.join("spec.toml")).unwrap();
+    std::fs::remove_dir_all(out.join("shards")).unwrap();
     write(&dir, "quick.toml", &quick_spec("quick", "shards = 2").replace("seed = 7", "seed = 8"));
-    run_ok(&dir, &["run", "quick.toml", "--out", "fresh"]);
-    assert_ne!(metadata(&dir.join("fresh/points.parquet"), "ipva.git_commit").as_deref(), Some("an-older-build"));
+    let changed = run_ok(&dir, &["run", "quick.toml", "--out", "out"]);
+    assert!(!stderr(&changed).contains("kept"), "{}", stderr(&changed));
+    run_ok(&dir, &["report", "out"]);
+    let rewritten = outputs(&out);
+    assert_eq!(names(&rewritten), names(&before), "files added or removed");
+    for ((path, old, old_time), (_, new, new_time)) in before.iter().zip(&rewritten) {
+        assert!(old != new && old_time != new_time, "{} kept although the seed changed", path.display());
+    }
+    assert_ne!(metadata(&out.join("points.parquet"), "ipva.git_commit").as_deref(), Some("an-older-build"));
 }

@@ -14,7 +14,7 @@ fn write_one(dir: &Path) -> Result<PathBuf> {
     crate::merge::boundaries::write(dir).with_context(|| format!("locating the boundaries of {}", dir.display()))?;
     let text = crate::report::summary(dir).with_context(|| format!("summarizing {}", dir.display()))?;
     let path = crate::results::ResultsDir::new(dir).summary();
-    crate::io::atomic::write(&path, text.as_bytes())?;
+    crate::io::atomic::write_if_changed(&path, text.as_bytes())?;
     Ok(path)
 }
 

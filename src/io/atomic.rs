@@ -58,3 +58,13 @@ fn limit(e: &anyhow::Error) -> Option<&'static str> {
 pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     write_with(path, |f| Ok(f.write_all(bytes)?))
 }
+
+/// Write bytes atomically unless the file there holds exactly these bytes: then leave it (its
+/// bytes and modification time), so that redrawing or re-summarizing a reproduced result keeps
+/// a checkout clean. Whether it was written.
+pub fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<bool> {
+    if std::fs::read(path).is_ok_and(|old| old == bytes) {
+        return Ok(false);
+    }
+    write(path, bytes).map(|()| true)
+}

@@ -177,7 +177,8 @@ fn render_all<F: Figure>(figures: &[F], dir: &Path, formats: &[Format]) -> Resul
     Ok(paths)
 }
 
-/// Draw `figure` and write it to `dir/<stem>.<ext>` atomically.
+/// Draw `figure` and write it to `dir/<stem>.<ext>` atomically (a file there with the same
+/// bytes is left as it is).
 pub fn render<F: Figure>(figure: &F, dir: &Path, format: Format) -> Result<PathBuf, PlotError> {
     let stem = figure.stem();
     let path = dir.join(format!("{stem}.{}", format.extension()));
@@ -218,7 +219,7 @@ pub fn render<F: Figure>(figure: &F, dir: &Path, format: Format) -> Result<PathB
             return Err(draw_error(message));
         }
     };
-    crate::io::atomic::write(&path, &bytes)
+    crate::io::atomic::write_if_changed(&path, &bytes)
         .map_err(|e| PlotError::Write { path: path.clone(), message: format!("{e:#}") })?;
     Ok(path)
 }

@@ -157,6 +157,11 @@ pub fn begin(plan: &Plan, dir: &Path) -> Result<()> {
         expected: expected(plan, dir),
         written: Vec::new(),
     };
+    // The earlier record stays linked under a temporary name: [`finish`] puts it back when the
+    // merge recorded the same outputs (a killed merge leaves it for the next `begin` to remove).
+    let kept = kept_record_path(dir);
+    let _ = std::fs::remove_file(&kept);
+    let _ = std::fs::hard_link(record_path(dir), &kept);
     store(dir, &record)?;
     stop_here_in_tests("begin");
     Ok(())
@@ -175,11 +180,26 @@ pub fn wrote(dir: &Path, path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// After the merge's last output: the directory is merged.
+/// After the merge's last output: the directory is merged. A record that says what the one
+/// before the merge said (the same outputs, sizes and checksums) is that one, left as it was.
 pub fn finish(dir: &Path) -> Result<()> {
     let mut record = read(dir)?.context("a merge finished without a merge record")?;
     record.state = State::Complete;
+    let kept = kept_record_path(dir);
+    let earlier = std::fs::read_to_string(&kept).ok().and_then(|text| serde_json::from_str::<Record>(&text).ok());
+    if earlier.as_ref() == Some(&record) && std::fs::rename(&kept, record_path(dir)).is_ok() {
+        return Ok(());
+    }
+    let _ = std::fs::remove_file(&kept);
     store(dir, &record)
+}
+
+/// Where [`begin`] keeps the earlier record: a temporary name of this process
+/// ([`crate::io::atomic::temp_path`]'s pattern, so that a killed merge's is removed).
+fn kept_record_path(dir: &Path) -> PathBuf {
+    let record = record_path(dir);
+    let name = file_name(&record);
+    record.with_file_name(format!(".tmp-{name}-{}-kept", std::process::id()))
 }
 
 /// Whether the outputs of the directory's last merge are all there, as written.
