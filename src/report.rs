@@ -93,17 +93,24 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
         };
         let scheme =
             sweep.text_column("scheme").and_then(|s| s.into_iter().find(|s| !s.is_empty())).unwrap_or_default();
+        let caps = if sweep.sequential {
+            format!("sequential, {}", sweep.caps())
+        } else {
+            format!("{} realizations per point", sweep.realizations)
+        };
         let _ = writeln!(
             w,
-            "| ensemble | {}{} realizations per point, {scheme}, dt = {}, t_end = {}, burn-in = {} |",
-            if sweep.sequential { "sequential, at most " } else { "" },
-            sweep.realizations,
+            "| ensemble | {caps}, {scheme}, dt = {}, t_end = {}, burn-in = {} |",
             setting("dt"),
             setting("t_end"),
             setting("burn_in")
         );
-        sequential(w, &sweep);
-        pruned(w, &batch, &sweep);
+        let boundary = boundary_settings(dir, &sweep);
+        sequential(w, &sweep, boundary.is_some());
+        match &boundary {
+            Some(settings) => boundary_fill(w, &sweep, settings),
+            None => pruned(w, &batch, &sweep),
+        }
     }
     non_finite(w, &batch, &sweep);
     let _ = writeln!(w, "| spec | `{}` (hash {}) |", get("ipva.spec_file"), get("ipva.spec_hash"));
@@ -132,8 +139,9 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
 }
 
 /// A sequential sweep: how many points stopped for which reason, and the realizations spent
-/// against a fixed sweep at the cap.
-fn sequential(w: &mut String, sweep: &Sweep) {
+/// against a fixed sweep at the cap; for a boundary sweep, whose revisits replace a cell's row
+/// (and whose budget its own row compares with), the realizations of the final rows.
+fn sequential(w: &mut String, sweep: &Sweep, boundary: bool) {
     let (Some(reasons), Some(used), Some(caps)) =
         (sweep.text_column("stop_reason"), sweep.counts("realizations_used"), sweep.counts("realizations_cap"))
     else {
@@ -145,9 +153,18 @@ fn sequential(w: &mut String, sweep: &Sweep) {
         .filter(|(_, n)| *n > 0)
         .map(|(name, n)| format!("{n} {name}"))
         .collect();
+    let spent = used.iter().sum::<u64>();
+    if boundary {
+        let _ = writeln!(
+            w,
+            "| sequential | stopped: {}; {spent} realizations in the cells' final rows (a revisited cell's earlier rows are not kept) |",
+            counts.join(", ")
+        );
+        return;
+    }
     // Against every cell at the cap, also those a pruned sweep did not compute (cap 0 there).
     let cap = caps.iter().copied().max().unwrap_or(0);
-    let (spent, fixed) = (used.iter().sum::<u64>(), cap * caps.len() as u64);
+    let fixed = cap * caps.len() as u64;
     let _ = writeln!(
         w,
         "| sequential | stopped: {}; {spent} realizations spent, {:.1} % of a fixed sweep at the cap ({fixed}) |",
@@ -183,6 +200,64 @@ fn pruned(w: &mut String, batch: &crate::arrow::record_batch::RecordBatch, sweep
         source.len(),
         why.join(", "),
         count(FROM_AVERAGED)
+    );
+}
+
+/// The `[prune] method = "boundary"` settings of the sweep in `dir`, from its stored spec,
+/// when its cells were filled by the boundary strategy.
+fn boundary_settings(dir: &Path, sweep: &Sweep) -> Option<crate::prune::boundary::Boundary> {
+    use crate::prune::boundary::{BAND, FROM_BOUNDARY, UNRESOLVED};
+    let source = sweep.text_column("class_source")?;
+    if !source.iter().any(|s| [FROM_BOUNDARY, BAND, UNRESOLVED].contains(&s.as_str())) {
+        return None;
+    }
+    match crate::results::stored_plan(dir).ok()?.prune? {
+        crate::sweep_spec::prune::Prune::Boundary(b) => Some(b),
+        _ => None,
+    }
+}
+
+/// A boundary sweep (docs/boundary-adaptive.md): the cells by Monte Carlo (before the audit,
+/// revisited at a larger cap, by the audit), those filled by the boundary, in the band and
+/// unresolved, the audit's agreement, and the realizations against the budget; all read from
+/// the points' `class_source`, `boundary_class`, `boundary_audit` and cap columns.
+fn boundary_fill(w: &mut String, sweep: &Sweep, settings: &crate::prune::boundary::Boundary) {
+    use crate::prune::boundary::{BAND, FROM_BOUNDARY, UNRESOLVED};
+    use crate::prune::cells::FROM_MONTE_CARLO;
+    let (Some(source), Some(before), Some(caps), Some(used)) = (
+        sweep.text_column("class_source"),
+        sweep.text_column("boundary_class"),
+        sweep.counts("realizations_cap"),
+        sweep.counts("realizations_used"),
+    ) else {
+        return;
+    };
+    let audited: Vec<bool> = sweep.flags("boundary_audit").unwrap_or_else(|| vec![false; source.len()]);
+    let count = |what: &str| source.iter().filter(|s| s.as_str() == what).count();
+    let computed = count(FROM_MONTE_CARLO);
+    let audits = audited.iter().filter(|&&a| a).count();
+    let revisited = caps.iter().filter(|&&c| c > settings.start).count();
+    let mut audit = crate::prune::screen::Audit { filled: count(FROM_BOUNDARY), ..Default::default() };
+    for (k, p) in sweep.points.iter().enumerate().filter(|(k, _)| audited[*k]) {
+        audit.audited += 1;
+        if p.class != crate::ensemble::pdf::PdfClass::Undetermined.name() {
+            audit.determined += 1;
+            audit.agree += usize::from(p.class == before[k]);
+        }
+    }
+    let _ = writeln!(
+        w,
+        "| pruned (boundary) | {computed} of {} cells by Monte Carlo: {} before the audit ({revisited} of them revisited, at caps up to {}; first cap {}), {audits} by the audit; {} filled by the boundary, {} in the band (inside a crossing's 95 % interval, no class), {} unresolved; {}; a budget of {} realizations over every stage's rows, superseded ones too (the final rows hold {}; the merge's log has the total spent) |",
+        source.len(),
+        computed - audits,
+        caps.iter().copied().max().unwrap_or(0),
+        settings.start,
+        count(FROM_BOUNDARY),
+        count(BAND),
+        count(UNRESOLVED),
+        crate::prune::boundary::describe_audit(&audit),
+        settings.budget,
+        used.iter().sum::<u64>()
     );
 }
 

@@ -75,7 +75,8 @@ pub struct Point {
     pub curvature_se: f64,
     pub histogram: Vec<u64>,
     /// Where a pruned sweep took a class it did not compute by Monte Carlo (`filled` from
-    /// the nearest computed cell, `averaged` from the screen's detector); `None` if computed.
+    /// the nearest computed cell, `averaged` from the screen's detector; `boundary`,
+    /// `boundary-band` or `unresolved` from a boundary sweep's fill); `None` if computed.
     pub filled: Option<String>,
     /// The detector's verdict on its own class (`confident` of an averaged-dynamics sweep,
     /// docs/averaged.md); `None` where the method gives none (Monte Carlo, moments).
@@ -106,8 +107,11 @@ pub struct Sweep {
     pub dir: PathBuf,
     pub name: String,
     pub model: String,
-    /// Realizations per point: the cap of a sequential sweep.
+    /// Realizations per point: the largest cap of a sequential sweep.
     pub realizations: u64,
+    /// The smallest cap of a sequential sweep's computed points (below `realizations` where a
+    /// staged sweep revisits cells at doubled caps).
+    pub first_cap: u64,
     /// Whether points stopped sequentially (`realizations_cap`, `stop_reason` columns).
     pub sequential: bool,
     pub axes: Vec<PlotAxis>,
@@ -232,7 +236,12 @@ impl Sweep {
                 let w = 2.0 * std::f64::consts::PI / bins.max(1) as f64;
                 (0..=bins).map(|i| -std::f64::consts::PI + i as f64 * w).collect()
             });
-        let cap = table::column::<UInt64Array>(&batch, "realizations_cap").ok().map(|c| c.value(0));
+        // The caps of the computed points (a pruned sweep's filled cells have none).
+        let caps: Option<Vec<u64>> = table::column::<UInt64Array>(&batch, "realizations_cap")
+            .ok()
+            .map(|c| (0..c.len()).filter(|&i| c.is_valid(i)).map(|i| c.value(i)).collect());
+        let cap = caps.as_ref().map(|c| c.iter().copied().max().unwrap_or(0));
+        let first_cap = caps.as_ref().and_then(|c| c.iter().copied().min()).unwrap_or(0);
         let realizations =
             cap.unwrap_or_else(|| table::column::<UInt64Array>(&batch, "realizations").map_or(0, |c| c.value(0)));
         Ok(Sweep {
@@ -240,6 +249,7 @@ impl Sweep {
             name: meta.get("ipva.sweep").cloned().unwrap_or_default(),
             model: meta.get("ipva.model").cloned().unwrap_or_default(),
             realizations,
+            first_cap,
             sequential: cap.is_some(),
             axes,
             points,
@@ -270,6 +280,12 @@ impl Sweep {
         Some((0..c.len()).map(|i| if c.is_null(i) { 0 } else { c.value(i) }).collect())
     }
 
+    /// A boolean column of the points, if present; false where null.
+    pub fn flags(&self, name: &str) -> Option<Vec<bool>> {
+        let c = table::column::<BooleanArray>(&self.batch, name).ok()?;
+        Some((0..c.len()).map(|i| c.is_valid(i) && c.value(i)).collect())
+    }
+
     /// A float column of the points, if present.
     pub fn column(&self, name: &str) -> Option<Vec<f64>> {
         floats(&self.batch, name, &self.dir).ok()
@@ -288,11 +304,21 @@ impl Sweep {
         let mut parts = vec![format!("sweep {}", self.name), self.model.clone()];
         parts.extend(self.fixed("eta"));
         if self.realizations > 0 && self.sequential {
-            parts.push(format!("sequential, at most {} realizations per point", self.realizations));
+            parts.push(format!("sequential, {}", self.caps()));
         } else if self.realizations > 0 {
             parts.push(format!("{} realizations per point", self.realizations));
         }
         parts.join(" · ")
+    }
+
+    /// A sequential sweep's caps: `at most N realizations per point`, or where a staged sweep
+    /// revisited cells at larger caps `at most N–M realizations per point`.
+    pub fn caps(&self) -> String {
+        if self.first_cap > 0 && self.first_cap < self.realizations {
+            format!("at most {}–{} realizations per point", self.first_cap, self.realizations)
+        } else {
+            format!("at most {} realizations per point", self.realizations)
+        }
     }
 
     /// `d = 0.02, ξₑ = 0.04`: where point `p` sits on the grid.

@@ -11,6 +11,7 @@ use super::boundaries::{self, Boundary};
 use super::data::{PlotAxis, Sweep};
 use super::style::{self, Frame, Swatch};
 use super::{DrawResult, Figure, PlotError};
+use crate::prune::boundary as fill;
 
 /// A bifurcation-map figure.
 pub enum MapFigure<'a> {
@@ -124,14 +125,36 @@ fn class_entries(sweep: &Sweep, present: impl Fn(&str) -> bool) -> Vec<(Swatch, 
             "not confident: the averaging's conditions fail here, class indicative (docs/averaged.md)".into(),
         ));
     }
+    let from = |what: &str| sweep.points.iter().any(|p| p.filled.as_deref() == Some(what));
+    if from(fill::FROM_BOUNDARY) || from(fill::UNRESOLVED) {
+        entries.push((
+            Swatch::Fill(style::faded(style::CLASSES[0].1)),
+            "lighter: no Monte Carlo, the side's class filled by the boundary (undetermined: unresolved)".into(),
+        ));
+    }
+    if from(fill::BAND) {
+        entries.push((Swatch::Hatch(style::BAND), "band: inside a crossing's 95 % interval, no class".into()));
+    }
     entries
 }
 
 /// The fill of a point's cell or marker: its class colour, faded where the detector is not
-/// confident of it.
+/// confident of it or where a boundary sweep filled it without Monte Carlo; a band cell's is
+/// the band's, faded as its legend swatch.
 fn point_color(p: &super::data::Point) -> RGBColor {
+    let filled = p.filled.as_deref();
+    if filled == Some(fill::BAND) {
+        return style::faded(style::BAND);
+    }
     let c = style::class_color(&p.class);
-    if p.confident == Some(false) { style::faded(c) } else { c }
+    let lighter = p.confident == Some(false) || matches!(filled, Some(fill::FROM_BOUNDARY | fill::UNRESOLVED));
+    if lighter { style::faded(c) } else { c }
+}
+
+/// Whether a cell is drawn hatched: the detector is not confident of it, or it lies in a
+/// boundary sweep's band.
+fn hatched(p: &super::data::Point) -> bool {
+    p.confident == Some(false) || p.filled.as_deref() == Some(fill::BAND)
 }
 
 /// The radius and stroke (pixels) of a boundary cell's ring in cells `cell` pixels across
@@ -208,10 +231,12 @@ where
     entries.push((Swatch::Line { color: BLACK, dashed: false, marker: false, width: 4 }, "class boundary".into()));
     entries.push((Swatch::Ring(BLACK), "boundary cell (a 4-neighbour differs)".into()));
     let paths = curve_paths(sweep, curves);
+    // A boundary sweep's filled cells are drawn lighter instead (`point_color`).
+    let boundary_fill = [fill::FROM_BOUNDARY, fill::BAND, fill::UNRESOLVED];
     let filled: Vec<(f64, f64)> = sweep
         .points
         .iter()
-        .filter(|p| p.filled.is_some())
+        .filter(|p| p.filled.as_deref().is_some_and(|f| !boundary_fill.contains(&f)))
         .map(|p| (sweep.axes[1].grid[p.coords[1]], sweep.axes[0].grid[p.coords[0]]))
         .collect();
     if !filled.is_empty() {
@@ -247,7 +272,7 @@ where
                 [(xe[j], ye[i]), (xe[j + 1], ye[i + 1])],
                 color.filled(),
             )))?;
-            if cell.is_some_and(|k| sweep.points[k].confident == Some(false)) {
+            if cell.is_some_and(|k| hatched(&sweep.points[k])) {
                 let lines = style::hatch_lines((xe[j], ye[i]), (xe[j + 1], ye[i + 1]));
                 chart.draw_series(
                     lines.into_iter().map(|l| PathElement::new(l.to_vec(), style::HATCH.stroke_width(1))),
@@ -413,7 +438,38 @@ where
 
 #[cfg(test)]
 mod tests {
-    use super::ring_size;
+    use super::{fill, hatched, point_color, ring_size, style};
+    use crate::plot::data::Point;
+
+    fn cell(class: &str, filled: Option<&str>) -> Point {
+        Point {
+            index: 0,
+            key: String::new(),
+            coords: vec![0, 0],
+            class: class.into(),
+            curvature: f64::NAN,
+            curvature_se: f64::NAN,
+            histogram: Vec::new(),
+            filled: filled.map(str::to_string),
+            confident: None,
+        }
+    }
+
+    /// A boundary sweep's cells: Monte Carlo's in their class colour, the boundary's fill
+    /// lighter in the same hue, band cells hatched in the band's colour (no class colour).
+    #[test]
+    fn boundary_fill_and_band_cells_are_drawn_apart_from_monte_carlo_cells() {
+        let monte_carlo = cell("bimodal", None);
+        let filled = cell("bimodal", Some(fill::FROM_BOUNDARY));
+        let band = cell(fill::BAND_CLASS, Some(fill::BAND));
+        let unresolved = cell("undetermined", Some(fill::UNRESOLVED));
+        assert_eq!(point_color(&monte_carlo), style::class_color("bimodal"));
+        assert_eq!(point_color(&filled), style::faded(style::class_color("bimodal")));
+        assert_eq!(point_color(&unresolved), style::faded(style::class_color("undetermined")));
+        assert_eq!(point_color(&band), style::faded(style::BAND));
+        assert!(style::CLASSES.iter().all(|c| style::faded(c.1) != point_color(&band)));
+        assert!(hatched(&band) && !hatched(&filled) && !hatched(&monte_carlo));
+    }
 
     /// A ring with its stroke fits inside the cell (cells 10 to 60 pixels across), and on
     /// large cells is the legend's.

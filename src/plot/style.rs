@@ -56,6 +56,9 @@ pub const LIGHT: RGBColor = RGBColor(225, 225, 225);
 pub const CURVE: RGBColor = RGBColor(20, 20, 20);
 /// The WPI detector's sign changes over a map: orange, apart from the classes' colours.
 pub const WPI: RGBColor = RGBColor(238, 119, 51);
+/// A boundary sweep's band cells (inside a crossing's 95 % interval, no class): yellow (Tol's
+/// "bright" scheme), hatched, apart from the classes' colours.
+pub const BAND: RGBColor = RGBColor(204, 187, 68);
 
 /// The PDF classes in legend order: name, colour (Tol's "bright" scheme), and what the class
 /// means, with the seed's region of fig. 3.7a.

@@ -44,7 +44,7 @@ use crate::sweep_spec::Plan;
 pub use crate::sweep_spec::prune::Boundary;
 use crate::sweep_spec::prune::Lattice;
 
-pub use fill::{BAND, BAND_CLASS, FROM_BOUNDARY, UNRESOLVED};
+pub use fill::{BAND, BAND_CLASS, FROM_BOUNDARY, UNRESOLVED, describe as describe_audit};
 
 /// The first stage's name.
 pub const COARSE: &str = "coarse";
