@@ -7,5 +7,5 @@
 
 set -euo pipefail
 {{setup}}
-echo "[ipva] merge job ${SLURM_JOB_ID:-?} of {{name}} on $(hostname) at $(date -u +%Y-%m-%dT%H:%M:%SZ)"
+echo "[ipva] {{job_words}} ${SLURM_JOB_ID:-?} of {{name}} on $(hostname) at $(date -u +%Y-%m-%dT%H:%M:%SZ)"
 exec {{ipva}} {{then}} {{out}}

@@ -215,9 +215,13 @@ pub fn merge_job_line(
 ) -> Option<String> {
     let rec = slurm::latest_merge(dir)?;
     let job = rec.job;
-    let log = slurm::merge_log(dir, name, &job);
-    // After a stage that is not the last, the job submits the next stage.
-    let what = if rec.stage.is_empty() || rec.stage == last_stage { "merge job" } else { "next-stage job" };
+    // After a stage that is not the last, the job plans and submits the next stage (or merges,
+    // where the strategy finds nothing left): its script is `next-<stage>.sbatch`.
+    let script = crate::results::ResultsDir::new(dir).slurm().join(format!("next-{}.sbatch", rec.stage));
+    let staged = !rec.stage.is_empty() && rec.stage != last_stage && script.exists();
+    let then = if staged { slurm::Then::NextStage } else { slurm::Then::Merge };
+    let log = slurm::merge_log(dir, name, &job, then);
+    let what = then.job_name();
     let state = match states.map(|s| s.get(&job)) {
         None => "state unknown here (no squeue)".to_string(),
         Some(None) => "no longer known to SLURM".to_string(),
@@ -228,9 +232,82 @@ pub fn merge_job_line(
     Some(format!("{what} {job}: {state}; {log}"))
 }
 
+/// The WPI detector's stage of a results directory (`ipva wpi SPEC` writes it under
+/// `DIR/shards/wpi/`, then joins it into `wpi_map.parquet`): how far it got.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WpiStage {
+    /// Its shards (their count, from the shard files' names: `ipva wpi` cuts the grid's lines
+    /// into a number that follows the threads of the run).
+    pub shards: usize,
+    pub done: usize,
+    /// `wpi_map.parquet` is there.
+    pub joined: bool,
+}
+
+impl WpiStage {
+    /// The WPI stage of `dir`, where `ipva wpi` has started one.
+    pub fn of(dir: &Path) -> Option<WpiStage> {
+        let results = results::ResultsDir::new(dir);
+        let shards = results.shards(Some(crate::evaluate::wpi::STAGE));
+        let ids: Vec<ShardId> = std::fs::read_dir(shards.path())
+            .ok()?
+            .filter_map(|e| e.ok())
+            .filter_map(|e| ShardId::from_file_name(&e.file_name().to_string_lossy()))
+            .collect();
+        // The cut of the run that wrote most of its files (a rerun with other threads may
+        // have left another's).
+        let count = (1..=ids.iter().map(|id| id.count).max()?)
+            .max_by_key(|&n| (ids.iter().filter(|id| id.count == n).count(), n))?;
+        let done = (0..count).filter(|&index| shards.done_marker(ShardId { index, count }).exists()).count();
+        Some(WpiStage { shards: count, done, joined: results.wpi_map().exists() })
+    }
+
+    /// `wpi stage: 3 of 8 shards done; ...` with what finishes it.
+    pub fn describe(&self, dir: &Path) -> String {
+        let map = results::ResultsDir::new(dir).wpi_map();
+        let state = format!("wpi stage (ipva wpi): {} of {} shards done", self.done, self.shards);
+        if self.joined && self.done == self.shards {
+            format!("{state}, joined into {}", map.display())
+        } else if self.joined {
+            format!(
+                "{state}; {} is of an earlier, finished run; rerun the same ipva wpi command to finish this one (finished shards are kept)",
+                map.display()
+            )
+        } else {
+            format!(
+                "{state}, not joined into {} yet; rerun the same ipva wpi command to finish (finished shards are kept)",
+                map.display()
+            )
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The WPI stage's shards counted from its directory, and whether they were joined.
+    #[test]
+    fn the_wpi_stage_is_counted_from_its_shards() {
+        let dir = std::env::temp_dir().join(format!("ipva-status-wpi-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(WpiStage::of(&dir), None);
+        let shards = results::ResultsDir::new(&dir).shards(Some(crate::evaluate::wpi::STAGE));
+        std::fs::create_dir_all(shards.path()).unwrap();
+        for index in 0..3 {
+            let id = ShardId { index, count: 4 };
+            std::fs::write(shards.file(id), b"").unwrap();
+            if index < 2 {
+                std::fs::write(shards.done_marker(id), b"").unwrap();
+            }
+        }
+        let stage = WpiStage::of(&dir).unwrap();
+        assert_eq!(stage, WpiStage { shards: 4, done: 2, joined: false });
+        assert!(stage.describe(&dir).starts_with("wpi stage (ipva wpi): 2 of 4 shards done, not joined"));
+        std::fs::write(results::ResultsDir::new(&dir).wpi_map(), b"").unwrap();
+        assert!(WpiStage::of(&dir).unwrap().describe(&dir).contains("of an earlier, finished run"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn exit_codes_follow_the_worst_shard() {

@@ -489,7 +489,7 @@ fn slurm_screened_sweep_runs_its_stages_as_dependent_jobs_identical_to_a_local_r
     write(&dir, "s.toml", &spec);
     let out = run_ok(&dir, &["slurm", "submit", "s.toml", "--out", "cluster", "--time", "10:00"]);
     let text = stdout(&out);
-    assert!(text.contains("stage screen:") && text.contains("next-stage job: "), "{text}");
+    assert!(text.contains("stage screen:") && text.contains("stage job: "), "{text}");
     let cluster = dir.join("cluster");
     wait_for(&cluster, "no merged points", Duration::from_secs(600), || cluster.join("points.parquet").exists());
     // The merge job writes points.parquet before the maps: let it end.
@@ -521,7 +521,7 @@ fn slurm_three_stage_sweep_runs_stage_after_stage_identical_to_a_local_run() {
     write(&dir, "t.toml", &three_stage_spec("three", true, 48));
     let out = run_ok(&dir, &["slurm", "submit", "t.toml", "--out", "cluster", "--time", "10:00"]);
     let text = stdout(&out);
-    assert!(text.contains("stage one:") && text.contains("next-stage job: "), "{text}");
+    assert!(text.contains("stage one:") && text.contains("stage job: "), "{text}");
     let cluster = dir.join("cluster");
     wait_for(&cluster, "no merged points", Duration::from_secs(600), || cluster.join("points.parquet").exists());
     let jobs = std::fs::read_to_string(cluster.join("slurm/jobs.tsv")).unwrap();

@@ -61,8 +61,13 @@ fn slurm_boundary_stages_run_stage_after_stage_identical_to_a_local_run() {
     let dir = temp_dir("slurm_boundary");
     write(&dir, "b.toml", &spec());
     let text = stdout(&run_ok(&dir, &["slurm", "submit", "b.toml", "--out", "cluster", "--time", "10:00"]));
-    assert!(text.contains("stage coarse:") && text.contains("next-stage job: "), "{text}");
+    assert!(text.contains("stage coarse:") && text.contains("stage job: "), "{text}");
     let cluster = dir.join("cluster");
+    // While the stages are queued or running, status says so and advises no resubmission.
+    let waiting = stdout(&run(&dir, &["status", "cluster"]));
+    if !cluster.join("merge.json").exists() {
+        assert!(waiting.contains("waiting: ") && !waiting.contains("resubmit:"), "{waiting}");
+    }
     // The merge record is written last, after every output of the merge job.
     wait_for(&cluster, "the merged boundary map", Duration::from_secs(900), || cluster.join("merge.json").exists());
     std::thread::sleep(Duration::from_secs(2));
@@ -79,4 +84,14 @@ fn slurm_boundary_stages_run_stage_after_stage_identical_to_a_local_run() {
         status.contains("stage coarse:") && status.contains("stage audit:") && status.contains("merged:"),
         "{status}"
     );
+    // Each stage's follower logs as the stage job it is; only the final merge as the merge job.
+    let logs_dir = cluster.join("slurm/logs");
+    let names: Vec<String> =
+        std::fs::read_dir(&logs_dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let stage_logs: Vec<&String> = names.iter().filter(|n| n.starts_with("next_")).collect();
+    assert!(!stage_logs.is_empty(), "no stage job log: {names:?}");
+    for name in stage_logs {
+        let text = std::fs::read_to_string(logs_dir.join(name)).unwrap();
+        assert!(text.contains("[ipva] stage job "), "{name}: {text}");
+    }
 }

@@ -334,10 +334,11 @@ fn print_submitted(plan: &Plan, inputs: &ScriptInputs, todo: &Todo, s: &Submitte
         let list: Vec<&str> = todo.active.iter().map(|(_, t)| t.as_str()).collect();
         println!("still running from earlier: {}", list.join(", "));
     }
-    let (after, does) = match inputs.then {
-        slurm::Then::Merge => ("merge job", "starts"),
-        slurm::Then::NextStage => ("next-stage job", "submits the next stage's array and merge"),
+    let does = match inputs.then {
+        slurm::Then::Merge => "starts",
+        slurm::Then::NextStage => "plans and submits the next stage, or merges after the last,",
     };
+    let after = inputs.then.job_name();
     println!(
         "{after}: {} ({does} when every task succeeded: {})",
         s.merge_job,

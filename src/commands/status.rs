@@ -51,6 +51,9 @@ fn report(args: &DirArgs) -> Result<u8> {
         plan.shards.len(),
         plan.hash_hex()
     );
+    if let Some(wpi) = crate::status::WpiStage::of(&args.dir) {
+        println!("{}", wpi.describe(&args.dir));
+    }
     if let Some(prune) = &plan.prune {
         return staged(&args.dir, &plan, prune);
     }
@@ -183,9 +186,62 @@ fn staged(
     if let Some((line, _)) = &merge {
         println!("{line}");
     } else if !records.is_empty() {
-        println!("to finish on SLURM (finished points are kept), resubmit: {}", slurm::resume_command(dir));
+        println!("{}", resume_advice(dir, states.as_ref()));
     } else {
         println!("to finish: ipva run {} --out {}", results.spec_copy().display(), dir.display());
     }
     Ok(exit_code(done_all, total, failed).max(merge.map_or(0, |(_, code)| code)))
+}
+
+/// What to do about a staged sweep submitted to SLURM and not merged yet: resubmit only when
+/// SLURM runs or queues none of its jobs (their tasks and the jobs after them); `states` is
+/// `None` where `squeue` is not here, and then the advice says what it cannot know.
+fn resume_advice(
+    dir: &std::path::Path,
+    states: Option<&std::collections::BTreeMap<String, slurm::TaskState>>,
+) -> String {
+    let resume = slurm::resume_command(dir);
+    match states.map(|s| s.values().filter(|t| t.active()).count()) {
+        None => format!(
+            "squeue is not on PATH here, so whether this sweep's SLURM jobs are still queued or running is unknown; once none is, finish it (finished points are kept): {resume}"
+        ),
+        Some(0) => format!("to finish on SLURM (finished points are kept), resubmit: {resume}"),
+        Some(n) => format!(
+            "waiting: {n} SLURM task(s) or job(s) of this sweep are queued or running, and each stage's job submits the next; nothing to resubmit (if one ends unfinished: {resume})"
+        ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::resume_advice;
+    use crate::slurm::TaskState;
+
+    fn state(s: &str) -> TaskState {
+        TaskState { state: s.into(), exit_code: None, reason: None }
+    }
+
+    /// `--resume` is advised only when SLURM holds nothing of the sweep, and without squeue
+    /// the advice says it cannot tell.
+    #[test]
+    fn resume_is_advised_only_when_nothing_is_queued_or_running() {
+        let dir = std::path::Path::new("/r");
+        let mut states: BTreeMap<String, TaskState> =
+            [("7_0", "COMPLETED"), ("7_1", "PENDING"), ("8", "PENDING")].map(|(k, s)| (k.into(), state(s))).into();
+        let waiting = resume_advice(dir, Some(&states));
+        assert!(waiting.starts_with("waiting: 2 SLURM") && waiting.contains("nothing to resubmit"), "{waiting}");
+        states.insert("7_1".into(), state("RUNNING"));
+        states.insert("8".into(), state("CANCELLED"));
+        assert!(resume_advice(dir, Some(&states)).starts_with("waiting: 1 SLURM"));
+        states.insert("7_1".into(), state("FAILED"));
+        let resume = resume_advice(dir, Some(&states));
+        assert!(
+            resume.starts_with("to finish on SLURM") && resume.contains("ipva slurm submit --resume /r"),
+            "{resume}"
+        );
+        let unknown = resume_advice(dir, None);
+        assert!(unknown.contains("squeue is not on PATH") && unknown.contains("unknown"), "{unknown}");
+    }
 }

@@ -77,7 +77,7 @@ fn grid(spec: &std::path::Path, out: Option<&std::path::Path>, common: &WpiCommo
     crate::results::prepare_out_dir(&plan)?;
     header_settings(&plan.wpi);
     let all: Vec<usize> = (0..plan.points.len()).collect();
-    let stage = plan.stage_evaluated_by("wpi", &all, crate::sweep_spec::Method::WPI);
+    let stage = plan.stage_evaluated_by(crate::evaluate::wpi::STAGE, &all, crate::sweep_spec::Method::WPI);
     let shards = crate::evaluate::wpi::line_shards(&stage, 4 * rayon::current_num_threads());
     let stage = stage.with_shards(shards);
     let started = std::time::Instant::now();

@@ -17,6 +17,10 @@ use crate::ensemble::Progress;
 use crate::results::rows;
 use crate::sweep_spec::{Plan, PlannedPoint};
 
+/// The stage name of a sweep's WPI detector run (`ipva wpi SPEC`): its shards are under
+/// `DIR/shards/wpi/`.
+pub const STAGE: &str = "wpi";
+
 pub struct Wpi;
 
 /// The line a point sits on: its grid position without the last axis.

@@ -48,6 +48,33 @@ pub enum Then {
     NextStage,
 }
 
+impl Then {
+    /// The start of the job's log name under `DIR/slurm/logs/`: `merge_<job>.out`, or
+    /// `next_<job>.out` for the job that plans and submits the next stage.
+    pub fn log_prefix(self) -> &'static str {
+        match self {
+            Then::Merge => "merge",
+            Then::NextStage => "next",
+        }
+    }
+
+    /// What the job is called in `ipva slurm submit`'s and `ipva status`'s lines.
+    pub fn job_name(self) -> &'static str {
+        match self {
+            Then::Merge => "merge job",
+            Then::NextStage => "stage job",
+        }
+    }
+
+    /// What the job is and does, in its log's first line.
+    pub fn job_words(self) -> &'static str {
+        match self {
+            Then::Merge => "merge job",
+            Then::NextStage => "stage job (plans and submits the next stage, or merges after the last)",
+        }
+    }
+}
+
 /// The array and merge scripts.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Scripts {
@@ -145,7 +172,7 @@ impl ScriptInputs {
         array_lines.extend(self.resources(self.options.cpus()));
         let mut merge_lines = vec![
             format!("#SBATCH --job-name={}", self.merge_job_name()),
-            format!("#SBATCH --output={}/merge_%j.out", logs.display()),
+            format!("#SBATCH --output={}/{}_%j.out", logs.display(), self.then.log_prefix()),
         ];
         merge_lines.extend(self.resources(1));
         let spec = crate::results::ResultsDir::new(&self.out_dir).spec_copy();
@@ -165,6 +192,7 @@ impl ScriptInputs {
                 .replace("{{resume}}", &resume_command(&self.out_dir))
                 .replace("{{stage_words}}", &self.stage.as_ref().map(|s| format!(", stage {s}")).unwrap_or_default())
                 .replace("{{stage_arg}}", &self.stage.as_ref().map(|s| format!(" --stage {s}")).unwrap_or_default())
+                .replace("{{job_words}}", self.then.job_words())
                 .replace(
                     "{{then_words}}",
                     match self.then {
@@ -274,6 +302,8 @@ mod tests {
         let s = staged.render();
         assert!(s.array.contains("--out /r --stage screen --shard \"$FIRST-$LAST/3\""), "{}", s.array);
         assert!(s.merge.contains("exec /bin/ipva slurm submit --resume /r"), "{}", s.merge);
+        assert!(s.merge.contains("/next_%j.out\n") && !s.merge.contains("merge_%j"), "{}", s.merge);
+        assert!(s.merge.contains("echo \"[ipva] stage job (plans and submits the next stage"), "{}", s.merge);
         assert_eq!(staged.script_names(), ("array-screen.sbatch".to_string(), "next-screen.sbatch".to_string()));
         assert!(staged.merge_job_name().starts_with("n."));
         let last = ScriptInputs { stage: Some("monte-carlo".into()), then: Then::Merge, ..inputs("map", None) };

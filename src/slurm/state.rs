@@ -103,11 +103,16 @@ pub fn task_log(out_dir: &Path, name: &str, job: &str, task: &str) -> PathBuf {
     if old.exists() { old } else { logs.join(format!("task_{job}_{task}.out")) }
 }
 
-/// The log file of a merge job.
-pub fn merge_log(out_dir: &Path, name: &str, job: &str) -> PathBuf {
+/// The log file of the job after an array (`then`: the merge, or the stage job that submits
+/// the next stage), or the name of submissions made before it where that is the one that exists
+/// (`ipva-<name>-merge_<job>.out`, and `merge_<job>.out` for a stage job).
+pub fn merge_log(out_dir: &Path, name: &str, job: &str, then: super::Then) -> PathBuf {
     let logs = crate::results::ResultsDir::new(out_dir).slurm().join(LOGS_DIR);
-    let old = logs.join(format!("ipva-{name}-merge_{job}.out"));
-    if old.exists() { old } else { logs.join(format!("merge_{job}.out")) }
+    let current = logs.join(format!("{}_{job}.out", then.log_prefix()));
+    [logs.join(format!("ipva-{name}-merge_{job}.out")), logs.join(format!("merge_{job}.out"))]
+        .into_iter()
+        .find(|old| !current.exists() && old.exists())
+        .unwrap_or(current)
 }
 
 #[cfg(test)]
