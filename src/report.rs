@@ -21,8 +21,14 @@ use crate::plot::style;
 pub enum ReportError {
     #[error(transparent)]
     Plot(#[from] crate::plot::PlotError),
-    #[error(transparent)]
-    Io(#[from] anyhow::Error),
+    /// Reading the points failed.
+    #[error("{}", crate::io::error_chain(.0.as_ref()))]
+    Io(crate::io::Cause),
+}
+
+/// A lower layer's error as [`ReportError::Io`].
+fn io(e: impl Into<crate::io::Cause>) -> ReportError {
+    ReportError::Io(e.into())
 }
 
 /// A headline quantity: its column, what it means, and whether more is better.
@@ -71,7 +77,7 @@ fn fmt_se(value: f64, se: f64) -> String {
 /// The markdown summary of the merged sweep in `dir`.
 pub fn summary(dir: &Path) -> Result<String, ReportError> {
     let sweep = Sweep::read(dir)?;
-    let (batch, meta) = table::read(&crate::results::ResultsDir::new(dir).points())?;
+    let (batch, meta) = table::read(&crate::results::ResultsDir::new(dir).points()).map_err(io)?;
     let get = |k: &str| meta.get(k).cloned().unwrap_or_else(|| "?".into());
     let stored = crate::results::stored::StoredSweep::read(&meta, |_| None).ok();
     let mut out = String::new();
@@ -465,12 +471,12 @@ fn detectors(w: &mut String, sweep: &Sweep, dir: &Path) -> Result<(), ReportErro
     let _ = writeln!(w, "## Detectors beside Monte Carlo\n");
     if wpi_file.exists() {
         // The counts `ipva wpi` recorded (one definition of agreement: `detect::wpi::grid`).
-        let (batch, meta) = table::read(&wpi_file)?;
+        let (batch, meta) = table::read(&wpi_file).map_err(io)?;
         let flags = |name: &str| -> Result<Vec<Option<bool>>, ReportError> {
             Ok(match batch.column_by_name(name) {
                 None => Vec::new(),
                 Some(_) => {
-                    let c = table::column::<crate::arrow::array::BooleanArray>(&batch, name)?;
+                    let c = table::column::<crate::arrow::array::BooleanArray>(&batch, name).map_err(io)?;
                     (0..c.len()).map(|r| c.is_valid(r).then(|| c.value(r))).collect()
                 }
             })

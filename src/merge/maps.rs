@@ -13,9 +13,11 @@
 
 use std::path::{Path, PathBuf};
 
+use super::{MergeError, io};
 use crate::arrow::array::Float64Array;
 use crate::arrow::record_batch::RecordBatch;
-use anyhow::{Context, Result};
+
+type Result<T> = std::result::Result<T, MergeError>;
 
 use super::source::Points;
 use crate::ensemble::pdf::PdfClass;
@@ -59,7 +61,7 @@ fn cell_names(plan: &Plan) -> Vec<String> {
 fn cell_columns(plan: &Plan, batch: &RecordBatch, start: usize) -> Result<Table> {
     let mut t = Table::default();
     for name in &cell_names(plan) {
-        t.copy(batch, name).with_context(|| format!("column `{name}` missing from the points"))?;
+        t.copy(batch, name).map_err(|e| io(format!("column `{name}` missing from the points: {e:#}")))?;
     }
     for (a, axis) in plan.axes.iter().enumerate() {
         let index = (start..start + batch.num_rows()).map(|r| plan.points[r].coords[a] as u64);
@@ -78,14 +80,16 @@ struct Classes {
 impl Classes {
     fn read(points: &Points) -> Result<Classes> {
         let mut c = Classes { names: Vec::new(), of_cell: Vec::new() };
-        for batch in points.batches(&["pdf_class"])? {
-            let batch = batch?;
-            let classes = table::strings(&batch, "pdf_class")?;
+        for batch in points.batches(&["pdf_class"]).map_err(io)? {
+            let batch = batch.map_err(io)?;
+            let classes = table::strings(&batch, "pdf_class").map_err(io)?;
             for name in &classes {
                 let code = match c.names.iter().position(|n| n == name) {
                     Some(k) => k,
                     None => {
-                        anyhow::ensure!(c.names.len() < 255, "more than 255 distinct pdf_class values");
+                        if c.names.len() >= 255 {
+                            return Err(io("more than 255 distinct pdf_class values"));
+                        }
                         c.names.push(name.to_string());
                         c.names.len() - 1
                     }
@@ -133,16 +137,16 @@ impl<'a> Output<'a> {
 
     fn write(&mut self, t: Table) -> Result<()> {
         let units = t.units_json();
-        let batch = t.finish()?;
+        let batch = t.finish().map_err(io)?;
         if self.writer.is_none() {
             let meta = rows::meta(self.plan, self.content, None, units);
-            self.writer = Some(StreamWriter::create(&self.path, &batch.schema(), &meta)?);
+            self.writer = Some(StreamWriter::create(&self.path, &batch.schema(), &meta).map_err(io)?);
         }
-        self.writer.as_mut().map_or(Ok(()), |w| w.write(&batch))
+        self.writer.as_mut().map_or(Ok(()), |w| w.write(&batch)).map_err(io)
     }
 
     fn finish(self) -> Result<PathBuf> {
-        self.writer.context("no rows to write")?.finish()?;
+        self.writer.ok_or_else(|| io("no rows to write"))?.finish().map_err(io)?;
         Ok(self.path)
     }
 }
@@ -162,15 +166,15 @@ pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
     wanted.extend(EVIDENCE);
     let mut map = Output::new(plan, crate::results::ResultsDir::new(dir).map(), "bifurcation_map");
     let mut start = 0;
-    for batch in points.batches(&wanted)? {
-        let batch = batch?;
+    for batch in points.batches(&wanted).map_err(io)? {
+        let batch = batch.map_err(io)?;
         let rows = start..start + batch.num_rows();
         let mut t = cell_columns(plan, &batch, start)?;
-        t.copy(&batch, "pdf_class")?;
+        t.copy(&batch, "pdf_class").map_err(io)?;
         t.i8("class_code", rows.clone().map(|r| PdfClass::code_of(&classes.names[classes.of_cell[r] as usize])));
         for name in EVIDENCE {
             if batch.schema().column_with_name(name).is_some() {
-                t.copy(&batch, name)?;
+                t.copy(&batch, name).map_err(io)?;
             }
         }
         let neighbours: Vec<String> = rows.map(|r| classes.differing(plan, lengths, r)).collect();
@@ -181,7 +185,7 @@ pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
     }
     let map_path = map.finish()?;
 
-    let schema = points.schema()?;
+    let schema = points.schema().map_err(io)?;
     let quantities = surface_quantities(&schema);
     if quantities.is_empty() {
         return Ok(vec![map_path]);
@@ -196,8 +200,8 @@ pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
         wanted.extend(columns.iter().map(String::as_str));
         let unit = unit_of(q);
         let mut start = 0;
-        for batch in points.batches(&wanted)? {
-            let batch = batch?;
+        for batch in points.batches(&wanted).map_err(io)? {
+            let batch = batch.map_err(io)?;
             let n = batch.num_rows();
             let mut t = cell_columns(plan, &batch, start)?;
             t.text("quantity", std::iter::repeat_n(q.as_str(), n));
@@ -207,7 +211,7 @@ pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
                 ("raw_value", &columns[2], ""),
                 ("raw_se", &columns[3], ""),
             ] {
-                let c = table::column::<Float64Array>(&batch, column)?;
+                let c = table::column::<Float64Array>(&batch, column).map_err(io)?;
                 t.f64(name, unit, c.values().iter().copied());
             }
             t.text("unit", std::iter::repeat_n(unit.as_str(), n));

@@ -155,7 +155,7 @@ fn merge_plan_outputs(mut plan: Plan, dir: &Path) -> Result<Merged> {
 /// The outputs computed from the points table: for 2-D sweeps the map and the surfaces, the
 /// limit curves, the spectra; each recorded in the merge record once written.
 fn derived_outputs(plan: &Plan, source: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
-    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, source, dir).map_err(io)? } else { Vec::new() };
+    let mut outputs = if plan.axes.len() == 2 { maps::write(plan, source, dir)? } else { Vec::new() };
     outputs.extend(boundaries::write(dir).map_err(io)?);
     outputs.extend(limit_curves(plan, dir)?);
     outputs.extend(spectra::write(plan, source, dir).map_err(io)?);
