@@ -290,3 +290,34 @@ band = 1
         assert!(fills.iter().any(|l| l.contains(&colour)), "no {} marker ({colour})", class[i]);
     }
 }
+
+/// The committed 30 × 30 boundary-strategy map (`[prune] method = "boundary"`), summarized
+/// again: its own row with the counts its points' columns give (no Monte Carlo), and the cap
+/// range of its computed cells (first cap 1000, revisits at 2000), not one cap.
+#[test]
+fn a_boundary_sweeps_summary_counts_its_fill_from_the_files() {
+    let dir = temp_dir("plot_boundary_summary");
+    let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/ch3-class-f-map-30-boundary");
+    let copy = dir.join("b");
+    std::fs::create_dir_all(copy.join("plots")).unwrap();
+    for entry in std::fs::read_dir(&committed).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_file() {
+            std::fs::copy(&path, copy.join(path.file_name().unwrap())).unwrap();
+        }
+    }
+    run_ok(&dir, &["report", "b"]);
+    let summary = std::fs::read_to_string(copy.join("summary.md")).unwrap();
+    let row = summary.lines().find(|l| l.starts_with("| pruned (boundary) |")).unwrap_or_else(|| panic!("{summary}"));
+    for part in [
+        "383 of 900 cells by Monte Carlo: 356 before the audit (42 of them revisited",
+        "27 by the audit; 497 filled by the boundary, 0 in the band",
+        "20 unresolved",
+        "agrees with Monte Carlo on 27 of 27",
+        "a budget of 343000 realizations",
+    ] {
+        assert!(row.contains(part), "{part:?} not in {row}");
+    }
+    assert!(summary.contains("at most 1000–2000 realizations per point"), "{summary}");
+    assert!(!summary.contains("mc-refine") && !summary.contains("fixed sweep at the cap"), "{summary}");
+}
