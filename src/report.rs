@@ -21,10 +21,14 @@ use crate::plot::style;
 pub enum ReportError {
     #[error(transparent)]
     Plot(#[from] crate::plot::PlotError),
-    #[error(transparent)]
-    Io(#[from] anyhow::Error),
-    #[error(transparent)]
-    File(#[from] crate::io::FileError),
+    /// Reading the points failed.
+    #[error("{}", crate::io::error_chain(.0.as_ref()))]
+    Io(crate::io::Cause),
+}
+
+/// A lower layer's error as [`ReportError::Io`].
+fn io(e: impl Into<crate::io::Cause>) -> ReportError {
+    ReportError::Io(e.into())
 }
 
 /// A headline quantity: its column, what it means, and whether more is better.
@@ -73,7 +77,7 @@ fn fmt_se(value: f64, se: f64) -> String {
 /// The markdown summary of the merged sweep in `dir`.
 pub fn summary(dir: &Path) -> Result<String, ReportError> {
     let sweep = Sweep::read(dir)?;
-    let (batch, meta) = table::read(&crate::results::ResultsDir::new(dir).points())?;
+    let (batch, meta) = table::read(&crate::results::ResultsDir::new(dir).points()).map_err(io)?;
     let get = |k: &str| meta.get(k).cloned().unwrap_or_else(|| "?".into());
     let stored = crate::results::stored::StoredSweep::read(&meta, |_| None).ok();
     let mut out = String::new();
@@ -95,17 +99,24 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
         };
         let scheme =
             sweep.text_column("scheme").and_then(|s| s.into_iter().find(|s| !s.is_empty())).unwrap_or_default();
+        let caps = if sweep.sequential {
+            format!("sequential, {}", sweep.caps())
+        } else {
+            format!("{} realizations per point", sweep.realizations)
+        };
         let _ = writeln!(
             w,
-            "| ensemble | {}{} realizations per point, {scheme}, dt = {}, t_end = {}, burn-in = {} |",
-            if sweep.sequential { "sequential, at most " } else { "" },
-            sweep.realizations,
+            "| ensemble | {caps}, {scheme}, dt = {}, t_end = {}, burn-in = {} |",
             setting("dt"),
             setting("t_end"),
             setting("burn_in")
         );
-        sequential(w, &sweep);
-        pruned(w, &batch, &sweep);
+        let boundary = boundary_settings(dir, &sweep);
+        sequential(w, &sweep, boundary.is_some());
+        match &boundary {
+            Some(settings) => boundary_fill(w, &sweep, settings),
+            None => pruned(w, &batch, &sweep),
+        }
     }
     non_finite(w, &batch, &sweep);
     let _ = writeln!(w, "| spec | `{}` (hash {}) |", get("ipva.spec_file"), get("ipva.spec_hash"));
@@ -134,8 +145,9 @@ pub fn summary(dir: &Path) -> Result<String, ReportError> {
 }
 
 /// A sequential sweep: how many points stopped for which reason, and the realizations spent
-/// against a fixed sweep at the cap.
-fn sequential(w: &mut String, sweep: &Sweep) {
+/// against a fixed sweep at the cap; for a boundary sweep, whose revisits replace a cell's row
+/// (and whose budget its own row compares with), the realizations of the final rows.
+fn sequential(w: &mut String, sweep: &Sweep, boundary: bool) {
     let (Some(reasons), Some(used), Some(caps)) =
         (sweep.text_column("stop_reason"), sweep.counts("realizations_used"), sweep.counts("realizations_cap"))
     else {
@@ -147,9 +159,18 @@ fn sequential(w: &mut String, sweep: &Sweep) {
         .filter(|(_, n)| *n > 0)
         .map(|(name, n)| format!("{n} {name}"))
         .collect();
+    let spent = used.iter().sum::<u64>();
+    if boundary {
+        let _ = writeln!(
+            w,
+            "| sequential | stopped: {}; {spent} realizations in the cells' final rows (a revisited cell's earlier rows are not kept) |",
+            counts.join(", ")
+        );
+        return;
+    }
     // Against every cell at the cap, also those a pruned sweep did not compute (cap 0 there).
     let cap = caps.iter().copied().max().unwrap_or(0);
-    let (spent, fixed) = (used.iter().sum::<u64>(), cap * caps.len() as u64);
+    let fixed = cap * caps.len() as u64;
     let _ = writeln!(
         w,
         "| sequential | stopped: {}; {spent} realizations spent, {:.1} % of a fixed sweep at the cap ({fixed}) |",
@@ -185,6 +206,64 @@ fn pruned(w: &mut String, batch: &crate::arrow::record_batch::RecordBatch, sweep
         source.len(),
         why.join(", "),
         count(FROM_AVERAGED)
+    );
+}
+
+/// The `[prune] method = "boundary"` settings of the sweep in `dir`, from its stored spec,
+/// when its cells were filled by the boundary strategy.
+fn boundary_settings(dir: &Path, sweep: &Sweep) -> Option<crate::prune::boundary::Boundary> {
+    use crate::prune::boundary::{BAND, FROM_BOUNDARY, UNRESOLVED};
+    let source = sweep.text_column("class_source")?;
+    if !source.iter().any(|s| [FROM_BOUNDARY, BAND, UNRESOLVED].contains(&s.as_str())) {
+        return None;
+    }
+    match crate::results::stored_plan(dir).ok()?.prune? {
+        crate::sweep_spec::prune::Prune::Boundary(b) => Some(b),
+        _ => None,
+    }
+}
+
+/// A boundary sweep (docs/boundary-adaptive.md): the cells by Monte Carlo (before the audit,
+/// revisited at a larger cap, by the audit), those filled by the boundary, in the band and
+/// unresolved, the audit's agreement, and the realizations against the budget; all read from
+/// the points' `class_source`, `boundary_class`, `boundary_audit` and cap columns.
+fn boundary_fill(w: &mut String, sweep: &Sweep, settings: &crate::prune::boundary::Boundary) {
+    use crate::prune::boundary::{BAND, FROM_BOUNDARY, UNRESOLVED};
+    use crate::prune::cells::FROM_MONTE_CARLO;
+    let (Some(source), Some(before), Some(caps), Some(used)) = (
+        sweep.text_column("class_source"),
+        sweep.text_column("boundary_class"),
+        sweep.counts("realizations_cap"),
+        sweep.counts("realizations_used"),
+    ) else {
+        return;
+    };
+    let audited: Vec<bool> = sweep.flags("boundary_audit").unwrap_or_else(|| vec![false; source.len()]);
+    let count = |what: &str| source.iter().filter(|s| s.as_str() == what).count();
+    let computed = count(FROM_MONTE_CARLO);
+    let audits = audited.iter().filter(|&&a| a).count();
+    let revisited = caps.iter().filter(|&&c| c > settings.start).count();
+    let mut audit = crate::prune::screen::Audit { filled: count(FROM_BOUNDARY), ..Default::default() };
+    for (k, p) in sweep.points.iter().enumerate().filter(|(k, _)| audited[*k]) {
+        audit.audited += 1;
+        if p.class != crate::ensemble::pdf::PdfClass::Undetermined.name() {
+            audit.determined += 1;
+            audit.agree += usize::from(p.class == before[k]);
+        }
+    }
+    let _ = writeln!(
+        w,
+        "| pruned (boundary) | {computed} of {} cells by Monte Carlo: {} before the audit ({revisited} of them revisited, at caps up to {}; first cap {}), {audits} by the audit; {} filled by the boundary, {} in the band (inside a crossing's 95 % interval, no class), {} unresolved; {}; a budget of {} realizations over every stage's rows, superseded ones too (the final rows hold {}; the merge's log has the total spent) |",
+        source.len(),
+        computed - audits,
+        caps.iter().copied().max().unwrap_or(0),
+        settings.start,
+        count(FROM_BOUNDARY),
+        count(BAND),
+        count(UNRESOLVED),
+        crate::prune::boundary::describe_audit(&audit),
+        settings.budget,
+        used.iter().sum::<u64>()
     );
 }
 
@@ -392,12 +471,12 @@ fn detectors(w: &mut String, sweep: &Sweep, dir: &Path) -> Result<(), ReportErro
     let _ = writeln!(w, "## Detectors beside Monte Carlo\n");
     if wpi_file.exists() {
         // The counts `ipva wpi` recorded (one definition of agreement: `detect::wpi::grid`).
-        let (batch, meta) = table::read(&wpi_file)?;
+        let (batch, meta) = table::read(&wpi_file).map_err(io)?;
         let flags = |name: &str| -> Result<Vec<Option<bool>>, ReportError> {
             Ok(match batch.column_by_name(name) {
                 None => Vec::new(),
                 Some(_) => {
-                    let c = table::column::<crate::arrow::array::BooleanArray>(&batch, name)?;
+                    let c = table::column::<crate::arrow::array::BooleanArray>(&batch, name).map_err(io)?;
                     (0..c.len()).map(|r| c.is_valid(r).then(|| c.value(r))).collect()
                 }
             })
