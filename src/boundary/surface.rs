@@ -26,7 +26,7 @@
 //!
 //! On the line itself (v = 0) the surface is a + b u: the estimate is the root −a/b and the 95 %
 //! interval Fieller's from the (a, b) block of the parameters' covariance, scaled by
-//! max(1, χ²/dof), exactly as the per-line fit ([`super::LinearFit`], the same code with more
+//! max(1, χ²/dof), exactly as the per-line fit (`LinearFit`, the same code with more
 //! columns). The per-line crossing is kept (its `method` says which) where there is no crossing
 //! to refit (an even group), the window has fewer than two degrees of freedom beyond its
 //! parameters, the covariance or design is singular, χ² rejects the surface at 99.9 % (a kink or
