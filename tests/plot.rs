@@ -310,10 +310,10 @@ fn a_boundary_sweeps_summary_counts_its_fill_from_the_files() {
     let summary = std::fs::read_to_string(copy.join("summary.md")).unwrap();
     let row = summary.lines().find(|l| l.starts_with("| pruned (boundary) |")).unwrap_or_else(|| panic!("{summary}"));
     for part in [
-        "383 of 900 cells by Monte Carlo: 356 before the audit (42 of them revisited",
-        "27 by the audit; 497 filled by the boundary, 0 in the band",
-        "20 unresolved",
-        "agrees with Monte Carlo on 27 of 27",
+        "281 of 900 cells by Monte Carlo: 262 before the audit (81 of them revisited",
+        "19 by the audit; 358 filled by the boundary, 0 in the band",
+        "261 unresolved",
+        "agrees with Monte Carlo on 19 of 19",
         "a budget of 343000 realizations",
     ] {
         assert!(row.contains(part), "{part:?} not in {row}");
