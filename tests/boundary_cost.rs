@@ -8,6 +8,8 @@
 //! but that every class either strategy gives is the exact one:
 //!
 //!     cargo test --release --test boundary_cost -- --ignored --nocapture
+//!
+//! (`IPVA_COST_GROWTH_SIZES=129` for one row.)
 
 mod common;
 
@@ -144,7 +146,11 @@ fn cost_growth_measurement() {
         "| cells | boundary realizations | MC / filled / band / unresolved | crossings < 0.5 cell | wrong | uniform realizations | wrong | boundary / uniform |"
     );
     println!("|---|---|---|---|---|---|---|---|");
-    for n in [17, 33, 65, 129] {
+    // `IPVA_COST_GROWTH_SIZES=129` runs one row alone.
+    let sizes: Vec<usize> = std::env::var("IPVA_COST_GROWTH_SIZES")
+        .map(|v| v.split(',').map(|n| n.trim().parse().expect("sizes: odd numbers, comma-separated")).collect())
+        .unwrap_or_else(|_| vec![17, 33, 65, 129]);
+    for n in sizes {
         let b = run_map(&dir, &format!("b{n}"), n, cap, &boundary_prune(n));
         let u = run_map(&dir, &format!("u{n}"), n, cap, "");
         let (narrow, total) = b.narrow.unwrap_or((0, 0));
