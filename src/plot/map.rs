@@ -1,5 +1,6 @@
 //! The bifurcation map: the φ-PDF class of every cell of a 2-D grid (fig. 3.7a, 4.6), with
-//! the class boundaries drawn between cells and the cells on a boundary ringed. For a 1-D
+//! the class boundaries drawn between cells and the cells on a boundary ringed (on a boundary
+//! sweep's map, edges only between determined cells and no rings). For a 1-D
 //! sweep, the curvature ∂²p/∂φ² at φ = 0 against the axis (fig. 3.3a), coloured by class,
 //! with the class changes (P-bifurcation) marked. Both carry the located boundaries with their
 //! 95 % bands ([`super::boundaries`]).
@@ -228,11 +229,21 @@ where
 {
     let area = style::titled(root, "P-bifurcation map: shape of the marginal PDF of φ at φ = 0", &sweep.subtitle())?;
     let mut entries = class_entries(sweep, |_| true);
-    entries.push((Swatch::Line { color: BLACK, dashed: false, marker: false, width: 4 }, "class boundary".into()));
-    entries.push((Swatch::Ring(BLACK), "boundary cell (a 4-neighbour differs)".into()));
-    let paths = curve_paths(sweep, curves);
-    // A boundary sweep's filled cells are drawn lighter instead (`point_color`).
+    // A boundary sweep's filled cells are drawn lighter instead (`point_color`). Its map shows
+    // the boundary as its located crossings: class edges only between two determined cells
+    // (an unresolved box is not a class change) and no rings, which on a fine grid hide the
+    // cells.
     let boundary_fill = [fill::FROM_BOUNDARY, fill::BAND, fill::UNRESOLVED];
+    let boundary_sweep = sweep.points.iter().any(|p| p.filled.as_deref().is_some_and(|f| boundary_fill.contains(&f)));
+    let edge_width = if boundary_sweep { 2 } else { 4 };
+    if boundary_sweep {
+        let line = Swatch::Line { color: BLACK, dashed: false, marker: false, width: edge_width };
+        entries.push((line, "class boundary between two determined cells".into()));
+    } else {
+        entries.push((Swatch::Line { color: BLACK, dashed: false, marker: false, width: 4 }, "class boundary".into()));
+        entries.push((Swatch::Ring(BLACK), "boundary cell (a 4-neighbour differs)".into()));
+    }
+    let paths = curve_paths(sweep, curves);
     let filled: Vec<(f64, f64)> = sweep
         .points
         .iter()
@@ -281,10 +292,10 @@ where
         }
     }
     let class = |(i, j): (usize, usize)| cells[i][j].map(|k| sweep.points[k].class.as_str());
+    let determined = |c: Option<&str>| c.is_some_and(|c| c != "undetermined" && c != fill::BAND_CLASS);
+    let differ = |a, b| class(a) != class(b) && (!boundary_sweep || (determined(class(a)) && determined(class(b))));
     chart.draw_series(
-        cell_edges(&cells, &xe, &ye, |a, b| class(a) != class(b))
-            .into_iter()
-            .map(|e| PathElement::new(e, BLACK.stroke_width(4))),
+        cell_edges(&cells, &xe, &ye, differ).into_iter().map(|e| PathElement::new(e, BLACK.stroke_width(edge_width))),
     )?;
     if let Some(wpi) = wpi {
         // Only between cells that both have a kept WPI sign.
@@ -300,7 +311,7 @@ where
         .points
         .iter()
         .zip(boundary)
-        .filter(|(_, b)| **b)
+        .filter(|(_, b)| **b && !boundary_sweep)
         .map(|(p, _)| (x.grid[p.coords[1]], y.grid[p.coords[0]]))
         .collect();
     let (pw, ph) = chart.plotting_area().dim_in_pixel();
