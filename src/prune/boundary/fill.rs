@@ -38,8 +38,9 @@ pub const UNRESOLVED: &str = "unresolved";
 pub(super) struct Classified {
     pub class: Vec<String>,
     pub source: Vec<&'static str>,
-    /// Crossings found, and those located to within the band.
-    pub crossings: usize,
+    /// The crossings of every line the fill read (the locate rounds ask from them).
+    pub crossings: Vec<lines::LineCrossing>,
+    /// Those located to within the band.
     pub narrow: usize,
 }
 
@@ -67,7 +68,7 @@ pub(super) fn classify(boundary: &Boundary, cells: &Cells) -> Classified {
         class.push(c);
         source.push(s);
     }
-    Classified { class, source, crossings: crossings.len(), narrow }
+    Classified { class, source, crossings, narrow }
 }
 
 /// The one determined class of an uncomputed cell's Monte Carlo neighbours, if they share one.
@@ -168,13 +169,13 @@ pub(super) fn fill(grid: &Plan, boundary: &Boundary, done: &[StageRows]) -> Resu
         }
     }
     let count = |s: &str| classified.source.iter().filter(|&&x| x == s).count();
-    let cells_after = Cells::read(grid, boundary, done)?;
+    let spent = super::spent(done)?;
     let note = format!(
         "boundary: {} of {} crossings located to less than {} cells; {} realizations spent (budget {}); {} cells by Monte Carlo, {} filled by the boundary, {} in the band, {} unresolved; {}",
         classified.narrow,
-        classified.crossings,
+        classified.crossings.len(),
         boundary.band,
-        cells_after.spent,
+        spent,
         boundary.budget,
         count(FROM_MONTE_CARLO),
         count(FROM_BOUNDARY),

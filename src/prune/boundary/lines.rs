@@ -48,29 +48,33 @@ pub(super) fn common_class(cells: &Cells, of: &[usize]) -> Option<PdfClass> {
     (first != PdfClass::Undetermined && classes.iter().all(|&c| c == first)).then_some(first)
 }
 
-/// Whether the class boundary may cross the box with these (computed) corners: two different
-/// determined classes among them, or curvature estimates of both signs. Corners of one sign
-/// that are undetermined only (near zero at their cap, as a whole strip of cells along the
-/// boundary is on a fine grid) do not open the box: a smooth curvature that has one sign at
-/// the four corners of a small box has no zero inside it, unless the boundary enters and leaves
-/// between two corners, and then a neighbouring box sees the sign change.
-pub(super) fn may_cross(cells: &Cells, corner: &[usize]) -> bool {
-    let computed: Vec<Computed> = corner.iter().filter_map(|&k| cells.computed[k]).collect();
-    let determined: Vec<PdfClass> = computed.iter().map(|c| c.class).filter(|&c| c != PdfClass::Undetermined).collect();
-    if classes_differ(&determined) {
-        return true;
-    }
-    let signs: Vec<bool> = computed.iter().filter(|c| c.curvature.is_finite()).map(|c| c.curvature > 0.0).collect();
-    if signs.windows(2).any(|w| w[0] != w[1]) {
-        return true;
-    }
-    // Without curvature estimates (a model without an angle), the classes alone: a box is
-    // closed only by one determined class at every corner.
-    signs.is_empty() && (determined.len() < computed.len() || computed.is_empty())
+/// Why the class boundary may cross a box.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub(super) enum Evidence {
+    /// Two different determined classes among the corners: a class change is certain.
+    Classes,
+    /// Curvature estimates of both signs (or, without estimates, an undetermined corner).
+    Signs,
 }
 
-fn classes_differ(determined: &[PdfClass]) -> bool {
-    determined.windows(2).any(|w| w[0] != w[1])
+/// Whether the class boundary may cross the box with these (computed) corners, and why: two
+/// different determined classes among them, or curvature estimates of both signs. Corners of
+/// one sign that are undetermined only (near zero at their cap, as a whole strip of cells along
+/// the boundary is on a fine grid) do not open the box: a smooth curvature that has one sign at
+/// the four corners of a small box has no zero inside it, unless the boundary enters and leaves
+/// between two corners, and then a neighbouring box sees the sign change.
+pub(super) fn may_cross(cells: &Cells, corner: &[usize]) -> Option<Evidence> {
+    let computed: Vec<Computed> = corner.iter().filter_map(|&k| cells.computed[k]).collect();
+    let determined: Vec<PdfClass> = computed.iter().map(|c| c.class).filter(|&c| c != PdfClass::Undetermined).collect();
+    if determined.windows(2).any(|w| w[0] != w[1]) {
+        return Some(Evidence::Classes);
+    }
+    let signs: Vec<bool> = computed.iter().filter(|c| c.curvature.is_finite()).map(|c| c.curvature > 0.0).collect();
+    // Without curvature estimates (a model without an angle), the classes alone: a box is
+    // closed only by one determined class at every corner.
+    let open = signs.windows(2).any(|w| w[0] != w[1])
+        || (signs.is_empty() && (determined.len() < computed.len() || computed.is_empty()));
+    open.then_some(Evidence::Signs)
 }
 
 /// The refine stage of spacing `h`: the uncomputed spacing-h lattice cells of every box of
@@ -96,21 +100,18 @@ pub(super) fn refine(cells: &Cells, h: usize) -> Vec<Vec<usize>> {
             })
             .collect();
     }
-    let mut chosen: Vec<(bool, Vec<usize>)> = Vec::new();
+    let mut chosen: Vec<(Evidence, Vec<usize>)> = Vec::new();
     for (lo, hi) in &boxes {
         let corner = corners(cells, lo, hi);
-        if corner.iter().any(|&k| cells.computed[k].is_none()) || !may_cross(cells, &corner) {
+        if corner.iter().any(|&k| cells.computed[k].is_none()) {
             continue;
         }
-        let determined: Vec<PdfClass> = corner
-            .iter()
-            .filter_map(|&k| cells.computed[k].map(|c| c.class))
-            .filter(|&c| c != PdfClass::Undetermined)
-            .collect();
+        let Some(why) = may_cross(cells, &corner) else { continue };
         let open = box_cells(cells, lo, hi, h).into_iter().filter(|&k| cells.computed[k].is_none()).collect();
-        chosen.push((!classes_differ(&determined), open));
+        chosen.push((why, open));
     }
-    chosen.sort_by_key(|(sign_only, _)| *sign_only);
+    // Stable: within each kind, grid order.
+    chosen.sort_by_key(|(why, _)| *why);
     chosen.into_iter().map(|(_, open)| open).collect()
 }
 
@@ -206,17 +207,18 @@ fn request(boundary: &Boundary, cells: &Cells, x: &LineCrossing) -> Vec<(usize, 
 pub(super) fn round(
     boundary: &Boundary,
     cells: &Cells,
+    crossings: &[LineCrossing],
     reserve: u64,
     decide: &[((usize, u32), usize)],
 ) -> Option<(Vec<usize>, u32)> {
     // (cell, level) → (wide crossings asking for it, the widest of their intervals).
     let mut asked: BTreeMap<(usize, u32), (usize, f64)> = BTreeMap::new();
-    for x in all_crossings(cells) {
+    for x in crossings {
         let width = x.width();
         if width < boundary.band {
             continue;
         }
-        for key in request(boundary, cells, &x) {
+        for key in request(boundary, cells, x) {
             let entry = asked.entry(key).or_insert((0, 0.0));
             *entry = (entry.0 + 1, entry.1.max(width));
         }
@@ -297,15 +299,15 @@ mod tests {
         let (u, b, m) = (PdfClass::Undetermined, PdfClass::Bimodal, PdfClass::Monomodal);
         let corner = [0, 1, 2, 3];
         set(&mut grid, [at(0.1, u), at(0.2, u), at(0.3, b), at(0.05, u)]);
-        assert!(!may_cross(&grid, &corner));
+        assert_eq!(may_cross(&grid, &corner), None);
         set(&mut grid, [at(0.1, u), at(-0.2, u), at(0.3, u), at(0.05, u)]);
-        assert!(may_cross(&grid, &corner));
+        assert_eq!(may_cross(&grid, &corner), Some(Evidence::Signs));
         set(&mut grid, [at(f64::NAN, b), at(f64::NAN, m), at(f64::NAN, m), at(f64::NAN, m)]);
-        assert!(may_cross(&grid, &corner));
+        assert_eq!(may_cross(&grid, &corner), Some(Evidence::Classes));
         set(&mut grid, [at(f64::NAN, b), at(f64::NAN, u), at(f64::NAN, b), at(f64::NAN, b)]);
-        assert!(may_cross(&grid, &corner));
+        assert_eq!(may_cross(&grid, &corner), Some(Evidence::Signs));
         set(&mut grid, [at(f64::NAN, b), at(f64::NAN, b), at(f64::NAN, b), at(f64::NAN, b)]);
-        assert!(!may_cross(&grid, &corner));
+        assert_eq!(may_cross(&grid, &corner), None);
     }
 
     #[test]

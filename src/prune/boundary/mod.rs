@@ -87,7 +87,7 @@ impl Cells {
         let lengths = grid.lengths();
         let steps = (0..lengths.len()).map(|a| lengths[a + 1..].iter().product()).collect();
         let cell_of: HashMap<u64, usize> = grid.points.iter().enumerate().map(|(k, p)| (p.key, k)).collect();
-        let mut cells = Cells { lengths, steps, computed: vec![None; grid.points.len()], spent: 0 };
+        let mut cells = Cells { lengths, steps, computed: vec![None; grid.points.len()], spent: spent(done)? };
         for d in done {
             let Some(rows) = &d.rows else { continue };
             let cap = d.stage.settings.as_ref().map_or(boundary.cap, |s| s.realizations);
@@ -95,11 +95,9 @@ impl Cells {
             let keys = table::column::<UInt64Array>(rows, "key_u64").map_err(rows_error)?;
             let curvature = table::column::<Float64Array>(rows, "curvature").map_err(rows_error)?;
             let se = table::column::<Float64Array>(rows, "curvature_se").map_err(rows_error)?;
-            let used = table::column::<UInt64Array>(rows, "realizations").map_err(rows_error)?;
             let class = table::strings(rows, "pdf_class").map_err(rows_error)?;
             let value = |c: &Float64Array, r: usize| if c.is_null(r) { f64::NAN } else { c.value(r) };
             for (r, name) in class.iter().enumerate() {
-                cells.spent += if used.is_null(r) { 0 } else { used.value(r) };
                 let Some(&k) = cell_of.get(&keys.value(r)) else { continue };
                 cells.computed[k] = Some(Computed {
                     curvature: value(curvature, r),
@@ -119,6 +117,16 @@ impl Cells {
     fn coords(&self, flat: usize) -> Vec<usize> {
         self.steps.iter().zip(&self.lengths).map(|(s, n)| flat / s % n).collect()
     }
+}
+
+/// Realizations of every row of every stage, superseded rows included.
+fn spent(done: &[StageRows]) -> Result<u64, PruneError> {
+    let mut total = 0;
+    for rows in done.iter().filter_map(|d| d.rows.as_ref()) {
+        let used = table::column::<UInt64Array>(rows, "realizations").map_err(rows_error)?;
+        total += used.iter().flatten().sum::<u64>();
+    }
+    Ok(total)
 }
 
 /// Where a staged boundary sweep is, from the name of its last stage.
@@ -170,18 +178,15 @@ impl Boundary {
         let reserve = self.audit_reserve(&fill::classify(self, cells));
         let left = self.budget.saturating_sub(cells.spent).saturating_sub(reserve);
         let affordable = (left / self.start.max(1)) as usize;
-        let mut chosen: Vec<usize> = Vec::new();
+        let mut chosen: std::collections::BTreeSet<usize> = std::collections::BTreeSet::new();
         for open in boxes {
-            let mut with = chosen.clone();
-            with.extend(open);
-            with.sort_unstable();
-            with.dedup();
-            if with.len() > affordable {
+            // Boxes share their edges: count only the cells not chosen already.
+            if chosen.len() + open.iter().filter(|k| !chosen.contains(k)).count() > affordable {
                 break;
             }
-            chosen = with;
+            chosen.extend(open);
         }
-        chosen
+        chosen.into_iter().collect()
     }
 
     /// The audit stage: the `audit` share of the boundary-filled cells (at least one where the
@@ -235,7 +240,7 @@ impl Strategy for Boundary {
             Phase::Locating(k) => {
                 let classified = fill::classify(self, &cells);
                 let decide = fill::decide_requests(self, &cells, &classified);
-                match lines::round(self, &cells, self.audit_reserve(&classified), &decide) {
+                match lines::round(self, &cells, &classified.crossings, self.audit_reserve(&classified), &decide) {
                     Some((chosen, level)) => Ok(Some(self.stage_at(grid, format!("locate-{}", k + 1), chosen, level))),
                     None => Ok(Some(self.audit_stage(grid, &cells))),
                 }
@@ -249,7 +254,7 @@ impl Strategy for Boundary {
     }
 
     fn announce(&self, grid: &Plan, stage: &Stage, done: &[StageRows]) -> String {
-        let spent = Cells::read(grid, self, done).map_or(0, |c| c.spent);
+        let spent = spent(done).unwrap_or(0);
         let cap = stage.settings.as_ref().map_or(self.cap, |s| s.realizations);
         format!(
             "{} stage, {} of {} points at cap {cap} ({spent} of the budget's {} realizations spent)",
