@@ -9,9 +9,6 @@ mod common;
 use std::path::Path;
 
 use common::*;
-use ipva::ensemble::EnsembleSettings;
-use ipva::ensemble::pdf::{CurvatureKernel, KernelShape};
-use ipva::linear::circle::window_fit_boundary;
 
 /// A 17 × 17 plane, κ₁ from 1 to 5 and κ₂ from −3 to 1 in steps of 0.25, the boundary
 /// crossing it from κ₂ ≈ −0.3 to −1.3: sequential ensembles to 1024 realizations at τ = 100
@@ -47,20 +44,9 @@ method = "boundary"
 
 const PRUNE: &str = "stride = 4\nband = 0.5\naudit = 0.2\nbudget = 120000";
 
-/// The exact class of each cell (plan order, κ₂ fastest): bimodal below the window-fit boundary.
+/// The exact class of each cell of the 17 × 17 plane (plan order, κ₂ fastest).
 fn exact_classes() -> Vec<&'static str> {
-    let settings = EnsembleSettings::default();
-    let kernel = CurvatureKernel::new(settings.curvature_window, KernelShape::Indicator);
-    let mut out = Vec::new();
-    for i in 0..17 {
-        let kappa_1 = 1.0 + 0.25 * i as f64;
-        let star = window_fit_boundary(kappa_1, &kernel).expect("a boundary on every line");
-        for j in 0..17 {
-            let kappa_2 = -3.0 + 0.25 * j as f64;
-            out.push(if kappa_2 < star { "bimodal" } else { "monomodal" });
-        }
-    }
-    out
+    circle_plane_exact(17).0
 }
 
 fn count(v: &[String], what: &str) -> usize {

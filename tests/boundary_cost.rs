@@ -14,9 +14,6 @@
 mod common;
 
 use common::*;
-use ipva::ensemble::EnsembleSettings;
-use ipva::ensemble::pdf::{CurvatureKernel, KernelShape};
-use ipva::linear::circle::window_fit_boundary;
 
 /// The plane at `n` × `n` cells (κ₁ from 1 to 5, κ₂ from −3 to 1), sequential ensembles to
 /// `cap` realizations (first looks at 64); `prune` empty for the uniform map. The first lattice
@@ -50,23 +47,6 @@ fn boundary_prune(n: usize) -> String {
     format!("\n[prune]\nmethod = \"boundary\"\nstride = {}\nband = 0.5\naudit = 0.05\n", (n - 1) / 4)
 }
 
-/// The exact class of each cell (plan order, κ₂ fastest): bimodal below the window-fit
-/// boundary; and the cell's distance from that boundary along κ₂, in cells.
-fn exact_classes(n: usize) -> (Vec<&'static str>, Vec<f64>) {
-    let kernel = CurvatureKernel::new(EnsembleSettings::default().curvature_window, KernelShape::Indicator);
-    let step = 4.0 / (n - 1) as f64;
-    let (mut class, mut distance) = (Vec::with_capacity(n * n), Vec::with_capacity(n * n));
-    for i in 0..n {
-        let star = window_fit_boundary(1.0 + step * i as f64, &kernel).expect("a boundary on every line");
-        for j in 0..n {
-            let kappa_2 = -3.0 + step * (j as f64);
-            class.push(if kappa_2 < star { "bimodal" } else { "monomodal" });
-            distance.push((kappa_2 - star).abs() / step);
-        }
-    }
-    (class, distance)
-}
-
 /// Cells farther than this from the exact boundary (in cells along κ₂) are "off the boundary".
 const FAR: f64 = 3.0;
 
@@ -96,7 +76,7 @@ fn run_map(dir: &std::path::Path, name: &str, n: usize, cap: u64, prune: &str) -
     } else {
         vec!["monte-carlo".to_string(); class.len()]
     };
-    let (exact, distance) = exact_classes(n);
+    let (exact, distance) = circle_plane_exact(n);
     let used = ipva::arrow::array::AsArray::as_primitive::<ipva::arrow::datatypes::UInt64Type>(
         t.column_by_name("realizations").unwrap(),
     )

@@ -236,3 +236,25 @@ pub fn assert_three_stages_equal_unstaged(
     }
     (k, computed.iter().filter(|&&c| c).count())
 }
+
+/// The exact classes of the exact model's n × n plane (`langevin-circle`, κ₁ from 1 to 5, κ₂
+/// from −3 to 1) for each cell (plan order, κ₂ fastest): bimodal below the window-fit
+/// boundary; and the cell's distance from that boundary along κ₂, in cells.
+pub fn circle_plane_exact(n: usize) -> (Vec<&'static str>, Vec<f64>) {
+    let kernel = ipva::ensemble::pdf::CurvatureKernel::new(
+        ipva::ensemble::EnsembleSettings::default().curvature_window,
+        ipva::ensemble::pdf::KernelShape::Indicator,
+    );
+    let step = 4.0 / (n - 1) as f64;
+    let (mut class, mut distance) = (Vec::with_capacity(n * n), Vec::with_capacity(n * n));
+    for i in 0..n {
+        let star = ipva::linear::circle::window_fit_boundary(1.0 + step * i as f64, &kernel)
+            .expect("a boundary on every line");
+        for j in 0..n {
+            let kappa_2 = -3.0 + step * (j as f64);
+            class.push(if kappa_2 < star { "bimodal" } else { "monomodal" });
+            distance.push((kappa_2 - star).abs() / step);
+        }
+    }
+    (class, distance)
+}
