@@ -212,9 +212,9 @@ fn pruned(w: &mut String, batch: &crate::arrow::record_batch::RecordBatch, sweep
 /// The `[prune] method = "boundary"` settings of the sweep in `dir`, from its stored spec,
 /// when its cells were filled by the boundary strategy.
 fn boundary_settings(dir: &Path, sweep: &Sweep) -> Option<crate::prune::boundary::Boundary> {
-    use crate::prune::boundary::{BAND, FROM_BOUNDARY, UNRESOLVED};
+    use crate::prune::boundary::{BAND, UNRESOLVED, is_filled};
     let source = sweep.text_column("class_source")?;
-    if !source.iter().any(|s| [FROM_BOUNDARY, BAND, UNRESOLVED].contains(&s.as_str())) {
+    if !source.iter().any(|s| is_filled(s) || [BAND, UNRESOLVED].contains(&s.as_str())) {
         return None;
     }
     match crate::results::stored_plan(dir).ok()?.prune? {
@@ -224,11 +224,12 @@ fn boundary_settings(dir: &Path, sweep: &Sweep) -> Option<crate::prune::boundary
 }
 
 /// A boundary sweep (docs/boundary-adaptive.md): the cells by Monte Carlo (before the audit,
-/// revisited at a larger cap, by the audit), those filled by the boundary, in the band and
-/// unresolved, the audit's agreement, and the realizations against the budget; all read from
-/// the points' `class_source`, `boundary_class`, `boundary_audit` and cap columns.
+/// revisited at a larger cap, by the audit), those filled by the boundary (by their
+/// neighbours' class, by the local surface), in the band and unresolved, each rule's audit,
+/// and the realizations against the budget; all read from the points' `class_source`,
+/// `boundary_class`, `boundary_source`, `boundary_audit` and cap columns.
 fn boundary_fill(w: &mut String, sweep: &Sweep, settings: &crate::prune::boundary::Boundary) {
-    use crate::prune::boundary::{BAND, FROM_BOUNDARY, UNRESOLVED};
+    use crate::prune::boundary::{BAND, FROM_BOUNDARY, FROM_SURFACE, UNRESOLVED};
     use crate::prune::cells::FROM_MONTE_CARLO;
     let (Some(source), Some(before), Some(caps), Some(used)) = (
         sweep.text_column("class_source"),
@@ -239,29 +240,35 @@ fn boundary_fill(w: &mut String, sweep: &Sweep, settings: &crate::prune::boundar
         return;
     };
     let audited: Vec<bool> = sweep.flags("boundary_audit").unwrap_or_else(|| vec![false; source.len()]);
+    // Results written before the local surface have no `boundary_source`: their fill had the
+    // neighbours' rule only.
+    let rule = sweep.text_column("boundary_source").unwrap_or_else(|| {
+        source.iter().zip(&audited).map(|(s, &a)| if a { FROM_BOUNDARY.to_string() } else { s.clone() }).collect()
+    });
     let count = |what: &str| source.iter().filter(|s| s.as_str() == what).count();
     let computed = count(FROM_MONTE_CARLO);
     let audits = audited.iter().filter(|&&a| a).count();
     let revisited = caps.iter().filter(|&&c| c > settings.start).count();
-    let mut audit = crate::prune::screen::Audit { filled: count(FROM_BOUNDARY), ..Default::default() };
-    for (k, p) in sweep.points.iter().enumerate().filter(|(k, _)| audited[*k]) {
-        audit.audited += 1;
-        if p.class != crate::ensemble::pdf::PdfClass::Undetermined.name() {
-            audit.determined += 1;
-            audit.agree += usize::from(p.class == before[k]);
+    let mut audit = [crate::prune::screen::Audit::default(), crate::prune::screen::Audit::default()];
+    for (k, p) in sweep.points.iter().enumerate() {
+        if let Some(r) = [FROM_BOUNDARY, FROM_SURFACE].iter().position(|&s| s == rule[k]) {
+            audit[r].tally(audited[k].then_some(p.class.as_str()), &before[k]);
         }
     }
     let _ = writeln!(
         w,
-        "| pruned (boundary) | {computed} of {} cells by Monte Carlo: {} before the audit ({revisited} of them revisited, at caps up to {}; first cap {}), {audits} by the audit; {} filled by the boundary, {} in the band (inside a crossing's 95 % interval, no class), {} unresolved; {}; a budget of {} realizations over every stage's rows, superseded ones too (the final rows hold {}; the merge's log has the total spent) |",
+        "| pruned (boundary) | {computed} of {} cells by Monte Carlo: {} before the audit ({revisited} of them revisited, at caps up to {}; first cap {}), {audits} by the audit; {} filled by the boundary ({} by their neighbours' class, {} by the local surface), {} in the band (inside a crossing's 95 % interval, no class), {} unresolved; neighbours' class {}; local surface {}; a budget of {} realizations over every stage's rows, superseded ones too (the final rows hold {}; the merge's log has the total spent) |",
         source.len(),
         computed - audits,
         caps.iter().copied().max().unwrap_or(0),
         settings.start,
+        count(FROM_BOUNDARY) + count(FROM_SURFACE),
         count(FROM_BOUNDARY),
+        count(FROM_SURFACE),
         count(BAND),
         count(UNRESOLVED),
-        crate::prune::boundary::describe_audit(&audit),
+        crate::prune::boundary::describe_audit(&audit[0]),
+        crate::prune::boundary::describe_audit(&audit[1]),
         settings.budget,
         used.iter().sum::<u64>()
     );

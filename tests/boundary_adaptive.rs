@@ -78,11 +78,12 @@ fn boundary_map_equals_the_exact_classes_off_the_band_for_less_work() {
     assert_eq!(b.num_rows(), 289, "one row per target cell");
     let exact = exact_classes();
     let (class, source) = (texts(&b, "pdf_class"), texts(&b, "class_source"));
-    let filled = count(&source, "boundary");
+    let filled = count(&source, "boundary") + count(&source, "boundary-surface");
     let band = count(&source, "boundary-band");
     let computed = count(&source, "monte-carlo");
     eprintln!(
-        "{computed} cells by Monte Carlo, {filled} filled, {band} in the band, {} unresolved",
+        "{computed} cells by Monte Carlo, {filled} filled ({} by the local surface), {band} in the band, {} unresolved",
+        count(&source, "boundary-surface"),
         count(&source, "unresolved")
     );
     // A regression bound, not a physics claim (those are the class equalities below and the
@@ -93,7 +94,9 @@ fn boundary_map_equals_the_exact_classes_off_the_band_for_less_work() {
     assert!(filled >= 289 / 4, "the boundary filled only {filled} cells");
     for k in 0..289 {
         match source[k].as_str() {
-            "boundary" => assert_eq!(class[k], exact[k], "filled cell {k} against the exact class"),
+            "boundary" | "boundary-surface" => {
+                assert_eq!(class[k], exact[k], "filled cell {k} ({}) against the exact class", source[k])
+            }
             "boundary-band" => assert_eq!(class[k], "boundary-band"),
             "monte-carlo" if class[k] != "undetermined" => {
                 assert_eq!(class[k], exact[k], "Monte Carlo cell {k} against the exact class")

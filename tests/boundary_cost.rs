@@ -85,7 +85,7 @@ fn run_map(dir: &std::path::Path, name: &str, n: usize, cap: u64, prune: &str) -
     let far = (0..class.len()).filter(|&k| source[k] == "monte-carlo" && distance[k] > FAR).map(|k| used[k]).sum();
     let count = |what: &str| source.iter().filter(|s| *s == what).count();
     let wrong = (0..class.len())
-        .filter(|&k| matches!(source[k].as_str(), "boundary" | "monte-carlo"))
+        .filter(|&k| matches!(source[k].as_str(), "boundary" | "boundary-surface" | "monte-carlo"))
         .filter(|&k| class[k] != "undetermined" && class[k] != exact[k])
         .count();
     // The boundary strategy's closing line: "boundary: A of B crossings located to less than
@@ -106,7 +106,7 @@ fn run_map(dir: &std::path::Path, name: &str, n: usize, cap: u64, prune: &str) -
     Outcome {
         realizations,
         computed: count("monte-carlo"),
-        filled: count("boundary"),
+        filled: count("boundary") + count("boundary-surface"),
         band: count("boundary-band"),
         unresolved: count("unresolved"),
         wrong,

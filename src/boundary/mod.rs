@@ -57,6 +57,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::ensemble::pdf::PdfClass;
 
+pub mod sign;
 pub mod surface;
 
 pub use surface::{Field, GridCrossing, Pool};
@@ -336,19 +337,9 @@ impl LinearFit {
         (fit.a.is_finite() && fit.b.is_finite() && s.iter().all(|e| e.is_finite())).then_some(fit)
     }
 
-    /// Whether χ² exceeds the 99.9 % quantile of the χ² law with the fit's degrees of freedom
-    /// (tabulated to 10, Wilson–Hilferty beyond, within 0.2 % there): the line is wrong, not noisy.
+    /// Whether χ² exceeds its 99.9 % quantile: the line is wrong, not noisy.
     fn rejected(&self) -> bool {
-        const Q999: [f64; 10] = [10.828, 13.816, 16.266, 18.467, 20.515, 22.458, 24.322, 26.124, 27.877, 29.588];
-        let quantile = match self.dof {
-            0 => return false,
-            k @ 1..=10 => Q999[k - 1],
-            k => {
-                let h = 2.0 / (9.0 * k as f64);
-                k as f64 * (1.0 - h + 3.090_232 * h.sqrt()).powi(3)
-            }
-        };
-        self.chi2 > quantile
+        chi2_rejects(self.chi2, self.dof)
     }
 
     fn misfit(&self) -> f64 {
@@ -370,6 +361,22 @@ impl LinearFit {
         let root = (qb * qb - qa * qc).max(0.0).sqrt();
         Some(((-qb - root) / qa, (-qb + root) / qa))
     }
+}
+
+/// Whether `chi2` exceeds the 99.9 % quantile of the χ² law with `dof` degrees of freedom
+/// (tabulated to 10, Wilson–Hilferty beyond, within 0.2 % there): the fitted form is wrong,
+/// not noisy. Never with no degrees of freedom.
+pub(crate) fn chi2_rejects(chi2: f64, dof: usize) -> bool {
+    const Q999: [f64; 10] = [10.828, 13.816, 16.266, 18.467, 20.515, 22.458, 24.322, 26.124, 27.877, 29.588];
+    let quantile = match dof {
+        0 => return false,
+        k @ 1..=10 => Q999[k - 1],
+        k => {
+            let h = 2.0 / (9.0 * k as f64);
+            k as f64 * (1.0 - h + 3.090_232 * h.sqrt()).powi(3)
+        }
+    };
+    chi2 > quantile
 }
 
 #[cfg(test)]

@@ -127,10 +127,10 @@ fn class_entries(sweep: &Sweep, present: impl Fn(&str) -> bool) -> Vec<(Swatch, 
         ));
     }
     let from = |what: &str| sweep.points.iter().any(|p| p.filled.as_deref() == Some(what));
-    if from(fill::FROM_BOUNDARY) || from(fill::UNRESOLVED) {
+    if from(fill::FROM_BOUNDARY) || from(fill::FROM_SURFACE) || from(fill::UNRESOLVED) {
         entries.push((
             Swatch::Fill(style::faded(style::CLASSES[0].1)),
-            "lighter: no Monte Carlo, the side's class filled by the boundary (undetermined: unresolved)".into(),
+            "lighter: no Monte Carlo, the side's class filled by the boundary or its local surface (undetermined: unresolved)".into(),
         ));
     }
     if from(fill::BAND) {
@@ -148,7 +148,8 @@ fn point_color(p: &super::data::Point) -> RGBColor {
         return style::faded(style::BAND);
     }
     let c = style::class_color(&p.class);
-    let lighter = p.confident == Some(false) || matches!(filled, Some(fill::FROM_BOUNDARY | fill::UNRESOLVED));
+    let lighter = p.confident == Some(false)
+        || matches!(filled, Some(fill::FROM_BOUNDARY | fill::FROM_SURFACE | fill::UNRESOLVED));
     if lighter { style::faded(c) } else { c }
 }
 
@@ -233,7 +234,7 @@ where
     // the boundary as its located crossings: class edges only between two determined cells
     // (an unresolved box is not a class change) and no rings, which on a fine grid hide the
     // cells.
-    let boundary_fill = [fill::FROM_BOUNDARY, fill::BAND, fill::UNRESOLVED];
+    let boundary_fill = [fill::FROM_BOUNDARY, fill::FROM_SURFACE, fill::BAND, fill::UNRESOLVED];
     let boundary_sweep = sweep.points.iter().any(|p| p.filled.as_deref().is_some_and(|f| boundary_fill.contains(&f)));
     let edge_width = if boundary_sweep { 2 } else { 4 };
     if boundary_sweep {

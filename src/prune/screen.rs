@@ -21,6 +21,7 @@ use crate::arrow::record_batch::RecordBatch;
 
 use super::cells::{self, FROM_AVERAGED, rows_error};
 use super::{Filled, PruneError, Stage, StageRows, Strategy};
+use crate::ensemble::pdf::PdfClass;
 use crate::io::table::{self, Table};
 pub use crate::sweep_spec::prune::Screen;
 use crate::sweep_spec::{Evaluation, Method, Plan};
@@ -205,6 +206,20 @@ impl Audit {
             }
         }
         Ok(a)
+    }
+
+    /// Counts one filled cell: `audited` is Monte Carlo's class where the audit ran it (`None`:
+    /// not audited, one of the other filled cells), `filled` the class it was given.
+    pub fn tally(&mut self, audited: Option<&str>, filled: &str) {
+        let Some(class) = audited else {
+            self.filled += 1;
+            return;
+        };
+        self.audited += 1;
+        if class != PdfClass::Undetermined.name() {
+            self.determined += 1;
+            self.agree += usize::from(class == filled);
+        }
     }
 
     /// The upper 95 % bound of the detector's error rate on confident cells (Clopper–Pearson;

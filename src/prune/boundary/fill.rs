@@ -8,16 +8,20 @@
 //!   Carlo neighbours share: the nearest computed cell either side along each of its lines, and
 //!   the corners of the finest lattice box around it whose corners are all computed; they must
 //!   all be computed with one determined class;
+//! - else **filled by the local surface** (`class_source = "boundary-surface"`) where the
+//!   quadratic surface of the curvature over the computed cells around its box decides the
+//!   sign at the cell and no Monte Carlo neighbour says otherwise ([`super::pooled`]);
 //! - else **unresolved** (`undetermined`, `class_source = "unresolved"`): its neighbours disagree
 //!   or are undetermined and no located crossing explains it (the budget ran out first).
 //!
-//! Two more columns: `boundary_class`, the class the fill gives every cell before the audit (a
-//! Monte Carlo cell's own), and `boundary_audit`, whether the audit stage ran the cell. The
-//! audit's agreement is the log's note (a Clopper–Pearson bound as the screen's,
-//! [`crate::prune::screen::Audit::error_bound`]).
+//! Three more columns: `boundary_class` and `boundary_source`, the class the fill gives every
+//! cell before the audit and which rule gave it (a Monte Carlo cell's own class and
+//! `monte-carlo`), and `boundary_audit`, whether the audit stage ran the cell. The audit's
+//! agreement, for each of the two filling rules, is the log's note (a Clopper–Pearson bound as
+//! the screen's, [`crate::prune::screen::Audit::error_bound`]).
 
-use super::lines;
-use super::{AUDIT, Boundary, Cells};
+use super::pooled::{FROM_SURFACE, LatticeBox, Surfaces};
+use super::{AUDIT, Boundary, Cells, lines};
 use crate::ensemble::pdf::PdfClass;
 use crate::io::table::Table;
 use crate::prune::cells::{self, FROM_MONTE_CARLO, rows_error};
@@ -34,6 +38,12 @@ pub const BAND_CLASS: &str = "boundary-band";
 /// `class_source` of a cell neither filled nor in a band.
 pub const UNRESOLVED: &str = "unresolved";
 
+/// Whether `class_source` says a cell was given its side's class without Monte Carlo, by either
+/// rule (its neighbours' class or the local surface).
+pub fn is_filled(class_source: &str) -> bool {
+    class_source == FROM_BOUNDARY || class_source == FROM_SURFACE
+}
+
 /// Each cell's class and where it comes from, before the audit.
 pub(super) struct Classified {
     pub class: Vec<String>,
@@ -42,6 +52,9 @@ pub(super) struct Classified {
     pub crossings: Vec<lines::LineCrossing>,
     /// Those located to within the band.
     pub narrow: usize,
+    /// Monte Carlo cells undetermined inside a crossing's interval: on the boundary, where no
+    /// cap decides them.
+    pub undetermined_on_boundary: usize,
 }
 
 /// The fill of every cell from what the stages before the audit computed.
@@ -51,35 +64,49 @@ pub(super) fn classify(boundary: &Boundary, cells: &Cells) -> Classified {
     let mut banded = vec![false; cells.computed.len()];
     for x in &crossings {
         for (i, &k) in x.line.iter().enumerate() {
-            banded[k] |= cells.computed[k].is_none() && x.covers(i);
+            banded[k] |= x.covers(i);
         }
     }
+    let undetermined_on_boundary = (0..cells.computed.len())
+        .filter(|&k| banded[k] && cells.computed[k].is_some_and(|c| c.class == PdfClass::Undetermined))
+        .count();
     let mut class = Vec::with_capacity(cells.computed.len());
     let mut source = Vec::with_capacity(cells.computed.len());
+    let mut surfaces = Surfaces::default();
     for (k, (computed, &in_band)) in cells.computed.iter().zip(&banded).enumerate() {
         let (c, s) = match computed {
             Some(c) => (c.class.name().to_string(), FROM_MONTE_CARLO),
             None if in_band => (BAND_CLASS.to_string(), BAND),
-            None => match side(boundary, cells, k) {
-                Some(c) => (c.name().to_string(), FROM_BOUNDARY),
+            None => match side(boundary, cells, k, &mut surfaces) {
+                Some((c, from)) => (c.name().to_string(), from),
                 None => (PdfClass::Undetermined.name().to_string(), UNRESOLVED),
             },
         };
         class.push(c);
         source.push(s);
     }
-    Classified { class, source, crossings, narrow }
+    Classified { class, source, crossings, narrow, undetermined_on_boundary }
 }
 
-/// The one determined class of an uncomputed cell's Monte Carlo neighbours, if they share one.
-fn side(boundary: &Boundary, cells: &Cells, k: usize) -> Option<PdfClass> {
-    lines::common_class(cells, &neighbours(boundary, cells, k))
+/// The class of an uncomputed cell and its source: the one determined class all its Monte
+/// Carlo neighbours share, else the local surface's over its box ([`pooled`]).
+fn side(boundary: &Boundary, cells: &Cells, k: usize, surfaces: &mut Surfaces) -> Option<(PdfClass, &'static str)> {
+    let (around, lattice_box) = neighbourhood(boundary, cells, k);
+    if let Some(c) = lines::common_class(cells, &around) {
+        return Some((c, FROM_BOUNDARY));
+    }
+    surfaces.side(cells, k, &lattice_box?, &around).map(|c| (c, FROM_SURFACE))
 }
 
 /// An uncomputed cell's Monte Carlo neighbours: the nearest computed cell either side along
 /// each of its lines, and the corners of the finest lattice box around it whose corners are
 /// all computed.
 pub(super) fn neighbours(boundary: &Boundary, cells: &Cells, k: usize) -> Vec<usize> {
+    neighbourhood(boundary, cells, k).0
+}
+
+/// [`neighbours`], and the finest lattice box around the cell whose corners are all computed.
+fn neighbourhood(boundary: &Boundary, cells: &Cells, k: usize) -> (Vec<usize>, Option<LatticeBox>) {
     let c = cells.coords(k);
     let mut neighbours = Vec::new();
     for a in 0..c.len() {
@@ -91,7 +118,6 @@ pub(super) fn neighbours(boundary: &Boundary, cells: &Cells, k: usize) -> Vec<us
         neighbours.extend((0..c[a]).rev().map(at).find(|&j| cells.computed[j].is_some()));
         neighbours.extend((c[a] + 1..cells.lengths[a]).map(at).find(|&j| cells.computed[j].is_some()));
     }
-    // The finest lattice box around the cell whose corners are all computed.
     let mut h = 1;
     while h <= boundary.stride {
         let (lo, hi): (Vec<usize>, Vec<usize>) =
@@ -99,11 +125,11 @@ pub(super) fn neighbours(boundary: &Boundary, cells: &Cells, k: usize) -> Vec<us
         let corner = lines::corners(cells, &lo, &hi);
         if corner.iter().all(|&j| cells.computed[j].is_some()) {
             neighbours.extend(corner);
-            break;
+            return (neighbours, Some((lo, hi, h)));
         }
         h *= 2;
     }
-    neighbours
+    (neighbours, None)
 }
 
 /// What the unresolved cells ask for: each undetermined Monte Carlo neighbour of theirs below
@@ -149,39 +175,42 @@ pub(super) fn fill(grid: &Plan, boundary: &Boundary, done: &[StageRows]) -> Resu
     let filled: Vec<&str> = classified.class.iter().map(String::as_str).collect();
     let mut extra = Table::default();
     extra.text("boundary_class", classified.class.iter());
+    extra.text("boundary_source", classified.source.iter().copied());
     extra.bool("boundary_audit", audited.iter().copied());
     let table = cells::every_cell_sourced(grid, &computed, &rows, &filled, &classified.source, Some(extra))?;
-    // The audit: the fill's class against Monte Carlo's on the audited cells.
+    // The audit: the fill's class against Monte Carlo's on the audited cells, for each rule.
     let own = cells::computed_classes(&computed, &rows)?;
-    let mut audit = Audit::default();
+    let mut audits = [Audit::default(), Audit::default()];
     for k in 0..grid.points.len() {
-        if classified.source[k] == FROM_BOUNDARY && !audited[k] {
-            audit.filled += 1;
-        }
-        if !audited[k] {
+        let Some(rule) = [FROM_BOUNDARY, FROM_SURFACE].iter().position(|&s| s == classified.source[k]) else {
             continue;
-        }
-        audit.audited += 1;
-        let mc = own[k].as_deref().unwrap_or("undetermined");
-        if mc != PdfClass::Undetermined.name() {
-            audit.determined += 1;
-            audit.agree += usize::from(mc == classified.class[k]);
-        }
+        };
+        let mc = audited[k].then(|| own[k].as_deref().unwrap_or(PdfClass::Undetermined.name()));
+        audits[rule].tally(mc, &classified.class[k]);
     }
     let count = |s: &str| classified.source.iter().filter(|&&x| x == s).count();
     let spent = super::spent(done)?;
     let note = format!(
-        "boundary: {} of {} crossings located to less than {} cells; {} realizations spent (budget {}); {} cells by Monte Carlo, {} filled by the boundary, {} in the band, {} unresolved; {}",
+        "boundary: {} of {} crossings located to less than {} cells; {} realizations spent (budget {}); {} cells by Monte Carlo ({} of them undetermined, {} of those inside a crossing's interval), {} filled by the boundary ({} by their neighbours' class, {} by the local surface), {} in the band, {} unresolved; neighbours' class {}; local surface {}",
         classified.narrow,
         classified.crossings.len(),
         boundary.band,
         spent,
         boundary.budget,
         count(FROM_MONTE_CARLO),
+        (0..grid.points.len())
+            .filter(
+                |&k| classified.source[k] == FROM_MONTE_CARLO && classified.class[k] == PdfClass::Undetermined.name()
+            )
+            .count(),
+        classified.undetermined_on_boundary,
+        count(FROM_BOUNDARY) + count(FROM_SURFACE),
         count(FROM_BOUNDARY),
+        count(FROM_SURFACE),
         count(BAND),
         count(UNRESOLVED),
-        describe(&audit)
+        describe(&audits[0]),
+        describe(&audits[1])
     );
     Ok(Filled { rows: table, units, note: Some(note) })
 }

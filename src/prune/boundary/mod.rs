@@ -35,14 +35,16 @@
 //!    `budget` allows counting every cell at its cap; the rounds end when every crossing is
 //!    narrower than `band` and no unresolved cell has an undetermined neighbour below the
 //!    sweep's own cap, or at the budget;
-//! 4. **audit**: an `audit` share of the cells the boundary filled, drawn by key, run by Monte
-//!    Carlo at the first cap and compared with the fill ([`fill`]). The stages before leave
+//! 4. **audit**: an `audit` share of the cells the boundary filled (by their neighbours' class
+//!    or by the local surface of the curvature around them, [`pooled`]), drawn by key, run by
+//!    Monte Carlo at the first cap and compared with the fill ([`fill`]). The stages before leave
 //!    its bound in the budget: the share of the cells filled so far, each at the first cap.
 //!
 //! Measured against the uniform maps in docs/boundary-adaptive.md.
 
 mod fill;
 mod lines;
+mod pooled;
 
 use std::collections::HashMap;
 
@@ -55,7 +57,8 @@ use crate::sweep_spec::Plan;
 pub use crate::sweep_spec::prune::Boundary;
 use crate::sweep_spec::prune::Lattice;
 
-pub use fill::{BAND, BAND_CLASS, FROM_BOUNDARY, UNRESOLVED, describe as describe_audit};
+pub use fill::{BAND, BAND_CLASS, FROM_BOUNDARY, UNRESOLVED, describe as describe_audit, is_filled};
+pub use pooled::FROM_SURFACE;
 
 /// The first stage's name.
 pub const COARSE: &str = "coarse";
@@ -168,7 +171,7 @@ impl Boundary {
     /// the boundary fills now, each at the first cap. Cells filled by later rounds may find the
     /// audit short of budget; it then audits as many as the budget allows and says so.
     fn audit_reserve(&self, classified: &fill::Classified) -> u64 {
-        let filled = classified.source.iter().filter(|&&s| s == FROM_BOUNDARY).count();
+        let filled = classified.source.iter().filter(|&&s| is_filled(s)).count();
         audit_count(self.audit, filled) as u64 * self.start
     }
 
@@ -195,7 +198,7 @@ impl Boundary {
     fn audit_stage(&self, grid: &Plan, cells: &Cells) -> Stage {
         let filled = fill::classify(self, cells);
         let mut candidates: Vec<(u64, usize)> = (0..grid.points.len())
-            .filter(|&k| filled.source[k] == FROM_BOUNDARY)
+            .filter(|&k| is_filled(filled.source[k]))
             .map(|k| (super::screen::audit_draw(grid.seed, grid.points[k].key), k))
             .collect();
         candidates.sort_unstable();
