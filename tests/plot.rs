@@ -310,10 +310,11 @@ fn a_boundary_sweeps_summary_counts_its_fill_from_the_files() {
     let summary = std::fs::read_to_string(copy.join("summary.md")).unwrap();
     let row = summary.lines().find(|l| l.starts_with("| pruned (boundary) |")).unwrap_or_else(|| panic!("{summary}"));
     for part in [
-        "281 of 900 cells by Monte Carlo: 262 before the audit (81 of them revisited",
-        "19 by the audit; 358 filled by the boundary, 0 in the band",
-        "261 unresolved",
-        "agrees with Monte Carlo on 19 of 19",
+        "290 of 900 cells by Monte Carlo: 262 before the audit (76 of them revisited",
+        "28 by the audit; 517 filled by the boundary (360 by their neighbours' class, 157 by the local surface), 0 in the band",
+        "93 unresolved",
+        "neighbours' class audit: the boundary's fill agrees with Monte Carlo on 17 of 17",
+        "local surface audit: the boundary's fill agrees with Monte Carlo on 9 of 9 audited cells Monte Carlo determined (of 11 audited)",
         "a budget of 343000 realizations",
     ] {
         assert!(row.contains(part), "{part:?} not in {row}");
