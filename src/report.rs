@@ -255,9 +255,10 @@ fn boundary_fill(w: &mut String, sweep: &Sweep, settings: &crate::prune::boundar
             audit[r].tally(audited[k].then_some(p.class.as_str()), &before[k]);
         }
     }
+    let stages = stage_counts(sweep.text_column("boundary_stage"));
     let _ = writeln!(
         w,
-        "| pruned (boundary) | {computed} of {} cells by Monte Carlo: {} before the audit ({revisited} of them revisited, at caps up to {}; first cap {}), {audits} by the audit; {} filled by the boundary ({} by their neighbours' class, {} by the local surface), {} in the band (inside a crossing's 95 % interval, no class), {} unresolved; neighbours' class {}; local surface {}; a budget of {} realizations over every stage's rows, superseded ones too (the final rows hold {}; the merge's log has the total spent) |",
+        "| pruned (boundary) | {computed} of {} cells by Monte Carlo{stages}: {} before the audit ({revisited} of them revisited, at caps up to {}; first cap {}), {audits} by the audit; {} filled by the boundary ({} by their neighbours' class, {} by the local surface), {} in the band (inside a crossing's 95 % interval, no class), {} unresolved; neighbours' class {}; local surface {}; a budget of {} realizations over every stage's rows, superseded ones too (the final rows hold {}; the merge's log has the total spent) |",
         source.len(),
         computed - audits,
         caps.iter().copied().max().unwrap_or(0),
@@ -272,6 +273,32 @@ fn boundary_fill(w: &mut String, sweep: &Sweep, settings: &crate::prune::boundar
         settings.budget,
         used.iter().sum::<u64>()
     );
+}
+
+/// The Monte Carlo cells by the stage of their final row (`boundary_stage`), in the stages'
+/// order: " (final rows: coarse 196, refine-4 125, …)"; empty for results written before the
+/// column. A cell without Monte Carlo has an empty (null) stage.
+fn stage_counts(stage: Option<Vec<String>>) -> String {
+    let Some(stage) = stage else { return String::new() };
+    let order = |name: &str| -> (u8, i64) {
+        let number = |p: &str| name.strip_prefix(p).and_then(|n| n.parse::<i64>().ok());
+        match name {
+            "coarse" => (0, 0),
+            "audit" => (3, 0),
+            _ if number("refine-").is_some() => (1, -number("refine-").unwrap_or(0)),
+            _ if number("locate-").is_some() => (2, number("locate-").unwrap_or(0)),
+            _ => (4, 0),
+        }
+    };
+    let mut counts: std::collections::BTreeMap<((u8, i64), String), usize> = std::collections::BTreeMap::new();
+    for name in stage.iter().filter(|s| !s.is_empty()) {
+        *counts.entry((order(name), name.clone())).or_insert(0) += 1;
+    }
+    if counts.is_empty() {
+        return String::new();
+    }
+    let parts: Vec<String> = counts.iter().map(|((_, name), n)| format!("{name} {n}")).collect();
+    format!(" (final rows: {})", parts.join(", "))
 }
 
 /// A row naming the non-finite realizations excluded from the statistics, where there are

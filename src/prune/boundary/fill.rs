@@ -14,9 +14,10 @@
 //! - else **unresolved** (`undetermined`, `class_source = "unresolved"`): its neighbours disagree
 //!   or are undetermined and no located crossing explains it (the budget ran out first).
 //!
-//! Three more columns: `boundary_class` and `boundary_source`, the class the fill gives every
+//! Four more columns: `boundary_class` and `boundary_source`, the class the fill gives every
 //! cell before the audit and which rule gave it (a Monte Carlo cell's own class and
-//! `monte-carlo`), and `boundary_audit`, whether the audit stage ran the cell. The audit's
+//! `monte-carlo`), `boundary_audit`, whether the audit stage ran the cell, and
+//! `boundary_stage`, the stage of a Monte Carlo cell's row (null on the others). The audit's
 //! agreement, for each of the two filling rules, is the log's note (a Clopper–Pearson bound as
 //! the screen's, [`crate::prune::screen::Audit::error_bound`]).
 
@@ -169,6 +170,13 @@ pub(super) fn fill(grid: &Plan, boundary: &Boundary, done: &[StageRows]) -> Resu
         }
         a
     };
+    // The stage of each cell's final row (a revisit supersedes the row of an earlier stage).
+    let mut stage: Vec<Option<&str>> = vec![None; grid.points.len()];
+    for d in done.iter().filter(|d| d.rows.is_some()) {
+        for &k in &d.stage.cells {
+            stage[k] = Some(d.stage.name.as_str());
+        }
+    }
     let all: Vec<&StageRows> = done.iter().collect();
     let (computed, units) = cells::joined(&all)?.ok_or_else(|| rows_error("boundary: no stage has rows"))?;
     let rows = cells::computed_rows(grid, &computed)?;
@@ -177,6 +185,7 @@ pub(super) fn fill(grid: &Plan, boundary: &Boundary, done: &[StageRows]) -> Resu
     extra.text("boundary_class", classified.class.iter());
     extra.text("boundary_source", classified.source.iter().copied());
     extra.bool("boundary_audit", audited.iter().copied());
+    extra.opt_text("boundary_stage", stage.iter().copied());
     let table = cells::every_cell_sourced(grid, &computed, &rows, &filled, &classified.source, Some(extra))?;
     // The audit: the fill's class against Monte Carlo's on the audited cells, for each rule.
     let own = cells::computed_classes(&computed, &rows)?;
