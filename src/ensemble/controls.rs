@@ -352,19 +352,7 @@ mod tests {
                 number("eta", eta),
             ]
         };
-        let ch5 = vec![
-            text("table", "table-5.1"),
-            text("road_class", "F"),
-            number("V", 5.0),
-            number("eta", 0.47),
-            number("mu_r", 0.61),
-            number("mu_g", 0.065),
-            number("mu_p", 0.05),
-            number("mu_gear", 0.015),
-            number("alpha", 0.7),
-            number("xi", 0.25),
-            number("xi_e", 0.2),
-        ];
+        let ch5 = crate::ensemble::selection::full_scale(0.25, 0.2);
         let smoke = vec![number("eta", 0.97), text("table", "table-3.3"), number("d", 0.5), number("xi_e", 0.03)];
         let ch2 =
             vec![number("mu_r", 0.3), number("xi", 0.02), number("xi_p", 0.07), number("D", 0.02), number("eta", 0.65)];

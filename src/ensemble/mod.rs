@@ -548,4 +548,6 @@ fn chunk_portable<const N: usize, const L: usize, M: Sde<N>>(
 }
 
 #[cfg(test)]
+mod selection;
+#[cfg(test)]
 mod tests;
