@@ -55,10 +55,12 @@ impl<const L: usize> ControlSums<L> {
     }
 
     /// Add one step: `y` the state it starts from, `d = deriv(y)`, `dw` its increments. The
-    /// model's functions per lane first, into structure-of-arrays form, then the sums with
+    /// model's factors f_m per lane first, into structure-of-arrays form, then the sums with
     /// lanes outer and controls inner (the shape `integrate::step` has, which the compiler
-    /// turns into one vector operation per control). Each sum is a fused multiply-add, one
-    /// rounding on every instruction set (see `model::trig`).
+    /// turns into one vector operation per control). Each sum is f_m times b_i ΔW (the gain of
+    /// `Sde::CONTROL_GAINS`, or ΔW alone) in a fused multiply-add, one rounding on every
+    /// instruction set (see `model::trig`); the product b_i ΔW is the same expression for
+    /// every control of row i, computed once.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)]
     pub(super) fn add<const N: usize, M: Sde<N>>(
@@ -78,7 +80,11 @@ impl<const L: usize> ControlSums<L> {
         }
         for l in 0..L {
             for c in 0..M::CONTROLS {
-                self.sums[c][l] = g[c][l].mul_add(dw[l], self.sums[c][l]);
+                let w = match M::CONTROL_GAINS[c] {
+                    Some(row) => d.gain[row][l] * dw[l],
+                    None => dw[l],
+                };
+                self.sums[c][l] = g[c][l].mul_add(w, self.sums[c][l]);
             }
             self.quadratic[l] += dw[l].mul_add(dw[l], -self.variance);
         }

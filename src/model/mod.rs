@@ -157,19 +157,29 @@ pub trait Sde<const N: usize>: Sync {
     /// How many control functions [`Sde::control`] writes (at most [`MAX_CONTROLS`]; none by
     /// default).
     const CONTROLS: usize = 0;
-    /// The control functions g_m(y) of the martingale control variates Z_m = (1/T) Σ_k
-    /// g_m(y_k) ΔW_k that the ensemble accumulates over the observed window
-    /// (`ensemble::controls`): `out[..CONTROLS]`, at the state y_k a step starts from, with
-    /// `d = deriv(y_k)`. Any g gives E Z_m = 0, since ΔW_k is independent of y_k; the useful
-    /// ones are the noise-row components of ∇u for the u whose Itô martingale ∫ ∇uᵀ b dW
-    /// cancels a statistic's fluctuations (the Poisson equation, Henderson & Glynn 2002).
+    /// For each control m, the noise row i whose gain b_i(y) is a factor of g_m
+    /// (g_m = f_m b_i, see [`Sde::control`]), or `None` where g_m = f_m. The ensemble then
+    /// accumulates f_m(y_k) · (b_i(y_k) ΔW_k), and b_i ΔW_k is one product per row and step
+    /// whichever controls share it.
+    const CONTROL_GAINS: [Option<usize>; MAX_CONTROLS] = [None; MAX_CONTROLS];
+    /// The control functions of the martingale control variates Z_m = (1/T) Σ_k g_m(y_k) ΔW_k
+    /// that the ensemble accumulates over the observed window (`ensemble::controls`): their
+    /// factors f_m(y) in `out[..CONTROLS]`, at the state y_k a step starts from, with
+    /// `d = deriv(y_k)`; g_m = f_m b_i with the row i of [`Sde::CONTROL_GAINS`]. Any g gives
+    /// E Z_m = 0, since ΔW_k is independent of y_k; the useful ones are the noise-row
+    /// components of ∇u for the u whose Itô martingale ∫ ∇uᵀ b dW cancels a statistic's
+    /// fluctuations (the Poisson equation, Henderson & Glynn 2002).
     fn control(&self, _y: &[f64; N], _d: &Deriv<N>, _out: &mut Controls) {}
 }
 
 /// Check a model's [`Sde::NOISE_ROWS`]: at every state given, each row marked noise-free has a
-/// gain of exactly zero.
+/// gain of exactly zero (and no control takes its gain, [`Sde::CONTROL_GAINS`]).
 #[cfg(test)]
 pub(crate) fn assert_noise_rows_hold<const N: usize, M: Sde<N>>(model: &M, states: &[[f64; N]]) {
+    // A control's gain row must be a noise row: a noise-free row's gain is 0, and so its control.
+    for &row in M::CONTROL_GAINS[..M::CONTROLS].iter().flatten() {
+        assert!(M::NOISE_ROWS[row], "a control takes the gain of row {row}, which is marked noise-free");
+    }
     for y in states {
         let gain = model.deriv(y).gain;
         for (i, (&noisy, &b)) in M::NOISE_ROWS.iter().zip(&gain).enumerate() {

@@ -16,7 +16,7 @@
 //! (eq. 4.15). The 2×2 mass matrix is inverted in closed form; its determinant is
 //! μ_r η² (1 + μ_r sin² ψ) in ch. 2 (the denominator of eq. A.1, A.3), always positive.
 
-use super::{Channels, Controls, Deriv, ModelKind, ParamSet, Sde};
+use super::{Channels, Controls, Deriv, MAX_CONTROLS, ModelKind, ParamSet, Sde};
 
 /// The SDOF IPVA system with all of eq. 4.10's terms; see the module docs.
 #[derive(Debug, Clone, PartialEq)]
@@ -131,16 +131,24 @@ impl Sde<4> for Sdof {
     /// took on four points of the committed studies (a greedy selection; the others added at
     /// most 10 % together).
     const CONTROLS: usize = 5;
+    const CONTROL_GAINS: [Option<usize>; MAX_CONTROLS] = {
+        let mut rows = [None; MAX_CONTROLS];
+        rows[0] = Some(THETA_DOT);
+        rows[1] = Some(PSI_DOT);
+        rows[2] = Some(THETA_DOT);
+        rows[3] = Some(PSI_DOT);
+        rows[4] = Some(PSI_DOT);
+        rows
+    };
 
     #[inline(always)]
     fn control(&self, y: &[f64; 4], d: &Deriv<4>, out: &mut Controls) {
-        let (b1, b2) = (d.gain[THETA_DOT], d.gain[PSI_DOT]);
         let (td, pd) = (y[THETA_DOT], y[PSI_DOT]);
-        out[0] = td * b1;
-        out[1] = td * b2;
-        out[2] = pd * b1;
-        out[3] = pd * b2;
-        out[4] = td * d.angle_cos * b2;
+        out[0] = td;
+        out[1] = td;
+        out[2] = pd;
+        out[3] = pd;
+        out[4] = td * d.angle_cos;
     }
 
     #[inline(always)]
