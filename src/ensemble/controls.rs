@@ -55,10 +55,12 @@ impl<const L: usize> ControlSums<L> {
     }
 
     /// Add one step: `y` the state it starts from, `d = deriv(y)`, `dw` its increments. The
-    /// model's functions per lane first, into structure-of-arrays form, then the sums with
+    /// model's factors f_m per lane first, into structure-of-arrays form, then the sums with
     /// lanes outer and controls inner (the shape `integrate::step` has, which the compiler
-    /// turns into one vector operation per control). Each sum is a fused multiply-add, one
-    /// rounding on every instruction set (see `model::trig`).
+    /// turns into one vector operation per control). Each sum is f_m times b_i ΔW (the gain of
+    /// `Sde::CONTROL_GAINS`, or ΔW alone) in a fused multiply-add, one rounding on every
+    /// instruction set (see `model::trig`); the product b_i ΔW is the same expression for
+    /// every control of row i, computed once.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)]
     pub(super) fn add<const N: usize, M: Sde<N>>(
@@ -78,7 +80,11 @@ impl<const L: usize> ControlSums<L> {
         }
         for l in 0..L {
             for c in 0..M::CONTROLS {
-                self.sums[c][l] = g[c][l].mul_add(dw[l], self.sums[c][l]);
+                let w = match M::CONTROL_GAINS[c] {
+                    Some(row) => d.gain[row][l] * dw[l],
+                    None => dw[l],
+                };
+                self.sums[c][l] = g[c][l].mul_add(w, self.sums[c][l]);
             }
             self.quadratic[l] += dw[l].mul_add(dw[l], -self.variance);
         }
@@ -352,19 +358,7 @@ mod tests {
                 number("eta", eta),
             ]
         };
-        let ch5 = vec![
-            text("table", "table-5.1"),
-            text("road_class", "F"),
-            number("V", 5.0),
-            number("eta", 0.47),
-            number("mu_r", 0.61),
-            number("mu_g", 0.065),
-            number("mu_p", 0.05),
-            number("mu_gear", 0.015),
-            number("alpha", 0.7),
-            number("xi", 0.25),
-            number("xi_e", 0.2),
-        ];
+        let ch5 = crate::ensemble::selection::full_scale(0.25, 0.2);
         let smoke = vec![number("eta", 0.97), text("table", "table-3.3"), number("d", 0.5), number("xi_e", 0.03)];
         let ch2 =
             vec![number("mu_r", 0.3), number("xi", 0.02), number("xi_p", 0.07), number("D", 0.02), number("eta", 0.65)];
