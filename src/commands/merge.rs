@@ -13,7 +13,7 @@ use crate::merge::Merged;
 use crate::sweep_spec::Plan;
 
 pub fn run(args: DirArgs) -> Result<()> {
-    let plan = crate::results::stored_plan(&args.dir)?;
+    let plan = merge_plan_of(&args.dir)?;
     let before = Outputs::of(&args.dir);
     let merged = match &plan.prune {
         Some(prune) => crate::prune::merge(&plan, prune, &args.dir).map_err(AtEdge::at_edge)?,
@@ -21,6 +21,12 @@ pub fn run(args: DirArgs) -> Result<()> {
     };
     finish(&merged, &args.dir, &before);
     Ok(())
+}
+
+/// The plan a merge of `dir` needs: every point's key, none resolved (a merge checks keys and
+/// copies rows), unless the sweep is staged (its stages are chosen from the whole grid).
+fn merge_plan_of(dir: &Path) -> Result<Plan> {
+    Ok(crate::results::stored_plan_in(dir, crate::sweep_spec::Scope::Shards(&[]))?)
 }
 
 /// Say what a merge of `dir` wrote, then draw the default plots, and say which files of the
@@ -82,7 +88,7 @@ pub fn run_here(plan: &Plan) -> Result<()> {
         Some(prune) => crate::prune::run(plan, prune).map_err(AtEdge::at_edge)?,
         None => {
             crate::execute::run_all_shards(plan).map_err(AtEdge::at_edge)?;
-            crate::merge::merge_plan(crate::results::stored_plan(&plan.out_dir)?, &plan.out_dir)?
+            crate::merge::merge_plan(merge_plan_of(&plan.out_dir)?, &plan.out_dir)?
         }
     };
     finish(&merged, &plan.out_dir, &before);

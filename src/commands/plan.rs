@@ -9,10 +9,14 @@ use crate::cli::PlanArgs;
 use crate::ensemble::pdf::{self, ClassRule};
 use crate::ensemble::{EnsembleSettings, Silent, sequential};
 use crate::evaluate::monte_carlo;
-use crate::sweep_spec::Plan;
+use crate::sweep_spec::{Plan, Scope};
 
 pub fn run(args: PlanArgs) -> Result<()> {
-    let plan = Plan::from_file(&args.spec)?;
+    // Every point checked, none kept (a 10^6-point plan holds its keys only): the few points
+    // the estimates run are resolved on demand. A staged sweep's stages come from every point.
+    let (source, spec) = crate::sweep_spec::SweepSpec::read(&args.spec)?;
+    let scope = if spec.prune.is_some() { Scope::Whole } else { Scope::Checked };
+    let plan = Plan::resolve_in(source, spec, scope)?;
     super::set_threads(args.threads)?;
     let s = &plan.settings;
     let (steps, burn) = s.steps();
@@ -52,9 +56,9 @@ pub fn run(args: PlanArgs) -> Result<()> {
         println!("limit curves (eq. 2.17, moment method) in the ({}, {}) plane, written by the merge", c.x, c.y);
     }
     let per_point = s.realizations as f64 * steps as f64;
-    let total = per_point * plan.points.len() as f64;
+    let total = per_point * plan.point_count() as f64;
     let rate = sweep_rate(&plan)?;
-    println!("points: {}, shards: {}, total {total:.3e} realization-steps", plan.points.len(), plan.shards.len());
+    println!("points: {}, shards: {}, total {total:.3e} realization-steps", plan.point_count(), plan.shards.len());
     for (id, range) in plan.shard_ids().into_iter().zip(&plan.shards) {
         let work = per_point * range.len() as f64;
         println!(
@@ -193,12 +197,12 @@ fn adaptive_plan(plan: &Plan, adaptive: &sequential::Adaptive, rate: f64) -> Res
     let class_rule = ClassRule { significance: z_k, ..ClassRule::default() };
     let (steps, _) = s.steps();
     let seconds_each = looks[0] as f64 * steps as f64 / rate;
-    let count = ((PILOT_SECONDS / seconds_each) as usize).clamp(1, plan.points.len());
-    let pilot = spread_points(plan.points.len(), count);
+    let count = ((PILOT_SECONDS / seconds_each) as usize).clamp(1, plan.point_count());
+    let pilot = spread_points(plan.point_count(), count);
     let mut projected = Vec::with_capacity(pilot.len());
     let started = Instant::now();
     for &i in &pilot {
-        let r = monte_carlo::evaluate(&plan.points[i].config, &first, plan.seed, &Silent)
+        let r = monte_carlo::evaluate(&plan.point(i)?.config, &first, plan.seed, &Silent)
             .map_err(|e| anyhow::anyhow!("first batch of point {i}: {e}"))?;
         let decided = r.sequential.is_some_and(|o| o.reason != sequential::StopReason::Cap);
         let z1 = r.curvature.second_derivative / r.curvature.second_derivative_se;
@@ -225,19 +229,19 @@ fn adaptive_plan(plan: &Plan, adaptive: &sequential::Adaptive, rate: f64) -> Res
     let pilot_rate = pilot.len() as f64 * looks[0] as f64 * steps as f64 / started.elapsed().as_secs_f64();
     let k = projected.len() as f64;
     let mean = projected.iter().sum::<f64>() / k;
-    let total = mean * steps as f64 * plan.points.len() as f64;
-    let sampled = if pilot.len() < plan.points.len() {
+    let total = mean * steps as f64 * plan.point_count() as f64;
+    let sampled = if pilot.len() < plan.point_count() {
         // The standard error of the mean over a sample of the grid (finite population).
         let var = projected.iter().map(|n| (n - mean).powi(2)).sum::<f64>() / (k - 1.0).max(1.0);
-        let se = (var / k * (1.0 - k / plan.points.len() as f64)).sqrt() * steps as f64 * plan.points.len() as f64;
-        format!(" (± {} from sampling {} of {} points)", duration(se / pilot_rate), pilot.len(), plan.points.len())
+        let se = (var / k * (1.0 - k / plan.point_count() as f64)).sqrt() * steps as f64 * plan.point_count() as f64;
+        format!(" (± {} from sampling {} of {} points)", duration(se / pilot_rate), pilot.len(), plan.point_count())
     } else {
         String::new()
     };
     println!(
         "  expected, from the first batch of {} of {} points and their later looks projected: {mean:.0} realizations per point on average, {total:.3e} realization-steps, {}{sampled} at the pilot's {pilot_rate:.3e} realization-steps/s",
         pilot.len(),
-        plan.points.len(),
+        plan.point_count(),
         duration(total / pilot_rate)
     );
     Ok(())
@@ -271,14 +275,14 @@ fn moments_plan(plan: &Plan, param: &str, reference: f64) -> Result<()> {
         println!("limit curves (eq. 2.17) in the ({}, {}) plane, written by the merge", c.x, c.y);
     }
     let predict = |index: usize| {
-        crate::detect::moments::predict(&plan.points[index].config.params, param, reference)
+        crate::detect::moments::predict(&plan.point(index)?.config.params, param, reference)
             .map(|_| ())
             .map_err(|e| anyhow::anyhow!("point {index}: {e}"))
     };
     predict(0)?;
     let started = Instant::now();
     let mut seconds = Vec::new();
-    for index in spread_points(plan.points.len(), MOMENT_PILOT_POINTS) {
+    for index in spread_points(plan.point_count(), MOMENT_PILOT_POINTS) {
         let point_started = Instant::now();
         predict(index)?;
         seconds.push(point_started.elapsed().as_secs_f64());
@@ -288,11 +292,11 @@ fn moments_plan(plan: &Plan, param: &str, reference: f64) -> Result<()> {
     }
     seconds.sort_by(f64::total_cmp);
     let median = seconds[seconds.len() / 2];
-    println!("points: {}, shards: {}", plan.points.len(), plan.shards.len());
+    println!("points: {}, shards: {}", plan.point_count(), plan.shards.len());
     println!(
         "{} points spread over the grid took {median:.3} s each (median); estimated wall time: {}",
         seconds.len(),
-        duration(median * plan.points.len() as f64)
+        duration(median * plan.point_count() as f64)
     );
     Ok(())
 }
@@ -306,11 +310,11 @@ fn averaged_plan(plan: &Plan) -> Result<()> {
     use crate::detect::averaged::{self, AveragedSettings, Horizon};
     println!("method: averaged pendulum dynamics (1-D Fokker-Planck of the slow angle, docs/averaged.md)");
     let started = Instant::now();
-    averaged::predict(&plan.points[0].config.params, &Horizon::of(&plan.settings), &AveragedSettings::default())
+    averaged::predict(&plan.point(0)?.config.params, &Horizon::of(&plan.settings), &AveragedSettings::default())
         .map_err(|e| anyhow::anyhow!("point 0: {e}"))?;
     let secs = started.elapsed().as_secs_f64();
-    println!("points: {}, shards: {}", plan.points.len(), plan.shards.len());
-    println!("point 0 took {secs:.3} s; estimated wall time: {}", duration(secs * plan.points.len() as f64));
+    println!("points: {}, shards: {}", plan.point_count(), plan.shards.len());
+    println!("point 0 took {secs:.3} s; estimated wall time: {}", duration(secs * plan.point_count() as f64));
     Ok(())
 }
 
@@ -371,10 +375,11 @@ fn timed_run(plan: &Plan, steps: u64, realizations: Option<u64>) -> Result<(u64,
     let t_end = steps as f64 * s.dt;
     let burn_in = ((t_end * s.burn_in / s.t_end / s.dt).floor() * s.dt).min(t_end - s.dt);
     let mut n = realizations.unwrap_or((4 * rayon::current_num_threads() * s.chunk).max(32) as u64);
+    let point = plan.point(0)?;
     loop {
         let settings = calibration_settings(s, n, burn_in, t_end);
         let started = Instant::now();
-        monte_carlo::evaluate(&plan.points[0].config, &settings, plan.seed, &Silent)
+        monte_carlo::evaluate(&point.config, &settings, plan.seed, &Silent)
             .map_err(|e| anyhow::anyhow!("calibration run: {e}"))?;
         let secs = started.elapsed().as_secs_f64().max(1e-6);
         if realizations.is_some() || secs >= 0.33 || n >= s.realizations {

@@ -63,9 +63,9 @@ fn cell_columns(plan: &Plan, batch: &RecordBatch, start: usize) -> Result<Table>
     for name in &cell_names(plan) {
         t.copy(batch, name).map_err(|e| io(format!("column `{name}` missing from the points: {e:#}")))?;
     }
+    let coords: Vec<Vec<usize>> = (start..start + batch.num_rows()).map(|r| plan.coords(r)).collect();
     for (a, axis) in plan.axes.iter().enumerate() {
-        let index = (start..start + batch.num_rows()).map(|r| plan.points[r].coords[a] as u64);
-        t.u64(&format!("{}_index", axis.column()), "", index);
+        t.u64(&format!("{}_index", axis.column()), "", coords.iter().map(|c| c[a] as u64));
     }
     Ok(t)
 }
@@ -101,9 +101,9 @@ impl Classes {
     }
 
     /// The classes of the 4-neighbours of row `r` that differ from its own, sorted, comma-separated.
-    fn differing(&self, plan: &Plan, lengths: [usize; 2], r: usize) -> String {
+    fn differing(&self, lengths: [usize; 2], r: usize) -> String {
         let cell = |i: usize, j: usize| i * lengths[1] + j;
-        let (i, j) = (plan.points[r].coords[0], plan.points[r].coords[1]);
+        let (i, j) = (r / lengths[1], r % lengths[1]);
         let own = self.of_cell[r];
         let mut differ: Vec<&str> = [
             (i > 0).then(|| cell(i - 1, j)),
@@ -177,7 +177,7 @@ pub fn write(plan: &Plan, points: &Points, dir: &Path) -> Result<Vec<PathBuf>> {
                 t.copy(&batch, name).map_err(io)?;
             }
         }
-        let neighbours: Vec<String> = rows.map(|r| classes.differing(plan, lengths, r)).collect();
+        let neighbours: Vec<String> = rows.map(|r| classes.differing(lengths, r)).collect();
         t.bool("boundary", neighbours.iter().map(|s| !s.is_empty()));
         t.text("neighbour_classes", &neighbours);
         map.write(t)?;

@@ -112,9 +112,11 @@ pub struct Merged {
 }
 
 /// Merge the shards of a plain (unstaged) sweep whose results are in `dir`; staged sweeps are
-/// merged by [`crate::prune::merge`], which writes with [`write_outputs`]. The shards are read one
-/// at a time and `points.parquet` is written row group by row group, and the maps, surfaces and
-/// spectra are computed from it read back the same way, so memory does not grow with the rows.
+/// merged by [`crate::prune::merge`], which writes with [`write_outputs`]. The shards are read a
+/// bounded window at a time and `points.parquet` is written row group by row group, and the maps,
+/// surfaces and spectra are computed from it read back the same way; `plan` need resolve no
+/// point (`Scope::Shards(&[])`: the keys, 8 bytes a point, are all a merge checks), so memory
+/// does not grow with the rows beyond a few bytes a cell.
 pub fn merge_plan(plan: Plan, dir: &Path) -> Result<Merged> {
     crate::results::merged::begin(&plan, dir).map_err(io)?;
     let merged = merge_plan_outputs(plan, dir)?;
@@ -326,7 +328,7 @@ fn read_windows<'a>(plan: &Plan, ids: &'a [ShardId]) -> Vec<&'a [ShardId]> {
     let mut windows = Vec::new();
     let (mut start, mut rows) = (0, 0);
     for (k, &id) in ids.iter().enumerate() {
-        let n = plan.shard_points(id).len();
+        let n = plan.shard_len(id);
         if k > start && (rows + n > READ_AHEAD_ROWS || k - start >= READ_AHEAD_SHARDS) {
             windows.push(&ids[start..k]);
             (start, rows) = (k, 0);
@@ -345,7 +347,8 @@ fn limit_curves(plan: &Plan, dir: &Path) -> Result<Option<PathBuf>> {
         return Ok(None);
     };
     // Every parameter but the two of the plane is fixed, so any point serves as the base.
-    let base = &plan.points[0].config.params;
+    let first = plan.point(0).map_err(io)?;
+    let base = &first.config.params;
     let settings =
         moments::CurveSettings { x_range: c.x_range, y_range: c.y_range, step: c.step, ..Default::default() };
     let what = |e: moments::MomentError| io(format!("limit curves of {} and {}: {e}", c.x, c.y));
@@ -358,9 +361,8 @@ fn limit_curves(plan: &Plan, dir: &Path) -> Result<Option<PathBuf>> {
 /// A shard holds exactly its planned points, each once, in order.
 fn check_points(plan: &Plan, id: ShardId, batch: &RecordBatch, dir: &Path) -> Result<()> {
     let keys = table::column::<UInt64Array>(batch, "key_u64").map_err(io)?;
-    let planned = plan.shard_points(id);
     let got: Vec<u64> = keys.values().to_vec();
-    let want: Vec<u64> = planned.iter().map(|p| p.key).collect();
+    let want: Vec<u64> = plan.shard_keys(id).map(|(_, key)| key).collect();
     if got != want {
         let missing = want.iter().filter(|k| !got.contains(k)).count();
         let mut sorted = got.clone();

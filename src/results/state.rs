@@ -135,7 +135,9 @@ pub fn shard_state(plan: &Plan, id: ShardId) -> ShardState {
     if let Ok(message) = std::fs::read_to_string(&failed) {
         return ShardState::Failed(message);
     }
-    let done = done();
+    // A shard never started has no checkpoint directory: its points' files are not looked for
+    // (a status of 10^4 missing shards of 100 points would stat 10^6 paths).
+    let done = if ckpt.is_dir() { done() } else { 0 };
     if let Ok(message) = std::fs::read_to_string(dir.stopped_marker(id)) {
         return ShardState::Stopped(message.trim().to_string(), done);
     }

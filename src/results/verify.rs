@@ -31,8 +31,9 @@ impl FileVerdict {
     }
 }
 
-/// Check a file against the plan and the points it should hold, in order.
-fn check(plan: &Plan, path: &Path, points: &[&PlannedPoint]) -> FileVerdict {
+/// Check a file against the plan and the points it should hold, in order: each a plan
+/// position and key (all a merge knows of a point it did not resolve).
+fn check(plan: &Plan, path: &Path, points: &[(usize, u64)]) -> FileVerdict {
     let (batch, meta) = match table::read_verified(path) {
         Ok(read) => read,
         Err(damage) => return FileVerdict::Damaged(damage.to_string()),
@@ -46,8 +47,8 @@ fn check(plan: &Plan, path: &Path, points: &[&PlannedPoint]) -> FileVerdict {
     let (Ok(keys), Ok(indices)) = (column("key_u64"), column("point_index")) else {
         return FileVerdict::Damaged("it has no `key_u64` and `point_index` columns".into());
     };
-    let want_keys: Vec<u64> = points.iter().map(|p| p.key).collect();
-    let want_indices: Vec<u64> = points.iter().map(|p| p.index as u64).collect();
+    let want_keys: Vec<u64> = points.iter().map(|&(_, key)| key).collect();
+    let want_indices: Vec<u64> = points.iter().map(|&(index, _)| index as u64).collect();
     if keys.len() != want_keys.len() {
         return FileVerdict::Damaged(format!("it holds {} rows for {} planned points", keys.len(), want_keys.len()));
     }
@@ -63,12 +64,12 @@ fn check(plan: &Plan, path: &Path, points: &[&PlannedPoint]) -> FileVerdict {
 
 /// The checkpoint of one point (`point-IIIIII-KKKKKKKKKKKKKKKK.parquet`).
 pub fn checkpoint(plan: &Plan, path: &Path, point: &PlannedPoint) -> FileVerdict {
-    check(plan, path, &[point])
+    check(plan, path, &[(point.index, point.key)])
 }
 
-/// The shard file of shard `id`.
+/// The shard file of shard `id` (its points need not be resolved: their keys are checked).
 pub fn shard(plan: &Plan, id: ShardId, path: &Path) -> FileVerdict {
-    let points: Vec<&PlannedPoint> = plan.shard_points(id).iter().collect();
+    let points: Vec<(usize, u64)> = plan.shard_keys(id).collect();
     check(plan, path, &points)
 }
 
@@ -86,7 +87,7 @@ pub fn shard_footer(plan: &Plan, id: ShardId, path: &Path) -> Result<Meta, FileV
         let from = meta.get("ipva.spec_file").cloned().unwrap_or_else(|| "?".into());
         return Err(FileVerdict::Foreign { hash: hash.to_string(), from });
     }
-    let planned = plan.shard_points(id).len() as u64;
+    let planned = plan.shard_len(id) as u64;
     if rows != planned {
         return Err(FileVerdict::Damaged(format!("it holds {rows} rows for {planned} planned points")));
     }

@@ -127,6 +127,26 @@ impl Grid<'_> {
     }
 }
 
+impl super::Plan {
+    /// The grid position of point `index` (row-major, first axis slowest).
+    pub fn coords(&self, index: usize) -> Vec<usize> {
+        coords_of(index, &self.lengths())
+    }
+
+    /// Point `index` resolved in full, as the plan resolves its kept points (the same
+    /// parameters to the bit), for a command that needs a few points of a plan it resolved
+    /// none of: a merge's limit curves, `ipva plan`'s calibration. Its step is not checked
+    /// here: the command's plan was (`Scope::Checked`) or the run that wrote the results was.
+    pub fn point(&self, index: usize) -> Result<PlannedPoint, SpecError> {
+        let coords = self.coords(index);
+        let point = grid::resolve(self.kind, &self.fixed, &self.axes, &coords)
+            .map_err(|e| self.source.error_at_top(&e.key, format!("{}{}", e.message, describe(&self.axes, &coords))))?;
+        let key = self.keys[index];
+        debug_assert_eq!(point.config.key(), key, "resolved key of point {index}");
+        Ok(PlannedPoint { index, key, coords, swept: point.swept, config: point.config })
+    }
+}
+
 /// ` (at grid point d = 0.1, xi_e = 0.05)`: the swept values at `coords`.
 pub(super) fn describe(axes: &[Axis], coords: &[usize]) -> String {
     if axes.is_empty() {
