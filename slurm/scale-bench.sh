@@ -17,6 +17,8 @@
 # range of shards (`--shard A-B/N`). Merging more than 20,000 points draws no pictures.
 #
 #   slurm/scale-bench.sh --task 1000000x10000  one task of a big 3-D sweep, without running it all
+#   slurm/scale-bench.sh --cube 100000x1000    the default row for a 3-D (eta, d, xi_e) cube grid
+#   IPVA=/tmp/ipva-main slurm/scale-bench.sh --merge DIR...   merge and status of finished results
 #
 # With --task, each POINTSxSHARDS case is a 3-D (eta, d, xi_e) quarter-car grid (points a
 # cube, e.g. 100 x 100 x 100) of the same trivial ensembles, and the row measures what one
@@ -24,6 +26,11 @@
 # the middle shard (its plan and its points), the same run again (the shard done: the plan and
 # the check alone), `ipva slurm submit --dry-run --shards-per-task 10` (every point checked)
 # and `ipva status` (one shard done, the rest missing): wall and CPU seconds, peak MB.
+#
+# With --merge, each argument is a results directory whose shards are all done (e.g. one of an
+# earlier run of this script, under `(results under ...)`); the row measures `ipva merge` of it
+# (wall, CPU, peak MB, and wall seconds per 10^4 rows) and `ipva status`, so that two builds can
+# be compared on the same shards (`IPVA=` each in turn; the second merge rewrites nothing).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -31,13 +38,19 @@ IPVA=${IPVA:-target/release/ipva}
 BASE=${IPVA_BENCH_DIR:-$(mktemp -d /tmp/ipva-scale.XXXXXX)}
 JOBS=${JOBS:-$(nproc)}
 TASK=0
-if [[ ${1:-} == --task ]]; then
-    TASK=1
-    shift
-fi
+CUBE=0
+MERGE=0
+case ${1:-} in
+--task) TASK=1 && shift ;;
+--cube) CUBE=1 && shift ;;
+--merge) MERGE=1 && shift ;;
+esac
 CASES=("$@")
 if ((${#CASES[@]} == 0 && TASK)); then
     CASES=(1000000x10000)
+elif ((${#CASES[@]} == 0 && MERGE)); then
+    echo "--merge needs results directories" >&2
+    exit 1
 elif ((${#CASES[@]} == 0)); then
     CASES=(1000x10 1000x100 1000x1000 10000x100 10000x1000 10000x10000 100000x1000 100000x10000)
 fi
@@ -75,16 +88,21 @@ write_spec() {
     } >"$file"
 }
 
+# cube POINTS: sets a, b, c to a near-cubic 3-D grid with exactly POINTS cells.
+cube() {
+    a=$(awk -v n="$1" 'BEGIN { a = int(exp(log(n) / 3) + 0.5); while (n % a) a--; print a }')
+    local rest=$(($1 / a))
+    b=$(awk -v n="$rest" 'BEGIN { a = int(sqrt(n)); while (n % a) a--; print a }')
+    c=$((rest / b))
+}
+
 task_cases() {
     printf '%8s %6s | %-20s | %-20s | %-20s | %-20s\n' points shards "task run s/cpu/MB" "task again s/cpu/MB" \
         "submit -n s/cpu/MB" "status s/cpu/MB"
     for case in "${CASES[@]}"; do
         points=${case%x*}
         shards=${case#*x}
-        a=$(awk -v n="$points" 'BEGIN { a = int(exp(log(n) / 3) + 0.5); while (n % a) a--; print a }')
-        rest=$((points / a))
-        b=$(awk -v n="$rest" 'BEGIN { a = int(sqrt(n)); while (n % a) a--; print a }')
-        c=$((rest / b))
+        cube "$points"
         dir="$BASE/task-p${points}-s${shards}"
         rm -rf "$dir"
         mkdir -p "$dir"
@@ -104,8 +122,32 @@ task_cases() {
     echo "(results under $BASE; the grid is ${a:-?} x ${b:-?} x ${c:-?} for the last case)"
 }
 
+# merge_cases: the --merge rows (see the header).
+merge_cases() {
+    printf '%-40s %8s %6s | %7s %7s %6s %9s | %7s %7s\n' dir rows shards "merge s" "cpu s" "MB" "s/1e4 row" \
+        "stat s" "cpu s"
+    for dir in "${CASES[@]}"; do
+        shards=$(find "$dir/shards" -maxdepth 1 -name 'shard-*.parquet' | wc -l)
+        # The rows, from the shards' .done markers ("hash rows size ...").
+        rows=$(find "$dir/shards" -maxdepth 1 -name 'shard-*.done' -exec cat {} + | awk '{ s += $2 } END { print s + 0 }')
+        measure "$dir/merge.$$.t" "$IPVA" merge "$dir"
+        /usr/bin/time -f '%e %U %S %M' -o "$dir/status.$$.t" "$IPVA" status "$dir" >/dev/null 2>&1 || true
+        read -r merge_s merge_u merge_y merge_kb < <(tail -n 1 "$dir/merge.$$.t")
+        read -r status_s status_u status_y _ < <(tail -n 1 "$dir/status.$$.t")
+        awk -v d="$dir" -v p="${rows:-0}" -v s="$shards" -v m="$merge_s" -v mu="$merge_u" -v my="$merge_y" \
+            -v kb="$merge_kb" -v st="$status_s" -v su="$status_u" -v sy="$status_y" 'BEGIN {
+            printf "%-40s %8d %6d | %7.2f %7.2f %6.0f %9.2f | %7.2f %7.2f\n",
+                d, p, s, m, mu + my, kb / 1024, (p > 0 ? 1e4 * m / p : 0), st, su + sy }'
+        rm -f "$dir/merge.$$.t" "$dir/merge.$$.t.log" "$dir/status.$$.t"
+    done
+}
+
 if ((TASK)); then
     task_cases
+    exit 0
+fi
+if ((MERGE)); then
+    merge_cases
     exit 0
 fi
 
@@ -114,15 +156,21 @@ printf '%7s %6s | %6s %6s %6s | %9s | %7s %7s %6s %9s | %7s %7s %9s\n' \
 for case in "${CASES[@]}"; do
     points=${case%x*}
     shards=${case#*x}
-    # A near-square grid with exactly `points` cells: the largest divisor <= sqrt(points).
-    a=$(awk -v n="$points" 'BEGIN { a = int(sqrt(n)); while (n % a) a--; print a }')
-    b=$((points / a))
     dir="$BASE/p${points}-s${shards}"
     rm -rf "$dir"
     mkdir -p "$dir"
     spec="$dir/scale.toml"
-    write_spec "$spec" "scale-p${points}-s${shards}" "$shards" "eta = 0.97" \
-        "d log 0.02 0.5 $a" "xi_e linear 0.005 0.08 $b"
+    if ((CUBE)); then
+        cube "$points"
+        write_spec "$spec" "scale-cube-p${points}-s${shards}" "$shards" "" \
+            "eta linear 0.5 0.99 $a" "d log 0.02 0.5 $b" "xi_e linear 0.005 0.08 $c"
+    else
+        # A near-square grid with exactly `points` cells: the largest divisor <= sqrt(points).
+        a=$(awk -v n="$points" 'BEGIN { a = int(sqrt(n)); while (n % a) a--; print a }')
+        b=$((points / a))
+        write_spec "$spec" "scale-p${points}-s${shards}" "$shards" "eta = 0.97" \
+            "d log 0.02 0.5 $a" "xi_e linear 0.005 0.08 $b"
+    fi
     measure "$dir/plan.t" "$IPVA" plan "$spec" --threads 1
     # The shards: JOBS processes at once, each a contiguous range.
     per=$(((shards + JOBS - 1) / JOBS))
