@@ -428,6 +428,12 @@ mod tests {
             for plan in [&checked, &some] {
                 assert_eq!((plan.hash, plan.spec_hash, &plan.keys), (whole.hash, whole.spec_hash, &whole.keys));
             }
+            // A point resolved on demand is the one the whole plan resolved.
+            for b in &whole.points {
+                let a = checked.point(b.index).unwrap();
+                assert_eq!((a.index, a.key, &a.coords, &a.swept), (b.index, b.key, &b.coords, &b.swept));
+                assert_eq!((a.config.params, checked.coords(b.index)), (b.config.params.clone(), b.coords.clone()));
+            }
             for id in ids {
                 for (a, b) in some.shard_points(id).iter().zip(whole.shard_points(id)) {
                     assert_eq!((a.index, a.key, &a.coords, &a.swept), (b.index, b.key, &b.coords, &b.swept));
