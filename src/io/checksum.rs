@@ -82,6 +82,9 @@ fn values(h: &mut Fnv, array: &dyn Array) {
 /// Hash every value of an array in row order (a list value with its length).
 fn rows(h: &mut Fnv, array: &dyn Array) {
     let any = array.as_any();
+    // A dictionary's keys, normalized once for all its rows (each call builds all of them).
+    let keys =
+        matches!(array.data_type(), DataType::Dictionary(..)).then(|| array.as_any_dictionary().normalized_keys());
     for i in 0..array.len() {
         if array.is_null(i) {
             h.write(b"null");
@@ -98,12 +101,10 @@ fn rows(h: &mut Fnv, array: &dyn Array) {
             DataType::Utf8 => any.downcast_ref::<StringArray>().map(|a| h.write(a.value(i).as_bytes())),
             DataType::List(_) => any.downcast_ref::<ListArray>().map(|a| values(h, a.value(i).as_ref())),
             // A dictionary value as the value itself, so that it hashes as the plain column would.
-            DataType::Dictionary(..) => {
-                let dict = array.as_any_dictionary();
-                let key = dict.normalized_keys()[i];
-                rows(h, dict.values().slice(key, 1).as_ref());
-                Some(())
-            }
+            DataType::Dictionary(..) => keys.as_ref().map(|keys| {
+                let values = array.as_any_dictionary().values();
+                rows(h, values.slice(keys[i], 1).as_ref());
+            }),
             _ => None,
         };
         if hashed.is_none() {
@@ -155,6 +156,20 @@ mod tests {
         assert_ne!(of(&table(f64::from_bits(1.0f64.to_bits() ^ 1), &[1, 2])), base);
         assert_ne!(of(&table(1.0, &[1, 3])), base);
         assert_ne!(of(&table(1.0, &[1, 2, 0])), base);
+    }
+
+    /// A dictionary column hashes as the plain column of its values, whole or sliced.
+    #[test]
+    fn a_dictionary_column_hashes_as_its_values() {
+        let words = ["b", "a", "b", "c", "a"];
+        let (mut plain, mut dict) = (Table::default(), Table::default());
+        plain.text("s", words);
+        dict.dictionary("s", words);
+        let (plain, dict) = (plain.finish().unwrap(), dict.finish().unwrap());
+        assert!(matches!(dict.column(0).data_type(), DataType::Dictionary(..)));
+        assert_eq!(of(&dict), of(&plain));
+        assert_eq!(of(&dict.slice(1, 3)), of(&plain.slice(1, 3)));
+        assert_ne!(of(&dict.slice(1, 3)), of(&plain.slice(0, 3)));
     }
 
     #[test]
