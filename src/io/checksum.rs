@@ -82,9 +82,14 @@ fn values(h: &mut Fnv, array: &dyn Array) {
 /// Hash every value of an array in row order (a list value with its length).
 fn rows(h: &mut Fnv, array: &dyn Array) {
     let any = array.as_any();
-    // A dictionary's keys, normalized once for all its rows (each call builds all of them).
-    let keys =
-        matches!(array.data_type(), DataType::Dictionary(..)).then(|| array.as_any_dictionary().normalized_keys());
+    // A dictionary's keys, normalized once for all its rows (each call builds all of them);
+    // none for an empty dictionary (no values to point at: every row is null).
+    let keys = match array.data_type() {
+        DataType::Dictionary(..) if !array.as_any_dictionary().values().is_empty() => {
+            Some(array.as_any_dictionary().normalized_keys())
+        }
+        _ => None,
+    };
     for i in 0..array.len() {
         if array.is_null(i) {
             h.write(b"null");
@@ -170,6 +175,16 @@ mod tests {
         assert_eq!(of(&dict), of(&plain));
         assert_eq!(of(&dict.slice(1, 3)), of(&plain.slice(1, 3)));
         assert_ne!(of(&dict.slice(1, 3)), of(&plain.slice(0, 3)));
+        // All null, with nothing in the dictionary: hashed as the nulls they are.
+        let nulls: crate::arrow::array::DictionaryArray<crate::arrow::datatypes::Int8Type> =
+            [None::<&str>, None].into_iter().collect();
+        assert!(nulls.values().is_empty());
+        let mut h = Fnv::new();
+        rows(&mut h, &nulls);
+        let mut two = Fnv::new();
+        two.write(b"null");
+        two.write(b"null");
+        assert_eq!(h.finish(), two.finish());
     }
 
     #[test]

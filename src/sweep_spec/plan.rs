@@ -378,9 +378,17 @@ impl Plan {
         self.shards[id.index].len()
     }
 
-    /// The plan position and key of each point of one shard (resolved or not).
+    /// The grid index and key of each point of one shard (resolved or not): what its rows and
+    /// checkpoints are named by. A stage's points are resolved and carry their grid index; a
+    /// point left unresolved is one of a whole grid's, whose plan position is its grid index.
     pub fn shard_keys(&self, id: ShardId) -> impl Iterator<Item = (usize, u64)> + '_ {
-        self.shards[id.index].clone().map(|i| (i, self.keys[i]))
+        self.shards[id.index].clone().map(|i| {
+            let index = match self.resolved.contains(&i) {
+                true => self.points[i - self.resolved.start].index,
+                false => i,
+            };
+            (index, self.keys[i])
+        })
     }
 
     /// The points of one shard. Panics for a shard the plan did not resolve
@@ -550,6 +558,22 @@ mod tests {
             assert_ne!(other.spec_hash, base.spec_hash);
         }
         assert_ne!(base.run_key(&base.points[0]), base.run_key(&base.points[1]));
+    }
+
+    /// A shard's keys name its points by grid index, in a stage as in a plan that resolved none.
+    #[test]
+    fn shard_keys_name_points_by_grid_index() {
+        let text = format!("shards = 2\n{SPEC}");
+        let whole = Plan::from_text("a.toml", &text).unwrap();
+        let keyed = Plan::from_text_in("a.toml", &text, Scope::Shards(&[])).unwrap();
+        let stage = whole.stage("monte-carlo", &[1]);
+        for plan in [&whole, &keyed, &stage] {
+            for id in plan.shard_ids() {
+                let named: Vec<(usize, u64)> = whole.shard_points(id).iter().map(|p| (p.index, p.key)).collect();
+                let named = if plan.stage.is_some() { vec![(1, whole.keys[1])] } else { named };
+                assert_eq!(plan.shard_keys(id).collect::<Vec<_>>(), named);
+            }
+        }
     }
 
     #[test]
