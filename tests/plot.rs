@@ -310,7 +310,7 @@ fn a_boundary_sweeps_summary_counts_its_fill_from_the_files() {
     let summary = std::fs::read_to_string(copy.join("summary.md")).unwrap();
     let row = summary.lines().find(|l| l.starts_with("| pruned (boundary) |")).unwrap_or_else(|| panic!("{summary}"));
     for part in [
-        "290 of 900 cells by Monte Carlo: 262 before the audit (76 of them revisited",
+        "290 of 900 cells by Monte Carlo (final rows: coarse 75, refine-2 41, refine-1 70, locate-1 71, locate-2 4, locate-3 1, audit 28): 262 before the audit (76 of them revisited",
         "28 by the audit; 517 filled by the boundary (360 by their neighbours' class, 157 by the local surface), 0 in the band",
         "93 unresolved",
         "neighbours' class audit: the boundary's fill agrees with Monte Carlo on 17 of 17",
