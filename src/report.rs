@@ -229,7 +229,7 @@ fn boundary_settings(dir: &Path, sweep: &Sweep) -> Option<crate::prune::boundary
 /// and the realizations against the budget; all read from the points' `class_source`,
 /// `boundary_class`, `boundary_source`, `boundary_audit` and cap columns.
 fn boundary_fill(w: &mut String, sweep: &Sweep, settings: &crate::prune::boundary::Boundary) {
-    use crate::prune::boundary::{BAND, FROM_BOUNDARY, FROM_SURFACE, UNRESOLVED};
+    use crate::prune::boundary::{BAND, FILL_RULES, FROM_BOUNDARY, FROM_SURFACE, UNRESOLVED};
     use crate::prune::cells::FROM_MONTE_CARLO;
     let (Some(source), Some(before), Some(caps), Some(used)) = (
         sweep.text_column("class_source"),
@@ -251,7 +251,7 @@ fn boundary_fill(w: &mut String, sweep: &Sweep, settings: &crate::prune::boundar
     let revisited = caps.iter().filter(|&&c| c > settings.start).count();
     let mut audit = [crate::prune::screen::Audit::default(), crate::prune::screen::Audit::default()];
     for (k, p) in sweep.points.iter().enumerate() {
-        if let Some(r) = [FROM_BOUNDARY, FROM_SURFACE].iter().position(|&s| s == rule[k]) {
+        if let Some(r) = FILL_RULES.iter().position(|&s| s == rule[k]) {
             audit[r].tally(audited[k].then_some(p.class.as_str()), &before[k]);
         }
     }

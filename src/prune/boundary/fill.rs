@@ -39,10 +39,14 @@ pub const BAND_CLASS: &str = "boundary-band";
 /// `class_source` of a cell neither filled nor in a band.
 pub const UNRESOLVED: &str = "unresolved";
 
-/// Whether `class_source` says a cell was given its side's class without Monte Carlo, by either
-/// rule (its neighbours' class or the local surface).
+/// The `class_source` of each rule that gives a cell its side's class without Monte Carlo: its
+/// neighbours' class, the local surface; each audited on its own, in this order.
+pub const FILL_RULES: [&str; 2] = [FROM_BOUNDARY, FROM_SURFACE];
+
+/// Whether `class_source` says a cell was given its side's class without Monte Carlo, by
+/// either rule of [`FILL_RULES`].
 pub fn is_filled(class_source: &str) -> bool {
-    class_source == FROM_BOUNDARY || class_source == FROM_SURFACE
+    FILL_RULES.contains(&class_source)
 }
 
 /// Each cell's class and where it comes from, before the audit.
@@ -191,7 +195,7 @@ pub(super) fn fill(grid: &Plan, boundary: &Boundary, done: &[StageRows]) -> Resu
     let own = cells::computed_classes(&computed, &rows)?;
     let mut audits = [Audit::default(), Audit::default()];
     for k in 0..grid.points.len() {
-        let Some(rule) = [FROM_BOUNDARY, FROM_SURFACE].iter().position(|&s| s == classified.source[k]) else {
+        let Some(rule) = FILL_RULES.iter().position(|&s| s == classified.source[k]) else {
             continue;
         };
         let mc = audited[k].then(|| own[k].as_deref().unwrap_or(PdfClass::Undetermined.name()));

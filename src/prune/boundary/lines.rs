@@ -20,8 +20,8 @@ pub(super) fn enclosing(i: usize, n: usize, h: usize) -> (usize, usize) {
 }
 
 /// Every cell of the box with corners `lo` and `hi` whose coordinates are on the spacing-`h`
-/// lattice (corners included).
-fn box_cells(cells: &Cells, lo: &[usize], hi: &[usize], h: usize) -> Vec<usize> {
+/// lattice (corners included); with h = 1 every cell of the box.
+pub(super) fn box_cells(cells: &Cells, lo: &[usize], hi: &[usize], h: usize) -> Vec<usize> {
     let mut out = vec![Vec::new()];
     for a in 0..lo.len() {
         let on: Vec<usize> = lattice(cells.lengths[a], h).into_iter().filter(|i| (lo[a]..=hi[a]).contains(i)).collect();

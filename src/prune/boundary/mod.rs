@@ -57,7 +57,7 @@ use crate::sweep_spec::Plan;
 pub use crate::sweep_spec::prune::Boundary;
 use crate::sweep_spec::prune::Lattice;
 
-pub use fill::{BAND, BAND_CLASS, FROM_BOUNDARY, UNRESOLVED, describe as describe_audit, is_filled};
+pub use fill::{BAND, BAND_CLASS, FILL_RULES, FROM_BOUNDARY, UNRESOLVED, describe as describe_audit, is_filled};
 pub use pooled::FROM_SURFACE;
 
 /// The first stage's name.
@@ -177,8 +177,7 @@ impl Boundary {
 
     /// The cells of `boxes`, whole boxes in their order, as many as the budget less the audit's
     /// reserve pays for with every cell at the first cap.
-    fn affordable_boxes(&self, cells: &Cells, boxes: Vec<Vec<usize>>) -> Vec<usize> {
-        let reserve = self.audit_reserve(&fill::classify(self, cells));
+    fn affordable_boxes(&self, cells: &Cells, reserve: u64, boxes: Vec<Vec<usize>>) -> Vec<usize> {
         let left = self.budget.saturating_sub(cells.spent).saturating_sub(reserve);
         let affordable = (left / self.start.max(1)) as usize;
         let mut chosen: std::collections::BTreeSet<usize> = std::collections::BTreeSet::new();
@@ -195,8 +194,7 @@ impl Boundary {
     /// The audit stage: the `audit` share of the boundary-filled cells (at least one where the
     /// share is positive), those with the smallest draw of (seed, key), at the first cap, as
     /// far as the budget allows.
-    fn audit_stage(&self, grid: &Plan, cells: &Cells) -> Stage {
-        let filled = fill::classify(self, cells);
+    fn audit_stage(&self, grid: &Plan, cells: &Cells, filled: &fill::Classified) -> Stage {
         let mut candidates: Vec<(u64, usize)> = (0..grid.points.len())
             .filter(|&k| is_filled(filled.source[k]))
             .map(|k| (super::screen::audit_draw(grid.seed, grid.points[k].key), k))
@@ -227,29 +225,31 @@ impl Strategy for Boundary {
     }
 
     fn next(&self, grid: &Plan, done: &[StageRows]) -> Result<Option<Stage>, PruneError> {
-        let cells = Cells::read(grid, self, done)?;
         let mut phase = Phase::of(self, done);
+        if let Phase::Audited = phase {
+            return Ok(None);
+        }
+        let cells = Cells::read(grid, self, done)?;
+        // The fill of the cells so far: the audit's reserve, the locate rounds' crossings and
+        // the unresolved cells' requests all read it.
+        let classified = fill::classify(self, &cells);
+        let reserve = self.audit_reserve(&classified);
         if let Phase::Refining(mut h) = phase {
             while h > 1 {
                 h /= 2;
-                let refine = self.affordable_boxes(&cells, lines::refine(&cells, h));
+                let refine = self.affordable_boxes(&cells, reserve, lines::refine(&cells, h));
                 if !refine.is_empty() {
                     return Ok(Some(self.stage_at(grid, format!("refine-{h}"), refine, 0)));
                 }
             }
             phase = Phase::Locating(0);
         }
-        match phase {
-            Phase::Locating(k) => {
-                let classified = fill::classify(self, &cells);
-                let decide = fill::decide_requests(self, &cells, &classified);
-                match lines::round(self, &cells, &classified.crossings, self.audit_reserve(&classified), &decide) {
-                    Some((chosen, level)) => Ok(Some(self.stage_at(grid, format!("locate-{}", k + 1), chosen, level))),
-                    None => Ok(Some(self.audit_stage(grid, &cells))),
-                }
-            }
-            _ => Ok(None),
-        }
+        let Phase::Locating(k) = phase else { return Ok(None) };
+        let decide = fill::decide_requests(self, &cells, &classified);
+        Ok(Some(match lines::round(self, &cells, &classified.crossings, reserve, &decide) {
+            Some((chosen, level)) => self.stage_at(grid, format!("locate-{}", k + 1), chosen, level),
+            None => self.audit_stage(grid, &cells, &classified),
+        }))
     }
 
     fn fill(&self, grid: &Plan, done: &[StageRows]) -> Result<Filled, PruneError> {

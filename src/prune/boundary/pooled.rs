@@ -25,7 +25,7 @@
 
 use std::collections::HashMap;
 
-use super::Cells;
+use super::{Cells, lines};
 use crate::boundary::sign::LocalQuadratic;
 use crate::ensemble::pdf::{ClassRule, PdfClass};
 
@@ -42,7 +42,6 @@ pub(super) struct Surfaces {
 }
 
 /// What one window gives.
-#[derive(Clone)]
 enum Window {
     /// Not usable (a rotation-flat cell, too few cells, a singular design, χ² rejects it).
     Unusable,
@@ -67,19 +66,17 @@ impl Surfaces {
         let centre: Vec<f64> = lo.iter().zip(hi).map(|(&l, &u)| 0.5 * (l + u) as f64).collect();
         let at: Vec<f64> = cells.coords(k).iter().zip(&centre).map(|(&i, c)| (i as f64 - c) / *h as f64).collect();
         let mut ext = *h;
-        let fit = loop {
+        let positive = loop {
             let window = self
                 .fitted
                 .entry((lo.clone(), hi.clone(), ext))
-                .or_insert_with(|| fit_window(cells, lo, hi, *h, ext, &centre))
-                .clone();
+                .or_insert_with(|| fit_window(cells, lo, hi, *h, ext, &centre));
             match window {
-                Window::Fit(fit) => break fit,
+                Window::Fit(fit) => break fit.sign_at(&at, ClassRule::default().significance)?,
                 Window::Unusable if ext > 1 && ext * 4 > *h => ext /= 2,
                 Window::Unusable => return None,
             }
         };
-        let positive = fit.sign_at(&at, ClassRule::default().significance)?;
         let (class, other) =
             if positive { (PdfClass::Bimodal, PdfClass::Monomodal) } else { (PdfClass::Monomodal, PdfClass::Bimodal) };
         (!around.contains(&other)).then_some(class)
@@ -89,31 +86,20 @@ impl Surfaces {
 /// The quadratic over the computed cells within `ext` of the box `lo`–`hi` (positions relative
 /// to `centre`, in units of the box's spacing `h`).
 fn fit_window(cells: &Cells, lo: &[usize], hi: &[usize], h: usize, ext: usize, centre: &[f64]) -> Window {
-    let ranges: Vec<(usize, usize)> = lo
+    let (from, to): (Vec<usize>, Vec<usize>) = lo
         .iter()
         .zip(hi)
         .zip(&cells.lengths)
         .map(|((&l, &u), &n)| (l.saturating_sub(ext), (u + ext).min(n - 1)))
-        .collect();
+        .unzip();
     let mut window = Vec::new();
-    let mut coords: Vec<usize> = ranges.iter().map(|r| r.0).collect();
-    'cells: loop {
-        if let Some(c) = cells.computed[cells.flat(&coords)] {
-            if c.class == PdfClass::RotationFlat {
-                return Window::Unusable;
-            }
-            let x = coords.iter().zip(centre).map(|(&i, m)| (i as f64 - m) / h as f64).collect();
-            window.push((x, c.curvature, c.se * c.se));
+    for k in lines::box_cells(cells, &from, &to, 1) {
+        let Some(c) = cells.computed[k] else { continue };
+        if c.class == PdfClass::RotationFlat {
+            return Window::Unusable;
         }
-        // The next cell of the window, the last axis fastest.
-        for a in (0..coords.len()).rev() {
-            if coords[a] < ranges[a].1 {
-                coords[a] += 1;
-                continue 'cells;
-            }
-            coords[a] = ranges[a].0;
-        }
-        break;
+        let x = cells.coords(k).iter().zip(centre).map(|(&i, m)| (i as f64 - m) / h as f64).collect();
+        window.push((x, c.curvature, c.se * c.se));
     }
     match LocalQuadratic::fit(lo.len(), window) {
         Some(fit) if !fit.rejected() => Window::Fit(fit),
