@@ -112,7 +112,7 @@ impl LocalQuadratic {
         debug_assert_eq!(x.len(), self.dim);
         let g = DVector::from_vec(monomials(x));
         let value = g.dot(&self.beta);
-        let variance = (self.covariance.transpose() * &g).dot(&g);
+        let variance = (&self.covariance * &g).dot(&g);
         (value, variance.max(0.0).sqrt())
     }
 

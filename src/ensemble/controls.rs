@@ -59,8 +59,8 @@ impl<const L: usize> ControlSums<L> {
     /// lanes outer and controls inner (the shape `integrate::step` has, which the compiler
     /// turns into one vector operation per control). Each sum is f_m times b_i ΔW (the gain of
     /// `Sde::CONTROL_GAINS`, or ΔW alone) in a fused multiply-add, one rounding on every
-    /// instruction set (see `model::trig`); the product b_i ΔW is the same expression for
-    /// every control of row i, computed once.
+    /// instruction set (see `model::trig`); the product b_i ΔW is computed once per row and
+    /// lane for every control of that row.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)]
     pub(super) fn add<const N: usize, M: Sde<N>>(
@@ -79,11 +79,11 @@ impl<const L: usize> ControlSums<L> {
             }
         }
         for l in 0..L {
+            // b_i ΔW once per row, whichever controls share it (a model whose controls take
+            // no gain leaves these unused, and the compiler drops them).
+            let noise: [f64; N] = std::array::from_fn(|i| d.gain[i][l] * dw[l]);
             for c in 0..M::CONTROLS {
-                let w = match M::CONTROL_GAINS[c] {
-                    Some(row) => d.gain[row][l] * dw[l],
-                    None => dw[l],
-                };
+                let w = M::CONTROL_GAINS[c].map_or(dw[l], |row| noise[row]);
                 self.sums[c][l] = g[c][l].mul_add(w, self.sums[c][l]);
             }
             self.quadratic[l] += dw[l].mul_add(dw[l], -self.variance);
