@@ -55,6 +55,10 @@ pub(super) enum Evidence {
     Classes,
     /// Curvature estimates of both signs (or, without estimates, an undetermined corner).
     Signs,
+    /// None of these, but the fill leaves cells inside the box unresolved (its corners are
+    /// undetermined and the local surface over the box's window misfits or does not decide):
+    /// a finer lattice inside it gives the fill decided corners or a window a quadratic fits.
+    Unresolved,
 }
 
 /// Whether the class boundary may cross the box with these (computed) corners, and why: two
@@ -79,10 +83,11 @@ pub(super) fn may_cross(cells: &Cells, corner: &[usize]) -> Option<Evidence> {
 
 /// The refine stage of spacing `h`: the uncomputed spacing-h lattice cells of every box of
 /// the spacing-2h lattice whose corners are all computed and which the boundary may cross
-/// ([`may_cross`]), box by box: first the boxes whose corners hold two determined classes
-/// (a class change is certain there), then the others, each in grid order (the order a
-/// budget that cannot pay for all of them takes them in).
-pub(super) fn refine(cells: &Cells, h: usize) -> Vec<Vec<usize>> {
+/// ([`may_cross`]) or inside which the fill leaves cells `unresolved`, box by box: first the
+/// boxes whose corners hold two determined classes (a class change is certain there), then
+/// those of both signs, each in grid order, then the unresolved ones, most unresolved cells
+/// first (the order a budget that cannot pay for all of them takes them in).
+pub(super) fn refine(cells: &Cells, h: usize, unresolved: &[bool]) -> Vec<Vec<usize>> {
     let spans: Vec<Vec<(usize, usize)>> = cells
         .lengths
         .iter()
@@ -100,19 +105,27 @@ pub(super) fn refine(cells: &Cells, h: usize) -> Vec<Vec<usize>> {
             })
             .collect();
     }
-    let mut chosen: Vec<(Evidence, Vec<usize>)> = Vec::new();
+    let mut chosen: Vec<(Evidence, std::cmp::Reverse<usize>, Vec<usize>)> = Vec::new();
     for (lo, hi) in &boxes {
         let corner = corners(cells, lo, hi);
         if corner.iter().any(|&k| cells.computed[k].is_none()) {
             continue;
         }
-        let Some(why) = may_cross(cells, &corner) else { continue };
-        let open = box_cells(cells, lo, hi, h).into_iter().filter(|&k| cells.computed[k].is_none()).collect();
-        chosen.push((why, open));
+        let (why, left) = match may_cross(cells, &corner) {
+            Some(why) => (why, 0),
+            None => match box_cells(cells, lo, hi, 1).into_iter().filter(|&k| unresolved[k]).count() {
+                0 => continue,
+                n => (Evidence::Unresolved, n),
+            },
+        };
+        let open: Vec<usize> = box_cells(cells, lo, hi, h).into_iter().filter(|&k| cells.computed[k].is_none()).collect();
+        if !open.is_empty() {
+            chosen.push((why, std::cmp::Reverse(left), open));
+        }
     }
-    // Stable: within each kind, grid order.
-    chosen.sort_by_key(|(why, _)| *why);
-    chosen.into_iter().map(|(_, open)| open).collect()
+    // Stable: within each kind (and count), grid order.
+    chosen.sort_by_key(|(why, left, _)| (*why, *left));
+    chosen.into_iter().map(|(_, _, open)| open).collect()
 }
 
 /// A crossing of one grid line, in grid-index units along its axis.
@@ -275,7 +288,7 @@ mod tests {
         let mut h = 8;
         while h > 1 {
             h /= 2;
-            for k in refine(&grid, h).concat() {
+            for k in refine(&grid, h, &vec![false; 33 * 33]).concat() {
                 let c = grid.coords(k);
                 assert!((8..=16).contains(&c[1]), "refined {c:?} far from the boundary at h = {h}");
                 grid.computed[k] = Some(Computed { curvature: f64::NAN, se: f64::NAN, class: truth(&c), level: 0 });
@@ -287,6 +300,31 @@ mod tests {
         let total = grid.computed.iter().filter(|c| c.is_some()).count();
         // 33 rows × 3 columns at the finest level, the coarser levels' few: far below the area.
         assert!(total < 33 * 33 / 4, "computed {total} of {}", 33 * 33);
+    }
+
+    /// A box whose corners are of one class is opened only where the fill leaves cells inside
+    /// it unresolved, after the boxes the boundary may cross, the box with most unresolved
+    /// cells first; its corners' class alone keeps the others closed.
+    #[test]
+    fn unresolved_boxes_open_after_the_crossed_ones() {
+        let truth = |c: &[usize]| if c[1] <= 5 { PdfClass::Bimodal } else { PdfClass::Monomodal };
+        let on = |c: &[usize]| c.iter().all(|&i| i % 8 == 0 || i == 24);
+        let grid = cells(&[25, 25], |c| on(c).then(|| truth(c)));
+        let mut unresolved = vec![false; 25 * 25];
+        // One cell in the box rows 0-8, columns 16-24; three in rows 16-24, columns 8-16.
+        unresolved[grid.flat(&[3, 20])] = true;
+        for c in [[17, 9], [18, 10], [20, 12]] {
+            unresolved[grid.flat(&c)] = true;
+        }
+        let boxes = refine(&grid, 4, &unresolved);
+        let first_column = |b: &Vec<usize>| b.iter().map(|&k| grid.coords(k)[1]).min().unwrap();
+        let first_row = |b: &Vec<usize>| b.iter().map(|&k| grid.coords(k)[0]).min().unwrap();
+        // The three boxes of columns 0-8 the boundary crosses, then the two unresolved ones.
+        assert_eq!(boxes.len(), 5);
+        assert!(boxes[..3].iter().all(|b| first_column(b) == 0));
+        assert_eq!((first_row(&boxes[3]), first_column(&boxes[3])), (16, 8));
+        assert_eq!((first_row(&boxes[4]), first_column(&boxes[4])), (0, 16));
+        assert!(boxes.iter().all(|b| b.len() == 5), "each box opens its 5 spacing-4 cells");
     }
 
     /// Undetermined corners of one sign keep a box closed; a sign change or two determined

@@ -235,9 +235,10 @@ impl Strategy for Boundary {
         let classified = fill::classify(self, &cells);
         let reserve = self.audit_reserve(&classified);
         if let Phase::Refining(mut h) = phase {
+            let unresolved: Vec<bool> = classified.source.iter().map(|&s| s == fill::UNRESOLVED).collect();
             while h > 1 {
                 h /= 2;
-                let refine = self.affordable_boxes(&cells, reserve, lines::refine(&cells, h));
+                let refine = self.affordable_boxes(&cells, reserve, lines::refine(&cells, h, &unresolved));
                 if !refine.is_empty() {
                     return Ok(Some(self.stage_at(grid, format!("refine-{h}"), refine, 0)));
                 }
