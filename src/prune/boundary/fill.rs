@@ -5,9 +5,10 @@
 //!   its position lies inside the 95 % interval of a crossing of one of its lines (inside the
 //!   bracket of one without a bounded interval);
 //! - else **filled by the boundary** (`class_source = "boundary"`) with the class all its Monte
-//!   Carlo neighbours share: the nearest computed cell either side along each of its lines, and
-//!   the corners of the finest lattice box around it whose corners are all computed; they must
-//!   all be computed with one determined class;
+//!   Carlo neighbours share: the corners of the finest lattice box around it whose corners are
+//!   all computed, and the nearest computed cell either side along each of its lines (within
+//!   one box spacing of that box, where there is one); they must all be computed with one
+//!   determined class;
 //! - else **filled by the local surface** (`class_source = "boundary-surface"`) where the
 //!   quadratic surface of the curvature over the computed cells around its box decides the
 //!   sign at the cell and no Monte Carlo neighbour says otherwise ([`super::pooled`]);
@@ -103,9 +104,12 @@ fn side(boundary: &Boundary, cells: &Cells, k: usize, surfaces: &mut Surfaces) -
     surfaces.side(cells, k, &lattice_box?, &around).map(|c| (c, FROM_SURFACE))
 }
 
-/// An uncomputed cell's Monte Carlo neighbours: the nearest computed cell either side along
-/// each of its lines, and the corners of the finest lattice box around it whose corners are
-/// all computed.
+/// An uncomputed cell's Monte Carlo neighbours: the corners of the finest lattice box around
+/// it whose corners are all computed, and the nearest computed cell either side along each of
+/// its lines — where there is a box, within one box spacing h of it: a cell just beyond a face
+/// sees a boundary that bulges into the box between its corners, while a cell further away
+/// says nothing the box's neighbours do not (on a fine grid the nearest computed cell of a
+/// line can lie across the boundary tens of cells away, and vetoed boxes whose corners agree).
 pub(super) fn neighbours(boundary: &Boundary, cells: &Cells, k: usize) -> Vec<usize> {
     neighbourhood(boundary, cells, k).0
 }
@@ -113,6 +117,17 @@ pub(super) fn neighbours(boundary: &Boundary, cells: &Cells, k: usize) -> Vec<us
 /// [`neighbours`], and the finest lattice box around the cell whose corners are all computed.
 fn neighbourhood(boundary: &Boundary, cells: &Cells, k: usize) -> (Vec<usize>, Option<LatticeBox>) {
     let c = cells.coords(k);
+    let mut lattice_box = None;
+    let mut h = 1;
+    while h <= boundary.stride {
+        let (lo, hi): (Vec<usize>, Vec<usize>) =
+            c.iter().zip(&cells.lengths).map(|(&i, &n)| lines::enclosing(i, n, h)).unzip();
+        if lines::corners(cells, &lo, &hi).iter().all(|&j| cells.computed[j].is_some()) {
+            lattice_box = Some((lo, hi, h));
+            break;
+        }
+        h *= 2;
+    }
     let mut neighbours = Vec::new();
     for a in 0..c.len() {
         let at = |i: usize| {
@@ -120,21 +135,16 @@ fn neighbourhood(boundary: &Boundary, cells: &Cells, k: usize) -> (Vec<usize>, O
             o[a] = i;
             cells.flat(&o)
         };
-        neighbours.extend((0..c[a]).rev().map(at).find(|&j| cells.computed[j].is_some()));
-        neighbours.extend((c[a] + 1..cells.lengths[a]).map(at).find(|&j| cells.computed[j].is_some()));
+        let (from, to) = lattice_box.as_ref().map_or((0, cells.lengths[a] - 1), |(lo, hi, h)| {
+            (lo[a].saturating_sub(*h), (hi[a] + h).min(cells.lengths[a] - 1))
+        });
+        neighbours.extend((from..c[a]).rev().map(at).find(|&j| cells.computed[j].is_some()));
+        neighbours.extend((c[a] + 1..=to).map(at).find(|&j| cells.computed[j].is_some()));
     }
-    let mut h = 1;
-    while h <= boundary.stride {
-        let (lo, hi): (Vec<usize>, Vec<usize>) =
-            c.iter().zip(&cells.lengths).map(|(&i, &n)| lines::enclosing(i, n, h)).unzip();
-        let corner = lines::corners(cells, &lo, &hi);
-        if corner.iter().all(|&j| cells.computed[j].is_some()) {
-            neighbours.extend(corner);
-            return (neighbours, Some((lo, hi, h)));
-        }
-        h *= 2;
+    if let Some((lo, hi, _)) = &lattice_box {
+        neighbours.extend(lines::corners(cells, lo, hi));
     }
-    (neighbours, None)
+    (neighbours, lattice_box)
 }
 
 /// What the unresolved cells ask for: each undetermined Monte Carlo neighbour of theirs below
@@ -240,5 +250,37 @@ pub fn describe(audit: &Audit) -> String {
             audit.filled,
             100.0 * bound
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::Computed;
+    use super::*;
+
+    /// A 41 × 41 grid with its stride-8 lattice monomodal, one bimodal cell on row 4 far below
+    /// (row 36) and one just past the box's face (row 4, column 10).
+    #[test]
+    fn line_neighbours_are_read_within_a_box_spacing_of_the_box() {
+        let boundary = Boundary { band: 0.5, budget: 1, stride: 8, audit: 0.0, start: 1, cap: 1 };
+        let (lengths, steps) = (vec![41, 41], vec![41, 1]);
+        let mut cells = Cells { lengths, steps, computed: vec![None; 41 * 41], spent: 0 };
+        let at = |class| Some(Computed { curvature: f64::NAN, se: f64::NAN, class, level: 0 });
+        for i in (0..41).step_by(8) {
+            for j in (0..41).step_by(8) {
+                cells.computed[41 * i + j] = at(PdfClass::Monomodal);
+            }
+        }
+        let far = 41 * 36 + 4;
+        cells.computed[far] = at(PdfClass::Bimodal);
+        let cell = 41 * 4 + 4;
+        let around = neighbours(&boundary, &cells, cell);
+        assert!(!around.contains(&far), "a cell 32 rows away, beyond a box spacing, is not a neighbour");
+        assert_eq!(lines::common_class(&cells, &around), Some(PdfClass::Monomodal));
+        let near = 41 * 4 + 10;
+        cells.computed[near] = at(PdfClass::Bimodal);
+        let around = neighbours(&boundary, &cells, cell);
+        assert!(around.contains(&near), "a cell two columns past the box's face is");
+        assert_eq!(lines::common_class(&cells, &around), None);
     }
 }

@@ -118,7 +118,8 @@ pub(super) fn refine(cells: &Cells, h: usize, unresolved: &[bool]) -> Vec<Vec<us
                 n => (Evidence::Unresolved, n),
             },
         };
-        let open: Vec<usize> = box_cells(cells, lo, hi, h).into_iter().filter(|&k| cells.computed[k].is_none()).collect();
+        let open: Vec<usize> =
+            box_cells(cells, lo, hi, h).into_iter().filter(|&k| cells.computed[k].is_none()).collect();
         if !open.is_empty() {
             chosen.push((why, std::cmp::Reverse(left), open));
         }
