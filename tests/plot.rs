@@ -310,11 +310,11 @@ fn a_boundary_sweeps_summary_counts_its_fill_from_the_files() {
     let summary = std::fs::read_to_string(copy.join("summary.md")).unwrap();
     let row = summary.lines().find(|l| l.starts_with("| pruned (boundary) |")).unwrap_or_else(|| panic!("{summary}"));
     for part in [
-        "290 of 900 cells by Monte Carlo (final rows: coarse 75, refine-2 41, refine-1 70, locate-1 71, locate-2 4, locate-3 1, audit 28): 262 before the audit (76 of them revisited",
-        "28 by the audit; 517 filled by the boundary (360 by their neighbours' class, 157 by the local surface), 0 in the band",
-        "93 unresolved",
-        "neighbours' class audit: the boundary's fill agrees with Monte Carlo on 17 of 17",
-        "local surface audit: the boundary's fill agrees with Monte Carlo on 9 of 9 audited cells Monte Carlo determined (of 11 audited)",
+        "345 of 900 cells by Monte Carlo (final rows: coarse 80, refine-2 55, refine-1 128, locate-1 51, locate-2 1, audit 30): 315 before the audit (52 of them revisited",
+        "30 by the audit; 554 filled by the boundary (509 by their neighbours' class, 45 by the local surface), 0 in the band",
+        "1 unresolved",
+        "neighbours' class audit: the boundary's fill agrees with Monte Carlo on 25 of 25",
+        "local surface audit: the boundary's fill agrees with Monte Carlo on 5 of 5 audited cells Monte Carlo determined (of 5 audited)",
         "a budget of 343000 realizations",
     ] {
         assert!(row.contains(part), "{part:?} not in {row}");
