@@ -23,7 +23,7 @@
 //! the screen's, [`crate::prune::screen::Audit::error_bound`]).
 
 use super::pooled::{FROM_SURFACE, LatticeBox, Surfaces};
-use super::{AUDIT, Boundary, Cells, lines};
+use super::{Boundary, Cells, audit_round, lines};
 use crate::ensemble::pdf::PdfClass;
 use crate::io::table::Table;
 use crate::prune::cells::{self, FROM_MONTE_CARLO, rows_error};
@@ -172,12 +172,12 @@ pub(super) fn decide_requests(
 
 /// Every grid cell's row after every stage, with the audit as the log's note.
 pub(super) fn fill(grid: &Plan, boundary: &Boundary, done: &[StageRows]) -> Result<Filled, PruneError> {
-    let before: Vec<StageRows> = done.iter().filter(|d| d.stage.name != AUDIT).cloned().collect();
+    let before: Vec<StageRows> = done.iter().filter(|d| audit_round(&d.stage.name).is_none()).cloned().collect();
     let cells_before = Cells::read(grid, boundary, &before)?;
     let classified = classify(boundary, &cells_before);
     let audited: Vec<bool> = {
         let mut a = vec![false; grid.points.len()];
-        for d in done.iter().filter(|d| d.stage.name == AUDIT) {
+        for d in done.iter().filter(|d| audit_round(&d.stage.name).is_some()) {
             for &k in &d.stage.cells {
                 a[k] = true;
             }
@@ -264,7 +264,7 @@ mod tests {
     fn line_neighbours_are_read_within_a_box_spacing_of_the_box() {
         let boundary = Boundary { band: 0.5, budget: 1, stride: 8, audit: 0.0, start: 1, cap: 1 };
         let (lengths, steps) = (vec![41, 41], vec![41, 1]);
-        let mut cells = Cells { lengths, steps, computed: vec![None; 41 * 41], spent: 0 };
+        let mut cells = Cells { lengths, steps, computed: vec![None; 41 * 41], spent: 0, decided: (0, 0) };
         let at = |class| Some(Computed { curvature: f64::NAN, se: f64::NAN, class, level: 0 });
         for i in (0..41).step_by(8) {
             for j in (0..41).step_by(8) {

@@ -267,7 +267,7 @@ mod tests {
 
     fn cells(lengths: &[usize], class: impl Fn(&[usize]) -> Option<PdfClass>) -> Cells {
         let steps: Vec<usize> = (0..lengths.len()).map(|a| lengths[a + 1..].iter().product()).collect();
-        let mut c = Cells { lengths: lengths.to_vec(), steps, computed: Vec::new(), spent: 0 };
+        let mut c = Cells { lengths: lengths.to_vec(), steps, computed: Vec::new(), spent: 0, decided: (0, 0) };
         let n: usize = lengths.iter().product();
         c.computed = (0..n)
             .map(|f| class(&c.coords(f)).map(|class| Computed { curvature: f64::NAN, se: f64::NAN, class, level: 0 }))

@@ -35,10 +35,15 @@
 //!    `budget` allows counting every cell at its cap; the rounds end when every crossing is
 //!    narrower than `band` and no unresolved cell has an undetermined neighbour below the
 //!    sweep's own cap, or at the budget;
-//! 4. **audit**: an `audit` share of the cells the boundary filled (by their neighbours' class
-//!    or by the local surface of the curvature around them, [`pooled`]), drawn by key, run by
-//!    Monte Carlo at the first cap and compared with the fill ([`fill`]). The stages before leave
-//!    its bound in the budget: the share of the cells filled so far, each at the first cap.
+//! 4. **audit**, **audit-k**: an `audit` share of the cells the boundary filled (by their
+//!    neighbours' class or by the local surface of the curvature around them, [`pooled`]), drawn
+//!    by key, run by Monte Carlo at the first cap and compared with the fill ([`fill`]). The
+//!    stages before leave its expected cost in the budget: the share of the cells filled so far,
+//!    each at the mean realizations of the rows the first cap decided (filled cells lie away
+//!    from the boundary, where a sequential ensemble stops early; their bound, the first cap
+//!    itself, held back two to three times what the audit used). Each audit round takes as many
+//!    of the share's cells as the budget pays for at the first cap, so the budget stays a
+//!    bound, and the rounds go on until the share is run or nothing more is affordable.
 //!
 //! Measured against the uniform maps in docs/boundary-adaptive.md.
 
@@ -83,6 +88,9 @@ struct Cells {
     computed: Vec<Option<Computed>>,
     /// Realizations of every row of every stage, superseded rows included.
     spent: u64,
+    /// Realizations and number of the rows the first cap decided (a determined class at
+    /// level 0): what a cell away from the boundary costs.
+    decided: (u64, u64),
 }
 
 impl Cells {
@@ -90,7 +98,8 @@ impl Cells {
         let lengths = grid.lengths();
         let steps = (0..lengths.len()).map(|a| lengths[a + 1..].iter().product()).collect();
         let cell_of: HashMap<u64, usize> = grid.points.iter().enumerate().map(|(k, p)| (p.key, k)).collect();
-        let mut cells = Cells { lengths, steps, computed: vec![None; grid.points.len()], spent: spent(done)? };
+        let mut cells =
+            Cells { lengths, steps, computed: vec![None; grid.points.len()], spent: spent(done)?, decided: (0, 0) };
         for d in done {
             let Some(rows) = &d.rows else { continue };
             let cap = d.stage.settings.as_ref().map_or(boundary.cap, |s| s.realizations);
@@ -99,15 +108,15 @@ impl Cells {
             let curvature = table::column::<Float64Array>(rows, "curvature").map_err(rows_error)?;
             let se = table::column::<Float64Array>(rows, "curvature_se").map_err(rows_error)?;
             let class = table::strings(rows, "pdf_class").map_err(rows_error)?;
+            let used = table::column::<UInt64Array>(rows, "realizations").map_err(rows_error)?;
             let value = |c: &Float64Array, r: usize| if c.is_null(r) { f64::NAN } else { c.value(r) };
             for (r, name) in class.iter().enumerate() {
                 let Some(&k) = cell_of.get(&keys.value(r)) else { continue };
-                cells.computed[k] = Some(Computed {
-                    curvature: value(curvature, r),
-                    se: value(se, r),
-                    class: PdfClass::from_name(name).unwrap_or(PdfClass::Undetermined),
-                    level,
-                });
+                let class = PdfClass::from_name(name).unwrap_or(PdfClass::Undetermined);
+                if level == 0 && matches!(class, PdfClass::Bimodal | PdfClass::Monomodal) && !used.is_null(r) {
+                    cells.decided = (cells.decided.0 + used.value(r), cells.decided.1 + 1);
+                }
+                cells.computed[k] = Some(Computed { curvature: value(curvature, r), se: value(se, r), class, level });
             }
         }
         Ok(cells)
@@ -138,15 +147,16 @@ enum Phase {
     Refining(usize),
     /// After `k` locate rounds.
     Locating(usize),
-    Audited,
+    /// After `k` audit rounds.
+    Auditing(usize),
 }
 
 impl Phase {
     fn of(boundary: &Boundary, done: &[StageRows]) -> Phase {
         let Some(last) = done.last() else { return Phase::Refining(boundary.stride) };
         let name = last.stage.name.as_str();
-        if name == AUDIT {
-            Phase::Audited
+        if let Some(k) = audit_round(name) {
+            Phase::Auditing(k)
         } else if let Some(h) = name.strip_prefix("refine-").and_then(|h| h.parse().ok()) {
             Phase::Refining(h)
         } else if let Some(k) = name.strip_prefix("locate-").and_then(|k| k.parse().ok()) {
@@ -167,12 +177,16 @@ impl Boundary {
         Stage { settings, ..Stage::of(name, cells) }
     }
 
-    /// The audit's bound, kept out of the later stages' budget: the `audit` share of the cells
-    /// the boundary fills now, each at the first cap. Cells filled by later rounds may find the
-    /// audit short of budget; it then audits as many as the budget allows and says so.
-    fn audit_reserve(&self, classified: &fill::Classified) -> u64 {
+    /// The audit's expected cost, kept out of the later stages' budget: the `audit` share of the
+    /// cells the boundary fills now, each at the mean realizations of the rows the first cap
+    /// decided (the first cap itself before any did). Cells filled by later rounds, or an audit
+    /// dearer than expected, may find the budget short; the audit then runs what it allows and
+    /// says so.
+    fn audit_reserve(&self, cells: &Cells, classified: &fill::Classified) -> u64 {
         let filled = classified.source.iter().filter(|&&s| is_filled(s)).count();
-        audit_count(self.audit, filled) as u64 * self.start
+        let (used, rows) = cells.decided;
+        let each = if rows == 0 { self.start } else { used.div_ceil(rows).min(self.start) };
+        audit_count(self.audit, filled) as u64 * each
     }
 
     /// The cells of `boxes`, whole boxes in their order, as many as the budget less the audit's
@@ -191,10 +205,11 @@ impl Boundary {
         chosen.into_iter().collect()
     }
 
-    /// The audit stage: the `audit` share of the boundary-filled cells (at least one where the
-    /// share is positive), those with the smallest draw of (seed, key), at the first cap, as
-    /// far as the budget allows.
-    fn audit_stage(&self, grid: &Plan, cells: &Cells, filled: &fill::Classified) -> Stage {
+    /// The next audit round (`audit`, then `audit-2`, …): of the `audit` share of the cells the
+    /// fill `filled` gives a class (at least one where the share is positive; those with the
+    /// smallest draw of (seed, key)), the ones no round ran yet, as many as the budget pays for
+    /// at the first cap; `None` when the share is run or nothing is affordable.
+    fn audit_stage(&self, grid: &Plan, cells: &Cells, filled: &fill::Classified, rounds: usize) -> Option<Stage> {
         let mut candidates: Vec<(u64, usize)> = (0..grid.points.len())
             .filter(|&k| is_filled(filled.source[k]))
             .map(|k| (super::screen::audit_draw(grid.seed, grid.points[k].key), k))
@@ -202,10 +217,27 @@ impl Boundary {
         candidates.sort_unstable();
         let wanted = audit_count(self.audit, candidates.len());
         let affordable = (self.budget.saturating_sub(cells.spent) / self.start.max(1)) as usize;
-        let mut chosen: Vec<usize> = candidates.iter().take(wanted.min(affordable)).map(|&(_, k)| k).collect();
+        // Audited cells are computed now; the fill (of the stages before the audit) is not.
+        let mut chosen: Vec<usize> = candidates
+            .iter()
+            .take(wanted)
+            .map(|&(_, k)| k)
+            .filter(|&k| cells.computed[k].is_none())
+            .take(affordable)
+            .collect();
         chosen.sort_unstable();
-        self.stage_at(grid, AUDIT.to_string(), chosen, 0)
+        let name = if rounds == 0 { AUDIT.to_string() } else { format!("{AUDIT}-{}", rounds + 1) };
+        (!chosen.is_empty()).then(|| self.stage_at(grid, name, chosen, 0))
     }
+}
+
+/// The round of an audit stage's name (`audit` is the first, `audit-k` the k-th); `None` for
+/// the other stages.
+pub fn audit_round(name: &str) -> Option<usize> {
+    if name == AUDIT {
+        return Some(1);
+    }
+    name.strip_prefix(AUDIT).and_then(|r| r.strip_prefix('-')).and_then(|k| k.parse().ok()).filter(|&k| k > 1)
 }
 
 /// Cells an audit of share `audit` runs among `of`: the share rounded up, at least one.
@@ -226,14 +258,18 @@ impl Strategy for Boundary {
 
     fn next(&self, grid: &Plan, done: &[StageRows]) -> Result<Option<Stage>, PruneError> {
         let mut phase = Phase::of(self, done);
-        if let Phase::Audited = phase {
-            return Ok(None);
+        if let Phase::Auditing(rounds) = phase {
+            // The fill the audit checks is that of the stages before it.
+            let before: Vec<StageRows> =
+                done.iter().filter(|d| audit_round(&d.stage.name).is_none()).cloned().collect();
+            let classified = fill::classify(self, &Cells::read(grid, self, &before)?);
+            return Ok(self.audit_stage(grid, &Cells::read(grid, self, done)?, &classified, rounds));
         }
         let cells = Cells::read(grid, self, done)?;
         // The fill of the cells so far: the audit's reserve, the locate rounds' crossings and
         // the unresolved cells' requests all read it.
         let classified = fill::classify(self, &cells);
-        let reserve = self.audit_reserve(&classified);
+        let reserve = self.audit_reserve(&cells, &classified);
         if let Phase::Refining(mut h) = phase {
             let unresolved: Vec<bool> = classified.source.iter().map(|&s| s == fill::UNRESOLVED).collect();
             while h > 1 {
@@ -247,10 +283,10 @@ impl Strategy for Boundary {
         }
         let Phase::Locating(k) = phase else { return Ok(None) };
         let decide = fill::decide_requests(self, &cells, &classified);
-        Ok(Some(match lines::round(self, &cells, &classified.crossings, reserve, &decide) {
-            Some((chosen, level)) => self.stage_at(grid, format!("locate-{}", k + 1), chosen, level),
-            None => self.audit_stage(grid, &cells, &classified),
-        }))
+        Ok(match lines::round(self, &cells, &classified.crossings, reserve, &decide) {
+            Some((chosen, level)) => Some(self.stage_at(grid, format!("locate-{}", k + 1), chosen, level)),
+            None => self.audit_stage(grid, &cells, &classified, 0),
+        })
     }
 
     fn fill(&self, grid: &Plan, done: &[StageRows]) -> Result<Filled, PruneError> {
@@ -267,5 +303,20 @@ impl Strategy for Boundary {
             grid.points.len(),
             self.budget
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::audit_round;
+
+    #[test]
+    fn audit_rounds_by_name() {
+        assert_eq!(audit_round("audit"), Some(1));
+        assert_eq!(audit_round("audit-2"), Some(2));
+        assert_eq!(audit_round("audit-1"), None, "the first round is `audit`");
+        assert_eq!(audit_round("audit-x"), None);
+        assert_eq!(audit_round("locate-2"), None);
+        assert_eq!(audit_round("auditor"), None);
     }
 }

@@ -118,7 +118,7 @@ mod tests {
     fn lattice(field: impl Fn(f64, f64) -> f64) -> Cells {
         let lengths = vec![17, 17];
         let steps = vec![17, 1];
-        let mut cells = Cells { lengths, steps, computed: vec![None; 289], spent: 0 };
+        let mut cells = Cells { lengths, steps, computed: vec![None; 289], spent: 0, decided: (0, 0) };
         for k in 0..289 {
             let (i, j) = (k / 17, k % 17);
             if i % 4 == 0 && j % 4 == 0 {
