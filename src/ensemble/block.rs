@@ -65,9 +65,18 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
     let unwrapped = |y: f64, turns: f64| y + 2.0 * PI * turns;
     let mut welch = job.spectrum.map(Welch::<L>::new);
 
+    // The observed steps burn, burn + every, ...: counted, not found by a division per step.
+    let mut next_observation = burn;
     for n in 0..steps {
         let d0 = integrate::deriv_lanes(model, &y);
-        if n >= burn && (n - burn) % every == 0 {
+        // The increments and the controls next to the drift they use; nothing else draws from
+        // the stream, so where in the step they are drawn changes no bits.
+        let dw = increments.next(&mut rng);
+        if n >= burn {
+            controls.add(model, &y, &d0, dw);
+        }
+        if n == next_observation {
+            next_observation += every;
             observe_lanes(model, job.kernel, &y, &d0, &mut sums);
             if let Some(a) = angle {
                 // The bin of every lane first (arithmetic across lanes; f64 → i32 is a vector
@@ -102,10 +111,6 @@ pub(super) fn realize_block<const N: usize, const L: usize, M: Sde<N>>(
                 }
             }
             w.push(plan, &sample);
-        }
-        let dw = increments.next(&mut rng);
-        if n >= burn {
-            controls.add(model, &y, &d0, dw);
         }
         integrate::step(settings.scheme, model, &mut y, &d0, h, dw);
         if let Some(a) = angle {
@@ -172,24 +177,28 @@ fn observe_lanes<const N: usize, const L: usize, M: Sde<N>>(
     for l in 0..L {
         let mut sample = [0.0f64; MAX_CHANNELS];
         model.observe(&gather(y, l), &d.lane(l), &mut sample);
-        for c in 0..MAX_CHANNELS {
+        for c in 0..M::OBSERVED {
             samples[c][l] = sample[c];
         }
     }
     // The kernel in a loop of its own: inside the loop above, its branch and the angle's
     // runtime index kept the whole loop scalar.
     if let Some((a, k)) = model.angle().zip(kernel) {
-        for l in 0..L {
-            let terms = k.terms(y[a][l], d.angle_cos[l]);
-            for (slot, term) in CurvatureKernel::SLOTS.iter().zip(terms) {
-                samples[*slot][l] = term;
-            }
+        let terms = k.lane_terms(&y[a], &d.angle_cos);
+        for (slot, term) in CurvatureKernel::SLOTS.iter().zip(terms) {
+            samples[*slot] = term;
         }
     }
-    // All slots, used or not: a fixed trip count. Lanes outer, as in `integrate::step`: with
-    // the slots outer, 16 AVX-512 lanes were summed by gathers and scatters.
+    // The model's slots and the kernel's, each a fixed trip count; a slot neither writes holds
+    // +0 in `samples` and `sums` alike, so leaving it out changes no bits. Lanes outer, as in
+    // `integrate::step`: with the slots outer, 16 AVX-512 lanes were summed by gathers and
+    // scatters.
+    let observed = M::OBSERVED.min(CurvatureKernel::SLOTS[0]);
     for l in 0..L {
-        for c in 0..MAX_CHANNELS {
+        for c in 0..observed {
+            sums[c][l] += samples[c][l];
+        }
+        for c in CurvatureKernel::SLOTS {
             sums[c][l] += samples[c][l];
         }
     }

@@ -33,6 +33,10 @@
 pub struct CurvatureKernel {
     window: f64,
     shape: KernelShape,
+    /// w², and the fit's centre: w²/3 (indicator) or w²/7 (biweight), computed once here
+    /// rather than at every observation (the same operations, so the same bits).
+    window_sq: f64,
+    centre: f64,
 }
 
 /// The weight of the curvature fit over |φ| < w.
@@ -73,7 +77,11 @@ impl CurvatureKernel {
     ];
 
     pub fn new(window: f64, shape: KernelShape) -> CurvatureKernel {
-        CurvatureKernel { window, shape }
+        let centre = match shape {
+            KernelShape::Indicator => window * window / 3.0,
+            KernelShape::Biweight => window * window / 7.0,
+        };
+        CurvatureKernel { window, shape, window_sq: window * window, centre }
     }
 
     pub fn window(&self) -> f64 {
@@ -84,28 +92,42 @@ impl CurvatureKernel {
         self.shape
     }
 
-    /// The four kernel terms at angle `phi`, whose cosine `cos` the drift has already computed
-    /// (`Deriv::angle_cos`), in the order of [`CurvatureKernel::CHANNELS`].
+    /// The four kernel terms of L lanes at angles `phi`, whose cosines `cos` the drift has
+    /// already computed (`Deriv::angle_cos`), in the order of [`CurvatureKernel::CHANNELS`]:
+    /// `terms[j][l]` is term j of lane l. The shape is matched once, outside the lanes: matched
+    /// per lane, the compiler computed both shapes (two vector divisions) and blended them.
     #[inline(always)]
-    pub fn terms(&self, phi: f64, cos: f64) -> [f64; 4] {
-        let [k0, k2] = self.fit_terms(phi);
-        [k0, k2, cos, 2.0 * cos * cos - 1.0]
+    pub fn lane_terms<const L: usize>(&self, phi: &[f64; L], cos: &[f64; L]) -> [[f64; L]; 4] {
+        match self.shape {
+            KernelShape::Indicator => lanes(phi, cos, |phi| self.indicator_terms(phi)),
+            KernelShape::Biweight => lanes(phi, cos, |phi| self.biweight_terms(phi)),
+        }
     }
 
     /// The fit's two terms at `phi`: the weight K(φ) and K(φ) (φ² − centre), whose means give
     /// the fitted level and curvature ([`CurvatureKernel::fit`]).
     #[inline(always)]
     pub fn fit_terms(&self, phi: f64) -> [f64; 2] {
-        let w = self.window;
-        let inside = if phi.abs() < w { 1.0 } else { 0.0 };
         match self.shape {
-            KernelShape::Indicator => [inside, inside * (phi * phi - w * w / 3.0)],
-            KernelShape::Biweight => {
-                let u = 1.0 - phi * phi / (w * w);
-                let weight = inside * u * u;
-                [weight, weight * (phi * phi - w * w / 7.0)]
-            }
+            KernelShape::Indicator => self.indicator_terms(phi),
+            KernelShape::Biweight => self.biweight_terms(phi),
         }
+    }
+
+    /// The indicator's terms 1{|φ| < w} and 1{|φ| < w} (φ² − w²/3).
+    #[inline(always)]
+    fn indicator_terms(&self, phi: f64) -> [f64; 2] {
+        let inside = if phi.abs() < self.window { 1.0 } else { 0.0 };
+        [inside, inside * (phi * phi - self.centre)]
+    }
+
+    /// The biweight's terms K(φ) = (1 − φ²/w²)² on |φ| < w and K(φ) (φ² − w²/7).
+    #[inline(always)]
+    fn biweight_terms(&self, phi: f64) -> [f64; 2] {
+        let inside = if phi.abs() < self.window { 1.0 } else { 0.0 };
+        let u = 1.0 - phi * phi / self.window_sq;
+        let weight = inside * u * u;
+        [weight, weight * (phi * phi - self.centre)]
     }
 
     /// The fitted curvature c of p ≈ b₀ + c (φ² − centre) and the fitted density at 0,
@@ -124,6 +146,21 @@ impl CurvatureKernel {
             }
         }
     }
+}
+
+/// [`CurvatureKernel::lane_terms`] with the fit's terms `fit` of one shape.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
+fn lanes<const L: usize>(phi: &[f64; L], cos: &[f64; L], fit: impl Fn(f64) -> [f64; 2]) -> [[f64; L]; 4] {
+    let mut terms = [[0.0f64; L]; 4];
+    for l in 0..L {
+        let [k0, k2] = fit(phi[l]);
+        terms[0][l] = k0;
+        terms[1][l] = k2;
+        terms[2][l] = cos[l];
+        terms[3][l] = 2.0 * cos[l] * cos[l] - 1.0;
+    }
+    terms
 }
 
 /// The shape of the marginal PDF of φ around φ = 0.

@@ -148,6 +148,10 @@ pub trait Sde<const N: usize>: Sync {
     /// Write one sample of every channel at state `y` (with `d = deriv(y)`) into
     /// `out[..channels().len()]`. A fixed-size buffer keeps the hot loop free of bounds checks.
     fn observe(&self, y: &[f64; N], d: &Deriv<N>, out: &mut Channels);
+    /// How many slots `observe` writes, `out[..OBSERVED]` (at least `channels().len()`), as a
+    /// constant: the ensemble sums these and the curvature kernel's, not the buffer's unused
+    /// zeros (SDOF: 8 of 16 slots at every observation). Every slot unless the model says.
+    const OBSERVED: usize = MAX_CHANNELS;
     /// Names of the signals whose power spectral densities can be estimated (none by default).
     fn signals(&self) -> Vec<&'static str> {
         Vec::new()
@@ -173,9 +177,17 @@ pub trait Sde<const N: usize>: Sync {
 }
 
 /// Check a model's [`Sde::NOISE_ROWS`]: at every state given, each row marked noise-free has a
-/// gain of exactly zero (and no control takes its gain, [`Sde::CONTROL_GAINS`]).
+/// gain of exactly zero (and no control takes its gain, [`Sde::CONTROL_GAINS`]); and its
+/// [`Sde::OBSERVED`]: it covers the channels, and `observe` writes no slot beyond it.
 #[cfg(test)]
 pub(crate) fn assert_noise_rows_hold<const N: usize, M: Sde<N>>(model: &M, states: &[[f64; N]]) {
+    assert!(model.channels().len() <= M::OBSERVED && M::OBSERVED <= MAX_CHANNELS);
+    for y in states {
+        let mut out = [f64::NAN; MAX_CHANNELS];
+        model.observe(y, &model.deriv(y), &mut out);
+        let written: Vec<usize> = (M::OBSERVED..MAX_CHANNELS).filter(|&c| !out[c].is_nan()).collect();
+        assert!(written.is_empty(), "observe writes slots {written:?}, beyond OBSERVED = {}", M::OBSERVED);
+    }
     // A control's gain row must be a noise row: a noise-free row's gain is 0, and so its control.
     for &row in M::CONTROL_GAINS[..M::CONTROLS].iter().flatten() {
         assert!(M::NOISE_ROWS[row], "a control takes the gain of row {row}, which is marked noise-free");

@@ -189,6 +189,8 @@ impl Sde<7> for QuarterCar {
         CHANNELS.to_vec()
     }
 
+    const OBSERVED: usize = CHANNELS.len();
+
     fn signals(&self) -> Vec<&'static str> {
         vec!["generator_velocity", "sprung_acceleration"]
     }

@@ -114,6 +114,8 @@ impl Sde<4> for Sdof {
         vec!["theta_dot_sq", "psi_dot_sq", "generator_velocity_sq", "theta_sq"]
     }
 
+    const OBSERVED: usize = 4;
+
     fn signals(&self) -> Vec<&'static str> {
         vec!["theta_dot", "generator_velocity"]
     }
