@@ -1,7 +1,9 @@
 //! The executor: it runs the shards of a plan (a whole sweep, or one stage of a staged one),
 //! whatever evaluates its points ([`crate::evaluate`]). Each point of a shard is evaluated and
-//! checkpointed atomically as a one-row Parquet file; when every point is done the checkpoints
-//! are joined into the shard file (atomic rename) and removed. A killed shard, rerun with the
+//! checkpointed atomically as a one-row Parquet file (left to the page cache: a killed run keeps
+//! it, a crash of the machine at worst costs its recomputation); when every point is done the
+//! rows are joined into the shard file (flushed to disk, atomic rename) and the checkpoints
+//! removed. A killed shard, rerun with the
 //! same command, finds its checkpoints and computes only the points that have none. Because a
 //! point's random streams depend only on (seed, point key, realization), resumed results are
 //! bit-identical. Its guards ([`integrity`]: damaged files, non-finite realizations) and its
@@ -14,6 +16,7 @@ pub mod progress;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use crate::arrow::record_batch::RecordBatch;
 use crate::ensemble::sequential::Tally;
 use crate::evaluate::{self, Failure};
 use crate::io::{self, table};
@@ -197,6 +200,9 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
         ));
     }
     let mut failures = Vec::new();
+    // This run's rows, kept for the join: reading back the checkpoints just written cost as
+    // much as writing them (a Parquet footer, its schema and a column reader per column).
+    let mut fresh = Fresh::new();
     // Points that depend on each other (a WPI line) are evaluated together first.
     let mut together = evaluator.evaluate_lines(plan, points, &todo, &reporter);
     for (done, p) in todo.iter().enumerate() {
@@ -229,7 +235,8 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
         };
 
         let t = evaluated.row;
-        let meta = rows::meta(plan, "checkpoint", Some(id), t.units_json());
+        let units = t.units_json();
+        let meta = rows::meta(plan, "checkpoint", Some(id), units.clone());
         let batch = t.finish().map_err(io_error)?;
         if let Some(e) = integrity::too_many_non_finite(plan, &batch) {
             let message = format!("point {} (key {:016x}){}: {e}", p.index, p.key, plan.describe(p));
@@ -237,7 +244,7 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
             failures.push((p.index, message));
             continue;
         }
-        table::write_uncompressed(&checkpoint(p), &batch, &meta).map_err(io_error)?;
+        table::write_checkpoint(&checkpoint(p), &batch, &meta).map_err(io_error)?;
         if let Some((used, outcome)) = evaluated.sequential {
             reporter.realizations_skipped(outcome.cap - used);
             tally.add(used, &outcome);
@@ -249,6 +256,7 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
             evaluated.summary,
             integrity::non_finite_note(&batch),
         ));
+        fresh.insert(p.index, (batch, units));
     }
     if let Some(line) = tally.line() {
         reporter.note(&line);
@@ -265,7 +273,7 @@ fn run_locked(plan: &Plan, id: ShardId, label: &str) -> Result<ShardRun> {
         });
     }
     reporter.finish();
-    join_checkpoints(plan, id)?;
+    join_checkpoints(plan, id, fresh)?;
     let _ = std::fs::remove_file(&failed);
     Ok(ShardRun { id, already_done: false, resumed, computed: todo.len() })
 }
@@ -370,12 +378,22 @@ pub fn run_shard_range(plan: &Plan, ids: &[ShardId]) -> Result<()> {
     })
 }
 
-/// Join a shard's checkpoints into its shard file, then remove them.
-fn join_checkpoints(plan: &Plan, id: ShardId) -> Result<()> {
+/// The rows a run computed and checkpointed, by point index, with their units (`ipva.units`).
+type Fresh = std::collections::HashMap<usize, (RecordBatch, String)>;
+
+/// Join a shard's points into its shard file, then remove their checkpoints: the rows this run
+/// computed (`fresh`, each the batch its checkpoint was written from) and the checkpoints of
+/// the others, read back and checked.
+fn join_checkpoints(plan: &Plan, id: ShardId, mut fresh: Fresh) -> Result<()> {
     let (file, ckpt, _) = paths(plan, id);
     let mut batches = Vec::new();
     let mut units = String::new();
     for p in plan.shard_points(id) {
+        if let Some((batch, its_units)) = fresh.remove(&p.index) {
+            units = its_units;
+            batches.push(batch);
+            continue;
+        }
         let path = crate::results::shards_of(plan).checkpoint(id, p.index, p.key);
         let (batch, meta) = match verify::checkpoint(plan, &path, p) {
             FileVerdict::Good(batch, meta) => (batch, meta),

@@ -1,6 +1,7 @@
-//! Atomic file writes: write under a temporary name in the same directory, flush to disk,
-//! rename into place. A reader (or a merge after a crash) sees the old file or the whole new
-//! one, never a prefix.
+//! Atomic file writes: write under a temporary name in the same directory, flush to disk
+//! (or, for a file whose loss costs only a recomputation, leave that to the kernel), rename
+//! into place. A reader (or a merge after a crash) sees the old file or the whole new one,
+//! never a prefix.
 
 use std::fs::File;
 use std::io::Write;
@@ -20,8 +21,33 @@ pub fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".tmp-{name}-{}-{n}", std::process::id()))
 }
 
-/// Write a file atomically with `fill`, creating its directory if needed.
+/// How far an atomic write goes before the rename.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Durability {
+    /// Flushed to disk (`fsync`): the file survives a crash of the machine.
+    Disk,
+    /// Left in the page cache: the file survives its writer being killed (SIGKILL, the OOM
+    /// killer, a time limit), since the kernel holds it, and is written back within the
+    /// dirty-page expiry (`vm.dirty_expire_centisecs`, 30 s by default). After a crash of the
+    /// machine it may be missing, empty or truncated under its final name, so it is for files
+    /// a reader checks and can do without: a point's checkpoint, whose checksum and keys are
+    /// checked before use and whose point is otherwise recomputed. An `fsync` costs a journal
+    /// commit, which for cheap points was most of a shard's wall time.
+    Cache,
+}
+
+/// Write a file atomically with `fill`, creating its directory if needed, flushed to disk.
 pub fn write_with(path: &Path, fill: impl FnOnce(&mut File) -> Result<(), Cause>) -> Result<()> {
+    write_durable(path, Durability::Disk, fill)
+}
+
+/// Write a file atomically with `fill` as far as `durability` says, creating its directory if
+/// needed.
+pub fn write_durable(
+    path: &Path,
+    durability: Durability,
+    fill: impl FnOnce(&mut File) -> Result<(), Cause>,
+) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(at("creating", dir))?;
     }
@@ -30,7 +56,9 @@ pub fn write_with(path: &Path, fill: impl FnOnce(&mut File) -> Result<(), Cause>
         let mut file = File::create(&tmp).map_err(at("creating", &tmp))?;
         fill(&mut file).map_err(at("writing", path))?;
         file.flush().map_err(at("writing", &tmp))?;
-        file.sync_all().map_err(at("flushing", &tmp))?;
+        if durability == Durability::Disk {
+            file.sync_all().map_err(at("flushing", &tmp))?;
+        }
         std::fs::rename(&tmp, path).map_err(at("renaming into place", &tmp))
     })();
     if result.is_err() {

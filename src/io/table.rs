@@ -21,8 +21,9 @@ use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
-use parquet::file::properties::WriterProperties;
+use parquet::file::properties::{EnabledStatistics, WriterProperties};
 
+use super::atomic::Durability;
 use super::error::{FileError, Result, at};
 
 /// Key-value metadata of a file, sorted by key.
@@ -155,7 +156,7 @@ pub fn write(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
     if unchanged(path, &batch.schema(), &full) {
         return Ok(());
     }
-    write_with(path, batch, meta, Compression::ZSTD(ZstdLevel::try_new(3)?))
+    write_with(path, batch, meta, Audience::User, Durability::Disk)
 }
 
 /// The metadata entry that names the build rather than the result.
@@ -175,27 +176,55 @@ pub fn unchanged(path: &Path, schema: &Schema, meta: &Meta) -> bool {
     stored == wanted && stored_schema.fields() == schema.fields()
 }
 
-/// [`write`] without compression, for the files only ipva reads back (checkpoints and shard
-/// files, each read once by the merge). A ZSTD column chunk costs a decoder context to read,
-/// which for small shards of wide rows is most of the merge's time per shard (measured with
-/// `slurm/scale-bench.sh`: docs/kernel.md).
+/// [`write`] for the files only ipva reads back (shard files, each read once by the merge):
+/// uncompressed, without dictionary pages, statistics or page indexes ([`Audience::Ipva`]).
 pub fn write_uncompressed(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
-    write_with(path, batch, meta, Compression::UNCOMPRESSED)
+    write_with(path, batch, meta, Audience::Ipva, Durability::Disk)
 }
 
-fn write_with(path: &Path, batch: &RecordBatch, meta: &Meta, compression: Compression) -> Result<()> {
+/// [`write_uncompressed`] for a point's checkpoint: renamed into place without waiting for
+/// the disk ([`Durability::Cache`]). A killed run keeps it; a crash of the machine may damage
+/// it, and the checks on reading it ([`crate::results::verify`]) then recompute its point.
+pub fn write_checkpoint(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
+    write_with(path, batch, meta, Audience::Ipva, Durability::Cache)
+}
+
+/// Who reads a file, which decides how its columns are encoded (never its values).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Audience {
+    /// A user, with any Parquet reader: ZSTD, statistics and page indexes.
+    User,
+    /// Only ipva, which reads every value of it once. Uncompressed: a ZSTD column chunk costs a
+    /// decoder context to read, which for small shards of wide rows was most of the merge's
+    /// time per shard (docs/kernel.md). No statistics or page indexes, which speed queries
+    /// ipva does not make and were a large part of writing a one-row checkpoint
+    /// (slurm/README.md, "How it scales"). Dictionary pages stay: a plain-encoded page whose
+    /// encoding field a flipped bit turns into a dictionary one makes the parquet crate panic
+    /// on reading it (`Decoder for dict should have been set`) instead of reporting damage.
+    Ipva,
+}
+
+fn write_with(path: &Path, batch: &RecordBatch, meta: &Meta, audience: Audience, durability: Durability) -> Result<()> {
     let mut meta = meta.clone();
     meta.insert(super::checksum::KEY.into(), super::checksum::of(batch));
     let meta = &meta;
     let kv = meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect();
-    let props = WriterProperties::builder().set_compression(compression).set_key_value_metadata(Some(kv)).build();
+    let props = WriterProperties::builder().set_key_value_metadata(Some(kv));
+    let props = match audience {
+        Audience::User => props.set_compression(Compression::ZSTD(ZstdLevel::try_new(3)?)),
+        Audience::Ipva => props
+            .set_compression(Compression::UNCOMPRESSED)
+            .set_statistics_enabled(EnabledStatistics::None)
+            .set_offset_index_disabled(true),
+    }
+    .build();
     // Also in the Arrow schema, where pyarrow's `schema.metadata` looks for it.
     let schema = Arc::new(Schema::new_with_metadata(
         batch.schema().fields().clone(),
         meta.iter().map(|(k, v)| (k.clone(), v.clone())).collect::<HashMap<_, _>>(),
     ));
     let batch = batch.clone().with_schema(schema.clone())?;
-    super::atomic::write_with(path, |file| {
+    super::atomic::write_durable(path, durability, |file| {
         let mut writer = ArrowWriter::try_new(file, schema, Some(props))?;
         writer.write(&batch)?;
         writer.close()?;
