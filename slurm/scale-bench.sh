@@ -7,6 +7,9 @@
 #   slurm/scale-bench.sh                       the default cases (10^3 .. 10^5 points)
 #   slurm/scale-bench.sh 1000x10 4000x400      POINTSxSHARDS cases of your own
 #   IPVA=target/release/ipva IPVA_BENCH_DIR=/scratch/me slurm/scale-bench.sh
+#   IPVA_BENCH_DIR=/dev/shm/me JOBS=2 nice -n 5 slurm/scale-bench.sh --cube 1000000x10000
+#                                              the shards on tmpfs (no fsync), e.g. for a 10^6-row
+#                                              merge: about 1.9 GB; delete them when done
 #
 # Prints one table row per case: `ipva plan` wall and CPU time and peak RSS, run CPU overhead
 # per point (user + sys of `ipva run --shard` over all shards, divided by the points), `ipva
