@@ -310,7 +310,7 @@ fn a_boundary_sweeps_summary_counts_its_fill_from_the_files() {
     let summary = std::fs::read_to_string(copy.join("summary.md")).unwrap();
     let row = summary.lines().find(|l| l.starts_with("| pruned (boundary) |")).unwrap_or_else(|| panic!("{summary}"));
     for part in [
-        "345 of 900 cells by Monte Carlo (final rows: coarse 80, refine-2 55, refine-1 128, locate-1 51, locate-2 1, audit 30): 315 before the audit (52 of them revisited",
+        "345 of 900 cells by Monte Carlo (final rows: coarse 78, refine-2 54, refine-1 121, locate-1 59, locate-2 3, audit 13, audit-2 9, audit-3 6, audit-4 2): 315 before the audit (62 of them revisited",
         "30 by the audit; 554 filled by the boundary (509 by their neighbours' class, 45 by the local surface), 0 in the band",
         "1 unresolved",
         "neighbours' class audit: the boundary's fill agrees with Monte Carlo on 25 of 25",
