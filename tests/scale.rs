@@ -77,6 +77,21 @@ fn a_three_axis_sweep_run_as_packed_task_ranges_merges_identical_to_a_whole_run(
     // A 3-D sweep has no map and no surfaces.
     assert!(!dir.join("packed/bifurcation_map.parquet").exists());
 
+    // Past a count of crossings `boundaries.parquet` is written a batch at a time (so the merge's
+    // memory does not grow with them): the same values, under the streamed file's checksum.
+    let whole = read(&dir.join("whole/boundaries.parquet"));
+    assert!(whole.num_rows() >= 2, "the cube has {} crossings", whole.num_rows());
+    std::fs::remove_file(dir.join("packed/boundaries.parquet")).unwrap();
+    let spilled = ipva().args(["merge", "packed"]).current_dir(&dir).env("IPVA_BOUNDARY_SPILL_ROWS", "1").output();
+    assert!(spilled.as_ref().is_ok_and(|o| o.status.success()), "{spilled:?}");
+    assert_same_values(&whole, &read(&dir.join("packed/boundaries.parquet")));
+    let checksum = metadata(&dir.join("packed/boundaries.parquet"), "ipva.checksum").unwrap_or_default();
+    assert!(checksum.starts_with("fnv1a64-columns:"), "{checksum}");
+    assert!(
+        metadata(&dir.join("whole/boundaries.parquet"), "ipva.checksum")
+            .is_some_and(|c| c.starts_with("fnv1a64-values:"))
+    );
+
     // A shard file whose rows are not the planned points is refused by the merge, which knows
     // the points by their keys alone: shard 3's file put in the place of shard 4's.
     let shards = dir.join("packed/shards");

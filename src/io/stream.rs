@@ -50,6 +50,11 @@ impl StreamWriter {
     /// Start `path` with the columns of `schema` and ipva's metadata `meta` (the checksum is
     /// added when it finishes).
     pub fn create(path: &Path, schema: &Schema, meta: &Meta) -> Result<StreamWriter> {
+        // Metadata copied from another file may carry that file's checksum: this file's own is
+        // added by `finish`, and a second entry under the key would shadow it.
+        let mut meta = meta.clone();
+        meta.remove(checksum::KEY);
+        let meta = &meta;
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(at("creating", dir))?;
         }

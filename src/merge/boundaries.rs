@@ -78,6 +78,15 @@ impl Cells {
     }
 }
 
+/// Crossings held before `boundaries.parquet` is written a batch at a time (about 16 MB);
+/// `IPVA_BOUNDARY_SPILL_ROWS` sets another count (a test writes a small sweep's file in batches).
+const SPILL_ROWS: usize = 1 << 15;
+
+fn spill_rows() -> usize {
+    let set = std::env::var("IPVA_BOUNDARY_SPILL_ROWS").ok().and_then(|v| v.parse().ok());
+    set.filter(|&n: &usize| n > 0).unwrap_or(SPILL_ROWS)
+}
+
 /// Write `boundaries.parquet` beside the `points.parquet` of `dir`, and return its path; `None`
 /// (and no file) when the points carry no Monte Carlo curvature (a moment-method sweep) or no
 /// numeric axis has two values.
@@ -97,6 +106,28 @@ pub fn write(dir: &Path) -> Result<Option<PathBuf>, MergeError> {
         return Ok(None);
     }
     let settings = Settings::default();
+    let covariance_note = if cells.common_noise() {
+        "common noise: curvature_se squared, correlations from the paired curvature_batch_means"
+    } else {
+        "diagonal: curvature_se squared (independent streams)"
+    };
+    let mut out_meta = meta.clone();
+    out_meta.insert("ipva.content".into(), "boundaries".into());
+    out_meta.insert("ipva.units".into(), Rows::default().table(&axes).units_json());
+    let method = serde_json::json!({
+        "method": boundary::METHOD,
+        "level": 0.95,
+        "z": settings.z,
+        "half_window": settings.half_window,
+        "covariance": covariance_note,
+    });
+    out_meta.insert("ipva.boundary".into(), method.to_string());
+    // Past `SPILL_ROWS` the rows are written a batch at a time, so the merge's memory does not
+    // grow with them (at 10^6 cells of a two-realization sweep, a crossing every third cell:
+    // 180 MB held whole); below it the file is written whole, as it always was (the same bytes
+    // and checksum for every committed study).
+    let spill = spill_rows();
+    let mut out: Option<crate::io::stream::StreamWriter> = None;
     let mut rows = Rows::default();
     for (a, axis) in axes.iter().enumerate().filter(|(_, a)| a.numeric() && a.values.len() >= 2) {
         for start in line_starts(&axes, a) {
@@ -132,27 +163,25 @@ pub fn write(dir: &Path) -> Result<Option<PathBuf>, MergeError> {
             for crossing in found {
                 rows.push(&axes, a, start, &crossing);
             }
+            if rows.len() >= spill {
+                let batch = rows.table(&axes).finish().map_err(io)?;
+                if out.is_none() {
+                    let writer = crate::io::stream::StreamWriter::create(&path, &batch.schema(), &out_meta);
+                    out = Some(writer.map_err(io)?);
+                }
+                out.as_mut().map_or(Ok(()), |w| w.write(&batch)).map_err(io)?;
+                rows = Rows::default();
+            }
         }
     }
-    let t = rows.table(&axes);
-    let units = t.units_json();
-    let batch = t.finish().map_err(io)?;
-    let mut out_meta = meta.clone();
-    out_meta.insert("ipva.content".into(), "boundaries".into());
-    out_meta.insert("ipva.units".into(), units);
-    let method = serde_json::json!({
-        "method": boundary::METHOD,
-        "level": 0.95,
-        "z": settings.z,
-        "half_window": settings.half_window,
-        "covariance": if cells.common_noise() {
-            "common noise: curvature_se squared, correlations from the paired curvature_batch_means"
-        } else {
-            "diagonal: curvature_se squared (independent streams)"
-        },
-    });
-    out_meta.insert("ipva.boundary".into(), method.to_string());
-    table::write(&path, &batch, &out_meta).map_err(io)?;
+    let batch = rows.table(&axes).finish().map_err(io)?;
+    match out {
+        Some(mut writer) => {
+            writer.write(&batch).map_err(io)?;
+            writer.finish().map_err(io)?;
+        }
+        None => table::write(&path, &batch, &out_meta).map_err(io)?,
+    }
     Ok(Some(path))
 }
 
