@@ -282,11 +282,11 @@ fn stage_counts(stage: Option<Vec<String>>) -> String {
     let Some(stage) = stage else { return String::new() };
     let order = |name: &str| -> (u8, i64) {
         let number = |p: &str| name.strip_prefix(p).and_then(|n| n.parse::<i64>().ok());
+        if let Some(round) = crate::prune::boundary::audit_round(name) {
+            return (3, round as i64);
+        }
         match name {
             "coarse" => (0, 0),
-            _ if crate::prune::boundary::audit_round(name).is_some() => {
-                (3, crate::prune::boundary::audit_round(name).unwrap_or(0) as i64)
-            }
             _ if number("refine-").is_some() => (1, -number("refine-").unwrap_or(0)),
             _ if number("locate-").is_some() => (2, number("locate-").unwrap_or(0)),
             _ => (4, 0),

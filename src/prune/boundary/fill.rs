@@ -170,20 +170,31 @@ pub(super) fn decide_requests(
     asked.into_iter().collect()
 }
 
+/// The fill of the stages before the audit (the fill the audit checks).
+pub(super) fn classify_before_audit(
+    grid: &Plan,
+    boundary: &Boundary,
+    done: &[StageRows],
+) -> Result<Classified, PruneError> {
+    let before: Vec<StageRows> = done.iter().filter(|d| audit_round(&d.stage.name).is_none()).cloned().collect();
+    Ok(classify(boundary, &Cells::read(grid, boundary, &before)?))
+}
+
+/// Which of `cells` cells an audit round ran.
+pub(super) fn audited(cells: usize, done: &[StageRows]) -> Vec<bool> {
+    let mut audited = vec![false; cells];
+    for d in done.iter().filter(|d| audit_round(&d.stage.name).is_some()) {
+        for &k in &d.stage.cells {
+            audited[k] = true;
+        }
+    }
+    audited
+}
+
 /// Every grid cell's row after every stage, with the audit as the log's note.
 pub(super) fn fill(grid: &Plan, boundary: &Boundary, done: &[StageRows]) -> Result<Filled, PruneError> {
-    let before: Vec<StageRows> = done.iter().filter(|d| audit_round(&d.stage.name).is_none()).cloned().collect();
-    let cells_before = Cells::read(grid, boundary, &before)?;
-    let classified = classify(boundary, &cells_before);
-    let audited: Vec<bool> = {
-        let mut a = vec![false; grid.points.len()];
-        for d in done.iter().filter(|d| audit_round(&d.stage.name).is_some()) {
-            for &k in &d.stage.cells {
-                a[k] = true;
-            }
-        }
-        a
-    };
+    let classified = classify_before_audit(grid, boundary, done)?;
+    let audited = audited(grid.points.len(), done);
     // The stage of each cell's final row (a revisit supersedes the row of an earlier stage).
     let mut stage: Vec<Option<&str>> = vec![None; grid.points.len()];
     for d in done.iter().filter(|d| d.rows.is_some()) {

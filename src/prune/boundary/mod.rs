@@ -208,23 +208,25 @@ impl Boundary {
     /// The next audit round (`audit`, then `audit-2`, …): of the `audit` share of the cells the
     /// fill `filled` gives a class (at least one where the share is positive; those with the
     /// smallest draw of (seed, key)), the ones no round ran yet, as many as the budget pays for
-    /// at the first cap; `None` when the share is run or nothing is affordable.
-    fn audit_stage(&self, grid: &Plan, cells: &Cells, filled: &fill::Classified, rounds: usize) -> Option<Stage> {
+    /// at the first cap (of the budget less `spent`); `None` when the share is run or nothing is
+    /// affordable.
+    fn audit_stage(
+        &self,
+        grid: &Plan,
+        spent: u64,
+        audited: &[bool],
+        filled: &fill::Classified,
+        rounds: usize,
+    ) -> Option<Stage> {
         let mut candidates: Vec<(u64, usize)> = (0..grid.points.len())
             .filter(|&k| is_filled(filled.source[k]))
             .map(|k| (super::screen::audit_draw(grid.seed, grid.points[k].key), k))
             .collect();
         candidates.sort_unstable();
         let wanted = audit_count(self.audit, candidates.len());
-        let affordable = (self.budget.saturating_sub(cells.spent) / self.start.max(1)) as usize;
-        // Audited cells are computed now; the fill (of the stages before the audit) is not.
-        let mut chosen: Vec<usize> = candidates
-            .iter()
-            .take(wanted)
-            .map(|&(_, k)| k)
-            .filter(|&k| cells.computed[k].is_none())
-            .take(affordable)
-            .collect();
+        let affordable = (self.budget.saturating_sub(spent) / self.start.max(1)) as usize;
+        let mut chosen: Vec<usize> =
+            candidates.iter().take(wanted).map(|&(_, k)| k).filter(|&k| !audited[k]).take(affordable).collect();
         chosen.sort_unstable();
         let name = if rounds == 0 { AUDIT.to_string() } else { format!("{AUDIT}-{}", rounds + 1) };
         (!chosen.is_empty()).then(|| self.stage_at(grid, name, chosen, 0))
@@ -259,11 +261,14 @@ impl Strategy for Boundary {
     fn next(&self, grid: &Plan, done: &[StageRows]) -> Result<Option<Stage>, PruneError> {
         let mut phase = Phase::of(self, done);
         if let Phase::Auditing(rounds) = phase {
-            // The fill the audit checks is that of the stages before it.
-            let before: Vec<StageRows> =
-                done.iter().filter(|d| audit_round(&d.stage.name).is_none()).cloned().collect();
-            let classified = fill::classify(self, &Cells::read(grid, self, &before)?);
-            return Ok(self.audit_stage(grid, &Cells::read(grid, self, done)?, &classified, rounds));
+            let classified = fill::classify_before_audit(grid, self, done)?;
+            return Ok(self.audit_stage(
+                grid,
+                spent(done)?,
+                &fill::audited(grid.points.len(), done),
+                &classified,
+                rounds,
+            ));
         }
         let cells = Cells::read(grid, self, done)?;
         // The fill of the cells so far: the audit's reserve, the locate rounds' crossings and
@@ -285,7 +290,7 @@ impl Strategy for Boundary {
         let decide = fill::decide_requests(self, &cells, &classified);
         Ok(match lines::round(self, &cells, &classified.crossings, reserve, &decide) {
             Some((chosen, level)) => Some(self.stage_at(grid, format!("locate-{}", k + 1), chosen, level)),
-            None => self.audit_stage(grid, &cells, &classified, 0),
+            None => self.audit_stage(grid, cells.spent, &vec![false; grid.points.len()], &classified, 0),
         })
     }
 
