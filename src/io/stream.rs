@@ -4,7 +4,6 @@
 //!
 //! [`Streaming`]: super::checksum::Streaming
 
-use std::collections::HashMap;
 use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -15,9 +14,7 @@ use crate::arrow::record_batch::RecordBatch;
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
-use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
-use parquet::file::properties::WriterProperties;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 
 use super::checksum::{self, Streaming};
@@ -59,17 +56,10 @@ impl StreamWriter {
             std::fs::create_dir_all(dir).map_err(at("creating", dir))?;
         }
         let tmp = super::atomic::temp_path(path);
-        let kv = meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect();
-        let props = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3)?))
-            .set_key_value_metadata(Some(kv))
+        let props = super::table::properties(meta, super::table::Audience::User)?
             .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
             .build();
-        // Also in the Arrow schema, where pyarrow's `schema.metadata` looks for it.
-        let schema = Arc::new(Schema::new_with_metadata(
-            schema.fields().clone(),
-            meta.iter().map(|(k, v)| (k.clone(), v.clone())).collect::<HashMap<_, _>>(),
-        ));
+        let schema = super::table::schema_with(schema.fields(), meta);
         let file = File::create(&tmp).map_err(at("creating", &tmp))?;
         let writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(at("writing", path))?;
         Ok(StreamWriter {

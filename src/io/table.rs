@@ -21,7 +21,7 @@ use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
-use parquet::file::properties::{EnabledStatistics, WriterProperties};
+use parquet::file::properties::{EnabledStatistics, WriterProperties, WriterPropertiesBuilder};
 
 use super::atomic::Durability;
 use super::error::{FileError, Result, at};
@@ -177,7 +177,7 @@ pub fn unchanged(path: &Path, schema: &Schema, meta: &Meta) -> bool {
 }
 
 /// [`write`] for the files only ipva reads back (shard files, each read once by the merge):
-/// uncompressed, without dictionary pages, statistics or page indexes ([`Audience::Ipva`]).
+/// uncompressed, without statistics or page indexes ([`Audience::Ipva`]).
 pub fn write_uncompressed(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result<()> {
     write_with(path, batch, meta, Audience::Ipva, Durability::Disk)
 }
@@ -191,7 +191,7 @@ pub fn write_checkpoint(path: &Path, batch: &RecordBatch, meta: &Meta) -> Result
 
 /// Who reads a file, which decides how its columns are encoded (never its values).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Audience {
+pub(super) enum Audience {
     /// A user, with any Parquet reader: ZSTD, statistics and page indexes.
     User,
     /// Only ipva, which reads every value of it once. Uncompressed: a ZSTD column chunk costs a
@@ -204,25 +204,32 @@ enum Audience {
     Ipva,
 }
 
-fn write_with(path: &Path, batch: &RecordBatch, meta: &Meta, audience: Audience, durability: Durability) -> Result<()> {
-    let mut meta = meta.clone();
-    meta.insert(super::checksum::KEY.into(), super::checksum::of(batch));
-    let meta = &meta;
+/// The writer properties of a file for `audience`, with ipva's metadata `meta`.
+pub(super) fn properties(meta: &Meta, audience: Audience) -> Result<WriterPropertiesBuilder> {
     let kv = meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect();
     let props = WriterProperties::builder().set_key_value_metadata(Some(kv));
-    let props = match audience {
+    Ok(match audience {
         Audience::User => props.set_compression(Compression::ZSTD(ZstdLevel::try_new(3)?)),
         Audience::Ipva => props
             .set_compression(Compression::UNCOMPRESSED)
             .set_statistics_enabled(EnabledStatistics::None)
             .set_offset_index_disabled(true),
-    }
-    .build();
-    // Also in the Arrow schema, where pyarrow's `schema.metadata` looks for it.
-    let schema = Arc::new(Schema::new_with_metadata(
-        batch.schema().fields().clone(),
-        meta.iter().map(|(k, v)| (k.clone(), v.clone())).collect::<HashMap<_, _>>(),
-    ));
+    })
+}
+
+/// A schema of `fields` with ipva's metadata `meta` also in the Arrow schema, where pyarrow's
+/// `schema.metadata` looks for it.
+pub(super) fn schema_with(fields: &crate::arrow::datatypes::Fields, meta: &Meta) -> Arc<Schema> {
+    let meta = meta.iter().map(|(k, v)| (k.clone(), v.clone())).collect::<HashMap<_, _>>();
+    Arc::new(Schema::new_with_metadata(fields.clone(), meta))
+}
+
+fn write_with(path: &Path, batch: &RecordBatch, meta: &Meta, audience: Audience, durability: Durability) -> Result<()> {
+    let mut meta = meta.clone();
+    meta.insert(super::checksum::KEY.into(), super::checksum::of(batch));
+    let meta = &meta;
+    let props = properties(meta, audience)?.build();
+    let schema = schema_with(batch.schema().fields(), meta);
     let batch = batch.clone().with_schema(schema.clone())?;
     super::atomic::write_durable(path, durability, |file| {
         let mut writer = ArrowWriter::try_new(file, schema, Some(props))?;
