@@ -184,7 +184,52 @@ pub(super) fn all_crossings(cells: &Cells) -> Vec<LineCrossing> {
     };
     // The field is consistent by construction: locate_grid's only errors are of lengths.
     let found = boundary::surface::locate_grid(&field, &Settings::default(), Some(Pool::default())).unwrap_or_default();
-    found.into_iter().map(|g| LineCrossing { line: g.line, crossing: g.crossing, window: g.window }).collect()
+    found
+        .into_iter()
+        .map(|g| {
+            let mut x = LineCrossing { line: g.line, crossing: g.crossing, window: g.window };
+            within_determined(cells, &mut x);
+            x
+        })
+        .collect()
+}
+
+/// How far from zero, in SEs, a cell's curvature must be for its sign to bound a crossing's
+/// interval: the classes' own significance (a wrong sign has probability 0.13 %).
+const DETERMINED_Z: f64 = 3.0;
+
+/// A located crossing's interval cut at the nearest computed cells of its line, on either side
+/// of its sign change, whose curvature has that side's sign beyond [`DETERMINED_Z`] SE: the
+/// curvature changes sign between them whatever its profile, so the crossing lies there. The
+/// Fieller interval is the root of a local line through the four cells around the change, and
+/// where its slope is barely resolved it reaches far past the cells that fix the side (on the
+/// 100 × 100 class-F map, d-lines whose cells next to the change are 0.4–1.8 SE from zero had
+/// intervals 30 cells long reaching past cells 3.4 SE below zero). A side whose first such cell
+/// has the other sign (another crossing between) is left as it is.
+fn within_determined(cells: &Cells, x: &mut LineCrossing) {
+    let c = &mut x.crossing;
+    if c.status != Status::Located {
+        return;
+    }
+    let determined = |i: usize, negative: bool| -> Option<bool> {
+        let cell = cells.computed[x.line[i]]?;
+        (cell.curvature.abs() > DETERMINED_Z * cell.se).then_some((cell.curvature < 0.0) == negative)
+    };
+    // The side below the change is negative where the curvature rises through zero.
+    let below = (0..=c.bracket.0 as usize).rev().find_map(|i| determined(i, c.rising).map(|same| (i, same)));
+    let above = (c.bracket.1 as usize..x.line.len()).find_map(|i| determined(i, !c.rising).map(|same| (i, same)));
+    let lower = match below {
+        Some((i, true)) => c.lower.max(i as f64),
+        _ => c.lower,
+    };
+    let upper = match above {
+        Some((i, true)) => c.upper.min(i as f64),
+        _ => c.upper,
+    };
+    // A fit whose root lies past a determined cell disagrees with it: nothing is narrowed.
+    if lower <= c.estimate && c.estimate <= upper {
+        (c.lower, c.upper) = (lower, upper);
+    }
 }
 
 /// What one crossing wider than the band asks for: cells and the level to run them at.
@@ -273,6 +318,55 @@ mod tests {
             .map(|f| class(&c.coords(f)).map(|class| Computed { curvature: f64::NAN, se: f64::NAN, class, level: 0 }))
             .collect();
         c
+    }
+
+    /// A located crossing whose Fieller interval reaches past determined cells is cut at the
+    /// nearest one on each side; not where that cell has the other side's sign, and not where
+    /// the fit's root lies past it.
+    #[test]
+    fn a_crossing_interval_ends_at_the_determined_cells_around_it() {
+        // One line of 40 cells: determined negative up to 20, near zero from 21 to 29 and at
+        // 30 to 33, determined positive from 34; cell 12 is uncomputed.
+        let curvature = |i: usize| match i {
+            0..=20 => -1.0,
+            21..=29 => -0.05,
+            30..=33 => 0.05,
+            _ => 1.0,
+        };
+        let mut grid = cells(&[1, 40], |_| None);
+        for i in (0..40).filter(|&i| i != 12) {
+            grid.computed[i] =
+                Some(Computed { curvature: curvature(i), se: 0.1, class: PdfClass::Undetermined, level: 0 });
+        }
+        let located = |lower: f64, estimate: f64, upper: f64| LineCrossing {
+            line: (0..40).collect(),
+            crossing: Crossing {
+                status: Status::Located,
+                estimate,
+                lower,
+                upper,
+                bracket: (29.0, 30.0),
+                class_below: PdfClass::Undetermined,
+                class_above: PdfClass::Undetermined,
+                rising: true,
+                sign_changes: 1,
+                points_used: 4,
+                realizations_used: 0,
+                misfit: 1.0,
+                method: "test",
+            },
+            window: vec![28, 29, 30, 31],
+        };
+        let cut = |mut x: LineCrossing, grid: &Cells| {
+            within_determined(grid, &mut x);
+            (x.crossing.lower, x.crossing.upper)
+        };
+        assert_eq!(cut(located(5.0, 29.5, 37.0), &grid), (20.0, 34.0));
+        assert_eq!(cut(located(25.0, 29.5, 31.0), &grid), (25.0, 31.0), "inside the cells: unchanged");
+        assert_eq!(cut(located(5.0, 35.5, 37.0), &grid), (5.0, 37.0), "a root past a determined cell");
+        // Cell 20 of the other sign: the low side is another crossing's, left as it is.
+        grid.computed[20] = Some(Computed { curvature: 1.0, se: 0.1, class: PdfClass::Bimodal, level: 0 });
+        assert_eq!(cut(located(5.0, 29.5, 37.0), &grid), (5.0, 34.0));
     }
 
     /// The quadtree refines only the boxes a straight boundary crosses, down to neighbours:
