@@ -174,6 +174,16 @@ fn wait_for_stage(dir: &Path, stage: &str) {
     }
 }
 
+/// `ipva plan` refuses the spec `text`, written as `file` in `dir`, at `file:line` with an
+/// error that says each of `says` (the key, the allowed values).
+fn assert_refused(dir: &Path, file: &str, text: &str, line: usize, says: &[&str]) {
+    write(dir, file, text);
+    let out = run(dir, &["plan", file]);
+    assert!(!out.status.success(), "{file} accepted: {text}");
+    let err = stderr(&out);
+    assert!(err.contains(&format!("{file}:{line}:")) && says.iter().all(|s| err.contains(s)), "{file}: {err}");
+}
+
 /// Bad keys are refused with file:line, the key and the allowed range.
 #[test]
 fn boundary_keys_are_refused_with_file_line_and_range() {
@@ -187,12 +197,7 @@ fn boundary_keys_are_refused_with_file_line_and_range() {
         ("budget = 1000", "prune.budget", "25 lattice cells x 64 realizations = 1600; allowed: at least 1600"),
     ];
     for (n, (key, name, allowed)) in cases.iter().enumerate() {
-        let file = format!("bad{n}.toml");
-        write(&dir, &file, &spec("bad", 1, key));
-        let out = run(&dir, &["plan", &file]);
-        assert!(!out.status.success(), "{key} accepted");
-        let err = stderr(&out);
-        assert!(err.contains(&format!("{file}:23:")) && err.contains(name) && err.contains(allowed), "{key}: {err}");
+        assert_refused(&dir, &format!("bad{n}.toml"), &spec("bad", 1, key), 23, &[name, allowed]);
     }
     // A grid without an axis of three values has no boundary to locate.
     let flat = spec("flat", 1, "").replace("num = 17 }", "num = 2 }");
@@ -279,4 +284,124 @@ fn pooled_crossings_of_the_class_f_map_are_narrower() {
     assert_eq!(single.0, pooled.0, "the same crossings");
     assert!(pooled.2 < 0.8 * single.2, "median half-width pooled {pooled:?}, per line {single:?}");
     assert!(pooled.3 > single.3 && 2 * pooled.4 > pooled.0, "pooled {pooled:?}, per line {single:?}");
+}
+
+/// Fig. 2.7a's plane (sdof, η = 0.6; `common::sdof_plane_spec`, 17 ξp × 9 D values) by the
+/// boundary strategy, with `start` given as `start` (e.g. `start = "averaged"`) or absent: the
+/// averaged detector predicts a class change across it (bimodal at small ξp, monomodal above),
+/// so its start has finer cells to add. Sequential ensembles to 512 realizations, first cap 64.
+fn detector_spec(name: &str, shards: usize, start: &str) -> String {
+    let prune = format!(
+        "adaptive = {{ first = 64, z = 3.0 }}\n[prune]\nmethod = \"boundary\"\nstride = 4\naudit = 0.1\nbudget = 30000\n{start}"
+    );
+    sdof_plane_spec(name, shards, 17, "linear = { start = 0.02, stop = 0.06, num = 9 }", (512, 500.0, 200.0), &prune)
+}
+
+/// The detector start end to end: a detector stage (no realizations), a coarse stage of the
+/// stride lattice and the detector's finer cells, the lattice start's stages after it; every
+/// class is Monte Carlo's or the fill's from Monte Carlo neighbours (never the detector's,
+/// whose columns sit beside the rows), including cells where the detector predicted the other
+/// class; a cell both starts computed at the same cap is the same row, bit for bit (the
+/// unstaged sweep's streams); `ipva plan` and `ipva status` name the detector stage.
+#[test]
+fn detector_start_runs_end_to_end_and_monte_carlo_decides_every_class() {
+    let dir = temp_dir("boundary_detector");
+    write(&dir, "lattice.toml", &detector_spec("lattice", 2, ""));
+    write(&dir, "detector.toml", &detector_spec("detector", 2, "start = \"averaged\""));
+    let plan = String::from_utf8_lossy(&run_ok(&dir, &["plan", "detector.toml"]).stdout).into_owned();
+    assert!(plan.contains("start = \"averaged\": a detector stage first") && plan.contains("spacing-2"), "{plan}");
+    let log = stderr(&run_ok(&dir, &["run", "detector.toml"]));
+    assert!(log.contains("detector stage, the averaged detector on 153 points (no realizations)"), "{log}");
+    let coarse = log.lines().find(|l| l.contains("coarse stage, ")).unwrap_or_default().to_string();
+    assert!(coarse.contains("at cap 64: the stride-4 lattice's 15 and "), "{log}");
+    assert!(!coarse.contains(" and 0 cells"), "the detector predicted no class change: {coarse}");
+    run_ok(&dir, &["run", "lattice.toml"]);
+    let d = read(&dir.join("results/detector/points.parquet"));
+    let l = read(&dir.join("results/lattice/points.parquet"));
+    assert_eq!(d.num_rows(), 153, "one row per target cell");
+    let (class, source, stage) = (texts(&d, "pdf_class"), texts(&d, "class_source"), texts(&d, "boundary_stage"));
+    let predicted = texts(&d, "averaged_class");
+    let allowed = ["monte-carlo", "boundary", "boundary-surface", "boundary-band", "unresolved"];
+    assert!(source.iter().all(|s| allowed.contains(&s.as_str())), "{source:?}");
+    assert!(stage.iter().all(|s| s != "detector"), "no cell's row is the detector's");
+    let used = read_u64(&d, "realizations");
+    let mc: Vec<usize> = (0..153).filter(|&k| source[k] == "monte-carlo").collect();
+    assert!(mc.iter().all(|&k| used[k] > 0), "every Monte Carlo cell ran realizations");
+    let overruled = mc.iter().filter(|&&k| class[k] != "undetermined" && class[k] != predicted[k]).count();
+    eprintln!("{} cells by Monte Carlo, {overruled} of them determined against the detector's class", mc.len());
+    assert!(overruled > 0, "Monte Carlo never disagreed with the detector: nothing shows who decides");
+    // The same cell at the same cap in both runs: the same row.
+    let (cap_d, cap_l) = (read_u64(&d, "realizations_cap"), read_u64(&l, "realizations_cap"));
+    let source_l = texts(&l, "class_source");
+    let (theta_d, theta_l) = (floats(&d, "theta_dot_ms"), floats(&l, "theta_dot_ms"));
+    let both: Vec<usize> =
+        mc.iter().copied().filter(|&k| source_l[k] == "monte-carlo" && cap_d[k] == cap_l[k]).collect();
+    assert!(both.len() > 15, "only {} cells in common", both.len());
+    for &k in &both {
+        assert_eq!(theta_d[k].to_bits(), theta_l[k].to_bits(), "cell {k}");
+    }
+    let status = String::from_utf8_lossy(&run_ok(&dir, &["status", "results/detector"]).stdout).into_owned();
+    assert!(status.contains("stage detector: 153 points") && status.contains("stage coarse"), "{status}");
+}
+
+/// A u64 column by name, nulls as 0.
+fn read_u64(t: &ipva::arrow::record_batch::RecordBatch, name: &str) -> Vec<u64> {
+    use ipva::arrow::array::{Array, UInt64Array};
+    let c = t.column_by_name(name).unwrap().as_any().downcast_ref::<UInt64Array>().unwrap();
+    (0..c.len()).map(|i| if c.is_null(i) { 0 } else { c.value(i) }).collect()
+}
+
+/// The detector start gives the same bits with one shard and one thread or three shards and
+/// two threads.
+#[test]
+fn detector_start_is_bit_identical_across_threads_and_shards() {
+    let dir = temp_dir("boundary_detector_bits");
+    write(&dir, "one.toml", &detector_spec("s", 1, "start = \"averaged\""));
+    write(&dir, "three.toml", &detector_spec("s", 3, "start = \"averaged\""));
+    run_ok(&dir, &["run", "one.toml", "--out", "one", "--threads", "1"]);
+    run_ok(&dir, &["run", "three.toml", "--out", "three", "--threads", "2"]);
+    assert_same_values(&read(&dir.join("one/points.parquet")), &read(&dir.join("three/points.parquet")));
+}
+
+/// The detector start's keys refused with file:line and the allowed values; the default start
+/// leaves the committed boundary studies' spec hashes (their merge records') as they were.
+#[test]
+fn detector_start_keys_are_refused_and_the_default_is_unchanged() {
+    let dir = temp_dir("boundary_detector_keys");
+    let sdof = [
+        ("start = \"wpi\"", "prune.start", "allowed: \"lattice\""),
+        (
+            "start = \"averaged\"\nstart_spacing = 3",
+            "prune.start_spacing",
+            "allowed: 1, 2 (a power of two below the stride 4",
+        ),
+        ("start = \"averaged\"\nstart_spacing = 4", "prune.start_spacing", "allowed: 1, 2"),
+        ("start_spacing = 1", "prune.start_spacing", "applies to start = \"averaged\" alone"),
+    ];
+    for (n, (key, name, allowed)) in sdof.iter().enumerate() {
+        let line = 25 + key.lines().count() - 1;
+        assert_refused(&dir, &format!("bad{n}.toml"), &detector_spec("bad", 1, key), line, &[name, allowed]);
+    }
+    // The exact model has no pendulum for the averaged detector to reduce.
+    let circle = spec("circle", 1, "start = \"averaged\"");
+    assert_refused(&dir, "circle.toml", &circle, 23, &["prune.start", "langevin-circle", "allowed: \"lattice\""]);
+    let other = spec("other", 1, "").replace("method = \"boundary\"", "method = \"mc-refine\"\nstart = \"averaged\"");
+    assert_refused(&dir, "other.toml", &other, 23, &["prune.start", "applies to another method"]);
+    // `start = "lattice"` is the default, and the default is the strategy as committed.
+    let hash = |dir: &Path| -> String {
+        let status = String::from_utf8_lossy(&run(dir, &["status", "."]).stdout).into_owned();
+        status.split("spec hash ").nth(1).and_then(|s| s.split_whitespace().next()).unwrap_or_default().to_string()
+    };
+    for study in ["ch3-class-f-map-30-boundary", "ch3-class-f-map-100-boundary"] {
+        let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("results").join(study);
+        let record = std::fs::read_to_string(committed.join("merge.json")).unwrap();
+        assert!(record.contains(&format!("\"spec_hash\": \"{}\"", hash(&committed))), "{study}: {record}");
+        let explicit = dir.join(study);
+        std::fs::create_dir_all(&explicit).unwrap();
+        let text = std::fs::read_to_string(committed.join("spec.toml")).unwrap();
+        let lattice = text.replace("\nmethod = \"boundary\"", "\nmethod = \"boundary\"\nstart = \"lattice\"");
+        assert_ne!(lattice, text, "{study}: no [prune] method line");
+        write(&explicit, "spec.toml", &lattice);
+        assert_eq!(hash(&explicit), hash(&committed), "{study}: start = \"lattice\" changes the hash");
+    }
 }

@@ -155,6 +155,12 @@ fn pruned_plan(plan: &Plan, prune: &crate::sweep_spec::prune::Prune, seconds_per
                 100.0 * b.budget as f64 / (n as f64 * b.cap as f64),
                 duration(seconds_per_point * b.budget as f64 / b.cap as f64)
             );
+            if let Some(start) = b.detector {
+                println!(
+                    "start = \"averaged\": a detector stage first, the averaged detector on all {n} points (no realizations); the coarse stage then adds the spacing-{} lattice cells of every stride box over which its predicted class changes (known once it ran: ipva status DIR), at the same cap; Monte Carlo decides every class",
+                    start.spacing
+                );
+            }
         }
         Prune::ThreeStages => println!(
             "staged (test-three-stages, a test of the staged driver): every one of the {n} points, one of them twice with twice the realizations"

@@ -16,8 +16,14 @@ impl Evaluator for Averaged {
         let horizon = Horizon::of(&plan.settings);
         let (r, refusal) = match averaged::predict(&point.config.params, &horizon, &AveragedSettings::default()) {
             Ok(r) => (r, None),
-            // A screen sends the points the reduction refuses to Monte Carlo.
-            Err(e) if plan.stage.as_deref() == Some(crate::results::SCREEN_STAGE) => {
+            // A screen sends the points the reduction refuses to Monte Carlo; the boundary
+            // strategy's detector start refines around them.
+            Err(e)
+                if matches!(
+                    plan.stage.as_deref(),
+                    Some(crate::results::SCREEN_STAGE | crate::prune::boundary::DETECTOR)
+                ) =>
+            {
                 (averaged::AveragedPrediction::refused(), Some(e))
             }
             Err(e) => return Err(Failure::Point(format!("averaged pendulum dynamics: {e}"))),

@@ -30,15 +30,23 @@ use crate::sweep_spec::{Evaluation, Method, Plan};
 /// refused point of the first into a row that is not confident.
 pub const STAGES: [&str; 2] = [crate::results::SCREEN_STAGE, "monte-carlo"];
 
-/// The screen's verdict on each grid cell (plan order), from the screen stage's rows.
-struct Verdicts {
-    class: Vec<Option<String>>,
-    confident: Vec<bool>,
-    curvature: Vec<f64>,
+/// The averaged detector on `cells` of the grid (all of them for the screen and the boundary
+/// strategy's detector start): a stage named `name`, no Monte Carlo.
+pub(crate) fn averaged_stage(name: &str, cells: usize) -> Stage {
+    let method = Method { evaluation: Evaluation::Averaged, limit_curves: None };
+    Stage { method: Some(method), ..Stage::of(name, (0..cells).collect()) }
+}
+
+/// The averaged detector's verdict on each grid cell (plan order), from its stage's rows.
+pub(crate) struct Verdicts {
+    /// The predicted class (`None`: no row for the cell).
+    pub class: Vec<Option<String>>,
+    pub confident: Vec<bool>,
+    pub curvature: Vec<f64>,
 }
 
 impl Verdicts {
-    fn read(plan: &Plan, rows: &RecordBatch) -> Result<Verdicts, PruneError> {
+    pub(crate) fn read(plan: &Plan, rows: &RecordBatch) -> Result<Verdicts, PruneError> {
         let keys = table::column::<UInt64Array>(rows, "key_u64").map_err(rows_error)?;
         let class = table::strings(rows, "pdf_class").map_err(rows_error)?;
         let confident = table::column::<BooleanArray>(rows, "confident").map_err(rows_error)?;
@@ -57,6 +65,14 @@ impl Verdicts {
         let rows = done.first().and_then(|d| d.rows.as_ref());
         let rows = rows.ok_or_else(|| rows_error("screen: the screen stage has no rows"))?;
         Verdicts::read(plan, rows)
+    }
+
+    /// The detector's columns beside the merged rows: `averaged_class`, `averaged_confident`,
+    /// `averaged_curvature`.
+    pub(crate) fn columns(&self, extra: &mut Table) {
+        extra.opt_text("averaged_class", self.class.iter().map(|c| c.as_deref()));
+        extra.bool("averaged_confident", self.confident.iter().copied());
+        extra.f64("averaged_curvature", "1/rad^3", self.curvature.iter().copied());
     }
 
     fn as_verdicts(&self) -> Vec<Option<CellVerdict<'_>>> {
@@ -82,8 +98,7 @@ impl Strategy for Screen {
 
     /// The averaged detector on every cell.
     fn first(&self, grid: &Plan) -> Stage {
-        let method = Method { evaluation: Evaluation::Averaged, limit_curves: None };
-        Stage { method: Some(method), ..Stage::of(STAGES[0], (0..grid.points.len()).collect()) }
+        averaged_stage(STAGES[0], grid.points.len())
     }
 
     fn next(&self, grid: &Plan, done: &[StageRows]) -> Result<Option<Stage>, PruneError> {
@@ -120,9 +135,7 @@ impl Strategy for Screen {
             reason[k] = Some(r.name());
         }
         let mut extra = Table::default();
-        extra.opt_text("averaged_class", verdicts.class.iter().map(|c| c.as_deref()));
-        extra.bool("averaged_confident", verdicts.confident.iter().copied());
-        extra.f64("averaged_curvature", "1/rad^3", verdicts.curvature.iter().copied());
+        verdicts.columns(&mut extra);
         extra.opt_text("screen_reason", reason.iter().copied());
         let filled: Vec<&str> = verdicts.class.iter().map(|c| c.as_deref().unwrap_or("undetermined")).collect();
         let (rows, units) = match cells::joined(&done[1..].iter().collect::<Vec<_>>())? {

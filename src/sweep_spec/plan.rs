@@ -143,7 +143,7 @@ impl Plan {
         let method = super::method::resolve(src, spec.method.as_ref(), kind, &axes)?;
         let wpi = super::method::resolve_wpi(src, &spec.wpi)?;
         let lengths: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
-        let prune = super::prune::resolve(src, spec.prune.as_ref(), &lengths, &settings)?;
+        let prune = super::prune::resolve(src, spec.prune.as_ref(), &lengths, &settings, kind)?;
         if let (Some(p), Some(at)) = (&prune, &spec.prune)
             && method.evaluation != super::Evaluation::MonteCarlo
         {

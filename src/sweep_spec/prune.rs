@@ -9,6 +9,8 @@
 //! - `method = "boundary"` (`band`, `budget`, `stride`, `audit`): Monte Carlo spent on locating
 //!   the class boundary, stage after stage, until every crossing's 95 % interval is narrower
 //!   than `band` target cells or the realization `budget` is spent (`crate::prune::boundary`);
+//!   `start = "averaged"` (with `start_spacing`) puts a stage of the averaged detector first,
+//!   whose predicted class changes add finer lattice cells to the coarse stage;
 //! - `method = "wpi"` is refused: measured on fig. 3.7a, no WPI variant agrees with Monte Carlo
 //!   on 90 % of the cells (the best, 73 %, against 64 % for "always monomodal"; `docs/wpi.md`);
 //! - `method = "test-three-stages"` is not offered to users: a three-stage strategy that the
@@ -21,6 +23,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use super::{Source, SpecError};
+use crate::model::ModelKind;
 
 /// `[prune]`, as written.
 #[derive(Debug, Clone, Deserialize)]
@@ -32,6 +35,10 @@ pub struct PruneSpec {
     pub band: Option<Spanned<toml::Value>>,
     pub audit: Option<Spanned<f64>>,
     pub budget: Option<Spanned<u64>>,
+    /// `boundary`: where the coarse lattice comes from (`lattice`, `averaged`).
+    pub start: Option<Spanned<String>>,
+    /// `boundary` with `start = "averaged"`: the spacing of the finer cells it adds.
+    pub start_spacing: Option<Spanned<u64>>,
 }
 
 /// A resolved `[prune]`.
@@ -62,6 +69,19 @@ pub struct Boundary {
     pub start: u64,
     /// The sweep's own cap (`[ensemble] realizations`).
     pub cap: u64,
+    /// `start = "averaged"`: the averaged detector's stage first, the coarse lattice finer
+    /// where it predicts a class change; `None` (`start = "lattice"`): the stride lattice alone.
+    pub detector: Option<DetectorStart>,
+}
+
+/// `boundary`'s `start = "averaged"`: a first stage of the averaged detector on every cell
+/// (`crate::detect::averaged`, no Monte Carlo), then a coarse stage of the stride lattice and,
+/// inside every stride box over which the detector's predicted class is not one, the cells of
+/// the `spacing` lattice. Monte Carlo decides every class; the detector fills none.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DetectorStart {
+    /// The finer cells' lattice spacing in target cells: a power of two below `stride`.
+    pub spacing: usize,
 }
 
 impl Boundary {
@@ -114,14 +134,17 @@ impl Prune {
         match self {
             Prune::McRefine(l) => format!("prune mc-refine {} {}", l.stride, l.band),
             Prune::Screen(s) => format!("prune screen {:016x} {}", s.audit.to_bits(), s.band),
+            // The lattice start keeps the string it had before the detector start existed, so
+            // that the committed boundary studies keep their hashes.
             Prune::Boundary(b) => format!(
-                "prune boundary {:016x} {} {} {:016x} {} {}",
+                "prune boundary {:016x} {} {} {:016x} {} {}{}",
                 b.band.to_bits(),
                 b.budget,
                 b.stride,
                 b.audit.to_bits(),
                 b.start,
-                b.cap
+                b.cap,
+                b.detector.map_or(String::new(), |d| format!(" start averaged {}", d.spacing))
             ),
             Prune::ThreeStages => "prune test-three-stages".to_string(),
         }
@@ -137,12 +160,13 @@ impl Prune {
     }
 }
 
-/// The resolved `[prune]` of a grid of `lengths` run with `settings`.
+/// The resolved `[prune]` of a grid of `lengths` of the model `kind` run with `settings`.
 pub fn resolve(
     src: &Source,
     spec: Option<&Spanned<PruneSpec>>,
     lengths: &[usize],
     settings: &crate::ensemble::EnsembleSettings,
+    kind: ModelKind,
 ) -> Result<Option<Prune>, SpecError> {
     let Some(spanned) = spec else {
         return Ok(None);
@@ -177,9 +201,11 @@ pub fn resolve(
     };
     if p.method.get_ref() != "boundary" {
         only("prune.budget", p.budget.as_ref().map(|s| s.span()), p.method.get_ref())?;
+        only("prune.start", p.start.as_ref().map(|s| s.span()), p.method.get_ref())?;
+        only("prune.start_spacing", p.start_spacing.as_ref().map(|s| s.span()), p.method.get_ref())?;
     }
     match p.method.get_ref().as_str() {
-        "boundary" => boundary(src, spanned, lengths, settings).map(|b| Some(Prune::Boundary(b))),
+        "boundary" => boundary(src, spanned, lengths, settings, kind).map(|b| Some(Prune::Boundary(b))),
         "mc-refine" => {
             only("prune.audit", p.audit.as_ref().map(|s| s.span()), "mc-refine")?;
             let stride = p.stride.as_ref().map_or(2, |s| *s.get_ref()) as usize;
@@ -232,6 +258,7 @@ fn boundary(
     spanned: &Spanned<PruneSpec>,
     lengths: &[usize],
     settings: &crate::ensemble::EnsembleSettings,
+    kind: ModelKind,
 ) -> Result<Boundary, SpecError> {
     let p = spanned.get_ref();
     let at = |s: Option<Range<usize>>| s.unwrap_or_else(|| spanned.span());
@@ -293,5 +320,58 @@ fn boundary(
             ),
         ));
     }
-    Ok(Boundary { band, budget, stride: stride as usize, audit, start, cap: settings.realizations })
+    let detector = detector_start(src, spanned, stride as usize, kind)?;
+    Ok(Boundary { band, budget, stride: stride as usize, audit, start, cap: settings.realizations, detector })
+}
+
+/// `boundary`'s `start` and `start_spacing`: `None` for the stride lattice alone (the default).
+fn detector_start(
+    src: &Source,
+    spanned: &Spanned<PruneSpec>,
+    stride: usize,
+    kind: ModelKind,
+) -> Result<Option<DetectorStart>, SpecError> {
+    let p = spanned.get_ref();
+    let spacing_at = p.start_spacing.as_ref().map(|s| s.span());
+    let from_detector = match p.start.as_ref() {
+        None => false,
+        Some(s) => match s.get_ref().as_str() {
+            "lattice" => false,
+            "averaged" if kind == ModelKind::LangevinCircle => {
+                return Err(src.error(
+                    s.span(),
+                    "prune.start",
+                    "\"averaged\" needs a model the averaged detector reduces (sdof, sdof-harvester, quarter-car); this sweep's model is langevin-circle; allowed: \"lattice\"",
+                ));
+            }
+            "averaged" => true,
+            other => {
+                return Err(src.error(
+                    s.span(),
+                    "prune.start",
+                    format!("{other:?}: allowed: \"lattice\" (the stride lattice, the default) or \"averaged\" (finer where the averaged detector predicts a class change)"),
+                ));
+            }
+        },
+    };
+    if !from_detector {
+        return match spacing_at {
+            Some(at) => Err(src.error(at, "prune.start_spacing", "applies to start = \"averaged\" alone; remove it")),
+            None => Ok(None),
+        };
+    }
+    let spacing = p.start_spacing.as_ref().map_or(stride as u64 / 2, |s| *s.get_ref());
+    if !(spacing >= 1 && spacing < stride as u64 && spacing.is_power_of_two()) {
+        let allowed: Vec<String> =
+            (0..).map(|e| 1usize << e).take_while(|&h| h < stride).map(|h| h.to_string()).collect();
+        return Err(src.error(
+            spacing_at.unwrap_or_else(|| spanned.span()),
+            "prune.start_spacing",
+            format!(
+                "{spacing}: allowed: {} (a power of two below the stride {stride}: the finer cells' spacing where the detector predicts a class change)",
+                allowed.join(", ")
+            ),
+        ));
+    }
+    Ok(Some(DetectorStart { spacing: spacing as usize }))
 }

@@ -273,7 +273,7 @@ mod tests {
     /// (row 36) and one just past the box's face (row 4, column 10).
     #[test]
     fn line_neighbours_are_read_within_a_box_spacing_of_the_box() {
-        let boundary = Boundary { band: 0.5, budget: 1, stride: 8, audit: 0.0, start: 1, cap: 1 };
+        let boundary = Boundary { band: 0.5, budget: 1, stride: 8, audit: 0.0, start: 1, cap: 1, detector: None };
         let (lengths, steps) = (vec![41, 41], vec![41, 1]);
         let mut cells = Cells { lengths, steps, computed: vec![None; 41 * 41], spent: 0, decided: (0, 0) };
         let at = |class| Some(Computed { curvature: f64::NAN, se: f64::NAN, class, level: 0 });

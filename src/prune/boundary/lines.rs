@@ -81,18 +81,13 @@ pub(super) fn may_cross(cells: &Cells, corner: &[usize]) -> Option<Evidence> {
     open.then_some(Evidence::Signs)
 }
 
-/// The refine stage of spacing `h`: the uncomputed spacing-h lattice cells of every box of
-/// the spacing-2h lattice whose corners are all computed and which the boundary may cross
-/// ([`may_cross`]) or inside which the fill leaves cells `unresolved`, box by box: first the
-/// boxes whose corners hold two determined classes (a class change is certain there), then
-/// those of both signs, each in grid order, then the unresolved ones, most unresolved cells
-/// first (the order a budget that cannot pay for all of them takes them in).
-pub(super) fn refine(cells: &Cells, h: usize, unresolved: &[bool]) -> Vec<Vec<usize>> {
-    let spans: Vec<Vec<(usize, usize)>> = cells
-        .lengths
+/// The boxes of the spacing-`h` lattice of a grid of `lengths`, as (lower, upper) corner
+/// coordinates, in grid order (an axis of one value gives boxes flat along it).
+pub(super) fn boxes(lengths: &[usize], h: usize) -> Vec<(Vec<usize>, Vec<usize>)> {
+    let spans: Vec<Vec<(usize, usize)>> = lengths
         .iter()
         .map(|&n| {
-            let l = lattice(n, 2 * h);
+            let l = lattice(n, h);
             if l.len() == 1 { vec![(l[0], l[0])] } else { l.windows(2).map(|w| (w[0], w[1])).collect() }
         })
         .collect();
@@ -105,6 +100,17 @@ pub(super) fn refine(cells: &Cells, h: usize, unresolved: &[bool]) -> Vec<Vec<us
             })
             .collect();
     }
+    boxes
+}
+
+/// The refine stage of spacing `h`: the uncomputed spacing-h lattice cells of every box of
+/// the spacing-2h lattice whose corners are all computed and which the boundary may cross
+/// ([`may_cross`]) or inside which the fill leaves cells `unresolved`, box by box: first the
+/// boxes whose corners hold two determined classes (a class change is certain there), then
+/// those of both signs, each in grid order, then the unresolved ones, most unresolved cells
+/// first (the order a budget that cannot pay for all of them takes them in).
+pub(super) fn refine(cells: &Cells, h: usize, unresolved: &[bool]) -> Vec<Vec<usize>> {
+    let boxes = boxes(&cells.lengths, 2 * h);
     let mut chosen: Vec<(Evidence, std::cmp::Reverse<usize>, Vec<usize>)> = Vec::new();
     for (lo, hi) in &boxes {
         let corner = corners(cells, lo, hi);

@@ -45,8 +45,13 @@
 //!    of the share's cells as the budget pays for at the first cap, so the budget stays a
 //!    bound, and the rounds go on until the share is run or nothing more is affordable.
 //!
+//! With `start = "averaged"` a **detector** stage comes first, the averaged detector on every
+//! cell, and the coarse stage is finer inside the stride boxes where it predicts a class change
+//! ([`detector`]); the stages after it are these, and Monte Carlo decides every class.
+//!
 //! Measured against the uniform maps in docs/boundary-adaptive.md.
 
+mod detector;
 mod fill;
 mod lines;
 mod pooled;
@@ -62,6 +67,7 @@ use crate::sweep_spec::Plan;
 pub use crate::sweep_spec::prune::Boundary;
 use crate::sweep_spec::prune::Lattice;
 
+pub use detector::DETECTOR;
 pub use fill::{BAND, BAND_CLASS, FILL_RULES, FROM_BOUNDARY, UNRESOLVED, describe as describe_audit, is_filled};
 pub use pooled::FROM_SURFACE;
 
@@ -95,11 +101,8 @@ struct Cells {
 
 impl Cells {
     fn read(grid: &Plan, boundary: &Boundary, done: &[StageRows]) -> Result<Cells, PruneError> {
-        let lengths = grid.lengths();
-        let steps = (0..lengths.len()).map(|a| lengths[a + 1..].iter().product()).collect();
         let cell_of: HashMap<u64, usize> = grid.points.iter().enumerate().map(|(k, p)| (p.key, k)).collect();
-        let mut cells =
-            Cells { lengths, steps, computed: vec![None; grid.points.len()], spent: spent(done)?, decided: (0, 0) };
+        let mut cells = Cells { spent: spent(done)?, ..Cells::empty(&grid.lengths()) };
         for d in done {
             let Some(rows) = &d.rows else { continue };
             let cap = d.stage.settings.as_ref().map_or(boundary.cap, |s| s.realizations);
@@ -120,6 +123,13 @@ impl Cells {
             }
         }
         Ok(cells)
+    }
+
+    /// A grid of `lengths` with nothing computed.
+    fn empty(lengths: &[usize]) -> Cells {
+        let steps = (0..lengths.len()).map(|a| lengths[a + 1..].iter().product()).collect();
+        let n = lengths.iter().product();
+        Cells { lengths: lengths.to_vec(), steps, computed: vec![None; n], spent: 0, decided: (0, 0) }
     }
 
     fn flat(&self, coords: &[usize]) -> usize {
@@ -253,12 +263,23 @@ impl Strategy for Boundary {
     }
 
     fn first(&self, grid: &Plan) -> Stage {
+        if self.detector.is_some() {
+            return detector::stage(grid);
+        }
         let coords: Vec<Vec<usize>> = grid.points.iter().map(|p| p.coords.clone()).collect();
         let coarse = Lattice { stride: self.stride, band: 0 }.coarse(&grid.lengths(), &coords);
         self.stage_at(grid, COARSE.to_string(), coarse, 0)
     }
 
     fn next(&self, grid: &Plan, done: &[StageRows]) -> Result<Option<Stage>, PruneError> {
+        if let Some(start) = self.detector
+            && done.len() == 1
+        {
+            let coarse = self.coarse_from_detector(grid, start, done)?;
+            return Ok(Some(self.stage_at(grid, COARSE.to_string(), coarse.cells, 0)));
+        }
+        // The rest reads the Monte Carlo stages alone: no cell takes the detector's class.
+        let done = self.monte_carlo(done);
         let mut phase = Phase::of(self, done);
         if let Phase::Auditing(rounds) = phase {
             let classified = fill::classify_before_audit(grid, self, done)?;
@@ -295,11 +316,27 @@ impl Strategy for Boundary {
     }
 
     fn fill(&self, grid: &Plan, done: &[StageRows]) -> Result<Filled, PruneError> {
-        fill::fill(grid, self, done)
+        let filled = fill::fill(grid, self, self.monte_carlo(done))?;
+        if self.detector.is_none() {
+            return Ok(filled);
+        }
+        let rows = detector::with_verdicts(filled.rows, &self.verdicts(grid, done)?)?;
+        Ok(Filled { rows, ..filled })
     }
 
     fn announce(&self, grid: &Plan, stage: &Stage, done: &[StageRows]) -> String {
-        let spent = spent(done).unwrap_or(0);
+        if let Some(start) = self.detector {
+            if done.is_empty() {
+                return format!(
+                    "{DETECTOR} stage, the averaged detector on {} points (no realizations): its predicted class changes choose the coarse stage's finer cells",
+                    grid.points.len()
+                );
+            }
+            if let (1, Some(line)) = (done.len(), self.announce_coarse(grid, start, done)) {
+                return line;
+            }
+        }
+        let spent = spent(self.monte_carlo(done)).unwrap_or(0);
         let cap = stage.settings.as_ref().map_or(self.cap, |s| s.realizations);
         format!(
             "{} stage, {} of {} points at cap {cap} ({spent} of the budget's {} realizations spent)",
