@@ -91,6 +91,17 @@ fn a_three_axis_sweep_run_as_packed_task_ranges_merges_identical_to_a_whole_run(
         metadata(&dir.join("whole/boundaries.parquet"), "ipva.checksum")
             .is_some_and(|c| c.starts_with("fnv1a64-values:"))
     );
+    // The lines are located a slab of the grid at a time (a few index values of the first axis
+    // other than the line's, so the cells held do not grow with the grid): slabs of one index
+    // value give the same file, checksum and all, as the whole cube at once.
+    std::fs::remove_file(dir.join("packed/boundaries.parquet")).unwrap();
+    let slabs = ipva().args(["merge", "packed"]).current_dir(&dir).env("IPVA_BOUNDARY_SLAB_CELLS", "1").output();
+    assert!(slabs.as_ref().is_ok_and(|o| o.status.success()), "{slabs:?}");
+    assert_same_values(&whole, &read(&dir.join("packed/boundaries.parquet")));
+    assert_eq!(
+        metadata(&dir.join("packed/boundaries.parquet"), "ipva.checksum"),
+        metadata(&dir.join("whole/boundaries.parquet"), "ipva.checksum")
+    );
 
     // A shard file whose rows are not the planned points is refused by the merge, which knows
     // the points by their keys alone: shard 3's file put in the place of shard 4's.

@@ -9,21 +9,28 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use crate::arrow::datatypes::{Schema, SchemaRef};
+use crate::arrow::datatypes::{DataType, Schema, SchemaRef};
 use crate::arrow::record_batch::RecordBatch;
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::file::metadata::KeyValue;
 use parquet::file::reader::{FileReader, SerializedFileReader};
+use parquet::schema::types::ColumnPath;
 
 use super::checksum::{self, Streaming};
 use super::error::{FileError, Result, at};
 use super::table::Meta;
 
-/// Rows per row group of a streamed file, and per batch read back: a few MB of the widest
-/// rows (a 180-bin histogram and the spectra), so memory stays flat in the row count.
-pub const ROW_GROUP_ROWS: usize = 2048;
+/// Rows per row group of a streamed file. The writer holds every row group's column metadata
+/// (about 100 KB a row group of ~150 columns) until the footer, and the row group being written
+/// (about 1.5 KB a row of the widest rows, a 180-bin histogram and the spectra): 8,192 rows
+/// keeps both to about 12 MB at 10^6 rows (2,048-row groups held 49 MB of metadata there;
+/// slurm/README.md, "How it scales").
+pub const ROW_GROUP_ROWS: usize = 8192;
+
+/// Rows per batch read back from a Parquet file, a few MB of the widest rows.
+pub const BATCH_ROWS: usize = 2048;
 
 /// A Parquet file written batch by batch under a temporary name, renamed into place by
 /// [`StreamWriter::finish`]; dropped unfinished, it leaves nothing behind.
@@ -56,9 +63,18 @@ impl StreamWriter {
             std::fs::create_dir_all(dir).map_err(at("creating", dir))?;
         }
         let tmp = super::atomic::temp_path(path);
-        let props = super::table::properties(meta, super::table::Audience::User)?
+        // Plain ZSTD pages, no dictionary pages, but for the columns of few distinct values that
+        // are dictionaries in Arrow too (a class): a column's dictionary encoder holds a hash
+        // table from the start and the row group's distinct values (nearly all of them for the
+        // floats), 10 MB of a 10^5-row merge's 35 MB peak heap at 2,048-row groups and more with
+        // larger ones; plain pages came out smaller (66 MB of points against 77 MB there).
+        let mut props = super::table::properties(meta, super::table::Audience::User)?
             .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
-            .build();
+            .set_dictionary_enabled(false);
+        for field in schema.fields().iter().filter(|f| matches!(f.data_type(), DataType::Dictionary(..))) {
+            props = props.set_column_dictionary_enabled(ColumnPath::from(field.name().as_str()), true);
+        }
+        let props = props.build();
         let schema = super::table::schema_with(schema.fields(), meta);
         let file = File::create(&tmp).map_err(at("creating", &tmp))?;
         let writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(at("writing", path))?;
@@ -138,20 +154,57 @@ pub fn footer(path: &Path) -> Result<(u64, Meta)> {
     inner().map_err(at("reading the footer of", path))
 }
 
-/// The columns `names` of a Parquet file (those it has, in file order), [`ROW_GROUP_ROWS`] rows
+/// The columns `names` of a Parquet file (those it has, in file order), [`BATCH_ROWS`] rows
 /// at a time, without its metadata in the schema.
 pub fn batches(path: &Path, names: &[&str]) -> Result<impl Iterator<Item = Result<RecordBatch>> + use<>> {
+    batches_where(path, names, None)
+}
+
+/// A range of values of an unsigned column, by which [`batches_where`] skips row groups.
+pub struct Within<'a> {
+    pub column: &'a str,
+    pub values: std::ops::Range<u64>,
+}
+
+/// [`batches`] of the row groups that may hold a row whose `within.column` is in
+/// `within.values`, by the row groups' statistics (the points' rows are in plan order, so a
+/// slab of the grid's first axis is a few row groups). A row group without statistics is read:
+/// the caller still picks the rows it wants, and the skipping only saves reading.
+pub fn batches_where(
+    path: &Path,
+    names: &[&str],
+    within: Option<Within<'_>>,
+) -> Result<impl Iterator<Item = Result<RecordBatch>> + use<>> {
     let file = File::open(path).map_err(at("reading", path))?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(at("reading", path))?;
+    let mut builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(at("reading", path))?;
+    if let Some(within) = within {
+        let groups = overlapping_row_groups(builder.metadata(), &within);
+        builder = builder.with_row_groups(groups);
+    }
     let roots = super::table::positions(builder.schema(), names);
     let mask = ProjectionMask::roots(builder.parquet_schema(), roots);
-    let reader = builder.with_projection(mask).with_batch_size(ROW_GROUP_ROWS).build()?;
+    let reader = builder.with_projection(mask).with_batch_size(BATCH_ROWS).build()?;
     let path = path.to_path_buf();
     Ok(reader.map(move |b| {
         let b = b.map_err(at("reading", &path))?;
         let plain = Arc::new(Schema::new(b.schema().fields().clone()));
         Ok(b.with_schema(plain)?)
     }))
+}
+
+/// The row groups whose statistics of `within.column` overlap `within.values` (or say nothing).
+fn overlapping_row_groups(meta: &parquet::file::metadata::ParquetMetaData, within: &Within<'_>) -> Vec<usize> {
+    use parquet::file::statistics::Statistics;
+    let column = meta.file_metadata().schema_descr().columns().iter().position(|c| c.path().string() == within.column);
+    (0..meta.num_row_groups())
+        .filter(|&g| {
+            let stats = column.and_then(|c| meta.row_group(g).column(c).statistics());
+            // An unsigned column is stored as INT64; the statistics order it as unsigned.
+            let Some(Statistics::Int64(s)) = stats else { return true };
+            let (Some(&min), Some(&max)) = (s.min_opt(), s.max_opt()) else { return true };
+            (min as u64) < within.values.end && (max as u64) >= within.values.start
+        })
+        .collect()
 }
 
 /// The Arrow schema of a Parquet file, without its metadata.
@@ -192,7 +245,7 @@ mod tests {
         let (rows, footer_meta) = footer(&path).unwrap();
         assert_eq!((rows, footer_meta), (9000, meta));
         let xs: Vec<RecordBatch> = batches(&path, &["x"]).unwrap().collect::<Result<_>>().unwrap();
-        assert!(xs.iter().all(|b| b.num_columns() == 1 && b.num_rows() <= ROW_GROUP_ROWS));
+        assert!(xs.iter().all(|b| b.num_columns() == 1 && b.num_rows() <= BATCH_ROWS));
         assert_eq!(xs.iter().map(RecordBatch::num_rows).sum::<usize>(), 9000);
         // Dropped unfinished: no file, no temporary.
         let other = dir.join("u.parquet");

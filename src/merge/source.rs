@@ -8,7 +8,7 @@ use std::sync::Arc;
 use crate::arrow::datatypes::{Schema, SchemaRef};
 use crate::arrow::record_batch::RecordBatch;
 use crate::io::error::Result;
-use crate::io::stream::{self, ROW_GROUP_ROWS};
+use crate::io::stream::{self, BATCH_ROWS};
 
 /// Where the merged points are.
 pub enum Points<'a> {
@@ -28,10 +28,16 @@ impl Points<'_> {
         }
     }
 
-    /// The columns `names` that the points have, in table order, [`ROW_GROUP_ROWS`] rows at a time.
+    /// The columns `names` that the points have, in table order, [`BATCH_ROWS`] rows at a time.
     pub fn batches(&self, names: &[&str]) -> Result<Batches<'_>> {
+        self.batches_where(names, None)
+    }
+
+    /// [`Points::batches`], from a file only the row groups that may hold rows `within`
+    /// ([`stream::batches_where`]): a superset of those rows, which the caller picks.
+    pub fn batches_where(&self, names: &[&str], within: Option<stream::Within<'_>>) -> Result<Batches<'_>> {
         match self {
-            Points::File(path) => Ok(Box::new(stream::batches(path, names)?)),
+            Points::File(path) => Ok(Box::new(stream::batches_where(path, names, within)?)),
             Points::Memory(batch) => {
                 let keep = crate::io::table::positions(&batch.schema(), names);
                 let projected = batch.project(&keep)?;
@@ -39,9 +45,7 @@ impl Points<'_> {
                     projected.clone().with_schema(Arc::new(Schema::new(projected.schema().fields().clone())))?;
                 let n = projected.num_rows();
                 Ok(Box::new(
-                    (0..n)
-                        .step_by(ROW_GROUP_ROWS)
-                        .map(move |start| Ok(projected.slice(start, ROW_GROUP_ROWS.min(n - start)))),
+                    (0..n).step_by(BATCH_ROWS).map(move |start| Ok(projected.slice(start, BATCH_ROWS.min(n - start)))),
                 ))
             }
         }
