@@ -150,8 +150,21 @@ fn merge_plan_outputs(mut plan: Plan, dir: &Path) -> Result<Merged> {
     }
     writer.ok_or_else(|| io("a sweep without points"))?.finish().map_err(io)?;
     crate::results::merged::wrote(dir, &points).map_err(io)?;
+    release_freed_memory();
     let outputs = derived_outputs(&plan, &Points::File(points.clone()), dir)?;
+    release_freed_memory();
     Ok(Merged { points, rows, outputs })
+}
+
+/// Give the memory the allocator still holds after a phase of the merge back to the system
+/// (glibc's `malloc_trim`). Each phase frees what it read, but glibc keeps the freed pages of
+/// its arenas, so one phase's high-water mark would be carried into the next phase's peak.
+fn release_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns free pages to the system; no live allocation moves.
+    unsafe {
+        libc::malloc_trim(0);
+    }
 }
 
 /// The outputs computed from the points table: for 2-D sweeps the map and the surfaces, the
