@@ -21,7 +21,7 @@ impl Evaluator for Averaged {
             Err(e)
                 if matches!(
                     plan.stage.as_deref(),
-                    Some(crate::results::SCREEN_STAGE | crate::prune::boundary::DETECTOR)
+                    Some(crate::results::SCREEN_STAGE | crate::results::DETECTOR_STAGE)
                 ) =>
             {
                 (averaged::AveragedPrediction::refused(), Some(e))

@@ -99,6 +99,10 @@ const SLURM_DIR: &str = "slurm";
 /// the reduction refuses into a row that is not confident.
 pub const SCREEN_STAGE: &str = "screen";
 
+/// The detector stage of `[prune] method = "boundary"` with `start = "averaged"`, whose
+/// averaged evaluator does the same.
+pub const DETECTOR_STAGE: &str = "detector";
+
 /// A results directory: every path in it, by what it holds.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ResultsDir {

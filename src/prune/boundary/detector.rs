@@ -28,7 +28,7 @@ use crate::sweep_spec::Plan;
 use crate::sweep_spec::prune::{DetectorStart, Lattice};
 
 /// The detector stage's name (its shard directory).
-pub const DETECTOR: &str = "detector";
+pub const DETECTOR: &str = crate::results::DETECTOR_STAGE;
 
 /// The detector stage: the averaged detector on every cell of the grid.
 pub(super) fn stage(grid: &Plan) -> Stage {
