@@ -234,6 +234,12 @@ impl Slab {
         self.lengths.iter().product()
     }
 
+    /// Whether the slab is the whole grid (its cells then have the grid's flat indices,
+    /// whatever its axis).
+    fn is_whole(&self) -> bool {
+        self.lengths == self.grid
+    }
+
     /// The slab's flat index of the cell at grid indices `at`, if the slab holds it.
     fn local(&self, at: impl Iterator<Item = usize>) -> Option<usize> {
         let mut flat = 0;
@@ -327,10 +333,24 @@ pub fn write(dir: &Path) -> Result<Option<PathBuf>, MergeError> {
     let lengths = grid.lengths();
     let mut out: Option<crate::io::stream::StreamWriter> = None;
     let mut rows = Rows::default();
+    // A grid that fits in one slab (every study but the largest) is read once for the lines
+    // along every axis; a larger one a slab at a time for each axis, so that what is held stays
+    // bounded.
+    let mut whole: Option<Cells> = None;
     for (a, axis) in axes.iter().enumerate().filter(|(_, a)| a.numeric() && a.values.len() >= 2) {
         let x: Vec<f64> = axis.values.iter().map(|&v| axis.position(v)).collect();
         for slab in Slab::along(&lengths, a, slab_cells) {
-            let cells = grid.cells(&points, &slab)?;
+            if slab.is_whole() && whole.is_none() {
+                whole = Some(grid.cells(&points, &slab)?);
+            }
+            let read;
+            let cells = match &whole {
+                Some(cells) if slab.is_whole() => cells,
+                _ => {
+                    read = grid.cells(&points, &slab)?;
+                    &read
+                }
+            };
             let stride = slab.stride(a);
             for start in slab.line_starts(a) {
                 let flat: Vec<usize> = (0..axis.values.len()).map(|i| start + i * stride).collect();
@@ -495,6 +515,11 @@ mod tests {
                     }
                 }
                 assert_eq!(starts, whole.line_starts(a).collect::<Vec<_>>(), "budget {budget}, axis {a}");
+                // One slab is the whole grid, with the grid's own flat indices, along any axis.
+                assert_eq!(slabs.len() == 1, slabs[0].is_whole(), "budget {budget}, axis {a}");
+                if slabs[0].is_whole() {
+                    assert!((0..60).all(|f| slabs[0].global(f) == f && whole.global(f) == f));
+                }
             }
         }
         // A one-axis grid is one slab, the whole line.

@@ -162,11 +162,11 @@ pub fn resolve(
             if let Some(r) = &m.reference {
                 return Err(src.error(r.span(), "method.reference", "only for kind = \"moments\""));
             }
-            if kind == ModelKind::LangevinCircle {
+            if !crate::detect::averaged::reduces(kind) {
                 return Err(src.error(
                     kind_span,
                     "method.kind",
-                    "\"averaged\" needs an IPVA model (sdof, sdof-harvester, quarter-car); this sweep's model is langevin-circle",
+                    format!("\"averaged\" {}; this sweep's model is {}", crate::detect::averaged::NEEDS, kind.name()),
                 ));
             }
             Evaluation::Averaged

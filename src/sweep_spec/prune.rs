@@ -337,11 +337,15 @@ fn detector_start(
         None => false,
         Some(s) => match s.get_ref().as_str() {
             "lattice" => false,
-            "averaged" if kind == ModelKind::LangevinCircle => {
+            "averaged" if !crate::detect::averaged::reduces(kind) => {
                 return Err(src.error(
                     s.span(),
                     "prune.start",
-                    "\"averaged\" needs a model the averaged detector reduces (sdof, sdof-harvester, quarter-car); this sweep's model is langevin-circle; allowed: \"lattice\"",
+                    format!(
+                        "\"averaged\" {}; this sweep's model is {}; allowed: \"lattice\"",
+                        crate::detect::averaged::NEEDS,
+                        kind.name()
+                    ),
                 ));
             }
             "averaged" => true,

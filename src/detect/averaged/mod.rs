@@ -222,6 +222,15 @@ pub fn node_coefficients(
         .collect()
 }
 
+/// Whether the averaged reduction applies to models of `kind`: the IPVA models, not the exact
+/// test model, which has no fast subsystem to average over ([`fast::Reduction::new`] refuses it).
+pub fn reduces(kind: ModelKind) -> bool {
+    !matches!(kind, ModelKind::LangevinCircle)
+}
+
+/// What a spec that asks for the averaged detector on another model is told it needs.
+pub const NEEDS: &str = "needs an IPVA model (sdof, sdof-harvester, quarter-car)";
+
 /// The averaged verdict at one point.
 pub fn predict(
     params: &ParamSet,
